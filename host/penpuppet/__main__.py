@@ -1,0 +1,3 @@
+from penpuppet.cli import main
+
+raise SystemExit(main())

@@ -1,0 +1,259 @@
+"""Rig and pose files (JSON), and the bundled character library.
+
+The formats are documented in ``host/docs/formats.md``. Reading checks every field and reports
+every problem with its JSON path; writing is canonical (the same rig always gives the same bytes)
+and atomic.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from collections.abc import Mapping
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+from penpuppet.fileio import FileProblem, read_json, write_atomic
+from penpuppet.rig.model import Joint, Problem, Rig, RigError
+from penpuppet.rig.pose import Pose
+
+RIG_FORMAT = "penpuppet-rig"
+POSE_FORMAT = "penpuppet-pose"
+VERSION = 1
+
+
+# -- the library ---------------------------------------------------------------------------------
+
+
+def library_names() -> list[str]:
+    """Names of the bundled rigs."""
+    folder = resources.files("penpuppet.rig") / "library"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
+
+
+def load_rig(spec: str | os.PathLike[str]) -> Rig:
+    """A rig from a file path, or a bundled rig by name (``child``, ``dog``...)."""
+    path = Path(spec)
+    if path.suffix == ".json" or path.exists() or os.sep in str(spec):
+        return rig_from_dict(_read(path), str(path))
+    name = str(spec)
+    if name in library_names():
+        resource = resources.files("penpuppet.rig") / "library" / f"{name}.json"
+        return rig_from_dict(json.loads(resource.read_text("utf-8")), f"bundled rig {name!r}")
+    raise RigError(
+        [
+            Problem(
+                "$", f"no such file, and no bundled rig of that name ({', '.join(library_names())})"
+            )
+        ],
+        name,
+    )
+
+
+def _read(path: Path) -> Any:
+    try:
+        return read_json(path)
+    except FileProblem as e:
+        raise RigError([Problem("$", str(e).removeprefix(f"{path}: "))], str(path)) from None
+
+
+# -- rigs ----------------------------------------------------------------------------------------
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+
+
+def _type_name(v: Any) -> str:
+    return {dict: "an object", list: "a list", str: "a string", bool: "true/false"}.get(
+        type(v), "null" if v is None else "a number"
+    )
+
+
+def _check_header(data: Any, fmt: str, problems: list[Problem]) -> bool:
+    if not isinstance(data, dict):
+        problems.append(Problem("$", f"expected a {fmt} object, got {_type_name(data)}"))
+        return False
+    if data.get("format") != fmt:
+        problems.append(Problem("$.format", f"expected {fmt!r}, got {data.get('format')!r}"))
+        return False
+    version = data.get("version")
+    if not isinstance(version, int) or isinstance(version, bool) or version < 1:
+        problems.append(Problem("$.version", f"expected a whole number, got {version!r}"))
+    elif version > VERSION:
+        problems.append(
+            Problem(
+                "$.version", f"version {version} is newer than this penpuppet reads ({VERSION})"
+            )
+        )
+    return True
+
+
+def _unknown_keys(obj: Mapping[str, Any], allowed: set[str], where: str) -> list[Problem]:
+    return [Problem(f"{where}.{k}", "unknown key") for k in obj if k not in allowed]
+
+
+def rig_from_dict(data: Any, source: str | None = None) -> Rig:
+    """Build a rig from parsed JSON; raises RigError listing every problem found."""
+    problems: list[Problem] = []
+    if not _check_header(data, RIG_FORMAT, problems):
+        raise RigError(problems, source)
+    problems += _unknown_keys(
+        data, {"format", "version", "name", "root", "joints", "links", "effectors"}, "$"
+    )
+    name, root = data.get("name"), data.get("root")
+    if not isinstance(name, str):
+        problems.append(Problem("$.name", f"expected a string, got {_type_name(name)}"))
+    if not isinstance(root, str):
+        problems.append(Problem("$.root", f"expected a joint name, got {_type_name(root)}"))
+    joints: list[Joint] = []
+    raw_joints = data.get("joints")
+    if not isinstance(raw_joints, list):
+        problems.append(Problem("$.joints", f"expected a list, got {_type_name(raw_joints)}"))
+        raw_joints = []
+    for i, j in enumerate(raw_joints):
+        where = f"$.joints[{i}]"
+        if not isinstance(j, dict):
+            problems.append(Problem(where, f"expected an object, got {_type_name(j)}"))
+            continue
+        problems += _unknown_keys(j, {"name", "x", "y", "limits"}, where)
+        ok = True
+        if not isinstance(j.get("name"), str):
+            problems.append(
+                Problem(f"{where}.name", f"expected a string, got {_type_name(j.get('name'))}")
+            )
+            ok = False
+        for axis in ("x", "y"):
+            if not _is_number(j.get(axis)):
+                problems.append(
+                    Problem(
+                        f"{where}.{axis}",
+                        f"expected a finite number, got {_type_name(j.get(axis))}",
+                    )
+                )
+                ok = False
+        limits = j.get("limits")
+        if limits is not None and not (
+            isinstance(limits, list) and len(limits) == 2 and all(_is_number(v) for v in limits)
+        ):
+            problems.append(Problem(f"{where}.limits", "expected [min, max] in degrees"))
+            ok = False
+        if ok:
+            lim = None if limits is None else (float(limits[0]), float(limits[1]))
+            joints.append(Joint(j["name"], float(j["x"]), float(j["y"]), lim))
+    links: list[tuple[str, str]] = []
+    raw_links = data.get("links")
+    if not isinstance(raw_links, list):
+        problems.append(Problem("$.links", f"expected a list, got {_type_name(raw_links)}"))
+        raw_links = []
+    for i, link in enumerate(raw_links):
+        if isinstance(link, list) and len(link) == 2 and all(isinstance(v, str) for v in link):
+            links.append((link[0], link[1]))
+        else:
+            problems.append(Problem(f"$.links[{i}]", "expected [joint name, joint name]"))
+    effectors = data.get("effectors")
+    if effectors is not None and not (
+        isinstance(effectors, list) and all(isinstance(v, str) for v in effectors)
+    ):
+        problems.append(Problem("$.effectors", "expected a list of joint names"))
+        effectors = None
+    if problems:
+        raise RigError(problems, source)
+    try:
+        return Rig(
+            name, tuple(joints), tuple(links), root, None if effectors is None else tuple(effectors)
+        )
+    except RigError as e:
+        raise RigError(e.problems, source) from None
+
+
+def rig_to_dict(rig: Rig) -> dict[str, Any]:
+    data: dict[str, Any] = {
+        "format": RIG_FORMAT,
+        "version": VERSION,
+        "name": rig.name,
+        "root": rig.root,
+    }
+    if rig.effectors is not None:
+        data["effectors"] = list(rig.effectors)
+    data["joints"] = []
+    for j in rig.joints:
+        entry: dict[str, Any] = {"name": j.name, "x": j.x, "y": j.y}
+        if j.limits_deg is not None:
+            entry["limits"] = list(j.limits_deg)
+        data["joints"].append(entry)
+    data["links"] = [list(link) for link in rig.links]
+    return data
+
+
+def dumps(data: Mapping[str, Any]) -> str:
+    """Canonical JSON: two-space indent, list items of objects one per line, a final newline."""
+    lines = ["{"]
+    items = list(data.items())
+    for n, (key, value) in enumerate(items):
+        comma = "," if n < len(items) - 1 else ""
+        if isinstance(value, list) and value and all(isinstance(v, dict | list) for v in value):
+            lines.append(f"  {json.dumps(key)}: [")
+            for m, v in enumerate(value):
+                lines.append("    " + json.dumps(v) + ("," if m < len(value) - 1 else ""))
+            lines.append(f"  ]{comma}")
+        else:
+            lines.append(f"  {json.dumps(key)}: {json.dumps(value)}{comma}")
+    lines.append("}")
+    return "\n".join(lines) + "\n"
+
+
+def save_rig(rig: Rig, path: str | os.PathLike[str]) -> None:
+    write_atomic(path, dumps(rig_to_dict(rig)))
+
+
+# -- poses ---------------------------------------------------------------------------------------
+
+
+def pose_to_dict(rig: Rig, pose: Pose) -> dict[str, Any]:
+    return {
+        "format": POSE_FORMAT,
+        "version": VERSION,
+        "rig": rig.name,
+        "root": [pose.x, pose.y],
+        "angles_deg": {
+            n: math.degrees(a) for n, a in zip(rig.joint_names, pose.angles.tolist(), strict=True)
+        },
+    }
+
+
+def pose_from_dict(rig: Rig, data: Any, source: str | None = None) -> Pose:
+    """A pose of ``rig``; angles the file does not give keep the rig's rest angles."""
+    problems: list[Problem] = []
+    if not _check_header(data, POSE_FORMAT, problems):
+        raise RigError(problems, source)
+    problems += _unknown_keys(data, {"format", "version", "rig", "root", "angles_deg"}, "$")
+    root = data.get("root", [rig.rest.x, rig.rest.y])
+    if not (isinstance(root, list) and len(root) == 2 and all(_is_number(v) for v in root)):
+        problems.append(Problem("$.root", "expected [x, y]"))
+        root = [0.0, 0.0]
+    angles = list(rig.rest.angles.tolist())
+    given = data.get("angles_deg", {})
+    if not isinstance(given, dict):
+        problems.append(Problem("$.angles_deg", f"expected an object, got {_type_name(given)}"))
+        given = {}
+    for name, value in given.items():
+        if name not in rig.index:
+            problems.append(Problem(f"$.angles_deg.{name}", f"not a joint of rig {rig.name!r}"))
+        elif not _is_number(value):
+            problems.append(
+                Problem(
+                    f"$.angles_deg.{name}", f"expected a finite number, got {_type_name(value)}"
+                )
+            )
+        else:
+            angles[rig.index[name]] = math.radians(value)
+    if problems:
+        raise RigError(problems, source)
+    return Pose.from_parts(float(root[0]), float(root[1]), angles)
+
+
+def load_pose(rig: Rig, path: str | os.PathLike[str]) -> Pose:
+    return pose_from_dict(rig, _read(Path(path)), str(path))

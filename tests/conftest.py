@@ -1,0 +1,81 @@
+"""Shared helpers: random rigs for property tests, an independent FK for checking the solver."""
+
+from __future__ import annotations
+
+import math
+import os
+import subprocess
+import sys
+
+from hypothesis import settings
+from hypothesis import strategies as st
+
+from penpuppet.rig import Joint, Pose, Rig
+
+# PENPUPPET_HYPOTHESIS=deep runs the property tests far longer (for hunting, not for CI).
+settings.register_profile("default", max_examples=200, deadline=None)
+settings.register_profile("deep", max_examples=5000, deadline=None)
+settings.load_profile(os.environ.get("PENPUPPET_HYPOTHESIS", "default"))
+
+
+def reference_positions(rig: Rig, pose: Pose) -> dict[str, tuple[float, float]]:
+    """FK written out plainly from the definition (formula 1), to check the compiled one."""
+    direction: dict[int, float] = {}
+    pos: dict[int, tuple[float, float]] = {}
+    angles = pose.angles.tolist()
+    for j in rig.order:
+        p = rig.parent[j]
+        if p < 0:
+            direction[j] = angles[j]
+            pos[j] = (pose.x, pose.y)
+        else:
+            direction[j] = direction[p] + angles[j]
+            px, py = pos[p]
+            pos[j] = (
+                px + rig.lengths[j] * math.cos(direction[j]),
+                py + rig.lengths[j] * math.sin(direction[j]),
+            )
+    return {rig.joints[j].name: pos[j] for j in range(len(rig.joints))}
+
+
+@st.composite
+def random_rigs(draw: st.DrawFn, max_joints: int = 12, limits: bool = False) -> Rig:
+    """A random tree drawn in the plane, with a random root and (optionally) random limits."""
+    n = draw(st.integers(2, max_joints))
+    xy = [(0.0, 0.0)]
+    parents = [-1]
+    for i in range(1, n):
+        p = draw(st.integers(0, i - 1))
+        length = draw(st.floats(0.5, 3.0))
+        a = draw(st.floats(-math.pi, math.pi))
+        xy.append((xy[p][0] + length * math.cos(a), xy[p][1] + length * math.sin(a)))
+        parents.append(p)
+    links = tuple((f"j{parents[i]}", f"j{i}") for i in range(1, n))
+    root = f"j{draw(st.integers(0, n - 1))}"
+    rig = Rig(
+        "random",
+        tuple(Joint(f"j{i}", x, y) for i, (x, y) in enumerate(xy)),
+        links,
+        root,
+    )
+    if not limits:
+        return rig
+    chosen = {}
+    for j in range(n):
+        if rig.parent[j] >= 0 and draw(st.booleans()):
+            rest = math.degrees(rig.rest_angles[j])
+            below, above = draw(st.floats(0.0, 120.0)), draw(st.floats(0.0, 120.0))
+            chosen[f"j{j}"] = (rest - below, rest + above)
+    return rig.with_limits(chosen)
+
+
+def run_cli(*args: str, cwd: str | None = None) -> subprocess.CompletedProcess[str]:
+    """Run ``penpuppet`` as a user would, in a fresh interpreter."""
+    return subprocess.run(
+        [sys.executable, "-m", "penpuppet", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        check=False,
+        timeout=300,
+    )
