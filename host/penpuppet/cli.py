@@ -224,6 +224,11 @@ def build_parser() -> argparse.ArgumentParser:
         action="append",
         help="run only the figures whose names start with PREFIX (repeatable)",
     )
+    p.add_argument(
+        "--quick",
+        action="store_true",
+        help="fewer samples: checks that every figure runs, not a measurement",
+    )
     p.set_defaults(func=cmd_bench)
     return parser
 

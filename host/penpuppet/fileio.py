@@ -11,7 +11,11 @@ from typing import Any
 
 
 class FileProblem(ValueError):
-    """A file that cannot be read as what it claims to be; the message names the file."""
+    """A file that cannot be read: which file, where in it (or ``None``), and what is wrong."""
+
+    def __init__(self, path: str | os.PathLike[str], where: str | None, message: str) -> None:
+        self.path, self.where, self.message = os.fspath(path), where, message
+        super().__init__(f"{self.path}: {where}: {message}" if where else f"{self.path}: {message}")
 
 
 def write_atomic(path: str | os.PathLike[str], text: str) -> None:
@@ -35,20 +39,19 @@ def read_json(path: str | os.PathLike[str]) -> Any:
     try:
         raw = Path(path).read_bytes()
     except FileNotFoundError:
-        raise FileProblem(f"{path}: no such file") from None
+        raise FileProblem(path, None, "no such file") from None
     except IsADirectoryError:
-        raise FileProblem(f"{path}: is a folder, not a file") from None
+        raise FileProblem(path, None, "is a folder, not a file") from None
     except OSError as e:
-        raise FileProblem(f"{path}: cannot read: {e.strerror}") from None
+        raise FileProblem(path, None, f"cannot read: {e.strerror}") from None
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise FileProblem(f"{path}: byte {e.start}: not UTF-8 text") from None
+        raise FileProblem(path, f"byte {e.start}", "not UTF-8 text") from None
     try:
         return json.loads(text)
     except json.JSONDecodeError as e:
-        raise FileProblem(
-            f"{path}: line {e.lineno} column {e.colno}: invalid JSON: {e.msg}"
-        ) from None
+        where = f"line {e.lineno} column {e.colno}"
+        raise FileProblem(path, where, f"invalid JSON: {e.msg}") from None
     except RecursionError:
-        raise FileProblem(f"{path}: JSON nested too deeply") from None
+        raise FileProblem(path, None, "JSON nested too deeply") from None

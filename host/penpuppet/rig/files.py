@@ -56,7 +56,7 @@ def _read(path: Path) -> Any:
     try:
         return read_json(path)
     except FileProblem as e:
-        raise RigError([Problem("$", str(e).removeprefix(f"{path}: "))], str(path)) from None
+        raise RigError([Problem(e.where or "$", e.message)], str(path)) from None
 
 
 # -- rigs ----------------------------------------------------------------------------------------
