@@ -12,8 +12,9 @@ from hypothesis import strategies as st
 
 from penpuppet.rig import Joint, Pose, Rig
 
-# PENPUPPET_HYPOTHESIS=deep runs the property tests far longer (for hunting, not for CI).
-settings.register_profile("default", max_examples=200, deadline=None)
+# The default profile is derandomised so that CI is repeatable; PENPUPPET_HYPOTHESIS=deep runs
+# the property tests far longer with fresh randomness, for hunting.
+settings.register_profile("default", max_examples=200, deadline=None, derandomize=True)
 settings.register_profile("deep", max_examples=5000, deadline=None)
 settings.load_profile(os.environ.get("PENPUPPET_HYPOTHESIS", "default"))
 

@@ -194,12 +194,14 @@ def test_reachable_goals_are_reached_with_the_pins_held(rig, data) -> None:
         values[2 + j] += data.draw(st.floats(-2.0, 2.0))
     goal_pose = Pose(values)
     goal = tuple(forward(rig, goal_pose)[e])
-    # CCD crawls (sublinearly) onto goals at the very rim of the chain's reach: keep off it
-    base = forward(rig, start)[rig.parent[chain[-1]]]
-    links = [rig.lengths[j] for j in chain]
-    far, near = sum(links), max(0.0, 2 * max(links) - sum(links))
-    d = math.dist(goal, base)
-    assume(near + 0.02 * far < d < 0.98 * far)
+    # CCD crawls (sublinearly) onto goals at the very rim of a chain's reach: keep off it.
+    # (One link always has its goal on its circle, and one CCD step reaches it exactly.)
+    if len(chain) > 1:
+        base = forward(rig, start)[rig.parent[chain[-1]]]
+        links = [rig.lengths[j] for j in chain]
+        far, near = sum(links), max(0.0, 2 * max(links) - sum(links))
+        d = math.dist(goal, base)
+        assume(near + 0.02 * far < d < 0.98 * far)
     before = joint_positions(rig, start)
     tol = 1e-3 * rig.mean_link_length
     result = solve_ik(rig, start, {rig.joint_names[e]: goal}, max_iterations=2000)
