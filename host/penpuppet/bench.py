@@ -155,8 +155,24 @@ def _child_drag(samples: int) -> Figures:
     }
 
 
+def bench_cli(quick: bool = False) -> Figures:
+    """Process start to exit for ``penpuppet --version`` (target 300 ms)."""
+    import subprocess
+    import sys
+
+    times = []
+    for _ in range(3 if quick else 10):
+        t0 = time.perf_counter_ns()
+        subprocess.run(
+            [sys.executable, "-m", "penpuppet", "--version"], check=True, capture_output=True
+        )
+        times.append(time.perf_counter_ns() - t0)
+    return {"cli_start_ms": round(statistics.median(times) / 1e6, 1)}
+
+
 GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "ik": (("ik", "ikpy"), bench_ik),
+    "cli": (("cli",), bench_cli),
 }
 
 

@@ -606,9 +606,11 @@ least_squares_step(Solver *S, double *angle, int na, int n_adj, const int *eff, 
 {
     int rows = 2 * na;
     if (grow(&S->jac, &S->jac_cap, (size_t)rows * (size_t)n_adj) < 0
-        || grow(&S->gram, &S->gram_cap, (size_t)rows * (size_t)rows + (size_t)rows) < 0)
+        || grow(&S->gram, &S->gram_cap, 2 * (size_t)rows * (size_t)rows + (size_t)rows) < 0)
         return e;
-    double *J = S->jac, *A = S->gram, *r = S->gram + (size_t)rows * (size_t)rows;
+    /* J (rows x n_adj), then A = J J^T, its damped copy M, and the residual r */
+    size_t rr = (size_t)rows * (size_t)rows;
+    double *J = S->jac, *A = S->gram, *M = S->gram + rr, *r = S->gram + 2 * rr;
     memset(J, 0, (size_t)rows * (size_t)n_adj * sizeof(double));
     for (int i = 0; i < n_adj; i++) {
         int j = S->adj[i], p = S->parent[j];
@@ -635,8 +637,6 @@ least_squares_step(Solver *S, double *angle, int na, int n_adj, const int *eff, 
         saved[3 * i + 1] = S->rc[j];
         saved[3 * i + 2] = S->rs[j];
     }
-    double *M = malloc((size_t)rows * (size_t)rows * sizeof(double));
-    if (!M) return e;
     for (int attempt = 0; attempt < DLS_TRIES; attempt++) {
         memcpy(M, A, (size_t)rows * (size_t)rows * sizeof(double));
         for (int u = 0; u < rows; u++) M[u * rows + u] += *mu;
@@ -661,7 +661,6 @@ least_squares_step(Solver *S, double *angle, int na, int n_adj, const int *eff, 
         double trial = load_effectors(S, na, eff);
         if (trial < e) {
             *mu *= 0.3;
-            free(M);
             return trial;
         }
         for (int i = 0; i < n_adj; i++) {
@@ -672,7 +671,6 @@ least_squares_step(Solver *S, double *angle, int na, int n_adj, const int *eff, 
         }
         *mu *= 10.0;
     }
-    free(M);
     forward(S, rx, ry);
     load_effectors(S, na, eff);
     return e;
