@@ -158,18 +158,27 @@ def test_rigs_lists_the_library() -> None:
     assert [line.split()[0] for line in out if line] == ["child", "dog", "shadow", "snake"]
 
 
-def test_demo_writes_a_picture_and_says_where(tmp_path: Path) -> None:
-    png = tmp_path / "demo.png"
-    result = run_cli("demo", "-o", str(png), "--size", "320x240")
-    assert result.returncode == 0 and str(png) in result.stdout
-    img = Image.open(png).convert("RGB")
+def test_demo_writes_its_pictures_and_says_where(tmp_path: Path) -> None:
+    result = run_cli("demo", "-o", str(tmp_path), "--size", "320x240", "--no-play")
+    assert result.returncode == 0, result.stderr
+    assert str(tmp_path / "child-ik.png") in result.stdout
+    assert str(tmp_path / "walk.gif") in result.stdout
+    img = Image.open(tmp_path / "child-ik.png").convert("RGB")
     assert img.size == (320, 240)
     colours = {c for _, c in img.getcolors(maxcolors=1 << 20)}
     assert (255, 255, 255) in colours  # the white canvas
     assert any(b > 200 and r < 90 for r, g, b in colours)  # the blue root
     assert any(max(c) < 60 for c in colours)  # the dark links
-    fails(run_cli("demo", "-o", str(tmp_path / "no/such/dir.png")), 1, "does not exist")
+    gif = Image.open(tmp_path / "walk.gif")
+    assert gif.n_frames == 101 and gif.size == (320, 240)
+    fails(run_cli("demo", "-o", str(tmp_path / "no/such/dir")), 1, "not a folder")
     fails(run_cli("demo", "--size", "huge"), 2, "WIDTHxHEIGHT")
+
+
+def test_demo_plays_the_walk_to_the_simulated_puppet(tmp_path: Path) -> None:
+    result = run_cli("demo", "-o", str(tmp_path), "--size", "64x64")
+    assert result.returncode == 0, result.stderr
+    assert "walk: played to 4.00 s, 201 frames" in result.stderr
 
 
 def test_bench_prints_one_json_object_of_figures() -> None:

@@ -37,6 +37,30 @@ def _target(text: str) -> tuple[str, tuple[float, float]]:
         raise argparse.ArgumentTypeError(f"{name}: {e}") from None
 
 
+def _seconds(text: str) -> float:
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"expected a time of 0 s or later, got {text!r}")
+    return v
+
+
+def _positive(text: str) -> float:
+    import math
+
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
 def _size(text: str) -> tuple[int, int]:
     try:
         w, h = (int(v) for v in text.lower().split("x"))
@@ -51,14 +75,28 @@ def _size(text: str) -> tuple[int, int]:
 
 
 def cmd_demo(args: argparse.Namespace) -> int:
-    from penpuppet.demo import run_demo
+    import os
 
-    _check_writable(args.output)
-    result = run_demo(args.output, args.size)
+    from penpuppet.demo import run_demo
+    from penpuppet.export import export_gif, progress_bar
+    from penpuppet.puppet import open_output
+    from penpuppet.show.files import load_show
+    from penpuppet.stage import StatusLine, play
+
+    if not os.path.isdir(args.output):
+        raise UsageError(f"{args.output}: not a folder")
+    picture = run_demo(os.path.join(args.output, "child-ik.png"), args.size)
     print(
-        f"wrote {result.path} (child posed by IK: residual {result.residual:.2g}, "
-        f"{result.iterations} iterations)"
+        f"wrote {picture.path} (child posed by IK: residual {picture.residual:.2g}, "
+        f"{picture.iterations} iterations)",
+        flush=True,
     )
+    show = load_show("walk")
+    gif = os.path.join(args.output, "walk.gif")
+    export_gif(show, gif, 25.0, args.size, progress_bar("walk.gif"))
+    print(f"wrote {gif} (the walk show: {show.duration:g} s)", flush=True)
+    if not args.no_play:
+        play(show, open_output("sim", show.rig), status=StatusLine())
     return 0
 
 
@@ -115,14 +153,134 @@ def cmd_ik(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from penpuppet.rig import load_rig
+    from penpuppet.show.files import load_any
+    from penpuppet.show.model import Show
 
-    rig = load_rig(args.file)
+    item = load_any(args.file)
+    if isinstance(item, Show):
+        takes = sum(len(layer.takes) for layer in item.layers)
+        print(
+            f"{args.file}: show {item.name!r}, rig {item.rig.name!r}, "
+            f"{len(item.key_sets)} key sets, {len(item.layers)} layers, {takes} takes, "
+            f"{item.duration:.2f} s"
+        )
+        return 0
+    rig = item
     print(
         f"{args.file}: rig {rig.name!r}, {len(rig.joints)} joints, {len(rig.links)} links, "
         f"root {rig.root}, effectors {', '.join(rig.effector_names) or 'none'}"
     )
     return 0
+
+
+def _open_show(spec: str):
+    from penpuppet.show.files import open_show
+
+    opened = open_show(spec)
+    if opened.recovered:
+        print(
+            f"penpuppet: {spec}: recovered {opened.recovered} samples of a take that was cut "
+            "off, from its journal",
+            file=sys.stderr,
+        )
+    return opened.show
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    from penpuppet.puppet import open_output
+    from penpuppet.stage import StatusLine, play
+
+    show = _open_show(args.show)
+    output = open_output(args.output, show.rig)
+    result = play(
+        show,
+        output,
+        t_from=args.t_from,
+        t_to=args.t_to,
+        loop=args.loop,
+        speed=args.speed,
+        status=StatusLine(),
+    )
+    return 130 if result.interrupted else 0
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    import os
+
+    from penpuppet import export
+
+    show = _open_show(args.show)
+    target = args.output
+    if args.format == "png":
+        if os.path.exists(target) and not os.path.isdir(target):
+            raise UsageError(f"{target}: PNG frames go into a folder, and this is a file")
+        parent = os.path.dirname(os.path.abspath(target))
+        if not os.path.isdir(parent):
+            raise UsageError(f"{target}: the folder {parent} does not exist")
+    else:
+        _check_writable(target)
+    fps = args.fps or (50.0 if args.format == "csv" else 25.0)
+    bar = export.progress_bar(f"{args.format} {os.path.basename(target)}")
+    if args.format == "csv":
+        count = export.export_csv(show, target, fps)
+    elif args.format == "gif":
+        count = export.export_gif(show, target, fps, args.size, bar)
+    elif args.format == "mp4":
+        try:
+            count = export.export_mp4(show, target, fps, args.size, bar)
+        except RuntimeError as e:
+            raise UsageError(str(e)) from None
+    else:
+        count = export.export_png(show, target, fps, args.size, bar)
+    unit = "rows" if args.format == "csv" else "frames"
+    print(f"wrote {target} ({count} {unit} at {fps:g} fps)")
+    return 0
+
+
+def cmd_live(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from penpuppet.pen.trace import read_trace
+    from penpuppet.perform.layers import Layer
+    from penpuppet.perform.takes import PenTake
+    from penpuppet.puppet import open_output
+    from penpuppet.stage import StatusLine, live
+
+    kind, _, where = args.pen.partition(":")
+    if kind != "trace" or not where:
+        raise UsageError(f"--pen {args.pen}: expected trace:FILE (tablets arrive with hid:)")
+    samples = read_trace(where)
+    show = _open_show(args.show)
+    if not show.key_sets:
+        raise UsageError(f"show {show.name!r} has no key set to perform through")
+    names = [layer.name for layer in show.layers]
+    pen_layers = [
+        layer for layer in show.layers if any(isinstance(t, PenTake) for t in layer.takes)
+    ]
+    layer_name = args.layer or (pen_layers[0].name if pen_layers else "live")
+    if layer_name in names:
+        layer = show.layer(layer_name)
+    else:
+        layer = Layer(layer_name, (), frozenset(show.rig.joint_names))
+    key_set = args.key_set
+    if key_set is None:
+        used = [t.key_set for t in layer.takes if isinstance(t, PenTake)]
+        key_set = used[-1] if used else show.key_sets[0].name
+    show.key_set(key_set)  # raises for an unknown name
+    start = show.duration if args.start is None else args.start
+    output = open_output(args.output, show.rig)
+    result = live(
+        show,
+        samples,
+        output,
+        layer=layer,
+        key_set=key_set,
+        start=start,
+        record_to=Path(args.record) if args.record else None,
+        realtime=not args.fast,
+        status=StatusLine(),
+    )
+    return 130 if result.interrupted else 0
 
 
 def cmd_rigs(args: argparse.Namespace) -> int:
@@ -166,9 +324,20 @@ def build_parser() -> argparse.ArgumentParser:
     parser.add_argument("--version", action="version", version=f"penpuppet {__version__}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
 
-    p = sub.add_parser("demo", help="pose the bundled child by IK and write a picture of it")
-    p.add_argument("-o", "--output", default="penpuppet-demo.png", help="PNG to write")
-    p.add_argument("--size", type=_size, default=(640, 640), metavar="WxH")
+    p = sub.add_parser(
+        "demo",
+        help="the main job: play the bundled walk to the simulated "
+        "puppet, and write pictures of it",
+    )
+    p.add_argument(
+        "-o",
+        "--output",
+        default=".",
+        metavar="FOLDER",
+        help="where child-ik.png and walk.gif go (default: here)",
+    )
+    p.add_argument("--size", type=_size, default=(640, 360), metavar="WxH")
+    p.add_argument("--no-play", action="store_true", help="only write the pictures")
     p.set_defaults(func=cmd_demo)
 
     p = sub.add_parser(
@@ -210,9 +379,61 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--png", metavar="FILE", help="also draw the result to a PNG")
     p.set_defaults(func=cmd_ik)
 
-    p = sub.add_parser("check", help="validate a rig file: exit 0, or print every problem")
-    p.add_argument("file")
+    p = sub.add_parser("check", help="validate a show or rig: exit 0, or print every problem")
+    p.add_argument("file", help="a show or rig file, or a bundled one by name")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser("play", help="play a show in real time to an output")
+    p.add_argument("show", help="a show file, or a bundled show by name (walk, long-jump)")
+    p.add_argument("--from", dest="t_from", type=_seconds, default=0.0, metavar="S")
+    p.add_argument("--to", dest="t_to", type=_seconds, metavar="S")
+    p.add_argument("--loop", action="store_true", help="loop the range until Ctrl-C")
+    p.add_argument("--speed", type=_positive, default=1.0, metavar="X")
+    p.add_argument("--output", default="sim", metavar="SPEC", help="where poses go (default: sim)")
+    p.set_defaults(func=cmd_play)
+
+    p = sub.add_parser("export", help="export a show: joint angles as CSV, or the animation")
+    p.add_argument("show")
+    p.add_argument("--format", required=True, choices=("csv", "gif", "mp4", "png"))
+    p.add_argument(
+        "-o",
+        "--output",
+        required=True,
+        metavar="PATH",
+        help="the file to write (a folder of frames for png)",
+    )
+    p.add_argument(
+        "--fps",
+        type=_positive,
+        metavar="N",
+        help="frames per second (default: 50 for csv, 25 for pictures)",
+    )
+    p.add_argument("--size", type=_size, default=(640, 360), metavar="WxH")
+    p.set_defaults(func=cmd_export)
+
+    p = sub.add_parser("live", help="perform a show from a pen source, optionally recording")
+    p.add_argument("--pen", required=True, metavar="SOURCE", help="trace:FILE (JSON lines)")
+    p.add_argument("--show", required=True)
+    p.add_argument("--record", metavar="OUT", help="record the take and save the show here")
+    p.add_argument(
+        "--layer",
+        help="the layer to perform into (new if no layer has that name; "
+        "default: the first layer with pen takes)",
+    )
+    p.add_argument("--key-set", help="the key set to map the pen through")
+    p.add_argument(
+        "--start",
+        type=_seconds,
+        metavar="S",
+        help="where the take starts on the timeline (default: the end, to append)",
+    )
+    p.add_argument("--output", default="sim", metavar="SPEC")
+    p.add_argument(
+        "--fast",
+        action="store_true",
+        help="do not wait for the samples' times (for tests and batch work)",
+    )
+    p.set_defaults(func=cmd_live)
 
     p = sub.add_parser("rigs", help="list the bundled characters")
     p.set_defaults(func=cmd_rigs)
@@ -253,7 +474,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         for problem in e.problems:
             print(f"penpuppet: {where}{problem}", file=sys.stderr)
         return 1
-    except (FileProblem, UsageError, ValueError) as e:
+    except (FileProblem, UsageError, ValueError, KeyError) as e:
+        if isinstance(e, KeyError):
+            e = e.args[0] if e.args else e
         print(f"penpuppet: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:

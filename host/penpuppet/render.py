@@ -42,8 +42,8 @@ def render_pose(
         frame = (min(xs), min(ys), max(xs), max(ys))
     width, height = size
     x0, y0, x1, y1 = frame
-    span = max(x1 - x0, y1 - y0, 1e-9)
-    scale = 0.8 * min(width, height) / span * SUPERSAMPLE
+    span_x, span_y = max(x1 - x0, 1e-9), max(y1 - y0, 1e-9)
+    scale = 0.85 * min(width / span_x, height / span_y) * SUPERSAMPLE
     cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
     W, H = width * SUPERSAMPLE, height * SUPERSAMPLE
 

@@ -1,0 +1,211 @@
+"""Exports of a show: joint angles as CSV, and the rendered character as GIF, MP4 or PNGs.
+
+Frames are sampled at ``k / fps`` for k = 0 .. floor(duration * fps), from the composed show, so
+every export of a show is the same: the CSV is identical byte for byte on every run.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import shutil
+import subprocess
+import sys
+from collections.abc import Callable, Iterator
+from pathlib import Path
+
+import numpy as np
+
+from penpuppet.fileio import write_atomic
+from penpuppet.rig.kinematics import forward
+from penpuppet.rig.pose import Pose
+from penpuppet.show.model import Show
+
+FORMATS = ("csv", "gif", "mp4", "png")
+Progress = Callable[[int, int], None]
+
+
+def frame_times(
+    show: Show, fps: float, t_from: float = 0.0, t_to: float | None = None
+) -> np.ndarray:
+    end = show.duration if t_to is None else t_to
+    count = math.floor((end - t_from) * fps + 1e-9) + 1
+    return t_from + np.arange(max(count, 1)) / fps
+
+
+def poses(show: Show, times: np.ndarray) -> Iterator[Pose]:
+    composer = show.composer
+    for t in times:
+        yield composer.pose_at(float(t))
+
+
+def _fixed(v: float) -> str:
+    return f"{round(v, 6) + 0.0:.6f}"  # + 0.0: no "-0.000000"
+
+
+def export_csv(show: Show, path: str | os.PathLike[str], fps: float = 50.0) -> int:
+    """``t``, one column per joint angle in degrees (named after the joint; the root's is the
+    world orientation), then ``root_x``, ``root_y``. Returns the number of rows."""
+    times = frame_times(show, fps)
+    names = show.rig.joint_names
+    lines = [",".join(("t", *names, "root_x", "root_y"))]
+    for t, pose in zip(times, poses(show, times), strict=True):
+        angles = np.degrees(pose.angles)
+        cells = [
+            _fixed(float(t)),
+            *(_fixed(float(a)) for a in angles),
+            _fixed(pose.x),
+            _fixed(pose.y),
+        ]
+        lines.append(",".join(cells))
+    write_atomic(path, "\n".join(lines) + "\n")
+    return len(times)
+
+
+def view_frame(show: Show, times: np.ndarray) -> tuple[float, float, float, float]:
+    """One view for the whole animation: every joint of every frame, with a margin."""
+    xs, ys = [], []
+    for pose in poses(show, times):
+        xy = forward(show.rig, pose)
+        xs += [xy[:, 0].min(), xy[:, 0].max()]
+        ys += [xy[:, 1].min(), xy[:, 1].max()]
+    return (min(xs), min(ys), max(xs), max(ys))
+
+
+def frames(show: Show, fps: float, size: tuple[int, int], progress: Progress | None = None):
+    from penpuppet.render import render_pose
+
+    times = frame_times(show, fps)
+    view = view_frame(show, times)
+    for k, pose in enumerate(poses(show, times)):
+        if progress:
+            progress(k + 1, len(times))
+        yield render_pose(show.rig, pose, size, frame=view)
+
+
+def export_gif(
+    show: Show,
+    path: str | os.PathLike[str],
+    fps: float = 25.0,
+    size: tuple[int, int] = (640, 360),
+    progress: Progress | None = None,
+) -> int:
+    images = list(frames(show, fps, size, progress))
+    tmp = Path(path).with_name(f".{Path(path).name}.tmp")
+    try:
+        images[0].save(
+            tmp,
+            format="GIF",
+            save_all=True,
+            append_images=images[1:],
+            duration=round(1000 / fps),
+            loop=0,
+            optimize=False,
+        )
+        os.replace(tmp, path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return len(images)
+
+
+def export_png(
+    show: Show,
+    folder: str | os.PathLike[str],
+    fps: float = 25.0,
+    size: tuple[int, int] = (640, 360),
+    progress: Progress | None = None,
+) -> int:
+    from penpuppet.render import save_png
+
+    out = Path(folder)
+    out.mkdir(parents=True, exist_ok=True)
+    count = 0
+    for k, img in enumerate(frames(show, fps, size, progress)):
+        save_png(img, out / f"frame_{k:05d}.png")
+        count += 1
+    return count
+
+
+def ffmpeg_path() -> str:
+    found = shutil.which("ffmpeg")
+    if found:
+        return found
+    try:
+        import imageio_ffmpeg
+    except ImportError:
+        raise RuntimeError(
+            "MP4 export needs ffmpeg: install penpuppet's video extra "
+            "(pip install 'penpuppet[video]') or Debian's ffmpeg package"
+        ) from None
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def export_mp4(
+    show: Show,
+    path: str | os.PathLike[str],
+    fps: float = 25.0,
+    size: tuple[int, int] = (640, 360),
+    progress: Progress | None = None,
+) -> int:
+    width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
+    tmp = Path(path).with_name(f".{Path(path).stem}.tmp.mp4")
+    cmd = [
+        ffmpeg_path(),
+        "-y",
+        "-loglevel",
+        "error",
+        "-f",
+        "rawvideo",
+        "-pix_fmt",
+        "rgb24",
+        "-s",
+        f"{width}x{height}",
+        "-r",
+        f"{fps:g}",
+        "-i",
+        "-",
+        "-an",
+        "-c:v",
+        "libx264",
+        "-pix_fmt",
+        "yuv420p",
+        "-preset",
+        "veryfast",
+        str(tmp),
+    ]
+    count = 0
+    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+    try:
+        assert proc.stdin is not None
+        for img in frames(show, fps, (width, height), progress):
+            proc.stdin.write(img.tobytes())
+            count += 1
+        proc.stdin.close()
+        err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+        if proc.wait() != 0:
+            raise RuntimeError(f"ffmpeg failed: {err.strip() or proc.returncode}")
+        os.replace(tmp, path)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()
+        if tmp.exists():
+            tmp.unlink()
+    return count
+
+
+def progress_bar(label: str) -> Progress | None:
+    """A one-line progress bar on stderr, when stderr is a terminal."""
+    if not sys.stderr.isatty():
+        return None
+
+    def show(done: int, total: int) -> None:
+        width = 30
+        filled = width * done // total
+        sys.stderr.write(f"\r{label} [{'#' * filled}{'.' * (width - filled)}] {done}/{total}")
+        if done == total:
+            sys.stderr.write("\n")
+        sys.stderr.flush()
+
+    return show

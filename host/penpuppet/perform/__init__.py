@@ -1,0 +1,1 @@
+"""Performance: spatial key sets, takes, layers and their composition over time."""

@@ -1,0 +1,282 @@
+"""Spatial keyframes: poses bound to blocks of a control panel, and how a pen point maps to a pose.
+
+The control panel is a grid of ``cols`` x ``rows`` blocks over panel coordinates ``x, y`` in
+[0, 1] (y down, as on a screen or a tablet). Binding a pose to a block makes a key at the block's
+centre. Two interpolators turn a pen point into a pose (paper section 1.3):
+
+- ``linear-xy``, the paper's formulas (3)/(4): the keys that share a row or a column form
+  horizontal and vertical lines; the pen uses the line nearest to it and interpolates linearly
+  between the two keys that bracket it on that line, along x on a horizontal line (3) and along
+  y on a vertical one (4) (Fig. 5). A key that shares no row or column with another is joined to
+  its nearest key. Like the paper's scheme, this is continuous along each line but may step where
+  the nearest line changes.
+- ``rbf``, Igarashi et al.'s spatial keyframing: radial basis functions phi(r) = r plus a degree-1
+  polynomial, fitted once per change of the key set. Angles go through unit vectors (cos, sin)
+  and back, so nothing spins at +-180 degrees; root translation is interpolated directly. A key
+  set may add pressure as a third axis (``axes="xyp"``), for a pose reached by pressing hard.
+
+Outside the keys' span both clamp: no runaway extrapolation. Angles come out within half a turn
+of the first key's, so a joint never jumps a full turn between neighbouring pen points.
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+from collections.abc import Iterable
+from dataclasses import dataclass
+
+import numpy as np
+
+from penpuppet.rig.pose import ANGLES, Pose
+
+INTERPOLATORS = ("linear-xy", "rbf")
+AXES = ("xy", "xyp")
+_SAME = 1e-9  # points closer than this are one point
+
+
+@dataclass(frozen=True)
+class Key:
+    """A pose bound to a block; ``pressure`` is its place on the pressure axis (``xyp`` only)."""
+
+    block: tuple[int, int]
+    pose: Pose
+    pressure: float = 0.0
+
+
+@dataclass(frozen=True)
+class KeySet:
+    name: str
+    cols: int
+    rows: int
+    keys: tuple[Key, ...] = ()
+    interpolator: str = "linear-xy"
+    axes: str = "xy"
+
+    def centre(self, block: tuple[int, int]) -> tuple[float, float]:
+        c, r = block
+        return ((c + 0.5) / self.cols, (r + 0.5) / self.rows)
+
+    def block_at(self, x: float, y: float) -> tuple[int, int]:
+        """The block under a panel point (clamped onto the panel)."""
+        c = min(self.cols - 1, max(0, math.floor(x * self.cols)))
+        r = min(self.rows - 1, max(0, math.floor(y * self.rows)))
+        return (c, r)
+
+    def key_at(self, block: tuple[int, int], pressure: float = 0.0) -> Key | None:
+        for key in self.keys:
+            if key.block == block and key.pressure == pressure:
+                return key
+        return None
+
+    def bind(self, block: tuple[int, int], pose: Pose, pressure: float = 0.0) -> KeySet:
+        """A key set with ``pose`` bound to ``block`` (replacing what was bound there)."""
+        c, r = block
+        if not (0 <= c < self.cols and 0 <= r < self.rows):
+            raise ValueError(f"block {block} is outside the {self.cols}x{self.rows} panel")
+        kept = tuple(k for k in self.keys if not (k.block == block and k.pressure == pressure))
+        return _replace(self, keys=(*kept, Key(block, pose, pressure)))
+
+    def clear(self, block: tuple[int, int]) -> KeySet:
+        return _replace(self, keys=tuple(k for k in self.keys if k.block != block))
+
+
+def _replace(ks: KeySet, **changes: object) -> KeySet:
+    from dataclasses import replace
+
+    return replace(ks, **changes)  # type: ignore[arg-type]
+
+
+class Mapper:
+    """A key set compiled for one rig: ``mapper(x, y, pressure)`` gives pose values fast."""
+
+    def __init__(self, key_set: KeySet, angle_channels: np.ndarray) -> None:
+        self.key_set = key_set
+        self._angles = angle_channels  # indices of the angle channels in a pose vector
+
+    def __call__(self, x: float, y: float, pressure: float = 0.0) -> np.ndarray:
+        raise NotImplementedError
+
+    def pose(self, x: float, y: float, pressure: float = 0.0) -> Pose:
+        return Pose(self(x, y, pressure))
+
+
+def compile_key_set(key_set: KeySet) -> Mapper:
+    """The mapper of a key set; raises ValueError for a key set that cannot map anything."""
+    if not key_set.keys:
+        raise ValueError(f"key set {key_set.name!r} has no keys")
+    size = key_set.keys[0].pose.values.size
+    if any(k.pose.values.size != size for k in key_set.keys):
+        raise ValueError(f"key set {key_set.name!r} mixes poses of different rigs")
+    angles = np.arange(ANGLES, size)
+    if key_set.interpolator == "linear-xy":
+        if key_set.axes != "xy":
+            raise ValueError("the pressure axis needs the rbf interpolator")
+        return LinearXY(key_set, angles)
+    if key_set.interpolator == "rbf":
+        return RBF(key_set, angles)
+    raise ValueError(
+        f"unknown interpolator {key_set.interpolator!r} (use {', '.join(INTERPOLATORS)})"
+    )
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.remainder(a + np.pi, 2 * np.pi) - np.pi
+
+
+class LinearXY(Mapper):
+    """The paper's interpolation, formulas (3) and (4)."""
+
+    def __init__(self, key_set: KeySet, angle_channels: np.ndarray) -> None:
+        super().__init__(key_set, angle_channels)
+        points = np.array([key_set.centre(k.block) for k in key_set.keys])
+        values = np.array([k.pose.values for k in key_set.keys])
+        segments = _axis_segments(points)
+        if len(points) > 1:
+            # a key sharing no row or column with another joins its nearest key, so that the
+            # pen can reach every key
+            joined = {i for a, b, _ in segments for i in (a, b)}
+            for i in range(len(points)):
+                if i not in joined:
+                    d = ((points - points[i]) ** 2).sum(axis=1)
+                    d[i] = np.inf
+                    j = int(np.argmin(d))
+                    segments.append((min(i, j), max(i, j), 2))
+        self._single = values[0].copy() if not segments else None
+        if segments:
+            i, j, axis = (np.array(v) for v in zip(*segments, strict=True))
+            self._a, self._b, self._axis = points[i], points[j], axis
+            self._base = values[i]
+            delta = values[j] - values[i]
+            delta[:, angle_channels] = _wrap(delta[:, angle_channels])  # the short way round
+            self._delta = delta
+            self._ab = self._b - self._a
+            self._len2 = np.maximum((self._ab**2).sum(axis=1), _SAME)
+
+    def __call__(self, x: float, y: float, pressure: float = 0.0) -> np.ndarray:
+        if self._single is not None:
+            return self._single.copy()
+        p = np.array((x, y))
+        # distance from the pen to every line segment between two keys
+        along = np.clip(((p - self._a) * self._ab).sum(axis=1) / self._len2, 0.0, 1.0)
+        nearest = self._a + along[:, None] * self._ab
+        s = int(np.argmin(((nearest - p) ** 2).sum(axis=1)))
+        axis = self._axis[s]
+        if axis == 2:  # a diagonal pair: along the line between them
+            t = along[s]
+        else:  # (3) along x on a horizontal line, (4) along y on a vertical one
+            lo, hi = self._a[s, axis], self._b[s, axis]
+            t = min(1.0, max(0.0, (p[axis] - lo) / (hi - lo)))
+        return self._base[s] + t * self._delta[s]
+
+
+def _axis_segments(points: np.ndarray) -> list[tuple[int, int, int]]:
+    """Adjacent keys along each row (axis 0: a horizontal line) and each column (axis 1)."""
+    segments = []
+    for axis, other in ((0, 1), (1, 0)):
+        lines: dict[float, list[int]] = {}
+        for i, pt in enumerate(points):
+            lines.setdefault(round(float(pt[other]), 9), []).append(i)
+        for members in lines.values():
+            members.sort(key=lambda i: points[i, axis])
+            for a, b in itertools.pairwise(members):
+                if points[b, axis] - points[a, axis] > _SAME:
+                    segments.append((a, b, axis))
+    return segments
+
+
+class RBF(Mapper):
+    """Spatial keyframing (Igarashi et al. 2005): phi(r) = r with a degree-1 polynomial."""
+
+    def __init__(self, key_set: KeySet, angle_channels: np.ndarray) -> None:
+        super().__init__(key_set, angle_channels)
+        keys = key_set.keys
+        dim = 3 if key_set.axes == "xyp" else 2
+        raw_points = np.array(
+            [(*key_set.centre(k.block), k.pressure)[:dim] for k in keys], dtype=np.float64
+        )
+        values = np.array([k.pose.values for k in keys])
+        self._ref = values[0, angle_channels].copy()
+        features = np.concatenate(
+            (
+                values[:, :ANGLES],
+                np.cos(values[:, angle_channels]),
+                np.sin(values[:, angle_channels]),
+            ),
+            axis=1,
+        )
+        points, features = _merge_coincident(raw_points, features)
+        self._nearest_values = None
+        self._lo, self._hi = points.min(axis=0), points.max(axis=0)
+        self._root_lo, self._root_hi = (
+            values[:, :ANGLES].min(axis=0),
+            values[:, :ANGLES].max(axis=0),
+        )
+        self._n_angles = len(angle_channels)
+        self._points = points
+        self._keys_values = values
+        self._raw_points = raw_points
+        # the polynomial lives in the affine span of the keys (a point, a line or the plane)
+        self._origin = points.mean(axis=0)
+        centred = points - self._origin
+        if len(points) > 1:
+            _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+            rank = int((sv > 1e-9 * max(1.0, sv[0])).sum())
+            self._basis = vt[:rank].T
+        else:
+            self._basis = np.zeros((dim, 0))
+        poly = np.concatenate((np.ones((len(points), 1)), centred @ self._basis), axis=1)
+        n, m = len(points), poly.shape[1]
+        system = np.zeros((n + m, n + m))
+        system[:n, :n] = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2))
+        system[:n, n:] = poly
+        system[n:, :n] = poly.T
+        rhs = np.zeros((n + m, features.shape[1]))
+        rhs[:n] = features
+        try:
+            solution = np.linalg.solve(system, rhs)
+        except np.linalg.LinAlgError:
+            solution = np.linalg.lstsq(system, rhs, rcond=None)[0]
+        self._w = solution[:n]
+        self._c = solution[n:]
+        self._sq = (points**2).sum(axis=1)
+
+    def __call__(self, x: float, y: float, pressure: float = 0.0) -> np.ndarray:
+        p = np.array((x, y, pressure)[: self._points.shape[1]])
+        p = np.minimum(np.maximum(p, self._lo), self._hi)  # no extrapolation past the keys
+        r = np.sqrt(np.maximum(self._sq - 2.0 * (self._points @ p) + p @ p, 0.0))
+        q = (p - self._origin) @ self._basis
+        f = r @ self._w + self._c[0] + q @ self._c[1:]
+        n = self._n_angles
+        out = np.empty(ANGLES + n)
+        out[:ANGLES] = np.minimum(np.maximum(f[:ANGLES], self._root_lo), self._root_hi)
+        cos, sin = f[ANGLES : ANGLES + n], f[ANGLES + n :]
+        angles = np.arctan2(sin, cos)
+        weak = cos * cos + sin * sin < 1e-12  # keys pull in opposite directions: no direction
+        if weak.any():
+            d = ((self._raw_points - p) ** 2).sum(axis=1)
+            angles[weak] = self._keys_values[int(np.argmin(d)), ANGLES:][weak]
+        out[ANGLES:] = self._ref + _wrap(angles - self._ref)
+        return out
+
+
+def _merge_coincident(points: np.ndarray, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Keys at one point become one key with their mean features (a singular system otherwise)."""
+    groups: list[list[int]] = []
+    for i, p in enumerate(points):
+        for g in groups:
+            if np.abs(points[g[0]] - p).max() < _SAME:
+                g.append(i)
+                break
+        else:
+            groups.append([i])
+    if len(groups) == len(points):
+        return points, features
+    return (
+        np.array([points[g[0]] for g in groups]),
+        np.array([features[g].mean(axis=0) for g in groups]),
+    )
+
+
+def blocks(key_set: KeySet) -> Iterable[tuple[int, int]]:
+    return (k.block for k in key_set.keys)

@@ -1,0 +1,202 @@
+"""Layers and their composition at a time t (paper section 1.4; Dontcheva et al.'s layered acting).
+
+A layer holds takes, a mask (the channels it drives: ``root_x``, ``root_y`` and joint names for
+joint angles, the root joint's name being the world orientation), a mode and a weight:
+
+- ``override``: the masked channels move toward the layer's value by the weight
+  (weight 1 replaces them);
+- ``additive``: the layer adds weight x (its value - the rig's rest) to the masked channels.
+
+Layers apply in order over the rig's rest pose. Within a layer the most recently recorded take
+that covers t wins, so a new take overlays what is there; between and after its takes a layer holds
+the last value it reached, and before its first take the first value. A layer's weight can follow
+the pen's pressure (press harder, move more). Angles blend the short way round. Muted layers are
+skipped; if any layer is solo, only solo layers play. Evaluation is a pure function of t.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
+
+import numpy as np
+
+from penpuppet.perform.keys import KeySet, Mapper, compile_key_set
+from penpuppet.perform.takes import DirectTake, PenTake, Take
+from penpuppet.rig import Rig
+from penpuppet.rig.ik import solve_ik
+from penpuppet.rig.pose import ANGLES, Pose
+
+MODES = ("override", "additive")
+WEIGHT_SOURCES = (None, "pressure")
+ROOT_CHANNELS = ("root_x", "root_y")
+
+
+@dataclass(frozen=True)
+class Layer:
+    name: str
+    takes: tuple[Take, ...] = ()
+    mask: frozenset[str] | None = None  # None: every channel
+    mode: str = "override"
+    weight: float = 1.0
+    weight_from: str | None = None
+    mute: bool = False
+    solo: bool = False
+
+    @property
+    def end(self) -> float:
+        return max((t.end for t in self.takes), default=0.0)
+
+    def with_take(self, take: Take) -> Layer:
+        from dataclasses import replace
+
+        return replace(self, takes=(*self.takes, take))
+
+
+def channel_index(rig: Rig, channel: str) -> int:
+    """Position of a channel in a pose vector; raises KeyError for an unknown one."""
+    if channel == "root_x":
+        return 0
+    if channel == "root_y":
+        return 1
+    return ANGLES + rig.index[channel]
+
+
+def channels(rig: Rig) -> tuple[str, ...]:
+    return (*ROOT_CHANNELS, *rig.joint_names)
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return np.remainder(a + np.pi, 2 * np.pi) - np.pi
+
+
+@dataclass(frozen=True)
+class LiveInput:
+    """A sample being performed now, standing in for ``layer``'s takes at the playhead."""
+
+    layer: str
+    x: float
+    y: float
+    pressure: float = 1.0
+    key_set: str | None = None  # a pen sample; None with ``joint`` for a direct drag
+    joint: str | None = None
+
+
+class Composer:
+    """A show's layers compiled for evaluation: ``pose_at(t)``."""
+
+    def __init__(self, rig: Rig, key_sets: Sequence[KeySet], layers: Sequence[Layer]) -> None:
+        self.rig = rig
+        self.layers = tuple(layers)
+        self._mappers: dict[str, Mapper] = {}
+        for ks in key_sets:
+            if ks.keys:
+                self._mappers[ks.name] = compile_key_set(ks)
+        self._rest = rig.rest.values.copy()
+        n = self._rest.size
+        self._compiled = []
+        for layer in self.layers:
+            mask = np.zeros(n, dtype=bool)
+            if layer.mask is None:
+                mask[:] = True
+            else:
+                for ch in layer.mask:
+                    mask[channel_index(rig, ch)] = True
+            is_angle = np.zeros(n, dtype=bool)
+            is_angle[ANGLES:] = True
+            self._compiled.append(
+                (layer, np.nonzero(mask & ~is_angle)[0], np.nonzero(mask & is_angle)[0])
+            )
+        self._soloing = any(layer.solo for layer in self.layers)
+
+    def mapper(self, key_set: str) -> Mapper:
+        return self._mappers[key_set]
+
+    @property
+    def duration(self) -> float:
+        return max((layer.end for layer in self.layers), default=0.0)
+
+    def pose_at(self, t: float, live: LiveInput | None = None) -> Pose:
+        return Pose(self.values_at(t, live))
+
+    def values_at(self, t: float, live: LiveInput | None = None) -> np.ndarray:
+        out = self._rest.copy()
+        for layer, linear, angular in self._compiled:
+            if layer.mute or (self._soloing and not layer.solo):
+                continue
+            if live is not None and live.layer == layer.name:
+                got = self._live_value(live, out)
+            else:
+                got = self._layer_value(layer, t, out)
+            if got is None:
+                continue
+            value, pressure = got
+            w = layer.weight * (pressure if layer.weight_from == "pressure" else 1.0)
+            if layer.mode == "additive":
+                out[linear] += w * (value[linear] - self._rest[linear])
+                out[angular] += w * _wrap(value[angular] - self._rest[angular])
+            else:
+                out[linear] += w * (value[linear] - out[linear])
+                out[angular] += w * _wrap(value[angular] - out[angular])
+        return out
+
+    def _layer_value(self, layer: Layer, t: float, below: np.ndarray):
+        take = active_take(layer.takes, t)
+        if take is None:
+            return None
+        x, y, pressure, _ = take.samples.at(t - take.start)
+        if isinstance(take, PenTake):
+            mapper = self._mappers.get(take.key_set)
+            if mapper is None:
+                return None
+            return mapper(x, y, pressure), pressure
+        return self._direct(take.joint, x, y, below), pressure
+
+    def _live_value(self, live: LiveInput, below: np.ndarray):
+        if live.joint is not None:
+            return self._direct(live.joint, live.x, live.y, below), live.pressure
+        mapper = self._mappers.get(live.key_set or "")
+        if mapper is None:
+            return None
+        return mapper(live.x, live.y, live.pressure), live.pressure
+
+    def _direct(self, joint: str, x: float, y: float, below: np.ndarray) -> np.ndarray:
+        if joint == self.rig.root:
+            value = below.copy()
+            value[0], value[1] = x, y
+            return value
+        result = solve_ik(self.rig, Pose(below), {joint: (x, y)})
+        return result.pose.values.copy()
+
+
+def active_take(takes: Sequence[Take], t: float) -> Take | None:
+    """The take a layer plays at t: the newest covering t, else the one it holds from."""
+    if not takes:
+        return None
+    for take in reversed(takes):
+        if take.start <= t <= take.end:
+            return take
+    before = [k for k in takes if k.end < t]
+    if before:
+        latest_end = max(k.end for k in before)
+        return [k for k in before if k.end == latest_end][-1]
+    first_start = min(k.start for k in takes)
+    return [k for k in takes if k.start == first_start][-1]
+
+
+def layer_masks(rig: Rig, layers: Sequence[Layer]) -> Mapping[str, frozenset[str]]:
+    return {layer.name: layer.mask or frozenset(channels(rig)) for layer in layers}
+
+
+__all__ = [
+    "MODES",
+    "WEIGHT_SOURCES",
+    "Composer",
+    "DirectTake",
+    "Layer",
+    "LiveInput",
+    "PenTake",
+    "active_take",
+    "channel_index",
+    "channels",
+]

@@ -1,0 +1,109 @@
+"""Takes: what a performance records, the pen (or a dragged joint) with timestamps.
+
+A take records only the path (paper section 1.3): samples ``(t, x, y, pressure, buttons)``, ``t``
+in seconds from the take's own start, which lies at ``start`` on the show's timeline. Playback
+looks up the path at time t (linearly between samples) and maps that point to a pose, so faster
+strokes give faster motion and wider strokes wider motion.
+
+- A pen take (``PenTake``) is in panel coordinates and drives a key set.
+- A direct take (``DirectTake``) records a joint dragged on the canvas, in rig coordinates: the
+  root (the whole body travels) or an end effector (solved by IK against the layers below).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass(frozen=True, eq=False)
+class Samples:
+    """Column arrays of one take; ``t`` strictly increasing from 0 or later."""
+
+    t: np.ndarray  # float64 seconds
+    x: np.ndarray  # float32
+    y: np.ndarray  # float32
+    pressure: np.ndarray  # float32 in [0, 1]
+    buttons: np.ndarray  # uint8 bit mask
+
+    @classmethod
+    def from_rows(cls, rows: list[tuple[float, float, float, float, int]] | np.ndarray) -> Samples:
+        a = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
+        return cls.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4])
+
+    @classmethod
+    def of(cls, t, x, y, pressure, buttons) -> Samples:
+        def ro(a: np.ndarray) -> np.ndarray:
+            a.flags.writeable = False
+            return a
+
+        return cls(
+            ro(np.ascontiguousarray(t, dtype=np.float64)),
+            ro(np.ascontiguousarray(x, dtype=np.float32)),
+            ro(np.ascontiguousarray(y, dtype=np.float32)),
+            ro(np.ascontiguousarray(pressure, dtype=np.float32)),
+            ro(np.ascontiguousarray(buttons, dtype=np.uint8)),
+        )
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self) else 0.0
+
+    def at(self, t: float) -> tuple[float, float, float, int]:
+        """The pen at time ``t`` (clamped to the recording): x, y, pressure, buttons."""
+        ts = self.t
+        n = ts.size
+        if t <= ts[0]:
+            i = 0
+            return float(self.x[i]), float(self.y[i]), float(self.pressure[i]), int(self.buttons[i])
+        if t >= ts[n - 1]:
+            i = n - 1
+            return float(self.x[i]), float(self.y[i]), float(self.pressure[i]), int(self.buttons[i])
+        i = int(np.searchsorted(ts, t, side="right"))  # ts[i-1] <= t < ts[i]
+        t0, t1 = ts[i - 1], ts[i]
+        u = (t - t0) / (t1 - t0)
+        x = float(self.x[i - 1]) + u * (float(self.x[i]) - float(self.x[i - 1]))
+        y = float(self.y[i - 1]) + u * (float(self.y[i]) - float(self.y[i - 1]))
+        p = float(self.pressure[i - 1]) + u * (
+            float(self.pressure[i]) - float(self.pressure[i - 1])
+        )
+        return x, y, p, int(self.buttons[i - 1])
+
+    def equals(self, other: Samples) -> bool:
+        return all(
+            np.array_equal(getattr(self, f), getattr(other, f))
+            for f in ("t", "x", "y", "pressure", "buttons")
+        )
+
+    @property
+    def nbytes(self) -> int:
+        return sum(getattr(self, f).nbytes for f in ("t", "x", "y", "pressure", "buttons"))
+
+
+@dataclass(frozen=True, eq=False)
+class PenTake:
+    key_set: str
+    start: float
+    samples: Samples
+
+    @property
+    def end(self) -> float:
+        return self.start + self.samples.duration
+
+
+@dataclass(frozen=True, eq=False)
+class DirectTake:
+    joint: str
+    start: float
+    samples: Samples
+
+    @property
+    def end(self) -> float:
+        return self.start + self.samples.duration
+
+
+Take = PenTake | DirectTake

@@ -1,0 +1,153 @@
+"""The bundled example shows, built with the engine itself.
+
+``walk`` is the paper's section 2.3 example: two keys, one limb take, one root-translation layer.
+``long-jump`` is the paper's evaluation task, a child's standing long jump: four keys (rbf), a
+pen take through them, and the body's flight as a second layer. The files in ``library/`` are
+written by ``write_library()``; a test checks they are what this module builds.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from pathlib import Path
+
+from penpuppet.perform.keys import KeySet
+from penpuppet.perform.layers import Layer
+from penpuppet.perform.takes import DirectTake, PenTake, Samples
+from penpuppet.rig import Pose, joint_positions, load_rig, solve_ik
+from penpuppet.rig.model import Rig
+from penpuppet.show.model import Show
+
+RATE = 100.0  # samples per second of the synthetic performances
+LIMBS = ("elbow_l", "hand_l", "elbow_r", "hand_r", "knee_l", "foot_l", "knee_r", "foot_r")
+
+
+def _pose(rig: Rig, offsets: dict[str, tuple[float, float]]) -> Pose:
+    rest = joint_positions(rig, rig.rest)
+    targets = {n: (rest[n][0] + dx, rest[n][1] + dy) for n, (dx, dy) in offsets.items()}
+    return solve_ik(rig, rig.rest, targets).pose
+
+
+def _ease(u: float) -> float:
+    return 0.5 - 0.5 * math.cos(math.pi * u)
+
+
+def path_samples(waypoints: Sequence[tuple[float, float, float, float]]) -> Samples:
+    """Samples at RATE through ``(t, x, y, pressure)`` waypoints, eased in and out of each."""
+    rows = []
+    end = waypoints[-1][0]
+    for k in range(int(end * RATE) + 1):
+        t = k / RATE
+        i = max(j for j in range(len(waypoints)) if waypoints[j][0] <= t + 1e-12)
+        if i == len(waypoints) - 1:
+            _, x, y, p = waypoints[i]
+        else:
+            (t0, x0, y0, p0), (t1, x1, y1, p1) = waypoints[i], waypoints[i + 1]
+            u = _ease((t - t0) / (t1 - t0))
+            x, y, p = x0 + u * (x1 - x0), y0 + u * (y1 - y0), p0 + u * (p1 - p0)
+        rows.append((t, x, y, p, 1))
+    return Samples.from_rows(rows)
+
+
+def build_walk() -> Show:
+    rig = load_rig("child")
+    stride = KeySet("stride", 4, 3, interpolator="linear-xy")
+    left = _pose(
+        rig, {"foot_l": (22, 7), "foot_r": (-20, 2), "hand_l": (-16, 8), "hand_r": (18, 10)}
+    )
+    right = _pose(
+        rig, {"foot_l": (-20, 2), "foot_r": (22, 7), "hand_l": (18, 10), "hand_r": (-16, 8)}
+    )
+    stride = stride.bind((0, 1), left).bind((3, 1), right)
+    (x0, y), (x1, _) = stride.centre((0, 1)), stride.centre((3, 1))
+    seconds, cycle = 4.0, 1.25  # one left-right swing of the pen per step pair
+    rows = []
+    for k in range(int(seconds * RATE) + 1):
+        t = k / RATE
+        u = 0.5 - 0.5 * math.cos(2 * math.pi * t / cycle)
+        rows.append((t, x0 + u * (x1 - x0), y, 0.8, 1))
+    limbs = Layer("limbs", (PenTake("stride", 0.0, Samples.from_rows(rows)),), frozenset(LIMBS))
+    # the second pass: drag the blue root along, bobbing with each step
+    speed = 70.0  # rig units per second: about a stride per step
+    travel = [
+        (k / RATE, speed * k / RATE, -2.5 * abs(math.sin(2 * math.pi * (k / RATE) / cycle)), 1.0, 1)
+        for k in range(int(seconds * RATE) + 1)
+    ]
+    root = Layer(
+        "travel",
+        (DirectTake("neck", 0.0, Samples.from_rows(travel)),),
+        frozenset({"root_x", "root_y"}),
+    )
+    return Show("walk", rig, (stride,), (limbs, root))
+
+
+def build_long_jump() -> Show:
+    rig = load_rig("child")
+    keys = KeySet("jump", 4, 2, interpolator="rbf")
+    stand = rig.rest
+    crouch = _pose(
+        rig, {"foot_l": (6, 26), "foot_r": (6, 26), "hand_l": (-22, 16), "hand_r": (-22, 16)}
+    )
+    launch = _pose(
+        rig, {"foot_l": (-10, 4), "foot_r": (-12, 2), "hand_l": (28, 84), "hand_r": (30, 84)}
+    )
+    tuck = _pose(
+        rig, {"foot_l": (26, 44), "foot_r": (26, 44), "hand_l": (38, 30), "hand_r": (38, 30)}
+    )
+    for block, pose in (((0, 0), stand), ((1, 0), crouch), ((2, 0), launch), ((3, 0), tuck)):
+        keys = keys.bind(block, pose)
+    c = {
+        name: keys.centre(b)
+        for name, b in (("stand", (0, 0)), ("crouch", (1, 0)), ("launch", (2, 0)), ("tuck", (3, 0)))
+    }
+    timing = [
+        ("stand", 0.0),
+        ("stand", 0.3),
+        ("crouch", 1.0),
+        ("crouch", 1.15),
+        ("launch", 1.35),
+        ("tuck", 1.75),
+        ("crouch", 2.15),
+        ("crouch", 2.35),
+        ("stand", 2.9),
+        ("stand", 3.2),
+    ]
+    pressure = {"stand": 0.3, "crouch": 0.7, "launch": 1.0, "tuck": 0.9}
+    pen = path_samples([(t, *c[name], pressure[name]) for name, t in timing])
+    body = Layer("body", (PenTake("jump", 0.0, pen),), frozenset(LIMBS))
+    # the flight: the neck sinks with the crouch, flies a parabola, sinks on landing, rises
+    rows = []
+    for k in range(int(3.2 * RATE) + 1):
+        t = k / RATE
+        if t < 1.15:
+            x, y = 0.0, -26.0 * _ease(min(1.0, max(0.0, (t - 0.3) / 0.7)))
+        elif t < 1.95:
+            u = (t - 1.15) / 0.8
+            x, y = 120.0 * u, -26.0 + 26.0 * u + 150.0 * u * (1 - u)
+        elif t < 2.35:
+            x, y = 120.0, -26.0 * _ease(min(1.0, (t - 1.95) / 0.2))
+        else:
+            x, y = 120.0, -26.0 + 26.0 * _ease(min(1.0, (t - 2.35) / 0.55))
+        rows.append((t, x, y, 1.0, 1))
+    flight = Layer(
+        "flight",
+        (DirectTake("neck", 0.0, Samples.from_rows(rows)),),
+        frozenset({"root_x", "root_y"}),
+    )
+    return Show("long-jump", rig, (keys,), (body, flight))
+
+
+BUILDERS = {"walk": build_walk, "long-jump": build_long_jump}
+
+
+def write_library(folder: Path | None = None) -> None:
+    from penpuppet.show.files import save_show
+
+    folder = folder or Path(__file__).with_name("library")
+    for name, build in BUILDERS.items():
+        save_show(build(), folder / f"{name}.json")
+
+
+if __name__ == "__main__":
+    write_library()

@@ -1,0 +1,524 @@
+"""Show files (``penpuppet-show``, documented in ``host/docs/formats.md``).
+
+Loading validates everything and reports every problem with its JSON path; saving is canonical
+and atomic. Take samples are stored as base64 little-endian columns: exact, compact, and fast to
+load (an hour at 200 Hz loads in well under a second).
+"""
+
+from __future__ import annotations
+
+import base64
+import binascii
+import os
+from collections.abc import Callable
+from dataclasses import dataclass
+from importlib import resources
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from penpuppet.fileio import FileProblem, read_json, write_atomic
+from penpuppet.perform.keys import AXES, INTERPOLATORS, Key, KeySet
+from penpuppet.perform.layers import MODES, Layer, channel_index
+from penpuppet.perform.takes import DirectTake, PenTake, Samples, Take
+from penpuppet.rig import Rig
+from penpuppet.rig.files import (
+    _check_header,
+    _is_number,
+    _type_name,
+    _unknown_keys,
+    dumps,
+    pose_from_dict,
+    pose_to_dict,
+    rig_from_dict,
+    rig_to_dict,
+)
+from penpuppet.rig.model import Problem, RigError
+from penpuppet.show.model import Show
+
+SHOW_FORMAT = "penpuppet-show"
+VERSION = 1
+MAX_PANEL = 64
+COLUMNS: tuple[tuple[str, str], ...] = (
+    ("t", "<f8"),
+    ("x", "<f4"),
+    ("y", "<f4"),
+    ("pressure", "<f4"),
+    ("buttons", "u1"),
+)
+
+
+class ShowError(RigError):
+    """A show that cannot be loaded; ``problems`` lists every reason with its JSON path."""
+
+
+# -- the library --------------------------------------------------------------------------------
+
+
+def library_names() -> list[str]:
+    folder = resources.files("penpuppet.show") / "library"
+    return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
+
+
+def is_show_file(data: Any) -> bool:
+    return isinstance(data, dict) and data.get("format") == SHOW_FORMAT
+
+
+@dataclass(frozen=True)
+class Opened:
+    """A loaded show, where it came from, and how many samples a journal gave back."""
+
+    show: Show
+    path: Path | None
+    recovered: int = 0
+
+
+def open_show(spec: str | os.PathLike[str]) -> Opened:
+    """A show from a path, or a bundled show by name. A journal left by a recording that was cut
+    off is recovered into the show (and the show saved) first."""
+    path = Path(spec)
+    if path.suffix == ".json" or path.exists() or os.sep in str(spec):
+        from penpuppet.show.journal import recover
+
+        recovered = recover(path)
+        return Opened(load_show_file(path), path, recovered)
+    name = str(spec)
+    if name in library_names():
+        resource = resources.files("penpuppet.show") / "library" / f"{name}.json"
+        import json
+
+        return Opened(
+            show_from_dict(json.loads(resource.read_text("utf-8")), f"bundled show {name!r}"), None
+        )
+    raise ShowError(
+        [
+            Problem(
+                "$",
+                f"no such file, and no bundled show of that name ({', '.join(library_names())})",
+            )
+        ],
+        name,
+    )
+
+
+def load_show(spec: str | os.PathLike[str]) -> Show:
+    return open_show(spec).show
+
+
+def load_show_file(path: str | os.PathLike[str]) -> Show:
+    """A show file as it is on disk (no journal recovery)."""
+    return show_from_dict(_read(Path(path)), str(path))
+
+
+def journal_path(show_path: str | os.PathLike[str]) -> Path:
+    p = Path(show_path)
+    return p.with_name(p.name + ".journal")
+
+
+def _read(path: Path) -> Any:
+    try:
+        return read_json(path)
+    except FileProblem as e:
+        raise ShowError([Problem(e.where or "$", e.message)], str(path)) from None
+
+
+def save_show(show: Show, path: str | os.PathLike[str]) -> None:
+    write_atomic(path, dumps_show(show))
+
+
+def dumps_show(show: Show) -> str:
+    return dumps(show_to_dict(show))
+
+
+# -- encoding -------------------------------------------------------------------------------------
+
+
+def _encode(a: np.ndarray, dtype: str) -> str:
+    return base64.b64encode(np.ascontiguousarray(a, dtype=dtype).tobytes()).decode("ascii")
+
+
+def samples_to_dict(s: Samples) -> dict[str, Any]:
+    out: dict[str, Any] = {"count": len(s)}
+    for name, dtype in COLUMNS:
+        out[name] = _encode(getattr(s, name), dtype)
+    return out
+
+
+def _take_to_dict(take: Take) -> dict[str, Any]:
+    if isinstance(take, PenTake):
+        head: dict[str, Any] = {"kind": "pen", "key_set": take.key_set}
+    else:
+        head = {"kind": "direct", "joint": take.joint}
+    return {**head, "start": take.start, "samples": samples_to_dict(take.samples)}
+
+
+def show_to_dict(show: Show) -> dict[str, Any]:
+    rig = show.rig
+    return {
+        "format": SHOW_FORMAT,
+        "version": VERSION,
+        "name": show.name,
+        "rig": rig_to_dict(rig),
+        "key_sets": [
+            {
+                "name": ks.name,
+                "interpolator": ks.interpolator,
+                "axes": ks.axes,
+                "panel": [ks.cols, ks.rows],
+                "keys": [
+                    {
+                        "block": list(k.block),
+                        "pressure": k.pressure,
+                        "pose": {
+                            key: value
+                            for key, value in pose_to_dict(rig, k.pose).items()
+                            if key in ("root", "angles_deg")
+                        },
+                    }
+                    for k in ks.keys
+                ],
+            }
+            for ks in show.key_sets
+        ],
+        "layers": [
+            {
+                "name": layer.name,
+                "mask": None if layer.mask is None else sorted(layer.mask),
+                "mode": layer.mode,
+                "weight": layer.weight,
+                "weight_from": layer.weight_from,
+                "mute": layer.mute,
+                "solo": layer.solo,
+                "takes": [_take_to_dict(t) for t in layer.takes],
+            }
+            for layer in show.layers
+        ],
+        "puppet": show.puppet,
+    }
+
+
+# -- decoding with located problems --------------------------------------------------------------
+
+
+class _Checker:
+    def __init__(self) -> None:
+        self.problems: list[Problem] = []
+
+    def add(self, where: str, message: str) -> None:
+        self.problems.append(Problem(where, message))
+
+    def obj(self, value: Any, where: str, allowed: set[str]) -> bool:
+        if not isinstance(value, dict):
+            self.add(where, f"expected an object, got {_type_name(value)}")
+            return False
+        self.problems += _unknown_keys(value, allowed, where)
+        return True
+
+    def string(self, value: Any, where: str) -> bool:
+        if isinstance(value, str) and value:
+            return True
+        self.add(where, f"expected a name, got {_type_name(value)}")
+        return False
+
+    def number(self, value: Any, where: str, lo: float, hi: float) -> bool:
+        if _is_number(value) and lo <= value <= hi:
+            return True
+        shown = value if _is_number(value) else _type_name(value)
+        self.add(where, f"expected a number from {lo:g} to {hi:g}, got {shown}")
+        return False
+
+    def boolean(self, value: Any, where: str) -> bool:
+        if isinstance(value, bool):
+            return True
+        self.add(where, f"expected true or false, got {_type_name(value)}")
+        return False
+
+    def list_of(self, value: Any, where: str) -> list[Any]:
+        if isinstance(value, list):
+            return value
+        self.add(where, f"expected a list, got {_type_name(value)}")
+        return []
+
+    def absorb(self, err: RigError, base: str) -> None:
+        for p in err.problems:
+            self.problems.append(Problem(base + p.where.removeprefix("$"), p.message))
+
+
+def _rebased(check: _Checker, base: str, fn: Callable[[], Any]) -> Any:
+    try:
+        return fn()
+    except RigError as e:
+        check.absorb(e, base)
+        return None
+
+
+def decode_samples(check: _Checker, data: Any, where: str) -> Samples | None:
+    if not check.obj(data, where, {"count", *(c for c, _ in COLUMNS)}):
+        return None
+    count = data.get("count")
+    if not (isinstance(count, int) and not isinstance(count, bool) and count >= 1):
+        check.add(
+            f"{where}.count", f"expected a whole number of samples (1 or more), got {count!r}"
+        )
+        return None
+    cols: dict[str, np.ndarray] = {}
+    for name, dtype in COLUMNS:
+        raw = data.get(name)
+        here = f"{where}.{name}"
+        if not isinstance(raw, str):
+            check.add(here, f"expected base64 text, got {_type_name(raw)}")
+            continue
+        try:
+            buf = base64.b64decode(raw, validate=True)
+        except (binascii.Error, ValueError):
+            check.add(here, "not valid base64")
+            continue
+        size = np.dtype(dtype).itemsize
+        if len(buf) != count * size:
+            check.add(here, f"holds {len(buf) // size} values, count says {count}")
+            continue
+        cols[name] = np.frombuffer(buf, dtype=dtype)
+    if len(cols) != len(COLUMNS):
+        return None
+    t = cols["t"]
+    ok = True
+    for name in ("t", "x", "y", "pressure"):
+        bad = np.nonzero(~np.isfinite(cols[name]))[0]
+        if bad.size:
+            check.add(f"{where}.{name}", f"sample {int(bad[0])} is not a finite number")
+            ok = False
+    if not ok:
+        return None
+    if t[0] < 0:
+        check.add(f"{where}.t", "sample 0 has a negative time")
+        ok = False
+    steps = np.nonzero(np.diff(t) <= 0)[0]
+    if steps.size:
+        i = int(steps[0]) + 1
+        check.add(f"{where}.t", f"sample {i} is not later than sample {i - 1}")
+        ok = False
+    p = cols["pressure"]
+    bad = np.nonzero((p < 0) | (p > 1))[0]
+    if bad.size:
+        check.add(f"{where}.pressure", f"sample {int(bad[0])} is outside 0..1")
+        ok = False
+    return Samples.of(t, cols["x"], cols["y"], p, cols["buttons"]) if ok else None
+
+
+def _decode_key_set(check: _Checker, rig: Rig | None, data: Any, where: str) -> KeySet | None:
+    if not check.obj(data, where, {"name", "interpolator", "axes", "panel", "keys"}):
+        return None
+    ok = check.string(data.get("name"), f"{where}.name")
+    interpolator = data.get("interpolator", "linear-xy")
+    if interpolator not in INTERPOLATORS:
+        check.add(
+            f"{where}.interpolator",
+            f"expected one of {', '.join(INTERPOLATORS)}, got {interpolator!r}",
+        )
+        ok = False
+    axes = data.get("axes", "xy")
+    if axes not in AXES:
+        check.add(f"{where}.axes", f"expected one of {', '.join(AXES)}, got {axes!r}")
+        ok = False
+    elif axes == "xyp" and interpolator == "linear-xy":
+        check.add(f"{where}.axes", "the pressure axis needs the rbf interpolator")
+        ok = False
+    panel = data.get("panel")
+    if not (
+        isinstance(panel, list)
+        and len(panel) == 2
+        and all(
+            isinstance(v, int) and not isinstance(v, bool) and 1 <= v <= MAX_PANEL for v in panel
+        )
+    ):
+        check.add(f"{where}.panel", f"expected [columns, rows], each 1 to {MAX_PANEL}")
+        return None
+    cols, rows = panel
+    keys: list[Key] = []
+    first: dict[tuple[tuple[int, int], float], int] = {}
+    for i, k in enumerate(check.list_of(data.get("keys", []), f"{where}.keys")):
+        here = f"{where}.keys[{i}]"
+        if not check.obj(k, here, {"block", "pressure", "pose"}):
+            ok = False
+            continue
+        block = k.get("block")
+        if not (
+            isinstance(block, list)
+            and len(block) == 2
+            and all(isinstance(v, int) and not isinstance(v, bool) for v in block)
+        ):
+            check.add(f"{here}.block", "expected [column, row]")
+            ok = False
+            continue
+        if not (0 <= block[0] < cols and 0 <= block[1] < rows):
+            check.add(f"{here}.block", f"{block} is outside the {cols}x{rows} panel")
+            ok = False
+            continue
+        pressure = k.get("pressure", 0.0)
+        if not check.number(pressure, f"{here}.pressure", 0.0, 1.0):
+            ok = False
+            continue
+        ident = ((block[0], block[1]), float(pressure))
+        if ident in first:
+            check.add(
+                here,
+                f"duplicate key: block {block} is bound twice "
+                f"(first at {where}.keys[{first[ident]}])",
+            )
+            ok = False
+            continue
+        first[ident] = i
+        if rig is None:
+            continue
+        pose_data = k.get("pose")
+        if isinstance(pose_data, dict):
+            pose_data = {"format": "penpuppet-pose", "version": 1, **pose_data}
+        pose = _rebased(check, f"{here}.pose", lambda d=pose_data: pose_from_dict(rig, d))
+        if pose is None:
+            ok = False
+            continue
+        keys.append(Key((block[0], block[1]), pose, float(pressure)))
+    if not ok or rig is None:
+        return None
+    return KeySet(data["name"], cols, rows, tuple(keys), interpolator, axes)
+
+
+def _decode_layer(
+    check: _Checker, rig: Rig | None, key_sets: set[str], data: Any, where: str
+) -> Layer | None:
+    allowed = {"name", "mask", "mode", "weight", "weight_from", "mute", "solo", "takes"}
+    if not check.obj(data, where, allowed):
+        return None
+    ok = check.string(data.get("name"), f"{where}.name")
+    mask = data.get("mask")
+    if mask is not None:
+        names = check.list_of(mask, f"{where}.mask")
+        if rig is not None:
+            for i, ch in enumerate(names):
+                try:
+                    channel_index(rig, ch)
+                except (KeyError, TypeError):
+                    check.add(
+                        f"{where}.mask[{i}]",
+                        f"{ch!r} is not a channel of rig {rig.name!r} "
+                        "(root_x, root_y or a joint name)",
+                    )
+                    ok = False
+        mask = frozenset(names) if isinstance(mask, list) else None
+    mode = data.get("mode", "override")
+    if mode not in MODES:
+        check.add(f"{where}.mode", f"expected one of {', '.join(MODES)}, got {mode!r}")
+        ok = False
+    weight = data.get("weight", 1.0)
+    ok &= check.number(weight, f"{where}.weight", 0.0, 1.0)
+    weight_from = data.get("weight_from")
+    if weight_from not in (None, "pressure"):
+        check.add(f"{where}.weight_from", f"expected null or 'pressure', got {weight_from!r}")
+        ok = False
+    mute, solo = data.get("mute", False), data.get("solo", False)
+    ok &= check.boolean(mute, f"{where}.mute") & check.boolean(solo, f"{where}.solo")
+    takes: list[Take] = []
+    for i, t in enumerate(check.list_of(data.get("takes", []), f"{where}.takes")):
+        here = f"{where}.takes[{i}]"
+        if not check.obj(t, here, {"kind", "key_set", "joint", "start", "samples"}):
+            ok = False
+            continue
+        kind = t.get("kind")
+        start = t.get("start", 0.0)
+        good = check.number(start, f"{here}.start", 0.0, 1e7)
+        if kind == "pen":
+            if t.get("key_set") not in key_sets:
+                check.add(f"{here}.key_set", f"no key set named {t.get('key_set')!r} in this show")
+                good = False
+        elif kind == "direct":
+            if rig is not None and t.get("joint") not in rig.index:
+                check.add(f"{here}.joint", f"{t.get('joint')!r} is not a joint of rig {rig.name!r}")
+                good = False
+        else:
+            check.add(f"{here}.kind", f"expected 'pen' or 'direct', got {kind!r}")
+            good = False
+        samples = decode_samples(check, t.get("samples"), f"{here}.samples")
+        if good and samples is not None:
+            start = float(start)
+            take: Take = (
+                PenTake(t["key_set"], start, samples)
+                if kind == "pen"
+                else DirectTake(t["joint"], start, samples)
+            )
+            takes.append(take)
+        else:
+            ok = False
+    if not ok:
+        return None
+    return Layer(data["name"], tuple(takes), mask, mode, float(weight), weight_from, mute, solo)
+
+
+def show_from_dict(data: Any, source: str | None = None) -> Show:
+    """Build a show from parsed JSON; raises ShowError listing every problem found."""
+    problems: list[Problem] = []
+    if not _check_header(data, SHOW_FORMAT, problems):
+        raise ShowError(problems, source)
+    check = _Checker()
+    check.problems = problems
+    check.problems += _unknown_keys(
+        data, {"format", "version", "name", "rig", "key_sets", "layers", "puppet"}, "$"
+    )
+    check.string(data.get("name"), "$.name")
+    rig_data = data.get("rig")
+    if isinstance(rig_data, dict):
+        rig_data = {"format": "penpuppet-rig", "version": 1, **rig_data}
+    rig = _rebased(check, "$.rig", lambda: rig_from_dict(rig_data))
+    key_sets: list[KeySet] = []
+    names: dict[str, int] = {}
+    raw_sets = check.list_of(data.get("key_sets", []), "$.key_sets")
+    for i, ks in enumerate(raw_sets):
+        name = ks.get("name") if isinstance(ks, dict) else None
+        if isinstance(name, str):
+            if name in names:
+                check.add(
+                    f"$.key_sets[{i}].name",
+                    f"duplicate key set name {name!r} (first at $.key_sets[{names[name]}])",
+                )
+            else:
+                names[name] = i
+        decoded = _decode_key_set(check, rig, ks, f"$.key_sets[{i}]")
+        if decoded is not None:
+            key_sets.append(decoded)
+    layers: list[Layer] = []
+    layer_names: dict[str, int] = {}
+    for i, layer in enumerate(check.list_of(data.get("layers", []), "$.layers")):
+        name = layer.get("name") if isinstance(layer, dict) else None
+        if isinstance(name, str):
+            if name in layer_names:
+                check.add(
+                    f"$.layers[{i}].name",
+                    f"duplicate layer name {name!r} (first at $.layers[{layer_names[name]}])",
+                )
+            else:
+                layer_names[name] = i
+        decoded = _decode_layer(check, rig, set(names), layer, f"$.layers[{i}]")
+        if decoded is not None:
+            layers.append(decoded)
+    puppet = data.get("puppet")
+    if puppet is not None and not isinstance(puppet, dict):
+        check.add("$.puppet", f"expected an object or null, got {_type_name(puppet)}")
+    if check.problems:
+        raise ShowError(check.problems, source)
+    assert rig is not None
+    return Show(data["name"], rig, tuple(key_sets), tuple(layers), puppet)
+
+
+def load_any(path: str | os.PathLike[str]) -> Show | Rig:
+    """A show or a rig file, by its ``format`` (for ``penpuppet check``)."""
+    p = Path(path)
+    from penpuppet.rig import load_rig
+
+    if p.exists():
+        data = _read(p)
+        if is_show_file(data):
+            return load_show(p)
+        return rig_from_dict(data, str(p))
+    if str(path) in library_names():
+        return load_show(path)
+    return load_rig(path)

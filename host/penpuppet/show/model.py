@@ -1,0 +1,61 @@
+"""The show: everything a performance needs, as plain immutable data."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, replace
+from functools import cached_property
+from typing import Any
+
+from penpuppet.perform.keys import KeySet
+from penpuppet.perform.layers import Composer, Layer
+from penpuppet.perform.takes import Take
+from penpuppet.rig import Rig
+
+
+@dataclass(frozen=True)
+class Show:
+    name: str
+    rig: Rig
+    key_sets: tuple[KeySet, ...] = ()
+    layers: tuple[Layer, ...] = ()
+    puppet: dict[str, Any] | None = None  # output settings; the puppet outputs define them
+
+    @cached_property
+    def composer(self) -> Composer:
+        return Composer(self.rig, self.key_sets, self.layers)
+
+    @property
+    def duration(self) -> float:
+        return max((layer.end for layer in self.layers), default=0.0)
+
+    def key_set(self, name: str) -> KeySet:
+        for ks in self.key_sets:
+            if ks.name == name:
+                return ks
+        raise KeyError(f"no key set {name!r} in show {self.name!r}")
+
+    def layer(self, name: str) -> Layer:
+        for layer in self.layers:
+            if layer.name == name:
+                return layer
+        raise KeyError(f"no layer {name!r} in show {self.name!r}")
+
+    def with_layer(self, layer: Layer) -> Show:
+        """This show with ``layer`` replacing the one of its name, or added after the others."""
+        names = [x.name for x in self.layers]
+        if layer.name in names:
+            layers = tuple(layer if x.name == layer.name else x for x in self.layers)
+        else:
+            layers = (*self.layers, layer)
+        return replace(self, layers=layers)
+
+    def with_take(self, layer_name: str, take: Take) -> Show:
+        return self.with_layer(self.layer(layer_name).with_take(take))
+
+    def with_key_set(self, key_set: KeySet) -> Show:
+        names = [k.name for k in self.key_sets]
+        if key_set.name in names:
+            sets = tuple(key_set if k.name == key_set.name else k for k in self.key_sets)
+        else:
+            sets = (*self.key_sets, key_set)
+        return replace(self, key_sets=sets)

@@ -1,0 +1,181 @@
+"""The real-time loops: ``play`` a show to an output, and perform ``live`` from a pen source.
+
+Both send the composed pose to the output at a steady rate and keep a one-line status on
+stderr (rewritten in place on a terminal, once a second otherwise). Ctrl-C stops cleanly: the
+output goes to its safe state and a take being recorded is saved.
+"""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+
+from penpuppet.pen.trace import PenSample
+from penpuppet.perform.layers import Layer, LiveInput
+from penpuppet.perform.timeline import Transport
+from penpuppet.puppet.sim import SimOutput
+from penpuppet.show.model import Show
+
+Clock = Callable[[], float]
+Sleep = Callable[[float], None]
+
+
+class StatusLine:
+    def __init__(self, stream=None, clock: Clock = time.monotonic) -> None:
+        self.stream = stream or sys.stderr
+        self.live = self.stream.isatty()
+        self._clock = clock
+        self._last = -1e9
+
+    def update(self, text: str, force: bool = False) -> None:
+        now = self._clock()
+        if self.live:
+            if force or now - self._last >= 0.05:
+                self.stream.write("\r" + text[:160].ljust(100))
+                self.stream.flush()
+                self._last = now
+        elif force or now - self._last >= 1.0:
+            self.stream.write(text + "\n")
+            self.stream.flush()
+            self._last = now
+
+    def done(self, text: str) -> None:
+        if self.live:
+            self.stream.write("\r" + text.ljust(100) + "\n")
+        else:
+            self.stream.write(text + "\n")
+        self.stream.flush()
+
+
+@dataclass(frozen=True)
+class PlayResult:
+    frames: int
+    end_time: float
+    interrupted: bool
+
+
+def play(
+    show: Show,
+    output: SimOutput,
+    *,
+    t_from: float = 0.0,
+    t_to: float | None = None,
+    loop: bool = False,
+    speed: float = 1.0,
+    rate: float = 50.0,
+    status: StatusLine | None = None,
+    clock: Clock = time.monotonic,
+    sleep: Sleep = time.sleep,
+    max_seconds: float | None = None,
+) -> PlayResult:
+    end = show.duration if t_to is None else min(t_to, show.duration)
+    if t_from >= end and not (t_from == end == 0.0):
+        raise ValueError(f"--from {t_from:g} is not before the end ({end:g} s)")
+    transport = Transport(end, speed, (t_from, end) if loop and end > t_from else None)
+    start = clock()
+    transport.seek(t_from, start)
+    transport.play(start)
+    composer = show.composer
+    frames, t, interrupted = 0, t_from, False
+    period = 1.0 / rate
+    next_frame = start
+    try:
+        while True:
+            now = clock()
+            t = transport.position(now)
+            output.send(composer.pose_at(t), now)
+            frames += 1
+            if status:
+                status.update(f"{show.name} {t:7.2f}/{end:.2f} s  x{speed:g}  {output.status()}")
+            if transport.finished(now) or (max_seconds is not None and now - start >= max_seconds):
+                break
+            next_frame += period
+            delay = next_frame - clock()
+            if delay > 0:
+                sleep(delay)
+            else:
+                next_frame = clock()  # late: do not try to catch up in a burst
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        output.stop()
+    if status:
+        status.done(
+            f"{show.name}: {'stopped' if interrupted else 'played'} to {t:.2f} s, "
+            f"{frames} frames; {output.status()}"
+        )
+    return PlayResult(frames, t, interrupted)
+
+
+@dataclass(frozen=True)
+class LiveResult:
+    samples: int
+    recorded: int
+    interrupted: bool
+
+
+def live(
+    show: Show,
+    samples: Sequence[PenSample],
+    output: SimOutput,
+    *,
+    layer: Layer,
+    key_set: str,
+    start: float,
+    record_to: Path | None = None,
+    realtime: bool = True,
+    status: StatusLine | None = None,
+    clock: Clock = time.monotonic,
+    sleep: Sleep = time.sleep,
+) -> LiveResult:
+    """Perform ``samples`` into ``layer`` through ``key_set``, the other layers playing along.
+
+    The take starts at ``start`` on the timeline; with ``record_to`` it is recorded (journaled as
+    it goes) and saved there with the show.
+    """
+    from penpuppet.show.recording import Recorder
+
+    recorder = (
+        Recorder(show, record_to, layer, start=start, key_set=key_set, clock=clock)
+        if record_to is not None
+        else None
+    )
+    stage_show = recorder.show if recorder is not None else show.with_layer(layer)
+    composer = stage_show.composer
+    t0 = samples[0].t
+    wall0 = clock()
+    done, interrupted = 0, False
+    try:
+        for s in samples:
+            rel = s.t - t0
+            if realtime:
+                delay = wall0 + rel - clock()
+                if delay > 0:
+                    sleep(delay)
+            pose = composer.pose_at(
+                start + rel, LiveInput(layer.name, s.x, s.y, s.pressure, key_set=key_set)
+            )
+            output.send(pose)
+            if recorder is not None:
+                recorder.add(rel, s.x, s.y, s.pressure, s.buttons)
+            done += 1
+            if status:
+                rec = f" recording {len(recorder)}" if recorder is not None else ""
+                status.update(
+                    f"live {start + rel:7.2f} s  pen ({s.x:.3f},{s.y:.3f}) "
+                    f"p={s.pressure:.2f}{rec}  {output.status()}"
+                )
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        output.stop()
+        recorded = len(recorder) if recorder is not None else 0
+        if recorder is not None:
+            recorder.finish()
+    if status:
+        what = f", recorded {recorded} samples to {record_to}" if recorder is not None else ""
+        status.done(f"live: {done} samples{what}; {output.status()}")
+    return LiveResult(done, recorded, interrupted)

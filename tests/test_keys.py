@@ -1,0 +1,191 @@
+"""Spatial key sets: the paper's linear-xy interpolation and Igarashi's RBF."""
+
+from __future__ import annotations
+
+import itertools
+import math
+
+import numpy as np
+import pytest
+from hypothesis import given
+from hypothesis import strategies as st
+
+from penpuppet.perform.keys import KeySet, compile_key_set
+from penpuppet.rig import Pose, load_rig
+
+RIG = load_rig("child")
+N = len(RIG.joints)
+
+
+def pose(x: float = 0.0, y: float = 0.0, deg: float = 0.0, joint: str = "elbow_l") -> Pose:
+    angles = list(RIG.rest.angles)
+    angles[RIG.index[joint]] = math.radians(deg)
+    return Pose.from_parts(x, y, angles)
+
+
+def angle(values: np.ndarray, joint: str = "elbow_l") -> float:
+    return math.degrees(values[2 + RIG.index[joint]])
+
+
+@pytest.mark.parametrize("kind", ["linear-xy", "rbf"])
+def test_keys_are_reproduced_at_their_blocks(kind: str) -> None:
+    ks = KeySet("k", 4, 3, interpolator=kind)
+    for i, block in enumerate([(0, 0), (3, 0), (0, 2), (3, 2), (1, 1)]):
+        ks = ks.bind(block, pose(10.0 * i, -3.0 * i, 20.0 * i))
+    m = compile_key_set(ks)
+    for key in ks.keys:
+        assert m(*ks.centre(key.block)) == pytest.approx(key.pose.values, abs=1e-9)
+
+
+def test_linear_xy_two_keys_in_a_row_is_formula_3() -> None:
+    ks = KeySet("k", 4, 1).bind((0, 0), pose(0, 0, 0)).bind((3, 0), pose(30, 6, 60))
+    m = compile_key_set(ks)
+    (x1, y), (x2, _) = ks.centre((0, 0)), ks.centre((3, 0))
+    for u in (0.0, 0.25, 0.5, 0.9, 1.0):
+        v = m(x1 + u * (x2 - x1), y)
+        assert angle(v) == pytest.approx(60 * u)
+        assert (v[0], v[1]) == pytest.approx((30 * u, 6 * u))
+    # off the line or past its ends: clamped, not extrapolated
+    assert angle(m(0.0, 0.9)) == pytest.approx(0.0)
+    assert angle(m(1.0, 0.1)) == pytest.approx(60.0)
+
+
+def test_linear_xy_uses_the_nearest_line_as_in_figure_5() -> None:
+    # four keys at the corners: s1 top left, s2 top right, s3 bottom right, s4 bottom left
+    ks = KeySet("k", 3, 3)
+    for block, deg in (((0, 0), 0.0), ((2, 0), 40.0), ((2, 2), 80.0), ((0, 2), 120.0)):
+        ks = ks.bind(block, pose(deg=deg))
+    m = compile_key_set(ks)
+    (xl, yt), (xr, yb) = ks.centre((0, 0)), ks.centre((2, 2))
+    # near the left vertical line, a third of the way down: formula (4) between s1 and s4
+    assert angle(m(xl + 0.02, yt + (yb - yt) / 3)) == pytest.approx(40.0)
+    # near the top line, a quarter of the way across: formula (3) between s1 and s2
+    assert angle(m(xl + (xr - xl) / 4, yt + 0.01)) == pytest.approx(10.0)
+    # near the right line, halfway down: between s2 and s3
+    assert angle(m(xr - 0.03, (yt + yb) / 2)) == pytest.approx(60.0)
+
+
+@pytest.mark.parametrize("kind", ["linear-xy", "rbf"])
+def test_angles_blend_the_short_way_round(kind: str) -> None:
+    ks = (
+        KeySet("k", 2, 1, interpolator=kind)
+        .bind((0, 0), pose(deg=170))
+        .bind((1, 0), pose(deg=-170))
+    )
+    m = compile_key_set(ks)
+    mid = angle(m(0.5, 0.5))
+    assert abs(abs(mid) - 180.0) < 1e-6  # through 180, not through 0
+    # and a sweep across never jumps
+    sweep = [angle(m(x, 0.5)) for x in np.linspace(0.2, 0.8, 61)]
+    assert max(abs(b - a) for a, b in itertools.pairwise(sweep)) < 2.0
+
+
+def test_rbf_degenerate_key_sets_are_stable() -> None:
+    one = compile_key_set(KeySet("k", 3, 3, interpolator="rbf").bind((1, 1), pose(5, 5, 30)))
+    assert one(0.0, 0.0) == pytest.approx(pose(5, 5, 30).values)
+    two = (
+        KeySet("k", 3, 3, interpolator="rbf")
+        .bind((0, 0), pose(0, 0, 0))
+        .bind((2, 2), pose(10, 0, 90))
+    )
+    m = compile_key_set(two)
+    assert angle(m(0.5, 0.5)) == pytest.approx(45.0, abs=1e-6)  # halfway along the diagonal
+    assert np.isfinite(m(0.0, 1.0)).all()
+    line = KeySet("k", 4, 1, interpolator="rbf")
+    for c, deg in ((0, 0.0), (1, 10.0), (3, 90.0)):
+        line = line.bind((c, 0), pose(deg=deg))
+    m = compile_key_set(line)
+    assert np.isfinite(m(0.3, 0.9)).all()
+    # coincident keys (one block, two pressures, on an xy key set) merge instead of a singular solve
+    same = (
+        KeySet("k", 2, 1, interpolator="rbf")
+        .bind((0, 0), pose(deg=0))
+        .bind((0, 0), pose(deg=40), 1.0)
+    )
+    same = same.bind((1, 0), pose(deg=80))
+    m = compile_key_set(same)
+    assert angle(m(*same.centre((0, 0)))) == pytest.approx(20.0, abs=1e-6)
+
+
+def test_rbf_is_clamped_outside_the_keys() -> None:
+    ks = KeySet("k", 4, 4, interpolator="rbf")
+    for block, x in (((1, 1), 0.0), ((2, 1), 10.0), ((1, 2), 20.0), ((2, 2), 40.0)):
+        ks = ks.bind(block, pose(x, 0, x))
+    m = compile_key_set(ks)
+    far = m(50.0, -50.0)
+    corner = m(*ks.centre((2, 1)))
+    assert far == pytest.approx(corner)
+    for x in np.linspace(0, 1, 11):
+        for y in np.linspace(0, 1, 11):
+            assert 0.0 <= m(x, y)[0] <= 40.0
+
+
+def test_rbf_matches_scipy_inside_the_keys_span() -> None:
+    scipy_interpolate = pytest.importorskip("scipy.interpolate")
+    rng = np.random.default_rng(3)
+    ks = KeySet("k", 8, 8, interpolator="rbf")
+    blocks = {(int(c), int(r)) for c, r in rng.integers(0, 8, size=(12, 2))}
+    for block in sorted(blocks):
+        ks = ks.bind(block, pose(float(rng.uniform(-50, 50)), 0.0, 0.0))
+    m = compile_key_set(ks)
+    points = np.array([ks.centre(k.block) for k in ks.keys])
+    peer = scipy_interpolate.RBFInterpolator(
+        points, np.array([k.pose.x for k in ks.keys]), kernel="linear", degree=1
+    )
+    lo, hi = min(k.pose.x for k in ks.keys), max(k.pose.x for k in ks.keys)
+    box_lo, box_hi = points.min(axis=0), points.max(axis=0)
+    for p in rng.uniform(box_lo, box_hi, size=(200, 2)):
+        assert m(*p)[0] == pytest.approx(float(np.clip(peer(p[None])[0], lo, hi)), abs=1e-9)
+
+
+def test_pressure_axis() -> None:
+    ks = KeySet("k", 2, 1, interpolator="rbf", axes="xyp")
+    ks = ks.bind((0, 0), pose(deg=0)).bind((0, 0), pose(deg=60), 1.0).bind((1, 0), pose(deg=0))
+    m = compile_key_set(ks)
+    x, y = ks.centre((0, 0))
+    assert angle(m(x, y, 0.0)) == pytest.approx(0.0, abs=1e-9)
+    assert angle(m(x, y, 1.0)) == pytest.approx(60.0, abs=1e-9)
+    assert 0.0 < angle(m(x, y, 0.5)) < 60.0
+    with pytest.raises(ValueError, match="needs the rbf"):
+        compile_key_set(KeySet("k", 2, 1, axes="xyp").bind((0, 0), pose()))
+
+
+def test_binding_rebinding_and_clearing() -> None:
+    ks = KeySet("k", 3, 2).bind((0, 0), pose(deg=10)).bind((0, 0), pose(deg=20))
+    assert len(ks.keys) == 1 and ks.key_at((0, 0)).pose == pose(deg=20)
+    assert ks.clear((0, 0)).keys == ()
+    with pytest.raises(ValueError, match="outside the 3x2 panel"):
+        ks.bind((3, 0), pose())
+    with pytest.raises(ValueError, match="no keys"):
+        compile_key_set(KeySet("k", 3, 2))
+    assert ks.block_at(0.99, 0.01) == (2, 0) and ks.block_at(-1, 5) == (0, 1)
+
+
+@given(
+    st.lists(
+        st.tuples(st.integers(0, 5), st.integers(0, 5), st.floats(-180, 180), st.floats(-9, 9)),
+        min_size=1,
+        max_size=12,
+    ),
+    st.sampled_from(["linear-xy", "rbf"]),
+    st.floats(-0.5, 1.5),
+    st.floats(-0.5, 1.5),
+)
+def test_any_key_set_maps_every_point_to_a_finite_bounded_pose(keys, kind, x, y) -> None:
+    ks = KeySet("k", 6, 6, interpolator=kind)
+    for c, r, deg, rx in keys:
+        ks = ks.bind((c, r), pose(rx, 0.0, deg))
+    v = compile_key_set(ks)(x, y)
+    assert np.isfinite(v).all()
+    xs = [k.pose.x for k in ks.keys]
+    assert min(xs) - 1e-9 <= v[0] <= max(xs) + 1e-9
+    j = 2 + RIG.index["elbow_l"]
+    keyed = [k.pose.values[j] for k in ks.keys]
+    if kind == "rbf":  # within half a turn of the first key: no full-turn jumps
+        assert abs(v[j] - keyed[0]) <= math.pi + 1e-9
+    else:  # on the short arc between two keys
+
+        def arc(a: float, b: float) -> float:
+            return abs(math.remainder(b - a, math.tau))
+
+        assert any(arc(a, v[j]) + arc(v[j], b) <= arc(a, b) + 1e-7 for a in keyed for b in keyed)
