@@ -197,3 +197,19 @@ def test_bench_prints_one_json_object_of_figures() -> None:
     assert figures["ik_chain6_converged"] == 1.0
     assert all(key.startswith("ik") for key in figures)
     assert json.loads(run_cli("bench", "--only", "nothing-matches").stdout) == {}
+
+
+def test_bench_covers_keys_pipeline_and_shows() -> None:
+    result = run_cli("bench", "--only", "rbf", "--only", "pipeline", "--only", "show", "--quick")
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout)
+    for key in (
+        "rbf_fit_100keys_ms",
+        "rbf_eval_1000keys_us",
+        "pipeline_us",
+        "pipeline_p99_us",
+        "show_load_1min_ms",
+        "show_1min_mb",
+        "rbf_fit_speedup_vs_scipy",
+    ):
+        assert isinstance(figures[key], float) and figures[key] > 0, key

@@ -170,8 +170,163 @@ def bench_cli(quick: bool = False) -> Figures:
     return {"cli_start_ms": round(statistics.median(times) / 1e6, 1)}
 
 
+def _random_key_set(count: int, seed: int, interpolator: str = "rbf"):
+    """``count`` keys of random child poses on a large panel, as a heavy user might bind."""
+    from penpuppet.perform.keys import KeySet
+    from penpuppet.rig import Pose
+
+    rig = load_rig("child")
+    rng = np.random.default_rng(seed)
+    side = math.ceil(math.sqrt(count))
+    blocks = rng.permutation(side * side)[:count]
+    ks = KeySet("bench", side, side, interpolator=interpolator)
+    keys = []
+    from penpuppet.perform.keys import Key
+
+    for b in blocks:
+        values = rig.rest.values + rng.normal(0.0, 0.4, rig.rest.values.size)
+        keys.append(Key((int(b % side), int(b // side)), Pose(values)))
+    return rig, ks.__class__(ks.name, side, side, tuple(keys), interpolator)
+
+
+def bench_keys(quick: bool = False) -> Figures:
+    from penpuppet.perform.keys import compile_key_set
+
+    figures: Figures = {}
+    _, ks100 = _random_key_set(100, seed=1)
+    fits = []
+    for _ in range(5 if quick else 30):
+        t0 = time.perf_counter_ns()
+        compile_key_set(ks100)
+        fits.append(time.perf_counter_ns() - t0)
+    figures["rbf_fit_100keys_ms"] = round(statistics.median(fits) / 1e6, 3)
+    _, ks1000 = _random_key_set(1000, seed=2)
+    mapper = compile_key_set(ks1000)
+    rng = np.random.default_rng(7)
+    pts = rng.uniform(0.05, 0.95, size=(200 if quick else 2000, 2))
+    evals = []
+    for x, y in pts:
+        t0 = time.perf_counter_ns()
+        mapper(float(x), float(y))
+        evals.append(time.perf_counter_ns() - t0)
+    figures["rbf_eval_1000keys_us"] = round(_median_us(evals), 2)
+    try:
+        from scipy.interpolate import RBFInterpolator
+    except ImportError:
+        figures["scipy_rbf_fit_100keys_ms"] = figures["scipy_rbf_eval_1000keys_us"] = None
+        return figures
+
+    # the peer fits the same features (root, then cos and sin of every angle)
+    def features(ks):
+        v = np.array([k.pose.values for k in ks.keys])
+        return np.array([ks.centre(k.block) for k in ks.keys]), np.concatenate(
+            (v[:, :2], np.cos(v[:, 2:]), np.sin(v[:, 2:])), axis=1
+        )
+
+    p100, f100 = features(ks100)
+    fits = []
+    for _ in range(5 if quick else 30):
+        t0 = time.perf_counter_ns()
+        RBFInterpolator(p100, f100, kernel="linear", degree=1)
+        fits.append(time.perf_counter_ns() - t0)
+    figures["scipy_rbf_fit_100keys_ms"] = round(statistics.median(fits) / 1e6, 3)
+    p1000, f1000 = features(ks1000)
+    peer = RBFInterpolator(p1000, f1000, kernel="linear", degree=1)
+    evals = []
+    for x, y in pts[: len(pts) // 4]:
+        q = np.array([[x, y]])
+        t0 = time.perf_counter_ns()
+        peer(q)
+        evals.append(time.perf_counter_ns() - t0)
+    figures["scipy_rbf_eval_1000keys_us"] = round(_median_us(evals), 2)
+    # peer time over ours: above 1, penpuppet is the faster
+    figures["rbf_fit_speedup_vs_scipy"] = round(
+        figures["scipy_rbf_fit_100keys_ms"] / figures["rbf_fit_100keys_ms"], 2
+    )
+    figures["rbf_eval_speedup_vs_scipy"] = round(
+        figures["scipy_rbf_eval_1000keys_us"] / figures["rbf_eval_1000keys_us"], 2
+    )
+    return figures
+
+
+def bench_pipeline(quick: bool = False) -> Figures:
+    """One pen sample -> key-set interpolation -> 3-layer composition -> pose, on ``child``."""
+    from penpuppet.perform.layers import Composer, Layer, LiveInput
+    from penpuppet.perform.takes import DirectTake, PenTake, Samples
+    from penpuppet.show.files import load_show
+
+    show = load_show("long-jump")
+    walk = load_show("walk")
+    stride = walk.key_set("stride")
+    swing = walk.layer("limbs").takes[0]
+    n = 800
+    t = np.arange(n) / 200
+    travel = Samples.of(t, 40 * t, 3 * np.sin(t), np.ones(n), np.ones(n))
+    layers = [
+        Layer("body", show.layer("body").takes, show.layer("body").mask),
+        Layer(
+            "arms",
+            (PenTake("stride", 0.0, swing.samples),),
+            frozenset({"hand_l", "elbow_l"}),
+            "additive",
+            0.5,
+        ),
+        Layer("travel", (DirectTake("neck", 0.0, travel),), frozenset({"root_x", "root_y"})),
+    ]
+    composer = Composer(show.rig, (*show.key_sets, stride), layers)
+    times = []
+    count = 500 if quick else 5000
+    for k in range(count):
+        x = 0.5 + 0.45 * math.sin(k / 37)
+        y = 0.25 + 0.2 * math.sin(k / 23)
+        tt = (k % 600) / 200
+        t0 = time.perf_counter_ns()
+        composer.pose_at(tt, LiveInput("body", x, y, 0.8, key_set="jump"))
+        times.append(time.perf_counter_ns() - t0)
+    return {"pipeline_us": round(_median_us(times), 2), "pipeline_p99_us": round(_p99_us(times), 2)}
+
+
+def bench_show(quick: bool = False) -> Figures:
+    """Loading a show holding an hour-long 200 Hz take, and that show's memory."""
+    import os
+    import tempfile
+    import tracemalloc
+
+    from penpuppet.perform.takes import PenTake, Samples
+    from penpuppet.show.files import load_show, save_show
+
+    show = load_show("walk")
+    n = (60 if quick else 3600) * 200
+    t = np.arange(n) / 200
+    samples = Samples.of(
+        t, 0.5 + 0.4 * np.sin(t), 0.5 + 0.1 * np.cos(t), np.full(n, 0.7), np.ones(n)
+    )
+    long = show.with_take("limbs", PenTake("stride", 4.0, samples))
+    with tempfile.TemporaryDirectory() as folder:
+        path = os.path.join(folder, "hour.json")
+        save_show(long, path)
+        times = []
+        for _ in range(3):
+            t0 = time.perf_counter_ns()
+            load_show(path)
+            times.append(time.perf_counter_ns() - t0)
+        tracemalloc.start()
+        loaded = load_show(path)
+        current, _ = tracemalloc.get_traced_memory()
+        tracemalloc.stop()
+        del loaded
+    key = "show_load_1min_ms" if quick else "show_load_1h_ms"
+    return {
+        key: round(statistics.median(times) / 1e6, 1),
+        ("show_1min_mb" if quick else "show_1h_mb"): round(current / 2**20, 1),
+    }
+
+
 GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "ik": (("ik", "ikpy"), bench_ik),
+    "keys": (("rbf", "scipy"), bench_keys),
+    "pipeline": (("pipeline",), bench_pipeline),
+    "show": (("show",), bench_show),
     "cli": (("cli",), bench_cli),
 }
 

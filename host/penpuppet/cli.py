@@ -156,7 +156,13 @@ def cmd_check(args: argparse.Namespace) -> int:
     from penpuppet.show.files import load_any
     from penpuppet.show.model import Show
 
-    item = load_any(args.file)
+    item, recovered = load_any(args.file)
+    if recovered:
+        print(
+            f"penpuppet: {args.file}: recovered {recovered} samples of a take that was cut "
+            "off, from its journal",
+            file=sys.stderr,
+        )
     if isinstance(item, Show):
         takes = sum(len(layer.takes) for layer in item.layers)
         print(

@@ -23,7 +23,6 @@ from __future__ import annotations
 
 import itertools
 import math
-from collections.abc import Iterable
 from dataclasses import dataclass
 
 import numpy as np
@@ -206,7 +205,6 @@ class RBF(Mapper):
             axis=1,
         )
         points, features = _merge_coincident(raw_points, features)
-        self._nearest_values = None
         self._lo, self._hi = points.min(axis=0), points.max(axis=0)
         self._root_lo, self._root_hi = (
             values[:, :ANGLES].min(axis=0),
@@ -262,21 +260,12 @@ class RBF(Mapper):
 
 def _merge_coincident(points: np.ndarray, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Keys at one point become one key with their mean features (a singular system otherwise)."""
-    groups: list[list[int]] = []
-    for i, p in enumerate(points):
-        for g in groups:
-            if np.abs(points[g[0]] - p).max() < _SAME:
-                g.append(i)
-                break
-        else:
-            groups.append([i])
-    if len(groups) == len(points):
+    cells = np.round(points / _SAME).astype(np.int64)
+    _, first, inverse = np.unique(cells, axis=0, return_index=True, return_inverse=True)
+    if len(first) == len(points):
         return points, features
-    return (
-        np.array([points[g[0]] for g in groups]),
-        np.array([features[g].mean(axis=0) for g in groups]),
-    )
-
-
-def blocks(key_set: KeySet) -> Iterable[tuple[int, int]]:
-    return (k.block for k in key_set.keys)
+    inverse = inverse.ravel()
+    sums = np.zeros((len(first), features.shape[1]))
+    np.add.at(sums, inverse, features)
+    counts = np.bincount(inverse, minlength=len(first))
+    return points[first], sums / counts[:, None]

@@ -509,16 +509,18 @@ def show_from_dict(data: Any, source: str | None = None) -> Show:
     return Show(data["name"], rig, tuple(key_sets), tuple(layers), puppet)
 
 
-def load_any(path: str | os.PathLike[str]) -> Show | Rig:
-    """A show or a rig file, by its ``format`` (for ``penpuppet check``)."""
+def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, int]:
+    """A show or a rig file, by its ``format`` (for ``penpuppet check``), and the samples a
+    journal gave back."""
     p = Path(path)
     from penpuppet.rig import load_rig
 
     if p.exists():
         data = _read(p)
-        if is_show_file(data):
-            return load_show(p)
-        return rig_from_dict(data, str(p))
+        if is_show_file(data) or journal_path(p).exists():
+            opened = open_show(p)
+            return opened.show, opened.recovered
+        return rig_from_dict(data, str(p)), 0
     if str(path) in library_names():
-        return load_show(path)
-    return load_rig(path)
+        return load_show(path), 0
+    return load_rig(path), 0

@@ -4,12 +4,14 @@ The journal (``SHOW.json.journal``) is JSON lines: a header naming the layer and
 ``[t, x, y, pressure, buttons]`` line a sample. It is flushed to disk at least every
 ``FLUSH_SECONDS``, so an abrupt kill loses at most that much of the take. Finishing a take saves the
 show (atomically) and removes the journal; opening a show that has a journal beside it recovers the
-take first (:func:`recover`), keeping every whole line and dropping a torn last one.
+take first (:func:`recover`), keeping every whole line and dropping a torn last one. A recording
+holds a lock on its journal, so a show opened while it records is read as it is, journal untouched.
 """
 
 from __future__ import annotations
 
 import contextlib
+import fcntl
 import json
 import os
 import time
@@ -36,6 +38,8 @@ class Journal:
         self.path = path
         self._clock = clock
         self._file = open(path, "w", encoding="utf-8")  # noqa: SIM115 - kept open while recording
+        # held while recording, so that opening the show elsewhere leaves a live journal alone
+        fcntl.flock(self._file.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
         self._pending: list[str] = []
         self._file.write(json.dumps({"format": JOURNAL_FORMAT, "version": 1, **header}) + "\n")
         self._sync()
@@ -136,12 +140,23 @@ def add_recorded(show: Show, header: dict[str, Any], samples: Samples) -> Show:
     return show.with_layer(layer.with_take(take_from_header(header, samples)))
 
 
+def _being_written(path: Path) -> bool:
+    """Whether a recording still holds the journal's lock."""
+    with open(path, "rb") as f:
+        try:
+            fcntl.flock(f.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return True
+        fcntl.flock(f.fileno(), fcntl.LOCK_UN)
+    return False
+
+
 def recover(show_path: Path) -> int:
     """Fold a journal left beside ``show_path`` into the show; returns the samples recovered."""
     from penpuppet.show.files import journal_path, load_show_file, save_show
 
     jpath = journal_path(show_path)
-    if not jpath.exists():
+    if not jpath.exists() or _being_written(jpath):
         return 0
     header, samples = read_journal(jpath)
     if samples is None:

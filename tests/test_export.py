@@ -1,0 +1,231 @@
+"""Exports (CSV identical on every run; GIF, MP4, PNG frames) and the play and live commands."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+from PIL import Image
+
+from conftest import run_cli
+from penpuppet.pen.trace import read_trace
+from penpuppet.perform.layers import Layer
+from penpuppet.puppet.sim import SimOutput
+from penpuppet.show.files import load_show
+from penpuppet.stage import live, play
+
+
+def test_csv_has_the_named_columns_and_the_same_bytes_every_run(tmp_path: Path) -> None:
+    a, b = tmp_path / "a.csv", tmp_path / "b.csv"
+    assert run_cli("export", "walk", "--format", "csv", "-o", str(a)).returncode == 0
+    assert run_cli("export", "walk", "--format", "csv", "-o", str(b)).returncode == 0
+    assert a.read_bytes() == b.read_bytes()
+    rows = list(csv.reader(a.open()))
+    show = load_show("walk")
+    assert rows[0] == ["t", *show.rig.joint_names, "root_x", "root_y"]
+    assert len(rows) == 1 + 201  # 4 s at 50 fps, both ends
+    last = dict(zip(rows[0], rows[-1], strict=True))
+    pose = show.composer.pose_at(4.0)
+    assert float(last["t"]) == 4.0
+    assert float(last["root_x"]) == pytest.approx(pose.x, abs=1e-6)
+    assert float(last["hand_l"]) == pytest.approx(
+        math.degrees(pose.angles[show.rig.index["hand_l"]]), abs=1e-6
+    )
+    assert not any(cell.startswith("-0.000000") for row in rows[1:] for cell in row)
+
+
+def test_gif_and_png_frames(tmp_path: Path) -> None:
+    gif = tmp_path / "walk.gif"
+    result = run_cli(
+        "export", "walk", "--format", "gif", "-o", str(gif), "--fps", "10", "--size", "200x120"
+    )
+    assert result.returncode == 0, result.stderr
+    img = Image.open(gif)
+    assert img.n_frames == 41 and img.size == (200, 120)
+    first = np.asarray(img.convert("RGB"))
+    img.seek(40)
+    last = np.asarray(img.convert("RGB"))
+
+    # the character travelled: its ink moved right across the frame
+    def ink_x(a: np.ndarray) -> float:
+        return float(np.nonzero(a.max(axis=2) < 80)[1].mean())
+
+    assert ink_x(last) > ink_x(first) + 50
+    frames = tmp_path / "frames"
+    assert (
+        run_cli(
+            "export", "long-jump", "--format", "png", "-o", str(frames), "--fps", "5"
+        ).returncode
+        == 0
+    )
+    names = sorted(p.name for p in frames.iterdir())
+    assert names[0] == "frame_00000.png" and len(names) == 17
+
+
+def test_mp4(tmp_path: Path) -> None:
+    from penpuppet.export import ffmpeg_path
+
+    try:
+        ffmpeg_path()
+    except RuntimeError:
+        pytest.skip("no ffmpeg here")
+    out = tmp_path / "walk.mp4"
+    result = run_cli("export", "walk", "--format", "mp4", "-o", str(out), "--size", "321x181")
+    assert result.returncode == 0, result.stderr
+    head = out.read_bytes()[:12]
+    assert head[4:8] == b"ftyp"
+    assert "101 frames" in result.stdout
+
+
+def test_export_refuses_bad_arguments(tmp_path: Path) -> None:
+    for args, code, needle in (
+        (["--format", "avi", "-o", "x"], 2, "invalid choice"),
+        (["--format", "csv", "-o", str(tmp_path / "no" / "x.csv")], 1, "does not exist"),
+        (["--format", "gif", "-o", "x.gif", "--fps", "0"], 2, "positive"),
+        (["--format", "png", "-o", str(Path(__file__))], 1, "go into a folder"),
+    ):
+        result = run_cli("export", "walk", *args)
+        assert (
+            result.returncode == code
+            and needle in result.stderr
+            and "Traceback" not in result.stderr
+        )
+    assert "no bundled show" in run_cli("export", "dance", "--format", "csv", "-o", "x").stderr
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, s: float) -> None:
+        self.now += s
+
+
+def test_play_sends_every_frame_in_step_with_the_show() -> None:
+    show = load_show("walk")
+    out = SimOutput(show.rig)
+    clock = Clock()
+    seen = []
+    send = out.send
+
+    def spy(pose, now=None):
+        seen.append((clock.now, pose))
+        send(pose, now)
+
+    out.send = spy  # type: ignore[method-assign]
+    result = play(
+        show, out, t_from=1.0, t_to=2.0, speed=2.0, rate=50.0, clock=clock, sleep=clock.sleep
+    )
+    assert not result.interrupted and out.stopped
+    assert result.end_time == 2.0 and result.frames == 26  # 0.5 s of wall time at 50 Hz
+    for wall, pose in seen:
+        t = min(2.0, 1.0 + 2.0 * wall)
+        assert pose == show.composer.pose_at(t)
+
+
+def test_play_and_live_from_the_command_line(tmp_path: Path) -> None:
+    result = run_cli("play", "walk", "--speed", "8")
+    assert result.returncode == 0 and "walk: played to 4.00 s" in result.stderr
+    for args, needle in (
+        (["--from", "9"], "is not before the end"),
+        (["--output", "feetech:/dev/null"], "unknown output"),
+        (["--speed", "-1"], "positive"),
+    ):
+        bad = run_cli("play", "walk", *args)
+        assert bad.returncode != 0 and needle in bad.stderr and "Traceback" not in bad.stderr
+
+
+def trace_file(path: Path, count: int = 150) -> Path:
+    with open(path, "w") as f:
+        for k in range(count):
+            f.write(
+                json.dumps(
+                    {
+                        "t": 100 + k / 100,
+                        "x": 0.5 + 0.4 * math.sin(k / 10),
+                        "y": 0.5,
+                        "pressure": 0.8,
+                    }
+                )
+                + "\n"
+            )
+    return path
+
+
+def test_live_records_a_take_that_plays_back_as_performed(tmp_path: Path) -> None:
+    trace = trace_file(tmp_path / "pen.jsonl")
+    out = tmp_path / "recorded.json"
+    result = run_cli(
+        "live", "--pen", f"trace:{trace}", "--show", "walk", "--record", str(out), "--fast"
+    )
+    assert result.returncode == 0, result.stderr
+    assert f"recorded 150 samples to {out}" in result.stderr
+    show = load_show(out)
+    take = show.layer("limbs").takes[-1]
+    assert take.start == 4.0  # appended at the end
+    assert len(take.samples) == 150 and show.duration == pytest.approx(5.49)
+    # playing back the take gives what the pen did, through the key set
+    samples = read_trace(trace)
+    mapper = show.composer.mapper("stride")
+    for k in (0, 70, 149):
+        s = samples[k]
+        got = show.composer.values_at(4.0 + s.t - samples[0].t)
+        want = mapper(np.float32(s.x), np.float32(s.y), np.float32(s.pressure))
+        limb = [2 + show.rig.index[n] for n in ("hand_l", "foot_r")]
+        assert got[limb] == pytest.approx(want[limb], abs=1e-6)
+    # and a second take can go anywhere: here over the start of the first layer
+    again = run_cli(
+        "live",
+        "--pen",
+        f"trace:{trace}",
+        "--show",
+        str(out),
+        "--record",
+        str(out),
+        "--start",
+        "0",
+        "--layer",
+        "extra",
+        "--fast",
+    )
+    assert again.returncode == 0, again.stderr
+    assert load_show(out).layer("extra").takes[0].start == 0.0
+
+
+def test_live_shows_the_earlier_layers_while_performing(tmp_path: Path) -> None:
+    show = load_show("walk")
+    samples = read_trace(trace_file(tmp_path / "pen.jsonl", 50))
+    out = SimOutput(show.rig)
+    poses = []
+    send = out.send
+    out.send = lambda pose, now=None: (poses.append(pose), send(pose, now))  # type: ignore[method-assign]
+    live(
+        show,
+        samples,
+        out,
+        layer=Layer("new", (), frozenset({"hand_l"})),
+        key_set="stride",
+        start=1.0,
+        realtime=False,
+    )
+    travel = show.composer.values_at(1.0)[:2]
+    assert poses[0].values[:2] == pytest.approx(travel)  # the walk's travel plays along
+
+
+def test_live_refuses_bad_traces(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.jsonl"
+    bad.write_text('{"t": 0, "x": 0.5, "y": 0.5}\n{"t": 0.01, "x": "left", "y": 0.5}\n')
+    result = run_cli("live", "--pen", f"trace:{bad}", "--show", "walk")
+    assert result.returncode == 1 and f"{bad}: line 2: x: expected a finite number" in result.stderr
+    bad.write_text('{"t": 1, "x": 0.5, "y": 0.5}\n{"t": 0.5, "x": 0.5, "y": 0.5}\n')
+    assert (
+        "times must increase" in run_cli("live", "--pen", f"trace:{bad}", "--show", "walk").stderr
+    )
+    assert "expected trace:FILE" in run_cli("live", "--pen", "hid", "--show", "walk").stderr

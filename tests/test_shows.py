@@ -1,0 +1,253 @@
+"""Show files: round trips, every malformation located, journaled recording and its recovery."""
+
+from __future__ import annotations
+
+import base64
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from penpuppet.show.examples import BUILDERS
+from penpuppet.show.files import (
+    ShowError,
+    dumps_show,
+    journal_path,
+    load_show,
+    open_show,
+    save_show,
+    show_from_dict,
+)
+from penpuppet.show.journal import FLUSH_SECONDS, read_journal
+from penpuppet.show.recording import Recorder
+
+LIBRARY = Path(__file__).parent.parent / "host" / "penpuppet" / "show" / "library"
+
+
+@pytest.mark.parametrize("name", sorted(BUILDERS))
+def test_bundled_shows_are_what_the_examples_build(name: str) -> None:
+    assert (LIBRARY / f"{name}.json").read_text() == dumps_show(BUILDERS[name]())
+
+
+@pytest.mark.parametrize("name", sorted(BUILDERS))
+def test_a_show_survives_save_and_load(name: str, tmp_path: Path) -> None:
+    show = load_show(name)
+    path = tmp_path / "copy.json"
+    save_show(show, path)
+    again = load_show(path)
+    assert dumps_show(again) == dumps_show(show)
+    for a, b in zip(show.layers, again.layers, strict=True):
+        for ta, tb in zip(a.takes, b.takes, strict=True):
+            assert ta.samples.equals(tb.samples)
+    times = np.linspace(0, show.duration, 50)
+    for t in times:
+        assert again.composer.values_at(t) == pytest.approx(show.composer.values_at(t), abs=1e-12)
+
+
+def problems(data: object) -> list[str]:
+    with pytest.raises(ShowError) as err:
+        show_from_dict(data, "bad.json")
+    return [str(p) for p in err.value.problems]
+
+
+def walk() -> dict:
+    return json.loads(dumps_show(load_show("walk")))
+
+
+def test_wrong_types_and_unknown_names_are_located() -> None:
+    data = walk()
+    data["layers"][0]["mask"].append("paw")
+    data["layers"][0]["weight"] = "heavy"
+    data["layers"][1]["takes"][0]["joint"] = "tail"
+    data["key_sets"][0]["keys"][0]["pose"]["angles_deg"]["wing"] = 3
+    data["key_sets"][0]["interpolator"] = "cubic"
+    data["layers"][0]["takes"][0]["key_set"] = "nope"
+    assert problems(data) == [
+        "$.key_sets[0].interpolator: expected one of linear-xy, rbf, got 'cubic'",
+        "$.key_sets[0].keys[0].pose.angles_deg.wing: not a joint of rig 'child'",
+        "$.layers[0].mask[8]: 'paw' is not a channel of rig 'child' "
+        "(root_x, root_y or a joint name)",
+        "$.layers[0].weight: expected a number from 0 to 1, got a string",
+        "$.layers[0].takes[0].key_set: no key set named 'nope' in this show",
+        "$.layers[1].takes[0].joint: 'tail' is not a joint of rig 'child'",
+    ]
+
+
+def test_duplicates_are_located() -> None:
+    data = walk()
+    data["key_sets"][0]["keys"].append(data["key_sets"][0]["keys"][0])
+    data["layers"].append(data["layers"][0])
+    data["key_sets"].append(data["key_sets"][0])
+    got = problems(data)
+    assert (
+        "$.key_sets[0].keys[2]: duplicate key: block [0, 1] is bound twice "
+        "(first at $.key_sets[0].keys[0])" in got
+    )
+    assert "$.key_sets[1].name: duplicate key set name 'stride' (first at $.key_sets[0])" in got
+    assert "$.layers[2].name: duplicate layer name 'limbs' (first at $.layers[0])" in got
+
+
+def test_broken_samples_are_located() -> None:
+    data = walk()
+    samples = data["layers"][0]["takes"][0]["samples"]
+    t = np.frombuffer(base64.b64decode(samples["t"]), "<f8").copy()
+    t[7] = t[6]
+    samples["t"] = base64.b64encode(t.tobytes()).decode()
+    p = np.frombuffer(base64.b64decode(samples["pressure"]), "<f4").copy()
+    p[3] = 1.5
+    samples["pressure"] = base64.b64encode(p.tobytes()).decode()
+    samples["x"] = samples["x"][:-8]
+    other = data["layers"][1]["takes"][0]["samples"]
+    other["y"] = "!!! not base64 !!!"
+    other["count"] = 0
+    got = problems(data)
+    assert got == [
+        "$.layers[0].takes[0].samples.x: holds 399 values, count says 401",
+        "$.layers[1].takes[0].samples.count: expected a whole number of samples (1 or more), got 0",
+    ]
+    samples["x"] = (
+        data and json.loads(dumps_show(load_show("walk")))["layers"][0]["takes"][0]["samples"]["x"]
+    )
+    other["count"], other["y"] = 401, "!!! not base64 !!!"
+    assert problems(data) == [
+        "$.layers[0].takes[0].samples.t: sample 7 is not later than sample 6",
+        "$.layers[0].takes[0].samples.pressure: sample 3 is outside 0..1",
+        "$.layers[1].takes[0].samples.y: not valid base64",
+    ]
+
+
+def test_header_rig_and_puppet_problems() -> None:
+    assert problems({"format": "penpuppet-rig"}) == [
+        "$.format: expected 'penpuppet-show', got 'penpuppet-rig'"
+    ]
+    data = walk()
+    data["rig"]["links"].append(["hand_l", "foot_l"])
+    data["puppet"] = 5
+    got = problems(data)
+    assert got[0].startswith("$.rig.links[11]: closes a cycle: hand_l - elbow_l - shoulders")
+    assert got[-1] == "$.puppet: expected an object or null, got a number"
+
+
+def test_truncated_and_garbage_files_fail_cleanly(tmp_path: Path) -> None:
+    text = (LIBRARY / "walk.json").read_text()
+    for name, content in (("cut.json", text[: len(text) // 2]), ("junk.json", "\x00\x01 hello")):
+        path = tmp_path / name
+        path.write_text(content)
+        result = run_cli("check", str(path))
+        assert result.returncode == 1 and "Traceback" not in result.stderr
+        assert f"{path}: line" in result.stderr and "invalid JSON" in result.stderr
+
+
+def test_check_reports_every_problem_of_a_show(tmp_path: Path) -> None:
+    data = walk()
+    data["layers"][0]["mode"] = "multiply"
+    data["key_sets"][0]["panel"] = [0, 3]
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    result = run_cli("check", str(path))
+    assert result.returncode == 1 and "Traceback" not in result.stderr
+    assert f"{path}: $.key_sets[0].panel: expected [columns, rows], each 1 to 64" in result.stderr
+    assert (
+        f"{path}: $.layers[0].mode: expected one of override, additive, got 'multiply'"
+        in result.stderr
+    )
+    ok = run_cli("check", "long-jump")
+    assert ok.returncode == 0 and "show 'long-jump'" in ok.stdout
+
+
+class FakeClock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_a_recording_is_journaled_and_finishing_saves_it(tmp_path: Path) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    clock = FakeClock()
+    rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride", clock=clock)
+    # the show is on disk before any sample, and opening it meanwhile leaves the journal alone
+    assert open_show(path).show.duration == 4.0 and journal_path(path).exists()
+    for k in range(300):  # 3 s at 100 Hz
+        clock.now = k / 100
+        rec.add(k / 100, 0.2 + k / 1000, 0.5, 0.7, 1)
+    # everything older than the flush interval is on disk already
+    _, on_disk = read_journal(journal_path(path))
+    assert on_disk is not None and on_disk.duration >= 2.99 - FLUSH_SECONDS
+    assert not rec.add(1.0, 0.5, 0.5, 0.5, 1)  # a sample going back in time is dropped
+    finished = rec.finish()
+    assert not journal_path(path).exists()
+    assert load_show(path).duration == pytest.approx(4.0 + 2.99)
+    assert len(finished.layer("limbs").takes) == 2
+
+
+def test_opening_a_show_recovers_a_journal_with_a_torn_last_line(tmp_path: Path) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    clock = FakeClock()
+    rec = Recorder(show, path, show.layer("limbs"), start=1.0, key_set="stride", clock=clock)
+    for k in range(120):
+        clock.now = float(k)  # a second between samples: every one is synced
+        rec.add(k / 100, 0.5, 0.5, 0.5, 1)
+    rec._journal._file.close()  # the process dies here: no finish
+    with open(journal_path(path), "a") as f:
+        f.write("[1.21, 0.5, 0.")  # half a line
+    opened = open_show(path)
+    assert opened.recovered == 120
+    assert not journal_path(path).exists()
+    takes = opened.show.layer("limbs").takes
+    assert len(takes) == 2 and takes[-1].start == 1.0 and len(takes[-1].samples) == 120
+    assert open_show(path).recovered == 0  # and it stays recovered
+
+
+def test_a_kill_during_recording_loses_at_most_the_last_second(tmp_path: Path) -> None:
+    trace = tmp_path / "pen.jsonl"
+    with open(trace, "w") as f:
+        for k in range(3000):  # 15 s at 200 Hz: far longer than the test waits
+            f.write(json.dumps({"t": k / 200, "x": 0.5 + 0.3 * np.sin(k / 40), "y": 0.5}) + "\n")
+    out = tmp_path / "take.json"
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "penpuppet",
+            "live",
+            "--pen",
+            f"trace:{trace}",
+            "--show",
+            "walk",
+            "--record",
+            str(out),
+        ],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    journal = journal_path(out)
+    seen = 0
+    try:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline and seen < 300:
+            time.sleep(0.05)
+            if journal.exists():
+                seen = journal.read_bytes().count(b"\n") - 1  # less the header
+    finally:
+        proc.send_signal(signal.SIGKILL)
+        proc.wait()
+    assert seen >= 300, "the recording never got going"
+    result = run_cli("check", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "recovered" in result.stderr
+    recovered = load_show(out).layer("limbs").takes[-1]
+    # every sample that had reached the disk before the kill is back
+    assert len(recovered.samples) >= seen
+    assert not journal.exists()
+    assert os.path.getsize(out) > 0
