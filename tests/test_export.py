@@ -229,3 +229,37 @@ def test_live_refuses_bad_traces(tmp_path: Path) -> None:
         "times must increase" in run_cli("live", "--pen", f"trace:{bad}", "--show", "walk").stderr
     )
     assert "expected trace:FILE" in run_cli("live", "--pen", "hid", "--show", "walk").stderr
+
+
+def test_play_loops_until_stopped_and_ctrl_c_leaves_the_output_safe() -> None:
+    show = load_show("walk")
+    out = SimOutput(show.rig)
+    clock = Clock()
+    looped = play(
+        show, out, t_from=1.0, t_to=1.5, loop=True, clock=clock, sleep=clock.sleep, max_seconds=3.0
+    )
+    assert looped.frames >= 150 and 1.0 <= looped.end_time < 1.5 and out.stopped
+
+    def interrupt(_: float) -> None:
+        raise KeyboardInterrupt
+
+    out = SimOutput(show.rig)
+    stopped = play(show, out, clock=clock, sleep=interrupt)
+    assert stopped.interrupted and out.stopped and out.frames == 1
+    with pytest.raises(RuntimeError, match="stopped"):
+        out.send(show.rig.rest)
+
+
+def test_recording_a_root_drag_makes_a_direct_take(tmp_path: Path) -> None:
+    from penpuppet.show.recording import Recorder
+
+    show = load_show("walk")
+    layer = Layer("drift", (), frozenset({"root_y"}))
+    rec = Recorder(show, tmp_path / "s.json", layer, start=0.0, joint="neck")
+    for k in range(50):
+        rec.add(k / 50, 0.0, 10.0 * k / 50, 1.0, 1)
+    saved = load_show(tmp_path / "s.json") if rec.finish() else None
+    take = saved.layer("drift").takes[0]
+    assert take.joint == "neck" and len(take.samples) == 50
+    assert saved.composer.pose_at(0.5).y == pytest.approx(5.0, abs=1e-6)  # the drag, root_y only
+    assert saved.composer.pose_at(0.5).x == pytest.approx(show.composer.pose_at(0.5).x)
