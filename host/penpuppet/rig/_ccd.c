@@ -507,22 +507,29 @@ bend_would_help(Solver *S, int na, const unsigned char *moved, double tol)
     return 0;
 }
 
+/* Turns joint j by d radians, stopping at its limits. */
+static void
+turn(Solver *S, double *angle, int j, double d)
+{
+    if (S->limited[j]) {
+        angle[j] = clamp(angle[j] + d, S->lo[j], S->hi[j]);
+        set_rotation(S, j, angle[j]);
+    } else {
+        double c = cos(d), s = sin(d);
+        double t = S->rc[j] * c - S->rs[j] * s;
+        S->rs[j] = S->rs[j] * c + S->rc[j] * s;
+        S->rc[j] = t;
+    }
+}
+
 static void
 nudge(Solver *S, double *angle, int n_adj)
 {
     for (int i = 0; i < n_adj; i++) {
         int j = S->adj[i];
-        if (S->limited[j]) {
-            double mid = 0.5 * (S->lo[j] + S->hi[j]);
-            double dir = angle[j] < mid ? 1.0 : -1.0;
-            angle[j] = clamp(angle[j] + dir * NUDGE_RAD, S->lo[j], S->hi[j]);
-            set_rotation(S, j, angle[j]);
-        } else {
-            double c = cos(NUDGE_RAD), s = sin(NUDGE_RAD);
-            double t = S->rc[j] * c - S->rs[j] * s;
-            S->rs[j] = S->rs[j] * c + S->rc[j] * s;
-            S->rc[j] = t;
-        }
+        /* a limited joint bends toward the middle of its range */
+        double dir = S->limited[j] && angle[j] >= 0.5 * (S->lo[j] + S->hi[j]) ? -1.0 : 1.0;
+        turn(S, angle, j, dir * NUDGE_RAD);
     }
 }
 
@@ -581,19 +588,7 @@ cholesky_solve(double *A, double *r, int n)
 static void
 apply_delta(Solver *S, double *angle, int n_adj, double scale)
 {
-    for (int i = 0; i < n_adj; i++) {
-        int j = S->adj[i];
-        double d = scale * S->delta[i];
-        if (S->limited[j]) {
-            angle[j] = clamp(angle[j] + d, S->lo[j], S->hi[j]);
-            set_rotation(S, j, angle[j]);
-        } else {
-            double c = cos(d), s = sin(d);
-            double t = S->rc[j] * c - S->rs[j] * s;
-            S->rs[j] = S->rs[j] * c + S->rc[j] * s;
-            S->rc[j] = t;
-        }
-    }
+    for (int i = 0; i < n_adj; i++) turn(S, angle, S->adj[i], scale * S->delta[i]);
 }
 
 /* One damped least-squares (Levenberg-Marquardt) step on every adjustable joint at once:

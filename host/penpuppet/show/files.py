@@ -240,6 +240,19 @@ class _Checker:
         self.add(where, f"expected a list, got {_type_name(value)}")
         return []
 
+    def unique_name(self, item: Any, seen: dict[str, int], where: str, i: int, what: str) -> None:
+        """Notes item i's name in ``seen``, or a problem if an earlier item has it."""
+        name = item.get("name") if isinstance(item, dict) else None
+        if not isinstance(name, str):
+            return
+        if name in seen:
+            self.add(
+                f"{where}[{i}].name",
+                f"duplicate {what} name {name!r} (first at {where}[{seen[name]}])",
+            )
+        else:
+            seen[name] = i
+
     def absorb(self, err: RigError, base: str) -> None:
         for p in err.problems:
             self.problems.append(Problem(base + p.where.removeprefix("$"), p.message))
@@ -473,30 +486,14 @@ def show_from_dict(data: Any, source: str | None = None) -> Show:
     names: dict[str, int] = {}
     raw_sets = check.list_of(data.get("key_sets", []), "$.key_sets")
     for i, ks in enumerate(raw_sets):
-        name = ks.get("name") if isinstance(ks, dict) else None
-        if isinstance(name, str):
-            if name in names:
-                check.add(
-                    f"$.key_sets[{i}].name",
-                    f"duplicate key set name {name!r} (first at $.key_sets[{names[name]}])",
-                )
-            else:
-                names[name] = i
+        check.unique_name(ks, names, "$.key_sets", i, "key set")
         decoded = _decode_key_set(check, rig, ks, f"$.key_sets[{i}]")
         if decoded is not None:
             key_sets.append(decoded)
     layers: list[Layer] = []
     layer_names: dict[str, int] = {}
     for i, layer in enumerate(check.list_of(data.get("layers", []), "$.layers")):
-        name = layer.get("name") if isinstance(layer, dict) else None
-        if isinstance(name, str):
-            if name in layer_names:
-                check.add(
-                    f"$.layers[{i}].name",
-                    f"duplicate layer name {name!r} (first at $.layers[{layer_names[name]}])",
-                )
-            else:
-                layer_names[name] = i
+        check.unique_name(layer, layer_names, "$.layers", i, "layer")
         decoded = _decode_layer(check, rig, set(names), layer, f"$.layers[{i}]")
         if decoded is not None:
             layers.append(decoded)
