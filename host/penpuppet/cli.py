@@ -96,7 +96,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     export_gif(show, gif, 25.0, args.size, progress_bar("walk.gif"))
     print(f"wrote {gif} (the walk show: {show.duration:g} s)", flush=True)
     if not args.no_play:
-        play(show, open_output("sim", show.rig), status=StatusLine())
+        play(show, open_output("sim", show.rig, show.puppet), status=StatusLine())
     return 0
 
 
@@ -197,7 +197,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     from penpuppet.stage import StatusLine, play
 
     show = _open_show(args.show)
-    output = open_output(args.output, show.rig)
+    output = open_output(args.output, show.rig, show.puppet)
     result = play(
         show,
         output,
@@ -274,7 +274,7 @@ def cmd_live(args: argparse.Namespace) -> int:
         key_set = used[-1] if used else show.key_sets[0].name
     show.key_set(key_set)  # raises for an unknown name
     start = show.duration if args.start is None else args.start
-    output = open_output(args.output, show.rig)
+    output = open_output(args.output, show.rig, show.puppet)
     result = live(
         show,
         samples,
@@ -471,6 +471,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     if getattr(args, "tolerance", None) is not None and not args.tolerance > 0:
         parser.error("--tolerance: must be a positive number")
     from penpuppet.fileio import FileProblem
+    from penpuppet.puppet.errors import OutputError
     from penpuppet.rig.model import RigError
 
     try:
@@ -480,7 +481,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         for problem in e.problems:
             print(f"penpuppet: {where}{problem}", file=sys.stderr)
         return 1
-    except (FileProblem, UsageError, ValueError, KeyError) as e:
+    except (FileProblem, UsageError, OutputError, ValueError, KeyError) as e:
         if isinstance(e, KeyError):
             e = e.args[0] if e.args else e
         print(f"penpuppet: {e}", file=sys.stderr)

@@ -1,18 +1,53 @@
-"""Puppet outputs: where poses go. ``open_output(spec, rig)`` picks one by its spec."""
+"""Puppet outputs: where poses go. ``open_output(spec, rig, settings)`` picks one by its spec.
+
+- ``sim``: the simulated puppet (takes every pose, reports what it got);
+- ``pca9685:BUS[:ADDR,...]``: PWM servo boards over I2C (``pca9685:sim`` is a simulated chip).
+
+Every output but ``sim`` runs through the puppet's calibration and the safety layer.
+"""
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+from typing import Any
+
+from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.model import Puppet, default_puppet, puppets_of
+from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.sim import SimOutput
 from penpuppet.rig import Rig
 
-OUTPUTS = ("sim",)
+OUTPUTS = ("sim", "pca9685")
+__all__ = ["OUTPUTS", "OutputError", "open_output", "puppet_for"]
 
 
-def open_output(spec: str, rig: Rig) -> SimOutput:
+def puppet_for(rig: Rig, backend: str, settings: Mapping[str, Any] | None = None) -> Puppet:
+    """The show's puppet for a back-end, or the default one (a channel per joint)."""
+    return puppets_of(rig, settings).get(backend) or default_puppet(rig, backend)
+
+
+def open_output(
+    spec: str, rig: Rig, settings: Mapping[str, Any] | None = None
+) -> SimOutput | PuppetOutput:
     kind = spec.split(":", 1)[0]
     if kind == "sim":
         return SimOutput(rig)
+    if kind == "pca9685":
+        from penpuppet.puppet.pca9685 import PCA9685Backend, open_bus, parse_spec
+
+        bus_name, addresses = parse_spec(spec)
+        puppet = puppet_for(rig, "pca9685", settings)
+        bus = open_bus(bus_name)
+        backend = PCA9685Backend(bus, addresses, [c.address for c in puppet.channels])
+        try:
+            return PuppetOutput(rig, puppet, backend).start()
+        except OSError as e:
+            bus.close()
+            raise OutputError(
+                f"{spec}: the board does not answer ({e.strerror or e}); check the "
+                "wiring, the power and the address (i2cdetect -y BUS)"
+            ) from None
     raise ValueError(
         f"unknown output {spec!r}: this version drives {', '.join(OUTPUTS)} "
-        "(feetech:, pca9685: and link: arrive with their back-ends)"
+        "(feetech: and link: arrive with their back-ends)"
     )

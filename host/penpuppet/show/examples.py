@@ -79,7 +79,7 @@ def build_walk() -> Show:
         (DirectTake("neck", 0.0, Samples.from_rows(travel)),),
         frozenset({"root_x", "root_y"}),
     )
-    return Show("walk", rig, (stride,), (limbs, root))
+    return Show("walk", rig, (stride,), (limbs, root), default_puppets(rig))
 
 
 def build_long_jump() -> Show:
@@ -135,7 +135,14 @@ def build_long_jump() -> Show:
         (DirectTake("neck", 0.0, Samples.from_rows(rows)),),
         frozenset({"root_x", "root_y"}),
     )
-    return Show("long-jump", rig, (keys,), (body, flight))
+    return Show("long-jump", rig, (keys,), (body, flight), default_puppets(rig))
+
+
+def default_puppets(rig: Rig) -> dict:
+    """A puppet for each back-end: Feetech IDs from 1, PWM channels from 0, one per joint."""
+    from penpuppet.puppet.model import default_puppet, puppet_to_dict
+
+    return {b: puppet_to_dict(default_puppet(rig, b)) for b in ("feetech", "pca9685")}
 
 
 BUILDERS = {"walk": build_walk, "long-jump": build_long_jump}

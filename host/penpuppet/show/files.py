@@ -500,6 +500,10 @@ def show_from_dict(data: Any, source: str | None = None) -> Show:
     puppet = data.get("puppet")
     if puppet is not None and not isinstance(puppet, dict):
         check.add("$.puppet", f"expected an object or null, got {_type_name(puppet)}")
+    elif puppet is not None and rig is not None:
+        from penpuppet.puppet.model import puppets_of
+
+        _rebased(check, "$", lambda: puppets_of(rig, puppet))
     if check.problems:
         raise ShowError(check.problems, source)
     assert rig is not None

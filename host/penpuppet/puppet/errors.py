@@ -1,0 +1,5 @@
+"""Errors a puppet output reports to the user (a missing bus, no permission...)."""
+
+
+class OutputError(Exception):
+    """An output that cannot be opened or driven; the message says why and what to do."""

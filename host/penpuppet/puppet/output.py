@@ -1,0 +1,187 @@
+"""The output loop: the newest pose -> calibration -> safety -> back-end, at a fixed rate.
+
+It runs apart from input and drawing (its own thread), sends whatever pose is newest at each tick,
+and measures its own timing. Every path out of it leaves the puppet safe: ``stop()``, an error
+from the back-end, and interpreter exit all end in the back-end's safe state (PWM outputs
+full-off, bus servos torque off); input that stops arriving for ``input_timeout`` seconds sends the
+channels to their rest positions, slowly.
+"""
+
+from __future__ import annotations
+
+import atexit
+import contextlib
+import threading
+import time
+from collections import deque
+from collections.abc import Callable
+from typing import Protocol
+
+import numpy as np
+
+from penpuppet.puppet.model import Puppet
+from penpuppet.puppet.safety import Safety
+from penpuppet.rig import Rig
+from penpuppet.rig.pose import Pose
+
+
+class Backend(Protocol):
+    name: str
+    can_read: bool
+
+    def open(self) -> None: ...
+    def read_present(self) -> np.ndarray | None: ...
+    def write(self, units: np.ndarray) -> None: ...
+    def stop(self) -> None: ...
+    def close(self) -> None: ...
+
+
+class PuppetOutput:
+    def __init__(
+        self,
+        rig: Rig,
+        puppet: Puppet,
+        backend: Backend,
+        *,
+        rate_hz: float | None = None,
+        input_timeout: float = 1.0,
+        clock: Callable[[], float] = time.monotonic,
+        threaded: bool = True,
+    ) -> None:
+        self.rig, self.puppet, self.backend = rig, puppet, backend
+        self.rate = rate_hz or puppet.rate_hz
+        self.period = 1.0 / self.rate
+        self.input_timeout = input_timeout
+        self._clock = clock
+        self._index = puppet.drive_index(rig)
+        ch = puppet.channels
+        self.safety = Safety(
+            np.array([c.minimum for c in ch]),
+            np.array([c.maximum for c in ch]),
+            np.array([c.max_speed for c in ch]),
+            np.array([c.max_accel for c in ch]),
+            np.array([c.rest for c in ch]),
+            self.period,
+        )
+        self._latest: Pose | None = None
+        self._latest_at = 0.0
+        self.frames = 0
+        self.errors = 0
+        self.rejected = 0
+        self.error: str | None = None
+        self.stopped = False
+        self.last_command: np.ndarray | None = None
+        self._periods: deque[float] = deque(maxlen=1000)
+        self._last_tick: float | None = None
+        self._lock = threading.Lock()
+        self._halt = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._threaded = threaded
+        self._started = False
+
+    # -- life cycle ------------------------------------------------------------------------------
+
+    def start(self) -> PuppetOutput:
+        self.backend.open()
+        present = self.backend.read_present() if self.backend.can_read else None
+        self.last_command = self.safety.start(present)
+        self._started = True
+        atexit.register(self.stop)
+        if self._threaded:
+            self._thread = threading.Thread(target=self._run, name="penpuppet-output", daemon=True)
+            self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        """Halt at once and leave the puppet in the back-end's safe state."""
+        if self.stopped:
+            return
+        self.stopped = True
+        self._halt.set()
+        if self._thread is not None and self._thread is not threading.current_thread():
+            self._thread.join(timeout=2.0)
+        with self._lock:
+            try:
+                if self._started:
+                    self.backend.stop()
+            except Exception as e:
+                self.error = self.error or f"stop failed: {e}"
+            finally:
+                with contextlib.suppress(Exception):
+                    self.backend.close()
+        atexit.unregister(self.stop)
+
+    close = stop
+
+    # -- input -------------------------------------------------------------------------------
+
+    def send(self, pose: Pose, now: float | None = None) -> None:
+        """Offer the newest pose; the loop sends it at its next tick."""
+        if self.stopped:
+            raise RuntimeError(
+                f"the {self.backend.name} output is stopped"
+                + (f": {self.error}" if self.error else "")
+            )
+        if not pose.is_finite():
+            self.rejected += 1
+            return
+        self._latest = pose
+        self._latest_at = self._clock() if now is None else now
+
+    # -- the loop --------------------------------------------------------------------------------
+
+    def tick(self, now: float | None = None) -> np.ndarray:
+        """One frame: what the loop sends at each period (the tests call it directly)."""
+        now = self._clock() if now is None else now
+        pose = self._latest
+        if pose is None:
+            target = self.safety.position.copy()  # nothing yet: hold where we started
+        elif now - self._latest_at > self.input_timeout:
+            target = self.safety.rest.copy()  # the input is lost: go to rest, slowly
+        else:
+            target = self.puppet.units_for(self.rig, pose, self._index)
+        command = self.safety.step(target)
+        with self._lock:
+            self.backend.write(command)
+        self.last_command = command
+        self.frames += 1
+        if self._last_tick is not None:
+            self._periods.append(now - self._last_tick)
+        self._last_tick = now
+        return command
+
+    def _run(self) -> None:
+        next_at = self._clock()
+        while not self._halt.is_set():
+            try:
+                self.tick()
+            except Exception as e:
+                self.errors += 1
+                self.error = f"{type(e).__name__}: {e}"
+                self.stop()
+                return
+            next_at += self.period
+            delay = next_at - self._clock()
+            if delay > 0:
+                self._halt.wait(delay)
+            else:
+                next_at = self._clock()
+
+    # -- status -------------------------------------------------------------------------------
+
+    def period_error_p99_ms(self) -> float:
+        if not self._periods:
+            return 0.0
+        err = np.abs(np.array(self._periods) - self.period) * 1000.0
+        return float(np.percentile(err, 99))
+
+    def status(self) -> str:
+        state = "stopped" if self.stopped else ("soft start" if self.safety.soft else "running")
+        if self.error:
+            state = f"error: {self.error}"
+        rate = 1.0 / np.mean(self._periods) if self._periods else 0.0
+        return (
+            f"{self.backend.name}: {state}, {self.frames} frames {rate:5.1f} Hz "
+            f"(p99 period error {self.period_error_p99_ms():.2f} ms), "
+            f"{len(self.puppet.channels)} channels"
+        )

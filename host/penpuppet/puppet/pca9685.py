@@ -1,0 +1,184 @@
+"""PCA9685 16-channel PWM boards over I2C (smbus2), for hobby servos.
+
+``--output pca9685:BUS[:ADDR[,ADDR...]]``: BUS is the I2C bus number (``/dev/i2c-BUS``) or ``sim``
+for the simulated chip; ADDR the boards' addresses (default 0x40). Channel address ``16 * k + n`` is
+output n of the k-th board listed. Device units are microseconds of pulse.
+
+Start-up follows the datasheet: MODE1 cleared, SLEEP set, PRE_SCALE written (it only takes while
+asleep), SLEEP cleared, at least 500 us for the oscillator, then RESTART with auto-increment.
+``prescale = round(osc / (4096 f)) - 1``; the oscillator is only roughly 25 MHz, so it is a
+calibration value. Stop turns every output full-off (ALL_LED_OFF_H bit 4): the servos go limp.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+from typing import Protocol
+
+import numpy as np
+
+from penpuppet.puppet.errors import OutputError
+
+MODE1, MODE2, PRE_SCALE = 0x00, 0x01, 0xFE
+LED0_ON_L = 0x06
+ALL_LED_ON_L, ALL_LED_OFF_H = 0xFA, 0xFD
+RESTART, SLEEP, AI, ALLCALL = 0x80, 0x10, 0x20, 0x01
+OUTDRV = 0x04
+FULL = 0x10  # bit 4 of LEDn_ON_H (full on) and LEDn_OFF_H (full off)
+DEFAULT_ADDRESS = 0x40
+OSCILLATOR_HZ = 25_000_000.0
+
+
+class SMBusLike(Protocol):
+    def write_byte_data(self, i2c_addr: int, register: int, value: int) -> None: ...
+    def read_byte_data(self, i2c_addr: int, register: int) -> int: ...
+    def write_i2c_block_data(self, i2c_addr: int, register: int, data: Sequence[int]) -> None: ...
+    def close(self) -> None: ...
+
+
+def prescale_for(frequency: float, oscillator: float = OSCILLATOR_HZ) -> int:
+    value = round(oscillator / (4096.0 * frequency)) - 1
+    if not 3 <= value <= 255:
+        raise ValueError(f"{frequency} Hz is outside what a PCA9685 makes (about 24 to 1526 Hz)")
+    return value
+
+
+class PCA9685:
+    """One board."""
+
+    def __init__(
+        self, bus: SMBusLike, address: int = DEFAULT_ADDRESS, oscillator: float = OSCILLATOR_HZ
+    ) -> None:
+        self.bus, self.address, self.oscillator = bus, address, oscillator
+        self.frequency = 0.0
+
+    def configure(self, frequency: float = 50.0, sleep=time.sleep) -> float:
+        """Set the PWM frequency by the datasheet sequence; returns the frequency achieved."""
+        prescale = prescale_for(frequency, self.oscillator)
+        bus, a = self.bus, self.address
+        bus.write_byte_data(a, MODE1, 0x00)  # awake, all-call off, no auto-increment yet
+        bus.write_byte_data(a, MODE2, OUTDRV)  # totem-pole outputs, as servos want
+        old = bus.read_byte_data(a, MODE1)
+        bus.write_byte_data(a, MODE1, (old & 0x7F) | SLEEP)
+        bus.write_byte_data(a, PRE_SCALE, prescale)
+        bus.write_byte_data(a, MODE1, old & ~SLEEP & 0x7F)
+        sleep(0.0005)  # the oscillator needs 500 us
+        bus.write_byte_data(a, MODE1, (old & ~SLEEP & 0x7F) | RESTART | AI)
+        self.frequency = self.oscillator / (4096.0 * (prescale + 1))
+        return self.frequency
+
+    def counts(self, microseconds: float) -> int:
+        return int(min(4095, max(0, round(microseconds * self.frequency * 4096.0 / 1e6))))
+
+    def set_pulses(self, first: int, microseconds: Sequence[float]) -> None:
+        """Pulses for consecutive outputs from ``first``, in as few block writes as fit."""
+        data: list[int] = []
+        for us in microseconds:
+            c = self.counts(us)
+            data += [0, 0, c & 0xFF, c >> 8]
+        for k in range(0, len(data), 32):  # an SMBus block carries at most 32 bytes
+            self.bus.write_i2c_block_data(self.address, LED0_ON_L + 4 * first + k, data[k : k + 32])
+
+    def all_off(self) -> None:
+        self.bus.write_byte_data(self.address, ALL_LED_OFF_H, FULL)
+
+
+def parse_spec(spec: str) -> tuple[str, list[int]]:
+    """``pca9685:BUS[:ADDR[,ADDR...]]`` -> (bus, addresses)."""
+    parts = spec.split(":")
+    if parts[0] != "pca9685" or len(parts) not in (2, 3) or not parts[1]:
+        raise ValueError(f"{spec!r}: expected pca9685:BUS[:ADDR[,ADDR...]] (BUS a number or sim)")
+    bus = parts[1]
+    if bus != "sim" and not bus.isdigit():
+        raise ValueError(f"{spec!r}: the bus is an I2C bus number or sim, not {bus!r}")
+    addresses = [DEFAULT_ADDRESS]
+    if len(parts) == 3:
+        try:
+            addresses = [int(a, 0) for a in parts[2].split(",")]
+        except ValueError:
+            raise ValueError(f"{spec!r}: addresses are numbers like 0x40") from None
+        bad = [a for a in addresses if not 0x40 <= a <= 0x7F or a == 0x70]
+        if bad or len(set(addresses)) != len(addresses):
+            raise ValueError(f"{spec!r}: board addresses are distinct, 0x40..0x7F, not 0x70")
+    return bus, addresses
+
+
+class PCA9685Backend:
+    """The puppet back-end over one or more boards. Cannot read servos back."""
+
+    name = "pca9685"
+    can_read = False
+
+    def __init__(
+        self,
+        bus: SMBusLike,
+        addresses: Sequence[int],
+        channels: Sequence[int],
+        frequency: float = 50.0,
+        oscillator: float = OSCILLATOR_HZ,
+    ) -> None:
+        self.bus = bus
+        self.boards = [PCA9685(bus, a, oscillator) for a in addresses]
+        self.channels = np.asarray(channels, dtype=np.intp)
+        self.requested = frequency
+        top = len(self.boards) * 16
+        if len(self.channels) and (self.channels.min() < 0 or self.channels.max() >= top):
+            raise ValueError(
+                f"channel addresses must lie in 0..{top - 1} for {len(self.boards)} board(s)"
+            )
+
+    def open(self) -> None:
+        for board in self.boards:
+            board.configure(self.requested)
+
+    def read_present(self) -> np.ndarray | None:
+        return None
+
+    def write(self, microseconds: np.ndarray) -> None:
+        per_board: dict[int, dict[int, float]] = {}
+        for addr, us in zip(self.channels.tolist(), microseconds.tolist(), strict=True):
+            per_board.setdefault(addr // 16, {})[addr % 16] = us
+        for k, outputs in per_board.items():
+            board = self.boards[k]
+            run: list[float] = []
+            start = prev = -2
+            for n in sorted(outputs):
+                if n != prev + 1 and run:
+                    board.set_pulses(start, run)
+                    run = []
+                if not run:
+                    start = n
+                run.append(outputs[n])
+                prev = n
+            if run:
+                board.set_pulses(start, run)
+
+    def stop(self) -> None:
+        for board in self.boards:
+            board.all_off()
+
+    def close(self) -> None:
+        self.bus.close()
+
+
+def open_bus(bus: str) -> SMBusLike:
+    if bus == "sim":
+        from penpuppet.puppet.pca9685_sim import SimBus
+
+        return SimBus()
+    try:
+        from smbus2 import SMBus
+    except ImportError:
+        raise OutputError("the pca9685 output needs smbus2 (pip install smbus2)") from None
+    try:
+        return SMBus(int(bus))
+    except FileNotFoundError:
+        raise OutputError(
+            f"no I2C bus /dev/i2c-{bus}: enable I2C (raspi-config) or pick another bus number"
+        ) from None
+    except PermissionError:
+        raise OutputError(
+            f"no permission for /dev/i2c-{bus}: add yourself to the i2c group "
+            "(sudo adduser $USER i2c, then log in again)"
+        ) from None

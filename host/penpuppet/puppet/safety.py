@@ -1,0 +1,99 @@
+"""The safety layer between poses and every back-end. The puppet is physical.
+
+Whatever comes in (NaN, infinities, poses far outside the calibration, a target that reverses
+every frame), every command that comes out is finite, inside ``[minimum, maximum]``, moves at most
+``max_speed * dt`` from the last command and changes its speed by at most ``max_accel * dt``:
+
+- a target that is not finite holds the channel where it is;
+- targets are clamped to the calibrated range;
+- the speed toward a target is capped so the channel can still brake to a stop on it at
+  ``max_accel`` (no overshoot), and the change of speed is capped at ``max_accel * dt``;
+- ``start(present)`` begins from where the device says it is (or the rest position where it cannot
+  say) and runs at ``soft_start`` times the speed limit until every channel has reached its first
+  target: outputs start softly.
+
+``dt`` is the output loop's nominal period, never the measured one, so a stalled loop cannot make
+one command jump further.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class Safety:
+    def __init__(
+        self,
+        minimum: np.ndarray,
+        maximum: np.ndarray,
+        max_speed: np.ndarray,
+        max_accel: np.ndarray,
+        rest: np.ndarray,
+        dt: float,
+        soft_start: float = 0.25,
+    ) -> None:
+        self.lo = np.asarray(minimum, dtype=np.float64)
+        self.hi = np.asarray(maximum, dtype=np.float64)
+        self.vmax = np.asarray(max_speed, dtype=np.float64)
+        self.amax = np.asarray(max_accel, dtype=np.float64)
+        self.rest = np.clip(np.asarray(rest, dtype=np.float64), self.lo, self.hi)
+        if not (
+            dt > 0 and np.all(self.lo < self.hi) and np.all(self.vmax > 0) and np.all(self.amax > 0)
+        ):
+            raise ValueError("safety limits need min < max and positive speed, accel and period")
+        self.dt = dt
+        self.soft_start = soft_start
+        self.position = self.rest.copy()
+        self.velocity = np.zeros_like(self.rest)
+        self._scale = soft_start
+
+    def start(self, present: np.ndarray | None = None) -> np.ndarray:
+        """Begin from the device's present position (clamped), or from rest where unknown."""
+        pos = self.rest.copy()
+        if present is not None:
+            p = np.asarray(present, dtype=np.float64)
+            known = np.isfinite(p)
+            pos[known] = p[known]
+        self.position = np.clip(pos, self.lo, self.hi)
+        self.velocity = np.zeros_like(self.position)
+        self._scale = self.soft_start
+        return self.position.copy()
+
+    @property
+    def soft(self) -> bool:
+        return self._scale < 1.0
+
+    def step(self, target: np.ndarray) -> np.ndarray:
+        """The next command toward ``target``, within every limit."""
+        dt = self.dt
+        t = np.asarray(target, dtype=np.float64).copy()
+        bad = ~np.isfinite(t)
+        t[bad] = self.position[bad]
+        t = np.clip(t, self.lo, self.hi)
+        err = t - self.position
+        vmax = self.vmax * self._scale
+        a = self.amax
+        brake = _braking_speed(np.abs(err), a * dt, dt)
+        want = np.clip(err / dt, -vmax, vmax)
+        want = np.clip(want, -brake, brake)
+        v = np.clip(want, self.velocity - a * dt, self.velocity + a * dt)
+        v = np.clip(v, -vmax, vmax)
+        new = np.clip(self.position + v * dt, self.lo, self.hi)
+        self.velocity = (new - self.position) / dt
+        self.position = new
+        if self._scale < 1.0 and np.all(np.abs(t - new) <= 1e-6 * (self.hi - self.lo) + 1e-9):
+            self._scale = 1.0  # every channel has arrived: full speed from now on
+        return new.copy()
+
+
+def _braking_speed(distance: np.ndarray, dv: np.ndarray, dt: float) -> np.ndarray:
+    """The fastest speed from which slowing by ``dv`` a step still stops within ``distance``.
+
+    From speed v = (n + f) dv (n whole, 0 <= f < 1) the steps until standing cover
+    dt * dv * (n + 1) * (n / 2 + f), so the speed allowed after each step is again within the
+    bound one step of braking can reach: the limit and the acceleration cap never conflict.
+    """
+    steps = distance / (dv * dt)  # the distance in units of dv * dt
+    n = np.floor((np.sqrt(1.0 + 8.0 * steps) - 1.0) / 2.0)
+    f = np.clip((steps - n * (n + 1) / 2.0) / (n + 1.0), 0.0, 1.0 - 1e-12)
+    return (n + f) * dv
