@@ -302,6 +302,64 @@ def cmd_rigs(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_sim(args: argparse.Namespace) -> int:
+    import signal
+
+    from penpuppet.puppet.feetech.emulator import Faults, FeetechEmulator, parse_ids
+
+    emulator = FeetechEmulator(parse_ids(args.ids), args.model, Faults.parse(args.faults))
+    print(f"pty: {emulator.path}", flush=True)
+    print(
+        f"emulating {len(emulator.servos)} {args.model} servos (IDs {args.ids}) at "
+        f"{args.baud} baud; Ctrl-C stops",
+        file=sys.stderr,
+        flush=True,
+    )
+    signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
+    try:
+        emulator.run()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        emulator.stop()
+    return 0
+
+
+def cmd_scan(args: argparse.Namespace) -> int:
+    from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
+    from penpuppet.puppet.feetech.tables import BY_NUMBER, MODELS
+
+    port, baud = parse_spec(args.spec)
+    bus = FeetechBus(port, baud, MODELS[args.model], retries=0)
+    bus.open()
+    found = 0
+    try:
+        # the SDK waits about 34 ms for every absent ID; a servo answers within a millisecond
+        port_handler = bus.port
+        port_handler.setPacketTimeout = lambda n: port_handler.setPacketTimeoutMillis(
+            5.0 + n * port_handler.tx_time_per_byte
+        )
+        print(f"{'id':>3}  {'model':10} {'position':>8} {'voltage':>7} {'temp':>5}")
+        for ident in args.ids:
+            number = bus.ping(ident)
+            if number is None:
+                continue
+            found += 1
+            model = BY_NUMBER.get(number)
+            name = model.name if model else f"#{number}"
+            if model is not bus.model:
+                print(f"{ident:>3}  {name:10} (another family: scan with --model {name})")
+                continue
+            pos = bus.read(ident, "present_position") & 0x7FFF
+            volts = bus.read(ident, "present_voltage") / 10
+            temp = bus.read(ident, "present_temperature")
+            print(f"{ident:>3}  {name:10} {pos:>8} {volts:>6.1f}V {temp:>4}C")
+    finally:
+        bus.close()
+    print(f"{found} servo(s) on {port} at {baud} baud", file=sys.stderr)
+    return 0 if found else 1
+
+
 def cmd_bench(args: argparse.Namespace) -> int:
     from penpuppet.bench import run_bench
 
@@ -443,6 +501,37 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("rigs", help="list the bundled characters")
     p.set_defaults(func=cmd_rigs)
+
+    p = sub.add_parser("sim", help="emulate a device on a pseudo-terminal (prints pty: PATH)")
+    sims = p.add_subparsers(dest="device", metavar="DEVICE", required=True)
+    q = sims.add_parser("feetech", help="a bus of Feetech servos")
+    q.add_argument("--ids", default="1-12", help="servo IDs, like 1-12 or 1,3,5 (default 1-12)")
+    q.add_argument("--model", default="sts3215", choices=("sts3215", "scs0009"))
+    q.add_argument("--baud", type=int, default=1_000_000)
+    q.add_argument(
+        "--faults",
+        metavar="SPEC",
+        help="drop=P,corrupt=P,garbage=P,silent=ID+ID,error=ID:BITS,seed=N",
+    )
+    q.set_defaults(func=cmd_sim)
+
+    p = sub.add_parser("scan", help="list the servos on a bus: feetech:PORT[@BAUD]")
+    p.add_argument("spec", metavar="feetech:PORT[@BAUD]")
+    p.add_argument(
+        "--model",
+        default="sts3215",
+        choices=("sts3215", "scs0009"),
+        help="the family to speak (STS and SCS differ in byte order)",
+    )
+    p.add_argument(
+        "--ids",
+        type=lambda t: __import__(
+            "penpuppet.puppet.feetech.emulator", fromlist=["parse_ids"]
+        ).parse_ids(t),
+        default=list(range(0, 254)),
+        help="IDs to try (default all)",
+    )
+    p.set_defaults(func=cmd_scan)
 
     p = sub.add_parser("bench", help="measure speed; prints one JSON object of figures")
     p.add_argument(

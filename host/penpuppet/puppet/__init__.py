@@ -1,7 +1,8 @@
 """Puppet outputs: where poses go. ``open_output(spec, rig, settings)`` picks one by its spec.
 
 - ``sim``: the simulated puppet (takes every pose, reports what it got);
-- ``pca9685:BUS[:ADDR,...]``: PWM servo boards over I2C (``pca9685:sim`` is a simulated chip).
+- ``pca9685:BUS[:ADDR,...]``: PWM servo boards over I2C (``pca9685:sim`` is a simulated chip);
+- ``feetech:PORT[@BAUD]``: Feetech STS/SCS bus servos (``penpuppet sim feetech`` emulates a bus).
 
 Every output but ``sim`` runs through the puppet's calibration and the safety layer.
 """
@@ -17,7 +18,7 @@ from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.sim import SimOutput
 from penpuppet.rig import Rig
 
-OUTPUTS = ("sim", "pca9685")
+OUTPUTS = ("sim", "pca9685", "feetech")
 __all__ = ["OUTPUTS", "OutputError", "open_output", "puppet_for"]
 
 
@@ -47,7 +48,16 @@ def open_output(
                 f"{spec}: the board does not answer ({e.strerror or e}); check the "
                 "wiring, the power and the address (i2cdetect -y BUS)"
             ) from None
+    if kind == "feetech":
+        from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus, parse_spec
+        from penpuppet.puppet.feetech.tables import MODELS
+
+        port, baud = parse_spec(spec)
+        puppet = puppet_for(rig, "feetech", settings)
+        bus = FeetechBus(port, baud, MODELS[puppet.model or "sts3215"])
+        backend = FeetechBackend(bus, [c.address for c in puppet.channels])
+        return PuppetOutput(rig, puppet, backend).start()
     raise ValueError(
         f"unknown output {spec!r}: this version drives {', '.join(OUTPUTS)} "
-        "(feetech: and link: arrive with their back-ends)"
+        "(link: arrives with the firmware)"
     )

@@ -55,6 +55,7 @@ class Puppet:
     backend: str
     channels: tuple[Channel, ...]
     rate_hz: float
+    model: str | None = None  # the servo model of a bus back-end (sts3215, scs0009)
 
     def drive_index(self, rig: Rig) -> np.ndarray:
         """For each channel, the position of its drive in a pose vector of ``rig``."""
@@ -172,6 +173,7 @@ _CHANNEL_NUMBERS = (
 
 def puppet_to_dict(p: Puppet) -> dict[str, Any]:
     return {
+        **({"model": p.model} if p.model else {}),
         "rate_hz": p.rate_hz,
         "channels": [
             {
@@ -200,8 +202,17 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
     if not isinstance(data, dict):
         raise RigError([Problem(where, "expected an object with rate_hz and channels")])
     for k in data:
-        if k not in ("rate_hz", "channels"):
+        if k not in ("rate_hz", "channels", "model"):
             bad(f"{where}.{k}", "unknown key")
+    model = data.get("model")
+    if backend == "feetech":
+        from penpuppet.puppet.feetech.tables import MODELS
+
+        model = model or "sts3215"
+        if model not in MODELS:
+            bad(f"{where}.model", f"expected one of {', '.join(MODELS)}, got {model!r}")
+    elif model is not None:
+        bad(f"{where}.model", "only bus servos have a model")
     rate = data.get("rate_hz", PWM["rate"] if backend == "pca9685" else STS["rate"])
     if not (number(rate) and 1 <= rate <= 1000):
         bad(f"{where}.rate_hz", f"expected 1 to 1000, got {rate!r}")
@@ -267,7 +278,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
             channels.append(Channel(addr, drive, direction=direction, **values))
     if problems:
         raise RigError(problems)
-    return Puppet(backend, tuple(channels), float(rate))
+    return Puppet(backend, tuple(channels), float(rate), model if backend == "feetech" else None)
 
 
 def puppets_of(rig: Rig, settings: Mapping[str, Any] | None) -> dict[str, Puppet]:

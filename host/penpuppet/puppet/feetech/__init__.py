@@ -1,0 +1,1 @@
+"""Feetech serial-bus servos (STS and SCS): protocol, control tables, the bus, the emulator."""

@@ -1,0 +1,363 @@
+"""An emulated Feetech bus on a pseudo-terminal, for tests and for rehearsing without servos.
+
+Each servo is a stateful control table (EEPROM and RAM areas, Lock guarding the EEPROM, torque
+enable, angle limits that clamp goals, status return level, return delay, error bits) whose
+present position moves toward its goal at the commanded speed (or, on SCS, in the commanded time)
+and acceleration. The bus answers PING, READ, WRITE, REG_WRITE, ACTION, SYNC_READ (STS), SYNC_WRITE
+and RESET, with broadcast, byte-exact to the protocol; packets with a bad checksum are ignored as a
+servo ignores them; nothing is echoed. The emulator keeps its own slave end open, so clients may
+close and reopen the port (the SDK does on every baud change).
+
+Faults (``--faults``): ``drop=P`` drops a reply with probability P, ``corrupt=P`` flips a bit in
+one, ``garbage=P`` sends stray bytes before one, ``silent=ID[+ID...]`` makes servos go quiet,
+``error=ID:BITS`` sets a servo's error bits, ``seed=N`` fixes the randomness.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import random
+import select
+import termios
+import threading
+import time
+import tty
+from collections.abc import Iterable
+from dataclasses import dataclass, field
+
+from penpuppet.puppet.feetech import protocol as p
+from penpuppet.puppet.feetech.tables import EEPROM_END, MODELS, Model
+
+
+@dataclass
+class Faults:
+    drop: float = 0.0
+    corrupt: float = 0.0
+    garbage: float = 0.0
+    silent: set[int] = field(default_factory=set)
+    errors: dict[int, int] = field(default_factory=dict)
+    seed: int | None = None
+
+    @classmethod
+    def parse(cls, spec: str | None) -> Faults:
+        f = cls()
+        for item in filter(None, (spec or "").split(",")):
+            key, _, value = item.partition("=")
+            try:
+                if key in ("drop", "corrupt", "garbage"):
+                    v = float(value)
+                    if not 0.0 <= v <= 1.0:
+                        raise ValueError
+                    setattr(f, key, v)
+                elif key == "silent":
+                    f.silent = {int(v) for v in value.split("+")}
+                elif key == "error":
+                    ident, bits = value.split(":")
+                    f.errors[int(ident)] = int(bits, 0) & 0x7F
+                elif key == "seed":
+                    f.seed = int(value)
+                else:
+                    raise KeyError
+            except KeyError:
+                raise ValueError(
+                    f"unknown fault {key!r} (drop, corrupt, garbage, silent, error, seed)"
+                ) from None
+            except ValueError:
+                raise ValueError(f"fault {item!r}: bad value") from None
+        return f
+
+
+class Servo:
+    def __init__(self, ident: int, model: Model) -> None:
+        self.model = model
+        self.regs = bytearray(256)
+        m = model
+        self._set("firmware_major", 3)
+        self._set("firmware_minor", 10)
+        self._set("model_number", m.number)
+        self._set("id", ident)
+        self._set("return_delay", 0)
+        self._set("status_return_level", 2)
+        self._set("min_angle_limit", 0)
+        self._set("max_angle_limit", m.resolution - 1)
+        self._set("max_temperature", 70)
+        self._set("lock", 1)
+        self._set("present_voltage", 120)  # 12.0 V
+        self._set("present_temperature", 31)
+        self.position = float(m.centre)
+        self.speed = 0.0
+        self._set("goal_position", m.centre)
+        self._sync_present()
+        self.pending: tuple[int, bytes] | None = None  # a REG_WRITE waiting for ACTION
+
+    @property
+    def ident(self) -> int:
+        return self.regs[5]
+
+    def _set(self, name: str, value: int) -> None:
+        a, n = self.model.registers[name]
+        self.regs[a : a + n] = self.model.encode(value, n)
+
+    def get(self, name: str) -> int:
+        a, n = self.model.registers[name]
+        return self.model.decode(bytes(self.regs[a : a + n]))
+
+    def _sync_present(self) -> None:
+        self._set("present_position", round(self.position) & 0x7FFF)
+        raw_speed = round(abs(self.speed)) & 0x7FFF
+        self._set("present_speed", raw_speed | (0x8000 if self.speed < 0 else 0))  # sign bit 15
+        self.regs[self.model.address("moving")] = 1 if abs(self.speed) > 0.5 else 0
+
+    def write(self, address: int, data: bytes) -> None:
+        locked = self.regs[self.model.lock_address] != 0
+        for i, value in enumerate(data):
+            a = address + i
+            if a >= 256 or a in range(0, 5):  # firmware and model are read-only
+                continue
+            if a < EEPROM_END and locked:
+                continue  # EEPROM only takes with Lock 0
+            if 56 <= a < 70:  # present values are read-only
+                continue
+            self.regs[a] = value
+        if address <= self.model.address("goal_position") + 1 < address + len(data):
+            self._clamp_goal()
+
+    def _clamp_goal(self) -> None:
+        lo, hi = self.get("min_angle_limit"), self.get("max_angle_limit")
+        goal = self.get("goal_position") & 0x7FFF
+        if lo or hi:  # both zero: no limits (wheel mode)
+            goal = min(max(goal, lo), hi)
+        self._set("goal_position", goal)
+
+    def read(self, address: int, length: int) -> bytes:
+        self._sync_present()
+        return bytes(self.regs[address : address + length])
+
+    def step(self, dt: float) -> None:
+        """Move toward the goal for ``dt`` seconds (nothing with the torque off)."""
+        if not self.regs[self.model.address("torque_enable")]:
+            self.speed = 0.0
+            self._sync_present()
+            return
+        goal = float(self.get("goal_position") & 0x7FFF)
+        err = goal - self.position
+        if abs(err) < 1e-9:
+            self.speed = 0.0
+            self._sync_present()
+            return
+        goal_time = self.get("goal_time")
+        vmax = float(self.get("goal_speed") & 0x7FFF) or self.model.max_speed
+        if self.model.big_endian and goal_time:  # SCS: reach the goal in goal_time ms
+            vmax = max(
+                vmax if self.get("goal_speed") else 0.0, abs(err) / max(goal_time / 1000.0, dt)
+            )
+        accel = self.regs[self.model.address("acceleration")] * 100.0  # steps/s^2; 0: at once
+        want = max(-vmax, min(vmax, err / dt))
+        if accel > 0:
+            want = max(self.speed - accel * dt, min(self.speed + accel * dt, want))
+        move = want * dt
+        if abs(move) >= abs(err):
+            self.position, self.speed = goal, 0.0
+        else:
+            self.position += move
+            self.speed = want
+        self._sync_present()
+
+    def move_by_hand(self, position: float) -> None:
+        """Someone turns the horn (only possible with the torque off)."""
+        if not self.regs[self.model.address("torque_enable")]:
+            self.position = float(min(max(position, 0), self.model.resolution - 1))
+            self._sync_present()
+
+    def factory_reset(self) -> None:
+        keep = self.ident
+        self.__init__(keep, self.model)  # type: ignore[misc]
+
+
+class FeetechEmulator:
+    """Servos on one bus behind a pseudo-terminal; ``start()`` runs it in a thread."""
+
+    def __init__(
+        self,
+        ids: Iterable[int],
+        model: str = "sts3215",
+        faults: Faults | None = None,
+        step_s: float = 0.002,
+    ) -> None:
+        if model not in MODELS:
+            raise ValueError(f"unknown model {model!r} ({', '.join(MODELS)})")
+        self.model = MODELS[model]
+        self.servos = {i: Servo(i, self.model) for i in ids}
+        self.faults = faults or Faults()
+        self._rng = random.Random(self.faults.seed)
+        self.step_s = step_s
+        self.parser = p.Parser()
+        self.master, self.slave = os.openpty()
+        tty.setraw(self.slave)  # no echo, no line discipline: bytes as they are
+        attrs = termios.tcgetattr(self.slave)
+        attrs[3] &= ~termios.ECHO
+        termios.tcsetattr(self.slave, termios.TCSANOW, attrs)
+        self.path = os.ttyname(self.slave)
+        self.received = 0
+        self.replies = 0
+        self._stop = threading.Event()
+        self._thread: threading.Thread | None = None
+        self._lock = threading.Lock()
+
+    # -- life cycle -------------------------------------------------------------------------------
+
+    def start(self) -> FeetechEmulator:
+        self._thread = threading.Thread(target=self.run, name="feetech-emulator", daemon=True)
+        self._thread.start()
+        return self
+
+    def stop(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=2)
+        for fd in (self.master, self.slave):
+            with contextlib.suppress(OSError):
+                os.close(fd)
+
+    def __enter__(self) -> FeetechEmulator:
+        return self.start()
+
+    def __exit__(self, *exc: object) -> None:
+        self.stop()
+
+    def run(self) -> None:
+        last = time.monotonic()
+        while not self._stop.is_set():
+            ready, _, _ = select.select([self.master], [], [], self.step_s)
+            now = time.monotonic()
+            with self._lock:
+                for servo in self.servos.values():
+                    servo.step(now - last)
+            last = now
+            if ready:
+                try:
+                    data = os.read(self.master, 4096)
+                except OSError:
+                    continue
+                self.received += len(data)
+                for packet in self.parser.feed(data):
+                    with self._lock:
+                        self._handle(packet)
+
+    # -- the protocol -----------------------------------------------------------------------------
+
+    def _reply(
+        self, servo: Servo, params: bytes = b"", *, ping: bool = False, read: bool = False
+    ) -> None:
+        if servo.ident in self.faults.silent:
+            return
+        level = servo.get("status_return_level")
+        if (level == 0 and not ping) or (level == 1 and not (ping or read)):
+            return
+        if self._rng.random() < self.faults.drop:
+            return
+        error = self.faults.errors.get(servo.ident, 0)
+        out = bytearray(p.packet(servo.ident, error, params))
+        if self._rng.random() < self.faults.corrupt:
+            i = self._rng.randrange(2, len(out))
+            out[i] ^= 1 << self._rng.randrange(8)
+        if self._rng.random() < self.faults.garbage:
+            out[:0] = bytes(self._rng.randrange(256) for _ in range(self._rng.randrange(1, 8)))
+        delay = servo.get("return_delay") * 2e-6
+        if delay:
+            time.sleep(delay)
+        os.write(self.master, bytes(out))
+        self.replies += 1
+
+    def _targets(self, ident: int) -> list[Servo]:
+        if ident == p.BROADCAST:
+            return list(self.servos.values())
+        servo = self._by_id(ident)
+        return [servo] if servo else []
+
+    def _by_id(self, ident: int) -> Servo | None:
+        for servo in self.servos.values():
+            if servo.ident == ident:
+                return servo
+        return None
+
+    def _handle(self, pk: p.Packet) -> None:
+        code, params, broadcast = pk.code, pk.params, pk.ident == p.BROADCAST
+        if code == p.SYNC_WRITE and broadcast and len(params) >= 2:
+            address, size = params[0], params[1]
+            for k in range(2, len(params) - size, size + 1):
+                servo = self._by_id(params[k])
+                if servo:
+                    servo.write(address, params[k + 1 : k + 1 + size])
+            return
+        if code == p.SYNC_READ and broadcast and len(params) >= 2:
+            if not self.model.sync_read:
+                return  # SCS servos do not know SYNC_READ
+            address, size = params[0], params[1]
+            for ident in params[2:]:
+                servo = self._by_id(ident)
+                if servo:
+                    self._reply(servo, servo.read(address, size), read=True)
+            return
+        for servo in self._targets(pk.ident):
+            if code == p.PING:
+                if not broadcast or len(self.servos) == 1:
+                    self._reply(servo, ping=True)
+            elif code == p.READ and len(params) == 2 and not broadcast:
+                self._reply(servo, servo.read(params[0], params[1]), read=True)
+            elif code == p.WRITE and params:
+                servo.write(params[0], params[1:])
+                if not broadcast:
+                    self._reply(servo)
+            elif code == p.REG_WRITE and params:
+                servo.pending = (params[0], bytes(params[1:]))
+                if not broadcast:
+                    self._reply(servo)
+            elif code == p.ACTION:
+                if servo.pending:
+                    servo.write(*servo.pending)
+                    servo.pending = None
+                if not broadcast:
+                    self._reply(servo)
+            elif code == p.RESET:
+                servo.factory_reset()
+                if not broadcast:
+                    self._reply(servo)
+
+    # -- for tests and rehearsals ----------------------------------------------------------------
+
+    def servo(self, ident: int) -> Servo:
+        servo = self._by_id(ident)
+        if servo is None:
+            raise KeyError(f"no servo {ident} on the emulated bus")
+        return servo
+
+    def move_by_hand(self, ident: int, position: float) -> None:
+        with self._lock:
+            self.servo(ident).move_by_hand(position)
+
+    def goal(self, ident: int) -> int:
+        with self._lock:
+            return self.servo(ident).get("goal_position") & 0x7FFF
+
+    def present(self, ident: int) -> int:
+        with self._lock:
+            return self.servo(ident).get("present_position") & 0x7FFF
+
+
+def parse_ids(spec: str) -> list[int]:
+    """``1-12`` or ``1,3,5`` or ``1-4,9``."""
+    out: list[int] = []
+    for part in spec.split(","):
+        a, _, b = part.partition("-")
+        try:
+            lo, hi = int(a), int(b or a)
+        except ValueError:
+            raise ValueError(f"--ids {spec}: expected numbers like 1-12 or 1,3,5") from None
+        if not 0 <= lo <= hi <= 253:
+            raise ValueError(f"--ids {spec}: servo IDs run from 0 to 253")
+        out.extend(range(lo, hi + 1))
+    if len(set(out)) != len(out):
+        raise ValueError(f"--ids {spec}: an ID is listed twice")
+    return out

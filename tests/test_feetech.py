@@ -1,0 +1,347 @@
+"""Feetech: the emulator, driven by the official SDK (feetech-servo-sdk), and our bus on top."""
+
+from __future__ import annotations
+
+import os
+import time
+
+import numpy as np
+import pytest
+import serial
+from hypothesis import given
+from hypothesis import strategies as st
+
+from conftest import run_cli
+from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.feetech import protocol as p
+from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus, parse_spec
+from penpuppet.puppet.feetech.emulator import Faults, FeetechEmulator, parse_ids
+from penpuppet.puppet.feetech.tables import SCS0009, from_sign_magnitude, sign_magnitude
+from penpuppet.puppet.model import default_puppet
+from penpuppet.puppet.output import PuppetOutput
+from penpuppet.show.files import load_show
+
+sdk = pytest.importorskip("scservo_sdk")
+
+
+def wait_for(check, timeout: float = 2.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if check():
+            return True
+        time.sleep(0.002)
+    return bool(check())
+
+
+@pytest.fixture
+def bus():
+    with FeetechEmulator(range(1, 7)) as emu:
+        port = sdk.PortHandler(emu.path)
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        yield emu, port, sdk.PacketHandler(0)
+        port.closePort()
+
+
+# -- the wire -------------------------------------------------------------------------------------
+
+
+def test_packets_are_byte_exact() -> None:
+    # PING servo 1, and the status packet of a read of two bytes (from the protocol manual)
+    assert p.packet(1, p.PING) == bytes([0xFF, 0xFF, 0x01, 0x02, 0x01, 0xFB])
+    assert p.packet(1, p.READ, [0x38, 0x02]) == bytes(
+        [0xFF, 0xFF, 0x01, 0x04, 0x02, 0x38, 0x02, 0xBE]
+    )
+    assert sign_magnitude(-5) == 0x8005 and from_sign_magnitude(0x8005) == -5
+
+
+@given(
+    st.lists(
+        st.one_of(
+            st.tuples(
+                st.just("packet"),
+                st.integers(0, 253),
+                st.sampled_from(sorted(p.INSTRUCTIONS)),
+                st.binary(max_size=20),
+            ),
+            st.tuples(
+                st.just("garbage"),
+                st.binary(min_size=1, max_size=12).filter(lambda b: 0xFF not in b),
+            ),
+        )
+    ),
+    st.integers(1, 7),
+)
+def test_the_parser_finds_every_packet_among_garbage(items, chunk) -> None:
+    stream, want = b"", []
+    for item in items:
+        if item[0] == "packet":
+            _, ident, code, params = item
+            stream += p.packet(ident, code, params)
+            want.append((ident, code, params))
+        else:
+            stream += item[1]
+    parser = p.Parser()
+    got = []
+    for k in range(0, len(stream), chunk):  # in pieces, as a serial port delivers
+        got += [(x.ident, x.code, x.params) for x in parser.feed(stream[k : k + chunk])]
+    assert got == want
+
+
+def test_a_corrupt_packet_is_dropped_and_the_next_one_found() -> None:
+    bad = bytearray(p.packet(3, p.WRITE, [42, 0, 8]))
+    bad[-1] ^= 0x55
+    parser = p.Parser()
+    got = list(parser.feed(bytes(bad) + p.packet(4, p.PING)))
+    assert [(x.ident, x.code) for x in got] == [(4, p.PING)] and parser.dropped == 1
+
+
+# -- the emulator under the official SDK ----------------------------------------------------------
+
+
+def test_ping_and_a_missing_servo(bus) -> None:
+    _emu, port, ph = bus
+    for ident in range(1, 7):
+        model, result, error = ph.ping(port, ident)
+        assert (model, result, error) == (777, sdk.COMM_SUCCESS, 0)
+    _, result, _ = ph.ping(port, 9)
+    assert result == sdk.COMM_RX_TIMEOUT
+
+
+def test_read_write_lock_and_limits(bus) -> None:
+    _emu, port, ph = bus
+    assert ph.read2ByteTxRx(port, 2, 56) == (2048, sdk.COMM_SUCCESS, 0)
+    # EEPROM is locked: the limit does not take
+    assert ph.write2ByteTxRx(port, 2, 9, 1500)[0] == sdk.COMM_SUCCESS
+    assert ph.read2ByteTxRx(port, 2, 9)[0] == 0
+    ph.write1ByteTxRx(port, 2, 55, 0)  # unlock
+    ph.write2ByteTxRx(port, 2, 9, 1500)
+    ph.write2ByteTxRx(port, 2, 11, 2500)
+    ph.write1ByteTxRx(port, 2, 55, 1)
+    assert ph.read2ByteTxRx(port, 2, 9)[0] == 1500 and ph.read2ByteTxRx(port, 2, 11)[0] == 2500
+    # the limits clamp goals
+    ph.write2ByteTxRx(port, 2, 42, 3900)
+    assert ph.read2ByteTxRx(port, 2, 42)[0] == 2500
+    # read-only registers stay
+    ph.write2ByteTxRx(port, 2, 3, 1)
+    assert ph.read2ByteTxRx(port, 2, 3)[0] == 777
+
+
+def test_motion_follows_speed_torque_and_hands(bus) -> None:
+    emu, port, ph = bus
+    ph.write1ByteTxRx(port, 1, 40, 1)
+    ph.write2ByteTxRx(port, 1, 46, 1000)  # 1000 steps a second
+    ph.write2ByteTxRx(port, 1, 42, 2548)
+    time.sleep(0.2)
+    pos = ph.read2ByteTxRx(port, 1, 56)[0]
+    assert 2048 < pos < 2548  # on its way, not there yet
+    assert wait_for(lambda: ph.read2ByteTxRx(port, 1, 56)[0] == 2548, 3.0)
+    emu.move_by_hand(1, 100)  # torque on: the horn does not give
+    assert emu.present(1) == 2548
+    ph.write1ByteTxRx(port, 1, 40, 0)
+    emu.move_by_hand(1, 300)
+    assert ph.read2ByteTxRx(port, 1, 56)[0] == 300
+
+
+def test_sync_write_sync_read_reg_write_and_action(bus) -> None:
+    emu, port, ph = bus
+    group = sdk.GroupSyncWrite(port, ph, 42, 2)
+    for ident in range(1, 7):
+        group.addParam(ident, [sdk.SCS_LOBYTE(2000 + ident), sdk.SCS_HIBYTE(2000 + ident)])
+    assert group.txPacket() == sdk.COMM_SUCCESS
+    assert wait_for(lambda: all(emu.goal(i) == 2000 + i for i in range(1, 7)))
+    reader = sdk.GroupSyncRead(port, ph, 42, 2)
+    for ident in range(1, 7):
+        reader.addParam(ident)
+    assert reader.txRxPacket() == sdk.COMM_SUCCESS
+    assert [reader.getData(i, 42, 2) for i in range(1, 7)] == [2001, 2002, 2003, 2004, 2005, 2006]
+    assert ph.regWriteTxRx(port, 3, 42, 2, [0x10, 0x07])[0] == sdk.COMM_SUCCESS
+    assert emu.goal(3) == 2003  # buffered
+    ph.action(port, 3)
+    assert wait_for(lambda: emu.goal(3) == 0x0710)
+
+
+def test_status_return_level_broadcast_and_no_echo(bus) -> None:
+    emu, port, ph = bus
+    ph.write1ByteTxRx(port, 4, 8, 1)  # EEPROM, locked: no effect
+    assert ph.read1ByteTxRx(port, 4, 8)[0] == 2
+    ph.write1ByteTxRx(port, 4, 55, 0)
+    ph.write1ByteTxRx(port, 4, 8, 1)  # now: answer PING and READ only
+    assert ph.write1ByteTxRx(port, 4, 40, 1)[0] == sdk.COMM_RX_TIMEOUT
+    assert ph.read1ByteTxRx(port, 4, 40) == (1, sdk.COMM_SUCCESS, 0)
+    ph.write1ByteTxOnly(port, 0xFE, 40, 0)  # broadcast: every servo, no reply
+    time.sleep(0.05)
+    assert port.readPort(100) == b""  # nothing comes back, not even an echo
+    assert all(emu.servo(i).get("torque_enable") == 0 for i in range(1, 7))
+
+
+def test_bad_checksums_and_garbage_are_ignored_and_the_port_reopens(bus) -> None:
+    emu, port, ph = bus
+    raw = serial.Serial(emu.path, 1_000_000, timeout=0.2)
+    bad = bytearray(p.packet(1, p.WRITE, [42, 0x00, 0x04]))
+    bad[-1] ^= 1
+    raw.write(bytes(bad) + b"\x13\x37\xff\x00" + p.packet(2, p.PING))
+    reply = raw.read(6)
+    assert reply == p.packet(2, 0)  # the ping after the junk was answered; the bad write not
+    assert emu.goal(1) == 2048
+    raw.close()
+    assert port.setBaudRate(1_000_000) and port.setBaudRate(1_000_000)  # the SDK reopens
+    assert ph.ping(port, 5)[1] == sdk.COMM_SUCCESS
+
+
+def test_faults_drop_corrupt_and_silence() -> None:
+    with FeetechEmulator([1, 2], faults=Faults.parse("silent=2,drop=1.0")) as emu:
+        port = sdk.PortHandler(emu.path)
+        port.openPort()
+        ph = sdk.PacketHandler(0)
+        assert ph.ping(port, 1)[1] == sdk.COMM_RX_TIMEOUT
+        emu.faults.drop = 0.0
+        assert ph.ping(port, 1)[1] == sdk.COMM_SUCCESS
+        assert ph.ping(port, 2)[1] == sdk.COMM_RX_TIMEOUT
+        emu.faults.corrupt = 1.0
+        results = {ph.ping(port, 1)[1] for _ in range(10)}
+        assert results <= {sdk.COMM_RX_CORRUPT, sdk.COMM_RX_TIMEOUT, sdk.COMM_SUCCESS}
+        assert results != {sdk.COMM_SUCCESS}
+        port.closePort()
+    with pytest.raises(ValueError, match="unknown fault"):
+        Faults.parse("melt=1")
+    assert parse_ids("1-3,7") == [1, 2, 3, 7]
+
+
+def test_scs_is_big_endian_and_has_no_sync_read() -> None:
+    with FeetechEmulator([1, 2], model="scs0009") as emu:
+        bus = FeetechBus(emu.path, model=SCS0009)
+        bus.open()
+        bus.check([1, 2])
+        assert bus.read(1, "present_position") == 512
+        bus.set_torque([1], True)
+        bus.sync_write("goal_position", {1: 700})
+        assert wait_for(lambda: emu.goal(1) == 700)
+        assert emu.servo(1).regs[42:44] == bytes([0x02, 0xBC])  # high byte first
+        assert bus.sync_read("goal_position", [1, 2]) == {1: 700, 2: 512}
+        bus.close()
+
+
+# -- our bus and the puppet output ----------------------------------------------------------------
+
+
+def test_connect_checks_every_servo_and_its_model() -> None:
+    with FeetechEmulator(range(1, 7)) as emu:
+        backend = FeetechBackend(FeetechBus(emu.path, retries=0), range(1, 9))
+        with pytest.raises(OutputError, match="servo 7 does not answer; servo 8 does not answer"):
+            backend.open()
+    with (
+        FeetechEmulator([1], model="scs0009") as emu,
+        pytest.raises(
+            OutputError,
+            match=r"servo 1 is scs0009 \(model 1284, read as 1029\), the puppet expects sts3215",
+        ),
+    ):
+        FeetechBackend(FeetechBus(emu.path, retries=0), [1]).open()
+    with pytest.raises(OutputError, match="cannot open /dev/nonexistent"):
+        FeetechBus("/dev/nonexistent").open()
+    assert parse_spec("feetech:/dev/ttyUSB0@115200") == ("/dev/ttyUSB0", 115200)
+    with pytest.raises(ValueError, match="one of"):
+        parse_spec("feetech:/dev/ttyUSB0@12345")
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 0.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def test_the_walk_moves_the_servos_in_step_within_one_position_step() -> None:
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "feetech")
+    ids = [c.address for c in puppet.channels]
+    with FeetechEmulator(ids) as emu:
+        # one servo was left elsewhere: the soft start begins from where it really is
+        servo = emu.servo(5)
+        servo.move_by_hand(1500)
+        clock = Clock()
+        out = PuppetOutput(
+            show.rig, puppet, FeetechBackend(FeetechBus(emu.path), ids), clock=clock, threaded=False
+        ).start()
+        assert out.last_command[4] == 1500
+        frames = int(show.duration / out.period)
+        for k in range(frames + 1):
+            clock.now = k * out.period
+            out.send(show.composer.pose_at(clock.now), clock.now)
+            cmd = out.tick(clock.now)
+            want = np.clip(np.rint(cmd), 0, 4095).astype(int)
+            assert wait_for(lambda want=want: [emu.goal(i) for i in ids] == want.tolist())
+            # within one step of what the calibration asks for, once the soft start is over
+            if k % 50 == 0 and not out.safety.soft:
+                exact = puppet.units_for(show.rig, show.composer.pose_at(clock.now))
+                lagging = np.abs(cmd - np.clip(exact, puppet.minimum, puppet.maximum))
+                assert (np.abs(want - cmd) <= 0.5).all() and lagging.max() < 200
+        out.stop()
+        assert wait_for(lambda: all(emu.servo(i).get("torque_enable") == 0 for i in ids))
+
+
+def test_the_port_vanishing_mid_show_stops_safely_with_a_clear_status() -> None:
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "feetech")
+    ids = [c.address for c in puppet.channels]
+    emu = FeetechEmulator(ids).start()
+    out = PuppetOutput(show.rig, puppet, FeetechBackend(FeetechBus(emu.path), ids)).start()
+    assert wait_for(lambda: out.frames > 10)
+    emu.stop()  # the adapter is pulled out
+    os.close(os.open("/dev/null", os.O_RDONLY))
+    for _ in range(50):
+        if out.stopped:
+            break
+        out.send(show.composer.pose_at(1.0))
+        time.sleep(0.02)
+    assert out.stopped and out.error, out.status()
+    assert "error" in out.status()
+
+
+def test_garbage_on_the_line_leaves_the_show_running() -> None:
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "feetech")
+    ids = [c.address for c in puppet.channels]
+    with FeetechEmulator(ids, faults=Faults.parse("garbage=0.5,corrupt=0.2,seed=4")) as emu:
+        out = PuppetOutput(
+            show.rig, puppet, FeetechBackend(FeetechBus(emu.path, retries=5), ids)
+        ).start()
+        for k in range(30):
+            out.send(show.composer.pose_at(k / 30))
+            time.sleep(0.01)
+        assert not out.stopped, out.status()
+        assert (out.last_command >= puppet.minimum).all() and (
+            out.last_command <= puppet.maximum
+        ).all()
+        out.stop()
+
+
+def test_sim_scan_and_play_from_the_command_line() -> None:
+    import subprocess
+    import sys
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "penpuppet", "sim", "feetech", "--ids", "1-12"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        first = proc.stdout.readline().strip()
+        assert first.startswith("pty: /dev/")
+        path = first.split(" ", 1)[1]
+        scan = run_cli("scan", f"feetech:{path}", "--ids", "0-14")
+        assert scan.returncode == 0, scan.stderr
+        lines = [line.split() for line in scan.stdout.splitlines()[1:]]
+        assert [int(x[0]) for x in lines] == list(range(1, 13))
+        assert all(x[1] == "sts3215" and x[2] == "2048" for x in lines)
+        played = run_cli("play", "walk", "--output", f"feetech:{path}", "--speed", "8")
+        assert played.returncode == 0, played.stderr
+        assert "feetech: stopped" in played.stderr
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+    missing = run_cli("play", "walk", "--output", "feetech:/dev/nonexistent")
+    assert missing.returncode == 1 and "cannot open /dev/nonexistent" in missing.stderr
+    assert "Traceback" not in missing.stderr
