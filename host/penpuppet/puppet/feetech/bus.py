@@ -59,7 +59,7 @@ class FeetechBus:
         except Exception as e:
             raise OutputError(
                 f"cannot open {self.port_name}: {e}; is the adapter plugged in? "
-                "(penpuppet devices lists the serial ports)"
+                "(ls /dev/serial/by-id lists the USB serial adapters)"
             ) from None
         if not ok:
             raise OutputError(f"cannot open {self.port_name} at {self.baud} baud")
