@@ -322,11 +322,109 @@ def bench_show(quick: bool = False) -> Figures:
     }
 
 
+class _NullPort:
+    """Where the SDK writes when only its packet building is measured."""
+
+    is_using = False
+    is_open = True
+    written = 0
+
+    def clearPort(self) -> None:
+        pass
+
+    def writePort(self, packet) -> int:
+        self.written += len(packet)
+        return len(packet)
+
+
+def bench_output(quick: bool = False) -> Figures:
+    """Pose -> calibration -> safety -> a 16-servo sync write built by the SDK; the output loop's
+    timing at 100 Hz; and sync writes through the Feetech emulator against the wire's limit."""
+    import scservo_sdk as sdk
+
+    from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus
+    from penpuppet.puppet.feetech.emulator import FeetechEmulator
+    from penpuppet.puppet.model import default_puppet
+    from penpuppet.puppet.output import PuppetOutput
+    from penpuppet.puppet.safety import Safety
+
+    rig = load_rig("snake")  # 16 joints: 16 channels
+    puppet = default_puppet(rig, "feetech")
+    index = puppet.drive_index(rig)
+    safety = Safety(
+        puppet.minimum,
+        puppet.maximum,
+        np.array([c.max_speed for c in puppet.channels]),
+        np.array([c.max_accel for c in puppet.channels]),
+        puppet.rest,
+        0.01,
+    )
+    safety.start()
+    port, ph = _NullPort(), sdk.PacketHandler(0)
+    ids = [c.address for c in puppet.channels]
+    rng = np.random.default_rng(5)
+    poses = [
+        rig.rest.__class__(rig.rest.values + rng.normal(0, 0.3, rig.rest.values.size))
+        for _ in range(200)
+    ]
+    times = []
+    for k in range(1000 if quick else 10000):
+        pose = poses[k % len(poses)]
+        t0 = time.perf_counter_ns()
+        cmd = safety.step(puppet.units_for(rig, pose, index))
+        goals = np.rint(cmd).astype(int).tolist()
+        group = sdk.GroupSyncWrite(port, ph, 42, 2)
+        for ident, g in zip(ids, goals, strict=True):
+            group.addParam(ident, [sdk.SCS_LOBYTE(g), sdk.SCS_HIBYTE(g)])
+        group.txPacket()
+        times.append(time.perf_counter_ns() - t0)
+    figures: Figures = {"output_frame_us": round(_median_us(times), 2)}
+
+    class Null:
+        name, can_read = "null", False
+
+        def open(self) -> None: ...
+        def read_present(self):
+            return None
+
+        def write(self, units) -> None: ...
+        def stop(self) -> None: ...
+        def close(self) -> None: ...
+
+    out = PuppetOutput(rig, puppet, Null(), rate_hz=100.0).start()
+    end = time.monotonic() + (0.5 if quick else 3.0)
+    while time.monotonic() < end:
+        out.send(poses[out.frames % len(poses)])
+        time.sleep(0.003)
+    out.stop()
+    figures["output_period_p99_ms"] = round(out.period_error_p99_ms(), 3)
+
+    with FeetechEmulator(ids) as emu:
+        bus = FeetechBus(emu.path)
+        backend = FeetechBackend(bus, ids)
+        backend.open()
+        frames = 200 if quick else 2000
+        t0 = time.perf_counter()
+        for k in range(frames):
+            backend.write(np.full(len(ids), 1024.0 + k % 2000))
+        last = 1024 + (frames - 1) % 2000
+        while emu.goal(ids[-1]) != last and time.perf_counter() - t0 < 30:
+            time.sleep(0.0005)
+        elapsed = time.perf_counter() - t0
+        backend.close()
+    wire_bytes = 4 + 4 + 3 * len(ids)  # FF FF ID LEN INSTR ADDR L (ID lo hi)x16 CHK
+    wire_limit = 1_000_000 / (10 * wire_bytes)  # 8N1: ten bits a byte at 1 Mbps
+    figures["feetech_frames_per_s"] = round(frames / elapsed, 1)
+    figures["feetech_rate_ratio"] = round(frames / elapsed / wire_limit, 3)
+    return figures
+
+
 GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "ik": (("ik", "ikpy"), bench_ik),
     "keys": (("rbf", "scipy"), bench_keys),
     "pipeline": (("pipeline",), bench_pipeline),
     "show": (("show",), bench_show),
+    "output": (("output", "feetech"), bench_output),
     "cli": (("cli",), bench_cli),
 }
 

@@ -18,6 +18,7 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from functools import cached_property
 from typing import Any
 
 import numpy as np
@@ -69,12 +70,22 @@ class Puppet:
                 out.append(ANGLES + rig.index[ch.drive])
         return np.array(out, dtype=np.intp)
 
+    @cached_property
+    def _linear_map(self) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+        """Per channel: the drive's scale to the channel's unit, zero, gain and neutral."""
+        ch = self.channels
+        to_drive = np.array(
+            [1.0 if c.drive in ("root_x", "root_y") else 180.0 / math.pi for c in ch]
+        )
+        zero = np.array([c.zero for c in ch])
+        gain = np.array([c.direction * c.units_per_drive for c in ch])
+        return to_drive, zero, gain, np.array([c.neutral for c in ch])
+
     def units_for(self, rig: Rig, pose: Pose, index: np.ndarray | None = None) -> np.ndarray:
-        """Device units for every channel (before any safety limit)."""
-        v = pose.values[self.drive_index(rig) if index is None else index].copy()
-        angular = np.array([ch.drive not in ("root_x", "root_y") for ch in self.channels])
-        v[angular] = np.degrees(v[angular])
-        return np.array([ch.to_units(d) for ch, d in zip(self.channels, v.tolist(), strict=True)])
+        """Device units for every channel (before any safety limit): ``Channel.to_units``."""
+        to_drive, zero, gain, neutral = self._linear_map
+        v = pose.values[self.drive_index(rig) if index is None else index]
+        return neutral + gain * (v * to_drive - zero)
 
     @property
     def minimum(self) -> np.ndarray:
