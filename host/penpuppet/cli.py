@@ -197,7 +197,7 @@ def cmd_play(args: argparse.Namespace) -> int:
     from penpuppet.stage import StatusLine, play
 
     show = _open_show(args.show)
-    output = open_output(args.output, show.rig, show.puppet)
+    output = open_output(args.output, show.rig, show.puppet, _puppet_file(args, show.rig))
     result = play(
         show,
         output,
@@ -274,7 +274,7 @@ def cmd_live(args: argparse.Namespace) -> int:
         key_set = used[-1] if used else show.key_sets[0].name
     show.key_set(key_set)  # raises for an unknown name
     start = show.duration if args.start is None else args.start
-    output = open_output(args.output, show.rig, show.puppet)
+    output = open_output(args.output, show.rig, show.puppet, _puppet_file(args, show.rig))
     result = live(
         show,
         samples,
@@ -299,6 +299,122 @@ def cmd_rigs(args: argparse.Namespace) -> int:
             f"{name:8} {len(rig.joints):3} joints  root {rig.root:10} "
             f"effectors {', '.join(rig.effector_names)}"
         )
+    return 0
+
+
+def _puppet_file(args: argparse.Namespace, rig):
+    if not getattr(args, "puppet", None):
+        return None
+    from penpuppet.puppet.files import load_puppet
+
+    return load_puppet(args.puppet, rig)[0]
+
+
+def _ask(prompt: str) -> str:
+    sys.stderr.write(prompt + ("" if prompt.endswith(" ") else "\n> "))
+    sys.stderr.flush()
+    line = sys.stdin.readline()
+    if not line:
+        raise UsageError("calibration cut short: no more input")
+    return line.rstrip("\n")
+
+
+def cmd_calibrate(args: argparse.Namespace) -> int:
+    import os
+
+    from penpuppet.puppet import puppet_for
+    from penpuppet.puppet.calibrate import CalibrationError, calibrate_feetech, calibrate_pwm
+    from penpuppet.puppet.files import PUPPET_FORMAT, load_puppet, save_puppet
+    from penpuppet.rig import load_rig
+    from penpuppet.rig.files import library_names as rig_names
+    from penpuppet.show.files import is_show_file, load_show
+
+    backend = args.output.split(":", 1)[0]
+    if backend not in ("feetech", "pca9685"):
+        raise UsageError(f"--output {args.output}: calibrate drives feetech: or pca9685: outputs")
+    source = args.puppet
+    data = None
+    if os.path.isfile(source):
+        from penpuppet.fileio import read_json
+
+        data = read_json(source)
+    if isinstance(data, dict) and data.get("format") == PUPPET_FORMAT:
+        puppet, rig = load_puppet(source)
+        rig_ref = data["rig"]
+    elif is_show_file(data) or (
+        data is None and not os.path.exists(source) and source not in rig_names()
+    ):
+        show = load_show(source)
+        rig, rig_ref = show.rig, show.rig.name
+        puppet = puppet_for(rig, backend, show.puppet)
+    else:
+        rig = load_rig(source)
+        rig_ref = source
+        puppet = puppet_for(rig, backend, None)
+    if puppet.backend != backend:
+        raise UsageError(f"{source} is a {puppet.backend} puppet; --output is {args.output}")
+    try:
+        if backend == "feetech":
+            from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
+            from penpuppet.puppet.feetech.tables import MODELS
+
+            port, baud = parse_spec(args.output)
+            result = calibrate_feetech(
+                puppet, FeetechBus(port, baud, MODELS[puppet.model or "sts3215"]), _ask
+            )
+        else:
+            from penpuppet.puppet.pca9685 import PCA9685Backend, open_bus, parse_spec
+
+            bus_name, addresses = parse_spec(args.output)
+            pwm = PCA9685Backend(
+                open_bus(bus_name), addresses, [c.address for c in puppet.channels]
+            )
+            result = calibrate_pwm(puppet, pwm, _ask)
+    except CalibrationError as e:
+        raise UsageError(str(e)) from None
+    out = args.out or (
+        source
+        if data is not None and data.get("format") == PUPPET_FORMAT
+        else f"{rig.name}-{backend}.puppet.json"
+    )
+    save_puppet(result, rig_ref, out)
+    for c in result.channels:
+        print(
+            f"{c.address:>4} {c.drive:12} centre {c.neutral:8.1f}  range {c.minimum:8.1f} .. "
+            f"{c.maximum:8.1f}"
+        )
+    print(f"wrote {out}" + (" (and the limits into the servos)" if backend == "feetech" else ""))
+    return 0
+
+
+def cmd_capture(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from penpuppet.puppet import puppet_for
+    from penpuppet.puppet.capture import capture
+    from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
+    from penpuppet.puppet.feetech.tables import MODELS
+
+    if not args.output.startswith("feetech:"):
+        raise UsageError("capture reads servos back: it needs a feetech: output")
+    show = _open_show(args.show)
+    puppet = _puppet_file(args, show.rig) or puppet_for(show.rig, "feetech", show.puppet)
+    port, baud = parse_spec(args.output)
+    print("torque off: move the puppet by hand; Ctrl-C ends the take", file=sys.stderr, flush=True)
+    result = capture(
+        show,
+        Path(args.record),
+        puppet,
+        FeetechBus(port, baud, MODELS[puppet.model or "sts3215"]),
+        layer=args.layer,
+        start=args.start,
+        seconds=args.seconds,
+    )
+    take = result.layer(args.layer).takes[-1]
+    print(
+        f"recorded {len(take.samples)} samples ({take.samples.duration:.2f} s) of "
+        f"{len(take.channels)} channels into layer {args.layer!r} of {args.record}"
+    )
     return 0
 
 
@@ -454,6 +570,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--loop", action="store_true", help="loop the range until Ctrl-C")
     p.add_argument("--speed", type=_positive, default=1.0, metavar="X")
     p.add_argument("--output", default="sim", metavar="SPEC", help="where poses go (default: sim)")
+    p.add_argument("--puppet", metavar="FILE", help="a calibrated puppet file for the output")
     p.set_defaults(func=cmd_play)
 
     p = sub.add_parser("export", help="export a show: joint angles as CSV, or the animation")
@@ -501,6 +618,28 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("rigs", help="list the bundled characters")
     p.set_defaults(func=cmd_rigs)
+
+    p = sub.add_parser("calibrate", help="calibrate a puppet channel by channel, guided")
+    p.add_argument("puppet", help="a puppet file, a show, or a rig (bundled name or file)")
+    p.add_argument("--output", required=True, metavar="SPEC", help="feetech:PORT or pca9685:BUS")
+    p.add_argument(
+        "-o",
+        "--out",
+        metavar="FILE",
+        help="the puppet file to write "
+        "(default: the puppet file given, else RIG-BACKEND.puppet.json)",
+    )
+    p.set_defaults(func=cmd_calibrate)
+
+    p = sub.add_parser("capture", help="record the puppet moved by hand as a take")
+    p.add_argument("show")
+    p.add_argument("--output", required=True, metavar="feetech:PORT[@BAUD]")
+    p.add_argument("--record", required=True, metavar="OUT", help="the show file to save")
+    p.add_argument("--layer", default="captured")
+    p.add_argument("--start", type=_seconds, metavar="S", help="default: the end (append)")
+    p.add_argument("--seconds", type=_positive, metavar="S", help="stop after this long")
+    p.add_argument("--puppet", metavar="FILE", help="a calibrated puppet file")
+    p.set_defaults(func=cmd_capture)
 
     p = sub.add_parser("sim", help="emulate a device on a pseudo-terminal (prints pty: PATH)")
     sims = p.add_subparsers(dest="device", metavar="DEVICE", required=True)

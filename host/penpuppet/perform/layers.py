@@ -22,7 +22,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from penpuppet.perform.keys import KeySet, Mapper, compile_key_set
-from penpuppet.perform.takes import DirectTake, PenTake, Take
+from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Take
 from penpuppet.rig import Rig
 from penpuppet.rig.ik import solve_ik
 from penpuppet.rig.pose import ANGLES, Pose
@@ -144,6 +144,12 @@ class Composer:
         take = active_take(layer.takes, t)
         if take is None:
             return None
+        if isinstance(take, ChannelTake):
+            value = below.copy()
+            value[[channel_index(self.rig, c) for c in take.channels]] = take.samples.at(
+                t - take.start
+            )
+            return value, 1.0
         x, y, pressure, _ = take.samples.at(t - take.start)
         if isinstance(take, PenTake):
             mapper = self._mappers.get(take.key_set)
@@ -191,6 +197,7 @@ def layer_masks(rig: Rig, layers: Sequence[Layer]) -> Mapping[str, frozenset[str
 __all__ = [
     "MODES",
     "WEIGHT_SOURCES",
+    "ChannelTake",
     "Composer",
     "DirectTake",
     "Layer",

@@ -8,6 +8,8 @@ strokes give faster motion and wider strokes wider motion.
 - A pen take (``PenTake``) is in panel coordinates and drives a key set.
 - A direct take (``DirectTake``) records a joint dragged on the canvas, in rig coordinates: the
   root (the whole body travels) or an end effector (solved by IK against the layers below).
+- A channel take (``ChannelTake``) records channel values themselves (joint angles in radians,
+  root x/y in rig units), as capturing a puppet moved by hand does (hardware -> animation).
 """
 
 from __future__ import annotations
@@ -106,4 +108,55 @@ class DirectTake:
         return self.start + self.samples.duration
 
 
-Take = PenTake | DirectTake
+@dataclass(frozen=True, eq=False)
+class ChannelSamples:
+    """Times and, per sample, one value per channel (pose units)."""
+
+    t: np.ndarray  # float64 seconds, strictly increasing
+    values: np.ndarray  # float32, shape (count, channels)
+
+    @classmethod
+    def of(cls, t, values) -> ChannelSamples:
+        tt = np.ascontiguousarray(t, dtype=np.float64)
+        vv = np.ascontiguousarray(values, dtype=np.float32).reshape(tt.size, -1)
+        tt.flags.writeable = vv.flags.writeable = False
+        return cls(tt, vv)
+
+    def __len__(self) -> int:
+        return int(self.t.size)
+
+    @property
+    def duration(self) -> float:
+        return float(self.t[-1]) if len(self) else 0.0
+
+    def at(self, t: float) -> np.ndarray:
+        ts = self.t
+        if t <= ts[0]:
+            return self.values[0].astype(np.float64)
+        if t >= ts[-1]:
+            return self.values[-1].astype(np.float64)
+        i = int(np.searchsorted(ts, t, side="right"))
+        u = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
+        a, b = self.values[i - 1].astype(np.float64), self.values[i].astype(np.float64)
+        return a + u * (b - a)
+
+    def equals(self, other: ChannelSamples) -> bool:
+        return np.array_equal(self.t, other.t) and np.array_equal(self.values, other.values)
+
+    @property
+    def nbytes(self) -> int:
+        return self.t.nbytes + self.values.nbytes
+
+
+@dataclass(frozen=True, eq=False)
+class ChannelTake:
+    channels: tuple[str, ...]
+    start: float
+    samples: ChannelSamples
+
+    @property
+    def end(self) -> float:
+        return self.start + self.samples.duration
+
+
+Take = PenTake | DirectTake | ChannelTake

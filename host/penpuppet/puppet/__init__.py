@@ -28,8 +28,11 @@ def puppet_for(rig: Rig, backend: str, settings: Mapping[str, Any] | None = None
 
 
 def open_output(
-    spec: str, rig: Rig, settings: Mapping[str, Any] | None = None
+    spec: str, rig: Rig, settings: Mapping[str, Any] | None = None, puppet: Puppet | None = None
 ) -> SimOutput | PuppetOutput:
+    """The output a spec names; ``puppet`` (a calibrated one) overrides the show's settings."""
+    if puppet is not None and puppet.backend != spec.split(":", 1)[0]:
+        raise ValueError(f"the puppet is for {puppet.backend}, the output is {spec}")
     kind = spec.split(":", 1)[0]
     if kind == "sim":
         return SimOutput(rig)
@@ -37,7 +40,7 @@ def open_output(
         from penpuppet.puppet.pca9685 import PCA9685Backend, open_bus, parse_spec
 
         bus_name, addresses = parse_spec(spec)
-        puppet = puppet_for(rig, "pca9685", settings)
+        puppet = puppet or puppet_for(rig, "pca9685", settings)
         bus = open_bus(bus_name)
         backend = PCA9685Backend(bus, addresses, [c.address for c in puppet.channels])
         try:
@@ -53,7 +56,7 @@ def open_output(
         from penpuppet.puppet.feetech.tables import MODELS
 
         port, baud = parse_spec(spec)
-        puppet = puppet_for(rig, "feetech", settings)
+        puppet = puppet or puppet_for(rig, "feetech", settings)
         bus = FeetechBus(port, baud, MODELS[puppet.model or "sts3215"])
         backend = FeetechBackend(bus, [c.address for c in puppet.channels])
         return PuppetOutput(rig, puppet, backend).start()

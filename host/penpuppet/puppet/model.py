@@ -141,12 +141,22 @@ STS = {
     "accel": 12000.0,
     "rate": 100.0,
 }
+# Feetech SCS0009: 1024 steps over 300 degrees.
+SCS = {
+    "neutral": 512.0,
+    "per_degree": 1024.0 / 300.0,
+    "min": 205.0,
+    "max": 819.0,
+    "speed": 600.0,
+    "accel": 3000.0,
+    "rate": 100.0,
+}
 
 
-def default_puppet(rig: Rig, backend: str) -> Puppet:
+def default_puppet(rig: Rig, backend: str, model: str = "sts3215") -> Puppet:
     """One channel per joint of the rig, neutral at its drawn angle: PWM channels from 0,
     Feetech IDs from 1."""
-    d = PWM if backend == "pca9685" else STS
+    d = PWM if backend == "pca9685" else (SCS if model == "scs0009" else STS)
     first = 0 if backend == "pca9685" else 1
     channels = []
     for i, joint in enumerate(rig.joints):
@@ -165,7 +175,7 @@ def default_puppet(rig: Rig, backend: str) -> Puppet:
                 round(zero, 6),
             )
         )
-    return Puppet(backend, tuple(channels), d["rate"])
+    return Puppet(backend, tuple(channels), d["rate"], None if backend == "pca9685" else model)
 
 
 # -- the show's "puppet" object -------------------------------------------------------------------

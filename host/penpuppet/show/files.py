@@ -21,7 +21,14 @@ import numpy as np
 from penpuppet.fileio import FileProblem, read_json, write_atomic
 from penpuppet.perform.keys import AXES, INTERPOLATORS, Key, KeySet
 from penpuppet.perform.layers import MODES, Layer, channel_index
-from penpuppet.perform.takes import DirectTake, PenTake, Samples, Take
+from penpuppet.perform.takes import (
+    ChannelSamples,
+    ChannelTake,
+    DirectTake,
+    PenTake,
+    Samples,
+    Take,
+)
 from penpuppet.rig import Rig
 from penpuppet.rig.files import (
     _check_header,
@@ -146,6 +153,17 @@ def samples_to_dict(s: Samples) -> dict[str, Any]:
 
 
 def _take_to_dict(take: Take) -> dict[str, Any]:
+    if isinstance(take, ChannelTake):
+        return {
+            "kind": "channels",
+            "channels": list(take.channels),
+            "start": take.start,
+            "samples": {
+                "count": len(take.samples),
+                "t": _encode(take.samples.t, "<f8"),
+                "values": _encode(take.samples.values, "<f4"),
+            },
+        }
     if isinstance(take, PenTake):
         head: dict[str, Any] = {"kind": "pen", "key_set": take.key_set}
     else:
@@ -397,6 +415,62 @@ def _decode_key_set(check: _Checker, rig: Rig | None, data: Any, where: str) -> 
     return KeySet(data["name"], cols, rows, tuple(keys), interpolator, axes)
 
 
+def _decode_channel_take(check: _Checker, rig: Rig | None, t: dict, where: str) -> Take | None:
+    names = t.get("channels")
+    if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+        check.add(f"{where}.channels", "expected a list of channel names")
+        return None
+    ok = True
+    if rig is not None:
+        for i, name in enumerate(names):
+            try:
+                channel_index(rig, name)
+            except KeyError:
+                check.add(
+                    f"{where}.channels[{i}]", f"{name!r} is not a channel of rig {rig.name!r}"
+                )
+                ok = False
+    if len(set(names)) != len(names):
+        check.add(f"{where}.channels", "lists a channel twice")
+        ok = False
+    data = t.get("samples")
+    here = f"{where}.samples"
+    if not check.obj(data, here, {"count", "t", "values"}):
+        return None
+    count = data.get("count")
+    if not (isinstance(count, int) and not isinstance(count, bool) and count >= 1):
+        check.add(f"{here}.count", f"expected a whole number of samples (1 or more), got {count!r}")
+        return None
+    cols = {}
+    for name, dtype, per in (("t", "<f8", 1), ("values", "<f4", len(names))):
+        raw = data.get(name)
+        try:
+            buf = base64.b64decode(raw, validate=True) if isinstance(raw, str) else None
+        except (binascii.Error, ValueError):
+            buf = None
+        if buf is None:
+            check.add(f"{here}.{name}", "expected base64 text")
+            ok = False
+            continue
+        size = np.dtype(dtype).itemsize
+        if len(buf) != count * per * size:
+            check.add(f"{here}.{name}", f"holds {len(buf) // size} values, expected {count * per}")
+            ok = False
+            continue
+        cols[name] = np.frombuffer(buf, dtype=dtype)
+    if not ok:
+        return None
+    if not (np.isfinite(cols["t"]).all() and np.isfinite(cols["values"]).all()):
+        check.add(here, "holds a value that is not a finite number")
+        return None
+    if cols["t"][0] < 0 or (np.diff(cols["t"]) <= 0).any():
+        check.add(f"{here}.t", "times must start at 0 or later and increase")
+        return None
+    return ChannelTake(
+        tuple(names), float(t["start"]), ChannelSamples.of(cols["t"], cols["values"])
+    )
+
+
 def _decode_layer(
     check: _Checker, rig: Rig | None, key_sets: set[str], data: Any, where: str
 ) -> Layer | None:
@@ -434,12 +508,19 @@ def _decode_layer(
     takes: list[Take] = []
     for i, t in enumerate(check.list_of(data.get("takes", []), f"{where}.takes")):
         here = f"{where}.takes[{i}]"
-        if not check.obj(t, here, {"kind", "key_set", "joint", "start", "samples"}):
+        if not check.obj(t, here, {"kind", "key_set", "joint", "channels", "start", "samples"}):
             ok = False
             continue
         kind = t.get("kind")
         start = t.get("start", 0.0)
         good = check.number(start, f"{here}.start", 0.0, 1e7)
+        if kind == "channels":
+            take = _decode_channel_take(check, rig, t, here) if good else None
+            if take is None:
+                ok = False
+            else:
+                takes.append(take)
+            continue
         if kind == "pen":
             if t.get("key_set") not in key_sets:
                 check.add(f"{here}.key_set", f"no key set named {t.get('key_set')!r} in this show")
@@ -449,7 +530,7 @@ def _decode_layer(
                 check.add(f"{here}.joint", f"{t.get('joint')!r} is not a joint of rig {rig.name!r}")
                 good = False
         else:
-            check.add(f"{here}.kind", f"expected 'pen' or 'direct', got {kind!r}")
+            check.add(f"{here}.kind", f"expected 'pen', 'direct' or 'channels', got {kind!r}")
             good = False
         samples = decode_samples(check, t.get("samples"), f"{here}.samples")
         if good and samples is not None:

@@ -1,11 +1,12 @@
 """Recording that survives a crash: samples go to a journal beside the show as they arrive.
 
 The journal (``SHOW.json.journal``) is JSON lines: a header naming the layer and the take, then one
-``[t, x, y, pressure, buttons]`` line a sample. It is flushed to disk at least every
-``FLUSH_SECONDS``, so an abrupt kill loses at most that much of the take. Finishing a take saves the
-show (atomically) and removes the journal; opening a show that has a journal beside it recovers the
-take first (:func:`recover`), keeping every whole line and dropping a torn last one. A recording
-holds a lock on its journal, so a show opened while it records is read as it is, journal untouched.
+``[t, x, y, pressure, buttons]`` line a sample (``[t, v1, ..., vk]`` for a channel take). It is
+flushed to disk at least every ``FLUSH_SECONDS``, so an abrupt kill loses at most that much of
+the take. Finishing a take saves the show (atomically) and removes the journal; opening a show
+that has a journal beside it recovers the take first (:func:`recover`), keeping every whole line
+and dropping a torn last one. A recording holds a lock on its journal, so a show opened while it
+records is read as it is, journal untouched.
 """
 
 from __future__ import annotations
@@ -22,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from penpuppet.perform.layers import Layer
-from penpuppet.perform.takes import DirectTake, PenTake, Samples, Take
+from penpuppet.perform.takes import ChannelSamples, ChannelTake, DirectTake, PenTake, Samples, Take
 from penpuppet.show.model import Show
 
 JOURNAL_FORMAT = "penpuppet-journal"
@@ -44,8 +45,8 @@ class Journal:
         self._file.write(json.dumps({"format": JOURNAL_FORMAT, "version": 1, **header}) + "\n")
         self._sync()
 
-    def add(self, t: float, x: float, y: float, pressure: float, buttons: int) -> None:
-        self._pending.append(f"[{t!r},{x!r},{y!r},{pressure!r},{int(buttons)}]\n")
+    def add(self, t: float, *values: float) -> None:
+        self._pending.append("[" + ",".join(repr(float(v)) for v in (t, *values)) + "]\n")
         if self._clock() - self._synced_at >= FLUSH_SECONDS:
             self._sync()
 
@@ -68,7 +69,7 @@ class Journal:
             self.path.unlink()
 
 
-def read_journal(path: Path) -> tuple[dict[str, Any], Samples | None]:
+def read_journal(path: Path) -> tuple[dict[str, Any], Samples | ChannelSamples | None]:
     """The header and the samples of a journal, up to its first torn or out-of-order line."""
     with open(path, "rb") as f:
         lines = f.read().split(b"\n")
@@ -78,6 +79,8 @@ def read_journal(path: Path) -> tuple[dict[str, Any], Samples | None]:
         raise ValueError(f"{path}: the journal's first line is not its header") from None
     if not isinstance(header, dict) or header.get("format") != JOURNAL_FORMAT:
         raise ValueError(f"{path}: not a penpuppet journal")
+    take = header.get("take", {})
+    width = 1 + len(take.get("channels", ())) if take.get("kind") == "channels" else 5
     rows: list[list[float]] = []
     for line in lines[1:]:
         try:
@@ -86,7 +89,7 @@ def read_journal(path: Path) -> tuple[dict[str, Any], Samples | None]:
             break
         if not (
             isinstance(row, list)
-            and len(row) == 5
+            and len(row) == width
             and all(isinstance(v, int | float) and not isinstance(v, bool) for v in row)
             and all(np.isfinite(row))
         ):
@@ -97,12 +100,16 @@ def read_journal(path: Path) -> tuple[dict[str, Any], Samples | None]:
     if not rows:
         return header, None
     a = np.array(rows)
+    if width != 5:
+        return header, ChannelSamples.of(a[:, 0], a[:, 1:])
     a[:, 3] = np.clip(a[:, 3], 0.0, 1.0)
     return header, Samples.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4])
 
 
-def take_from_header(header: dict[str, Any], samples: Samples) -> Take:
+def take_from_header(header: dict[str, Any], samples: Samples | ChannelSamples) -> Take:
     take = header["take"]
+    if take["kind"] == "channels":
+        return ChannelTake(tuple(take["channels"]), float(take["start"]), samples)
     if take["kind"] == "pen":
         return PenTake(take["key_set"], float(take["start"]), samples)
     return DirectTake(take["joint"], float(take["start"]), samples)

@@ -6,8 +6,10 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import numpy as np
+
 from penpuppet.perform.layers import Layer
-from penpuppet.perform.takes import DirectTake, PenTake, Samples
+from penpuppet.perform.takes import ChannelSamples, ChannelTake, DirectTake, PenTake, Samples
 from penpuppet.show.files import journal_path, save_show
 from penpuppet.show.journal import Journal, layer_header
 from penpuppet.show.model import Show
@@ -30,10 +32,12 @@ class Recorder:
         start: float,
         key_set: str | None = None,
         joint: str | None = None,
+        channels: tuple[str, ...] | None = None,
         clock: Callable[[], float] = time.monotonic,
     ) -> None:
-        if (key_set is None) == (joint is None):
-            raise ValueError("a take drives either a key set or a joint")
+        if sum(x is not None for x in (key_set, joint, channels)) != 1:
+            raise ValueError("a take drives a key set, a joint, or channels")
+        self.channels = channels
         self.path = Path(path)
         self.start = start
         self.key_set, self.joint = key_set, joint
@@ -44,17 +48,18 @@ class Recorder:
             show = show.with_layer(layer)
         self.show = show
         save_show(show, self.path)
-        take = (
-            {"kind": "pen", "key_set": key_set, "start": start}
-            if key_set is not None
-            else {"kind": "direct", "joint": joint, "start": start}
-        )
+        if channels is not None:
+            take = {"kind": "channels", "channels": list(channels), "start": start}
+        elif key_set is not None:
+            take = {"kind": "pen", "key_set": key_set, "start": start}
+        else:
+            take = {"kind": "direct", "joint": joint, "start": start}
         self._journal = Journal(
             journal_path(self.path),
             {"layer": layer_header(show.layer(layer.name)), "take": take},
             clock,
         )
-        self._rows: list[tuple[float, float, float, float, int]] = []
+        self._rows: list[tuple[float, ...]] = []
 
     def add(self, t: float, x: float, y: float, pressure: float, buttons: int) -> bool:
         """Adds a sample; one not later than the last is dropped (returns False)."""
@@ -64,12 +69,27 @@ class Recorder:
         self._journal.add(t, x, y, pressure, buttons)
         return True
 
+    def add_values(self, t: float, values: list[float]) -> bool:
+        """Adds a sample of a channel take: one value per channel, in pose units."""
+        if self._rows and t <= self._rows[-1][0]:
+            return False
+        self._rows.append((t, *values))
+        self._journal.add(t, *values)
+        return True
+
     def __len__(self) -> int:
         return len(self._rows)
 
     def finish(self) -> Show:
         """The show with the take added, saved; an empty take leaves the show as it was."""
-        if self._rows:
+        if self._rows and self.channels is not None:
+            rows = np.array(self._rows)
+            take = ChannelTake(
+                self.channels, self.start, ChannelSamples.of(rows[:, 0], rows[:, 1:])
+            )
+            self.show = self.show.with_take(self.layer_name, take)
+            save_show(self.show, self.path)
+        elif self._rows:
             samples = Samples.from_rows(self._rows)
             take = (
                 PenTake(self.key_set, self.start, samples)

@@ -1,0 +1,150 @@
+"""Guided calibration, one channel at a time (``penpuppet calibrate``).
+
+Feetech, as LeRobot does: torque off, the puppeteer holds each joint at its centre (its drawn
+pose) and presses Enter, then moves it through its whole range while the bus is read, and presses
+Enter again. The range becomes the channel's limits and is written into the servo's own angle
+limits too, so the servo clamps even without penpuppet. PWM servos cannot report where they are,
+so each channel is nudged instead (+ and - by 10 us, ++ and -- by 50 us, =N to jump), to its
+centre and then to each end of its travel.
+"""
+
+from __future__ import annotations
+
+import threading
+import time
+from collections.abc import Callable
+from dataclasses import replace
+
+from penpuppet.puppet.model import Channel, Puppet
+
+Ask = Callable[[str], str]  # shows a prompt, returns the line typed (raises EOFError at the end)
+
+MIN_TRAVEL = 20  # steps: a range smaller than this was not really moved through
+PWM_HARD = (500.0, 2500.0)  # microseconds no hobby servo is sent beyond, even while calibrating
+
+
+class CalibrationError(Exception):
+    pass
+
+
+def _range_while(
+    bus,
+    ident: int,
+    centre: int,
+    ask: Ask,
+    prompt: str,
+    period: float,
+) -> tuple[int, int]:
+    """The lowest and highest position servo ``ident`` reaches until the prompt is answered."""
+    seen = [centre, centre]
+    done = threading.Event()
+
+    def watch() -> None:
+        while not done.is_set():
+            pos = bus.read(ident, "present_position") & 0x7FFF
+            seen[0], seen[1] = min(seen[0], pos), max(seen[1], pos)
+            time.sleep(period)
+
+    watcher = threading.Thread(target=watch, daemon=True)
+    watcher.start()
+    try:
+        ask(prompt)
+    finally:
+        done.set()
+        watcher.join()
+    return seen[0], seen[1]
+
+
+def calibrate_feetech(puppet: Puppet, bus, ask: Ask, period: float = 0.02) -> Puppet:
+    ids = [c.address for c in puppet.channels]
+    bus.open()
+    try:
+        bus.check(ids)
+        bus.set_torque(ids, False)
+        channels = []
+        for ch in puppet.channels:
+            name = f"servo {ch.address} ({ch.drive})"
+            ask(f"{name}: hold it at its centre, the drawn pose, then press Enter")
+            centre = bus.read(ch.address, "present_position") & 0x7FFF
+            low, high = _range_while(
+                bus,
+                ch.address,
+                centre,
+                ask,
+                f"{name}: move it through its whole range and back, then press Enter",
+                period,
+            )
+            if high - low < MIN_TRAVEL or not low < centre < high:
+                raise CalibrationError(
+                    f"{name} moved only from {low} to {high} around {centre}: move it through "
+                    "its range, past its centre both ways"
+                )
+            bus.write_limits(ch.address, low, high)
+            channels.append(
+                replace(
+                    ch,
+                    neutral=float(centre),
+                    minimum=float(low),
+                    maximum=float(high),
+                    rest=float(centre),
+                )
+            )
+        return replace(puppet, channels=tuple(channels))
+    finally:
+        bus.close()
+
+
+def _nudge(ask: Ask, prompt: str, value: float, write: Callable[[float], None]) -> float:
+    steps = {"+": 10.0, "++": 50.0, "-": -10.0, "--": -50.0}
+    write(value)
+    while True:
+        line = ask(f"{prompt} at {value:.0f} us (+ - ++ -- =N, Enter accepts): ").strip()
+        if not line:
+            return value
+        if line in steps:
+            value += steps[line]
+        elif line.startswith("="):
+            try:
+                value = float(line[1:])
+            except ValueError:
+                continue
+        else:
+            continue
+        value = min(max(value, PWM_HARD[0]), PWM_HARD[1])
+        write(value)
+
+
+def calibrate_pwm(puppet: Puppet, backend, ask: Ask) -> Puppet:
+    import numpy as np
+
+    backend.open()
+    pulses = [c.neutral for c in puppet.channels]  # the others hold their centres meanwhile
+    try:
+        channels: list[Channel] = []
+        for k, ch in enumerate(puppet.channels):
+
+            def write(us: float, k: int = k) -> None:
+                pulses[k] = us
+                backend.write(np.array(pulses))
+
+            name = f"channel {ch.address} ({ch.drive})"
+            centre = _nudge(ask, f"{name}: its centre, the drawn pose,", ch.neutral, write)
+            one = _nudge(ask, f"{name}: one end of its travel,", centre, write)
+            other = _nudge(ask, f"{name}: the other end,", centre, write)
+            write(centre)
+            low, high = sorted((one, other))
+            if not low < centre < high:
+                raise CalibrationError(
+                    f"{name}: the centre {centre:.0f} us must lie between the "
+                    f"ends {low:.0f} and {high:.0f} us"
+                )
+            direction = ch.direction if one <= other else -ch.direction
+            channels.append(
+                replace(
+                    ch, neutral=centre, minimum=low, maximum=high, rest=centre, direction=direction
+                )
+            )
+        return replace(puppet, channels=tuple(channels))
+    finally:
+        backend.stop()
+        backend.close()

@@ -1,0 +1,67 @@
+"""Capture: the puppet moved by hand, torque off, recorded as a take (hardware -> animation).
+
+Each channel's present position becomes its drive (a joint angle, or the root's x or y) through the
+calibration, sampled at the puppet's rate into a channel take, journaled like any recording.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from collections.abc import Callable
+from pathlib import Path
+
+import numpy as np
+
+from penpuppet.perform.layers import Layer
+from penpuppet.puppet.model import Puppet
+from penpuppet.show.model import Show
+from penpuppet.show.recording import Recorder
+
+
+def capture(
+    show: Show,
+    path: str | Path,
+    puppet: Puppet,
+    bus,
+    *,
+    layer: str = "captured",
+    start: float | None = None,
+    seconds: float | None = None,
+    clock: Callable[[], float] = time.monotonic,
+    sleep: Callable[[float], None] = time.sleep,
+    running: Callable[[], bool] = lambda: True,
+) -> Show:
+    ids = [c.address for c in puppet.channels]
+    names = tuple(c.drive for c in puppet.channels)
+    if len(set(names)) != len(names):
+        raise ValueError("capture needs one channel per drive")
+    try:
+        existing = show.layer(layer)
+    except KeyError:
+        existing = Layer(layer, (), frozenset(names))
+    bus.open()
+    bus.check(ids)
+    bus.set_torque(ids, False)
+    rec = Recorder(
+        show,
+        path,
+        existing,
+        start=show.duration if start is None else start,
+        channels=names,
+        clock=clock,
+    )
+    scale = np.array([1.0 if n in ("root_x", "root_y") else math.pi / 180.0 for n in names])
+    t0 = clock()
+    period = 1.0 / puppet.rate_hz
+    try:
+        while running() and (seconds is None or clock() - t0 <= seconds):
+            got = bus.sync_read("present_position", ids)
+            drive = np.array([c.to_drive(float(got[c.address] & 0x7FFF)) for c in puppet.channels])
+            rec.add_values(clock() - t0, (drive * scale).tolist())
+            sleep(max(0.0, period - (clock() - t0) % period))
+    except KeyboardInterrupt:
+        pass
+    finally:
+        bus.close()
+    return rec.finish()

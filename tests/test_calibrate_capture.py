@@ -1,0 +1,188 @@
+"""Calibration (Feetech by hand, PWM by nudging) and capture, against the simulated devices."""
+
+from __future__ import annotations
+
+import json
+import math
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from penpuppet.puppet.calibrate import CalibrationError, calibrate_feetech
+from penpuppet.puppet.capture import capture
+from penpuppet.puppet.feetech.bus import FeetechBus
+from penpuppet.puppet.feetech.emulator import FeetechEmulator
+from penpuppet.puppet.files import load_puppet, save_puppet
+from penpuppet.puppet.model import Puppet, default_puppet
+from penpuppet.rig import Joint, Rig
+from penpuppet.show.files import load_show
+from penpuppet.show.model import Show
+
+ARM = Rig(
+    "arm",
+    (Joint("base", 0, 0), Joint("elbow", 10, 0), Joint("hand", 20, 0)),
+    (("base", "elbow"), ("elbow", "hand")),
+    "base",
+)
+HANDS = {1: (2000, 1200, 2900), 2: (2100, 1500, 2600), 3: (1900, 900, 3000)}  # centre, low, high
+
+
+def test_feetech_calibration_by_hand_writes_the_description_and_the_servos(tmp_path: Path) -> None:
+    puppet = default_puppet(ARM, "feetech")
+    with FeetechEmulator([1, 2, 3]) as emu:
+        prompts = []
+
+        def hands(prompt: str) -> str:  # what the puppeteer does before pressing Enter
+            prompts.append(prompt)
+            ident = int(prompt.split()[1])
+            centre, low, high = HANDS[ident]
+            if "centre" in prompt:
+                emu.move_by_hand(ident, centre)
+            else:
+                for pos in [*np.linspace(centre, low, 15), *np.linspace(low, high, 30), centre]:
+                    emu.move_by_hand(ident, float(pos))
+                    time.sleep(0.005)
+            return ""
+
+        result = calibrate_feetech(puppet, FeetechBus(emu.path), hands, period=0.002)
+        for ch in result.channels:
+            centre, low, high = HANDS[ch.address]
+            assert (ch.neutral, ch.rest) == (centre, centre)
+            assert low <= ch.minimum <= low + 60 and high - 60 <= ch.maximum <= high
+            servo = emu.servo(ch.address)
+            assert servo.get("min_angle_limit") == ch.minimum
+            assert servo.get("max_angle_limit") == ch.maximum
+            assert servo.get("lock") == 1 and servo.get("torque_enable") == 0
+        assert len(prompts) == 6
+    path = tmp_path / "arm.puppet.json"
+    rig_file = tmp_path / "arm.json"
+    from penpuppet.rig import save_rig
+
+    save_rig(ARM, rig_file)
+    save_puppet(result, "arm.json", path)
+    again, rig = load_puppet(path)
+    assert again == result and rig == ARM
+
+
+def test_a_joint_that_was_not_moved_is_refused() -> None:
+    with (
+        FeetechEmulator([1, 2, 3]) as emu,
+        pytest.raises(CalibrationError, match=r"servo 1 .* moved only from 2048 to 2048"),
+    ):
+        calibrate_feetech(default_puppet(ARM, "feetech"), FeetechBus(emu.path), lambda p: "")
+
+
+def test_pwm_calibration_by_nudging_from_the_command_line(tmp_path: Path) -> None:
+    from penpuppet.rig import save_rig
+
+    save_rig(ARM, tmp_path / "arm.json")
+    # per channel: the centre (+50), one end (--- -: 160 lower), the other (+++: 150 higher)
+    lines = ["++", "", "--", "--", "--", "-", "", "++", "++", "++", ""]
+    answer = "\n".join(lines * 3) + "\n"
+    import subprocess
+    import sys
+
+    result = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "penpuppet",
+            "calibrate",
+            str(tmp_path / "arm.json"),
+            "--output",
+            "pca9685:sim",
+            "-o",
+            str(tmp_path / "arm.puppet.json"),
+        ],
+        input=answer,
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    puppet, _ = load_puppet(tmp_path / "arm.puppet.json")
+    for ch in puppet.channels:
+        assert (ch.neutral, ch.minimum, ch.maximum) == (1550.0, 1390.0, 1700.0)
+        assert ch.direction == 1
+    short = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "penpuppet",
+            "calibrate",
+            str(tmp_path / "arm.json"),
+            "--output",
+            "pca9685:sim",
+            "-o",
+            str(tmp_path / "short.json"),
+        ],
+        input="++\n",
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+    assert short.returncode == 1 and "cut short" in short.stderr
+    assert not (tmp_path / "short.json").exists()  # nothing half-written
+
+
+def test_capture_records_the_puppet_moved_by_hand(tmp_path: Path) -> None:
+    show = Show("arm show", ARM)
+    puppet = Puppet("feetech", default_puppet(ARM, "feetech").channels[1:], 100.0, "sts3215")
+    with FeetechEmulator([2, 3]) as emu:
+        stop = threading.Event()
+
+        def hands() -> None:
+            for pos in np.linspace(2048, 2548, 60):
+                emu.move_by_hand(3, float(pos))
+                time.sleep(0.004)
+            stop.set()
+
+        mover = threading.Thread(target=hands)
+        emu.servo(3).regs[40] = 0  # torque already off, so the hand can start at once
+        mover.start()
+        capture(
+            show,
+            tmp_path / "cap.json",
+            puppet,
+            FeetechBus(emu.path),
+            running=lambda: not stop.is_set() or emu.present(3) != 2548,
+            seconds=5.0,
+        )
+        mover.join()
+        assert emu.servo(2).get("torque_enable") == 0
+    saved = load_show(tmp_path / "cap.json")
+    take = saved.layer("captured").takes[0]
+    assert take.channels == ("elbow", "hand") and len(take.samples) > 5
+    hand_ch = puppet.channels[1]
+    last = math.degrees(float(take.samples.values[-1][1]))
+    assert last == pytest.approx(hand_ch.to_drive(2548), abs=0.1)
+    first = math.degrees(float(take.samples.values[0][1]))
+    assert first == pytest.approx(hand_ch.to_drive(2048), abs=5)
+    # and it plays back as an animation of the arm
+    end_pose = saved.composer.pose_at(take.end)
+    assert math.degrees(end_pose.angles[ARM.index["hand"]]) == pytest.approx(last, abs=1e-4)
+
+
+def test_capture_needs_a_bus_that_reads_back() -> None:
+    result = run_cli("capture", "walk", "--output", "pca9685:sim", "--record", "/tmp/x.json")
+    assert result.returncode == 1 and "needs a feetech: output" in result.stderr
+
+
+def test_play_takes_a_calibrated_puppet_file(tmp_path: Path) -> None:
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "pca9685")
+    path = tmp_path / "child.puppet.json"
+    save_puppet(puppet, "child", path)
+    ok = run_cli("play", "walk", "--output", "pca9685:sim", "--puppet", str(path), "--speed", "8")
+    assert ok.returncode == 0, ok.stderr
+    wrong = run_cli("play", "walk", "--output", "feetech:/dev/null", "--puppet", str(path))
+    assert wrong.returncode == 1 and "the puppet is for pca9685" in wrong.stderr
+    data = json.loads(path.read_text())
+    data["channels"][0]["drive"] = "tail"
+    path.write_text(json.dumps(data))
+    bad = run_cli("play", "walk", "--output", "pca9685:sim", "--puppet", str(path))
+    assert bad.returncode == 1 and "$.channels[0].drive: 'tail' is not a joint" in bad.stderr
