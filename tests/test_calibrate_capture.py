@@ -133,13 +133,13 @@ def test_capture_records_the_puppet_moved_by_hand(tmp_path: Path) -> None:
     show = Show("arm show", ARM)
     puppet = Puppet("feetech", default_puppet(ARM, "feetech").channels[1:], 100.0, "sts3215")
     with FeetechEmulator([2, 3]) as emu:
-        stop = threading.Event()
+        done_at = [math.inf]
 
         def hands() -> None:
             for pos in np.linspace(2048, 2548, 60):
                 emu.move_by_hand(3, float(pos))
                 time.sleep(0.004)
-            stop.set()
+            done_at[0] = time.monotonic()
 
         mover = threading.Thread(target=hands)
         emu.servo(3).regs[40] = 0  # torque already off, so the hand can start at once
@@ -149,7 +149,7 @@ def test_capture_records_the_puppet_moved_by_hand(tmp_path: Path) -> None:
             tmp_path / "cap.json",
             puppet,
             FeetechBus(emu.path),
-            running=lambda: not stop.is_set() or emu.present(3) != 2548,
+            running=lambda: time.monotonic() < done_at[0] + 0.15,  # past the last move
             seconds=5.0,
         )
         mover.join()
