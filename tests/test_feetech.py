@@ -16,7 +16,7 @@ from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.feetech import protocol as p
 from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus, parse_spec
 from penpuppet.puppet.feetech.emulator import Faults, FeetechEmulator, parse_ids
-from penpuppet.puppet.feetech.tables import SCS0009, from_sign_magnitude, sign_magnitude
+from penpuppet.puppet.feetech.tables import SCS0009, STS3215, from_sign_magnitude, sign_magnitude
 from penpuppet.puppet.model import default_puppet
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
@@ -345,3 +345,29 @@ def test_sim_scan_and_play_from_the_command_line() -> None:
     missing = run_cli("play", "walk", "--output", "feetech:/dev/nonexistent")
     assert missing.returncode == 1 and "cannot open /dev/nonexistent" in missing.stderr
     assert "Traceback" not in missing.stderr
+
+
+def test_telemetry_reads_position_load_voltage_and_temperature() -> None:
+    for model in (STS3215, SCS0009):
+        with FeetechEmulator([1, 2], model=model.name) as emu:
+            emu.servo(2).regs[63] = 44  # a warm servo
+            bus = FeetechBus(emu.path, model=model)
+            bus.open()
+            got = bus.telemetry([1, 2])
+            assert got[1]["position"] == model.centre and got[1]["voltage"] == 12.0
+            assert got[2]["temperature"] == 44.0 and got[1]["load"] == 0.0
+            bus.close()
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "feetech")
+    ids = [c.address for c in puppet.channels]
+    with FeetechEmulator(ids) as emu:
+        clock = Clock()
+        backend = FeetechBackend(FeetechBus(emu.path), ids)
+        out = PuppetOutput(
+            show.rig, puppet, backend, clock=clock, threaded=False, telemetry_every=5
+        ).start()
+        for k in range(10):
+            clock.now = k * out.period
+            out.tick(clock.now)
+        assert "hottest 31 C, lowest 12.0 V" in out.status()
+        out.stop()

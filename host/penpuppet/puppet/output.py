@@ -45,9 +45,12 @@ class PuppetOutput:
         *,
         rate_hz: float | None = None,
         input_timeout: float = 1.0,
+        telemetry_every: int = 50,
         clock: Callable[[], float] = time.monotonic,
         threaded: bool = True,
     ) -> None:
+        self.telemetry_every = telemetry_every  # frames between reads, where the device can
+        self.telemetry: dict[int, dict[str, float]] = {}
         self.rig, self.puppet, self.backend = rig, puppet, backend
         self.rate = rate_hz or puppet.rate_hz
         self.period = 1.0 / self.rate
@@ -145,6 +148,10 @@ class PuppetOutput:
             self.backend.write(command)
         self.last_command = command
         self.frames += 1
+        read = getattr(self.backend, "telemetry", None)
+        if read is not None and self.telemetry_every and self.frames % self.telemetry_every == 0:
+            with self._lock:
+                self.telemetry = read()
         if self._last_tick is not None:
             self._periods.append(now - self._last_tick)
         self._last_tick = now
@@ -180,8 +187,15 @@ class PuppetOutput:
         if self.error:
             state = f"error: {self.error}"
         rate = 1.0 / np.mean(self._periods) if self._periods else 0.0
+        extra = ""
+        if self.telemetry:
+            values = self.telemetry.values()
+            extra = (
+                f", hottest {max(v['temperature'] for v in values):.0f} C, "
+                f"lowest {min(v['voltage'] for v in values):.1f} V"
+            )
         return (
             f"{self.backend.name}: {state}, {self.frames} frames {rate:5.1f} Hz "
             f"(p99 period error {self.period_error_p99_ms():.2f} ms), "
-            f"{len(self.puppet.channels)} channels"
+            f"{len(self.puppet.channels)} channels{extra}"
         )

@@ -13,7 +13,13 @@ from collections.abc import Iterable, Mapping
 import numpy as np
 
 from penpuppet.puppet.errors import OutputError
-from penpuppet.puppet.feetech.tables import BY_NUMBER, SDK_BAUDS, STS3215, Model
+from penpuppet.puppet.feetech.tables import (
+    BY_NUMBER,
+    SDK_BAUDS,
+    STS3215,
+    Model,
+    from_sign_magnitude,
+)
 
 BROADCAST = 0xFE
 
@@ -166,6 +172,36 @@ class FeetechBus:
                 )
         raise AssertionError("unreachable")
 
+    def telemetry(self, ids: Iterable[int]) -> dict[int, dict[str, float]]:
+        """Position, speed, load, voltage and temperature of each servo: one 8-byte block from
+        address 56 (one SYNC_READ on STS, a READ per servo on SCS)."""
+        ids = list(ids)
+        blocks: dict[int, bytes] = {}
+        if self.model.sync_read:
+            group = self.sdk.GroupSyncRead(self.port, self.ph, 56, 8)
+            for ident in ids:
+                group.addParam(ident)
+            result = group.txRxPacket()
+            if result != self.sdk.COMM_SUCCESS:
+                raise OutputError(f"{self.port_name}: telemetry: {self.ph.getTxRxResult(result)}")
+            blocks = {i: bytes(group.data_dict[i]) for i in ids}
+        else:
+            for ident in ids:
+                data, result, _ = self.ph.readTxRx(self.port, ident, 56, 8)
+                self._check("reading telemetry", ident, result, 0)
+                blocks[ident] = bytes(data)
+        m = self.model
+        return {
+            i: {
+                "position": m.decode(b[0:2]) & 0x7FFF,
+                "speed": float(from_sign_magnitude(m.decode(b[2:4]))),
+                "load": float(from_sign_magnitude(m.decode(b[4:6]), 10)),
+                "voltage": b[6] / 10.0,
+                "temperature": float(b[7]),
+            }
+            for i, b in blocks.items()
+        }
+
     def set_torque(self, ids: Iterable[int], on: bool) -> None:
         for ident in ids:
             self.write(ident, "torque_enable", int(on))
@@ -215,6 +251,9 @@ class FeetechBackend:
     def write(self, units: np.ndarray) -> None:
         goals = np.clip(np.rint(units), 0, self._top).astype(int).tolist()
         self.bus.sync_write("goal_position", dict(zip(self.ids, goals, strict=True)))
+
+    def telemetry(self) -> dict[int, dict[str, float]]:
+        return self.bus.telemetry(self.ids)
 
     def stop(self) -> None:
         self.bus.write(BROADCAST, "torque_enable", 0)
