@@ -186,3 +186,94 @@ def test_play_takes_a_calibrated_puppet_file(tmp_path: Path) -> None:
     path.write_text(json.dumps(data))
     bad = run_cli("play", "walk", "--output", "pca9685:sim", "--puppet", str(path))
     assert bad.returncode == 1 and "$.channels[0].drive: 'tail' is not a joint" in bad.stderr
+
+
+def test_a_show_can_name_its_puppet_file_and_ik_can_use_its_limits(tmp_path: Path) -> None:
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "pca9685")
+    narrow = Puppet(
+        puppet.backend,
+        tuple(
+            c.__class__(**{**c.__dict__, "minimum": c.neutral - 100, "maximum": c.neutral + 100})
+            for c in puppet.channels
+        ),
+        puppet.rate_hz,
+        oscillator_hz=25.3e6,
+        frequency_hz=60.0,
+    )
+    save_puppet(narrow, "child", tmp_path / "child.puppet.json")
+    data = json.loads(
+        (Path(__file__).parent.parent / "host/penpuppet/show/library/walk.json").read_text()
+    )
+    data["puppet"] = {"pca9685": "child.puppet.json"}
+    (tmp_path / "walk.json").write_text(json.dumps(data))
+    from penpuppet.puppet import open_output
+
+    loaded = load_show(tmp_path / "walk.json")
+    out = open_output("pca9685:sim", loaded.rig, loaded.puppet, folder=loaded.folder)
+    try:
+        assert out.puppet == narrow
+        chip = out.backend.bus.chips[0x40]
+        assert chip.regs[0xFE] == round(25.3e6 / (4096 * 60.0)) - 1  # the calibrated oscillator
+    finally:
+        out.stop()
+    data["puppet"] = {"pca9685": "missing.puppet.json"}
+    (tmp_path / "walk.json").write_text(json.dumps(data))
+    bad = run_cli("check", str(tmp_path / "walk.json"))
+    assert (
+        bad.returncode == 1
+        and "$.puppet.pca9685: missing.puppet.json: $: no such file" in bad.stderr
+    )
+    # ik within the puppet's range: 100 us of 11.1 us a degree is 9 degrees each way
+    free = json.loads(run_cli("ik", "child", "--target", "hand_r=60,20").stdout)
+    held = json.loads(
+        run_cli(
+            "ik",
+            "child",
+            "--target",
+            "hand_r=60,20",
+            "--puppet",
+            str(tmp_path / "child.puppet.json"),
+        ).stdout
+    )
+    rest = json.loads(run_cli("ik", "child").stdout)["pose"]["angles_deg"]
+    for name, deg in held["pose"]["angles_deg"].items():
+        if name != "neck":
+            assert abs(deg - rest[name]) <= 100 / (2000 / 180) + 1e-6
+    assert free["residual"] < held["residual"]
+
+
+def test_sigterm_leaves_the_servos_safe() -> None:
+    import signal
+    import subprocess
+    import sys
+
+    show = load_show("walk")
+    ids = [c.address for c in default_puppet(show.rig, "feetech").channels]
+    with FeetechEmulator(ids) as emu:
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "penpuppet",
+                "play",
+                "walk",
+                "--loop",
+                "--output",
+                f"feetech:{emu.path}",
+            ],
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        try:
+            deadline = time.monotonic() + 30
+            while time.monotonic() < deadline and emu.servo(1).get("torque_enable") == 0:
+                time.sleep(0.02)
+            assert emu.servo(1).get("torque_enable") == 1, "the show never started"
+            time.sleep(0.3)
+        finally:
+            proc.send_signal(signal.SIGTERM)
+            err = proc.communicate(timeout=10)[1]
+        assert proc.returncode == 130 and "Traceback" not in err
+        assert all(emu.servo(i).get("torque_enable") == 0 for i in ids)

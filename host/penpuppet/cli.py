@@ -105,6 +105,11 @@ def cmd_ik(args: argparse.Namespace) -> int:
     from penpuppet.rig.files import load_pose, pose_to_dict
 
     rig = load_rig(args.rig)
+    if args.puppet:  # the puppet's calibrated ranges become the joints' limits
+        from penpuppet.puppet.files import load_puppet
+        from penpuppet.puppet.model import attach
+
+        rig = attach(rig, load_puppet(args.puppet, rig)[0])
     pose = load_pose(rig, args.pose) if args.pose else rig.rest
     targets: dict[str, tuple[float, float]] = {}
     for name, point in args.target:
@@ -197,7 +202,9 @@ def cmd_play(args: argparse.Namespace) -> int:
     from penpuppet.stage import StatusLine, play
 
     show = _open_show(args.show)
-    output = open_output(args.output, show.rig, show.puppet, _puppet_file(args, show.rig))
+    output = open_output(
+        args.output, show.rig, show.puppet, _puppet_file(args, show.rig), show.folder
+    )
     result = play(
         show,
         output,
@@ -274,7 +281,9 @@ def cmd_live(args: argparse.Namespace) -> int:
         key_set = used[-1] if used else show.key_sets[0].name
     show.key_set(key_set)  # raises for an unknown name
     start = show.duration if args.start is None else args.start
-    output = open_output(args.output, show.rig, show.puppet, _puppet_file(args, show.rig))
+    output = open_output(
+        args.output, show.rig, show.puppet, _puppet_file(args, show.rig), show.folder
+    )
     result = live(
         show,
         samples,
@@ -346,7 +355,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     ):
         show = load_show(source)
         rig, rig_ref = show.rig, show.rig.name
-        puppet = puppet_for(rig, backend, show.puppet)
+        puppet = puppet_for(rig, backend, show.puppet, show.folder)
     else:
         rig = load_rig(source)
         rig_ref = source
@@ -398,7 +407,9 @@ def cmd_capture(args: argparse.Namespace) -> int:
     if not args.output.startswith("feetech:"):
         raise UsageError("capture reads servos back: it needs a feetech: output")
     show = _open_show(args.show)
-    puppet = _puppet_file(args, show.rig) or puppet_for(show.rig, "feetech", show.puppet)
+    puppet = _puppet_file(args, show.rig) or puppet_for(
+        show.rig, "feetech", show.puppet, show.folder
+    )
     port, baud = parse_spec(args.output)
     print("torque off: move the puppet by hand; Ctrl-C ends the take", file=sys.stderr, flush=True)
     result = capture(
@@ -557,6 +568,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument("--max-iterations", type=int, default=500)
     p.add_argument("--png", metavar="FILE", help="also draw the result to a PNG")
+    p.add_argument("--puppet", metavar="FILE", help="solve within this puppet's calibrated limits")
     p.set_defaults(func=cmd_ik)
 
     p = sub.add_parser("check", help="validate a show or rig: exit 0, or print every problem")
@@ -688,6 +700,17 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _stop_on_signals() -> None:
+    """SIGTERM and SIGHUP stop like Ctrl-C, so every output reaches its safe state on the way."""
+    import signal
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    for sig in (signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, interrupt)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -701,6 +724,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     from penpuppet.fileio import FileProblem
     from penpuppet.puppet.errors import OutputError
     from penpuppet.rig.model import RigError
+
+    _stop_on_signals()
 
     try:
         return args.func(args)

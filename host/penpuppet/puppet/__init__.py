@@ -22,13 +22,19 @@ OUTPUTS = ("sim", "pca9685", "feetech")
 __all__ = ["OUTPUTS", "OutputError", "open_output", "puppet_for"]
 
 
-def puppet_for(rig: Rig, backend: str, settings: Mapping[str, Any] | None = None) -> Puppet:
+def puppet_for(
+    rig: Rig, backend: str, settings: Mapping[str, Any] | None = None, folder: str | None = None
+) -> Puppet:
     """The show's puppet for a back-end, or the default one (a channel per joint)."""
-    return puppets_of(rig, settings).get(backend) or default_puppet(rig, backend)
+    return puppets_of(rig, settings, folder).get(backend) or default_puppet(rig, backend)
 
 
 def open_output(
-    spec: str, rig: Rig, settings: Mapping[str, Any] | None = None, puppet: Puppet | None = None
+    spec: str,
+    rig: Rig,
+    settings: Mapping[str, Any] | None = None,
+    puppet: Puppet | None = None,
+    folder: str | None = None,
 ) -> SimOutput | PuppetOutput:
     """The output a spec names; ``puppet`` (a calibrated one) overrides the show's settings."""
     if puppet is not None and puppet.backend != spec.split(":", 1)[0]:
@@ -37,12 +43,18 @@ def open_output(
     if kind == "sim":
         return SimOutput(rig)
     if kind == "pca9685":
-        from penpuppet.puppet.pca9685 import PCA9685Backend, open_bus, parse_spec
+        from penpuppet.puppet.pca9685 import OSCILLATOR_HZ, PCA9685Backend, open_bus, parse_spec
 
         bus_name, addresses = parse_spec(spec)
-        puppet = puppet or puppet_for(rig, "pca9685", settings)
+        puppet = puppet or puppet_for(rig, "pca9685", settings, folder)
         bus = open_bus(bus_name)
-        backend = PCA9685Backend(bus, addresses, [c.address for c in puppet.channels])
+        backend = PCA9685Backend(
+            bus,
+            addresses,
+            [c.address for c in puppet.channels],
+            frequency=puppet.frequency_hz or 50.0,
+            oscillator=puppet.oscillator_hz or OSCILLATOR_HZ,
+        )
         try:
             return PuppetOutput(rig, puppet, backend).start()
         except OSError as e:
@@ -56,7 +68,7 @@ def open_output(
         from penpuppet.puppet.feetech.tables import MODELS
 
         port, baud = parse_spec(spec)
-        puppet = puppet or puppet_for(rig, "feetech", settings)
+        puppet = puppet or puppet_for(rig, "feetech", settings, folder)
         bus = FeetechBus(port, baud, MODELS[puppet.model or "sts3215"])
         backend = FeetechBackend(bus, [c.address for c in puppet.channels])
         return PuppetOutput(rig, puppet, backend).start()

@@ -57,6 +57,8 @@ class Puppet:
     channels: tuple[Channel, ...]
     rate_hz: float
     model: str | None = None  # the servo model of a bus back-end (sts3215, scs0009)
+    oscillator_hz: float | None = None  # PCA9685: the board's measured oscillator (about 25 MHz)
+    frequency_hz: float | None = None  # PCA9685: the PWM frequency (50 Hz for servos)
 
     def drive_index(self, rig: Rig) -> np.ndarray:
         """For each channel, the position of its drive in a pose vector of ``rig``."""
@@ -195,6 +197,8 @@ _CHANNEL_NUMBERS = (
 def puppet_to_dict(p: Puppet) -> dict[str, Any]:
     return {
         **({"model": p.model} if p.model else {}),
+        **({"oscillator_hz": p.oscillator_hz} if p.oscillator_hz else {}),
+        **({"frequency_hz": p.frequency_hz} if p.frequency_hz else {}),
         "rate_hz": p.rate_hz,
         "channels": [
             {
@@ -223,7 +227,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
     if not isinstance(data, dict):
         raise RigError([Problem(where, "expected an object with rate_hz and channels")])
     for k in data:
-        if k not in ("rate_hz", "channels", "model"):
+        if k not in ("rate_hz", "channels", "model", "oscillator_hz", "frequency_hz"):
             bad(f"{where}.{k}", "unknown key")
     model = data.get("model")
     if backend == "feetech":
@@ -234,6 +238,15 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
             bad(f"{where}.model", f"expected one of {', '.join(MODELS)}, got {model!r}")
     elif model is not None:
         bad(f"{where}.model", "only bus servos have a model")
+    pwm_numbers: dict[str, float | None] = {}
+    for key, lo, hi in (("oscillator_hz", 20e6, 30e6), ("frequency_hz", 24.0, 1526.0)):
+        v = data.get(key)
+        if v is not None and backend != "pca9685":
+            bad(f"{where}.{key}", "only PCA9685 puppets have one")
+        elif v is not None and not (number(v) and lo <= v <= hi):
+            bad(f"{where}.{key}", f"expected {lo:g} to {hi:g}, got {v!r}")
+        else:
+            pwm_numbers[key] = None if v is None else float(v)
     rate = data.get("rate_hz", PWM["rate"] if backend == "pca9685" else STS["rate"])
     if not (number(rate) and 1 <= rate <= 1000):
         bad(f"{where}.rate_hz", f"expected 1 to 1000, got {rate!r}")
@@ -299,14 +312,39 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
             channels.append(Channel(addr, drive, direction=direction, **values))
     if problems:
         raise RigError(problems)
-    return Puppet(backend, tuple(channels), float(rate), model if backend == "feetech" else None)
+    return Puppet(
+        backend,
+        tuple(channels),
+        float(rate),
+        model if backend == "feetech" else None,
+        pwm_numbers.get("oscillator_hz"),
+        pwm_numbers.get("frequency_hz"),
+    )
 
 
-def puppets_of(rig: Rig, settings: Mapping[str, Any] | None) -> dict[str, Puppet]:
-    """The puppets a show's ``puppet`` object describes, by back-end."""
+def puppets_of(
+    rig: Rig, settings: Mapping[str, Any] | None, folder: str | None = None
+) -> dict[str, Puppet]:
+    """The puppets a show's ``puppet`` object describes, by back-end. A back-end's entry is a
+    puppet object, or the path of a puppet file relative to the show's ``folder``."""
+    import os
+
     out = {}
     for backend, data in (settings or {}).items():
-        out[backend] = puppet_from_dict(rig, backend, data, f"$.puppet.{backend}")
+        where = f"$.puppet.{backend}"
+        if isinstance(data, str):
+            from penpuppet.puppet.files import load_puppet
+
+            path = os.path.join(folder or ".", data)
+            try:
+                puppet, _ = load_puppet(path, rig)
+            except RigError as e:
+                raise RigError([Problem(where, f"{data}: {p}") for p in e.problems]) from None
+            if puppet.backend != backend:
+                raise RigError([Problem(where, f"{data} is a {puppet.backend} puppet")])
+            out[backend] = puppet
+        else:
+            out[backend] = puppet_from_dict(rig, backend, data, where)
     return out
 
 

@@ -115,7 +115,8 @@ def load_show(spec: str | os.PathLike[str]) -> Show:
 
 def load_show_file(path: str | os.PathLike[str]) -> Show:
     """A show file as it is on disk (no journal recovery)."""
-    return show_from_dict(_read(Path(path)), str(path))
+    folder = str(Path(path).resolve().parent)
+    return show_from_dict(_read(Path(path)), str(path), folder)
 
 
 def journal_path(show_path: str | os.PathLike[str]) -> Path:
@@ -548,7 +549,7 @@ def _decode_layer(
     return Layer(data["name"], tuple(takes), mask, mode, float(weight), weight_from, mute, solo)
 
 
-def show_from_dict(data: Any, source: str | None = None) -> Show:
+def show_from_dict(data: Any, source: str | None = None, folder: str | None = None) -> Show:
     """Build a show from parsed JSON; raises ShowError listing every problem found."""
     problems: list[Problem] = []
     if not _check_header(data, SHOW_FORMAT, problems):
@@ -584,11 +585,11 @@ def show_from_dict(data: Any, source: str | None = None) -> Show:
     elif puppet is not None and rig is not None:
         from penpuppet.puppet.model import puppets_of
 
-        _rebased(check, "$", lambda: puppets_of(rig, puppet))
+        _rebased(check, "$", lambda: puppets_of(rig, puppet, folder))
     if check.problems:
         raise ShowError(check.problems, source)
     assert rig is not None
-    return Show(data["name"], rig, tuple(key_sets), tuple(layers), puppet)
+    return Show(data["name"], rig, tuple(key_sets), tuple(layers), puppet, folder)
 
 
 def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, int]:

@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 from typing import Any
 
@@ -19,6 +19,8 @@ class Show:
     key_sets: tuple[KeySet, ...] = ()
     layers: tuple[Layer, ...] = ()
     puppet: dict[str, Any] | None = None  # output settings; the puppet outputs define them
+    # where the show was loaded from, for puppet files it names by relative path
+    folder: str | None = field(default=None, compare=False, repr=False)
 
     @cached_property
     def composer(self) -> Composer:
