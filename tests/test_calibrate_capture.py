@@ -45,14 +45,15 @@ def test_feetech_calibration_by_hand_writes_the_description_and_the_servos(tmp_p
             else:
                 for pos in [*np.linspace(centre, low, 15), *np.linspace(low, high, 30), centre]:
                     emu.move_by_hand(ident, float(pos))
-                    time.sleep(0.005)
+                    # a hand lingers at the ends of the range
+                    time.sleep(0.1 if pos in (low, high) else 0.005)
             return ""
 
         result = calibrate_feetech(puppet, FeetechBus(emu.path), hands, period=0.002)
         for ch in result.channels:
             centre, low, high = HANDS[ch.address]
             assert (ch.neutral, ch.rest) == (centre, centre)
-            assert low <= ch.minimum <= low + 60 and high - 60 <= ch.maximum <= high
+            assert (ch.minimum, ch.maximum) == (low, high)
             servo = emu.servo(ch.address)
             assert servo.get("min_angle_limit") == ch.minimum
             assert servo.get("max_angle_limit") == ch.maximum

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -119,7 +119,7 @@ class LiveResult:
 
 def live(
     show: Show,
-    samples: Sequence[PenSample],
+    samples: Iterable[PenSample],
     output: SimOutput,
     *,
     layer: Layer,
@@ -145,11 +145,13 @@ def live(
     )
     stage_show = recorder.show if recorder is not None else show.with_layer(layer)
     composer = stage_show.composer
-    t0 = samples[0].t
+    t0: float | None = None
     wall0 = clock()
     done, interrupted = 0, False
     try:
         for s in samples:
+            if t0 is None:
+                t0 = s.t
             rel = s.t - t0
             if realtime:
                 delay = wall0 + rel - clock()

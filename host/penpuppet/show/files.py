@@ -214,6 +214,7 @@ def show_to_dict(show: Show) -> dict[str, Any]:
             for layer in show.layers
         ],
         "puppet": show.puppet,
+        **({"pen": show.pen} if show.pen is not None else {}),
     }
 
 
@@ -557,7 +558,7 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     check = _Checker()
     check.problems = problems
     check.problems += _unknown_keys(
-        data, {"format", "version", "name", "rig", "key_sets", "layers", "puppet"}, "$"
+        data, {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen"}, "$"
     )
     check.string(data.get("name"), "$.name")
     rig_data = data.get("rig")
@@ -586,10 +587,14 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
         from penpuppet.puppet.model import puppets_of
 
         _rebased(check, "$", lambda: puppets_of(rig, puppet, folder))
+    from penpuppet.pen.source import check_settings
+
+    for where, message in check_settings(data.get("pen")):
+        check.add(where, message)
     if check.problems:
         raise ShowError(check.problems, source)
     assert rig is not None
-    return Show(data["name"], rig, tuple(key_sets), tuple(layers), puppet, folder)
+    return Show(data["name"], rig, tuple(key_sets), tuple(layers), puppet, data.get("pen"), folder)
 
 
 def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, int]:

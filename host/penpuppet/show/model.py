@@ -19,6 +19,7 @@ class Show:
     key_sets: tuple[KeySet, ...] = ()
     layers: tuple[Layer, ...] = ()
     puppet: dict[str, Any] | None = None  # output settings; the puppet outputs define them
+    pen: dict[str, Any] | None = None  # pen settings: filter, tablet area, hover (pen.source)
     # where the show was loaded from, for puppet files it names by relative path
     folder: str | None = field(default=None, compare=False, repr=False)
 

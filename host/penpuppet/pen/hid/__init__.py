@@ -1,0 +1,1 @@
+"""Pen tablets over HID: descriptors, the pen in them, quirks, recordings, live devices."""
