@@ -1,12 +1,17 @@
 """The few tablets that need more than their descriptor: a small table, and what each entry does.
 
-| quirk | covers | what it does |
-| --- | --- | --- |
-| ``wacom-tablet-mode`` | Wacom (056a), all | sends feature report ``02 02`` ("tablet mode") on opening, so the pen sends full reports on the vendor page 0xFF0D (mapped to the standard pages by ``pen.equivalent_usage``) |
-| ``xppen-eraser-is-button`` | XP-Pen (28bd), all | its firmware reports the pen's second button as Eraser: read it as ``barrel2`` |
-| ``xppen-vendor-mode`` | XP-Pen (28bd) 0x0914, 0x092d, 0x0928 | sends output report ``02 b0 04`` on the vendor interface, which newer firmware wants before it sends pen reports |
-| ``huion-eraser-is-button`` | Huion and Gaomon (256c), all | as for XP-Pen |
-| ``huion-vendor-mode`` | Huion HS610 (256c:006d) | after string descriptor 200 is read the tablet sends a 12-byte report 0x08 its descriptor does not describe; decoded with the layout hid-uclogic and OpenTabletDriver use (status byte, X and Y in 24 bits, pressure, tilt), scaled by the parameters the string gives (for the HS610: 50800 x 31750, pressure 8191) |
+- ``wacom-tablet-mode``, Wacom (056a), every model: sends feature report ``02 02`` ("tablet
+  mode") on opening, so the pen sends its full reports on the vendor page 0xFF0D (mapped to the
+  standard pages by ``pen.equivalent_usage``).
+- ``xppen-eraser-is-button``, XP-Pen (28bd), every model: the firmware reports the pen's second
+  button as Eraser; read it as ``barrel2``.
+- ``xppen-vendor-mode``, XP-Pen (28bd) 0x0914, 0x092d, 0x0928: sends output report ``02 b0 04``
+  on the vendor interface, which newer firmware wants before it sends pen reports.
+- ``huion-eraser-is-button``, Huion and Gaomon (256c), every model: as for XP-Pen.
+- ``huion-vendor-mode``, Huion HS610 (256c:006d): once string descriptor 200 has been read, the
+  tablet sends a 12-byte report 0x08 that its descriptor does not describe. It is decoded with
+  the layout hid-uclogic and OpenTabletDriver use (a status byte, X and Y in 24 bits, pressure,
+  tilt), scaled by the parameters that string gives (for the HS610: 50800 x 31750, pressure 8191).
 
 Other Huion and Gaomon tablets in vendor mode (the New 1060 Plus, say) are refused with a message
 naming the mode: add their parameters here once a recording of them has been checked.
