@@ -228,7 +228,8 @@ def test_live_refuses_bad_traces(tmp_path: Path) -> None:
     assert (
         "times must increase" in run_cli("live", "--pen", f"trace:{bad}", "--show", "walk").stderr
     )
-    assert "expected trace:FILE" in run_cli("live", "--pen", "hid", "--show", "walk").stderr
+    assert "expected trace:FILE" in run_cli("live", "--pen", "tablet", "--show", "walk").stderr
+    assert "no pen tablet found" in run_cli("live", "--pen", "hid", "--show", "walk").stderr
 
 
 def test_play_loops_until_stopped_and_ctrl_c_leaves_the_output_safe() -> None:

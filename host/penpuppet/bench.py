@@ -419,12 +419,74 @@ def bench_output(quick: bool = False) -> Figures:
     return figures
 
 
+def bench_pen(quick: bool = False) -> Figures:
+    """Decoding one report; the One Euro filter's lag on a fast 200 Hz stroke; and a simulated
+    200 Hz tablet's report arrival -> pose ready (decode, map, filter, key set, layers)."""
+    from penpuppet.pen.filter import PenFilter
+    from penpuppet.pen.hid.builder import pen_report, standard_pen
+    from penpuppet.pen.hid.decoder import Decoder
+    from penpuppet.pen.hid.device import Tablet
+    from penpuppet.pen.hid.sim import SimHid, SimTablet
+    from penpuppet.pen.mapping import PanelMapping
+    from penpuppet.pen.source import to_panel
+    from penpuppet.perform.layers import LiveInput
+    from penpuppet.show.files import load_show
+
+    decoder = Decoder(standard_pen())
+    reports = [
+        pen_report(2, (k * 37) % 32767, (k * 91) % 20000, k % 8191, tip=k % 3 == 0)
+        for k in range(1000)
+    ]
+    times = []
+    for k in range(2000 if quick else 20000):
+        r = reports[k % len(reports)]
+        t0 = time.perf_counter_ns()
+        decoder.decode(r, 0.0)
+        times.append(time.perf_counter_ns() - t0)
+    figures: Figures = {"hid_decode_us": round(_median_us(times), 2)}
+    # lag: a stroke at 2 panel widths a second, sampled at 200 Hz with the default filter
+    f = PenFilter()
+    lags = []
+    for k in range(400):
+        t = k / 200
+        x, _, _ = f(2.0 * t, 0.5, 0.5, t)
+        if k >= 200:
+            lags.append((2.0 * t - x) / 2.0)
+    figures["filter_lag_ms"] = round(1000 * statistics.mean(lags), 2)
+    # report arrival -> pose ready
+    n = 100 if quick else 1000
+    stroke = [
+        pen_report(2, 16000 + int(12000 * math.sin(k / 30)), 10000, 3000, tip=True)
+        for k in range(n)
+    ]
+    hid = SimHid([SimTablet(b"/dev/hidraw-bench", 0x1234, 0x5678, standard_pen(), stroke)])
+    tablet = Tablet(backend=hid).open()
+    show = load_show("walk")
+    composer = show.composer
+    got: list[int] = []
+    arrived: list[int] = []
+    samples = to_panel(
+        tablet.samples(
+            running=lambda: len(got) < n, raw=lambda t, d: arrived.append(time.perf_counter_ns())
+        ),
+        PanelMapping(),
+        PenFilter(),
+    )
+    for s in samples:
+        composer.pose_at(1.0, LiveInput("limbs", s.x, s.y, s.pressure, key_set="stride"))
+        got.append(time.perf_counter_ns() - arrived[-1])
+    figures["live_latency_p99_us"] = round(_p99_us(got), 1)
+    figures["live_latency_us"] = round(_median_us(got), 1)
+    return figures
+
+
 GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "ik": (("ik", "ikpy"), bench_ik),
     "keys": (("rbf", "scipy"), bench_keys),
     "pipeline": (("pipeline",), bench_pipeline),
     "show": (("show",), bench_show),
     "output": (("output", "feetech"), bench_output),
+    "pen": (("hid", "filter", "live"), bench_pen),
     "cli": (("cli",), bench_cli),
 }
 

@@ -253,16 +253,11 @@ def cmd_export(args: argparse.Namespace) -> int:
 def cmd_live(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from penpuppet.pen.trace import read_trace
     from penpuppet.perform.layers import Layer
     from penpuppet.perform.takes import PenTake
     from penpuppet.puppet import open_output
     from penpuppet.stage import StatusLine, live
 
-    kind, _, where = args.pen.partition(":")
-    if kind != "trace" or not where:
-        raise UsageError(f"--pen {args.pen}: expected trace:FILE (tablets arrive with hid:)")
-    samples = read_trace(where)
     show = _open_show(args.show)
     if not show.key_sets:
         raise UsageError(f"show {show.name!r} has no key set to perform through")
@@ -281,6 +276,8 @@ def cmd_live(args: argparse.Namespace) -> int:
         key_set = used[-1] if used else show.key_sets[0].name
     show.key_set(key_set)  # raises for an unknown name
     start = show.duration if args.start is None else args.start
+    ks = show.key_set(key_set)
+    samples, realtime = _pen_source(args, show, ks.cols / ks.rows)
     output = open_output(
         args.output, show.rig, show.puppet, _puppet_file(args, show.rig), show.folder
     )
@@ -292,7 +289,8 @@ def cmd_live(args: argparse.Namespace) -> int:
         key_set=key_set,
         start=start,
         record_to=Path(args.record) if args.record else None,
-        realtime=not args.fast,
+        realtime=realtime,
+        stamped=args.pen.split(":", 1)[0] == "hid",
         status=StatusLine(),
     )
     return 130 if result.interrupted else 0
@@ -308,6 +306,162 @@ def cmd_rigs(args: argparse.Namespace) -> int:
             f"{name:8} {len(rig.joints):3} joints  root {rig.root:10} "
             f"effectors {', '.join(rig.effector_names)}"
         )
+    return 0
+
+
+def _pen_source(args: argparse.Namespace, show, panel_aspect: float):
+    """The samples ``live`` performs from, and whether to pace them by their times."""
+    from penpuppet.pen import source
+    from penpuppet.pen.trace import read_trace
+
+    kind, _, where = args.pen.partition(":")
+    if kind == "trace" and where:
+        return read_trace(where), not args.fast
+    if kind not in ("hidrec", "hid") or (kind == "hidrec" and not where):
+        raise UsageError(f"--pen {args.pen}: expected trace:FILE, hidrec:FILE, hid or hid:PATH")
+    from penpuppet.pen.hid.decoder import Decoder, NoPen
+
+    try:
+        if kind == "hidrec":
+            from penpuppet.pen.hid.recording import read_recording
+
+            device = _pen_device(read_recording(where), where)
+            decoder = Decoder(device.descriptor, device.vendor_id, device.product_id)
+            hid_samples = (
+                s for t, data in device.events if (s := decoder.decode(data, t)) is not None
+            )
+            realtime = not args.fast
+        else:
+            from penpuppet.pen.hid.device import Tablet, TabletError
+
+            def say(text: str) -> None:
+                print(f"penpuppet: {text}", file=sys.stderr, flush=True)
+
+            try:
+                tablet = Tablet(where or None, status=say).open()
+            except TabletError as e:
+                raise UsageError(str(e)) from None
+            decoder = tablet.decoder
+            say(f"reading {tablet.info.get('product_string') or 'the tablet'}; Ctrl-C stops")
+            hid_samples = tablet.samples()
+            realtime = False  # a live tablet paces itself
+    except NoPen as e:
+        raise UsageError(str(e)) from None
+    mapping = source.mapping_from(show.pen, source.tablet_aspect(decoder), panel_aspect)
+    return source.to_panel(hid_samples, mapping, source.filter_from(show.pen)), realtime
+
+
+def _pen_device(devices, where: str):
+    """The recorded device that has a pen (the first, if several do)."""
+    from penpuppet.pen.hid.decoder import Decoder, NoPen
+
+    problems = []
+    for d in devices:
+        try:
+            Decoder(d.descriptor, d.vendor_id, d.product_id)
+            return d
+        except NoPen as e:
+            problems.append(str(e))
+    raise UsageError(f"{where}: no recorded device has a pen: " + "; ".join(problems))
+
+
+def cmd_devices(args: argparse.Namespace) -> int:
+    import os
+
+    from penpuppet.pen.hid.device import TabletError, digitizers, hid_module
+
+    try:
+        found = digitizers(hid_module())
+    except TabletError as e:
+        print(f"pen tablets: {e}")
+        found = None
+    if found is not None:
+        print(f"pen tablets ({len(found)}):" if found else "pen tablets: none found")
+        for d in found:
+            path = d["path"].decode() if isinstance(d["path"], bytes) else str(d["path"])
+            note = ""
+            if path.startswith("/dev/") and not os.access(path, os.R_OK | os.W_OK):
+                note = "  (no permission: install hardware/99-penpuppet.rules, then replug)"
+            print(
+                f"  {d['vendor_id']:04x}:{d['product_id']:04x}  {d.get('product_string') or '?'}"
+                f"  {path}  usage {d['usage_page']:04x}:{d['usage']:02x}{note}"
+            )
+    try:
+        from serial.tools import list_ports
+    except ImportError:
+        print("serial ports: pyserial is not installed")
+        return 0
+    ports = sorted(list_ports.comports(), key=lambda p: p.device)
+    print(f"serial ports ({len(ports)}):" if ports else "serial ports: none found")
+    for p in ports:
+        print(f"  {p.device}  {p.description}  {p.hwid}")
+    return 0
+
+
+def cmd_pen_decode(args: argparse.Namespace) -> int:
+    from penpuppet.pen.hid.decoder import Decoder, NoPen
+    from penpuppet.pen.hid.recording import read_recording
+
+    devices = read_recording(args.file)
+    if args.device is not None:
+        if not 0 <= args.device < len(devices):
+            raise UsageError(f"{args.file}: --device {args.device}: it holds {len(devices)}")
+        device = devices[args.device]
+    else:
+        device = _pen_device(devices, args.file)
+    try:
+        decoder = Decoder(device.descriptor, device.vendor_id, device.product_id)
+    except NoPen as e:
+        raise UsageError(f"{args.file}: {e}") from None
+    count = 0
+    for t, data in device.events:
+        sample = decoder.decode(data, t)
+        if sample is not None:
+            print(json.dumps(sample.as_dict()))
+            count += 1
+    for problem, n in decoder.problems.items():
+        print(f"penpuppet: {args.file}: {n} report(s) skipped: {problem}", file=sys.stderr)
+    if device.events and not count:
+        raise UsageError(f"{args.file}: none of its {len(device.events)} reports is a pen sample")
+    return 0
+
+
+def cmd_pen_record(args: argparse.Namespace) -> int:
+    import time
+
+    from penpuppet.pen.hid.device import Tablet, TabletError
+    from penpuppet.pen.hid.recording import RecordedDevice, write_recording
+
+    try:
+        tablet = Tablet(args.device).open()
+    except TabletError as e:
+        raise UsageError(str(e)) from None
+    info = tablet.info
+    events: list[tuple[float, bytes]] = []
+    t0 = time.monotonic()
+    print(f"recording {info.get('product_string') or 'the tablet'}; Ctrl-C stops", file=sys.stderr)
+    try:
+        for _ in tablet.samples(
+            lambda: args.seconds is None or time.monotonic() - t0 < args.seconds,
+            raw=lambda t, data: events.append((t - t0, data)),
+        ):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        tablet.close()
+    device = RecordedDevice(
+        0,
+        info.get("product_string") or "",
+        "",
+        3,
+        info.get("vendor_id", 0),
+        info.get("product_id", 0),
+        bytes(tablet.decoder.descriptor.data),
+        events,
+    )
+    write_recording(device, args.output)
+    print(f"wrote {args.output} ({len(events)} reports)")
     return 0
 
 
@@ -604,8 +758,28 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, default=(640, 360), metavar="WxH")
     p.set_defaults(func=cmd_export)
 
+    p = sub.add_parser("devices", help="list pen tablets and serial ports")
+    p.set_defaults(func=cmd_devices)
+
+    p = sub.add_parser("pen", help="pen data: decode recordings, record a tablet")
+    pens = p.add_subparsers(dest="pen_command", metavar="ACTION", required=True)
+    q = pens.add_parser("decode", help="print the samples of a hid-recorder file as JSON lines")
+    q.add_argument("file")
+    q.add_argument("--device", type=int, help="which recorded device (default: the pen)")
+    q.set_defaults(func=cmd_pen_decode)
+    q = pens.add_parser("record", help="record a tablet to a hid-recorder file")
+    q.add_argument("-o", "--output", required=True)
+    q.add_argument("--device", metavar="PATH", help="the hidraw path (default: the first tablet)")
+    q.add_argument("--seconds", type=_positive)
+    q.set_defaults(func=cmd_pen_record)
+
     p = sub.add_parser("live", help="perform a show from a pen source, optionally recording")
-    p.add_argument("--pen", required=True, metavar="SOURCE", help="trace:FILE (JSON lines)")
+    p.add_argument(
+        "--pen",
+        required=True,
+        metavar="SOURCE",
+        help="trace:FILE (JSON lines), hidrec:FILE (a recording), hid or hid:PATH",
+    )
     p.add_argument("--show", required=True)
     p.add_argument("--record", metavar="OUT", help="record the take and save the show here")
     p.add_argument(

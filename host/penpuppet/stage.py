@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections import deque
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from pathlib import Path
@@ -130,11 +131,13 @@ def live(
     status: StatusLine | None = None,
     clock: Clock = time.monotonic,
     sleep: Sleep = time.sleep,
+    stamped: bool = False,
 ) -> LiveResult:
     """Perform ``samples`` into ``layer`` through ``key_set``, the other layers playing along.
 
     The take starts at ``start`` on the timeline; with ``record_to`` it is recorded (journaled as
-    it goes) and saved there with the show.
+    it goes) and saved there with the show. ``stamped`` says the samples carry this clock's
+    times (a live tablet), so the status can show the latency from report to pose.
     """
     from penpuppet.show.recording import Recorder
 
@@ -148,6 +151,8 @@ def live(
     t0: float | None = None
     wall0 = clock()
     done, interrupted = 0, False
+    arrivals: deque[float] = deque(maxlen=200)
+    latencies: deque[float] = deque(maxlen=200)
     try:
         for s in samples:
             if t0 is None:
@@ -164,11 +169,17 @@ def live(
             if recorder is not None:
                 recorder.add(rel, s.x, s.y, s.pressure, s.buttons)
             done += 1
+            arrivals.append(clock())
+            if stamped:
+                latencies.append(clock() - s.t)
             if status:
                 rec = f" recording {len(recorder)}" if recorder is not None else ""
+                span = arrivals[-1] - arrivals[0] if len(arrivals) > 1 else 0.0
+                rate = (len(arrivals) - 1) / span if span > 0 else 0.0
+                lat = f" latency {1000 * max(latencies):.1f} ms" if latencies else ""
                 status.update(
                     f"live {start + rel:7.2f} s  pen ({s.x:.3f},{s.y:.3f}) "
-                    f"p={s.pressure:.2f}{rec}  {output.status()}"
+                    f"p={s.pressure:.2f} {rate:.0f} Hz{lat}{rec}  {output.status()}"
                 )
     except KeyboardInterrupt:
         interrupted = True
