@@ -5,8 +5,6 @@
   standard pages by ``pen.equivalent_usage``).
 - ``xppen-eraser-is-button``, XP-Pen (28bd), every model: the firmware reports the pen's second
   button as Eraser; read it as ``barrel2``.
-- ``xppen-vendor-mode``, XP-Pen (28bd) 0x0914, 0x092d, 0x0928: sends output report ``02 b0 04``
-  on the vendor interface, which newer firmware wants before it sends pen reports.
 - ``huion-eraser-is-button``, Huion and Gaomon (256c), every model: as for XP-Pen.
 - ``huion-vendor-mode``, Huion HS610 (256c:006d): once string descriptor 200 has been read, the
   tablet sends a 12-byte report 0x08 that its descriptor does not describe. It is decoded with
@@ -14,7 +12,11 @@
   tilt), scaled by the parameters that string gives (for the HS610: 50800 x 31750, pressure 8191).
 
 Other Huion and Gaomon tablets in vendor mode (the New 1060 Plus, say) are refused with a message
-naming the mode: add their parameters here once a recording of them has been checked.
+naming the mode: add their parameters here once a recording of them has been checked. Newer XP-Pen
+firmware wants output report ``02 b0 04`` before it sends pen reports; which product IDs need it
+is in OpenTabletDriver's configurations and not yet here (``output_init`` takes it). The reader does
+not read Huion's string descriptor 200 itself (hidapi cannot on hidraw), so those tablets stay in
+their firmware mode, which the descriptor describes.
 """
 
 from __future__ import annotations
@@ -79,12 +81,6 @@ class Quirk:
 QUIRKS = (
     Quirk("wacom-tablet-mode", WACOM_VID, feature_init=(b"\x02\x02",)),
     Quirk("xppen-eraser-is-button", XPPEN_VID, eraser_is_barrel2=True),
-    Quirk(
-        "xppen-vendor-mode",
-        XPPEN_VID,
-        frozenset({0x0914, 0x092D, 0x0928}),
-        output_init=(b"\x02\xb0\x04",),
-    ),
     Quirk("huion-eraser-is-button", HUION_VID, eraser_is_barrel2=True),
     Quirk(
         "huion-vendor-mode",
