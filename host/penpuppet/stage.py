@@ -163,11 +163,20 @@ def live(
                 if delay > 0:
                     sleep(delay)
             pose = composer.pose_at(
-                start + rel, LiveInput(layer.name, s.x, s.y, s.pressure, key_set=key_set)
+                start + rel,
+                LiveInput(
+                    layer.name,
+                    s.x,
+                    s.y,
+                    s.pressure,
+                    key_set=key_set,
+                    tilt_x=s.tilt_x,
+                    tilt_y=s.tilt_y,
+                ),
             )
             output.send(pose)
             if recorder is not None:
-                recorder.add(rel, s.x, s.y, s.pressure, s.buttons)
+                recorder.add(rel, s.x, s.y, s.pressure, s.buttons, s.tilt_x, s.tilt_y)
             done += 1
             arrivals.append(clock())
             if stamped:

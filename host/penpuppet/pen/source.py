@@ -82,7 +82,7 @@ def to_panel(
         if pen_filter is not None:
             x, y, p = pen_filter(x, y, p, s.t)
         buttons = sum(1 << bit for name, bit in BUTTON_BITS.items() if getattr(s, name))
-        yield PenSample(s.t, x, y, min(1.0, max(0.0, p)), buttons)
+        yield PenSample(s.t, x, y, min(1.0, max(0.0, p)), buttons, s.tilt_x, s.tilt_y)
 
 
 def tablet_aspect(decoder) -> float:

@@ -13,7 +13,9 @@ centre. Two interpolators turn a pen point into a pose (paper section 1.3):
 - ``rbf``, Igarashi et al.'s spatial keyframing: radial basis functions phi(r) = r plus a degree-1
   polynomial, fitted once per change of the key set. Angles go through unit vectors (cos, sin)
   and back, so nothing spins at +-180 degrees; root translation is interpolated directly. A key
-  set may add pressure as a third axis (``axes="xyp"``), for a pose reached by pressing hard.
+  set may add pressure as a third axis (``axes="xyp"``), for a pose reached by pressing hard, or
+  the pen's tilt (``axes="xyt"``: 0 upright to 1 at 60 degrees), for one reached by leaning it;
+  a key's ``pressure`` is then its place on that axis.
 
 Outside the keys' span both clamp: no runaway extrapolation. Angles come out within half a turn
 of the first key's, so a joint never jumps a full turn between neighbouring pen points.
@@ -30,7 +32,7 @@ import numpy as np
 from penpuppet.rig.pose import ANGLES, Pose
 
 INTERPOLATORS = ("linear-xy", "rbf")
-AXES = ("xy", "xyp")
+AXES = ("xy", "xyp", "xyt")
 _SAME = 1e-9  # points closer than this are one point
 
 
@@ -110,7 +112,7 @@ def compile_key_set(key_set: KeySet) -> Mapper:
     angles = np.arange(ANGLES, size)
     if key_set.interpolator == "linear-xy":
         if key_set.axes != "xy":
-            raise ValueError("the pressure axis needs the rbf interpolator")
+            raise ValueError("a third axis (pressure or tilt) needs the rbf interpolator")
         return LinearXY(key_set, angles)
     if key_set.interpolator == "rbf":
         return RBF(key_set, angles)
@@ -190,7 +192,7 @@ class RBF(Mapper):
     def __init__(self, key_set: KeySet, angle_channels: np.ndarray) -> None:
         super().__init__(key_set, angle_channels)
         keys = key_set.keys
-        dim = 3 if key_set.axes == "xyp" else 2
+        dim = 2 if key_set.axes == "xy" else 3
         raw_points = np.array(
             [(*key_set.centre(k.block), k.pressure)[:dim] for k in keys], dtype=np.float64
         )

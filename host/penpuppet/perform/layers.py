@@ -10,7 +10,8 @@ joint angles, the root joint's name being the world orientation), a mode and a w
 Layers apply in order over the rig's rest pose. Within a layer the most recently recorded take
 that covers t wins, so a new take overlays what is there; between and after its takes a layer holds
 the last value it reached, and before its first take the first value. A layer's weight can follow
-the pen's pressure (press harder, move more). Angles blend the short way round. Muted layers are
+the pen's pressure (press harder, move more) or its tilt (lean further, move more: 0 upright to 1
+at 60 degrees). Angles blend the short way round. Muted layers are
 skipped; if any layer is solo, only solo layers play. Evaluation is a pure function of t.
 """
 
@@ -22,13 +23,13 @@ from dataclasses import dataclass
 import numpy as np
 
 from penpuppet.perform.keys import KeySet, Mapper, compile_key_set
-from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Take
+from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Take, tilt_amount
 from penpuppet.rig import Rig
 from penpuppet.rig.ik import solve_ik
 from penpuppet.rig.pose import ANGLES, Pose
 
 MODES = ("override", "additive")
-WEIGHT_SOURCES = (None, "pressure")
+WEIGHT_SOURCES = (None, "pressure", "tilt")
 ROOT_CHANNELS = ("root_x", "root_y")
 
 
@@ -80,6 +81,8 @@ class LiveInput:
     pressure: float = 1.0
     key_set: str | None = None  # a pen sample; None with ``joint`` for a direct drag
     joint: str | None = None
+    tilt_x: float = 0.0
+    tilt_y: float = 0.0
 
 
 class Composer:
@@ -130,8 +133,13 @@ class Composer:
                 got = self._layer_value(layer, t, out)
             if got is None:
                 continue
-            value, pressure = got
-            w = layer.weight * (pressure if layer.weight_from == "pressure" else 1.0)
+            value, pressure, tilt = got
+            if layer.weight_from == "pressure":
+                w = layer.weight * pressure
+            elif layer.weight_from == "tilt":
+                w = layer.weight * tilt
+            else:
+                w = layer.weight
             if layer.mode == "additive":
                 out[linear] += w * (value[linear] - self._rest[linear])
                 out[angular] += w * _wrap(value[angular] - self._rest[angular])
@@ -149,22 +157,25 @@ class Composer:
             value[[channel_index(self.rig, c) for c in take.channels]] = take.samples.at(
                 t - take.start
             )
-            return value, 1.0
+            return value, 1.0, 0.0
         x, y, pressure, _ = take.samples.at(t - take.start)
+        tilt = tilt_amount(*take.samples.tilt_at(t - take.start))
         if isinstance(take, PenTake):
             mapper = self._mappers.get(take.key_set)
             if mapper is None:
                 return None
-            return mapper(x, y, pressure), pressure
-        return self._direct(take.joint, x, y, below), pressure
+            return mapper(x, y, _third(mapper, pressure, tilt)), pressure, tilt
+        return self._direct(take.joint, x, y, below), pressure, tilt
 
     def _live_value(self, live: LiveInput, below: np.ndarray):
+        tilt = tilt_amount(live.tilt_x, live.tilt_y)
         if live.joint is not None:
-            return self._direct(live.joint, live.x, live.y, below), live.pressure
+            return self._direct(live.joint, live.x, live.y, below), live.pressure, tilt
         mapper = self._mappers.get(live.key_set or "")
         if mapper is None:
             return None
-        return mapper(live.x, live.y, live.pressure), live.pressure
+        third = _third(mapper, live.pressure, tilt)
+        return mapper(live.x, live.y, third), live.pressure, tilt
 
     def _direct(self, joint: str, x: float, y: float, below: np.ndarray) -> np.ndarray:
         if joint == self.rig.root:
@@ -173,6 +184,11 @@ class Composer:
             return value
         result = solve_ik(self.rig, Pose(below), {joint: (x, y)})
         return result.pose.values.copy()
+
+
+def _third(mapper: Mapper, pressure: float, tilt: float) -> float:
+    """The value on a key set's third axis: the pressure, or how far the pen leans."""
+    return tilt if mapper.key_set.axes == "xyt" else pressure
 
 
 def active_take(takes: Sequence[Take], t: float) -> Take | None:

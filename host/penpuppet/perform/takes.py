@@ -18,6 +18,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
+COLUMN_NAMES = ("t", "x", "y", "pressure", "buttons", "tilt_x", "tilt_y")
+TILT_FULL = 60.0  # degrees of tilt that count as "all the way" for a weight or a key axis
+
+
+def tilt_amount(tilt_x: float, tilt_y: float) -> float:
+    """How far the pen leans, 0 (upright) to 1 (TILT_FULL degrees or more)."""
+    return min(1.0, (tilt_x * tilt_x + tilt_y * tilt_y) ** 0.5 / TILT_FULL)
+
 
 @dataclass(frozen=True, eq=False)
 class Samples:
@@ -28,14 +36,19 @@ class Samples:
     y: np.ndarray  # float32
     pressure: np.ndarray  # float32 in [0, 1]
     buttons: np.ndarray  # uint8 bit mask
+    tilt_x: np.ndarray  # float32 degrees (0 where the pen has no tilt)
+    tilt_y: np.ndarray
 
     @classmethod
-    def from_rows(cls, rows: list[tuple[float, float, float, float, int]] | np.ndarray) -> Samples:
-        a = np.asarray(rows, dtype=np.float64).reshape(-1, 5)
-        return cls.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4])
+    def from_rows(cls, rows: list[tuple[float, ...]] | np.ndarray) -> Samples:
+        """Rows of t, x, y, pressure, buttons (and tilt x, tilt y)."""
+        a = np.asarray(rows, dtype=np.float64)
+        a = a.reshape(-1, a.shape[-1] if a.size else 5)
+        tilt = (a[:, 5], a[:, 6]) if a.shape[1] >= 7 else (None, None)
+        return cls.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], *tilt)
 
     @classmethod
-    def of(cls, t, x, y, pressure, buttons) -> Samples:
+    def of(cls, t, x, y, pressure, buttons, tilt_x=None, tilt_y=None) -> Samples:
         def ro(a: np.ndarray) -> np.ndarray:
             a.flags.writeable = False
             return a
@@ -46,6 +59,16 @@ class Samples:
             ro(np.ascontiguousarray(y, dtype=np.float32)),
             ro(np.ascontiguousarray(pressure, dtype=np.float32)),
             ro(np.ascontiguousarray(buttons, dtype=np.uint8)),
+            ro(
+                np.zeros(len(t), np.float32)
+                if tilt_x is None
+                else np.ascontiguousarray(tilt_x, dtype=np.float32)
+            ),
+            ro(
+                np.zeros(len(t), np.float32)
+                if tilt_y is None
+                else np.ascontiguousarray(tilt_y, dtype=np.float32)
+            ),
         )
 
     def __len__(self) -> int:
@@ -75,15 +98,24 @@ class Samples:
         )
         return x, y, p, int(self.buttons[i - 1])
 
+    def tilt_at(self, t: float) -> tuple[float, float]:
+        """The pen's tilt (degrees) at time ``t``, between samples as ``at`` does."""
+        ts = self.t
+        if t <= ts[0] or t >= ts[-1]:
+            i = 0 if t <= ts[0] else ts.size - 1
+            return float(self.tilt_x[i]), float(self.tilt_y[i])
+        i = int(np.searchsorted(ts, t, side="right"))
+        u = (t - ts[i - 1]) / (ts[i] - ts[i - 1])
+        ax, bx = float(self.tilt_x[i - 1]), float(self.tilt_x[i])
+        ay, by = float(self.tilt_y[i - 1]), float(self.tilt_y[i])
+        return ax + u * (bx - ax), ay + u * (by - ay)
+
     def equals(self, other: Samples) -> bool:
-        return all(
-            np.array_equal(getattr(self, f), getattr(other, f))
-            for f in ("t", "x", "y", "pressure", "buttons")
-        )
+        return all(np.array_equal(getattr(self, f), getattr(other, f)) for f in COLUMN_NAMES)
 
     @property
     def nbytes(self) -> int:
-        return sum(getattr(self, f).nbytes for f in ("t", "x", "y", "pressure", "buttons"))
+        return sum(getattr(self, f).nbytes for f in COLUMN_NAMES)
 
 
 @dataclass(frozen=True, eq=False)

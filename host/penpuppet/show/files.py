@@ -53,7 +53,10 @@ COLUMNS: tuple[tuple[str, str], ...] = (
     ("y", "<f4"),
     ("pressure", "<f4"),
     ("buttons", "u1"),
+    ("tilt_x", "<f4"),
+    ("tilt_y", "<f4"),
 )
+OPTIONAL_COLUMNS = {"tilt_x", "tilt_y"}  # zero when a file leaves them out
 
 
 class ShowError(RigError):
@@ -299,6 +302,9 @@ def decode_samples(check: _Checker, data: Any, where: str) -> Samples | None:
     for name, dtype in COLUMNS:
         raw = data.get(name)
         here = f"{where}.{name}"
+        if raw is None and name in OPTIONAL_COLUMNS:
+            cols[name] = np.zeros(count, dtype=dtype)
+            continue
         if not isinstance(raw, str):
             check.add(here, f"expected base64 text, got {_type_name(raw)}")
             continue
@@ -336,7 +342,14 @@ def decode_samples(check: _Checker, data: Any, where: str) -> Samples | None:
     if bad.size:
         check.add(f"{where}.pressure", f"sample {int(bad[0])} is outside 0..1")
         ok = False
-    return Samples.of(t, cols["x"], cols["y"], p, cols["buttons"]) if ok else None
+    for name in ("tilt_x", "tilt_y"):
+        bad = np.nonzero(~np.isfinite(cols[name]) | (np.abs(cols[name]) > 90))[0]
+        if bad.size:
+            check.add(f"{where}.{name}", f"sample {int(bad[0])} is not a tilt of -90..90 degrees")
+            ok = False
+    if not ok:
+        return None
+    return Samples.of(t, cols["x"], cols["y"], p, cols["buttons"], cols["tilt_x"], cols["tilt_y"])
 
 
 def _decode_key_set(check: _Checker, rig: Rig | None, data: Any, where: str) -> KeySet | None:
@@ -354,8 +367,8 @@ def _decode_key_set(check: _Checker, rig: Rig | None, data: Any, where: str) -> 
     if axes not in AXES:
         check.add(f"{where}.axes", f"expected one of {', '.join(AXES)}, got {axes!r}")
         ok = False
-    elif axes == "xyp" and interpolator == "linear-xy":
-        check.add(f"{where}.axes", "the pressure axis needs the rbf interpolator")
+    elif axes != "xy" and interpolator == "linear-xy":
+        check.add(f"{where}.axes", "a third axis (pressure or tilt) needs the rbf interpolator")
         ok = False
     panel = data.get("panel")
     if not (
@@ -502,8 +515,10 @@ def _decode_layer(
     weight = data.get("weight", 1.0)
     ok &= check.number(weight, f"{where}.weight", 0.0, 1.0)
     weight_from = data.get("weight_from")
-    if weight_from not in (None, "pressure"):
-        check.add(f"{where}.weight_from", f"expected null or 'pressure', got {weight_from!r}")
+    if weight_from not in (None, "pressure", "tilt"):
+        check.add(
+            f"{where}.weight_from", f"expected null, 'pressure' or 'tilt', got {weight_from!r}"
+        )
         ok = False
     mute, solo = data.get("mute", False), data.get("solo", False)
     ok &= check.boolean(mute, f"{where}.mute") & check.boolean(solo, f"{where}.solo")

@@ -1,12 +1,12 @@
 """Recording that survives a crash: samples go to a journal beside the show as they arrive.
 
 The journal (``SHOW.json.journal``) is JSON lines: a header naming the layer and the take, then one
-``[t, x, y, pressure, buttons]`` line a sample (``[t, v1, ..., vk]`` for a channel take). It is
-flushed to disk at least every ``FLUSH_SECONDS``, so an abrupt kill loses at most that much of
-the take. Finishing a take saves the show (atomically) and removes the journal; opening a show
-that has a journal beside it recovers the take first (:func:`recover`), keeping every whole line
-and dropping a torn last one. A recording holds a lock on its journal, so a show opened while it
-records is read as it is, journal untouched.
+``[t, x, y, pressure, buttons, tilt_x, tilt_y]`` line a sample (``[t, v1, ..., vk]`` for a
+channel take). It is flushed to disk at least every ``FLUSH_SECONDS``, so an abrupt kill loses at
+most that much of the take. Finishing a take saves the show (atomically) and removes the journal;
+opening a show that has a journal beside it recovers the take first (:func:`recover`), keeping
+every whole line and dropping a torn last one. A recording holds a lock on its journal, so a show
+opened while it records is read as it is, journal untouched.
 """
 
 from __future__ import annotations
@@ -80,7 +80,7 @@ def read_journal(path: Path) -> tuple[dict[str, Any], Samples | ChannelSamples |
     if not isinstance(header, dict) or header.get("format") != JOURNAL_FORMAT:
         raise ValueError(f"{path}: not a penpuppet journal")
     take = header.get("take", {})
-    width = 1 + len(take.get("channels", ())) if take.get("kind") == "channels" else 5
+    width = 1 + len(take.get("channels", ())) if take.get("kind") == "channels" else 7
     rows: list[list[float]] = []
     for line in lines[1:]:
         try:
@@ -100,10 +100,11 @@ def read_journal(path: Path) -> tuple[dict[str, Any], Samples | ChannelSamples |
     if not rows:
         return header, None
     a = np.array(rows)
-    if width != 5:
+    if take.get("kind") == "channels":
         return header, ChannelSamples.of(a[:, 0], a[:, 1:])
     a[:, 3] = np.clip(a[:, 3], 0.0, 1.0)
-    return header, Samples.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4])
+    a[:, 5:7] = np.clip(a[:, 5:7], -90.0, 90.0)
+    return header, Samples.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6])
 
 
 def take_from_header(header: dict[str, Any], samples: Samples | ChannelSamples) -> Take:

@@ -61,12 +61,21 @@ class Recorder:
         )
         self._rows: list[tuple[float, ...]] = []
 
-    def add(self, t: float, x: float, y: float, pressure: float, buttons: int) -> bool:
+    def add(
+        self,
+        t: float,
+        x: float,
+        y: float,
+        pressure: float,
+        buttons: int,
+        tilt_x: float = 0.0,
+        tilt_y: float = 0.0,
+    ) -> bool:
         """Adds a sample; one not later than the last is dropped (returns False)."""
         if self._rows and t <= self._rows[-1][0]:
             return False
-        self._rows.append((t, x, y, pressure, buttons))
-        self._journal.add(t, x, y, pressure, buttons)
+        self._rows.append((t, x, y, pressure, buttons, tilt_x, tilt_y))
+        self._journal.add(t, x, y, pressure, buttons, tilt_x, tilt_y)
         return True
 
     def add_values(self, t: float, values: list[float]) -> bool:
