@@ -88,16 +88,33 @@ class PenLayout:
     mouse_style: bool
     eraser_is_barrel2: bool = False
 
+    @property
+    def _extract(self) -> tuple[tuple[str, int, int, int], ...]:
+        """Per field: role, bit offset, mask, and the sign bit (0 for an unsigned field)."""
+        cached = self.__dict__.get("_extract_cache")
+        if cached is None:
+            cached = tuple(
+                (role, f.bit, (1 << f.size) - 1, 1 << (f.size - 1) if f.logical_min < 0 else 0)
+                for role, f in self.fields.items()
+            )
+            object.__setattr__(self, "_extract_cache", cached)
+        return cached
+
     def raw(self, report: bytes | bytearray) -> dict[str, int]:
-        """The raw value of each field, from a whole report (Report ID byte included)."""
-        numbered = self.report_id != 0
-        data = report[1:] if numbered else report
+        """The raw value of each field, from a whole report (Report ID byte included): the
+        report read as one little-endian number, each field shifted and masked out of it."""
         if len(report) < self.length:
             raise ReportError(
                 f"report 0x{self.report_id:02x} is {len(report)} bytes; its "
                 f"descriptor declares {self.length}"
             )
-        return {role: f.read(data) for role, f in self.fields.items()}
+        start = 1 if self.report_id else 0
+        whole = int.from_bytes(report[start : self.length], "little")
+        out = {}
+        for role, bit, mask, sign in self._extract:
+            v = (whole >> bit) & mask
+            out[role] = v - (sign << 1) if sign and v & sign else v
+        return out
 
     def decode(self, report: bytes | bytearray, t: float = 0.0) -> PenSample:
         raw = self.raw(report)
