@@ -371,3 +371,32 @@ def test_telemetry_reads_position_load_voltage_and_temperature() -> None:
             out.tick(clock.now)
         assert "hottest 31 C, lowest 12.0 V" in out.status()
         out.stop()
+
+
+def test_dropped_replies_mid_show_leave_it_running() -> None:
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "feetech")
+    ids = [c.address for c in puppet.channels]
+    with FeetechEmulator(ids) as emu:
+        clock = Clock()
+        bus = FeetechBus(emu.path, retries=0)
+        out = PuppetOutput(
+            show.rig,
+            puppet,
+            FeetechBackend(bus, ids),
+            clock=clock,
+            threaded=False,
+            telemetry_every=2,
+        ).start()
+        emu.faults.drop = 1.0  # from now on no servo answers
+        for k in range(20):
+            clock.now = k * out.period
+            out.send(show.composer.pose_at(clock.now), clock.now)
+            cmd = out.tick(clock.now)
+            assert (cmd >= puppet.minimum).all() and (cmd <= puppet.maximum).all()
+        assert not out.stopped and out.telemetry_missed == 10
+        assert "telemetry missed 10x" in out.status()
+        emu.faults.drop = 0.0
+        want = np.clip(np.rint(out.last_command), 0, 4095).astype(int).tolist()
+        assert wait_for(lambda: [emu.goal(i) for i in ids] == want)  # goals still arrive
+        out.stop()

@@ -19,6 +19,7 @@ from typing import Protocol
 
 import numpy as np
 
+from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import Rig
@@ -51,6 +52,7 @@ class PuppetOutput:
     ) -> None:
         self.telemetry_every = telemetry_every  # frames between reads, where the device can
         self.telemetry: dict[int, dict[str, float]] = {}
+        self.telemetry_missed = 0
         self.rig, self.puppet, self.backend = rig, puppet, backend
         self.rate = rate_hz or puppet.rate_hz
         self.period = 1.0 / self.rate
@@ -150,8 +152,11 @@ class PuppetOutput:
         self.frames += 1
         read = getattr(self.backend, "telemetry", None)
         if read is not None and self.telemetry_every and self.frames % self.telemetry_every == 0:
-            with self._lock:
-                self.telemetry = read()
+            try:
+                with self._lock:
+                    self.telemetry = read()
+            except OutputError:  # a reply lost on the bus: telemetry waits, motion goes on
+                self.telemetry_missed += 1
         if self._last_tick is not None:
             self._periods.append(now - self._last_tick)
         self._last_tick = now
@@ -188,6 +193,8 @@ class PuppetOutput:
             state = f"error: {self.error}"
         rate = 1.0 / np.mean(self._periods) if self._periods else 0.0
         extra = ""
+        if self.telemetry_missed:
+            extra += f", telemetry missed {self.telemetry_missed}x"
         if self.telemetry:
             values = self.telemetry.values()
             extra = (
