@@ -1,0 +1,1 @@
+"""Our own AVR puppet controller over a serial link (``firmware/PROTOCOL.md``)."""
