@@ -1,7 +1,8 @@
 # The firmware's portable core, built for this machine and tested against vectors.txt.
 #   make test     build and run the host tests
+#   make host     the whole firmware as a Linux process behind a pty (build/penpuppet-fw-host)
 #   make clean
-# (The AVR build, the host build of the whole firmware and the simavr harness come next.)
+# (The AVR build and the simavr harness come next.)
 
 CC ?= gcc
 CFLAGS = -std=c11 -O2 -Wall -Wextra -Werror
@@ -17,10 +18,15 @@ $(BUILD)/test_core: test/test_core.c $(CORE) src/core/*.h | $(BUILD)
 $(BUILD)/parse_stream: test/parse_stream.c src/core/link.c src/core/crc16.c src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/parse_stream.c src/core/link.c src/core/crc16.c
 
+host: $(BUILD)/penpuppet-fw-host
+
+$(BUILD)/penpuppet-fw-host: src/linux/main.c $(CORE) src/core/*.h | $(BUILD)
+	$(CC) $(CFLAGS) -o $@ src/linux/main.c $(CORE)
+
 $(BUILD):
 	mkdir -p $@
 
 clean:
 	rm -rf $(BUILD)
 
-.PHONY: test clean
+.PHONY: test host clean

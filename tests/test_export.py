@@ -135,7 +135,7 @@ def test_play_and_live_from_the_command_line(tmp_path: Path) -> None:
     assert result.returncode == 0 and "walk: played to 4.00 s" in result.stderr
     for args, needle in (
         (["--from", "9"], "is not before the end"),
-        (["--output", "link:/dev/null"], "unknown output"),
+        (["--output", "dmx:/dev/null"], "unknown output"),
         (["--speed", "-1"], "positive"),
     ):
         bad = run_cli("play", "walk", *args)

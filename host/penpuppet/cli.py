@@ -583,6 +583,42 @@ def cmd_capture(args: argparse.Namespace) -> int:
     return 0
 
 
+def firmware_folder():
+    from pathlib import Path
+
+    import penpuppet
+
+    folder = Path(penpuppet.__file__).resolve().parents[2] / "firmware"
+    if not (folder / "Makefile").exists():
+        raise UsageError(
+            "the firmware sources are not next to this penpuppet (they come with "
+            "its repository: firmware/)"
+        )
+    return folder
+
+
+def cmd_sim_link(args: argparse.Namespace) -> int:
+    import os
+    import subprocess
+
+    if args.engine == "simavr":
+        raise UsageError(
+            "the simavr engine needs the AVR build, which this version does not have "
+            "yet: use --engine native"
+        )
+    folder = firmware_folder()
+    built = subprocess.run(
+        ["make", "-s", "-C", str(folder), "host"], capture_output=True, text=True, check=False
+    )
+    if built.returncode != 0:
+        raise UsageError(f"building the firmware failed: {built.stderr.strip() or built.stdout}")
+    binary = str(folder / "build" / "penpuppet-fw-host")
+    argv = [binary] + (["--pulses", args.pulses] if args.pulses else [])
+    sys.stdout.flush()
+    os.execv(binary, argv)
+    return 0  # not reached
+
+
 def cmd_sim(args: argparse.Namespace) -> int:
     import signal
 
@@ -839,6 +875,15 @@ def build_parser() -> argparse.ArgumentParser:
         help="drop=P,corrupt=P,garbage=P,silent=ID+ID,error=ID:BITS,seed=N",
     )
     q.set_defaults(func=cmd_sim)
+    q = sims.add_parser("link", help="penpuppet's firmware, run behind a pty")
+    q.add_argument(
+        "--engine",
+        choices=("native", "simavr"),
+        default="native",
+        help="native: the firmware built for this machine (simavr: to come)",
+    )
+    q.add_argument("--pulses", metavar="FILE", help="write every pulse as a JSON line")
+    q.set_defaults(func=cmd_sim_link)
 
     p = sub.add_parser("scan", help="list the servos on a bus: feetech:PORT[@BAUD]")
     p.add_argument("spec", metavar="feetech:PORT[@BAUD]")

@@ -2,7 +2,8 @@
 
 - ``sim``: the simulated puppet (takes every pose, reports what it got);
 - ``pca9685:BUS[:ADDR,...]``: PWM servo boards over I2C (``pca9685:sim`` is a simulated chip);
-- ``feetech:PORT[@BAUD]``: Feetech STS/SCS bus servos (``penpuppet sim feetech`` emulates a bus).
+- ``feetech:PORT[@BAUD]``: Feetech STS/SCS bus servos (``penpuppet sim feetech`` emulates a bus);
+- ``link:PORT[@BAUD]``: penpuppet's own firmware (``penpuppet sim link`` runs it behind a pty).
 
 Every output but ``sim`` runs through the puppet's calibration and the safety layer.
 """
@@ -18,7 +19,7 @@ from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.sim import SimOutput
 from penpuppet.rig import Rig
 
-OUTPUTS = ("sim", "pca9685", "feetech")
+OUTPUTS = ("sim", "pca9685", "feetech", "link")
 __all__ = ["OUTPUTS", "OutputError", "open_output", "puppet_for"]
 
 
@@ -72,7 +73,11 @@ def open_output(
         bus = FeetechBus(port, baud, MODELS[puppet.model or "sts3215"])
         backend = FeetechBackend(bus, [c.address for c in puppet.channels])
         return PuppetOutput(rig, puppet, backend).start()
-    raise ValueError(
-        f"unknown output {spec!r}: this version drives {', '.join(OUTPUTS)} "
-        "(link: arrives with the firmware)"
-    )
+    if kind == "link":
+        from penpuppet.puppet.link.driver import LinkBackend, LinkBus, parse_spec
+
+        port, baud = parse_spec(spec)
+        puppet = puppet or puppet_for(rig, "link", settings, folder)
+        backend = LinkBackend(LinkBus(port, baud), puppet.channels)
+        return PuppetOutput(rig, puppet, backend).start()
+    raise ValueError(f"unknown output {spec!r}: this version drives {', '.join(OUTPUTS)}")

@@ -27,7 +27,7 @@ from penpuppet.rig import Rig
 from penpuppet.rig.model import Problem, RigError
 from penpuppet.rig.pose import ANGLES, Pose
 
-BACKENDS = ("pca9685", "feetech")
+BACKENDS = ("pca9685", "feetech", "link")
 
 
 @dataclass(frozen=True)
@@ -158,8 +158,8 @@ SCS = {
 def default_puppet(rig: Rig, backend: str, model: str = "sts3215") -> Puppet:
     """One channel per joint of the rig, neutral at its drawn angle: PWM channels from 0,
     Feetech IDs from 1."""
-    d = PWM if backend == "pca9685" else (SCS if model == "scs0009" else STS)
-    first = 0 if backend == "pca9685" else 1
+    d = PWM if backend in ("pca9685", "link") else (SCS if model == "scs0009" else STS)
+    first = 1 if backend == "feetech" else 0
     channels = []
     for i, joint in enumerate(rig.joints):
         zero = math.degrees(rig.rest_angles[i]) if rig.parent[i] >= 0 else 0.0
@@ -177,7 +177,7 @@ def default_puppet(rig: Rig, backend: str, model: str = "sts3215") -> Puppet:
                 round(zero, 6),
             )
         )
-    return Puppet(backend, tuple(channels), d["rate"], None if backend == "pca9685" else model)
+    return Puppet(backend, tuple(channels), d["rate"], model if backend == "feetech" else None)
 
 
 # -- the show's "puppet" object -------------------------------------------------------------------
@@ -256,7 +256,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         bad(f"{where}.channels", "expected a list of channels")
         raw = []
     seen: dict[int, int] = {}
-    top = 16 * 62 - 1 if backend == "pca9685" else 253
+    top = {"pca9685": 16 * 62 - 1, "feetech": 253, "link": 11}[backend]
     for i, c in enumerate(raw):
         at = f"{where}.channels[{i}]"
         if not isinstance(c, dict):

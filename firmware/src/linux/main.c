@@ -1,0 +1,119 @@
+// The whole firmware as a Linux process: the portable core behind a pseudo-terminal, with a
+// 20 ms frame clock, for fast tests and rehearsals. Prints "pty: PATH" first; with --pulses FILE
+// it writes every pulse as a JSON line {"t_us", "channel", "width_us"}.
+#define _GNU_SOURCE
+#include <errno.h>   // errno, EINTR
+#include <fcntl.h>   // open, O_RDWR, O_NOCTTY
+#include <poll.h>    // poll
+#include <signal.h>  // signal, SIGTERM, SIGINT
+#include <stdio.h>   // printf, fopen, fprintf
+#include <stdlib.h>  // posix_openpt, grantpt, unlockpt, ptsname
+#include <string.h>  // strcmp
+#include <termios.h> // cfmakeraw, tcsetattr
+#include <time.h>    // clock_gettime
+#include <unistd.h>  // read, write, close
+
+#include "../core/controller.h" // controller_t and its interface
+
+#define MCU_HOST 2
+#define BUILD_ID 0x686f7374u // "host"
+
+static volatile sig_atomic_t stopping;
+
+static void
+on_signal(int sig)
+{
+    (void)sig;
+    stopping = 1;
+}
+
+static uint64_t
+now_us(void)
+{
+    struct timespec ts;
+    clock_gettime(CLOCK_MONOTONIC, &ts);
+    return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
+}
+
+static void
+send_frame(void *ctx, const uint8_t *frame, uint8_t len)
+{
+    int fd = *(int *)ctx;
+    while (len) {
+        ssize_t n = write(fd, frame, len);
+        if (n < 0 && errno == EINTR) continue;
+        if (n <= 0) return;
+        frame += n;
+        len = (uint8_t)(len - n);
+    }
+}
+
+int
+main(int argc, char **argv)
+{
+    const char *pulses_path = NULL;
+    for (int i = 1; i < argc; i++) {
+        if (!strcmp(argv[i], "--pulses") && i + 1 < argc) pulses_path = argv[++i];
+        else {
+            fprintf(stderr, "usage: %s [--pulses FILE]\n", argv[0]);
+            return 2;
+        }
+    }
+    int master = posix_openpt(O_RDWR | O_NOCTTY);
+    if (master < 0 || grantpt(master) || unlockpt(master)) {
+        perror("pty");
+        return 1;
+    }
+    const char *name = ptsname(master);
+    int slave = open(name, O_RDWR | O_NOCTTY); // held open: clients may close and reopen
+    struct termios tio;
+    if (slave < 0 || tcgetattr(slave, &tio)) {
+        perror("pty slave");
+        return 1;
+    }
+    cfmakeraw(&tio);
+    tcsetattr(slave, TCSANOW, &tio);
+    FILE *pulses = pulses_path ? fopen(pulses_path, "w") : NULL;
+    if (pulses_path && !pulses) {
+        perror(pulses_path);
+        return 1;
+    }
+    printf("pty: %s\n", name);
+    fflush(stdout);
+    signal(SIGTERM, on_signal);
+    signal(SIGINT, on_signal);
+
+    controller_t c;
+    controller_init(&c, MCU_HOST, BUILD_ID, 0, send_frame, &master);
+    uint64_t start = now_us(), next = start + CTRL_FRAME_MS * 1000u;
+    uint8_t buf[256];
+    while (!stopping) {
+        uint64_t t = now_us();
+        int wait = t >= next ? 0 : (int)((next - t) / 1000u);
+        struct pollfd pfd = {master, POLLIN, 0};
+        int r = poll(&pfd, 1, wait);
+        t = now_us();
+        if (r > 0 && (pfd.revents & POLLIN)) {
+            ssize_t n = read(master, buf, sizeof buf);
+            if (n > 0) controller_receive(&c, buf, (uint16_t)n, (uint32_t)((t - start) / 1000u));
+        }
+        if (t >= next) { // a frame boundary: targets take effect here, never mid-pulse
+            controller_frame(&c, (uint32_t)((next - start) / 1000u));
+            if (pulses) {
+                for (uint8_t ch = 0; ch < CTRL_CHANNELS; ch++) {
+                    uint16_t half_us = controller_pulse(&c, ch);
+                    if (half_us)
+                        fprintf(pulses, "{\"t_us\": %llu, \"channel\": %u, \"width_us\": %.1f}\n",
+                                (unsigned long long)(next - start), ch, half_us / 2.0);
+                }
+                fflush(pulses);
+            }
+            next += CTRL_FRAME_MS * 1000u;
+            if (t > next + 1000000u) next = t; // asleep for a second: do not catch up
+        }
+    }
+    if (pulses) fclose(pulses);
+    close(slave);
+    close(master);
+    return 0;
+}

@@ -1,0 +1,184 @@
+"""The ``link:PORT[@BAUD]`` output: penpuppet's own firmware over a serial port.
+
+Connecting identifies the firmware and checks its protocol version, configures each channel from
+the puppet (pins D2 upward: channel n on pin n + 2), and sets the failsafe (relax after 500 ms
+without frames) before the first target, so a host that dies leaves the servos limp. Targets
+stream newest-wins, in half-microseconds; other commands are acknowledged and resent (after 64
+idle sync bytes) up to three times. A port that vanishes is reopened and reconfigured, at most
+twice a second, while the firmware's failsafe covers the gap. Stopping relaxes every channel.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Sequence
+
+import numpy as np
+
+from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.link import protocol as p
+
+DEFAULT_BAUD = 115200
+REPLY_TIMEOUT_S = 0.05
+RETRIES = 3
+RECONNECT_S = 0.5
+FAILSAFE_MS = 500
+
+
+def parse_spec(spec: str) -> tuple[str, int]:
+    kind, _, rest = spec.partition(":")
+    if kind != "link" or not rest:
+        raise ValueError(f"{spec!r}: expected link:PORT[@BAUD]")
+    port, _, baud = rest.partition("@")
+    try:
+        return port, int(baud) if baud else DEFAULT_BAUD
+    except ValueError:
+        raise ValueError(f"{spec!r}: the baud rate is a number") from None
+
+
+class LinkBus:
+    def __init__(self, port: str, baud: int = DEFAULT_BAUD) -> None:
+        self.port, self.baud = port, baud
+        self.serial = None
+        self.parser = p.Parser()
+        self._seq = 0
+        self.identity: p.Identity | None = None
+
+    def open(self) -> None:
+        try:
+            import serial
+        except ImportError:
+            raise OutputError("the link output needs pyserial (pip install pyserial)") from None
+        try:
+            self.serial = serial.Serial(self.port, self.baud, timeout=0)
+        except (serial.SerialException, OSError) as e:
+            raise OutputError(f"cannot open {self.port}: {e}") from None
+        self.parser = p.Parser()
+
+    def close(self) -> None:
+        if self.serial is not None:
+            try:
+                self.serial.close()
+            finally:
+                self.serial = None
+
+    def _next_seq(self) -> int:
+        self._seq = (self._seq + 1) & 0x0F
+        return self._seq
+
+    def command(self, payload: bytes) -> object:
+        """Sends a command and returns its reply, resending as PROTOCOL.md says."""
+        seq = self._next_seq()
+        frame = p.frame(seq, payload)
+        for attempt in range(RETRIES + 1):
+            if attempt:
+                self.serial.write(bytes([p.SYNC]) * p.MAX_LEN)  # release a stalled parser
+            self.serial.write(frame)
+            deadline = time.monotonic() + REPLY_TIMEOUT_S * (attempt + 1)
+            while time.monotonic() < deadline:
+                data = self.serial.read(256)
+                if not data:
+                    time.sleep(0.001)
+                    continue
+                for reply in self.parser.feed(data):
+                    if reply.seq == seq:
+                        answer = p.parse_reply(reply.payload)
+                        if isinstance(answer, tuple):
+                            raise OutputError(
+                                f"{self.port}: the firmware refused command "
+                                f"0x{payload[0]:02x} (error {answer[1]})"
+                            )
+                        return answer
+        raise OutputError(
+            f"{self.port}: no answer from the penpuppet firmware "
+            f"(is it flashed? penpuppet flash --port {self.port})"
+        )
+
+    def handshake(self) -> p.Identity:
+        identity = self.command(p.identify())
+        if not isinstance(identity, p.Identity):
+            raise OutputError(f"{self.port}: an unexpected answer to IDENTIFY")
+        if identity.protocol != p.PROTOCOL_VERSION:
+            raise OutputError(
+                f"{self.port}: the firmware speaks link protocol {identity.protocol}"
+                f", this penpuppet speaks {p.PROTOCOL_VERSION}: flash the firmware "
+                "that comes with it (penpuppet flash)"
+            )
+        self.identity = identity
+        return identity
+
+    def targets(self, half_us: Sequence[int]) -> None:
+        self.serial.write(p.frame(0, p.set_targets(half_us)))
+
+
+class LinkBackend:
+    name = "link"
+    can_read = False
+
+    def __init__(self, bus: LinkBus, channels: Sequence) -> None:  # puppet Channels
+        self.bus = bus
+        self.channels = list(channels)
+        self._lost_at: float | None = None
+        self.reconnects = 0
+
+    def _configure(self) -> None:
+        identity = self.bus.handshake()
+        top = max(c.address for c in self.channels)
+        if top >= identity.channels:
+            raise OutputError(
+                f"{self.bus.port}: the firmware drives {identity.channels} "
+                f"channels; the puppet uses channel {top}"
+            )
+        for c in self.channels:
+            self.bus.command(
+                p.config_channel(
+                    c.address,
+                    c.address + 2,
+                    round(c.minimum),
+                    round(c.maximum),
+                    round(c.max_speed),
+                    round(c.rest),
+                )
+            )
+        self.bus.command(p.failsafe(FAILSAFE_MS, "relax"))
+
+    def open(self) -> None:
+        self.bus.open()
+        try:
+            self._configure()
+        except Exception:
+            self.bus.close()
+            raise
+
+    def read_present(self) -> np.ndarray | None:
+        return None
+
+    def write(self, microseconds: np.ndarray) -> None:
+        if self.bus.serial is None:
+            self._reconnect()
+            return
+        targets = [0] * (max(c.address for c in self.channels) + 1)
+        for c, us in zip(self.channels, microseconds.tolist(), strict=True):
+            targets[c.address] = round(2 * us)
+        try:
+            self.bus.targets(targets)
+        except OSError:  # pyserial's SerialException is one: the adapter was pulled out
+            self.bus.close()
+            self._lost_at = time.monotonic()
+
+    def _reconnect(self) -> None:
+        if self._lost_at is not None and time.monotonic() - self._lost_at < RECONNECT_S:
+            return
+        try:
+            self.open()
+            self.reconnects += 1
+            self._lost_at = None
+        except OutputError:
+            self._lost_at = time.monotonic()
+
+    def stop(self) -> None:
+        if self.bus.serial is not None:
+            self.bus.command(p.relax())
+
+    def close(self) -> None:
+        self.bus.close()

@@ -1,0 +1,177 @@
+"""The link: output against the firmware itself (its host build behind a pty)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import threading
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.link import protocol as p
+from penpuppet.puppet.link.driver import LinkBackend, LinkBus
+from penpuppet.puppet.model import default_puppet
+from penpuppet.puppet.output import PuppetOutput
+from penpuppet.show.files import load_show
+
+
+@pytest.fixture
+def firmware(tmp_path: Path):
+    pulses = tmp_path / "pulses.jsonl"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "penpuppet", "sim", "link", "--pulses", str(pulses)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = proc.stdout.readline().strip()
+        assert line.startswith("pty: "), line
+        yield line.split(" ", 1)[1], pulses
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+
+
+def read_pulses(path: Path) -> list[dict]:
+    return [json.loads(line) for line in path.read_text().splitlines() if line.strip()]
+
+
+def wait_for(check, timeout: float = 5.0) -> bool:
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if check():
+            return True
+        time.sleep(0.02)
+    return bool(check())
+
+
+def test_a_held_pose_pulses_within_a_microsecond_of_the_calibrated_mapping(firmware) -> None:
+    path, pulses = firmware
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "link")
+    out = PuppetOutput(show.rig, puppet, LinkBackend(LinkBus(path), puppet.channels)).start()
+    try:
+        pose = show.composer.pose_at(1.3)
+        want = np.clip(puppet.units_for(show.rig, pose), puppet.minimum, puppet.maximum)
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:  # the soft start, then the pose held
+            out.send(pose)
+            time.sleep(0.02)
+        assert np.allclose(out.last_command, want, atol=1e-6), "the host has not arrived"
+        last = {}
+        for rec in read_pulses(pulses):
+            last[rec["channel"]] = rec["width_us"]
+        got = np.array([last[c.address] for c in puppet.channels])
+        assert np.abs(got - want).max() <= 1.0
+    finally:
+        out.stop()
+    count = len(read_pulses(pulses))
+    time.sleep(0.2)
+    assert len(read_pulses(pulses)) == count  # stopped: relaxed, no more pulses
+
+
+def test_play_walk_on_the_firmware_keeps_every_pulse_in_range(firmware) -> None:
+    path, pulses = firmware
+    result = run_cli("play", "walk", "--output", f"link:{path}", "--speed", "4")
+    assert result.returncode == 0, result.stderr
+    widths = [r["width_us"] for r in read_pulses(pulses)]
+    assert len(widths) > 12 * 20
+    assert min(widths) >= 600 and max(widths) <= 2400
+    assert len({round(w) for w in widths}) > 50  # it moved
+
+
+def test_link_loss_brings_the_failsafe_and_the_status_says_so(firmware) -> None:
+    path, pulses = firmware
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "link")
+    backend = LinkBackend(LinkBus(path), puppet.channels)
+    backend.open()
+    backend.write(puppet.rest + 50)
+    time.sleep(0.1)
+    assert wait_for(lambda: len(read_pulses(pulses)) > 0)
+    # the host goes quiet: after the failsafe's 500 ms the firmware relaxes by itself
+    time.sleep(0.8)
+    settled = len(read_pulses(pulses))
+    time.sleep(0.2)
+    assert len(read_pulses(pulses)) == settled  # no pulses: relaxed
+    status = backend.bus.command(p.status())
+    assert status.failsafes == 1 and status.flags & 4 and status.bad == 0
+    backend.write(puppet.rest)  # the link returns: pulsing again
+    assert wait_for(lambda: len(read_pulses(pulses)) > settled)
+    backend.close()
+
+
+def test_an_unplugged_adapter_is_reopened_and_reconfigured(firmware, monkeypatch) -> None:
+    import penpuppet.puppet.link.driver as driver
+
+    path, _ = firmware
+    monkeypatch.setattr(driver, "RECONNECT_S", 0.0)
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "link")
+    backend = LinkBackend(LinkBus(path), puppet.channels)
+    backend.open()
+    serial_port = backend.bus.serial
+
+    def pulled(data: bytes) -> int:
+        raise OSError("the device disappeared")
+
+    monkeypatch.setattr(serial_port, "write", pulled)
+    backend.write(puppet.rest)  # fails: the bus closes
+    assert backend.bus.serial is None
+    backend.write(puppet.rest)  # reopens, identifies, configures again
+    assert backend.reconnects == 1 and backend.bus.serial is not None
+    backend.stop()
+    backend.close()
+
+
+def fake_firmware(protocol: int | None):
+    """A pty with a responder that answers IDENTIFY with the given protocol (or stays mute)."""
+    master, slave = os.openpty()
+    import tty
+
+    tty.setraw(slave)
+    stop = threading.Event()
+
+    def respond() -> None:
+        parser = p.Parser()
+        while not stop.is_set():
+            try:
+                data = os.read(master, 256)
+            except OSError:
+                return
+            for f in parser.feed(data):
+                if protocol is not None and f.command == p.IDENTIFY:
+                    reply = bytes([p.IDENTITY, protocol, 9, 9, 1, 12]) + (7).to_bytes(4, "little")
+                    os.write(master, p.frame(f.seq, reply))
+
+    threading.Thread(target=respond, daemon=True).start()
+    return os.ttyname(slave), stop, (master, slave)
+
+
+def test_a_wrong_protocol_and_a_mute_port_are_explained() -> None:
+    for protocol, message in (
+        (2, "speaks link protocol 2"),
+        (None, "no answer from the penpuppet"),
+    ):
+        path, stop, fds = fake_firmware(protocol)
+        try:
+            with pytest.raises(OutputError, match=message):
+                LinkBackend(
+                    LinkBus(path), default_puppet(load_show("walk").rig, "link").channels
+                ).open()
+        finally:
+            stop.set()
+            for fd in fds:
+                os.close(fd)
+    assert (
+        "cannot open /dev/nonexistent"
+        in run_cli("play", "walk", "--output", "link:/dev/nonexistent").stderr
+    )
+    assert "use --engine native" in run_cli("sim", "link", "--engine", "simavr").stderr
