@@ -1,6 +1,7 @@
 # The firmware's portable core, built for this machine and tested against vectors.txt.
 #   make test     build and run the host tests
 #   make host     the whole firmware as a Linux process behind a pty (build/penpuppet-fw-host)
+#   make fuzz     run the libFuzzer target (clang, ASan, UBSan) from fuzz/corpus for FUZZ_SECONDS
 #   make clean
 # (The AVR build and the simavr harness come next.)
 
@@ -9,7 +10,7 @@ CFLAGS = -std=c11 -O2 -Wall -Wextra -Werror
 CORE = src/core/crc16.c src/core/link.c src/core/controller.c
 BUILD = build
 
-test: $(BUILD)/test_core $(BUILD)/parse_stream
+test: $(BUILD)/test_core $(BUILD)/parse_stream $(BUILD)/apply_stream
 	$(BUILD)/test_core vectors.txt
 
 $(BUILD)/test_core: test/test_core.c $(CORE) src/core/*.h | $(BUILD)
@@ -17,6 +18,18 @@ $(BUILD)/test_core: test/test_core.c $(CORE) src/core/*.h | $(BUILD)
 
 $(BUILD)/parse_stream: test/parse_stream.c src/core/link.c src/core/crc16.c src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/parse_stream.c src/core/link.c src/core/crc16.c
+
+$(BUILD)/apply_stream: test/apply_stream.c $(CORE) src/core/*.h | $(BUILD)
+	$(CC) $(CFLAGS) -o $@ test/apply_stream.c $(CORE)
+
+FUZZ_SECONDS ?= 10
+fuzz: $(BUILD)/fuzz_link
+	mkdir -p $(BUILD)/fuzz-corpus
+	$(BUILD)/fuzz_link -max_total_time=$(FUZZ_SECONDS) -print_final_stats=1 $(BUILD)/fuzz-corpus fuzz/corpus
+
+$(BUILD)/fuzz_link: fuzz/fuzz_link.c $(CORE) src/core/*.h | $(BUILD)
+	clang -std=c11 -g -O1 -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined \
+		-fno-sanitize-recover=all -o $@ fuzz/fuzz_link.c $(CORE)
 
 host: $(BUILD)/penpuppet-fw-host
 
@@ -29,4 +42,4 @@ $(BUILD):
 clean:
 	rm -rf $(BUILD)
 
-.PHONY: test host clean
+.PHONY: test host fuzz clean

@@ -175,3 +175,11 @@ def test_a_wrong_protocol_and_a_mute_port_are_explained() -> None:
         in run_cli("play", "walk", "--output", "link:/dev/nonexistent").stderr
     )
     assert "use --engine native" in run_cli("sim", "link", "--engine", "simavr").stderr
+
+
+def test_bench_measures_the_link() -> None:
+    result = run_cli("bench", "--only", "link", "--only", "failsafe", "--quick")
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout)
+    assert figures["link_frames_lost"] == 0 and figures["link_rate_ratio"] > 0
+    assert 0 < figures["failsafe_ms"] < 2000

@@ -11,6 +11,7 @@ import random
 import statistics
 import time
 from collections.abc import Callable, Iterable
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -480,6 +481,72 @@ def bench_pen(quick: bool = False) -> Figures:
     return figures
 
 
+def bench_link(quick: bool = False) -> Figures:
+    """The firmware's host build behind a pty. ``link_rate_ratio``: target frames streamed as fast
+    as the host can, received (every one counted) per second over what 115200 baud could carry;
+    a pty has no baud, so this shows the firmware keeping up, not a wire (simavr's timed UART
+    will give the real figure). ``failsafe_ms``: from the last frame to the pulses stopping, with
+    the failsafe set to 500 ms and relax."""
+    import os
+    import subprocess
+    import tempfile
+
+    import serial
+
+    from penpuppet.puppet.link import protocol as lp
+    from penpuppet.puppet.link.driver import LinkBus
+
+    folder = Path(__file__).resolve().parents[2] / "firmware"
+    if not (folder / "Makefile").exists():
+        return {"link_rate_ratio": None, "failsafe_ms": None}
+    subprocess.run(["make", "-s", "-C", str(folder), "host"], check=True, capture_output=True)
+    pulses = os.path.join(tempfile.mkdtemp(), "pulses.jsonl")
+    proc = subprocess.Popen(
+        [str(folder / "build" / "penpuppet-fw-host"), "--pulses", pulses],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        bus = LinkBus(proc.stdout.readline().split()[1])
+        bus.open()
+        bus.handshake()
+        for ch in range(12):
+            bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
+        bus.command(lp.failsafe(500, "relax"))
+        before = bus.command(lp.status()).good
+        frame = lp.frame(0, lp.set_targets([3000 + ch for ch in range(12)]))
+        count = 200 if quick else 2000
+        t0 = time.perf_counter()
+        for _ in range(count):
+            bus.serial.write(frame)
+        received = 0
+        while received < count and time.perf_counter() - t0 < 10:
+            received = bus.command(lp.status()).good - before - 1  # less this STATUS
+            before += 1
+        elapsed = time.perf_counter() - t0
+        wire = 115200 / 10 / len(frame)
+        figures: Figures = {
+            "link_frames_lost": count - received,
+            "link_rate_ratio": round(received / elapsed / wire, 1),
+        }
+        bus.serial.write(frame)  # the last frame; then the link goes quiet
+        t_last = time.perf_counter()
+        size, grew_at = os.path.getsize(pulses), t_last
+        while time.perf_counter() - grew_at < 0.2 and time.perf_counter() - t_last < 3:
+            time.sleep(0.002)
+            now = os.path.getsize(pulses)
+            if now != size:
+                size, grew_at = now, time.perf_counter()
+        figures["failsafe_ms"] = round(1000 * (grew_at - t_last), 1)
+        bus.close()
+        return figures
+    except (serial.SerialException, OSError):
+        return {"link_rate_ratio": None, "failsafe_ms": None}
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+
+
 GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "ik": (("ik", "ikpy"), bench_ik),
     "keys": (("rbf", "scipy"), bench_keys),
@@ -487,6 +554,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "show": (("show",), bench_show),
     "output": (("output", "feetech"), bench_output),
     "pen": (("hid", "filter", "live"), bench_pen),
+    "link": (("link", "failsafe"), bench_link),
     "cli": (("cli",), bench_cli),
 }
 
