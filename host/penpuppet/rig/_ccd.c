@@ -115,6 +115,19 @@ get_buffers(PyObject **objs, Py_buffer *views, const int *writable, const size_t
     return 0;
 }
 
+/* Joint j's world direction and position from its parent's and its own rotation. */
+static void
+place(Solver *S, int j)
+{
+    int p = S->parent[j];
+    double c = S->dc[p] * S->rc[j] - S->ds[p] * S->rs[j];
+    double s = S->ds[p] * S->rc[j] + S->dc[p] * S->rs[j];
+    S->dc[j] = c;
+    S->ds[j] = s;
+    S->px[j] = S->px[p] + S->length[j] * c;
+    S->py[j] = S->py[p] + S->length[j] * s;
+}
+
 static void
 forward(Solver *S, double rx, double ry)
 {
@@ -123,15 +136,7 @@ forward(Solver *S, double rx, double ry)
     S->ds[r] = S->rs[r];
     S->px[r] = rx;
     S->py[r] = ry;
-    for (int i = 1; i < S->n; i++) {
-        int j = S->order[i], p = S->parent[j];
-        double c = S->dc[p] * S->rc[j] - S->ds[p] * S->rs[j];
-        double s = S->ds[p] * S->rc[j] + S->dc[p] * S->rs[j];
-        S->dc[j] = c;
-        S->ds[j] = s;
-        S->px[j] = S->px[p] + S->length[j] * c;
-        S->py[j] = S->py[p] + S->length[j] * s;
-    }
+    for (int i = 1; i < S->n; i++) place(S, S->order[i]);
 }
 
 static double
@@ -430,20 +435,12 @@ segment_forward(Solver *S, int bottom, int top)
         S->stack[n++] = j;
         if (j == top) break;
     }
-    while (n > 0) {
-        int j = S->stack[--n], p = S->parent[j];
-        double c = S->dc[p] * S->rc[j] - S->ds[p] * S->rs[j];
-        double s = S->ds[p] * S->rc[j] + S->dc[p] * S->rs[j];
-        S->dc[j] = c;
-        S->ds[j] = s;
-        S->px[j] = S->px[p] + S->length[j] * c;
-        S->py[j] = S->py[p] + S->length[j] * s;
-    }
+    while (n > 0) place(S, S->stack[--n]);
 }
 
 /* One iteration: every segment, children first, is adjusted tip to base until its effectors
- * reach their goals (their share of the tolerance) or stop gaining (the paper's steps 2 and 3), so that a shared parent link
- * (step 4) turns only for what its sub-chains cannot do. */
+ * reach their goals (their share of the tolerance) or stop gaining (the paper's steps 2 and 3),
+ * so that a shared parent link (step 4) turns only for what its sub-chains cannot do. */
 static void
 sweep(Solver *S, double *angle, int n_seg, double tol2_each, double *maxstep)
 {
