@@ -45,16 +45,21 @@ def _mode_for(target: Path) -> int:
         return 0o666 & ~umask
 
 
-def read_json(path: str | os.PathLike[str]) -> Any:
-    """Parse a JSON file, turning every way of failing into one FileProblem that says where."""
+def read_bytes(path: str | os.PathLike[str]) -> bytes:
+    """A file's bytes, or a FileProblem that says why not."""
     try:
-        raw = Path(path).read_bytes()
+        return Path(path).read_bytes()
     except FileNotFoundError:
         raise FileProblem(path, None, "no such file") from None
     except IsADirectoryError:
         raise FileProblem(path, None, "is a folder, not a file") from None
     except OSError as e:
         raise FileProblem(path, None, f"cannot read: {e.strerror}") from None
+
+
+def read_json(path: str | os.PathLike[str]) -> Any:
+    """Parse a JSON file, turning every way of failing into one FileProblem that says where."""
+    raw = read_bytes(path)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:

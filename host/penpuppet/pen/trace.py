@@ -12,9 +12,8 @@ import json
 import math
 import os
 from dataclasses import dataclass
-from pathlib import Path
 
-from penpuppet.fileio import FileProblem
+from penpuppet.fileio import FileProblem, read_bytes
 
 
 @dataclass(frozen=True)
@@ -30,12 +29,7 @@ class PenSample:
 
 def read_trace(path: str | os.PathLike[str]) -> list[PenSample]:
     """Every sample of a trace file; raises FileProblem naming the line of the first bad one."""
-    try:
-        raw = Path(path).read_bytes()
-    except FileNotFoundError:
-        raise FileProblem(path, None, "no such file") from None
-    except OSError as e:
-        raise FileProblem(path, None, f"cannot read: {e.strerror}") from None
+    raw = read_bytes(path)
     samples: list[PenSample] = []
     for n, line in enumerate(raw.split(b"\n"), start=1):
         if not line.strip():

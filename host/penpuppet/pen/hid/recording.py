@@ -9,9 +9,8 @@ from __future__ import annotations
 
 import os
 from dataclasses import dataclass, field
-from pathlib import Path
 
-from penpuppet.fileio import FileProblem, write_atomic
+from penpuppet.fileio import FileProblem, read_bytes, write_atomic
 
 
 @dataclass
@@ -38,13 +37,9 @@ def _hex(path: str | os.PathLike[str], where: str, parts: list[str]) -> bytes:
 
 def read_recording(path: str | os.PathLike[str]) -> list[RecordedDevice]:
     try:
-        text = Path(path).read_text("utf-8", errors="strict")
-    except FileNotFoundError:
-        raise FileProblem(path, None, "no such file") from None
+        text = read_bytes(path).decode("utf-8")
     except UnicodeDecodeError:
         raise FileProblem(path, None, "not a text file") from None
-    except OSError as e:
-        raise FileProblem(path, None, f"cannot read: {e.strerror}") from None
     devices: list[RecordedDevice] = []
     current: RecordedDevice | None = None
     for n, line in enumerate(text.splitlines(), start=1):
