@@ -31,17 +31,19 @@ class StatusLine:
         self._clock = clock
         self._last = -1e9
 
+    def due(self) -> bool:
+        """Whether a line would be shown now (so callers build it only then)."""
+        return self._clock() - self._last >= (0.05 if self.live else 1.0)
+
     def update(self, text: str, force: bool = False) -> None:
-        now = self._clock()
+        if not (force or self.due()):
+            return
         if self.live:
-            if force or now - self._last >= 0.05:
-                self.stream.write("\r" + text[:160].ljust(100))
-                self.stream.flush()
-                self._last = now
-        elif force or now - self._last >= 1.0:
+            self.stream.write("\r" + text[:160].ljust(100))
+        else:
             self.stream.write(text + "\n")
-            self.stream.flush()
-            self._last = now
+        self.stream.flush()
+        self._last = self._clock()
 
     def done(self, text: str) -> None:
         if self.live:
@@ -89,7 +91,7 @@ def play(
             t = transport.position(now)
             output.send(composer.pose_at(t), now)
             frames += 1
-            if status:
+            if status and status.due():
                 status.update(f"{show.name} {t:7.2f}/{end:.2f} s  x{speed:g}  {output.status()}")
             if transport.finished(now) or (max_seconds is not None and now - start >= max_seconds):
                 break
@@ -181,7 +183,7 @@ def live(
             arrivals.append(clock())
             if stamped:
                 latencies.append(clock() - s.t)
-            if status:
+            if status and status.due():
                 rec = f" recording {len(recorder)}" if recorder is not None else ""
                 span = arrivals[-1] - arrivals[0] if len(arrivals) > 1 else 0.0
                 rate = (len(arrivals) - 1) / span if span > 0 else 0.0
