@@ -2,8 +2,9 @@
 #   make test     build and run the host tests
 #   make host     the whole firmware as a Linux process behind a pty (build/penpuppet-fw-host)
 #   make fuzz     run the libFuzzer target (clang, ASan, UBSan) from fuzz/corpus for FUZZ_SECONDS
+#   make avr      the firmware for the ATmega328P (build/penpuppet.elf, .hex), with avr-size
+#   make simavr   the simavr harness (build/simavr-link) that runs that ELF behind a pty
 #   make clean
-# (The AVR build and the simavr harness come next.)
 
 CC ?= gcc
 CFLAGS = -std=c11 -O2 -Wall -Wextra -Werror
@@ -31,6 +32,23 @@ $(BUILD)/fuzz_link: fuzz/fuzz_link.c $(CORE) src/core/*.h | $(BUILD)
 	clang -std=c11 -g -O1 -Wall -Wextra -Werror -fsanitize=fuzzer,address,undefined \
 		-fno-sanitize-recover=all -o $@ fuzz/fuzz_link.c $(CORE)
 
+AVR_CFLAGS = -mmcu=atmega328p -DF_CPU=16000000UL -Os -std=gnu11 -Wall -Wextra -Werror \
+	-ffunction-sections -fdata-sections -Wl,--gc-sections
+avr: $(BUILD)/penpuppet.hex
+
+$(BUILD)/penpuppet.elf: src/avr/main.c $(CORE) src/core/*.h | $(BUILD)
+	avr-gcc $(AVR_CFLAGS) -o $@ src/avr/main.c $(CORE)
+	avr-size -C --mcu=atmega328p $@
+
+$(BUILD)/penpuppet.hex: $(BUILD)/penpuppet.elf
+	avr-objcopy -O ihex -R .eeprom $< $@
+
+simavr: $(BUILD)/simavr-link $(BUILD)/penpuppet.elf
+
+$(BUILD)/simavr-link: sim/simavr_link.c | $(BUILD)
+	$(CC) -O2 -Wall -Wextra -Werror -o $@ sim/simavr_link.c \
+		$$(pkg-config --cflags simavr simavrparts) -lsimavr -lsimavrparts -lelf -lpthread -lutil
+
 host: $(BUILD)/penpuppet-fw-host
 
 $(BUILD)/penpuppet-fw-host: src/linux/main.c $(CORE) src/core/*.h | $(BUILD)
@@ -42,4 +60,4 @@ $(BUILD):
 clean:
 	rm -rf $(BUILD)
 
-.PHONY: test host fuzz clean
+.PHONY: test host fuzz avr simavr clean

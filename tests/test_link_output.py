@@ -26,7 +26,17 @@ from penpuppet.show.files import load_show
 def firmware(tmp_path: Path):
     pulses = tmp_path / "pulses.jsonl"
     proc = subprocess.Popen(
-        [sys.executable, "-m", "penpuppet", "sim", "link", "--pulses", str(pulses)],
+        [
+            sys.executable,
+            "-m",
+            "penpuppet",
+            "sim",
+            "link",
+            "--engine",
+            "native",
+            "--pulses",
+            str(pulses),
+        ],
         stdout=subprocess.PIPE,
         text=True,
     )
@@ -174,7 +184,7 @@ def test_a_wrong_protocol_and_a_mute_port_are_explained() -> None:
         "cannot open /dev/nonexistent"
         in run_cli("play", "walk", "--output", "link:/dev/nonexistent").stderr
     )
-    assert "use --engine native" in run_cli("sim", "link", "--engine", "simavr").stderr
+    assert run_cli("sim", "link", "--engine", "fpga").returncode == 2
 
 
 def test_bench_measures_the_link() -> None:

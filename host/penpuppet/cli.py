@@ -601,19 +601,30 @@ def cmd_sim_link(args: argparse.Namespace) -> int:
     import os
     import subprocess
 
-    if args.engine == "simavr":
-        raise UsageError(
-            "the simavr engine needs the AVR build, which this version does not have "
-            "yet: use --engine native"
-        )
     folder = firmware_folder()
+    target = "simavr" if args.engine == "simavr" else "host"
     built = subprocess.run(
-        ["make", "-s", "-C", str(folder), "host"], capture_output=True, text=True, check=False
+        ["make", "-s", "-C", str(folder), target], capture_output=True, text=True, check=False
     )
     if built.returncode != 0:
-        raise UsageError(f"building the firmware failed: {built.stderr.strip() or built.stdout}")
-    binary = str(folder / "build" / "penpuppet-fw-host")
-    argv = [binary] + (["--pulses", args.pulses] if args.pulses else [])
+        hint = (
+            (
+                " (the simavr engine needs gcc-avr, avr-libc and libsimavr-dev; --engine native "
+                "needs only gcc)"
+            )
+            if target == "simavr"
+            else ""
+        )
+        raise UsageError(
+            f"building the firmware failed: {built.stderr.strip() or built.stdout}{hint}"
+        )
+    pulses = ["--pulses", args.pulses] if args.pulses else []
+    if target == "simavr":  # the real ELF on a simulated ATmega328P
+        binary = str(folder / "build" / "simavr-link")
+        argv = [binary, str(folder / "build" / "penpuppet.elf"), *pulses]
+    else:
+        binary = str(folder / "build" / "penpuppet-fw-host")
+        argv = [binary, *pulses]
     sys.stdout.flush()
     os.execv(binary, argv)
     return 0  # not reached
@@ -878,9 +889,10 @@ def build_parser() -> argparse.ArgumentParser:
     q = sims.add_parser("link", help="penpuppet's firmware, run behind a pty")
     q.add_argument(
         "--engine",
-        choices=("native", "simavr"),
-        default="native",
-        help="native: the firmware built for this machine (simavr: to come)",
+        choices=("simavr", "native"),
+        default="simavr",
+        help="simavr: the real ELF on a simulated ATmega328P (default); native: the same "
+        "firmware built for this machine",
     )
     q.add_argument("--pulses", metavar="FILE", help="write every pulse as a JSON line")
     q.set_defaults(func=cmd_sim_link)

@@ -1,0 +1,195 @@
+// The ATmega328P board layer (16 MHz): UART, servo pulses, watchdog, around the portable core.
+// - UART at 115200 (U2X): the receive interrupt only queues bytes, with interrupts re-enabled
+//   at once so that it never delays a servo edge; the main loop feeds them to the core.
+// - Timer1 at /8 (0.5 us ticks) in normal mode; its compare-A interrupt ends one channel's pulse
+//   and starts the next (Arduino Servo style, channel n on pin D(n+2)). Each compare is scheduled
+//   from the previous compare, not from the counter, so interrupt latency does not add up. New
+//   widths are taken only at the start of a 20 ms frame: never mid-pulse.
+// - The watchdog resets a hung loop; its resets are counted across reboots.
+#include <avr/interrupt.h> // ISR, sei, cli
+#include <avr/io.h>        // registers
+#include <avr/wdt.h>       // wdt_enable, wdt_reset
+
+#include "../core/controller.h" // controller_t and its interface
+
+#define BAUD_UBRR 16        // 16 MHz / (8 * 117647): 115200 within 2.1 %
+#define FRAME_TICKS 40000u  // 20 ms of 0.5 us
+#define IDLE_TICKS 40u      // an unconfigured channel's slot
+// The rising edge comes a fixed number of cycles after the compare, more when the previous
+// channel's falling edge came first in the same interrupt; these ticks make up for it
+// (measured in simavr, see tests/test_firmware_sim.py).
+#define SKEW_AFTER_FALL 5u // the previous channel's pulse ended in this interrupt
+#define SKEW_AFTER_IDLE 3u // the previous channel is not pulsing
+#define SKEW_ALONE 1u      // channel 0, after the frame's gap
+#define RX_SIZE 128
+
+static volatile uint8_t rx_buf[RX_SIZE];
+static volatile uint8_t rx_head, rx_tail;
+static volatile uint16_t width[CTRL_CHANNELS], pending[CTRL_CHANNELS];
+static volatile uint8_t pending_ready, frame_tick;
+static volatile uint32_t frames;
+static volatile uint8_t slot = CTRL_CHANNELS + 1;
+static volatile uint16_t frame_start;
+static uint8_t pin_of[CTRL_CHANNELS];
+static volatile uint8_t *volatile port[CTRL_CHANNELS]; // precomputed: an edge is a few cycles
+static volatile uint8_t mask[CTRL_CHANNELS];
+static uint32_t resets __attribute__((section(".noinit")));
+static uint32_t resets_check __attribute__((section(".noinit")));
+
+static controller_t c;
+
+/* ---------------------------------------------------------------- pins */
+
+static volatile uint8_t *
+port_of(uint8_t pin)
+{
+    return pin < 8 ? &PORTD : &PORTB;
+}
+
+static uint8_t
+mask_of(uint8_t pin)
+{
+    return (uint8_t)(1 << (pin < 8 ? pin : pin - 8));
+}
+
+static void
+pin_low(uint8_t ch)
+{
+    *port_of(pin_of[ch]) &= (uint8_t)~mask_of(pin_of[ch]);
+}
+
+static void
+set_pin(uint8_t ch, uint8_t pin)
+{
+    pin_of[ch] = pin;
+    port[ch] = port_of(pin);
+    mask[ch] = mask_of(pin);
+}
+
+/* ---------------------------------------------------------------- interrupts */
+
+ISR(USART_RX_vect, ISR_NOBLOCK)
+{
+    uint8_t b = UDR0;
+    uint8_t next = (uint8_t)((rx_head + 1) % RX_SIZE);
+    if (next != rx_tail) {
+        rx_buf[rx_head] = b;
+        rx_head = next;
+    }
+}
+
+ISR(TIMER1_COMPA_vect)
+{
+    uint16_t at = OCR1A; // when this compare was due
+    uint8_t s = slot, skew = SKEW_ALONE;
+    if (s < CTRL_CHANNELS) {
+        if (width[s]) {
+            *port[s] &= (uint8_t)~mask[s]; // the falling edge
+            skew = SKEW_AFTER_FALL;
+        } else {
+            skew = SKEW_AFTER_IDLE;
+        }
+    }
+    s++;
+    if (s > CTRL_CHANNELS) s = 0; // a new frame
+    if (s < CTRL_CHANNELS) {
+        uint16_t w = width[s];
+        if (w) {
+            *port[s] |= mask[s]; // the rising edge
+            OCR1A = (uint16_t)(at + w + skew);
+        } else {
+            OCR1A = (uint16_t)(at + IDLE_TICKS);
+        }
+        if (s == 0) { // after the edge: nothing may delay it
+            frame_start = at;
+            frames++;
+            frame_tick = 1;
+        }
+    } else { // the gap to the frame's end: no pulse is on, so the newest widths go in here
+        if (pending_ready) {
+            for (uint8_t i = 0; i < CTRL_CHANNELS; i++) width[i] = pending[i];
+            pending_ready = 0;
+        }
+        OCR1A = (uint16_t)(frame_start + FRAME_TICKS);
+    }
+    slot = s;
+}
+
+/* ---------------------------------------------------------------- board */
+
+static void
+send(void *ctx, const uint8_t *frame, uint8_t len)
+{
+    (void)ctx;
+    for (uint8_t i = 0; i < len; i++) {
+        while (!(UCSR0A & (1 << UDRE0))) wdt_reset();
+        UDR0 = frame[i];
+    }
+}
+
+static uint32_t
+millis(void)
+{
+    uint32_t f;
+    uint16_t since;
+    do { // read again if a frame began meanwhile: no cli, so no delayed servo edge
+        f = frames;
+        since = (uint16_t)(TCNT1 - frame_start);
+    } while (f != frames);
+    return f * CTRL_FRAME_MS + since / 2000u;
+}
+
+int
+main(void)
+{
+    uint8_t reset_cause = MCUSR;
+    MCUSR = 0;
+    wdt_disable();
+    if (resets_check != ~resets) resets = 0; // RAM was not kept: a power-up
+    if (reset_cause & (1 << WDRF)) resets++;
+    resets_check = ~resets;
+
+    for (uint8_t i = 0; i < CTRL_CHANNELS; i++) set_pin(i, (uint8_t)(i + 2));
+    UBRR0 = BAUD_UBRR;
+    UCSR0A = (1 << U2X0);
+    UCSR0B = (1 << RXEN0) | (1 << TXEN0) | (1 << RXCIE0);
+    UCSR0C = (1 << UCSZ01) | (1 << UCSZ00);
+    TCCR1A = 0;
+    TCCR1B = (1 << CS11); // /8: 0.5 us ticks
+    OCR1A = 1000;
+    TIMSK1 = (1 << OCIE1A);
+    controller_init(&c, 1, 0x61767231u /* "avr1" */, (uint16_t)resets, send, 0);
+    wdt_enable(WDTO_250MS);
+    sei();
+    for (;;) {
+        wdt_reset();
+        while (rx_tail != rx_head) {
+            uint8_t b = rx_buf[rx_tail];
+            rx_tail = (uint8_t)((rx_tail + 1) % RX_SIZE);
+            controller_receive(&c, &b, 1, millis());
+        }
+        if (frame_tick) {
+            frame_tick = 0;
+            controller_frame(&c, millis());
+            uint16_t next[CTRL_CHANNELS];
+            for (uint8_t i = 0; i < CTRL_CHANNELS; i++) {
+                next[i] = controller_pulse(&c, i);
+                if (c.ch[i].configured) { // its pin an output; pins 2..13 only
+                    uint8_t pin = c.ch[i].pin < 2 || c.ch[i].pin > 13 ? (uint8_t)(i + 2) : c.ch[i].pin;
+                    if (pin != pin_of[i]) {
+                        cli();
+                        pin_low(i);
+                        set_pin(i, pin);
+                        sei();
+                    }
+                    if (pin < 8) DDRD |= mask_of(pin);
+                    else DDRB |= mask_of(pin);
+                }
+            }
+            if (!pending_ready) { // the ISR has taken the last ones: these may be written freely
+                for (uint8_t i = 0; i < CTRL_CHANNELS; i++) pending[i] = next[i];
+                pending_ready = 1;
+            }
+        }
+    }
+}

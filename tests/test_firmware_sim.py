@@ -1,0 +1,138 @@
+"""The real firmware ELF on a simulated ATmega328P (simavr), driven through the link: output's
+own bus: the flash and RAM budget, no pulses before configuration, every pulse within one timer
+tick (0.5 us) under continuous traffic, the walk, and the failsafe."""
+
+from __future__ import annotations
+
+import json
+import re
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import run_cli
+from penpuppet.puppet.link import protocol as p
+from penpuppet.puppet.link.driver import LinkBackend, LinkBus
+from penpuppet.puppet.model import default_puppet
+from penpuppet.puppet.output import PuppetOutput
+from penpuppet.show.files import load_show
+
+FIRMWARE = Path(__file__).resolve().parent.parent / "firmware"
+TICK_US = 0.5
+
+
+def test_the_avr_build_fits_its_budget() -> None:
+    subprocess.run(["make", "-s", "-C", str(FIRMWARE), "avr"], capture_output=True, check=True)
+    out = subprocess.run(
+        ["avr-size", "-C", "--mcu=atmega328p", str(FIRMWARE / "build" / "penpuppet.elf")],
+        capture_output=True,
+        text=True,
+        check=True,
+    ).stdout
+    flash = int(re.search(r"Program:\s+(\d+) bytes", out)[1])
+    ram = int(re.search(r"Data:\s+(\d+) bytes", out)[1])
+    assert flash <= 16 * 1024 and ram <= 1024, out
+    assert (FIRMWARE / "build" / "penpuppet.hex").exists()
+
+
+@pytest.fixture
+def simavr(tmp_path: Path):
+    pulses = tmp_path / "pulses.jsonl"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "penpuppet", "sim", "link", "--pulses", str(pulses)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = proc.stdout.readline().strip()
+        assert line.startswith("pty: "), line
+        yield line.split(" ", 1)[1], pulses
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def read(path: Path) -> list[dict]:
+    return (
+        [json.loads(x) for x in path.read_text().splitlines() if x.strip()] if path.exists() else []
+    )
+
+
+def test_pulses_are_within_a_tick_of_their_targets(simavr) -> None:
+    path, pulses = simavr
+    bus = LinkBus(path)
+    bus.open()
+    assert bus.handshake().mcu == 1  # the ATmega328P build
+    time.sleep(0.3)
+    assert read(pulses) == []  # nothing pulses until it is configured
+    configured = [c for c in range(12) if c != 3]  # a gap in the sequence, too
+    for ch in configured:
+        bus.command(p.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
+    want = [2000 + 150 * i for i in range(12)]
+    for _ in range(60):  # continuous traffic while the pulses are measured
+        bus.targets(want)
+        time.sleep(0.02)
+    by: dict[int, list[float]] = {}
+    for r in read(pulses):
+        by.setdefault(r["channel"], []).append(r["width_us"])
+    assert sorted(by) == configured
+    for ch in configured:
+        recent = np.array(by[ch][-20:])
+        assert np.abs(recent - want[ch] / 2).max() <= TICK_US, (ch, recent)
+        assert recent.max() - recent.min() <= TICK_US  # jitter
+    bus.close()
+
+
+def test_the_walk_through_the_simulated_firmware(simavr) -> None:
+    path, pulses = simavr
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "link")
+    out = PuppetOutput(show.rig, puppet, LinkBackend(LinkBus(path), puppet.channels)).start()
+    try:
+        pose = show.composer.pose_at(2.2)
+        want = np.clip(puppet.units_for(show.rig, pose), puppet.minimum, puppet.maximum)
+        end = time.monotonic() + 3.0
+        while time.monotonic() < end:
+            out.send(pose)
+            time.sleep(0.02)
+        assert np.allclose(out.last_command, want, atol=1e-6)
+        last: dict[int, float] = {}
+        for r in read(pulses):
+            last[r["channel"]] = r["width_us"]
+        got = np.array([last[c.address] for c in puppet.channels])
+        assert np.abs(got - want).max() <= 1.0  # the calibrated mapping, within 1 us
+        widths = [r["width_us"] for r in read(pulses)]
+        assert min(widths) >= 600 - TICK_US and max(widths) <= 2400 + TICK_US
+    finally:
+        out.stop()
+
+
+def test_the_failsafe_relaxes_a_quiet_link_on_the_chip(simavr) -> None:
+    path, pulses = simavr
+    bus = LinkBus(path)
+    bus.open()
+    bus.handshake()
+    bus.command(p.config_channel(0, 2, 600, 2400, 0, 1500))
+    bus.command(p.failsafe(500, "relax"))
+    bus.targets([3200])
+    deadline = time.monotonic() + 5
+    while time.monotonic() < deadline and not read(pulses):
+        time.sleep(0.02)
+    time.sleep(1.5)  # quiet: the chip's 500 ms pass (its time runs free of the wall clock)
+    settled = len(read(pulses))
+    time.sleep(0.3)
+    assert settled > 0 and len(read(pulses)) == settled
+    status = bus.command(p.status())
+    assert status.failsafes == 1 and status.flags & 4
+    last = [r for r in read(pulses)]
+    assert last[-1]["t_us"] / 1000 >= 500  # simulated time: after the timeout
+    bus.close()
+
+
+def test_sim_link_refuses_a_pulses_file_it_cannot_write() -> None:
+    result = run_cli("sim", "link", "--pulses", "/nonexistent/dir/pulses.jsonl")
+    assert result.returncode == 1 and "/nonexistent/dir/pulses.jsonl" in result.stderr
