@@ -136,3 +136,31 @@ def test_the_failsafe_relaxes_a_quiet_link_on_the_chip(simavr) -> None:
 def test_sim_link_refuses_a_pulses_file_it_cannot_write() -> None:
     result = run_cli("sim", "link", "--pulses", "/nonexistent/dir/pulses.jsonl")
     assert result.returncode == 1 and "/nonexistent/dir/pulses.jsonl" in result.stderr
+
+
+def test_flash_builds_and_drives_avrdude_for_each_bootloader() -> None:
+    for board, baud in (("uno", 115200), ("nano", 115200), ("nano-old", 57600)):
+        result = run_cli("flash", "--port", "/dev/ttyUSB7", "--board", board, "--dry-run")
+        assert result.returncode == 0, result.stderr
+        assert result.stdout.split()[:9] == [
+            "avrdude",
+            "-p",
+            "atmega328p",
+            "-c",
+            "arduino",
+            "-P",
+            "/dev/ttyUSB7",
+            "-b",
+            str(baud),
+        ]
+        assert result.stdout.strip().endswith("penpuppet.hex:i")
+    assert run_cli("flash", "--port", "/dev/x", "--board", "mega").returncode == 2
+
+
+def test_bench_measures_the_pulses_in_simulation() -> None:
+    result = run_cli("bench", "--only", "firmware", "--quick")
+    figures = json.loads(result.stdout)
+    assert (
+        figures["firmware_pulse_error_ticks"] <= 1.0
+        and figures["firmware_pulse_jitter_ticks"] <= 1.0
+    )

@@ -547,6 +547,66 @@ def bench_link(quick: bool = False) -> Figures:
         proc.wait(timeout=5)
 
 
+def bench_firmware(quick: bool = False) -> Figures:
+    """The real ELF in simavr, 11 of 12 channels configured, targets streamed every 20 ms: each
+    pulse's error against its target and each channel's spread, in timer ticks (0.5 us)."""
+    import json
+    import os
+    import subprocess
+    import tempfile
+
+    from penpuppet.puppet.link import protocol as lp
+    from penpuppet.puppet.link.driver import LinkBus
+
+    folder = Path(__file__).resolve().parents[2] / "firmware"
+    built = subprocess.run(
+        ["make", "-s", "-C", str(folder), "simavr"], capture_output=True, check=False
+    )
+    if built.returncode != 0:
+        return {"firmware_pulse_error_ticks": None, "firmware_pulse_jitter_ticks": None}
+    pulses = os.path.join(tempfile.mkdtemp(), "pulses.jsonl")
+    proc = subprocess.Popen(
+        [
+            str(folder / "build" / "simavr-link"),
+            str(folder / "build" / "penpuppet.elf"),
+            "--pulses",
+            pulses,
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,  # simavr's own chatter
+        text=True,
+    )
+    try:
+        bus = LinkBus(proc.stdout.readline().split()[1])
+        bus.open()
+        bus.handshake()
+        configured = [c for c in range(12) if c != 3]
+        for ch in configured:
+            bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
+        want = [2000 + 150 * i for i in range(12)]
+        for _ in range(30 if quick else 100):
+            bus.targets(want)
+            time.sleep(0.02)
+        bus.close()
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+    by: dict[int, list[float]] = {}
+    with open(pulses) as f:
+        for line in f:
+            r = json.loads(line)
+            by.setdefault(r["channel"], []).append(r["width_us"])
+    error = jitter = 0.0
+    for ch, widths in by.items():
+        recent = widths[-20:]
+        error = max(error, max(abs(w - want[ch] / 2) for w in recent))
+        jitter = max(jitter, max(recent) - min(recent))
+    return {
+        "firmware_pulse_error_ticks": round(error / 0.5, 3),
+        "firmware_pulse_jitter_ticks": round(jitter / 0.5, 3),
+    }
+
+
 GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "ik": (("ik", "ikpy"), bench_ik),
     "keys": (("rbf", "scipy"), bench_keys),
@@ -555,6 +615,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "output": (("output", "feetech"), bench_output),
     "pen": (("hid", "filter", "live"), bench_pen),
     "link": (("link", "failsafe"), bench_link),
+    "firmware": (("firmware",), bench_firmware),
     "cli": (("cli",), bench_cli),
 }
 
