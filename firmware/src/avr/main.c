@@ -1,6 +1,6 @@
 // The ATmega328P board layer (16 MHz): UART, servo pulses, watchdog, around the portable core.
-// - UART at 115200 (U2X): the receive interrupt only queues bytes, with interrupts re-enabled
-//   at once so that it never delays a servo edge; the main loop feeds them to the core.
+// - UART at 115200 (U2X): the receive interrupt reads the byte (clearing its flag), re-enables
+//   interrupts so that a servo edge is not held up, and queues it; the main loop feeds the core.
 // - Timer1 at /8 (0.5 us ticks) in normal mode; its compare-A interrupt ends one channel's pulse
 //   and starts the next (Arduino Servo style, channel n on pin D(n+2)). Each compare is scheduled
 //   from the previous compare, not from the counter, so interrupt latency does not add up. New
@@ -68,14 +68,45 @@ set_pin(uint8_t ch, uint8_t pin)
 
 /* ---------------------------------------------------------------- interrupts */
 
-ISR(USART_RX_vect, ISR_NOBLOCK)
+void rx_store(uint8_t b) __attribute__((used));
+
+void
+rx_store(uint8_t b)
 {
-    uint8_t b = UDR0;
     uint8_t next = (uint8_t)((rx_head + 1) % RX_SIZE);
     if (next != rx_tail) {
         rx_buf[rx_head] = b;
         rx_head = next;
     }
+}
+
+// Naked, so that its first three instructions read the byte (which clears the receive flag:
+// re-enabling interrupts before that would re-enter at once on the chip) and re-enable
+// interrupts, before anything else is saved: a servo edge waits only those few cycles.
+ISR(USART_RX_vect, ISR_NAKED)
+{
+    asm volatile(
+        "push r24\n\t"
+        "lds r24, %[udr]\n\t"
+        "sei\n\t"
+        "push r0\n\t"
+        "in r0, __SREG__\n\t"
+        "push r0\n\t"
+        "push r1\n\t"
+        "clr r1\n\t"
+        "push r18\n\t" "push r19\n\t" "push r20\n\t" "push r21\n\t" "push r22\n\t"
+        "push r23\n\t" "push r25\n\t" "push r26\n\t" "push r27\n\t" "push r30\n\t"
+        "push r31\n\t"
+        "call rx_store\n\t"
+        "pop r31\n\t" "pop r30\n\t" "pop r27\n\t" "pop r26\n\t" "pop r25\n\t"
+        "pop r23\n\t" "pop r22\n\t" "pop r21\n\t" "pop r20\n\t" "pop r19\n\t"
+        "pop r18\n\t"
+        "pop r1\n\t"
+        "pop r0\n\t"
+        "out __SREG__, r0\n\t"
+        "pop r0\n\t"
+        "pop r24\n\t"
+        "reti\n\t" ::[udr] "n"(_SFR_MEM_ADDR(UDR0)));
 }
 
 ISR(TIMER1_COMPA_vect)
