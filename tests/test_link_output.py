@@ -118,6 +118,21 @@ def test_link_loss_brings_the_failsafe_and_the_status_says_so(firmware) -> None:
     backend.close()
 
 
+def test_a_stale_reply_with_the_same_sequence_number_is_not_taken(firmware) -> None:
+    path, _ = firmware
+    bus = LinkBus(path)
+    bus.open()
+    bus.handshake()
+    # a frame from elsewhere, with the number the next command will carry: its ERROR reply
+    # arrives before that command is sent and must not be read as the command's answer
+    raw = os.open(path, os.O_WRONLY | os.O_NOCTTY)
+    os.write(raw, p.frame((bus._seq + 1) & 0x0F, bytes([0x7E])))
+    os.close(raw)
+    time.sleep(0.1)
+    assert isinstance(bus.command(p.status()), p.StatusReport)
+    bus.close()
+
+
 def test_an_unplugged_adapter_is_reopened_and_reconfigured(firmware, monkeypatch) -> None:
     import penpuppet.puppet.link.driver as driver
 

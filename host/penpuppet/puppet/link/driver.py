@@ -70,6 +70,11 @@ class LinkBus:
         """Sends a command and returns its reply, resending as PROTOCOL.md says."""
         seq = self._next_seq()
         frame = p.frame(seq, payload)
+        # Bytes already waiting predate this command, so none can be its answer: a stale
+        # reply with the same sequence number (after a wrap, or to someone else's frame on
+        # the wire) must not be taken for it.
+        self.serial.reset_input_buffer()
+        self.parser = p.Parser()
         for attempt in range(RETRIES + 1):
             if attempt:
                 self.serial.write(bytes([p.SYNC]) * p.MAX_LEN)  # release a stalled parser
