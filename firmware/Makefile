@@ -1,6 +1,7 @@
 # The firmware's portable core, built for this machine and tested against vectors.txt.
 #   make test     build and run the host tests
 #   make host     the whole firmware as a Linux process behind a pty (build/penpuppet-fw-host)
+#   make host-asan  the same under AddressSanitizer and UBSan (build/penpuppet-fw-host-asan)
 #   make fuzz     run the libFuzzer target (clang, ASan, UBSan) from fuzz/corpus for FUZZ_SECONDS
 #   make avr      the firmware for the ATmega328P (build/penpuppet.elf, .hex), with avr-size
 #   make simavr   the simavr harness (build/simavr-link) that runs that ELF behind a pty
@@ -54,10 +55,16 @@ host: $(BUILD)/penpuppet-fw-host
 $(BUILD)/penpuppet-fw-host: src/linux/main.c $(CORE) src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ src/linux/main.c $(CORE)
 
+host-asan: $(BUILD)/penpuppet-fw-host-asan
+
+$(BUILD)/penpuppet-fw-host-asan: src/linux/main.c $(CORE) src/core/*.h | $(BUILD)
+	$(CC) -std=c11 -g -O1 -Wall -Wextra -Werror -fsanitize=address,undefined \
+		-fno-sanitize-recover=all -fno-omit-frame-pointer -o $@ src/linux/main.c $(CORE)
+
 $(BUILD):
 	mkdir -p $@
 
 clean:
 	rm -rf $(BUILD)
 
-.PHONY: test host fuzz avr simavr clean
+.PHONY: test host host-asan fuzz avr simavr clean
