@@ -48,7 +48,7 @@ simavr: $(BUILD)/simavr-link $(BUILD)/penpuppet.elf
 
 $(BUILD)/simavr-link: sim/simavr_link.c | $(BUILD)
 	$(CC) -O2 -Wall -Wextra -Werror -o $@ sim/simavr_link.c \
-		$$(pkg-config --cflags simavr simavrparts) -lsimavr -lsimavrparts -lelf -lpthread -lutil
+		$$(pkg-config --cflags simavr) -lsimavr -lelf -lutil
 
 host: $(BUILD)/penpuppet-fw-host
 

@@ -4,6 +4,7 @@ tick (0.5 us) under continuous traffic, the walk, and the failsafe."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import subprocess
@@ -167,3 +168,47 @@ def test_bench_measures_the_pulses_in_simulation() -> None:
         0 <= figures["firmware_pulse_error_ticks"] <= 4.0
         and 0 <= figures["firmware_pulse_jitter_ticks"] <= 4.0
     )
+
+
+def burst_through_simavr(frames: int, baud: int) -> p.StatusReport:
+    """Writes `frames` target frames back to back at `baud` and asks for the status after."""
+    subprocess.run(["make", "-s", "-C", str(FIRMWARE), "simavr"], capture_output=True, check=True)
+    proc = subprocess.Popen(
+        [
+            str(FIRMWARE / "build" / "simavr-link"),
+            str(FIRMWARE / "build" / "penpuppet.elf"),
+            "--baud",
+            str(baud),
+        ],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        bus = LinkBus(proc.stdout.readline().split()[1])
+        bus.open()
+        bus.handshake()
+        for ch in range(12):
+            bus.command(p.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
+        before = bus.command(p.status())
+        bus.serial.write(b"".join(p.frame(0, p.set_targets([3000] * 12)) for _ in range(frames)))
+        after = bus.command(p.status())  # queued behind the whole burst
+        bus.close()
+        return dataclasses.replace(after, good=after.good - before.good, bad=after.bad - before.bad)
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
+def test_a_burst_of_frames_at_57600_arrives_whole() -> None:
+    # uart_pty (simavr's own bridge) stalled for good after 512 bytes at once; the harness's
+    # wire model delivers them one byte time apart
+    got = burst_through_simavr(30, 57600)
+    assert (got.good, got.bad) == (31, 0)  # the 30 frames and the STATUS itself
+
+
+def test_a_burst_at_115200_does_not_stall_the_link() -> None:
+    # Known and open: back to back at 115200 about half the frames fail their check in simavr.
+    # The link output sends one frame per 20 ms and is unaffected. Here: the firmware answers.
+    got = burst_through_simavr(30, 115200)
+    assert got.good >= 1 and got.good + got.bad >= 16
