@@ -4,8 +4,9 @@
 // {"t_us", "channel", "width_us"} (simulated time). A separate tool: simavr is GPL-3.
 //
 // The bridge is a model of the wire, not simavr's uart_pty: bytes from the pty reach the UART
-// one per frame time at --baud (115200 by default), as from a USB-serial adapter. uart_pty stalls for good once more than its 512-byte FIFO arrives at
-// once (its thread only refills after a select() that did not time out).
+// one per frame time at --baud (115200 by default), as from a USB-serial adapter. uart_pty
+// stalls for good once more than its 512-byte FIFO arrives at once (its thread only refills
+// after a select() that did not time out).
 #include <fcntl.h>  // fcntl, O_NONBLOCK
 #include <pty.h>    // openpty
 #include <termios.h> // cfmakeraw
