@@ -9,26 +9,14 @@ import subprocess
 import time
 from pathlib import Path
 
+from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBus
 
-FIRMWARE = Path(__file__).resolve().parents[1] / "firmware"
-
 
 def test_the_firmware_survives_garbage_and_traffic_under_sanitizers(tmp_path: Path) -> None:
-    subprocess.run(["make", "-s", "-C", str(FIRMWARE), "host-asan"], check=True)
     pulses = tmp_path / "pulses.jsonl"
-    proc = subprocess.Popen(
-        [str(FIRMWARE / "build" / "penpuppet-fw-host-asan"), "--pulses", str(pulses)],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-        env={**os.environ, "ASAN_OPTIONS": "detect_leaks=1:abort_on_error=0"},
-    )
-    try:
-        line = proc.stdout.readline().strip()
-        assert line.startswith("pty: "), line
-        path = line.split(" ", 1)[1]
+    with firmware.running("asan", str(pulses), stderr=subprocess.PIPE) as (path, proc):
         bus = LinkBus(path)
         bus.open()
         bus.handshake()
@@ -59,7 +47,6 @@ def test_the_firmware_survives_garbage_and_traffic_under_sanitizers(tmp_path: Pa
         status = bus.command(p.status())  # still answering after all of it
         assert status.bad > 0 and status.good > 0
         bus.close()
-    finally:
         proc.send_signal(signal.SIGTERM)
         _, err = proc.communicate(timeout=10)
     assert proc.returncode == 0, err

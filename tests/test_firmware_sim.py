@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
 from penpuppet.puppet.model import default_puppet
@@ -172,20 +173,8 @@ def test_bench_measures_the_pulses_in_simulation() -> None:
 
 def burst_through_simavr(frames: int, baud: int) -> p.StatusReport:
     """Writes `frames` target frames back to back at `baud` and asks for the status after."""
-    subprocess.run(["make", "-s", "-C", str(FIRMWARE), "simavr"], capture_output=True, check=True)
-    proc = subprocess.Popen(
-        [
-            str(FIRMWARE / "build" / "simavr-link"),
-            str(FIRMWARE / "build" / "penpuppet.elf"),
-            "--baud",
-            str(baud),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    try:
-        bus = LinkBus(proc.stdout.readline().split()[1])
+    with firmware.running("simavr", baud=baud) as (path, _):
+        bus = LinkBus(path)
         bus.open()
         bus.handshake()
         for ch in range(12):
@@ -194,10 +183,7 @@ def burst_through_simavr(frames: int, baud: int) -> p.StatusReport:
         bus.serial.write(b"".join(p.frame(0, p.set_targets([3000] * 12)) for _ in range(frames)))
         after = bus.command(p.status())  # queued behind the whole burst
         bus.close()
-        return dataclasses.replace(after, good=after.good - before.good, bad=after.bad - before.bad)
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+    return dataclasses.replace(after, good=after.good - before.good, bad=after.bad - before.bad)
 
 
 def test_a_burst_of_frames_at_57600_arrives_whole() -> None:

@@ -11,7 +11,6 @@ import random
 import statistics
 import time
 from collections.abc import Callable, Iterable
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -488,63 +487,61 @@ def bench_link(quick: bool = False) -> Figures:
     will give the real figure). ``failsafe_ms``: from the last frame to the pulses stopping, with
     the failsafe set to 500 ms and relax."""
     import os
-    import subprocess
     import tempfile
 
     import serial
 
+    from penpuppet.puppet.link import firmware
+
+    if not firmware.available():
+        return {"link_rate_ratio": None, "failsafe_ms": None}
+    pulses = os.path.join(tempfile.mkdtemp(), "pulses.jsonl")
+    try:
+        with firmware.running("native", pulses) as (path, _):
+            return measure_link(path, pulses, quick)
+    except (serial.SerialException, OSError):
+        return {"link_rate_ratio": None, "failsafe_ms": None}
+
+
+def measure_link(path: str, pulses: str, quick: bool) -> Figures:
+    import os
+
     from penpuppet.puppet.link import protocol as lp
     from penpuppet.puppet.link.driver import LinkBus
 
-    folder = Path(__file__).resolve().parents[2] / "firmware"
-    if not (folder / "Makefile").exists():
-        return {"link_rate_ratio": None, "failsafe_ms": None}
-    subprocess.run(["make", "-s", "-C", str(folder), "host"], check=True, capture_output=True)
-    pulses = os.path.join(tempfile.mkdtemp(), "pulses.jsonl")
-    proc = subprocess.Popen(
-        [str(folder / "build" / "penpuppet-fw-host"), "--pulses", pulses],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        bus = LinkBus(proc.stdout.readline().split()[1])
-        bus.open()
-        bus.handshake()
-        for ch in range(12):
-            bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
-        bus.command(lp.failsafe(500, "relax"))
-        before = bus.command(lp.status()).good
-        frame = lp.frame(0, lp.set_targets([3000 + ch for ch in range(12)]))
-        count = 200 if quick else 2000
-        t0 = time.perf_counter()
-        for _ in range(count):
-            bus.serial.write(frame)
-        received = 0
-        while received < count and time.perf_counter() - t0 < 10:
-            received = bus.command(lp.status()).good - before - 1  # less this STATUS
-            before += 1
-        elapsed = time.perf_counter() - t0
-        wire = 115200 / 10 / len(frame)
-        figures: Figures = {
-            "link_frames_lost": count - received,
-            "link_rate_ratio": round(received / elapsed / wire, 1),
-        }
-        bus.serial.write(frame)  # the last frame; then the link goes quiet
-        t_last = time.perf_counter()
-        size, grew_at = os.path.getsize(pulses), t_last
-        while time.perf_counter() - grew_at < 0.2 and time.perf_counter() - t_last < 3:
-            time.sleep(0.002)
-            now = os.path.getsize(pulses)
-            if now != size:
-                size, grew_at = now, time.perf_counter()
-        figures["failsafe_ms"] = round(1000 * (grew_at - t_last), 1)
-        bus.close()
-        return figures
-    except (serial.SerialException, OSError):
-        return {"link_rate_ratio": None, "failsafe_ms": None}
-    finally:
-        proc.terminate()
-        proc.wait(timeout=5)
+    bus = LinkBus(path)
+    bus.open()
+    bus.handshake()
+    for ch in range(12):
+        bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
+    bus.command(lp.failsafe(500, "relax"))
+    before = bus.command(lp.status()).good
+    frame = lp.frame(0, lp.set_targets([3000 + ch for ch in range(12)]))
+    count = 200 if quick else 2000
+    t0 = time.perf_counter()
+    for _ in range(count):
+        bus.serial.write(frame)
+    received = 0
+    while received < count and time.perf_counter() - t0 < 10:
+        received = bus.command(lp.status()).good - before - 1  # less this STATUS
+        before += 1
+    elapsed = time.perf_counter() - t0
+    wire = 115200 / 10 / len(frame)
+    figures: Figures = {
+        "link_frames_lost": count - received,
+        "link_rate_ratio": round(received / elapsed / wire, 1),
+    }
+    bus.serial.write(frame)  # the last frame; then the link goes quiet
+    t_last = time.perf_counter()
+    size, grew_at = os.path.getsize(pulses), t_last
+    while time.perf_counter() - grew_at < 0.2 and time.perf_counter() - t_last < 3:
+        time.sleep(0.002)
+        now = os.path.getsize(pulses)
+        if now != size:
+            size, grew_at = now, time.perf_counter()
+    figures["failsafe_ms"] = round(1000 * (grew_at - t_last), 1)
+    bus.close()
+    return figures
 
 
 def bench_firmware(quick: bool = False) -> Figures:
@@ -552,45 +549,26 @@ def bench_firmware(quick: bool = False) -> Figures:
     pulse's error against its target and each channel's spread, in timer ticks (0.5 us)."""
     import json
     import os
-    import subprocess
     import tempfile
 
+    from penpuppet.puppet.link import firmware
     from penpuppet.puppet.link import protocol as lp
     from penpuppet.puppet.link.driver import LinkBus
 
-    folder = Path(__file__).resolve().parents[2] / "firmware"
-    built = subprocess.run(
-        ["make", "-s", "-C", str(folder), "simavr"], capture_output=True, check=False
-    )
-    if built.returncode != 0:
+    if not firmware.available() or firmware.build("simavr").returncode != 0:
         return {"firmware_pulse_error_ticks": None, "firmware_pulse_jitter_ticks": None}
     pulses = os.path.join(tempfile.mkdtemp(), "pulses.jsonl")
-    proc = subprocess.Popen(
-        [
-            str(folder / "build" / "simavr-link"),
-            str(folder / "build" / "penpuppet.elf"),
-            "--pulses",
-            pulses,
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,  # simavr's own chatter
-        text=True,
-    )
-    try:
-        bus = LinkBus(proc.stdout.readline().split()[1])
+    want = [2000 + 150 * i for i in range(12)]
+    with firmware.running("simavr", pulses) as (path, _):  # simavr's chatter: not shown
+        bus = LinkBus(path)
         bus.open()
         bus.handshake()
-        configured = [c for c in range(12) if c != 3]
-        for ch in configured:
+        for ch in (c for c in range(12) if c != 3):
             bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
-        want = [2000 + 150 * i for i in range(12)]
         for _ in range(30 if quick else 100):
             bus.targets(want)
             time.sleep(0.02)
         bus.close()
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
     by: dict[int, list[float]] = {}
     with open(pulses) as f:
         for line in f:

@@ -584,49 +584,36 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
 
 def firmware_folder():
-    from pathlib import Path
+    from penpuppet.puppet.link import firmware
 
-    import penpuppet
-
-    folder = Path(penpuppet.__file__).resolve().parents[2] / "firmware"
-    if not (folder / "Makefile").exists():
+    if not firmware.available():
         raise UsageError(
             "the firmware sources are not next to this penpuppet (they come with "
             "its repository: firmware/)"
         )
-    return folder
+    return firmware.FOLDER
 
 
 def cmd_sim_link(args: argparse.Namespace) -> int:
     import os
-    import subprocess
 
-    folder = firmware_folder()
-    target = "simavr" if args.engine == "simavr" else "host"
-    built = subprocess.run(
-        ["make", "-s", "-C", str(folder), target], capture_output=True, text=True, check=False
-    )
+    from penpuppet.puppet.link import firmware
+
+    firmware_folder()
+    built = firmware.build(args.engine)
     if built.returncode != 0:
         hint = (
-            (
-                " (the simavr engine needs gcc-avr, avr-libc and libsimavr-dev; --engine native "
-                "needs only gcc)"
-            )
-            if target == "simavr"
+            " (the simavr engine needs gcc-avr, avr-libc and libsimavr-dev; --engine native "
+            "needs only gcc)"
+            if args.engine == "simavr"
             else ""
         )
         raise UsageError(
             f"building the firmware failed: {built.stderr.strip() or built.stdout}{hint}"
         )
-    pulses = ["--pulses", args.pulses] if args.pulses else []
-    if target == "simavr":  # the real ELF on a simulated ATmega328P
-        binary = str(folder / "build" / "simavr-link")
-        argv = [binary, str(folder / "build" / "penpuppet.elf"), *pulses]
-    else:
-        binary = str(folder / "build" / "penpuppet-fw-host")
-        argv = [binary, *pulses]
+    argv = firmware.argv(args.engine, args.pulses)
     sys.stdout.flush()
-    os.execv(binary, argv)
+    os.execv(argv[0], argv)
     return 0  # not reached
 
 

@@ -1,0 +1,63 @@
+"""Our firmware running on this machine, behind a pty: in simavr (the real ELF), as a Linux
+process, or that process under ASan and UBSan. For `penpuppet sim link`, the bench and tests."""
+
+from __future__ import annotations
+
+import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
+
+FOLDER = Path(__file__).resolve().parents[4] / "firmware"
+
+# engine -> (make target, command line before the options)
+ENGINES = {
+    "simavr": ("simavr", ["build/simavr-link", "build/penpuppet.elf"]),
+    "native": ("host", ["build/penpuppet-fw-host"]),
+    "asan": ("host-asan", ["build/penpuppet-fw-host-asan"]),
+}
+
+
+def available() -> bool:
+    """The firmware sources come with the repository, not with an installed wheel."""
+    return (FOLDER / "Makefile").exists()
+
+
+def build(engine: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        ["make", "-s", "-C", str(FOLDER), ENGINES[engine][0]],
+        capture_output=True,
+        text=True,
+        check=False,
+    )
+
+
+def argv(engine: str, pulses: str | None = None, baud: int | None = None) -> list[str]:
+    cmd = [str(FOLDER / part) for part in ENGINES[engine][1]]
+    if pulses:
+        cmd += ["--pulses", pulses]
+    if baud is not None:  # the simavr wire model's pace (the Linux build has no baud)
+        cmd += ["--baud", str(baud)]
+    return cmd
+
+
+@contextmanager
+def running(
+    engine: str, pulses: str | None = None, baud: int | None = None, stderr=subprocess.DEVNULL
+) -> Iterator[tuple[str, subprocess.Popen]]:
+    """Builds and starts the firmware; yields its pty path and process, and stops it after."""
+    built = build(engine)
+    if built.returncode != 0:
+        raise RuntimeError(f"building the firmware ({engine}) failed: {built.stderr.strip()}")
+    proc = subprocess.Popen(
+        argv(engine, pulses, baud), stdout=subprocess.PIPE, stderr=stderr, text=True
+    )
+    try:
+        line = proc.stdout.readline().strip()
+        if not line.startswith("pty: "):
+            raise RuntimeError(f"the firmware ({engine}) did not start: {line!r}")
+        yield line.split(" ", 1)[1], proc
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+        proc.wait(timeout=10)
