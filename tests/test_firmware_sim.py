@@ -60,9 +60,9 @@ def simavr(tmp_path: Path):
 
 
 def read(path: Path) -> list[dict]:
-    return (
-        [json.loads(x) for x in path.read_text().splitlines() if x.strip()] if path.exists() else []
-    )
+    """The pulses written so far, less a last line the harness may still be writing."""
+    lines = path.read_text().split("\n")[:-1] if path.exists() else []
+    return [json.loads(x) for x in lines if x.strip()]
 
 
 def test_pulses_are_within_the_servo_deadband_of_their_targets(simavr) -> None:
@@ -76,12 +76,20 @@ def test_pulses_are_within_the_servo_deadband_of_their_targets(simavr) -> None:
     for ch in configured:
         bus.command(p.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
     want = [2000 + 150 * i for i in range(12)]
-    for _ in range(60):  # continuous traffic while the pulses are measured
-        bus.targets(want)
-        time.sleep(0.02)
+
+    def settled() -> bool:  # the soft start over: 20 pulses at the target on every channel
+        return all(
+            sum(abs(w - want[ch] / 2) <= 5 for w in by.get(ch, [])) >= 20 for ch in configured
+        )
+
     by: dict[int, list[float]] = {}
-    for r in read(pulses):
-        by.setdefault(r["channel"], []).append(r["width_us"])
+    deadline = time.monotonic() + 30  # simulated time lags the wall clock on a busy machine
+    while not settled() and time.monotonic() < deadline:
+        bus.targets(want)  # continuous traffic while the pulses are measured
+        time.sleep(0.02)
+        by = {}
+        for r in read(pulses):
+            by.setdefault(r["channel"], []).append(r["width_us"])
     assert sorted(by) == configured
     for ch in configured:
         recent = np.array(by[ch][-20:])

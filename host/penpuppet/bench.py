@@ -563,17 +563,30 @@ def bench_firmware(quick: bool = False) -> Figures:
         bus = LinkBus(path)
         bus.open()
         bus.handshake()
-        for ch in (c for c in range(12) if c != 3):
+        configured = [c for c in range(12) if c != 3]
+        for ch in configured:
             bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
-        for _ in range(30 if quick else 100):
-            bus.targets(want)
-            time.sleep(0.02)
+        # Stream targets until every channel has pulsed `enough` times at its target (within
+        # 5 us, the soft start over): simulated time runs slower than the wall clock on a busy
+        # machine, so a fixed number of wall-clock frames may end inside the ramp.
+        enough = 20 if quick else 50
+        by: dict[int, list[float]] = {}
+        arrived = dict.fromkeys(configured, 0)
+        deadline = time.monotonic() + 30
+        partial = ""  # a line the harness is still writing
+        with open(pulses) as f:
+            while min(arrived.values()) < enough and time.monotonic() < deadline:
+                bus.targets(want)
+                time.sleep(0.02)
+                *lines, partial = (partial + f.read()).split("\n")
+                for line in lines:
+                    r = json.loads(line)
+                    by.setdefault(r["channel"], []).append(r["width_us"])
+                    if abs(r["width_us"] - want[r["channel"]] / 2) <= 5:
+                        arrived[r["channel"]] += 1
         bus.close()
-    by: dict[int, list[float]] = {}
-    with open(pulses) as f:
-        for line in f:
-            r = json.loads(line)
-            by.setdefault(r["channel"], []).append(r["width_us"])
+    if min(arrived.values()) < enough:
+        return {"firmware_pulse_error_ticks": None, "firmware_pulse_jitter_ticks": None}
     error = jitter = 0.0
     for ch, widths in by.items():
         recent = widths[-20:]
