@@ -6,6 +6,9 @@ import math
 import os
 import subprocess
 import sys
+from collections.abc import Iterator
+from contextlib import contextmanager
+from pathlib import Path
 
 from hypothesis import settings
 from hypothesis import strategies as st
@@ -70,10 +73,30 @@ def random_rigs(draw: st.DrawFn, max_joints: int = 12, limits: bool = False) -> 
     return rig.with_limits(chosen)
 
 
+CLI = (sys.executable, "-m", "penpuppet")
+
+
+@contextmanager
+def sim_link(pulses: Path, engine: str = "simavr") -> Iterator[str]:
+    """``penpuppet sim link`` started as a user would; yields the firmware's pty path."""
+    proc = subprocess.Popen(
+        [*CLI, "sim", "link", "--engine", engine, "--pulses", str(pulses)],
+        stdout=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        line = proc.stdout.readline().strip()
+        assert line.startswith("pty: "), line
+        yield line.split(" ", 1)[1]
+    finally:
+        proc.terminate()
+        proc.wait(timeout=10)
+
+
 def run_cli(*args: str, cwd: str | None = None) -> subprocess.CompletedProcess[str]:
     """Run ``penpuppet`` as a user would, in a fresh interpreter."""
     return subprocess.run(
-        [sys.executable, "-m", "penpuppet", *args],
+        [*CLI, *args],
         capture_output=True,
         text=True,
         cwd=cwd,

@@ -8,14 +8,13 @@ import dataclasses
 import json
 import re
 import subprocess
-import sys
 import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import run_cli, sim_link
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
@@ -45,18 +44,8 @@ def test_the_avr_build_fits_its_budget() -> None:
 @pytest.fixture
 def simavr(tmp_path: Path):
     pulses = tmp_path / "pulses.jsonl"
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "penpuppet", "sim", "link", "--pulses", str(pulses)],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        line = proc.stdout.readline().strip()
-        assert line.startswith("pty: "), line
-        yield line.split(" ", 1)[1], pulses
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+    with sim_link(pulses, "simavr") as path:
+        yield path, pulses
 
 
 def read(path: Path) -> list[dict]:

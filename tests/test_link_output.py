@@ -4,8 +4,6 @@ from __future__ import annotations
 
 import json
 import os
-import subprocess
-import sys
 import threading
 import time
 from pathlib import Path
@@ -13,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import run_cli, sim_link
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
@@ -25,28 +23,8 @@ from penpuppet.show.files import load_show
 @pytest.fixture
 def firmware(tmp_path: Path):
     pulses = tmp_path / "pulses.jsonl"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "penpuppet",
-            "sim",
-            "link",
-            "--engine",
-            "native",
-            "--pulses",
-            str(pulses),
-        ],
-        stdout=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        line = proc.stdout.readline().strip()
-        assert line.startswith("pty: "), line
-        yield line.split(" ", 1)[1], pulses
-    finally:
-        proc.terminate()
-        proc.wait(timeout=5)
+    with sim_link(pulses, "native") as path:
+        yield path, pulses
 
 
 def read_pulses(path: Path) -> list[dict]:
