@@ -20,26 +20,18 @@ from penpuppet.puppet.feetech.tables import (
     Model,
     from_sign_magnitude,
 )
+from penpuppet.puppet.ports import parse_serial_spec
 
 BROADCAST = 0xFE
 
 
 def parse_spec(spec: str) -> tuple[str, int]:
-    """``feetech:PORT[@BAUD]`` -> (port, baud)."""
-    kind, _, rest = spec.partition(":")
-    if kind != "feetech" or not rest:
-        raise ValueError(f"{spec!r}: expected feetech:PORT[@BAUD]")
-    port, _, baud_text = rest.partition("@")
-    baud = 1_000_000
-    if baud_text:
-        try:
-            baud = int(baud_text)
-        except ValueError:
-            raise ValueError(f"{spec!r}: the baud rate is a number") from None
-        if baud not in SDK_BAUDS:
-            raise ValueError(
-                f"{spec!r}: Feetech buses run at one of {', '.join(map(str, SDK_BAUDS))} baud"
-            )
+    """``feetech:PORT[@BAUD]`` -> (port, baud); the baud one the SDK accepts."""
+    port, baud = parse_serial_spec(spec, "feetech", 1_000_000)
+    if baud not in SDK_BAUDS:
+        raise ValueError(
+            f"{spec!r}: Feetech buses run at one of {', '.join(map(str, SDK_BAUDS))} baud"
+        )
     return port, baud
 
 

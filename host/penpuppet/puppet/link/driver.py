@@ -17,6 +17,7 @@ import numpy as np
 
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.link import protocol as p
+from penpuppet.puppet.ports import parse_serial_spec
 
 DEFAULT_BAUD = 115200
 REPLY_TIMEOUT_S = 0.05
@@ -26,14 +27,8 @@ FAILSAFE_MS = 500
 
 
 def parse_spec(spec: str) -> tuple[str, int]:
-    kind, _, rest = spec.partition(":")
-    if kind != "link" or not rest:
-        raise ValueError(f"{spec!r}: expected link:PORT[@BAUD]")
-    port, _, baud = rest.partition("@")
-    try:
-        return port, int(baud) if baud else DEFAULT_BAUD
-    except ValueError:
-        raise ValueError(f"{spec!r}: the baud rate is a number") from None
+    """``link:PORT[@BAUD]`` -> (port, baud)."""
+    return parse_serial_spec(spec, "link", DEFAULT_BAUD)
 
 
 class LinkBus:
