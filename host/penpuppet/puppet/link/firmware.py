@@ -32,25 +32,45 @@ def build(engine: str) -> subprocess.CompletedProcess:
     )
 
 
-def argv(engine: str, pulses: str | None = None, baud: int | None = None) -> list[str]:
+def argv(
+    engine: str,
+    pulses: str | None = None,
+    baud: int | None = None,
+    profile: str | None = None,
+    hang_at_ms: int | None = None,
+) -> list[str]:
+    """The command line. simavr only: ``baud`` paces its wire model, ``profile`` writes the
+    cycles each received byte costs, ``hang_at_ms`` hangs the program (for the watchdog)."""
     cmd = [str(FOLDER / part) for part in ENGINES[engine][1]]
     if pulses:
         cmd += ["--pulses", pulses]
-    if baud is not None:  # the simavr wire model's pace (the Linux build has no baud)
+    if baud is not None:
         cmd += ["--baud", str(baud)]
+    if profile:
+        cmd += ["--profile", profile]
+    if hang_at_ms is not None:
+        cmd += ["--hang-at", str(hang_at_ms)]
     return cmd
 
 
 @contextmanager
 def running(
-    engine: str, pulses: str | None = None, baud: int | None = None, stderr=subprocess.DEVNULL
+    engine: str,
+    pulses: str | None = None,
+    baud: int | None = None,
+    stderr=subprocess.DEVNULL,
+    profile: str | None = None,
+    hang_at_ms: int | None = None,
 ) -> Iterator[tuple[str, subprocess.Popen]]:
     """Builds and starts the firmware; yields its pty path and process, and stops it after."""
     built = build(engine)
     if built.returncode != 0:
         raise RuntimeError(f"building the firmware ({engine}) failed: {built.stderr.strip()}")
     proc = subprocess.Popen(
-        argv(engine, pulses, baud), stdout=subprocess.PIPE, stderr=stderr, text=True
+        argv(engine, pulses, baud, profile, hang_at_ms),
+        stdout=subprocess.PIPE,
+        stderr=stderr,
+        text=True,
     )
     try:
         line = proc.stdout.readline().strip()
