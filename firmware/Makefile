@@ -9,7 +9,7 @@
 
 CC ?= gcc
 CFLAGS = -std=c11 -O2 -Wall -Wextra -Werror
-CORE = src/core/crc16.c src/core/link.c src/core/controller.c
+CORE = src/core/link.c src/core/controller.c
 BUILD = build
 
 test: $(BUILD)/test_core $(BUILD)/parse_stream $(BUILD)/apply_stream
@@ -18,8 +18,8 @@ test: $(BUILD)/test_core $(BUILD)/parse_stream $(BUILD)/apply_stream
 $(BUILD)/test_core: test/test_core.c $(CORE) src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/test_core.c $(CORE)
 
-$(BUILD)/parse_stream: test/parse_stream.c src/core/link.c src/core/crc16.c src/core/*.h | $(BUILD)
-	$(CC) $(CFLAGS) -o $@ test/parse_stream.c src/core/link.c src/core/crc16.c
+$(BUILD)/parse_stream: test/parse_stream.c src/core/link.c src/core/*.h | $(BUILD)
+	$(CC) $(CFLAGS) -o $@ test/parse_stream.c src/core/link.c
 
 $(BUILD)/apply_stream: test/apply_stream.c $(CORE) src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/apply_stream.c $(CORE)

@@ -184,5 +184,5 @@ def test_bench_measures_the_link() -> None:
     result = run_cli("bench", "--only", "link", "--only", "failsafe", "--quick")
     assert result.returncode == 0, result.stderr
     figures = json.loads(result.stdout)
-    assert figures["link_frames_lost"] == 0 and figures["link_rate_ratio"] > 0
+    assert figures["link_pty_frames_lost"] == 0 and figures["link_pty_rate_ratio"] > 0
     assert 0 < figures["failsafe_ms"] < 2000

@@ -481,11 +481,11 @@ def bench_pen(quick: bool = False) -> Figures:
 
 
 def bench_link(quick: bool = False) -> Figures:
-    """The firmware's host build behind a pty. ``link_rate_ratio``: target frames streamed as fast
-    as the host can, received (every one counted) per second over what 115200 baud could carry;
-    a pty has no baud, so this shows the firmware keeping up, not a wire (simavr's timed UART
-    will give the real figure). ``failsafe_ms``: from the last frame to the pulses stopping, with
-    the failsafe set to 500 ms and relax."""
+    """The firmware's host build behind a pty. ``link_pty_rate_ratio``: target frames streamed as
+    fast as the host can, received (every one counted) per second over what 115200 baud could
+    carry; a pty has no baud, so this shows the core keeping up with a fast host, not a wire
+    (``link_rate_ratio`` is the wire figure, from simavr). ``failsafe_ms``: from the last frame
+    to the pulses stopping, with the failsafe set to 500 ms and relax."""
     import os
     import tempfile
 
@@ -494,13 +494,13 @@ def bench_link(quick: bool = False) -> Figures:
     from penpuppet.puppet.link import firmware
 
     if not firmware.available():
-        return {"link_rate_ratio": None, "failsafe_ms": None}
+        return {"link_pty_rate_ratio": None, "failsafe_ms": None}
     pulses = os.path.join(tempfile.mkdtemp(), "pulses.jsonl")
     try:
         with firmware.running("native", pulses) as (path, _):
             return measure_link(path, pulses, quick)
     except (serial.SerialException, OSError):
-        return {"link_rate_ratio": None, "failsafe_ms": None}
+        return {"link_pty_rate_ratio": None, "failsafe_ms": None}
 
 
 def measure_link(path: str, pulses: str, quick: bool) -> Figures:
@@ -528,8 +528,8 @@ def measure_link(path: str, pulses: str, quick: bool) -> Figures:
     elapsed = time.perf_counter() - t0
     wire = 115200 / 10 / len(frame)
     figures: Figures = {
-        "link_frames_lost": count - received,
-        "link_rate_ratio": round(received / elapsed / wire, 1),
+        "link_pty_frames_lost": count - received,
+        "link_pty_rate_ratio": round(received / elapsed / wire, 1),
     }
     bus.serial.write(frame)  # the last frame; then the link goes quiet
     t_last = time.perf_counter()
@@ -545,6 +545,86 @@ def measure_link(path: str, pulses: str, quick: bool) -> Figures:
 
 
 def bench_firmware(quick: bool = False) -> Figures:
+    from penpuppet.puppet.link import firmware
+
+    if not firmware.available() or firmware.build("simavr").returncode != 0:
+        return dict.fromkeys(FIRMWARE_FIGURES)
+    return bench_firmware_pulses(quick) | bench_firmware_frames(quick)
+
+
+FIRMWARE_FIGURES = (
+    "firmware_pulse_error_ticks",
+    "firmware_pulse_jitter_ticks",
+    "firmware_frame_cycles",
+    "firmware_frame_cycles_max",
+    "firmware_frame_cpu_cycles",
+    "link_rate_ratio",
+    "link_frames_lost",
+)
+
+
+def bench_firmware_frames(quick: bool = False) -> Figures:
+    """The real ELF in simavr, 12 channels configured, 12-channel target frames written back to
+    back at 115200 baud (the harness's wire model), every byte's cost profiled in CPU cycles.
+    ``firmware_frame_cycles``: from a frame's last byte reaching the UART to its targets
+    applied (the byte taken, the frame checked, the targets set): the median, and the worst
+    (``_max``: a byte that arrives while the main loop runs its 20 ms frame waits for it).
+    ``firmware_frame_cpu_cycles``: all the CPU time one frame costs, every byte's interrupt and
+    parsing included (a frame lasts 31 x 1389 cycles on the wire). ``link_rate_ratio``: frames
+    applied per simulated second over what 115200 baud carries; ``link_frames_lost``: frames
+    sent and not applied (from the firmware's own count)."""
+    import json
+    import os
+    import tempfile
+
+    from penpuppet.puppet.link import firmware
+    from penpuppet.puppet.link import protocol as lp
+    from penpuppet.puppet.link.driver import LinkBus
+
+    folder = tempfile.mkdtemp()
+    profile = os.path.join(folder, "profile.jsonl")
+    count = 50 if quick else 300
+    frames = [
+        lp.frame(0, lp.set_targets([2000 + 7 * i + ch for ch in range(12)])) for i in range(count)
+    ]
+    size = len(frames[0])
+    with firmware.running("simavr", profile=profile) as (path, _):
+        bus = LinkBus(path)
+        bus.open()
+        bus.handshake()
+        for ch in range(12):
+            bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
+        before = bus.command(lp.status()).good
+        with open(profile) as f:
+            start = sum(1 for _ in f)  # the lines so far are the set-up's
+        bus.serial.write(b"".join(frames))
+        need, rows = start + count * size, []
+        deadline = time.monotonic() + 60
+        while len(rows) < need and time.monotonic() < deadline:
+            time.sleep(0.05)
+            with open(profile) as f:
+                rows = f.readlines()
+        applied = bus.command(lp.status()).good - before - 1  # less this STATUS
+        bus.close()
+    if len(rows) < need:
+        return dict.fromkeys(FIRMWARE_FIGURES[2:])
+    got = [json.loads(line) for line in rows[start:need]]
+    last = [got[(k + 1) * size - 1] for k in range(count)]
+    latency = sorted(r["done"] - r["arrived"] for r in last)
+    cpu = sorted(
+        sum(r["isr"] + r["core"] for r in got[k * size : (k + 1) * size]) for k in range(count)
+    )
+    span_s = (last[-1]["done"] - last[0]["done"]) / 16e6
+    return {
+        "firmware_frame_cycles": latency[count // 2],
+        "firmware_frame_cycles_max": latency[-1],
+        "firmware_frame_cpu_cycles": cpu[count // 2],
+        "link_rate_ratio": round((count - 1) / span_s / (115200 / 10 / size), 3),
+        "link_frames_lost": count - applied,
+    }
+
+
+def bench_firmware_pulses(quick: bool = False) -> Figures:
     """The real ELF in simavr, 11 of 12 channels configured, targets streamed every 20 ms: each
     pulse's error against its target and each channel's spread, in timer ticks (0.5 us)."""
     import json
@@ -555,8 +635,6 @@ def bench_firmware(quick: bool = False) -> Figures:
     from penpuppet.puppet.link import protocol as lp
     from penpuppet.puppet.link.driver import LinkBus
 
-    if not firmware.available() or firmware.build("simavr").returncode != 0:
-        return {"firmware_pulse_error_ticks": None, "firmware_pulse_jitter_ticks": None}
     pulses = os.path.join(tempfile.mkdtemp(), "pulses.jsonl")
     want = [2000 + 150 * i for i in range(12)]
     with firmware.running("simavr", pulses) as (path, _):  # simavr's chatter: not shown
@@ -605,8 +683,8 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "show": (("show",), bench_show),
     "output": (("output", "feetech"), bench_output),
     "pen": (("hid", "filter", "live"), bench_pen),
-    "link": (("link", "failsafe"), bench_link),
-    "firmware": (("firmware",), bench_firmware),
+    "link": (("link_pty", "failsafe"), bench_link),
+    "firmware": (("firmware", "link_rate", "link_frames"), bench_firmware),
     "cli": (("cli",), bench_cli),
 }
 

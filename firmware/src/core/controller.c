@@ -200,6 +200,12 @@ controller_receive(controller_t *c, const uint8_t *data, uint16_t n, uint32_t no
     link_feed(&c->parser, data, n, on_frame, c);
 }
 
+void
+controller_receive_byte(controller_t *c, uint8_t b)
+{
+    if (link_take(&c->parser, b)) link_process(&c->parser, on_frame, c);
+}
+
 static uint8_t
 any_configured(const controller_t *c)
 {

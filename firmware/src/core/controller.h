@@ -48,6 +48,14 @@ void controller_init(controller_t *c, uint8_t mcu, uint32_t build_id, uint16_t w
                      ctrl_send_fn send, void *send_ctx);
 // Received bytes, at time now_ms: frames are checked and their commands applied.
 void controller_receive(controller_t *c, const uint8_t *data, uint16_t n, uint32_t now_ms);
+// The same for one byte, at the time last given to controller_set_time: for a byte in the
+// middle of a frame, a store and a CRC step.
+void controller_receive_byte(controller_t *c, uint8_t b);
+static inline void
+controller_set_time(controller_t *c, uint32_t now_ms)
+{
+    c->now_ms = now_ms;
+}
 // Once a 20 ms frame, at a pulse boundary: the failsafe, then each channel's slew step.
 void controller_frame(controller_t *c, uint32_t now_ms);
 // The pulse channel ch gives this frame, in half-microseconds; 0 for none.

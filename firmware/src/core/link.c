@@ -1,7 +1,9 @@
 // The link's frame parser and encoder. A bad frame (impossible length, bad CRC, no sync at its
 // end) costs the bytes up to the first 0x7E in it, or up to the next one to arrive; the bytes
 // after that sync are examined again, so a frame that starts after a sync is always found.
-// One loop over the frame buffer, shifting in place: no recursion, no second buffer.
+// One loop over the frame buffer, shifting in place: no recursion, no second buffer. A byte in
+// the middle of a frame costs a store and a CRC step (the frame's CRC is kept as it arrives);
+// only a frame's first and last bytes reach the full check.
 #include "link.h"  // link_parser_t, LINK_*
 #include "crc16.h" // crc16_update
 
@@ -12,6 +14,7 @@ link_init(link_parser_t *p)
 {
     p->len = 0;
     p->skipping = 0;
+    p->crc_len = 0;
     p->good = p->bad = p->resyncs = 0;
 }
 
@@ -28,6 +31,7 @@ drop(link_parser_t *p, uint8_t n)
 {
     memmove(p->buf, p->buf + n, (size_t)(p->len - n));
     p->len = (uint8_t)(p->len - n);
+    p->crc_len = 0; // the bytes moved: their CRC is recomputed at the check
 }
 
 /* A bad frame starts at buf[0]: drop through the first sync held, or wait for one. */
@@ -46,8 +50,8 @@ resync(link_parser_t *p)
     }
 }
 
-static void
-process(link_parser_t *p, link_frame_fn on_frame, void *ctx)
+void
+link_process(link_parser_t *p, link_frame_fn on_frame, void *ctx)
 {
     while (p->len > 0) {
         if (p->buf[0] == LINK_SYNC) { // stray syncs between frames
@@ -62,7 +66,7 @@ process(link_parser_t *p, link_frame_fn on_frame, void *ctx)
         if (p->len < n) return;
         uint16_t sent = (uint16_t)((p->buf[n - 3] << 8) | p->buf[n - 2]);
         if (p->buf[n - 1] != LINK_SYNC || (p->buf[1] & 0xF0) != 0x10
-            || crc_of(p->buf, (uint8_t)(n - 3)) != sent) {
+            || (p->crc_len == n - 3 ? p->crc : crc_of(p->buf, (uint8_t)(n - 3))) != sent) {
             resync(p);
             continue;
         }
@@ -75,15 +79,8 @@ process(link_parser_t *p, link_frame_fn on_frame, void *ctx)
 void
 link_feed(link_parser_t *p, const uint8_t *data, uint16_t n, link_frame_fn on_frame, void *ctx)
 {
-    for (uint16_t i = 0; i < n; i++) {
-        uint8_t b = data[i];
-        if (p->skipping) {
-            if (b == LINK_SYNC) p->skipping = 0;
-            continue;
-        }
-        p->buf[p->len++] = b; // process() leaves fewer than LINK_MAX_LEN bytes: this fits
-        process(p, on_frame, ctx);
-    }
+    for (uint16_t i = 0; i < n; i++)
+        if (link_take(p, data[i])) link_process(p, on_frame, ctx);
 }
 
 uint8_t
