@@ -135,6 +135,59 @@ def test_the_failsafe_relaxes_a_quiet_link_on_the_chip(simavr) -> None:
     bus.close()
 
 
+def test_a_hung_main_loop_is_reset_by_the_watchdog_and_configured_again(tmp_path) -> None:
+    pulses, log = tmp_path / "pulses.jsonl", tmp_path / "simavr.log"
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "link")
+    pose = show.composer.pose_at(2.2)
+    want = np.clip(puppet.units_for(show.rig, pose), puppet.minimum, puppet.maximum)
+    with (
+        log.open("w") as err,
+        firmware.running("simavr", str(pulses), stderr=err, hang_at_ms=1000) as (path, _),
+    ):
+        backend = LinkBackend(LinkBus(path), puppet.channels)
+        out = PuppetOutput(show.rig, puppet, backend, telemetry_every=10).start()
+        try:
+
+            def at_target_after_restart() -> bool:
+                if not backend.restarts:
+                    return False
+                last: dict[int, dict] = {}
+                for r in read(pulses):
+                    last[r["channel"]] = r
+                return all(
+                    c.address in last
+                    and last[c.address]["t_us"] > hung_ms * 1000 + 500_000
+                    and abs(last[c.address]["width_us"] - w) <= DEADBAND_US
+                    for c, w in zip(puppet.channels, want, strict=True)
+                )
+
+            hung_ms = float("inf")
+            deadline = time.monotonic() + 60  # simulated time runs free of the wall clock
+            while not at_target_after_restart() and time.monotonic() < deadline:
+                out.send(pose)
+                time.sleep(0.02)
+                found = re.search(r"hanging the program at (\d+) ms", log.read_text())
+                hung_ms = float(found[1]) if found else float("inf")
+            assert at_target_after_restart(), (backend.restarts, out.status())
+            assert backend.last_status.watchdog_resets == 1  # counted across the reset
+            assert "1 watchdog resets, restarted 1x" in out.status()
+        finally:
+            out.stop()
+    channel = puppet.channels[0].address
+    rows = [r for r in read(pulses) if r["channel"] == channel]
+    gap = max(range(1, len(rows)), key=lambda i: rows[i]["t_us"] - rows[i - 1]["t_us"])
+    before, after = rows[gap - 1], rows[gap]
+    # the pulses went on while the main loop hung (the timer interrupt still ran), until the
+    # watchdog's first timeout 250 ms later; then none, through the reset, until configured
+    assert hung_ms * 1000 + 200_000 <= before["t_us"] <= hung_ms * 1000 + 300_000
+    assert after["t_us"] - before["t_us"] >= 250_000
+    # the last pulse before the reset was whole: the reset never cut one short
+    assert abs(before["width_us"] - rows[gap - 2]["width_us"]) <= DEADBAND_US
+    widths = [r["width_us"] for r in read(pulses)]
+    assert min(widths) >= 600 - TICK_US and max(widths) <= 2400 + TICK_US
+
+
 def test_sim_link_refuses_a_pulses_file_it_cannot_write() -> None:
     result = run_cli("sim", "link", "--pulses", "/nonexistent/dir/pulses.jsonl")
     assert result.returncode == 1 and "/nonexistent/dir/pulses.jsonl" in result.stderr
@@ -171,9 +224,11 @@ def test_bench_measures_the_pulses_in_simulation() -> None:
     )
 
 
-def burst_through_simavr(frames: int, baud: int) -> p.StatusReport:
-    """Writes `frames` target frames back to back at `baud` and asks for the status after."""
-    with firmware.running("simavr", baud=baud) as (path, _):
+def burst_through_simavr(frames: int, baud: int, tmp_path) -> tuple[p.StatusReport, int]:
+    """Writes `frames` target frames back to back at `baud` and asks for the status after;
+    returns it (as differences) and the UART overruns the harness counted."""
+    log = tmp_path / "simavr.log"
+    with log.open("w") as err, firmware.running("simavr", baud=baud, stderr=err) as (path, _):
         bus = LinkBus(path)
         bus.open()
         bus.handshake()
@@ -183,18 +238,36 @@ def burst_through_simavr(frames: int, baud: int) -> p.StatusReport:
         bus.serial.write(b"".join(p.frame(0, p.set_targets([3000] * 12)) for _ in range(frames)))
         after = bus.command(p.status())  # queued behind the whole burst
         bus.close()
-    return dataclasses.replace(after, good=after.good - before.good, bad=after.bad - before.bad)
+    overruns = re.search(r"uart: \d+ bytes received, (\d+) overruns", log.read_text())
+    assert overruns, log.read_text()
+    got = dataclasses.replace(after, good=after.good - before.good, bad=after.bad - before.bad)
+    return got, int(overruns.group(1))
 
 
-def test_a_burst_of_frames_at_57600_arrives_whole() -> None:
-    # uart_pty (simavr's own bridge) stalled for good after 512 bytes at once; the harness's
-    # wire model delivers them one byte time apart
-    got = burst_through_simavr(30, 57600)
-    assert (got.good, got.bad) == (31, 0)  # the 30 frames and the STATUS itself
+@pytest.mark.parametrize("baud", [57600, 115200])
+def test_a_burst_of_frames_arrives_whole(baud, tmp_path) -> None:
+    # uart_pty (simavr's own bridge) stalled for good after 512 bytes at once, and simavr's
+    # UART, timing 11 bits a byte, lost bytes at 115200; the harness's wire model delivers
+    # them 10 bit times apart into a two-byte receive buffer, as the chip has
+    got, overruns = burst_through_simavr(30, baud, tmp_path)
+    assert (got.good, got.bad, overruns) == (31, 0, 0)  # the 30 frames and the STATUS itself
 
 
-def test_a_burst_at_115200_does_not_stall_the_link() -> None:
-    # Known and open: back to back at 115200 about half the frames fail their check in simavr.
-    # The link output sends one frame per 20 ms and is unaffected. Here: the firmware answers.
-    got = burst_through_simavr(30, 115200)
-    assert got.good >= 1 and got.good + got.bad >= 16
+def test_the_firmware_keeps_up_with_the_wire_and_its_frames_are_cheap() -> None:
+    result = run_cli(
+        "bench",
+        "--only",
+        "firmware_frame",
+        "--only",
+        "link_rate",
+        "--only",
+        "link_frames",
+        "--quick",
+    )
+    figures = json.loads(result.stdout)
+    # Simulated cycles, not wall-clock time: the same on a busy machine.
+    assert figures["link_frames_lost"] == 0 and 0.9 <= figures["link_rate_ratio"] <= 1.0
+    assert 0 < figures["firmware_frame_cycles"] <= 2000  # the issue's target
+    assert figures["firmware_frame_cycles"] <= figures["firmware_frame_cycles_max"]
+    # a frame costs well under the 31 byte times (43 000 cycles) it takes on the wire
+    assert 0 < figures["firmware_frame_cpu_cycles"] < 43000 / 2

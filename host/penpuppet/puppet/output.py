@@ -195,9 +195,12 @@ class PuppetOutput:
         extra = ""
         if self.telemetry_missed:
             extra += f", telemetry missed {self.telemetry_missed}x"
-        if self.telemetry:
+        note = getattr(self.backend, "note", None)  # a back-end that describes its telemetry
+        if note is not None and note():
+            extra += f", {note()}"
+        elif self.telemetry:  # bus servos: temperature and voltage
             values = self.telemetry.values()
-            extra = (
+            extra += (
                 f", hottest {max(v['temperature'] for v in values):.0f} C, "
                 f"lowest {min(v['voltage'] for v in values):.1f} V"
             )

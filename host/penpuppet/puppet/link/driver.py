@@ -5,7 +5,11 @@ the puppet (pins D2 upward: channel n on pin n + 2), and sets the failsafe (rela
 without frames) before the first target, so a host that dies leaves the servos limp. Targets
 stream newest-wins, in half-microseconds; other commands are acknowledged and resent (after 64
 idle sync bytes) up to three times. A port that vanishes is reopened and reconfigured, at most
-twice a second, while the firmware's failsafe covers the gap. Stopping relaxes every channel.
+twice a second, while the firmware's failsafe covers the gap. The firmware's status is read as
+telemetry (once a second from the output loop): a firmware that has restarted (its watchdog, a
+reset button, a brown-out) reports no configured channel, and is configured again at once.
+Connecting waits up to HANDSHAKE_S for an answer: opening the port of an Uno or Nano resets it,
+and its bootloader runs first. Stopping relaxes every channel.
 """
 
 from __future__ import annotations
@@ -23,6 +27,7 @@ DEFAULT_BAUD = 115200
 REPLY_TIMEOUT_S = 0.05
 RETRIES = 3
 RECONNECT_S = 0.5
+HANDSHAKE_S = 2.5  # optiboot waits about 1 s after a reset, the older Nano bootloader longer
 FAILSAFE_MS = 500
 
 
@@ -94,8 +99,15 @@ class LinkBus:
             f"(is it flashed? penpuppet flash --port {self.port})"
         )
 
-    def handshake(self) -> p.Identity:
-        identity = self.command(p.identify())
+    def handshake(self, wait_s: float = HANDSHAKE_S) -> p.Identity:
+        deadline = time.monotonic() + wait_s
+        while True:
+            try:
+                identity = self.command(p.identify())
+                break
+            except OutputError as e:
+                if "no answer" not in str(e) or time.monotonic() >= deadline:
+                    raise
         if not isinstance(identity, p.Identity):
             raise OutputError(f"{self.port}: an unexpected answer to IDENTIFY")
         if identity.protocol != p.PROTOCOL_VERSION:
@@ -120,6 +132,8 @@ class LinkBackend:
         self.channels = list(channels)
         self._lost_at: float | None = None
         self.reconnects = 0
+        self.restarts = 0  # the firmware came back unconfigured and was configured again
+        self.last_status: p.StatusReport | None = None
 
     def _configure(self) -> None:
         identity = self.bus.handshake()
@@ -165,6 +179,44 @@ class LinkBackend:
         except OSError:  # pyserial's SerialException is one: the adapter was pulled out
             self.bus.close()
             self._lost_at = time.monotonic()
+
+    def telemetry(self) -> dict[int, dict[str, float]]:
+        """The firmware's counters (as channel 0's telemetry); configures a restarted firmware.
+        Raises OutputError when the answer is lost (the output loop counts it and goes on)."""
+        if self.bus.serial is None:
+            return {}
+        try:
+            status = self.bus.command(p.status())
+        except OSError:
+            self.bus.close()
+            self._lost_at = time.monotonic()
+            return {}
+        if not isinstance(status, p.StatusReport):
+            raise OutputError(f"{self.bus.port}: an unexpected answer to STATUS")
+        if not status.configured:  # it restarted: its channels are off until configured
+            self.restarts += 1
+            self._configure()
+        self.last_status = status
+        return {
+            0: {
+                "good_frames": status.good,
+                "bad_frames": status.bad,
+                "failsafes": status.failsafes,
+                "watchdog_resets": status.watchdog_resets,
+                "uptime_s": status.uptime_ms / 1000,
+            }
+        }
+
+    def note(self) -> str:
+        """A line for the output's status: what the firmware reported last."""
+        s = self.last_status
+        if s is None:
+            return ""
+        return (
+            f"firmware: {s.bad} bad frames, {s.failsafes} failsafes, "
+            f"{s.watchdog_resets} watchdog resets, restarted {self.restarts}x, "
+            f"reconnected {self.reconnects}x"
+        )
 
     def _reconnect(self) -> None:
         if self._lost_at is not None and time.monotonic() - self._lost_at < RECONNECT_S:

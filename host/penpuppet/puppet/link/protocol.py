@@ -152,6 +152,9 @@ class Identity:
     build_id: int
 
 
+FLAG_CONFIGURED, FLAG_FAILSAFE, FLAG_RELAXED = 1, 2, 4  # STATUS_REPORT's flags byte
+
+
 @dataclass(frozen=True)
 class StatusReport:
     good: int
@@ -161,6 +164,10 @@ class StatusReport:
     watchdog_resets: int
     uptime_ms: int
     flags: int
+
+    @property
+    def configured(self) -> bool:
+        return bool(self.flags & FLAG_CONFIGURED)
 
 
 def parse_reply(payload: bytes) -> object:
