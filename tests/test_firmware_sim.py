@@ -106,7 +106,9 @@ def test_the_walk_through_the_simulated_firmware(simavr) -> None:
         for r in read(pulses):
             last[r["channel"]] = r["width_us"]
         got = np.array([last[c.address] for c in puppet.channels])
-        assert np.abs(got - want).max() <= DEADBAND_US  # the calibrated mapping (0.25 us rounding)
+        # within 1 us of the calibrated mapping (the issue's bound): typically 0.25 us short
+        # (the edges' cycles below a tick), 0.875 us the worst in 11 000 pulses under traffic
+        assert np.abs(got - want).max() <= 1.0
         widths = [r["width_us"] for r in read(pulses)]
         assert min(widths) >= 600 - TICK_US and max(widths) <= 2400 + TICK_US
     finally:
@@ -179,7 +181,8 @@ def test_a_hung_main_loop_is_reset_by_the_watchdog_and_configured_again(tmp_path
     gap = max(range(1, len(rows)), key=lambda i: rows[i]["t_us"] - rows[i - 1]["t_us"])
     before, after = rows[gap - 1], rows[gap]
     # the pulses went on while the main loop hung (the timer interrupt still ran), until the
-    # watchdog's first timeout 250 ms later; then none, through the reset, until configured
+    # frame in progress at the watchdog's first timeout 250 ms later; then none, through the
+    # reset, until configured
     assert hung_ms * 1000 + 200_000 <= before["t_us"] <= hung_ms * 1000 + 300_000
     assert after["t_us"] - before["t_us"] >= 250_000
     # the last pulse before the reset was whole: the reset never cut one short

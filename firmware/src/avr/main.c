@@ -6,8 +6,8 @@
 //   from the previous compare, not from the counter, so interrupt latency does not add up. New
 //   widths are taken only at the start of a 20 ms frame: never mid-pulse.
 // - The watchdog resets a hung main loop; its resets are counted across reboots. It runs in
-//   interrupt-then-reset mode: the first timeout (250 ms without a kick) ends the pulses at
-//   their next boundary, the second resets the chip, so that the reset never cuts a pulse
+//   interrupt-then-reset mode: the first timeout (250 ms without a kick) ends the pulses after
+//   the frame in progress, the second resets the chip, so that the reset never cuts a pulse
 //   short (a servo would take the short pulse for a position).
 #include <avr/interrupt.h> // ISR, sei, cli
 #include <avr/io.h>        // registers
@@ -30,7 +30,6 @@ static volatile uint8_t rx_buf[RX_SIZE];
 static volatile uint8_t rx_head, rx_tail;
 static volatile uint16_t width[CTRL_CHANNELS], pending[CTRL_CHANNELS];
 static volatile uint8_t pending_ready, frame_tick;
-static volatile uint8_t halted; // the watchdog fired: no new pulse starts
 static volatile uint32_t frames;
 static volatile uint8_t slot = CTRL_CHANNELS + 1;
 static volatile uint16_t frame_start;
@@ -126,7 +125,7 @@ ISR(TIMER1_COMPA_vect)
     s++;
     if (s > CTRL_CHANNELS) s = 0; // a new frame
     if (s < CTRL_CHANNELS) {
-        uint16_t w = halted ? 0 : width[s];
+        uint16_t w = width[s];
         if (w) {
             *port[s] |= mask[s]; // the rising edge
             OCR1A = (uint16_t)(at + w + skew);
@@ -148,11 +147,13 @@ ISR(TIMER1_COMPA_vect)
     slot = s;
 }
 
-// The watchdog's first timeout: the main loop has hung. The pulse now on ends at its compare;
-// none starts after it. The next timeout resets the chip.
+// The watchdog's first timeout: the main loop has hung. This frame's pulses end whole; from the
+// next frame none (widths of 0 taken in the frame's gap, as new widths always are; the timer
+// interrupt does not nest with this one). The next timeout resets the chip.
 ISR(WDT_vect)
 {
-    halted = 1;
+    for (uint8_t i = 0; i < CTRL_CHANNELS; i++) pending[i] = 0;
+    pending_ready = 1;
 }
 
 /* ---------------------------------------------------------------- board */
