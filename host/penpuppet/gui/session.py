@@ -1,0 +1,622 @@
+"""The editor's document and every edit the app makes, as plain data: no Qt here.
+
+A :class:`Session` holds a :class:`State` (the drawing, the key sets, the layers, the pose being
+edited and the pinned effectors) and the undo and redo stacks of earlier states. Every edit makes
+a new state; a drag is one edit however many moves it has. The drawing may be invalid while it
+is being drawn (a cycle, a loose part, no root yet): ``problems`` says what and where, and the
+show exists again once it is valid. Changing the drawing keeps the keys and takes, matched to
+the new character by joint name.
+
+Performing and recording live here too, so that the app only translates pointer events: the pen
+over the panel gives ``perform(x, y, ...)``, and while recording each sample goes into the take.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field, replace
+from functools import cached_property
+from pathlib import Path
+
+import numpy as np
+
+from penpuppet.perform.keys import INTERPOLATORS, KeySet
+from penpuppet.perform.layers import (
+    MODES,
+    Composer,
+    Layer,
+    LiveInput,
+    channel_index,
+    channels,
+)
+from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Samples, Take
+from penpuppet.perform.timeline import Transport
+from penpuppet.rig.kinematics import drag, forward
+from penpuppet.rig.model import Joint, Problem, Rig, RigError
+from penpuppet.rig.pose import ANGLES, Pose
+from penpuppet.show.model import Show
+
+Point = tuple[float, float]
+UNDO_DEPTH = 200
+PANEL = (5, 5)  # a new key set's blocks: columns, rows
+
+
+@dataclass(frozen=True)
+class Drawing:
+    """The character as drawn: it may not be a valid rig yet."""
+
+    name: str
+    joints: tuple[Joint, ...] = ()
+    links: tuple[tuple[str, str], ...] = ()
+    root: str | None = None
+
+    @cached_property
+    def rig(self) -> Rig | None:
+        try:
+            return self._build()
+        except RigError:
+            return None
+
+    @cached_property
+    def problems(self) -> tuple[Problem, ...]:
+        if not self.joints:
+            return (Problem("$.joints", "click the canvas to place a joint"),)
+        try:
+            self._build()
+        except RigError as e:
+            return e.problems
+        return ()
+
+    def _build(self) -> Rig:
+        root = self.root if self.root is not None else (self.joints[0].name if self.joints else "")
+        if self.root is None and self.joints and self.links:
+            raise RigError([Problem("$.root", "click a joint to make it the root")])
+        return Rig(self.name, self.joints, self.links, root)
+
+    def joint(self, name: str) -> Joint:
+        for j in self.joints:
+            if j.name == name:
+                return j
+        raise KeyError(name)
+
+    @classmethod
+    def of(cls, rig: Rig) -> Drawing:
+        return cls(rig.name, rig.joints, rig.links, rig.root)
+
+
+@dataclass(frozen=True)
+class Mark:
+    """A problem shown in place: on these joints and links, with its message."""
+
+    message: str
+    joints: tuple[str, ...] = ()
+    links: tuple[tuple[str, str], ...] = ()
+
+
+@dataclass(frozen=True)
+class State:
+    drawing: Drawing
+    key_sets: tuple[KeySet, ...]
+    layers: tuple[Layer, ...]
+    pose: Pose | None
+    pinned: frozenset[str] = frozenset()
+    name: str = "untitled"
+    puppet: dict | None = field(default=None, compare=False)
+    pen: dict | None = field(default=None, compare=False)
+
+    @cached_property
+    def show(self) -> Show | None:
+        rig = self.drawing.rig
+        if rig is None:
+            return None
+        return Show(self.name, rig, self.key_sets, self.layers, self.puppet, self.pen)
+
+
+def state_of(show: Show) -> State:
+    return State(
+        Drawing.of(show.rig),
+        show.key_sets,
+        show.layers,
+        show.composer.pose_at(0.0),
+        frozenset(),
+        show.name,
+        show.puppet,
+        show.pen,
+    )
+
+
+def empty_state(name: str = "untitled") -> State:
+    return State(Drawing(name), (KeySet("keys", *PANEL),), (Layer("limbs"),), None, name=name)
+
+
+@dataclass
+class Recording:
+    """A take being recorded: its layer, what it drives, where it starts, its samples so far."""
+
+    layer: str
+    start: float
+    key_set: str | None = None
+    joint: str | None = None
+    rows: list[tuple[float, ...]] = field(default_factory=list)
+
+
+class Session:
+    """The document, its undo history, the playhead, and the performance in progress."""
+
+    def __init__(self, state: State, clock: Callable[[], float]) -> None:
+        self.state = state
+        self.undo_stack: list[State] = []
+        self.redo_stack: list[State] = []
+        self.clock = clock
+        self.transport = Transport(self._duration())
+        self.key_set_name = state.key_sets[0].name if state.key_sets else "keys"
+        self.layer_name = state.layers[0].name if state.layers else "limbs"
+        self.recording: Recording | None = None
+        self.live: LiveInput | None = None
+        self.path: Path | None = None
+        self.mode = "pose"  # "draw", "pose" or "perform": what the canvas and the pen do
+        self._drag_from: State | None = None
+        self.listeners: list[Callable[[], None]] = []
+
+    @classmethod
+    def of_show(cls, show: Show, clock: Callable[[], float]) -> Session:
+        return cls(state_of(show), clock)
+
+    # -- history -------------------------------------------------------------------------------
+
+    def commit(self, state: State) -> None:
+        if state == self.state:
+            return
+        self.undo_stack.append(self.state)
+        del self.undo_stack[:-UNDO_DEPTH]
+        self.redo_stack.clear()
+        self._set(state)
+
+    def undo(self) -> bool:
+        if self._drag_from is not None or not self.undo_stack:
+            return False
+        self.redo_stack.append(self.state)
+        self._set(self.undo_stack.pop())
+        return True
+
+    def redo(self) -> bool:
+        if self._drag_from is not None or not self.redo_stack:
+            return False
+        self.undo_stack.append(self.state)
+        self._set(self.redo_stack.pop())
+        return True
+
+    def _set(self, state: State) -> None:
+        self.state = state
+        if state.key_sets and self.key_set_name not in [k.name for k in state.key_sets]:
+            self.key_set_name = state.key_sets[0].name
+        if state.layers and self.layer_name not in [x.name for x in state.layers]:
+            self.layer_name = state.layers[0].name
+        now = self.clock()
+        t = self.transport.position(now)
+        playing = self.transport.playing
+        self.transport = Transport(self._duration())
+        self.transport.seek(t, now)
+        if playing:
+            self.transport.play(now)
+        for listener in self.listeners:
+            listener()
+
+    def _duration(self) -> float:
+        return max((layer.end for layer in self.state.layers), default=0.0)
+
+    # -- views ---------------------------------------------------------------------------------
+
+    @property
+    def rig(self) -> Rig | None:
+        return self.state.drawing.rig
+
+    @property
+    def show(self) -> Show | None:
+        return self.state.show
+
+    @property
+    def key_set(self) -> KeySet:
+        for ks in self.state.key_sets:
+            if ks.name == self.key_set_name:
+                return ks
+        return KeySet(self.key_set_name, *PANEL)
+
+    @property
+    def pose(self) -> Pose | None:
+        """The pose on the canvas: the one being edited."""
+        rig = self.rig
+        if rig is None:
+            return None
+        pose = self.state.pose
+        if pose is None or pose.values.size != ANGLES + len(rig.joints):
+            return rig.rest
+        return pose
+
+    def positions(self, pose: Pose | None = None) -> dict[str, Point]:
+        """Where every joint is drawn: posed when the rig is valid, as drawn otherwise."""
+        rig = self.rig
+        if rig is None:
+            return {j.name: (j.x, j.y) for j in self.state.drawing.joints}
+        xy = forward(rig, pose or self.pose)
+        return {n: (float(x), float(y)) for n, (x, y) in zip(rig.joint_names, xy, strict=True)}
+
+    def marks(self) -> list[Mark]:
+        """The drawing's problems, each on the joints and links it concerns."""
+        d = self.state.drawing
+        out = []
+        for p in d.problems:
+            m = re.match(r"\$\.links\[(\d+)\]", p.where)
+            j = re.match(r"\$\.joints\[(\d+)\]", p.where)
+            if m and int(m[1]) < len(d.links):
+                link = d.links[int(m[1])]
+                named = re.findall(r"'([^']+)'", p.message) or list(link)
+                cycle = p.message.split(": ", 1)[1].split(" - ") if "cycle" in p.message else []
+                out.append(Mark(p.message, tuple(cycle or named), (link,)))
+            elif j and int(j[1]) < len(d.joints):
+                out.append(Mark(p.message, (d.joints[int(j[1])].name,)))
+            elif "disconnected parts" in p.message:
+                groups = re.findall(r"\{([^}]*)\}", p.message)
+                loose = [name.strip() for g in groups[1:] for name in g.split(",")]
+                out.append(Mark(p.message, tuple(loose)))
+            else:
+                out.append(Mark(p.message))
+        return out
+
+    def time(self) -> float:
+        return self.transport.position(self.clock())
+
+    def shown_pose(self) -> Pose | None:
+        """What the canvas and the puppet show: the pose being edited while drawing or posing;
+        the composed show at the playhead (with the live pen, if any) while performing,
+        playing or recording."""
+        show = self.show
+        if show is None:
+            return None
+        if self.mode != "perform" and not self.transport.playing and not self.recording:
+            return self.pose
+        return show.composer.pose_at(self.time(), self.live)
+
+    # -- drawing -------------------------------------------------------------------------------
+
+    def _with_drawing(self, drawing: Drawing) -> State:
+        """A state with a new drawing: keys, takes and masks kept by joint name."""
+        s = self.state
+        old, new = s.drawing.rig, drawing.rig
+        key_sets, layers, pose = s.key_sets, s.layers, None
+        if new is not None and old is not None:
+            key_sets = tuple(
+                replace(ks, keys=tuple(replace(k, pose=remap(old, new, k.pose)) for k in ks.keys))
+                for ks in key_sets
+            )
+            layers = tuple(_remap_layer(old, new, layer) for layer in layers)
+        pinned = frozenset(p for p in s.pinned if new is not None and new.is_effector(p))
+        return replace(
+            s, drawing=drawing, key_sets=key_sets, layers=layers, pose=pose, pinned=pinned
+        )
+
+    def add_joint(self, x: float, y: float, link_from: str | None = None) -> str:
+        d = self.state.drawing
+        taken = {j.name for j in d.joints}
+        n = len(d.joints)
+        while f"j{n}" in taken:
+            n += 1
+        name = f"j{n}"
+        links = d.links + (((link_from, name),) if link_from else ())
+        root = d.root if d.root is not None else (name if not d.joints else None)
+        self.commit(
+            self._with_drawing(
+                replace(
+                    d, joints=(*d.joints, Joint(name, float(x), float(y))), links=links, root=root
+                )
+            )
+        )
+        return name
+
+    def move_joint(self, name: str, x: float, y: float) -> None:
+        """Moves a joint of the drawing (its rest place), as one edit per drag."""
+        d = self.state.drawing
+        joints = tuple(
+            replace(j, x=float(x), y=float(y)) if j.name == name else j for j in d.joints
+        )
+        self._drag_update(self._with_drawing(replace(d, joints=joints)))
+
+    def add_link(self, a: str, b: str) -> bool:
+        d = self.state.drawing
+        if a == b or frozenset((a, b)) in {frozenset(link) for link in d.links}:
+            return False
+        self.commit(self._with_drawing(replace(d, links=(*d.links, (a, b)))))
+        return True
+
+    def remove_joint(self, name: str) -> None:
+        d = self.state.drawing
+        joints = tuple(j for j in d.joints if j.name != name)
+        links = tuple(link for link in d.links if name not in link)
+        root = d.root if d.root != name else (joints[0].name if joints else None)
+        self.commit(self._with_drawing(replace(d, joints=joints, links=links, root=root)))
+
+    def remove_link(self, link: tuple[str, str]) -> None:
+        d = self.state.drawing
+        links = tuple(x for x in d.links if frozenset(x) != frozenset(link))
+        self.commit(self._with_drawing(replace(d, links=links)))
+
+    def set_root(self, name: str) -> None:
+        d = self.state.drawing
+        self.commit(self._with_drawing(replace(d, root=name)))
+
+    def rename(self, name: str) -> None:
+        d = self.state.drawing
+        self.commit(replace(self._with_drawing(replace(d, name=name)), name=name))
+
+    # -- posing --------------------------------------------------------------------------------
+
+    def begin_drag(self) -> None:
+        self._drag_from = self.state
+
+    def end_drag(self) -> None:
+        start, self._drag_from = self._drag_from, None
+        if start is not None and start != self.state:
+            self.undo_stack.append(start)
+            del self.undo_stack[:-UNDO_DEPTH]
+            self.redo_stack.clear()
+            self._set(self.state)
+
+    def _drag_update(self, state: State) -> None:
+        if self._drag_from is None:  # a move outside a drag is an edit of its own
+            self.commit(state)
+        else:
+            self.state = state
+            for listener in self.listeners:
+                listener()
+
+    def drag_joint(self, name: str, point: Point) -> str | None:
+        """The editor's drag: the root translates, an end effector solves IK with the pinned
+        effectors held, any other joint turns its link. Returns the kind, or None."""
+        rig, pose = self.rig, self.pose
+        if rig is None or pose is None or name not in rig.index:
+            return None
+        pinned = [p for p in self.state.pinned if p != name]
+        result = drag(rig, pose, name, point, pinned=pinned)
+        self._drag_update(replace(self.state, pose=result.pose))
+        return result.kind
+
+    def toggle_pin(self, name: str) -> bool:
+        rig = self.rig
+        if rig is None or not rig.is_effector(name):
+            return False
+        pinned = self.state.pinned ^ {name}
+        self.commit(replace(self.state, pinned=pinned))
+        return name in pinned
+
+    def reset_pose(self) -> None:
+        if self.rig is not None:
+            self.commit(replace(self.state, pose=self.rig.rest))
+
+    # -- keys ----------------------------------------------------------------------------------
+
+    def _with_key_set(self, ks: KeySet) -> State:
+        sets = self.state.key_sets
+        if ks.name in [k.name for k in sets]:
+            sets = tuple(ks if k.name == ks.name else k for k in sets)
+        else:
+            sets = (*sets, ks)
+        return replace(self.state, key_sets=sets)
+
+    def bind(self, block: tuple[int, int]) -> bool:
+        """Binds the pose being edited to a block of the current key set (replacing its key)."""
+        pose = self.pose
+        if pose is None:
+            return False
+        self.commit(self._with_key_set(self.key_set.bind(block, pose)))
+        return True
+
+    def clear(self, block: tuple[int, int]) -> None:
+        self.commit(self._with_key_set(self.key_set.clear(block)))
+
+    def key_pose(self, block: tuple[int, int]) -> Pose | None:
+        key = self.key_set.key_at(block)
+        return key.pose if key is not None else None
+
+    def pick_key(self, block: tuple[int, int]) -> bool:
+        """Makes a bound key's pose the one being edited (to adjust it, then bind again)."""
+        pose = self.key_pose(block)
+        if pose is None:
+            return False
+        self.commit(replace(self.state, pose=pose))
+        return True
+
+    def set_interpolator(self, name: str) -> None:
+        if name not in INTERPOLATORS:
+            raise ValueError(f"unknown interpolator {name!r}: one of {', '.join(INTERPOLATORS)}")
+        self.commit(self._with_key_set(replace(self.key_set, interpolator=name)))
+
+    def set_panel_size(self, cols: int, rows: int) -> None:
+        ks = self.key_set
+        keys = tuple(k for k in ks.keys if k.block[0] < cols and k.block[1] < rows)
+        self.commit(self._with_key_set(replace(ks, cols=cols, rows=rows, keys=keys)))
+
+    # -- layers --------------------------------------------------------------------------------
+
+    def layer(self, name: str | None = None) -> Layer:
+        name = name or self.layer_name
+        for layer in self.state.layers:
+            if layer.name == name:
+                return layer
+        raise KeyError(name)
+
+    def add_layer(self, name: str | None = None, mask: Iterable[str] | None = None) -> str:
+        taken = {x.name for x in self.state.layers}
+        if name is None:
+            n = len(taken) + 1
+            while f"layer {n}" in taken:
+                n += 1
+            name = f"layer {n}"
+        if name in taken:
+            raise ValueError(f"there is a layer {name!r} already")
+        layer = Layer(name, mask=frozenset(mask) if mask is not None else None)
+        self.commit(replace(self.state, layers=(*self.state.layers, layer)))
+        self.layer_name = name
+        return name
+
+    def set_layer(self, name: str, **changes: object) -> None:
+        if "mode" in changes and changes["mode"] not in MODES:
+            raise ValueError(f"unknown mode {changes['mode']!r}: one of {', '.join(MODES)}")
+        if "weight" in changes:
+            w = float(changes["weight"])  # type: ignore[arg-type]
+            if not (math.isfinite(w) and 0 <= w <= 1):
+                raise ValueError("a layer's weight runs from 0 to 1")
+        if "mask" in changes and changes["mask"] is not None:
+            rig = self.rig
+            mask = frozenset(changes["mask"])  # type: ignore[arg-type]
+            if rig is not None:
+                unknown = mask - set(channels(rig))
+                if unknown:
+                    raise ValueError(f"unknown channels {sorted(unknown)}")
+            changes["mask"] = mask
+        layers = tuple(
+            replace(x, **changes) if x.name == name else x  # type: ignore[arg-type]
+            for x in self.state.layers
+        )
+        self.commit(replace(self.state, layers=layers))
+
+    def remove_layer(self, name: str) -> None:
+        layers = tuple(x for x in self.state.layers if x.name != name)
+        self.commit(replace(self.state, layers=layers))
+
+    def curves(self, layer: str, samples: int = 200) -> dict[str, np.ndarray]:
+        """The joint-angle curves the layer gives over the timeline (degrees), per channel it
+        drives; the times are under ``"t"``."""
+        show = self.show
+        if show is None or not show.duration:
+            return {}
+        solo = Composer(
+            show.rig, show.key_sets, [replace(self.layer(layer), mute=False, solo=False)]
+        )
+        t = np.linspace(0.0, show.duration, samples)
+        values = np.array([solo.values_at(float(x)) for x in t])
+        mask = self.layer(layer).mask or frozenset(channels(show.rig))
+        out: dict[str, np.ndarray] = {"t": t}
+        for ch in channels(show.rig):
+            if ch in mask:
+                i = channel_index(show.rig, ch)
+                out[ch] = values[:, i] if i < ANGLES else np.degrees(np.unwrap(values[:, i]))
+        return out
+
+    # -- the timeline --------------------------------------------------------------------------
+
+    def play(self) -> None:
+        self.transport.play(self.clock())
+
+    def pause(self) -> None:
+        self.transport.pause(self.clock())
+
+    def seek(self, t: float) -> None:
+        self.transport.seek(t, self.clock())
+
+    # -- performing and recording --------------------------------------------------------------
+
+    def perform(
+        self,
+        x: float,
+        y: float,
+        pressure: float = 1.0,
+        buttons: int = 1,
+        tilt: tuple[float, float] = (0.0, 0.0),
+        joint: str | None = None,
+    ) -> None:
+        """The pen now: over the panel (x, y in 0..1) for the current key set, or dragging
+        ``joint`` on the canvas (x, y in rig units). Recorded while recording."""
+        layer = self.recording.layer if self.recording else self.layer_name
+        key_set = None if joint is not None else self.key_set_name
+        self.live = LiveInput(layer, x, y, pressure, key_set, joint, tilt[0], tilt[1])
+        rec = self.recording
+        if rec is not None and (rec.joint == joint) and (rec.key_set == key_set):
+            t = self.time() - rec.start
+            if not rec.rows or t > rec.rows[-1][0]:
+                rec.rows.append((t, x, y, pressure, buttons, tilt[0], tilt[1]))
+
+    def lift(self) -> None:
+        """The pen left the panel (or the drag ended): the layer plays its takes again."""
+        self.live = None
+
+    def start_recording(self, joint: str | None = None) -> None:
+        """Records into the current layer from the playhead: the pen over the panel, or a
+        drag of ``joint`` on the canvas. Earlier layers play meanwhile; the timeline runs on
+        past the end, so a take can append."""
+        if self.show is None:
+            raise ValueError(
+                "the character is not finished: " + "; ".join(m.message for m in self.marks())
+            )
+        if joint is None and not self.key_set.keys:
+            raise ValueError("bind a pose to a block of the panel first")
+        now = self.clock()
+        start = self.transport.position(now)
+        self.transport = Transport(math.inf)
+        self.transport.seek(start, now)
+        self.transport.play(now)
+        key_set = None if joint is not None else self.key_set_name
+        self.recording = Recording(self.layer_name, start, key_set, joint)
+
+    def stop_recording(self) -> Take | None:
+        """Ends the take; it joins its layer as one edit (undo takes it back)."""
+        rec, self.recording = self.recording, None
+        self.live = None
+        now = self.clock()
+        end = self.transport.position(now)
+        self.transport.pause(now)
+        if rec is None or len(rec.rows) < 2:
+            self.transport = Transport(self._duration())
+            self.transport.seek(end, now)
+            return None
+        samples = Samples.from_rows(rec.rows)
+        take: Take = (
+            PenTake(rec.key_set, rec.start, samples)
+            if rec.key_set is not None
+            else DirectTake(rec.joint or "", rec.start, samples)
+        )
+        layers = tuple(x.with_take(take) if x.name == rec.layer else x for x in self.state.layers)
+        self.commit(replace(self.state, layers=layers))
+        self.transport.seek(end, now)
+        return take
+
+
+def remap(old: Rig, new: Rig, pose: Pose) -> Pose:
+    """A pose of ``old`` for ``new``: the root's place kept, angles by joint name, the rest at
+    rest."""
+    values = new.rest.values.copy()
+    values[:ANGLES] = pose.values[:ANGLES]
+    for name, i in new.index.items():
+        j = old.index.get(name)
+        if j is not None and old.parent[j] == -1 and new.parent[i] == -1:
+            values[ANGLES + i] = pose.values[ANGLES + j]
+        elif j is not None and old.parent[j] >= 0 and new.parent[i] >= 0:
+            same_parent = old.joints[old.parent[j]].name == new.joints[new.parent[i]].name
+            if same_parent:
+                values[ANGLES + i] = pose.values[ANGLES + j]
+    return Pose(values)
+
+
+def _remap_layer(old: Rig, new: Rig, layer: Layer) -> Layer:
+    names = set(channels(new))
+    takes: list[Take] = []
+    for take in layer.takes:
+        if isinstance(take, DirectTake) and take.joint not in new.index:
+            continue
+        if isinstance(take, ChannelTake):
+            keep = [i for i, c in enumerate(take.channels) if c in names]
+            if not keep:
+                continue
+            if len(keep) < len(take.channels):
+                from penpuppet.perform.takes import ChannelSamples
+
+                s = take.samples
+                take = ChannelTake(
+                    tuple(take.channels[i] for i in keep),
+                    take.start,
+                    ChannelSamples.of(s.t, s.values[:, keep]),
+                )
+        takes.append(take)
+    mask = None if layer.mask is None else frozenset(c for c in layer.mask if c in names)
+    return replace(layer, takes=tuple(takes), mask=mask)

@@ -1,0 +1,170 @@
+"""The editor's document and edits, without Qt: drawing, posing, keys, layers, recording."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from penpuppet.gui.session import Session, empty_state
+from penpuppet.rig.kinematics import joint_positions
+from penpuppet.show.files import dumps_show, load_show, load_show_file, save_show
+
+
+def flat(positions: dict) -> list[float]:
+    return [v for name in sorted(positions) for v in positions[name]]
+
+
+class Clock:
+    def __init__(self) -> None:
+        self.now = 100.0
+
+    def __call__(self) -> float:
+        return self.now
+
+
+def five_joint_character(s: Session) -> None:
+    """A little figure: hip (root), chest, head, and two legs."""
+    hip = s.add_joint(0, 0)
+    chest = s.add_joint(0, 10, link_from=hip)
+    s.add_joint(0, 15, link_from=chest)
+    s.add_joint(-4, -10, link_from=hip)
+    s.add_joint(4, -10, link_from=hip)
+
+
+def test_drawing_a_character_joint_by_joint_gives_a_rig_with_its_root() -> None:
+    s = Session(empty_state(), Clock())
+    assert s.rig is None and "place a joint" in s.marks()[0].message
+    five_joint_character(s)
+    rig = s.rig
+    assert rig is not None and rig.root == "j0" and set(rig.effector_names) == {"j2", "j3", "j4"}
+    s.set_root("j1")
+    assert s.rig.root == "j1" and s.rig.is_effector("j0") is False
+
+
+def test_invalid_structures_are_explained_on_their_joints() -> None:
+    s = Session(empty_state(), Clock())
+    five_joint_character(s)
+    s.add_link("j2", "j3")  # closes a cycle
+    assert s.rig is None
+    (mark,) = s.marks()
+    assert "cycle" in mark.message and {"j2", "j3"} <= set(mark.joints)
+    s.undo()
+    s.add_joint(30, 30)  # a loose joint
+    (mark,) = s.marks()
+    assert "disconnected" in mark.message and mark.joints == ("j5",)
+    s.remove_joint("j5")
+    assert s.rig is not None and not s.marks()
+
+
+def test_dragging_an_effector_solves_ik_with_the_others_pinned_and_undo_restores() -> None:
+    s = Session(empty_state(), Clock())
+    five_joint_character(s)
+    before = s.positions()
+    assert s.toggle_pin("j3") and s.toggle_pin("j4")
+    s.begin_drag()
+    for k in range(1, 6):  # one drag, several moves: one edit
+        kind = s.drag_joint("j2", (k * 0.8, 15 - k * 0.1))
+    s.end_drag()
+    assert kind == "ik"
+    after = s.positions()
+    assert math.dist(after["j2"], (4.0, 14.5)) < 0.05
+    for pinned in ("j3", "j4"):
+        assert math.dist(after[pinned], before[pinned]) < 1e-3
+    assert s.drag_joint("j1", (5, 5)) == "fk"  # a middle joint turns its link
+    assert s.drag_joint("j0", (1, 2)) == "translate"
+    assert s.positions()["j0"] == pytest.approx((1, 2))
+    s.undo()
+    s.undo()
+    assert flat(s.positions()) == pytest.approx(flat(after))  # the drag was one edit
+    s.undo()
+    assert flat(s.positions()) == pytest.approx(flat(before))
+    s.redo()
+    assert flat(s.positions()) == pytest.approx(flat(after))
+
+
+def test_bind_perform_record_scrub_back_and_layer_a_root_pass(tmp_path) -> None:
+    clock = Clock()
+    s = Session(empty_state("walker"), clock)
+    five_joint_character(s)
+    s.set_panel_size(3, 1)
+    s.drag_joint("j3", (-8, -7))
+    s.drag_joint("j4", (8, -7))
+    assert s.bind((0, 0))
+    s.reset_pose()
+    s.drag_joint("j3", (6, -8))
+    s.drag_joint("j4", (-6, -8))
+    assert s.bind((2, 0))
+    assert len(s.key_set.keys) == 2
+    with pytest.raises(ValueError, match="interpolator"):
+        s.set_interpolator("cubic")
+    s.set_interpolator("rbf")
+    s.set_layer("limbs", mask={"j3", "j4"})
+    s.start_recording()
+    for i in range(100):  # a two-second stroke, back and forth
+        clock.now += 0.02
+        x = 0.5 + 0.4 * math.sin(i / 8)
+        s.perform(x, 0.5)
+    take = s.stop_recording()
+    assert take is not None and s.show.duration == pytest.approx(1.98, abs=0.03)
+    # posing shows the pose being edited; performing, the composed show at the playhead
+    assert s.mode == "pose" and np.allclose(s.shown_pose().values, s.pose.values)
+    s.mode = "perform"
+    s.seek(0.5)  # scrub back: the composed pose follows the slider
+    a = s.show.composer.pose_at(0.5)
+    assert np.allclose(s.shown_pose().values, a.values)
+    s.play()
+    clock.now += 0.25
+    assert np.allclose(s.shown_pose().values, s.show.composer.pose_at(0.75).values)
+    s.pause()
+    # a second pass: the root dragged along while the limbs play
+    s.seek(0.0)
+    s.add_layer("travel", mask={"root_x", "root_y"})
+    s.start_recording(joint="j0")
+    for i in range(50):
+        clock.now += 0.04
+        s.perform(i * 0.5, 0.0, joint="j0")
+        live = s.shown_pose()  # the limbs play under the live root
+        assert live.x == pytest.approx(i * 0.5)
+    s.stop_recording()
+    composed = s.show.composer.pose_at(1.0)
+    assert composed.x > 10 and not np.allclose(composed.angles, a.angles)
+    # saved and reopened, it plays the same
+    path = tmp_path / "walker.json"
+    save_show(s.show, path)
+    again = load_show_file(path)
+    assert dumps_show(again) == dumps_show(s.show)
+    for t in (0.1, 0.9, 1.7):
+        assert np.allclose(again.composer.pose_at(t).values, s.show.composer.pose_at(t).values)
+    # undo takes the second take back, then the layer
+    s.undo()
+    assert not s.layer("travel").takes
+
+
+def test_editing_the_drawing_keeps_keys_by_joint_name() -> None:
+    s = Session.of_show(load_show("walk"), Clock())
+    keys = s.key_set.keys
+    rig = s.rig
+    foot = next(n for n in rig.effector_names if "foot" in n)
+    x, y = joint_positions(rig, rig.rest)[foot]
+    s.add_joint(x + 8, y, link_from=foot)  # a toe
+    assert s.rig is not None and len(s.key_set.keys) == len(keys)
+    i_old, i_new = rig.index[foot], s.rig.index[foot]
+    for old, new in zip(keys, s.key_set.keys, strict=True):
+        assert new.pose.values[2 + i_new] == old.pose.values[2 + i_old]
+
+
+def test_layer_settings_are_checked() -> None:
+    s = Session.of_show(load_show("walk"), Clock())
+    name = s.layer_name
+    with pytest.raises(ValueError, match="weight"):
+        s.set_layer(name, weight=2.0)
+    with pytest.raises(ValueError, match="mode"):
+        s.set_layer(name, mode="multiply")
+    with pytest.raises(ValueError, match="unknown channels"):
+        s.set_layer(name, mask={"tail"})
+    s.set_layer(name, mute=True, weight=0.5)
+    assert s.layer(name).mute and s.layer(name).weight == 0.5
+    curves = s.curves(name)
+    assert "t" in curves and len(curves) > 1
