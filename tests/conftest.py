@@ -15,6 +15,9 @@ from hypothesis import strategies as st
 
 from penpuppet.rig import Joint, Pose, Rig
 
+# The app's tests draw offscreen, on a desktop too (pytest-qt makes the application).
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
 # The default profile is derandomised so that CI is repeatable; PENPUPPET_HYPOTHESIS=deep runs
 # the property tests far longer with fresh randomness, for hunting.
 settings.register_profile("default", max_examples=200, deadline=None, derandomize=True)

@@ -101,7 +101,7 @@ def test_bind_perform_record_scrub_back_and_layer_a_root_pass(tmp_path) -> None:
         s.set_interpolator("cubic")
     s.set_interpolator("rbf")
     s.set_layer("limbs", mask={"j3", "j4"})
-    s.start_recording()
+    s.start_recording("panel")
     for i in range(100):  # a two-second stroke, back and forth
         clock.now += 0.02
         x = 0.5 + 0.4 * math.sin(i / 8)
@@ -121,7 +121,7 @@ def test_bind_perform_record_scrub_back_and_layer_a_root_pass(tmp_path) -> None:
     # a second pass: the root dragged along while the limbs play
     s.seek(0.0)
     s.add_layer("travel", mask={"root_x", "root_y"})
-    s.start_recording(joint="j0")
+    s.start_recording()  # armed: the first input (a drag of the root) says what it records
     for i in range(50):
         clock.now += 0.04
         s.perform(i * 0.5, 0.0, joint="j0")

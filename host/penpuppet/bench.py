@@ -676,6 +676,65 @@ def bench_firmware_pulses(quick: bool = False) -> Figures:
     }
 
 
+def bench_gui(quick: bool = False) -> Figures:
+    """The app offscreen. ``gui_frame_ms``: the median time to redraw the whole window at
+    1280x800 on the bundled walk while it plays (each frame at a new time). ``gui_start_ms``:
+    from starting ``penpuppet gui walk --screenshot`` to its first frame, a fresh process."""
+    import os
+    import subprocess
+    import sys
+    import tempfile
+
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    try:
+        from PySide6.QtWidgets import QApplication
+    except ImportError:
+        return {"gui_frame_ms": None, "gui_start_ms": None}
+    from penpuppet.gui.window import make_window
+    from penpuppet.show.files import load_show
+
+    app = QApplication.instance() or QApplication([])
+    window = make_window(load_show("walk"))
+    window.resize(1280, 800)
+    window.show()
+    app.processEvents()
+    window.set_mode("perform")
+    times = []
+    count = 30 if quick else 200
+    for i in range(count):
+        window.session.seek(4.0 * i / count)
+        t0 = time.perf_counter()
+        window.repaint()
+        times.append(time.perf_counter() - t0)
+    window.close()
+    starts = []
+    folder = tempfile.mkdtemp()
+    for _ in range(1 if quick else 3):
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "penpuppet",
+                "gui",
+                "walk",
+                "--screenshot",
+                os.path.join(folder, "start.png"),
+            ],
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for line in proc.stderr:
+            if line.startswith("first frame after"):
+                starts.append(time.perf_counter() - t0)
+                break
+        proc.wait()
+    return {
+        "gui_frame_ms": round(1000 * float(np.median(times)), 2),
+        "gui_start_ms": round(1000 * min(starts), 1) if starts else None,
+    }
+
+
 GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "ik": (("ik", "ikpy"), bench_ik),
     "keys": (("rbf", "scipy"), bench_keys),
@@ -686,6 +745,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "link": (("link_pty", "failsafe"), bench_link),
     "firmware": (("firmware", "link_rate", "link_frames"), bench_firmware),
     "cli": (("cli",), bench_cli),
+    "gui": (("gui",), bench_gui),
 }
 
 

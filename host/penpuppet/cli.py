@@ -100,6 +100,26 @@ def cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_gui(args: argparse.Namespace) -> int:
+    import time
+
+    started = time.perf_counter()
+    from penpuppet.gui.app import has_display, run
+
+    if args.screenshot is None and not has_display():
+        print("penpuppet: no display: running the headless demo instead", file=sys.stderr)
+        args.size, args.no_play = (640, 360), False
+        args.output = args.demo_folder
+        if not __import__("os").path.isdir(args.output):
+            __import__("os").makedirs(args.output, exist_ok=True)
+        return cmd_demo(args)
+    if args.screenshot is not None:
+        folder = __import__("os").path.dirname(args.screenshot) or "."
+        if not __import__("os").path.isdir(folder):
+            raise UsageError(f"{args.screenshot}: no folder {folder}")
+    return run(args.show, args.output, args.screenshot, args.window, started)
+
+
 def cmd_ik(args: argparse.Namespace) -> int:
     from penpuppet.rig import joint_positions, load_rig, solve_ik
     from penpuppet.rig.files import load_pose, pose_to_dict
@@ -768,6 +788,20 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--size", type=_size, default=(640, 360), metavar="WxH")
     p.add_argument("--no-play", action="store_true", help="only write the pictures")
     p.set_defaults(func=cmd_demo)
+
+    p = sub.add_parser(
+        "gui",
+        help="the desktop app: draw, pose, bind, perform and layer with a pen",
+        description="Opens the app on a show (a file or a bundled name; none: a new "
+        "character), with the puppet on --output. With no display it says so and runs the "
+        "headless demo (pictures in --demo-folder) instead.",
+    )
+    p.add_argument("show", nargs="?", help="a show file, or a bundled show by name")
+    p.add_argument("--output", default="sim", metavar="SPEC", help="the puppet (default: sim)")
+    p.add_argument("--screenshot", metavar="PNG", help="render the window offscreen and exit")
+    p.add_argument("--window", type=_size, default=(1280, 800), metavar="WxH")
+    p.add_argument("--demo-folder", default="out", metavar="FOLDER", help=argparse.SUPPRESS)
+    p.set_defaults(func=cmd_gui)
 
     p = sub.add_parser(
         "ik",

@@ -18,13 +18,18 @@ class FileProblem(ValueError):
         super().__init__(f"{self.path}: {where}: {message}" if where else f"{self.path}: {message}")
 
 
-def write_atomic(path: str | os.PathLike[str], text: str) -> None:
-    """Write a text file so that a crash leaves either the old file or the new one, whole."""
+def write_atomic(path: str | os.PathLike[str], text: str | bytes) -> None:
+    """Write a file (text, or bytes as they are) so that a crash leaves either the old file or
+    the new one, whole."""
     target = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
     try:
         os.fchmod(fd, _mode_for(target))
-        with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
+        with (
+            os.fdopen(fd, "wb")
+            if isinstance(text, bytes)
+            else os.fdopen(fd, "w", encoding="utf-8", newline="\n")
+        ) as f:
             f.write(text)
             f.flush()
             os.fsync(f.fileno())

@@ -532,6 +532,8 @@ class Session:
         key_set = None if joint is not None else self.key_set_name
         self.live = LiveInput(layer, x, y, pressure, key_set, joint, tilt[0], tilt[1])
         rec = self.recording
+        if rec is not None and rec.key_set is None and rec.joint is None and not rec.rows:
+            rec.key_set, rec.joint = key_set, joint  # armed: the first input says what it is
         if rec is not None and (rec.joint == joint) and (rec.key_set == key_set):
             t = self.time() - rec.start
             if not rec.rows or t > rec.rows[-1][0]:
@@ -541,22 +543,28 @@ class Session:
         """The pen left the panel (or the drag ended): the layer plays its takes again."""
         self.live = None
 
-    def start_recording(self, joint: str | None = None) -> None:
-        """Records into the current layer from the playhead: the pen over the panel, or a
-        drag of ``joint`` on the canvas. Earlier layers play meanwhile; the timeline runs on
-        past the end, so a take can append."""
+    def start_recording(self, source: str | None = None) -> None:
+        """Records into the current layer from the playhead: the pen over the panel
+        (``"panel"``), a drag of the joint ``source`` on the canvas, or (None) whichever the
+        first input is. Earlier layers play meanwhile; the timeline runs on past the end, so a
+        take can append."""
         if self.show is None:
             raise ValueError(
                 "the character is not finished: " + "; ".join(m.message for m in self.marks())
             )
-        if joint is None and not self.key_set.keys:
+        if source == "panel" and not self.key_set.keys:
             raise ValueError("bind a pose to a block of the panel first")
+        if source not in (None, "panel") and source not in self.show.rig.index:
+            raise ValueError(f"no joint {source!r} to record")
+        if self.layer_name not in [x.name for x in self.state.layers]:
+            self.add_layer(self.layer_name)  # a character on its own has no layer yet
         now = self.clock()
         start = self.transport.position(now)
         self.transport = Transport(math.inf)
         self.transport.seek(start, now)
         self.transport.play(now)
-        key_set = None if joint is not None else self.key_set_name
+        key_set = self.key_set_name if source == "panel" else None
+        joint = source if source not in (None, "panel") else None
         self.recording = Recording(self.layer_name, start, key_set, joint)
 
     def stop_recording(self) -> Take | None:
@@ -566,7 +574,7 @@ class Session:
         now = self.clock()
         end = self.transport.position(now)
         self.transport.pause(now)
-        if rec is None or len(rec.rows) < 2:
+        if rec is None or len(rec.rows) < 2 or (rec.key_set is None and rec.joint is None):
             self.transport = Transport(self._duration())
             self.transport.seek(end, now)
             return None

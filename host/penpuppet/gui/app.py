@@ -1,0 +1,68 @@
+"""``penpuppet gui``: the desktop app, a screenshot of it, or (with no display) the demo."""
+
+from __future__ import annotations
+
+import os
+import sys
+import time
+from pathlib import Path
+
+
+def has_display() -> bool:
+    platform = os.environ.get("QT_QPA_PLATFORM", "")
+    if platform and not platform.startswith(("xcb", "wayland")):
+        return True  # offscreen, vnc, eglfs...: Qt draws without a desktop
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def run(
+    show_spec: str | None,
+    output: str = "sim",
+    screenshot: str | None = None,
+    size: tuple[int, int] = (1280, 800),
+    started: float | None = None,
+) -> int:
+    """Opens the app on a show (a file, a bundled name, or None for a new character). With
+    ``screenshot``, renders the window offscreen to that PNG and exits."""
+    if screenshot is not None:
+        os.environ["QT_QPA_PLATFORM"] = "offscreen"
+    try:
+        from PySide6.QtWidgets import QApplication
+    except ImportError:
+        print("penpuppet: the app needs PySide6 (pip install 'penpuppet[gui]')", file=sys.stderr)
+        return 1
+    from penpuppet.gui.window import make_window
+
+    show, path = None, None
+    if show_spec is not None:
+        from penpuppet.show.files import open_show
+
+        opened = open_show(show_spec)
+        show = opened.show
+        if Path(show_spec).exists():
+            path = Path(show_spec)
+    app = QApplication.instance() or QApplication([sys.argv[0]])
+    window = make_window(show, output, path)
+    window.resize(*size)
+    window.show()
+    if screenshot is not None:
+        app.processEvents()
+        image = window.grab().toImage()
+        from PySide6.QtCore import QBuffer, QIODevice
+
+        from penpuppet.fileio import write_atomic
+
+        buffer = QBuffer()
+        buffer.open(QIODevice.OpenModeFlag.WriteOnly)
+        image.save(buffer, "PNG")
+        write_atomic(screenshot, bytes(buffer.data()))
+        if started is not None:
+            print(
+                f"first frame after {1000 * (time.perf_counter() - started):.0f} ms",
+                file=sys.stderr,
+            )
+        window.close()
+        return 0
+    if output:
+        window.puppet.connect_output()
+    return app.exec()

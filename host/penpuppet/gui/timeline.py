@@ -1,0 +1,283 @@
+"""Time control at the bottom: record, play, pause, the slider, the layers and their curves.
+
+The slider advances while playing or recording; dragging it scrubs (the composed show plays at
+the slider, so the right moment can be found). Recording starts at the slider: dragged back,
+the new take is composed with what is there (earlier layers play meanwhile); left at the end,
+it appends. The layer list sets each layer's mask, mode, weight, mute and solo; the selected
+layer's joint-angle curves are drawn under it.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from PySide6.QtCore import QPointF, Qt, Signal
+from PySide6.QtGui import QColor, QPainter, QPen, QPixmap, QPolygonF
+from PySide6.QtWidgets import (
+    QAbstractItemView,
+    QCheckBox,
+    QComboBox,
+    QDoubleSpinBox,
+    QHBoxLayout,
+    QLabel,
+    QLineEdit,
+    QPushButton,
+    QSlider,
+    QTableWidget,
+    QVBoxLayout,
+    QWidget,
+)
+
+from penpuppet.gui.session import Session
+from penpuppet.perform.layers import MODES
+
+STEPS = 10000  # slider resolution
+COLOURS = [QColor(c) for c in ("#3a6ee8", "#e8743a", "#2fa36b", "#c2417f", "#8a63d2", "#c9a227")]
+
+
+class Curves(QWidget):
+    """The selected layer's channels over the show, one line each, with the playhead."""
+
+    def __init__(self, session: Session, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.session = session
+        self.setMinimumHeight(70)
+        self._cache: tuple[object, str, dict] | None = None
+        self._picture: tuple[tuple, QPixmap] | None = None
+
+    def curves(self) -> dict[str, np.ndarray]:
+        s = self.session
+        key = (s.state, s.layer_name)
+        if self._cache is None or self._cache[0] is not s.state or self._cache[1] != key[1]:
+            try:
+                data = s.curves(s.layer_name)
+            except KeyError:
+                data = {}
+            self._cache = (*key, data)
+        return self._cache[2]
+
+    def paintEvent(self, event) -> None:
+        """The curves come from a picture drawn once per change of the data or the size; each
+        frame adds only the playhead."""
+        data = self.curves()
+        key = (id(data), self.width(), self.height(), self.devicePixelRatioF())
+        if self._picture is None or self._picture[0] != key:
+            self._picture = (key, self._draw(data))
+        painter = QPainter(self)
+        painter.drawPixmap(0, 0, self._picture[1])
+        if data:
+            span = max(float(data["t"][-1]), 1e-6)
+            x = self.width() * min(self.session.time(), span) / span
+            painter.setPen(QPen(QColor(220, 40, 60), 1))
+            painter.drawLine(QPointF(x, 0), QPointF(x, self.height()))
+        painter.end()
+
+    def _draw(self, data: dict) -> QPixmap:
+        ratio = self.devicePixelRatioF()
+        picture = QPixmap(round(self.width() * ratio), round(self.height() * ratio))
+        picture.setDevicePixelRatio(ratio)
+        painter = QPainter(picture)
+        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
+        painter.fillRect(self.rect(), QColor(248, 249, 251))
+        w, h = self.width(), self.height()
+        if data:
+            t = data["t"]
+            span = max(float(t[-1]), 1e-6)
+            for i, v in enumerate(v for k, v in data.items() if k != "t"):
+                lo, hi = float(np.min(v)), float(np.max(v))
+                rng = max(hi - lo, 1e-6)
+                pts = QPolygonF(
+                    [
+                        QPointF(w * float(x) / span, h - 4 - (h - 8) * (float(y) - lo) / rng)
+                        for x, y in zip(t, v, strict=True)
+                    ]
+                )
+                painter.setPen(QPen(COLOURS[i % len(COLOURS)], 1.5))
+                painter.drawPolyline(pts)
+        else:
+            painter.setPen(QColor(140, 140, 150))
+            painter.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, "no take in this layer yet")
+        painter.end()
+        return picture
+
+
+class Timeline(QWidget):
+    changed = Signal()
+    message = Signal(str)
+
+    def __init__(self, session: Session, parent: QWidget | None = None) -> None:
+        super().__init__(parent)
+        self.session = session
+        self.record = QPushButton("● Record")
+        self.record.setCheckable(True)
+        self.play = QPushButton("▶ Play")
+        self.pause = QPushButton("❚❚ Pause")
+        self.slider = QSlider(Qt.Orientation.Horizontal)
+        self.slider.setRange(0, STEPS)
+        self.time_label = QLabel("0.00 s")
+        self.time_label.setMinimumWidth(110)
+        self.layers = QTableWidget(0, 6)
+        self.layers.setHorizontalHeaderLabels(["layer", "mask", "mode", "weight", "mute", "solo"])
+        self.layers.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
+        self.layers.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
+        self.layers.verticalHeader().setVisible(False)
+        self.layers.verticalHeader().setDefaultSectionSize(30)
+        self.layers.setMaximumHeight(130)
+        self.add_layer = QPushButton("+ Layer")
+        self.curves = Curves(session)
+        row = QHBoxLayout()
+        for w in (self.record, self.play, self.pause):
+            row.addWidget(w)
+        row.addWidget(self.slider, 1)
+        row.addWidget(self.time_label)
+        layers_row = QHBoxLayout()
+        layers_row.addWidget(self.layers, 1)
+        layers_row.addWidget(self.add_layer, 0, Qt.AlignmentFlag.AlignTop)
+        box = QVBoxLayout(self)
+        box.setContentsMargins(6, 2, 6, 6)
+        box.addLayout(row)
+        box.addLayout(layers_row)
+        box.addWidget(self.curves)
+        self._scale = 1.0  # seconds the slider spans
+        self._filling = False
+        self.record.toggled.connect(self._on_record)
+        self.play.clicked.connect(self._on_play)
+        self.pause.clicked.connect(self._on_pause)
+        self.slider.sliderMoved.connect(self._on_scrub)
+        self.slider.sliderPressed.connect(lambda: self._on_scrub(self.slider.value()))
+        self.layers.itemSelectionChanged.connect(self._on_select)
+        self.add_layer.clicked.connect(self._on_add_layer)
+        self.refresh()
+
+    # -- transport -----------------------------------------------------------------------------
+
+    def _on_record(self, on: bool) -> None:
+        s = self.session
+        if on and s.recording is None:
+            try:
+                s.mode = "perform"
+                s.start_recording()
+            except ValueError as e:
+                self.message.emit(str(e))
+                self.record.setChecked(False)
+                return
+            self.message.emit(
+                f"recording layer {s.layer_name!r}: perform on the panel, or drag a joint"
+            )
+        elif not on and s.recording is not None:
+            take = s.stop_recording()
+            self.message.emit(
+                f"a {take.end - take.start:.2f} s take in layer {s.layer_name!r}"
+                if take
+                else "nothing was performed: no take"
+            )
+        self.changed.emit()
+
+    def _on_play(self) -> None:
+        s = self.session
+        s.mode = "perform"
+        if s.transport.position(s.clock()) >= s.transport.end:
+            s.seek(0.0)
+        s.play()
+        self.changed.emit()
+
+    def _on_pause(self) -> None:
+        if self.session.recording is not None:
+            self.record.setChecked(False)
+        self.session.pause()
+        self.changed.emit()
+
+    def _on_scrub(self, value: int) -> None:
+        s = self.session
+        s.mode = "perform"
+        s.seek(value / STEPS * self._scale)
+        self.changed.emit()
+
+    # -- layers --------------------------------------------------------------------------------
+
+    def _on_select(self) -> None:
+        if self._filling:
+            return
+        rows = self.layers.selectionModel().selectedRows()
+        if rows:
+            item = self.layers.item(rows[0].row(), 0)
+            if item is not None:
+                self.session.layer_name = item.text()
+                self.changed.emit()
+
+    def _on_add_layer(self) -> None:
+        name = self.session.add_layer()
+        self.message.emit(f"layer {name!r}: set its mask, then record")
+        self.changed.emit()
+
+    def _edit(self, name: str, **changes) -> None:
+        try:
+            self.session.set_layer(name, **changes)
+        except ValueError as e:
+            self.message.emit(str(e))
+        self.changed.emit()
+
+    def refresh(self) -> None:
+        """Rebuilds the layer list from the session (after any edit)."""
+        s = self.session
+        self._filling = True
+        layers = s.state.layers
+        for row in range(self.layers.rowCount()):  # the old editors go now, not at idle
+            for col in range(1, self.layers.columnCount()):
+                old = self.layers.cellWidget(row, col)
+                if old is not None:
+                    old.hide()
+                    old.deleteLater()
+        self.layers.setRowCount(len(layers))
+        for i, layer in enumerate(layers):
+            from PySide6.QtWidgets import QTableWidgetItem
+
+            item = QTableWidgetItem(layer.name)
+            item.setFlags(item.flags() & ~Qt.ItemFlag.ItemIsEditable)
+            self.layers.setItem(i, 0, item)
+            mask = QLineEdit(", ".join(sorted(layer.mask)) if layer.mask else "")
+            mask.setPlaceholderText("every channel")
+            mask.editingFinished.connect(
+                lambda n=layer.name, w=mask: self._edit(
+                    n, mask=[c.strip() for c in w.text().split(",") if c.strip()] or None
+                )
+            )
+            self.layers.setCellWidget(i, 1, mask)
+            mode = QComboBox()
+            mode.addItems(MODES)
+            mode.setCurrentText(layer.mode)
+            mode.currentTextChanged.connect(lambda m, n=layer.name: self._edit(n, mode=m))
+            self.layers.setCellWidget(i, 2, mode)
+            weight = QDoubleSpinBox()
+            weight.setRange(0.0, 1.0)
+            weight.setSingleStep(0.1)
+            weight.setValue(layer.weight)
+            weight.valueChanged.connect(lambda v, n=layer.name: self._edit(n, weight=v))
+            self.layers.setCellWidget(i, 3, weight)
+            for col, attr in ((4, "mute"), (5, "solo")):
+                box = QCheckBox()
+                box.setChecked(getattr(layer, attr))
+                box.toggled.connect(lambda on, n=layer.name, a=attr: self._edit(n, **{a: on}))
+                self.layers.setCellWidget(i, col, box)
+            if layer.name == s.layer_name:
+                self.layers.selectRow(i)
+        self.layers.resizeColumnsToContents()
+        self._filling = False
+        self.tick()
+
+    def tick(self) -> None:
+        """Follows the playhead (called by the window's frame timer)."""
+        s = self.session
+        t = s.time()
+        duration = s.show.duration if s.show is not None else 0.0
+        self._scale = max(duration, t, 1.0) * (1.1 if s.recording else 1.0)
+        if not self.slider.isSliderDown():
+            self.slider.blockSignals(True)
+            self.slider.setValue(round(min(t / self._scale, 1.0) * STEPS))
+            self.slider.blockSignals(False)
+        state = "● REC " if s.recording else ("▶ " if s.transport.playing else "")
+        self.time_label.setText(f"{state}{t:5.2f} / {duration:.2f} s")
+        if self.record.isChecked() != (s.recording is not None):
+            self.record.blockSignals(True)
+            self.record.setChecked(s.recording is not None)
+            self.record.blockSignals(False)
+        self.curves.update()

@@ -1,0 +1,404 @@
+"""The main window (paper Fig. 7): toolbar on top, the white canvas in the middle, the control
+panel and the puppet on the right, time control at the bottom.
+
+The window owns no animation logic: it turns events into session edits and redraws. A frame
+timer (60 Hz) moves the playhead, redraws what moves, and sends the shown pose to the puppet.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+
+from PySide6.QtCore import Qt, QTimer
+from PySide6.QtGui import QAction, QActionGroup, QKeySequence, QShortcut
+from PySide6.QtWidgets import (
+    QComboBox,
+    QFileDialog,
+    QInputDialog,
+    QLabel,
+    QMainWindow,
+    QMessageBox,
+    QSplitter,
+    QVBoxLayout,
+    QWidget,
+)
+
+from penpuppet.gui.canvas import Canvas
+from penpuppet.gui.panel import Panel
+from penpuppet.gui.puppet_panel import PuppetPanel
+from penpuppet.gui.session import Session, empty_state, state_of
+from penpuppet.gui.timeline import Timeline
+from penpuppet.perform.keys import INTERPOLATORS
+from penpuppet.show.model import Show
+
+FRAME_MS = 16
+MODES = (("draw", "Draw"), ("pose", "Pose"), ("perform", "Perform"))
+
+
+def user_library() -> Path:
+    """Where the user's own characters go: $XDG_DATA_HOME/penpuppet/characters."""
+    base = os.environ.get("XDG_DATA_HOME") or os.path.join(Path.home(), ".local", "share")
+    return Path(base) / "penpuppet" / "characters"
+
+
+class MainWindow(QMainWindow):
+    def __init__(self, session: Session, output: str = "sim") -> None:
+        super().__init__()
+        self.session = session
+        self.setWindowTitle("penpuppet")
+        self.canvas = Canvas(session)
+        self.panel = Panel(session)
+        self.timeline = Timeline(session)
+        self.puppet = PuppetPanel(session, output)
+        right = QWidget()
+        column = QVBoxLayout(right)
+        column.setContentsMargins(4, 4, 4, 4)
+        column.addWidget(QLabel("<b>Control panel</b>"))
+        column.addWidget(self.panel, 3)
+        column.addWidget(self.puppet, 2)
+        split = QSplitter(Qt.Orientation.Horizontal)
+        split.addWidget(self.canvas)
+        split.addWidget(right)
+        split.setStretchFactor(0, 3)
+        split.setStretchFactor(1, 1)
+        vertical = QSplitter(Qt.Orientation.Vertical)
+        vertical.addWidget(split)
+        vertical.addWidget(self.timeline)
+        vertical.setStretchFactor(0, 4)
+        vertical.setStretchFactor(1, 1)
+        self.setCentralWidget(vertical)
+        self._build_toolbar()
+        for w in (self.canvas, self.panel, self.timeline, self.puppet):
+            w.message.connect(self.say)
+        for w in (self.canvas, self.panel, self.timeline):
+            w.changed.connect(self.on_changed)
+        self.panel.hovered.connect(self.on_hover)
+        session.listeners.append(self._on_state)
+        QShortcut(QKeySequence(Qt.Key.Key_Escape), self, self.puppet.stop).setContext(
+            Qt.ShortcutContext.ApplicationShortcut
+        )
+        self._layers_seen = None
+        self._last_send = 0.0
+        self.timer = QTimer(self)
+        self.timer.setInterval(FRAME_MS)
+        self.timer.timeout.connect(self.frame)
+        self.timer.start()
+        self.set_mode(session.mode)
+        self.on_changed()
+        self.say("draw, pose, bind poses to blocks, then perform: press Record to keep it")
+
+    # -- toolbar -------------------------------------------------------------------------------
+
+    def _build_toolbar(self) -> None:
+        bar = self.addToolBar("main")
+        bar.setMovable(False)
+
+        def action(text: str, slot, shortcut=None, tip: str = "") -> QAction:
+            a = QAction(text, self)
+            if shortcut is not None:
+                a.setShortcut(shortcut)
+            a.setToolTip(tip or text)
+            a.triggered.connect(slot)
+            bar.addAction(a)
+            return a
+
+        action("New", self.new_character, QKeySequence.StandardKey.New, "draw a new character")
+        action("Open…", self.open_dialog, QKeySequence.StandardKey.Open)
+        action("Save", self.save, QKeySequence.StandardKey.Save)
+        action("Save as…", self.save_as, QKeySequence.StandardKey.SaveAs)
+        self.library = QComboBox()
+        self.library.setToolTip("the character library: bundled characters and shows, and yours")
+        self._fill_library()
+        self.library.activated.connect(self._on_library)
+        bar.addWidget(self.library)
+        action("Keep character", self.keep_character, tip="add this character to your library")
+        bar.addSeparator()
+        self.undo_action = action("Undo", self.undo, QKeySequence.StandardKey.Undo)
+        self.redo_action = action("Redo", self.redo, QKeySequence.StandardKey.Redo)
+        bar.addSeparator()
+        group = QActionGroup(self)
+        self.mode_actions: dict[str, QAction] = {}
+        for mode, text in MODES:
+            a = QAction(text, self)
+            a.setCheckable(True)
+            a.triggered.connect(lambda _=False, m=mode: self.set_mode(m))
+            group.addAction(a)
+            bar.addAction(a)
+            self.mode_actions[mode] = a
+        self.root_action = action(
+            "Set root", self.root_tool, tip="click a joint to make it the root"
+        )
+        action("Rest pose", self.rest_pose, tip="back to the pose as drawn")
+        action("Fit", self.canvas.fit, tip="frame the character")
+        bar.addSeparator()
+        bar.addWidget(QLabel(" interpolator "))
+        self.interpolator = QComboBox()
+        self.interpolator.addItems(INTERPOLATORS)
+        self.interpolator.setCurrentText(self.session.key_set.interpolator)
+        self.interpolator.currentTextChanged.connect(self._on_interpolator)
+        bar.addWidget(self.interpolator)
+        action("Panel size…", self.panel_size, tip="columns and rows of the control panel")
+
+    def _fill_library(self) -> None:
+        from penpuppet.rig.files import library_names as rigs
+        from penpuppet.show.files import library_names as shows
+
+        self.library.clear()
+        self.library.addItem("Library…", None)
+        for name in shows():
+            self.library.addItem(f"show: {name}", ("show", name))
+        for name in rigs():
+            self.library.addItem(f"character: {name}", ("rig", name))
+        folder = user_library()
+        if folder.is_dir():
+            for path in sorted(folder.glob("*.json")):
+                self.library.addItem(f"mine: {path.stem}", ("file", str(path)))
+
+    def _on_library(self, index: int) -> None:
+        item = self.library.itemData(index)
+        self.library.setCurrentIndex(0)
+        if not item:
+            return
+        kind, name = item
+        try:
+            if kind == "show":
+                from penpuppet.show.files import load_show
+
+                self.load(load_show(name), None)
+            else:
+                from penpuppet.rig.files import load_rig
+
+                rig = load_rig(name)
+                self.load(Show(rig.name, rig, new_key_sets(), ()), None)
+        except Exception as e:  # a user's file may be anything: say so, keep what is open
+            self.say(f"cannot open {name}: {e}")
+
+    # -- documents -----------------------------------------------------------------------------
+
+    def load(self, show: Show, path: Path | None) -> None:
+        self.puppet.stop()
+        s = self.session
+        s.undo_stack.clear()
+        s.redo_stack.clear()
+        s.recording = None
+        s.live = None
+        s.path = path
+        s.mode = "pose"
+        s._set(state_of(show))
+        s.seek(0.0)
+        self.canvas.fit()
+        self.set_mode("pose")
+        self.on_changed()
+        self.say(f"{show.name}: {len(show.rig.joints)} joints, {len(show.layers)} layers")
+
+    def new_character(self) -> None:
+        self.puppet.stop()
+        s = self.session
+        s.undo_stack.clear()
+        s.redo_stack.clear()
+        s.path = None
+        s._set(empty_state())
+        self.canvas.fit()
+        self.set_mode("draw")
+        self.say(
+            "click to place joints (each linked to the selected one); drag joint to joint to link"
+        )
+
+    def open_dialog(self) -> None:
+        path, _ = QFileDialog.getOpenFileName(
+            self, "Open a show or a character", "", "penpuppet (*.json)"
+        )
+        if path:
+            self.open_path(path)
+
+    def open_path(self, path: str) -> bool:
+        from penpuppet.fileio import FileProblem
+        from penpuppet.rig.model import RigError
+        from penpuppet.show.files import open_show
+
+        try:
+            opened = open_show(path)
+            self.load(opened.show, Path(path))
+            return True
+        except (RigError, FileProblem, ValueError, OSError) as e:
+            try:
+                from penpuppet.rig.files import load_rig
+
+                rig = load_rig(path)
+                self.load(Show(rig.name, rig, new_key_sets(), ()), None)
+                return True
+            except (RigError, FileProblem, ValueError, OSError):
+                pass
+            QMessageBox.warning(self, "penpuppet", f"cannot open {path}:\n{e}")
+            return False
+
+    def save(self) -> bool:
+        s = self.session
+        if s.path is None:
+            return self.save_as()
+        return self.save_to(s.path)
+
+    def save_as(self) -> bool:
+        path, _ = QFileDialog.getSaveFileName(
+            self, "Save the show", f"{self.session.state.name}.json", "penpuppet show (*.json)"
+        )
+        return bool(path) and self.save_to(Path(path))
+
+    def save_to(self, path: Path) -> bool:
+        from penpuppet.show.files import save_show
+
+        show = self.session.show
+        if show is None:
+            self.say(
+                "the character is not finished: "
+                + "; ".join(m.message for m in self.session.marks())
+            )
+            return False
+        try:
+            save_show(show, path)
+        except OSError as e:
+            self.say(f"cannot save {path}: {e}")
+            return False
+        self.session.path = path
+        self.say(f"saved {path}")
+        return True
+
+    def keep_character(self) -> None:
+        from penpuppet.rig.files import save_rig
+
+        rig = self.session.rig
+        if rig is None:
+            self.say("the character is not finished")
+            return
+        name, ok = QInputDialog.getText(self, "Keep character", "Name:", text=rig.name)
+        if not ok or not name.strip():
+            return
+        folder = user_library()
+        folder.mkdir(parents=True, exist_ok=True)
+        safe = "".join(c if c.isalnum() or c in "-_" else "_" for c in name.strip())
+        save_rig(rig, folder / f"{safe}.json")
+        self._fill_library()
+        self.say(f"{name} is in your library ({folder})")
+
+    # -- edits ---------------------------------------------------------------------------------
+
+    def undo(self) -> None:
+        if self.session.undo():
+            self.on_changed()
+
+    def redo(self) -> None:
+        if self.session.redo():
+            self.on_changed()
+
+    def set_mode(self, mode: str) -> None:
+        s = self.session
+        if s.recording is not None and mode != "perform":
+            self.timeline.record.setChecked(False)
+        refit = (s.mode == "perform") != (mode == "perform")  # the view frames the motion
+        s.mode = mode
+        if mode != "perform":
+            s.pause()
+            s.lift()
+        self.mode_actions[mode].setChecked(True)
+        self.canvas.root_tool = False
+        if refit:
+            self.canvas.fit()
+        self.on_changed()
+
+    def root_tool(self) -> None:
+        self.set_mode("draw")
+        self.canvas.root_tool = True
+        self.say("click the joint that is to be the root")
+
+    def rest_pose(self) -> None:
+        self.session.reset_pose()
+        self.on_changed()
+
+    def _on_interpolator(self, name: str) -> None:
+        if name != self.session.key_set.interpolator:
+            self.session.set_interpolator(name)
+            self.on_changed()
+
+    def panel_size(self) -> None:
+        ks = self.session.key_set
+        text, ok = QInputDialog.getText(
+            self, "Panel size", "columns x rows:", text=f"{ks.cols}x{ks.rows}"
+        )
+        if not ok:
+            return
+        try:
+            cols, rows = (int(v) for v in text.lower().split("x"))
+            if not (1 <= cols <= 12 and 1 <= rows <= 12):
+                raise ValueError
+        except ValueError:
+            self.say(f"expected columns x rows from 1 to 12, got {text!r}")
+            return
+        self.session.set_panel_size(cols, rows)
+        self.on_changed()
+
+    def on_hover(self, pose) -> None:
+        self.canvas.preview = pose if self.session.mode != "perform" else None
+        self.canvas.update()
+
+    def _on_state(self) -> None:
+        if self.session.state.layers is not self._layers_seen:
+            self._layers_seen = self.session.state.layers
+            self.timeline.refresh()
+
+    def on_changed(self) -> None:
+        s = self.session
+        self._on_state()
+        self.undo_action.setEnabled(bool(s.undo_stack))
+        self.redo_action.setEnabled(bool(s.redo_stack))
+        if self.interpolator.currentText() != s.key_set.interpolator:
+            self.interpolator.blockSignals(True)
+            self.interpolator.setCurrentText(s.key_set.interpolator)
+            self.interpolator.blockSignals(False)
+        self.canvas.update()
+        self.panel.update()
+        self.timeline.tick()
+
+    def say(self, text: str) -> None:
+        self.statusBar().showMessage(text, 8000)
+
+    # -- the frame -----------------------------------------------------------------------------
+
+    def frame(self) -> None:
+        s = self.session
+        moving = s.transport.playing or s.recording is not None or s.live is not None
+        if s.transport.playing and s.recording is None and s.transport.finished(s.clock()):
+            s.pause()
+        if moving:
+            self.canvas.update()
+            self.timeline.tick()
+        now = time.monotonic()
+        if self.puppet.connected and now - self._last_send >= 0.02:
+            self._last_send = now
+            self.puppet.send(s.shown_pose())
+            self.puppet.refresh()
+
+    def closeEvent(self, event) -> None:
+        self.timer.stop()
+        if self.session.recording is not None:
+            self.session.stop_recording()
+        self.puppet.stop()
+        super().closeEvent(event)
+
+
+def new_key_sets():
+    """A character opened on its own gets an empty control panel."""
+    from penpuppet.gui.session import PANEL
+    from penpuppet.perform.keys import KeySet
+
+    return (KeySet("keys", *PANEL),)
+
+
+def make_window(show: Show | None, output: str = "sim", path: Path | None = None) -> MainWindow:
+    session = Session(state_of(show) if show is not None else empty_state(), time.monotonic)
+    session.path = path
+    window = MainWindow(session, output)
+    if show is None:
+        window.set_mode("draw")
+    return window

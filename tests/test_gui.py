@@ -1,0 +1,316 @@
+"""The desktop app, offscreen, driven by synthesized pointer and tablet events as a user would:
+draw a five-joint character, pick the root, drag an effector, bind two poses, perform a stroke
+with a pen while recording, scrub back, record a root layer, play, save, reopen, compare."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import subprocess
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+pytest.importorskip("PySide6")
+pytest.importorskip("pytestqt")
+
+from PySide6.QtCore import QEvent, QPointF, Qt
+from PySide6.QtGui import QInputDevice, QMouseEvent, QPointingDevice, QTabletEvent
+from PySide6.QtWidgets import QApplication, QLineEdit
+
+from conftest import CLI, run_cli
+from penpuppet.gui.window import MainWindow, make_window
+from penpuppet.show.files import dumps_show, load_show, load_show_file
+
+LEFT, RIGHT = Qt.MouseButton.LeftButton, Qt.MouseButton.RightButton
+PEN = QPointingDevice(
+    "test pen",
+    7,
+    QInputDevice.DeviceType.Stylus,
+    QPointingDevice.PointerType.Pen,
+    QInputDevice.Capability.Position
+    | QInputDevice.Capability.Pressure
+    | QInputDevice.Capability.XTilt
+    | QInputDevice.Capability.YTilt,
+    1,
+    2,
+)
+
+
+def mouse(widget, kind: str, at: QPointF, button=LEFT) -> None:
+    types = {
+        "press": QEvent.Type.MouseButtonPress,
+        "move": QEvent.Type.MouseMove,
+        "release": QEvent.Type.MouseButtonRelease,
+    }
+    held = Qt.MouseButton.NoButton if kind == "release" else button
+    event = QMouseEvent(
+        types[kind],
+        at,
+        widget.mapToGlobal(at),
+        button if kind != "move" else Qt.MouseButton.NoButton,
+        held,
+        Qt.KeyboardModifier.NoModifier,
+    )
+    QApplication.sendEvent(widget, event)
+
+
+def click(widget, at: QPointF, button=LEFT) -> None:
+    mouse(widget, "press", at, button)
+    mouse(widget, "release", at, button)
+
+
+def drag(widget, points: list[QPointF], qtbot=None) -> None:
+    mouse(widget, "press", points[0])
+    for p in points[1:]:
+        mouse(widget, "move", p)
+        if qtbot is not None:
+            qtbot.wait(5)
+    mouse(widget, "release", points[-1])
+
+
+def pen(widget, kind: str, at: QPointF, pressure: float, tilt=(0.0, 0.0)) -> bool:
+    types = {
+        "press": QEvent.Type.TabletPress,
+        "move": QEvent.Type.TabletMove,
+        "release": QEvent.Type.TabletRelease,
+    }
+    buttons = Qt.MouseButton.NoButton if kind == "release" else LEFT
+    event = QTabletEvent(
+        types[kind],
+        PEN,
+        at,
+        widget.mapToGlobal(at),
+        pressure,
+        tilt[0],
+        tilt[1],
+        0.0,
+        0.0,
+        0.0,
+        Qt.KeyboardModifier.NoModifier,
+        LEFT,
+        buttons,
+    )
+    QApplication.sendEvent(widget, event)
+    return event.isAccepted()
+
+
+def screen_of(window: MainWindow, joint: str) -> QPointF:
+    x, y = window.session.positions(window.session.shown_pose())[joint]
+    return window.canvas.to_screen(x, y)
+
+
+@pytest.fixture
+def window(qtbot):
+    w = make_window(None)
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    qtbot.waitExposed(w)
+    yield w
+    w.close()
+
+
+def test_the_paper_walk_built_from_scratch_with_pointer_and_pen(window, qtbot, tmp_path) -> None:
+    s, canvas, panel = window.session, window.canvas, window.panel
+    assert s.mode == "draw" and s.rig is None
+    # draw: hip, chest, head up from the hip; then two legs from the hip
+    c = canvas.rect().center()
+    hip, chest, head = (
+        QPointF(c.x(), c.y()),
+        QPointF(c.x(), c.y() - 100),
+        QPointF(c.x(), c.y() - 160),
+    )
+    legs = [QPointF(c.x() - 50, c.y() + 120), QPointF(c.x() + 50, c.y() + 120)]
+    for p in (hip, chest, head):
+        click(canvas, p)
+    for leg in legs:
+        click(canvas, hip)  # select the hip: the next joint links to it
+        click(canvas, leg)
+    rig = s.rig
+    assert rig is not None and len(rig.joints) == 5 and len(rig.links) == 4
+    # a loose joint is explained in place, and undo takes it back
+    canvas.selected = None
+    click(canvas, QPointF(c.x() + 300, c.y() - 200))
+    assert s.rig is None and "disconnected" in s.marks()[0].message
+    window.undo()
+    assert s.rig is not None
+    # pick the root: the chest, then back to the hip
+    window.root_tool()
+    click(canvas, screen_of(window, "j1"))
+    assert s.rig.root == "j1"
+    window.root_tool()
+    click(canvas, screen_of(window, "j0"))
+    assert s.rig.root == "j0"
+    # pose: pin one foot, drag the other by IK
+    window.set_mode("pose")
+    click(canvas, screen_of(window, "j3"))
+    assert s.state.pinned == {"j3"}
+    left_foot, right_foot = s.positions()["j3"], s.positions()["j4"]
+    start = screen_of(window, "j4")
+    drag(canvas, [start, start + QPointF(30, -20), start + QPointF(60, -40)])
+    assert s.positions()["j3"] == pytest.approx(left_foot, abs=1e-3)  # pinned
+    goal = canvas.to_rig(start + QPointF(60, -40))
+    assert math.dist(s.positions()["j4"], goal) < math.dist(right_foot, goal) / 2  # it went
+    # bind that pose to the left block, a mirrored one to the right block
+    ks = s.key_set
+    click(panel, panel.block_centre((0, ks.rows // 2)))
+    window.rest_pose()
+    click(canvas, screen_of(window, "j3"))  # release the left foot
+    click(canvas, screen_of(window, "j4"))  # pin the right one
+    start = screen_of(window, "j3")
+    drag(canvas, [start, start + QPointF(-30, -20), start + QPointF(-60, -40)])
+    click(panel, panel.block_centre((ks.cols - 1, ks.rows // 2)))
+    assert len(s.key_set.keys) == 2
+    # perform a stroke with the pen over the panel while recording: the legs swing
+    window.timeline.layers.selectRow(0)
+    s.set_layer(s.layer_name, mask={"j3", "j4"})
+    window.timeline.record.click()
+    assert s.recording is not None and s.mode == "perform"
+    a, b = panel.block_centre((0, ks.rows // 2)), panel.block_centre((ks.cols - 1, ks.rows // 2))
+    assert pen(panel, "press", a, 0.6, (10.0, 5.0))
+    feet = []
+    for i in range(40):
+        f = 0.5 - 0.5 * math.cos(i / 6)
+        pen(panel, "move", a + (b - a) * f, 0.7)
+        qtbot.wait(8)
+        feet.append(s.positions(s.shown_pose())["j4"])
+    pen(panel, "release", b, 0.0)
+    window.timeline.record.click()
+    limbs = s.layer(s.layer_name)
+    assert s.recording is None and len(limbs.takes) == 1 and len(limbs.takes[0].samples) > 20
+    assert np.ptp([f[0] for f in feet]) > 1.0  # the live character followed the pen
+    assert limbs.takes[0].samples.tilt_x.max() > 0  # the pen's tilt was kept
+    duration = s.show.duration
+    # scrub back to the start: the slider moves the playhead and the composed pose follows
+    window.timeline.slider.sliderMoved.emit(0)
+    assert s.time() == pytest.approx(0.0, abs=1e-6)
+    # a second layer: the root dragged across while the limbs play
+    window.timeline.add_layer.click()
+    mask_editor = window.timeline.layers.cellWidget(1, 1)
+    assert isinstance(mask_editor, QLineEdit)
+    mask_editor.setText("root_x, root_y")
+    mask_editor.editingFinished.emit()
+    assert s.layer(s.layer_name).mask == {"root_x", "root_y"}
+    window.timeline.record.click()
+    root = screen_of(window, "j0")
+    path = [root + QPointF(6 * i, 0) for i in range(40)]
+    mouse(canvas, "press", path[0])
+    for p in path[1:]:
+        mouse(canvas, "move", p)
+        qtbot.wait(8)
+    mouse(canvas, "release", path[-1])
+    window.timeline.record.click()
+    travel = s.layer(s.layer_name)
+    assert len(travel.takes) == 1 and travel.takes[0].joint == "j0"
+    # play from the start: the character travels and its legs swing
+    window.timeline.slider.sliderMoved.emit(0)
+    window.timeline.play.click()
+    xs = []
+    for _ in range(20):
+        qtbot.wait(15)
+        window.frame()
+        xs.append(s.shown_pose().x)
+    assert xs[-1] > xs[0] and s.show.duration >= duration
+    window.timeline._on_pause()
+    # save, reopen, compare
+    path = tmp_path / "walker.json"
+    assert window.save_to(path)
+    saved = dumps_show(s.show)
+    assert window.open_path(str(path))
+    assert dumps_show(window.session.show) == saved == dumps_show(load_show_file(path))
+
+
+def test_hovering_a_bound_block_previews_its_pose_and_double_click_picks_it(qtbot) -> None:
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    s, panel = w.session, w.panel
+    key = s.key_set.keys[0]
+    centre = panel.block_centre(key.block)
+    mouse(panel, "move", centre, Qt.MouseButton.NoButton)
+    assert w.canvas.preview is not None and w.canvas.preview == key.pose
+    QApplication.sendEvent(
+        panel,
+        QMouseEvent(
+            QEvent.Type.MouseButtonDblClick,
+            centre,
+            panel.mapToGlobal(centre),
+            LEFT,
+            LEFT,
+            Qt.KeyboardModifier.NoModifier,
+        ),
+    )
+    assert s.pose == key.pose
+    # right-click clears a block; undo brings it back
+    click(panel, centre, RIGHT)
+    assert s.key_set.key_at(key.block) is None
+    w.undo()
+    assert s.key_set.key_at(key.block) is not None
+    w.close()
+
+
+def test_the_puppet_mirror_connects_follows_and_stops_on_escape(qtbot) -> None:
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    assert w.puppet.connect_output()
+    w.timeline.play.click()
+    for _ in range(10):
+        qtbot.wait(25)
+        w.frame()
+    out = w.puppet.output
+    assert out.frames > 0 and "sim:" in w.puppet.status.text()
+    qtbot.keyClick(w, Qt.Key.Key_Escape)
+    assert not w.puppet.connected and out.stopped and "stopped" in w.puppet.status.text()
+    w.puppet.spec.setCurrentText("link:/dev/nonexistent")
+    assert not w.puppet.connect_output() and "cannot" in w.puppet.status.text()
+    w.close()
+
+
+def test_gui_screenshot_renders_the_window_to_a_png(tmp_path) -> None:
+    png = tmp_path / "walk.png"
+    result = run_cli("gui", "walk", "--screenshot", str(png))
+    assert result.returncode == 0, result.stderr
+    from PIL import Image
+
+    with Image.open(png) as img:
+        assert img.size == (1280, 800)
+        colours = img.convert("RGB").getcolors(1 << 20)
+    assert len(colours) > 50  # a real drawing, not a blank
+    bad = run_cli("gui", "walk", "--screenshot", str(tmp_path / "no" / "such" / "x.png"))
+    assert bad.returncode == 1 and "no folder" in bad.stderr
+    missing = run_cli("gui", str(tmp_path / "missing.json"), "--screenshot", str(png))
+    assert missing.returncode == 1 and "missing.json" in missing.stderr
+    assert "Traceback" not in missing.stderr
+
+
+def test_with_no_display_it_says_so_and_runs_the_headless_demo(tmp_path) -> None:
+    env = {
+        k: v
+        for k, v in os.environ.items()
+        if k not in ("DISPLAY", "WAYLAND_DISPLAY", "QT_QPA_PLATFORM")
+    }
+    out = tmp_path / "out"
+    result = subprocess.run(
+        [*CLI, "gui", "walk", "--demo-folder", str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    first = result.stderr.splitlines()[0]
+    assert first == "penpuppet: no display: running the headless demo instead"
+    assert (out / "child-ik.png").exists() and (out / "walk.gif").exists()
+
+
+def test_bench_measures_the_app(tmp_path) -> None:
+    result = run_cli("bench", "--only", "gui", "--quick")
+    assert result.returncode == 0, result.stderr
+    figures = json.loads(result.stdout)
+    assert figures["gui_frame_ms"] > 0 and figures["gui_start_ms"] > 0
