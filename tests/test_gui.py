@@ -8,6 +8,7 @@ import json
 import math
 import os
 import subprocess
+import time
 
 import numpy as np
 import pytest
@@ -314,3 +315,42 @@ def test_bench_measures_the_app(tmp_path) -> None:
     assert result.returncode == 0, result.stderr
     figures = json.loads(result.stdout)
     assert figures["gui_frame_ms"] > 0 and figures["gui_start_ms"] > 0
+
+
+def test_the_direct_hid_pen_source_drives_the_panel(qtbot) -> None:
+    from penpuppet.pen.hid.builder import pen_report, standard_pen
+    from penpuppet.pen.hid.sim import SimHid, SimTablet
+
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    ks = w.session.key_set
+    # a stroke across the tablet along the row of the keys
+    row = ks.keys[0].block[1]
+    y = int(32767 * (row + 0.5) / ks.rows)
+    stroke = [
+        pen_report(2, int(32767 * (0.2 + 0.6 * k / 60)), y, 4000, tip=True) for k in range(60)
+    ]
+    tablet = SimTablet(b"/dev/hidraw-sim9", 0x1234, 0x5678, standard_pen(max_y=32767), stroke)
+    assert w.toggle_hid(True, backend=SimHid([tablet]))
+    assert w.session.mode == "perform"
+    w.timeline.record.click()
+    deadline = time.monotonic() + 10
+    while tablet.sent < len(stroke) and time.monotonic() < deadline:
+        qtbot.wait(10)
+        w.frame()
+    for _ in range(30):  # the last samples, then the pen is gone
+        qtbot.wait(10)
+        w.frame()
+    w.timeline.record.click()
+    take = w.session.layer(w.session.layer_name).takes[-1]
+    xs = take.samples.x
+    assert len(xs) > 30 and xs[0] < 0.4 and xs[-1] > 0.6  # the stroke, on the panel
+    assert w.session.live is None  # lifted when the samples stopped
+    assert not w.toggle_hid(False) and w.hid_pen is None
+    missing = make_window(load_show("walk"))
+    qtbot.addWidget(missing)
+    assert not missing.toggle_hid(True, backend=SimHid([]))  # no tablet: said, not raised
+    assert "no pen tablet" in missing.statusBar().currentMessage()
+    w.close()
+    missing.close()

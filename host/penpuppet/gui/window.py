@@ -81,6 +81,8 @@ class MainWindow(QMainWindow):
         )
         self._layers_seen = None
         self._last_send = 0.0
+        self.hid_pen = None  # the direct HID source, when on
+        self._hid_last = 0.0
         self.timer = QTimer(self)
         self.timer.setInterval(FRAME_MS)
         self.timer.timeout.connect(self.frame)
@@ -140,6 +142,10 @@ class MainWindow(QMainWindow):
         self.interpolator.currentTextChanged.connect(self._on_interpolator)
         bar.addWidget(self.interpolator)
         action("Panel size…", self.panel_size, tip="columns and rows of the control panel")
+        self.hid_action = action(
+            "HID tablet", self.toggle_hid, tip="read the tablet directly (hidapi) for the panel"
+        )
+        self.hid_action.setCheckable(True)
 
     def _fill_library(self) -> None:
         from penpuppet.rig.files import library_names as rigs
@@ -338,6 +344,50 @@ class MainWindow(QMainWindow):
         self.session.set_panel_size(cols, rows)
         self.on_changed()
 
+    def toggle_hid(self, on: bool, backend=None) -> bool:
+        """The direct HID pen source drives the panel (performing), or stops doing so."""
+        from penpuppet.gui.hid_pen import HidPen
+        from penpuppet.pen.hid.decoder import NoPen
+        from penpuppet.pen.hid.device import TabletError
+
+        if self.hid_pen is not None:
+            self.hid_pen.stop()
+            self.hid_pen = None
+        if on:
+            ks = self.session.key_set
+            show = self.session.show
+            pen = HidPen(show.pen if show else None, ks.cols / ks.rows, backend=backend)
+            try:
+                name = pen.start()
+            except (TabletError, NoPen, OSError) as e:
+                self.say(str(e))
+                self.hid_action.setChecked(False)
+                return False
+            self.hid_pen = pen
+            self.set_mode("perform")
+            self.say(f"reading {name} directly: the pen drives the panel")
+        self.hid_action.setChecked(self.hid_pen is not None)
+        return self.hid_pen is not None
+
+    def _hid_frame(self) -> None:
+        pen = self.hid_pen
+        while not pen.messages.empty():  # the reader's news: unplugged, back
+            self.say(pen.messages.get_nowait())
+        samples = pen.drain()
+        s = self.session
+        now = time.monotonic()
+        for p in samples:
+            s.mode = "perform"
+            self.panel.pen_at = (p.x, p.y)
+            s.perform(p.x, p.y, p.pressure, p.buttons, (p.tilt_x, p.tilt_y))
+        if samples:
+            self._hid_last = now
+            self.panel.update()
+        elif s.live is not None and now - self._hid_last > 0.2:  # the pen left the panel
+            s.lift()
+            self.panel.pen_at = None
+            self.panel.update()
+
     def on_hover(self, pose) -> None:
         self.canvas.preview = pose if self.session.mode != "perform" else None
         self.canvas.update()
@@ -367,6 +417,8 @@ class MainWindow(QMainWindow):
 
     def frame(self) -> None:
         s = self.session
+        if self.hid_pen is not None:
+            self._hid_frame()
         moving = s.transport.playing or s.recording is not None or s.live is not None
         if s.transport.playing and s.recording is None and s.transport.finished(s.clock()):
             s.pause()
@@ -381,6 +433,8 @@ class MainWindow(QMainWindow):
 
     def closeEvent(self, event) -> None:
         self.timer.stop()
+        if self.hid_pen is not None:
+            self.hid_pen.stop()
         if self.session.recording is not None:
             self.session.stop_recording()
         self.puppet.stop()
