@@ -354,3 +354,41 @@ def test_the_direct_hid_pen_source_drives_the_panel(qtbot) -> None:
     assert "no pen tablet" in missing.statusBar().currentMessage()
     w.close()
     missing.close()
+
+
+def test_an_image_on_a_bone_is_drawn_with_it_and_follows_the_pose(qtbot, tmp_path) -> None:
+    from PIL import Image
+
+    Image.new("RGB", (60, 16), (255, 0, 0)).save(tmp_path / "arm.png")
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    qtbot.waitExposed(w)
+    s, canvas = w.session, w.canvas
+    click(canvas, screen_of(w, "hand_l"))  # pose mode: picks the joint (and pins it)
+    assert w.skin.joint == "hand_l" and w.skin.attach.isEnabled()
+    assert w.skin.attach_image(str(tmp_path / "arm.png"))
+
+    def red_at() -> QPointF:
+        image = canvas.grab().toImage()
+        reds = [
+            (x, y)
+            for x in range(0, image.width(), 2)
+            for y in range(0, image.height(), 2)
+            if image.pixelColor(x, y).red() > 200 and image.pixelColor(x, y).green() < 60
+        ]
+        assert reds, "the skin is not drawn"
+        return QPointF(np.mean([r[0] for r in reds]), np.mean([r[1] for r in reds]))
+
+    elbow, hand = screen_of(w, "elbow_l"), screen_of(w, "hand_l")
+    centre = red_at()
+    middle = (elbow + hand) / 2
+    assert math.dist((centre.x(), centre.y()), (middle.x(), middle.y())) < 6  # on the bone
+    w.skin.spins["offset_y"].setValue(20.0)  # moved across the bone, by the panel
+    w.skin.spins["offset_y"].editingFinished.emit()
+    assert s.skin_of("hand_l").offset[1] == 20.0
+    assert math.dist((red_at().x(), red_at().y()), (centre.x(), centre.y())) > 5
+    w.undo()
+    assert s.skin_of("hand_l").offset[1] == 0.0
+    w.close()

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import math
 
 import numpy as np
@@ -168,3 +169,70 @@ def test_layer_settings_are_checked() -> None:
     assert s.layer(name).mute and s.layer(name).weight == 0.5
     curves = s.curves(name)
     assert "t" in curves and len(curves) > 1
+
+
+def test_skins_attach_to_bones_and_saving_bundles_their_images(tmp_path) -> None:
+    from PIL import Image
+
+    from penpuppet.show.model import Skin
+
+    elsewhere = tmp_path / "art"
+    elsewhere.mkdir()
+    Image.new("RGBA", (40, 10), (200, 30, 30, 255)).save(elsewhere / "arm.png")
+    s = Session.of_show(load_show("walk"), Clock())
+    with pytest.raises(ValueError, match="root"):
+        s.attach_skin(s.rig.root, str(elsewhere / "arm.png"), (40, 10))
+    with pytest.raises(ValueError, match=r"\.png or \.svg"):
+        s.attach_skin("hand_l", str(elsewhere / "arm.gif"), (40, 10))
+    skin = s.attach_skin("hand_l", str(elsewhere / "arm.png"), (40, 10))
+    length = s.rig.lengths[s.rig.index["hand_l"]]
+    assert skin.link == ("elbow_l", "hand_l") and skin.offset == (length / 2, 0.0)
+    assert skin.scale * 40 == pytest.approx(1.2 * length)  # a little longer than the bone
+    s.set_skin("hand_l", rotation=15.0, order=3)
+    assert s.skin_of("hand_l").rotation == 15.0
+    s.undo()
+    assert s.skin_of("hand_l").rotation == 0.0
+    show_dir = tmp_path / "show"
+    show_dir.mkdir()
+    saved = s.save(show_dir / "walk.json")
+    # the image was copied beside the show and is named relative to it; nothing else written
+    assert saved.skins[0].image == "walk-images/arm.png"
+    assert (show_dir / "walk-images" / "arm.png").read_bytes() == (
+        elsewhere / "arm.png"
+    ).read_bytes()
+    assert sorted(p.name for p in show_dir.iterdir()) == ["walk-images", "walk.json"]
+    again = load_show_file(show_dir / "walk.json")
+    assert again.skins == saved.skins
+    reopened = Session.of_show(again, Clock())
+    assert reopened.image_path(again.skins[0]).read_bytes() == (elsewhere / "arm.png").read_bytes()
+    # saving again does not copy twice; removing a joint drops the skin on its bone
+    s.save(show_dir / "walk.json")
+    assert len(list((show_dir / "walk-images").iterdir())) == 1
+    assert isinstance(s.state.skins[0], Skin)
+    s.remove_joint("hand_l")
+    assert s.state.skins == ()
+
+
+@pytest.mark.parametrize(
+    ("skin", "where", "message"),
+    [
+        ({"link": ["elbow_l", "hand_l"], "image": "../secret.png"}, "image", "inside the show"),
+        ({"link": ["elbow_l", "hand_l"], "image": "/etc/passwd.png"}, "image", "relative"),
+        ({"link": ["elbow_l", "hand_l"], "image": "a.exe"}, "image", ".png or .svg"),
+        ({"link": ["hand_l", "elbow_l"], "image": "a.png"}, "link", "not a bone"),
+        ({"link": ["elbow_l", "hand_l"], "image": "a.png", "scale": 0}, "scale", "number"),
+        ({"link": ["elbow_l", "hand_l"], "image": "a.png", "colour": 1}, "colour", "unknown"),
+    ],
+)
+def test_a_show_with_a_bad_skin_is_refused_with_its_place(tmp_path, skin, where, message) -> None:
+    from penpuppet.show.files import ShowError, show_to_dict
+
+    data = show_to_dict(load_show("walk"))
+    data["skins"] = [skin]
+    path = tmp_path / "bad.json"
+    path.write_text(json.dumps(data))
+    with pytest.raises(ShowError) as e:
+        load_show_file(path)
+    (problem,) = e.value.problems
+    assert problem.where.startswith(f"$.skins[0].{where}") or problem.where == "$.skins[0]"
+    assert message in problem.message

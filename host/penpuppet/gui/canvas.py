@@ -16,7 +16,7 @@ import math
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QColor, QFont, QMouseEvent, QPainter, QPen, QTabletEvent
+from PySide6.QtGui import QColor, QFont, QImage, QMouseEvent, QPainter, QPen, QTabletEvent
 from PySide6.QtWidgets import QWidget
 
 from penpuppet.gui.session import Session
@@ -34,6 +34,7 @@ HIT_PX = 12  # how near a press must be to a joint to take it
 
 class Canvas(QWidget):
     changed = Signal()  # an edit was made here
+    selection = Signal(str)  # a joint was picked
     message = Signal(str)  # a line for the status bar
 
     def __init__(self, session: Session, parent: QWidget | None = None) -> None:
@@ -46,7 +47,7 @@ class Canvas(QWidget):
         self.root_tool = False
         self.selected: str | None = None
         self.preview = None  # a key's pose shown while the pen hovers over its block
-        self.skins: list = []  # (Skin, QImage) pairs, drawn under the links
+        self._images: dict[str, QImage] = {}  # skin images by path, loaded once
         self._press: tuple[str | None, QPointF] | None = None
         self._dragging = False
         self._hover_link: str | None = None
@@ -120,7 +121,7 @@ class Canvas(QWidget):
         marks = s.marks() if rig is None else []
         bad_links = {frozenset(link) for m in marks for link in m.links}
         bad_joints = {j for m in marks for j in m.joints}
-        if self.skins and rig is not None:
+        if s.state.skins and rig is not None and self.preview is None:
             self._draw_skins(painter, pos)
         if self.preview is not None:
             painter.setPen(QPen(GHOST, unit, Qt.PenStyle.SolidLine, Qt.PenCapStyle.RoundCap))
@@ -172,24 +173,29 @@ class Canvas(QWidget):
                 painter.drawText(QPointF(12, y), text)
                 y += 18
 
+    def image(self, path: str) -> QImage:
+        """A skin's image (PNG, or SVG at its own size), loaded once; null if unreadable."""
+        if path not in self._images:
+            self._images[path] = QImage(path)
+        return self._images[path]
+
     def _draw_skins(self, painter: QPainter, pos) -> None:
-        for skin, image in sorted(self.skins, key=lambda si: si[0].order):
+        """Each image in its bone's frame: origin at the parent joint, x along the bone."""
+        painter.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform)
+        k = self._view[2]
+        for skin in sorted(self.session.state.skins, key=lambda x: x.order):
             a, b = skin.link
-            if a not in pos or b not in pos or image is None or image.isNull():
+            image = self.image(str(self.session.image_path(skin)))
+            if a not in pos or b not in pos or image.isNull():
                 continue
             (ax, ay), (bx, by) = pos[a], pos[b]
-            angle = math.degrees(math.atan2(by - ay, bx - ax))
             painter.save()
-            p = self.to_screen(ax, ay)
-            painter.translate(p)
-            painter.rotate(-(angle + skin.rotation))
-            k = self._view[2] * skin.scale
-            painter.scale(k, k)
-            painter.translate(skin.offset[0], -skin.offset[1])
-            w, h = image.width(), image.height()
-            length = math.hypot(bx - ax, by - ay)
-            target = QRectF(0, -h / w * length / 2, length, h / w * length) if w else QRectF()
-            painter.drawImage(target, image)
+            painter.translate(self.to_screen(ax, ay))
+            painter.rotate(-math.degrees(math.atan2(by - ay, bx - ax)))  # y is down on screen
+            painter.translate(skin.offset[0] * k, -skin.offset[1] * k)
+            painter.rotate(-skin.rotation)
+            painter.scale(k * skin.scale, k * skin.scale)
+            painter.drawImage(QPointF(-image.width() / 2, -image.height() / 2), image)
             painter.restore()
 
     # -- input ---------------------------------------------------------------------------------
@@ -240,8 +246,11 @@ class Canvas(QWidget):
                 self.changed.emit()
             else:
                 self.selected = joint
+                self.selection.emit(joint)
                 self.update()
         elif joint is not None:
+            self.selected = joint  # the joint the skin controls work on, too
+            self.selection.emit(joint)
             s.begin_drag()
 
     def _move_to(self, p: QPointF, pressure: float, tilt=(0.0, 0.0)) -> None:

@@ -62,7 +62,6 @@ class PuppetPanel(QWidget):
         row.addWidget(self.spec, 1)
         row.addWidget(self.connect_button)
         box = QVBoxLayout(self)
-        box.addWidget(QLabel("<b>Puppet</b>"))
         box.addLayout(row)
         box.addWidget(self.stop_button)
         box.addWidget(self.status)

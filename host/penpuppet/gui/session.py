@@ -14,6 +14,7 @@ over the panel gives ``perform(x, y, ...)``, and while recording each sample goe
 from __future__ import annotations
 
 import math
+import os
 import re
 from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
@@ -36,7 +37,7 @@ from penpuppet.perform.timeline import Transport
 from penpuppet.rig.kinematics import drag, forward
 from penpuppet.rig.model import Joint, Problem, Rig, RigError
 from penpuppet.rig.pose import ANGLES, Pose
-from penpuppet.show.model import Show
+from penpuppet.show.model import Show, Skin
 
 Point = tuple[float, float]
 UNDO_DEPTH = 200
@@ -105,13 +106,24 @@ class State:
     name: str = "untitled"
     puppet: dict | None = field(default=None, compare=False)
     pen: dict | None = field(default=None, compare=False)
+    skins: tuple[Skin, ...] = ()
+    folder: str | None = field(default=None, compare=False)  # where relative images are
 
     @cached_property
     def show(self) -> Show | None:
         rig = self.drawing.rig
         if rig is None:
             return None
-        return Show(self.name, rig, self.key_sets, self.layers, self.puppet, self.pen)
+        return Show(
+            self.name,
+            rig,
+            self.key_sets,
+            self.layers,
+            self.puppet,
+            self.pen,
+            self.folder,
+            self.skins,
+        )
 
 
 def state_of(show: Show) -> State:
@@ -124,6 +136,8 @@ def state_of(show: Show) -> State:
         show.name,
         show.puppet,
         show.pen,
+        show.skins,
+        show.folder,
     )
 
 
@@ -293,8 +307,15 @@ class Session:
             )
             layers = tuple(_remap_layer(old, new, layer) for layer in layers)
         pinned = frozenset(p for p in s.pinned if new is not None and new.is_effector(p))
+        skins = tuple(k for k in s.skins if new is None or _is_bone(new, k.link))
         return replace(
-            s, drawing=drawing, key_sets=key_sets, layers=layers, pose=pose, pinned=pinned
+            s,
+            drawing=drawing,
+            key_sets=key_sets,
+            layers=layers,
+            pose=pose,
+            pinned=pinned,
+            skins=skins,
         )
 
     def add_joint(self, x: float, y: float, link_from: str | None = None) -> str:
@@ -393,6 +414,76 @@ class Session:
     def reset_pose(self) -> None:
         if self.rig is not None:
             self.commit(replace(self.state, pose=self.rig.rest))
+
+    # -- skins ---------------------------------------------------------------------------------
+
+    def bone_of(self, joint: str) -> tuple[str, str] | None:
+        """The bone that ends at ``joint`` (its parent's link to it); None for the root."""
+        rig = self.rig
+        if rig is None or joint not in rig.index or rig.parent[rig.index[joint]] < 0:
+            return None
+        return (rig.joints[rig.parent[rig.index[joint]]].name, joint)
+
+    def skin_of(self, joint: str) -> Skin | None:
+        bone = self.bone_of(joint)
+        return next((k for k in self.state.skins if k.link == bone), None)
+
+    def attach_skin(self, joint: str, image: str, size: tuple[int, int]) -> Skin:
+        """Puts an image (a .png or .svg, ``size`` its pixels) on the bone ending at
+        ``joint``, replacing the one there: centred on the bone, a little longer than it."""
+        from penpuppet.show.files import skin_path_problem
+
+        bone = self.bone_of(joint)
+        if bone is None:
+            raise ValueError(f"{joint} is the root: pick a joint at the end of a bone")
+        why = skin_path_problem(Path(image).name)
+        if why is not None:
+            raise ValueError(why)
+        rig = self.rig
+        length = rig.lengths[rig.index[joint]]
+        scale = 1.2 * length / max(size[0], 1)
+        order = max((k.order for k in self.state.skins), default=-1) + 1
+        skin = Skin(bone, image, (length / 2, 0.0), 0.0, scale, order)
+        others = tuple(k for k in self.state.skins if k.link != bone)
+        self.commit(replace(self.state, skins=(*others, skin)))
+        return skin
+
+    def set_skin(self, joint: str, **changes: object) -> None:
+        skin = self.skin_of(joint)
+        if skin is None:
+            raise KeyError(f"no image on the bone to {joint}")
+        if "scale" in changes and not float(changes["scale"]) > 0:  # type: ignore[arg-type]
+            raise ValueError("a skin's scale must be positive")
+        new = replace(skin, **changes)  # type: ignore[arg-type]
+        skins = tuple(new if k is skin else k for k in self.state.skins)
+        self.commit(replace(self.state, skins=skins))
+
+    def remove_skin(self, joint: str) -> None:
+        skin = self.skin_of(joint)
+        skins = tuple(k for k in self.state.skins if k is not skin)
+        self.commit(replace(self.state, skins=skins))
+
+    def image_path(self, skin: Skin) -> Path:
+        """Where a skin's image is: as given if absolute (attached, not saved yet), else in the
+        show's folder."""
+        p = Path(skin.image)
+        return p if p.is_absolute() else Path(self.state.folder or ".") / p
+
+    def save(self, path: str | os.PathLike[str]) -> Show:
+        """Saves the show at ``path``, its skin images bundled beside it (copied into
+        ``<name>-images/`` when they are elsewhere); raises ValueError while the character is
+        unfinished."""
+        from penpuppet.show.files import bundle_skins, save_show
+
+        show = self.show
+        if show is None:
+            problems = "; ".join(m.message for m in self.marks())
+            raise ValueError(f"the character is not finished: {problems}")
+        bundled = bundle_skins(show, path)
+        save_show(bundled, path)
+        self.state = replace(self.state, skins=bundled.skins, folder=bundled.folder)
+        self.path = Path(path)
+        return bundled
 
     # -- keys ----------------------------------------------------------------------------------
 
@@ -588,6 +679,11 @@ class Session:
         self.commit(replace(self.state, layers=layers))
         self.transport.seek(end, now)
         return take
+
+
+def _is_bone(rig: Rig, link: tuple[str, str]) -> bool:
+    a, b = link
+    return a in rig.index and b in rig.index and rig.parent[rig.index[b]] == rig.index[a]
 
 
 def remap(old: Rig, new: Rig, pose: Pose) -> Pose:

@@ -21,6 +21,7 @@ from PySide6.QtWidgets import (
     QMainWindow,
     QMessageBox,
     QSplitter,
+    QTabWidget,
     QVBoxLayout,
     QWidget,
 )
@@ -29,6 +30,7 @@ from penpuppet.gui.canvas import Canvas
 from penpuppet.gui.panel import Panel
 from penpuppet.gui.puppet_panel import PuppetPanel
 from penpuppet.gui.session import Session, empty_state, state_of
+from penpuppet.gui.skin_panel import SkinPanel
 from penpuppet.gui.timeline import Timeline
 from penpuppet.perform.keys import INTERPOLATORS
 from penpuppet.show.model import Show
@@ -52,12 +54,16 @@ class MainWindow(QMainWindow):
         self.panel = Panel(session)
         self.timeline = Timeline(session)
         self.puppet = PuppetPanel(session, output)
+        self.skin = SkinPanel(session)
         right = QWidget()
         column = QVBoxLayout(right)
         column.setContentsMargins(4, 4, 4, 4)
         column.addWidget(QLabel("<b>Control panel</b>"))
         column.addWidget(self.panel, 3)
-        column.addWidget(self.puppet, 2)
+        self.tabs = QTabWidget()
+        self.tabs.addTab(self.puppet, "Puppet")
+        self.tabs.addTab(self.skin, "Skin")
+        column.addWidget(self.tabs, 2)
         split = QSplitter(Qt.Orientation.Horizontal)
         split.addWidget(self.canvas)
         split.addWidget(right)
@@ -70,10 +76,11 @@ class MainWindow(QMainWindow):
         vertical.setStretchFactor(1, 1)
         self.setCentralWidget(vertical)
         self._build_toolbar()
-        for w in (self.canvas, self.panel, self.timeline, self.puppet):
+        for w in (self.canvas, self.panel, self.timeline, self.puppet, self.skin):
             w.message.connect(self.say)
-        for w in (self.canvas, self.panel, self.timeline):
+        for w in (self.canvas, self.panel, self.timeline, self.skin):
             w.changed.connect(self.on_changed)
+        self.canvas.selection.connect(self.skin.show_joint)
         self.panel.hovered.connect(self.on_hover)
         session.listeners.append(self._on_state)
         QShortcut(QKeySequence(Qt.Key.Key_Escape), self, self.puppet.stop).setContext(
@@ -253,21 +260,13 @@ class MainWindow(QMainWindow):
         return bool(path) and self.save_to(Path(path))
 
     def save_to(self, path: Path) -> bool:
-        from penpuppet.show.files import save_show
+        from penpuppet.fileio import FileProblem
 
-        show = self.session.show
-        if show is None:
-            self.say(
-                "the character is not finished: "
-                + "; ".join(m.message for m in self.session.marks())
-            )
-            return False
         try:
-            save_show(show, path)
-        except OSError as e:
+            self.session.save(path)
+        except (OSError, ValueError, FileProblem) as e:
             self.say(f"cannot save {path}: {e}")
             return False
-        self.session.path = path
         self.say(f"saved {path}")
         return True
 
@@ -409,6 +408,8 @@ class MainWindow(QMainWindow):
         self.canvas.update()
         self.panel.update()
         self.timeline.tick()
+        if self.skin.joint is not None:
+            self.skin.show_joint(self.skin.joint)
 
     def say(self, text: str) -> None:
         self.statusBar().showMessage(text, 8000)

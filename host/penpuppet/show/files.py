@@ -10,10 +10,11 @@ from __future__ import annotations
 import base64
 import binascii
 import os
+import re
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from importlib import resources
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 from typing import Any
 
 import numpy as np
@@ -42,7 +43,7 @@ from penpuppet.rig.files import (
     rig_to_dict,
 )
 from penpuppet.rig.model import Problem, RigError
-from penpuppet.show.model import Show
+from penpuppet.show.model import Show, Skin
 
 SHOW_FORMAT = "penpuppet-show"
 VERSION = 1
@@ -218,7 +219,69 @@ def show_to_dict(show: Show) -> dict[str, Any]:
         ],
         "puppet": show.puppet,
         **({"pen": show.pen} if show.pen is not None else {}),
+        **({"skins": [_skin_to_dict(s) for s in show.skins]} if show.skins else {}),
     }
+
+
+def _skin_to_dict(skin: Skin) -> dict[str, Any]:
+    return {
+        "link": list(skin.link),
+        "image": skin.image,
+        "offset": list(skin.offset),
+        "rotation": skin.rotation,
+        "scale": skin.scale,
+        "order": skin.order,
+    }
+
+
+def skin_path_problem(image: str) -> str | None:
+    """Why an image path cannot be a skin's, or None: a show names its images by relative
+    paths inside its own folder (so that opening one never reads, or saving writes, outside
+    it)."""
+    p = PurePosixPath(image.replace("\\", "/"))
+    if not image or p.is_absolute() or re.match(r"^[A-Za-z]:", image):
+        return "expected a path relative to the show's folder"
+    if ".." in p.parts:
+        return "a skin's image must be inside the show's folder (no '..')"
+    if p.suffix.lower() not in (".png", ".svg"):
+        return "a skin's image is a .png or .svg file"
+    return None
+
+
+def bundle_skins(show: Show, path: str | os.PathLike[str]) -> Show:
+    """The show as it will be saved at ``path``: every skin image that is not already in that
+    folder is copied into ``<name>-images/`` beside it, and named relative to the folder. Only
+    that folder is written to."""
+    import shutil
+
+    target = Path(path).resolve().parent
+    images = target / f"{Path(path).stem}-images"
+    skins = []
+    for skin in show.skins:
+        source = Path(skin.image)
+        if not source.is_absolute():
+            source = Path(show.folder or target) / source
+        source = source.resolve()
+        if source.is_relative_to(target):
+            rel = source.relative_to(target).as_posix()
+        else:
+            if not source.is_file():
+                raise FileProblem(source, None, "the skin's image is missing")
+            images.mkdir(exist_ok=True)
+            dest = images / source.name
+            n = 1
+            while dest.exists() and not _same_file(dest, source):
+                dest = images / f"{source.stem}-{n}{source.suffix}"
+                n += 1
+            if not dest.exists():
+                shutil.copyfile(source, dest)
+            rel = dest.relative_to(target).as_posix()
+        skins.append(replace(skin, image=rel))
+    return replace(show, skins=tuple(skins), folder=str(target))
+
+
+def _same_file(a: Path, b: Path) -> bool:
+    return a.stat().st_size == b.stat().st_size and a.read_bytes() == b.read_bytes()
 
 
 # -- decoding with located problems --------------------------------------------------------------
@@ -573,7 +636,9 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     check = _Checker()
     check.problems = problems
     check.problems += _unknown_keys(
-        data, {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen"}, "$"
+        data,
+        {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen", "skins"},
+        "$",
     )
     check.string(data.get("name"), "$.name")
     rig_data = data.get("rig")
@@ -606,10 +671,73 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
 
     for where, message in check_settings(data.get("pen")):
         check.add(where, message)
+    skins = _decode_skins(check, rig, data.get("skins", []))
     if check.problems:
         raise ShowError(check.problems, source)
     assert rig is not None
-    return Show(data["name"], rig, tuple(key_sets), tuple(layers), puppet, data.get("pen"), folder)
+    return Show(
+        data["name"],
+        rig,
+        tuple(key_sets),
+        tuple(layers),
+        puppet,
+        data.get("pen"),
+        folder,
+        tuple(skins),
+    )
+
+
+def _decode_skins(check: _Checker, rig: Rig | None, raw: Any) -> list[Skin]:
+    skins = []
+    allowed = {"link", "image", "offset", "rotation", "scale", "order"}
+    for i, s in enumerate(check.list_of(raw, "$.skins")):
+        here = f"$.skins[{i}]"
+        if not check.obj(s, here, allowed):
+            continue
+        ok = True
+        link = s.get("link")
+        if not (
+            isinstance(link, list) and len(link) == 2 and all(isinstance(n, str) for n in link)
+        ):
+            check.add(f"{here}.link", "expected [parent joint, child joint]")
+            ok = False
+        elif rig is not None:
+            a, b = link
+            bone = a in rig.index and b in rig.index and rig.parent[rig.index[b]] == rig.index[a]
+            if not bone:
+                check.add(f"{here}.link", f"{a} - {b} is not a bone of the rig (parent, child)")
+                ok = False
+        image = s.get("image")
+        if not isinstance(image, str):
+            check.add(f"{here}.image", f"expected a path, got {_type_name(image)}")
+            ok = False
+        elif (why := skin_path_problem(image)) is not None:
+            check.add(f"{here}.image", why)
+            ok = False
+        offset = s.get("offset", [0.0, 0.0])
+        if not (
+            isinstance(offset, list) and len(offset) == 2 and all(_is_number(v) for v in offset)
+        ):
+            check.add(f"{here}.offset", "expected [x, y]")
+            ok = False
+        ok &= check.number(s.get("rotation", 0.0), f"{here}.rotation", -360, 360)
+        ok &= check.number(s.get("scale", 1.0), f"{here}.scale", 1e-6, 1e6)
+        order = s.get("order", 0)
+        if isinstance(order, bool) or not isinstance(order, int):
+            check.add(f"{here}.order", f"expected a whole number, got {_type_name(order)}")
+            ok = False
+        if ok:
+            skins.append(
+                Skin(
+                    (link[0], link[1]),
+                    image,
+                    (float(offset[0]), float(offset[1])),
+                    float(s.get("rotation", 0.0)),
+                    float(s.get("scale", 1.0)),
+                    order,
+                )
+            )
+    return skins
 
 
 def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, int]:

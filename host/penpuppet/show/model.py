@@ -13,6 +13,21 @@ from penpuppet.rig import Rig
 
 
 @dataclass(frozen=True)
+class Skin:
+    """An image on a bone: the link ``(parent, child)``, drawn in the bone's frame (origin at
+    the parent joint, x along the bone, rig units): its centre at ``offset``, turned by
+    ``rotation`` degrees, ``scale`` rig units per image pixel; lower ``order`` drawn first.
+    ``image`` is a path relative to the show's folder."""
+
+    link: tuple[str, str]
+    image: str
+    offset: tuple[float, float] = (0.0, 0.0)
+    rotation: float = 0.0
+    scale: float = 1.0
+    order: int = 0
+
+
+@dataclass(frozen=True)
 class Show:
     name: str
     rig: Rig
@@ -22,6 +37,7 @@ class Show:
     pen: dict[str, Any] | None = None  # pen settings: filter, tablet area, hover (pen.source)
     # where the show was loaded from, for puppet files it names by relative path
     folder: str | None = field(default=None, compare=False, repr=False)
+    skins: tuple[Skin, ...] = ()  # images on the bones (the paper's users asked for them)
 
     @cached_property
     def composer(self) -> Composer:
