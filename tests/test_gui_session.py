@@ -236,3 +236,46 @@ def test_a_show_with_a_bad_skin_is_refused_with_its_place(tmp_path, skin, where,
     (problem,) = e.value.problems
     assert problem.where.startswith(f"$.skins[0].{where}") or problem.where == "$.skins[0]"
     assert message in problem.message
+
+
+def test_the_paper_workflow_layers_itself_a_limb_pass_then_a_root_pass() -> None:
+    """Section 2.3: perform the swing, drag the slider back, drag the blue root: the travel
+    composes with the swing, with no mask set by hand."""
+    clock = Clock()
+    s = Session(empty_state(), clock)
+    five_joint_character(s)
+    s.set_panel_size(2, 1)
+    s.drag_joint("j3", (-8, -7))
+    s.bind((0, 0))
+    s.reset_pose()
+    s.drag_joint("j3", (6, -8))
+    s.bind((1, 0))
+    s.start_recording()
+    for i in range(60):
+        clock.now += 0.02
+        s.perform(0.5 + 0.45 * math.sin(i / 5), 0.5)
+    s.stop_recording()
+    limbs = s.layer("limbs")
+    assert limbs.mask == {"j3"} and len(limbs.takes) == 1  # only what the keys differ in
+    s.seek(0.0)
+    s.start_recording()
+    for i in range(60):
+        clock.now += 0.02
+        s.perform(i * 0.3, 0.0, joint="j0")
+    s.stop_recording()
+    travel = s.layer("travel")
+    assert travel.mask == {"root_x", "root_y"} and travel.takes[0].joint == "j0"
+    assert s.layer("limbs").takes == limbs.takes  # the swing is still there, untouched
+    mid = s.show.composer.pose_at(0.6)
+    assert mid.x == pytest.approx(0.3 * 30, abs=0.5)
+    swing = [s.show.composer.pose_at(t).angles[3] for t in np.linspace(0, 1.1, 12)]
+    assert np.ptp(swing) > 0.3  # and the leg swings while the body travels
+    # a third pass on the panel goes back to a panel layer, not into the travel
+    s.seek(0.0)
+    s.start_recording()
+    clock.now += 0.02
+    s.perform(0.2, 0.5)
+    clock.now += 0.02
+    s.perform(0.8, 0.5)
+    s.stop_recording()
+    assert s.recording is None and "swing" in [x.name for x in s.state.layers]

@@ -208,6 +208,10 @@ class Session:
             self.key_set_name = state.key_sets[0].name
         if state.layers and self.layer_name not in [x.name for x in state.layers]:
             self.layer_name = state.layers[0].name
+        if self.recording is not None:  # its open-ended timeline runs on
+            for listener in self.listeners:
+                listener()
+            return
         now = self.clock()
         t = self.transport.position(now)
         playing = self.transport.playing
@@ -619,16 +623,57 @@ class Session:
     ) -> None:
         """The pen now: over the panel (x, y in 0..1) for the current key set, or dragging
         ``joint`` on the canvas (x, y in rig units). Recorded while recording."""
-        layer = self.recording.layer if self.recording else self.layer_name
         key_set = None if joint is not None else self.key_set_name
-        self.live = LiveInput(layer, x, y, pressure, key_set, joint, tilt[0], tilt[1])
         rec = self.recording
         if rec is not None and rec.key_set is None and rec.joint is None and not rec.rows:
             rec.key_set, rec.joint = key_set, joint  # armed: the first input says what it is
+            rec.layer = self._layer_for(key_set, joint)
+        layer = rec.layer if rec is not None else self.layer_name
+        self.live = LiveInput(layer, x, y, pressure, key_set, joint, tilt[0], tilt[1])
         if rec is not None and (rec.joint == joint) and (rec.key_set == key_set):
             t = self.time() - rec.start
             if not rec.rows or t > rec.rows[-1][0]:
                 rec.rows.append((t, x, y, pressure, buttons, tilt[0], tilt[1]))
+
+    def natural_mask(self, key_set: str | None, joint: str | None) -> frozenset[str]:
+        """The channels a take naturally drives: for the panel, those its keys differ in (the
+        limbs that swing); for the root dragged, the root's place; for another joint dragged,
+        the angles along its chain (what IK turns)."""
+        rig = self.rig
+        assert rig is not None
+        if joint == rig.root:
+            return frozenset(("root_x", "root_y"))
+        if joint is not None:
+            chain = rig.path_to_root(rig.index[joint])
+            return frozenset(rig.joints[j].name for j in chain if rig.parent[j] >= 0)
+        poses = np.array([k.pose.values for k in self.key_set.keys])
+        if len(poses) < 2:
+            return frozenset(channels(rig))
+        spread = np.ptp(poses, axis=0) > 1e-9
+        names = channels(rig)
+        return frozenset(names[i] for i in np.nonzero(spread)[0]) or frozenset(names)
+
+    def _layer_for(self, key_set: str | None, joint: str | None) -> str:
+        """The layer a take goes to, as the paper's workflow wants: the current one if it is
+        empty (given its natural mask if it has none) or already holds this kind of take;
+        otherwise a new layer above it, so that dragging the root after a limb performance
+        composes the travel over the swing."""
+        layer = self.layer()
+        mask = self.natural_mask(key_set, joint)
+        kinds = {_kind(t) for t in layer.takes}
+        kind = "panel" if joint is None else f"joint {joint}"
+        if not layer.takes:
+            if layer.mask is None:
+                self.set_layer(layer.name, mask=mask)
+            return layer.name
+        if kinds == {kind}:
+            return layer.name
+        base = "travel" if joint == self.rig.root else ("swing" if joint is None else joint)
+        taken = {x.name for x in self.state.layers}
+        name, n = base, 2
+        while name in taken:
+            name, n = f"{base} {n}", n + 1
+        return self.add_layer(name, mask)
 
     def lift(self) -> None:
         """The pen left the panel (or the drag ended): the layer plays its takes again."""
@@ -679,6 +724,12 @@ class Session:
         self.commit(replace(self.state, layers=layers))
         self.transport.seek(end, now)
         return take
+
+
+def _kind(take: Take) -> str:
+    if isinstance(take, DirectTake):
+        return f"joint {take.joint}"
+    return "panel" if isinstance(take, PenTake) else "channels"
 
 
 def _is_bone(rig: Rig, link: tuple[str, str]) -> bool:
