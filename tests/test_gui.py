@@ -392,3 +392,52 @@ def test_an_image_on_a_bone_is_drawn_with_it_and_follows_the_pose(qtbot, tmp_pat
     w.undo()
     assert s.skin_of("hand_l").offset[1] == 0.0
     w.close()
+
+
+def test_the_paper_walk_with_a_mouse_alone_needs_no_typing(window, qtbot) -> None:
+    """The issue's newcomer path: draw, two keys, perform the swing, slider back, drag the blue
+    root, play. Every step is a click or a drag; no mask or name is typed."""
+    s, canvas, panel, tl = window.session, window.canvas, window.panel, window.timeline
+    c = canvas.rect().center()
+    for dx, dy in ((0, 0), (0, -90), (0, -140)):
+        click(canvas, QPointF(c.x() + dx, c.y() + dy))
+    for dx in (-45, 45):
+        click(canvas, QPointF(c.x(), c.y()))
+        click(canvas, QPointF(c.x() + dx, c.y() + 110))
+    window.mode_actions["pose"].trigger()
+    ks = s.key_set
+    for block, dx in (((0, 2), -50), ((ks.cols - 1, 2), 50)):
+        window.rest_pose()
+        for foot, sign in (("j3", 1), ("j4", -1)):
+            p = screen_of(window, foot)
+            drag(canvas, [p, p + QPointF(sign * dx / 2, -10), p + QPointF(sign * dx, -25)])
+        click(panel, panel.block_centre(block))
+    assert len(s.key_set.keys) == 2
+    tl.record.click()
+    a, b = panel.block_centre((0, 2)), panel.block_centre((ks.cols - 1, 2))
+    mouse(panel, "press", a)
+    for i in range(30):
+        mouse(panel, "move", a + (b - a) * (0.5 - 0.5 * math.cos(i / 4)))
+        qtbot.wait(8)
+    mouse(panel, "release", b)
+    tl.record.click()
+    tl.slider.sliderMoved.emit(0)
+    tl.record.click()
+    root = screen_of(window, "j0")
+    mouse(canvas, "press", root)
+    for i in range(1, 30):
+        mouse(canvas, "move", root + QPointF(5 * i, 0))
+        qtbot.wait(8)
+    mouse(canvas, "release", root + QPointF(150, 0))
+    tl.record.click()
+    names = [layer.name for layer in s.state.layers]
+    assert names == ["limbs", "travel"]
+    assert s.layer("travel").mask == {"root_x", "root_y"}
+    assert s.layer("limbs").mask <= {"j3", "j4"}  # the channels the two keys differ in
+    show = s.show
+    end = show.duration
+    start_pose, end_pose = show.composer.pose_at(0.0), show.composer.pose_at(end)
+    dragged = canvas.to_rig(root + QPointF(145, 0))[0] - canvas.to_rig(root)[0]
+    assert end_pose.x - start_pose.x == pytest.approx(dragged, rel=0.1)  # it travelled...
+    legs = [show.composer.pose_at(t).angles[3] for t in np.linspace(0, end, 20)]
+    assert np.ptp(legs) > 0.2  # ...swinging its legs
