@@ -45,6 +45,8 @@ def run(
     window = make_window(show, output, path)
     window.resize(*size)
     window.show()
+    if output:
+        window.puppet.connect_output()  # the puppet mirrors the show from the start
     if screenshot is not None:
         app.processEvents()
         image = window.grab().toImage()
@@ -63,6 +65,4 @@ def run(
             )
         window.close()
         return 0
-    if output:
-        window.puppet.connect_output()
     return app.exec()

@@ -266,7 +266,7 @@ class Canvas(QWidget):
         point = self.to_rig(p)
         if s.mode == "draw":
             if self.joint_at(p) in (None, joint):
-                if not s._drag_from:
+                if not s.dragging:
                     s.begin_drag()
                 s.move_joint(joint, *point)
         elif s.mode == "pose":

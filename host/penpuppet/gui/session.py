@@ -178,6 +178,17 @@ class Session:
     def of_show(cls, show: Show, clock: Callable[[], float]) -> Session:
         return cls(state_of(show), clock)
 
+    def open_document(self, state: State, path: Path | None) -> None:
+        """Another document: its own history, the playhead at its start, nothing performing."""
+        self.undo_stack.clear()
+        self.redo_stack.clear()
+        self.recording = None
+        self.live = None
+        self._drag_from = None
+        self.path = path
+        self._set(state)
+        self.seek(0.0)
+
     # -- history -------------------------------------------------------------------------------
 
     def commit(self, state: State) -> None:
@@ -376,6 +387,10 @@ class Session:
         self.commit(replace(self._with_drawing(replace(d, name=name)), name=name))
 
     # -- posing --------------------------------------------------------------------------------
+
+    @property
+    def dragging(self) -> bool:
+        return self._drag_from is not None
 
     def begin_drag(self) -> None:
         self._drag_from = self.state

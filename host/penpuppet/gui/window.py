@@ -76,6 +76,7 @@ class MainWindow(QMainWindow):
         vertical.setStretchFactor(1, 1)
         self.setCentralWidget(vertical)
         self._build_toolbar()
+        self._build_menus()
         for w in (self.canvas, self.panel, self.timeline, self.puppet, self.skin):
             w.message.connect(self.say)
         for w in (self.canvas, self.panel, self.timeline, self.skin):
@@ -154,6 +155,43 @@ class MainWindow(QMainWindow):
         )
         self.hid_action.setCheckable(True)
 
+    def _build_menus(self) -> None:
+        menu = self.menuBar().addMenu("&File")
+        for text, slot in (
+            ("New character", self.new_character),
+            ("Open…", self.open_dialog),
+            ("Save", self.save),
+            ("Save as…", self.save_as),
+            ("Save character as…", self.save_character_as),
+            ("Keep character in my library…", self.keep_character),
+        ):
+            menu.addAction(text, slot)
+        menu.addSeparator()
+        menu.addAction("Quit", self.close)
+        edit = self.menuBar().addMenu("&Edit")
+        edit.addAction(self.undo_action)
+        edit.addAction(self.redo_action)
+
+    def save_character_as(self) -> bool:
+        from penpuppet.rig.files import save_rig
+
+        rig = self.session.rig
+        if rig is None:
+            self.say("the character is not finished")
+            return False
+        path, _ = QFileDialog.getSaveFileName(
+            self, "Save the character", f"{rig.name}.json", "penpuppet rig (*.json)"
+        )
+        if not path:
+            return False
+        try:
+            save_rig(rig, path)
+        except OSError as e:
+            self.say(f"cannot save {path}: {e}")
+            return False
+        self.say(f"saved the character to {path}")
+        return True
+
     def _fill_library(self) -> None:
         from penpuppet.rig.files import library_names as rigs
         from penpuppet.show.files import library_names as shows
@@ -193,14 +231,8 @@ class MainWindow(QMainWindow):
     def load(self, show: Show, path: Path | None) -> None:
         self.puppet.stop()
         s = self.session
-        s.undo_stack.clear()
-        s.redo_stack.clear()
-        s.recording = None
-        s.live = None
-        s.path = path
         s.mode = "pose"
-        s._set(state_of(show))
-        s.seek(0.0)
+        s.open_document(state_of(show), path)
         self.canvas.fit()
         self.set_mode("pose")
         self.on_changed()
@@ -208,11 +240,7 @@ class MainWindow(QMainWindow):
 
     def new_character(self) -> None:
         self.puppet.stop()
-        s = self.session
-        s.undo_stack.clear()
-        s.redo_stack.clear()
-        s.path = None
-        s._set(empty_state())
+        self.session.open_document(empty_state(), None)
         self.canvas.fit()
         self.set_mode("draw")
         self.say(
