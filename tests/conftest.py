@@ -25,6 +25,19 @@ settings.register_profile("deep", max_examples=5000, deadline=None)
 settings.load_profile(os.environ.get("PENPUPPET_HYPOTHESIS", "default"))
 
 
+class ManualClock:
+    """A clock the test moves: ``now`` is what it reads; ``sleep`` moves it on."""
+
+    def __init__(self, now: float = 0.0) -> None:
+        self.now = now
+
+    def __call__(self) -> float:
+        return self.now
+
+    def sleep(self, s: float) -> None:
+        self.now += s
+
+
 def reference_positions(rig: Rig, pose: Pose) -> dict[str, tuple[float, float]]:
     """FK written out plainly from the definition (formula 1), to check the compiled one."""
     direction: dict[int, float] = {}

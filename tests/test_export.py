@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import run_cli
+from conftest import ManualClock, run_cli
 from penpuppet.pen.trace import read_trace
 from penpuppet.perform.layers import Layer
 from penpuppet.puppet.sim import SimOutput
@@ -97,21 +97,10 @@ def test_export_refuses_bad_arguments(tmp_path: Path) -> None:
     assert "no bundled show" in run_cli("export", "dance", "--format", "csv", "-o", "x").stderr
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-    def sleep(self, s: float) -> None:
-        self.now += s
-
-
 def test_play_sends_every_frame_in_step_with_the_show() -> None:
     show = load_show("walk")
     out = SimOutput(show.rig)
-    clock = Clock()
+    clock = ManualClock()
     seen = []
     send = out.send
 
@@ -235,7 +224,7 @@ def test_live_refuses_bad_traces(tmp_path: Path) -> None:
 def test_play_loops_until_stopped_and_ctrl_c_leaves_the_output_safe() -> None:
     show = load_show("walk")
     out = SimOutput(show.rig)
-    clock = Clock()
+    clock = ManualClock()
     looped = play(
         show, out, t_from=1.0, t_to=1.5, loop=True, clock=clock, sleep=clock.sleep, max_seconds=3.0
     )

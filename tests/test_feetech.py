@@ -11,7 +11,7 @@ import serial
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import run_cli
+from conftest import ManualClock, run_cli
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.feetech import protocol as p
 from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus, parse_spec
@@ -244,14 +244,6 @@ def test_connect_checks_every_servo_and_its_model() -> None:
         parse_spec("feetech:/dev/ttyUSB0@12345")
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 def test_the_walk_moves_the_servos_in_step_within_one_position_step() -> None:
     show = load_show("walk")
     puppet = default_puppet(show.rig, "feetech")
@@ -260,7 +252,7 @@ def test_the_walk_moves_the_servos_in_step_within_one_position_step() -> None:
         # one servo was left elsewhere: the soft start begins from where it really is
         servo = emu.servo(5)
         servo.move_by_hand(1500)
-        clock = Clock()
+        clock = ManualClock()
         out = PuppetOutput(
             show.rig, puppet, FeetechBackend(FeetechBus(emu.path), ids), clock=clock, threaded=False
         ).start()
@@ -361,7 +353,7 @@ def test_telemetry_reads_position_load_voltage_and_temperature() -> None:
     puppet = default_puppet(show.rig, "feetech")
     ids = [c.address for c in puppet.channels]
     with FeetechEmulator(ids) as emu:
-        clock = Clock()
+        clock = ManualClock()
         backend = FeetechBackend(FeetechBus(emu.path), ids)
         out = PuppetOutput(
             show.rig, puppet, backend, clock=clock, threaded=False, telemetry_every=5
@@ -378,7 +370,7 @@ def test_dropped_replies_mid_show_leave_it_running() -> None:
     puppet = default_puppet(show.rig, "feetech")
     ids = [c.address for c in puppet.channels]
     with FeetechEmulator(ids) as emu:
-        clock = Clock()
+        clock = ManualClock()
         bus = FeetechBus(emu.path, retries=0)
         out = PuppetOutput(
             show.rig,

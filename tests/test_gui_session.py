@@ -8,6 +8,7 @@ import math
 import numpy as np
 import pytest
 
+from conftest import ManualClock
 from penpuppet.gui.session import Session, empty_state
 from penpuppet.rig.kinematics import joint_positions
 from penpuppet.show.files import dumps_show, load_show, load_show_file, save_show
@@ -15,14 +16,6 @@ from penpuppet.show.files import dumps_show, load_show, load_show_file, save_sho
 
 def flat(positions: dict) -> list[float]:
     return [v for name in sorted(positions) for v in positions[name]]
-
-
-class Clock:
-    def __init__(self) -> None:
-        self.now = 100.0
-
-    def __call__(self) -> float:
-        return self.now
 
 
 def five_joint_character(s: Session) -> None:
@@ -35,7 +28,7 @@ def five_joint_character(s: Session) -> None:
 
 
 def test_drawing_a_character_joint_by_joint_gives_a_rig_with_its_root() -> None:
-    s = Session(empty_state(), Clock())
+    s = Session(empty_state(), ManualClock(100.0))
     assert s.rig is None and "place a joint" in s.marks()[0].message
     five_joint_character(s)
     rig = s.rig
@@ -45,7 +38,7 @@ def test_drawing_a_character_joint_by_joint_gives_a_rig_with_its_root() -> None:
 
 
 def test_invalid_structures_are_explained_on_their_joints() -> None:
-    s = Session(empty_state(), Clock())
+    s = Session(empty_state(), ManualClock(100.0))
     five_joint_character(s)
     s.add_link("j2", "j3")  # closes a cycle
     assert s.rig is None
@@ -60,7 +53,7 @@ def test_invalid_structures_are_explained_on_their_joints() -> None:
 
 
 def test_dragging_an_effector_solves_ik_with_the_others_pinned_and_undo_restores() -> None:
-    s = Session(empty_state(), Clock())
+    s = Session(empty_state(), ManualClock(100.0))
     five_joint_character(s)
     before = s.positions()
     assert s.toggle_pin("j3") and s.toggle_pin("j4")
@@ -86,7 +79,7 @@ def test_dragging_an_effector_solves_ik_with_the_others_pinned_and_undo_restores
 
 
 def test_bind_perform_record_scrub_back_and_layer_a_root_pass(tmp_path) -> None:
-    clock = Clock()
+    clock = ManualClock(100.0)
     s = Session(empty_state("walker"), clock)
     five_joint_character(s)
     s.set_panel_size(3, 1)
@@ -144,7 +137,7 @@ def test_bind_perform_record_scrub_back_and_layer_a_root_pass(tmp_path) -> None:
 
 
 def test_editing_the_drawing_keeps_keys_by_joint_name() -> None:
-    s = Session.of_show(load_show("walk"), Clock())
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
     keys = s.key_set.keys
     rig = s.rig
     foot = next(n for n in rig.effector_names if "foot" in n)
@@ -157,7 +150,7 @@ def test_editing_the_drawing_keeps_keys_by_joint_name() -> None:
 
 
 def test_layer_settings_are_checked() -> None:
-    s = Session.of_show(load_show("walk"), Clock())
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
     name = s.layer_name
     with pytest.raises(ValueError, match="weight"):
         s.set_layer(name, weight=2.0)
@@ -179,7 +172,7 @@ def test_skins_attach_to_bones_and_saving_bundles_their_images(tmp_path) -> None
     elsewhere = tmp_path / "art"
     elsewhere.mkdir()
     Image.new("RGBA", (40, 10), (200, 30, 30, 255)).save(elsewhere / "arm.png")
-    s = Session.of_show(load_show("walk"), Clock())
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
     with pytest.raises(ValueError, match="root"):
         s.attach_skin(s.rig.root, str(elsewhere / "arm.png"), (40, 10))
     with pytest.raises(ValueError, match=r"\.png or \.svg"):
@@ -203,7 +196,7 @@ def test_skins_attach_to_bones_and_saving_bundles_their_images(tmp_path) -> None
     assert sorted(p.name for p in show_dir.iterdir()) == ["walk-images", "walk.json"]
     again = load_show_file(show_dir / "walk.json")
     assert again.skins == saved.skins
-    reopened = Session.of_show(again, Clock())
+    reopened = Session.of_show(again, ManualClock(100.0))
     assert reopened.image_path(again.skins[0]).read_bytes() == (elsewhere / "arm.png").read_bytes()
     # saving again does not copy twice; removing a joint drops the skin on its bone
     s.save(show_dir / "walk.json")
@@ -241,7 +234,7 @@ def test_a_show_with_a_bad_skin_is_refused_with_its_place(tmp_path, skin, where,
 def test_the_paper_workflow_layers_itself_a_limb_pass_then_a_root_pass() -> None:
     """Section 2.3: perform the swing, drag the slider back, drag the blue root: the travel
     composes with the swing, with no mask set by hand."""
-    clock = Clock()
+    clock = ManualClock(100.0)
     s = Session(empty_state(), clock)
     five_joint_character(s)
     s.set_panel_size(2, 1)

@@ -7,7 +7,7 @@ import math
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import ManualClock, run_cli
 from penpuppet.puppet import open_output
 from penpuppet.puppet.model import default_puppet
 from penpuppet.puppet.output import PuppetOutput
@@ -118,20 +118,12 @@ def test_channels_across_two_boards() -> None:
         PCA9685Backend(bus, [0x40, 0x41], [32])
 
 
-class Clock:
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 def rig_output(show_name: str = "walk"):
     show = load_show(show_name)
     puppet = default_puppet(show.rig, "pca9685")
     bus = SimBus()
     backend = PCA9685Backend(bus, [0x40], [c.address for c in puppet.channels])
-    clock = Clock()
+    clock = ManualClock()
     out = PuppetOutput(show.rig, puppet, backend, clock=clock, threaded=False).start()
     return show, puppet, bus.chips[0x40], out, clock
 

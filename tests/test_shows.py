@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import ManualClock, run_cli
 from penpuppet.show.examples import BUILDERS
 from penpuppet.show.files import (
     ShowError,
@@ -162,18 +162,10 @@ def test_check_reports_every_problem_of_a_show(tmp_path: Path) -> None:
     assert ok.returncode == 0 and "show 'long-jump'" in ok.stdout
 
 
-class FakeClock:
-    def __init__(self) -> None:
-        self.now = 0.0
-
-    def __call__(self) -> float:
-        return self.now
-
-
 def test_a_recording_is_journaled_and_finishing_saves_it(tmp_path: Path) -> None:
     show = load_show("walk")
     path = tmp_path / "walk.json"
-    clock = FakeClock()
+    clock = ManualClock()
     rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride", clock=clock)
     # the show is on disk before any sample, and opening it meanwhile leaves the journal alone
     assert open_show(path).show.duration == 4.0 and journal_path(path).exists()
@@ -193,7 +185,7 @@ def test_a_recording_is_journaled_and_finishing_saves_it(tmp_path: Path) -> None
 def test_opening_a_show_recovers_a_journal_with_a_torn_last_line(tmp_path: Path) -> None:
     show = load_show("walk")
     path = tmp_path / "walk.json"
-    clock = FakeClock()
+    clock = ManualClock()
     rec = Recorder(show, path, show.layer("limbs"), start=1.0, key_set="stride", clock=clock)
     for k in range(120):
         clock.now = float(k)  # a second between samples: every one is synced
