@@ -253,3 +253,47 @@ def test_recording_a_root_drag_makes_a_direct_take(tmp_path: Path) -> None:
     assert take.joint == "neck" and len(take.samples) == 50
     assert saved.composer.pose_at(0.5).y == pytest.approx(5.0, abs=1e-6)  # the drag, root_y only
     assert saved.composer.pose_at(0.5).x == pytest.approx(show.composer.pose_at(0.5).x)
+
+
+@pytest.mark.parametrize("kind", ["png", "svg"])
+def test_exports_draw_the_skins_where_the_app_does(tmp_path: Path, kind: str) -> None:
+    import dataclasses
+
+    from penpuppet.export import frames
+    from penpuppet.render import render_pose
+    from penpuppet.rig.kinematics import forward
+    from penpuppet.show.files import save_show
+    from penpuppet.show.model import Skin
+
+    if kind == "png":
+        Image.new("RGB", (40, 12), (255, 0, 0)).save(tmp_path / "arm.png")
+    else:
+        (tmp_path / "arm.svg").write_text(
+            '<svg xmlns="http://www.w3.org/2000/svg" width="40" height="12">'
+            '<rect width="40" height="12" fill="#ff0000"/></svg>'
+        )
+    show = load_show("walk")
+    rig = show.rig
+    length = rig.lengths[rig.index["hand_l"]]
+    skin = Skin(("elbow_l", "hand_l"), f"arm.{kind}", (length / 2, 0.0), 0.0, length / 40, 0)
+    show = dataclasses.replace(show, skins=(skin,), folder=str(tmp_path))
+    pose = show.composer.pose_at(1.0)
+    img = render_pose(rig, pose, (400, 400), skins=show.skins, folder=show.folder)
+    px = np.asarray(img).astype(int)
+    red = np.argwhere((px[:, :, 0] > 200) & (px[:, :, 1] < 80) & (px[:, :, 2] < 80))
+    assert len(red) > 20
+    # the image's centre is the bone's middle, where the picture's mapping puts it
+    xy = forward(rig, pose)
+    bone_mid = (xy[rig.index["elbow_l"]] + xy[rig.index["hand_l"]]) / 2
+    bare = np.asarray(render_pose(rig, pose, (400, 400))).astype(int)
+    assert not ((bare[:, :, 0] > 200) & (bare[:, :, 1] < 80)).any()
+    x0, y0, x1, y1 = xy[:, 0].min(), xy[:, 1].min(), xy[:, 0].max(), xy[:, 1].max()
+    k = 0.85 * min(400 / (x1 - x0), 400 / (y1 - y0))
+    expect = (200 + (bone_mid[0] - (x0 + x1) / 2) * k, 200 - (bone_mid[1] - (y0 + y1) / 2) * k)
+    got = red.mean(axis=0)[::-1]
+    assert math.dist(got, expect) < 4
+    # and the GIF export carries them, from a saved show
+    save_show(show, tmp_path / "walk.json")
+    frame = next(frames(load_show(str(tmp_path / "walk.json")), 5.0, (200, 200)))
+    f = np.asarray(frame).astype(int)
+    assert ((f[:, :, 0] > 200) & (f[:, :, 1] < 80) & (f[:, :, 2] < 80)).sum() > 5

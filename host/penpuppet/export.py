@@ -80,7 +80,7 @@ def frames(show: Show, fps: float, size: tuple[int, int], progress: Progress | N
     for k, pose in enumerate(poses(show, times)):
         if progress:
             progress(k + 1, len(times))
-        yield render_pose(show.rig, pose, size, frame=view)
+        yield render_pose(show.rig, pose, size, frame=view, skins=show.skins, folder=show.folder)
 
 
 def export_gif(

@@ -5,6 +5,8 @@ Drawn 4x larger and scaled down, which gives smooth edges without a vector back-
 
 from __future__ import annotations
 
+import functools
+import math
 import os
 from collections.abc import Iterable, Mapping
 
@@ -13,6 +15,7 @@ from PIL import Image, ImageDraw
 from penpuppet.rig.kinematics import forward
 from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import Pose
+from penpuppet.show.model import Skin
 
 SUPERSAMPLE = 4
 INK = (40, 44, 52)
@@ -31,9 +34,12 @@ def render_pose(
     targets: Mapping[str, tuple[float, float]] | None = None,
     pinned: Iterable[str] = (),
     frame: tuple[float, float, float, float] | None = None,
+    skins: Iterable[Skin] = (),
+    folder: str | None = None,
 ) -> Image.Image:
     """The character as an RGB image. ``frame`` (xmin, ymin, xmax, ymax in rig units) fixes the
-    view, as an animation needs; by default it fits the pose and its targets."""
+    view, as an animation needs; by default it fits the pose and its targets. ``skins`` are
+    drawn under the bones, their images read from ``folder`` (as the app draws them)."""
     xy = forward(rig, pose)
     targets = dict(targets or {})
     if frame is None:
@@ -51,6 +57,8 @@ def render_pose(
         return (W / 2 + (x - cx) * scale, H / 2 - (y - cy) * scale)  # y up in the rig
 
     img = Image.new("RGB", (W, H), (255, 255, 255))
+    for skin in sorted(skins, key=lambda s: s.order):
+        _draw_skin(img, rig, xy, skin, folder, px, scale)
     draw = ImageDraw.Draw(img)
     thick = max(2, round(rig.mean_link_length * scale * 0.12))
     radius = thick * 0.9
@@ -80,6 +88,55 @@ def render_pose(
         draw.line([(x - r, y - r), (x + r, y + r)], fill=TARGET, width=w)
         draw.line([(x - r, y + r), (x + r, y - r)], fill=TARGET, width=w)
     return img.resize((width, height), Image.Resampling.LANCZOS)
+
+
+def _draw_skin(img: Image.Image, rig: Rig, xy, skin: Skin, folder: str | None, px, scale) -> None:
+    """A skin in its bone's frame: its centre at ``offset`` from the parent joint (x along the
+    bone), turned with the bone and by ``rotation``, ``scale`` rig units per image pixel."""
+    a, b = (rig.index.get(n) for n in skin.link)
+    source = skin_image(os.path.join(folder or ".", skin.image))
+    if a is None or b is None or source is None:
+        return
+    (ax, ay), (bx, by) = xy[a], xy[b]
+    angle = math.atan2(by - ay, bx - ax)
+    ox, oy = skin.offset
+    cx = ax + ox * math.cos(angle) - oy * math.sin(angle)
+    cy = ay + ox * math.sin(angle) + oy * math.cos(angle)
+    k = skin.scale * scale  # image pixels -> picture pixels
+    w, h = max(1, round(source.width * k)), max(1, round(source.height * k))
+    turned = source.resize((w, h), Image.Resampling.BILINEAR).rotate(
+        math.degrees(angle) + skin.rotation, Image.Resampling.BILINEAR, expand=True
+    )
+    x, y = px(cx, cy)
+    img.paste(turned, (round(x - turned.width / 2), round(y - turned.height / 2)), turned)
+
+
+@functools.lru_cache(maxsize=64)
+def skin_image(path: str) -> Image.Image | None:
+    """A skin's image as RGBA, read once per path; None when missing or unreadable (a show
+    plays without it). PNG through Pillow; SVG through Qt's renderer, where PySide6 is."""
+    try:
+        if path.lower().endswith(".svg"):
+            return _svg(path)
+        with Image.open(path) as im:
+            return im.convert("RGBA")
+    except (OSError, ValueError):
+        return None
+
+
+def _svg(path: str) -> Image.Image | None:
+    try:
+        from PySide6.QtGui import QImage
+    except ImportError:
+        return None
+    image = QImage(path)
+    if image.isNull():
+        return None
+    image = image.convertToFormat(QImage.Format.Format_RGBA8888)
+    data = bytes(image.constBits())[: image.sizeInBytes()]
+    return Image.frombuffer(
+        "RGBA", (image.width(), image.height()), data, "raw", "RGBA", image.bytesPerLine(), 1
+    ).copy()
 
 
 def _box(centre: tuple[float, float], r: float) -> tuple[float, float, float, float]:
