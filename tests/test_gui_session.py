@@ -272,3 +272,88 @@ def test_the_paper_workflow_layers_itself_a_limb_pass_then_a_root_pass() -> None
     s.perform(0.8, 0.5)
     s.stop_recording()
     assert s.recording is None and "swing" in [x.name for x in s.state.layers]
+
+
+def test_breaking_and_mending_the_drawing_loses_no_key_take_or_mask() -> None:
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
+    keys, layers = s.key_set.keys, s.state.layers
+    link = next(x for x in s.state.drawing.links if "hand_l" in x)
+    s.remove_link(link)  # hand_l is loose now: no rig
+    assert s.rig is None and s.show is None
+    s.remove_joint("hand_l")  # a rig again, without the hand
+    assert s.rig is not None and s.show is not None  # its composer builds: nothing stale
+    assert len(s.key_set.keys) == len(keys) and all(
+        k.pose.values.size == 2 + len(s.rig.joints) for k in s.key_set.keys
+    )
+    limbs = s.layer("limbs")
+    assert "hand_l" not in limbs.mask and limbs.mask == layers[0].mask - {"hand_l"}
+    s.show.composer.pose_at(1.0)
+    s.undo()
+    s.undo()
+    assert s.state.layers == layers  # and undo gives the hand back
+
+
+def test_a_recording_is_one_edit_and_undo_waits_for_it_to_end() -> None:
+    clock = ManualClock(100.0)
+    s = Session.of_show(load_show("walk"), clock)
+    depth = len(s.undo_stack)
+    s.seek(0.0)
+    s.start_recording()
+    clock.now += 0.02
+    s.perform(1.0, 2.0, joint="hand_r")  # a new joint kind: a layer is made for it
+    assert "hand_r" in [x.name for x in s.state.layers]
+    assert not s.undo()  # not while recording
+    for i in range(10):
+        clock.now += 0.02
+        s.perform(1.0 + i, 2.0, joint="hand_r")
+    take = s.stop_recording()
+    assert take is not None and len(s.undo_stack) == depth + 1
+    s.undo()  # the take and its layer go together
+    assert "hand_r" not in [x.name for x in s.state.layers]
+    # a recording with nothing performed leaves nothing, not even its layer
+    s.start_recording()
+    clock.now += 0.02
+    s.perform(1.0, 2.0, joint="hand_r")
+    assert s.stop_recording() is None
+    assert "hand_r" not in [x.name for x in s.state.layers] and len(s.redo_stack) == 1
+
+
+def test_samples_are_recorded_at_their_own_time() -> None:
+    clock = ManualClock(100.0)
+    s = Session.of_show(load_show("walk"), clock)
+    s.seek(0.0)
+    s.start_recording("panel")
+    clock.now += 0.5  # three samples arrive together, stamped 0.1 s apart
+    for k in range(3):
+        s.perform(0.2 + 0.2 * k, 0.5, at=100.2 + 0.1 * k)
+    take = s.stop_recording()
+    assert take.samples.t.tolist() == pytest.approx([0.2, 0.3, 0.4])
+
+
+def test_a_new_root_keeps_the_skins_where_they_were() -> None:
+    from penpuppet.show.model import Skin
+
+    s = Session(empty_state(), ManualClock(100.0))
+    five_joint_character(s)
+    s.state = __import__("dataclasses").replace(
+        s.state, skins=(Skin(("j0", "j1"), "a.png", (3.0, 1.0), 10.0, 0.1, 0),)
+    )
+    s.set_root("j2")  # the chest's bone now runs from j1 to j0
+    (skin,) = s.state.skins
+    assert skin.link == ("j1", "j0") and skin.offset == (10 - 3.0, -1.0)
+    assert skin.rotation == 190.0
+    s.remove_joint("j2")  # the root goes: j0 is the root again, and the skin turns back
+    (skin,) = s.state.skins
+    assert skin.link == ("j0", "j1") and skin.offset == (3.0, 1.0) and skin.rotation == 10.0
+    s.remove_joint("j1")  # its bone is gone, and the skin with it
+    assert s.rig is not None and s.state.skins == ()
+
+
+def test_a_loose_part_is_marked_away_from_the_roots_part() -> None:
+    s = Session(empty_state(), ManualClock(100.0))
+    s.add_joint(0, 0)  # the root, alone
+    a = s.add_joint(10, 10)
+    s.add_joint(20, 10, link_from=a)
+    s.add_joint(30, 10, link_from="j2")
+    (mark,) = s.marks()
+    assert mark.joints == ("j1", "j2", "j3")  # the part without the root, though it is larger

@@ -108,6 +108,9 @@ class State:
     pen: dict | None = field(default=None, compare=False)
     skins: tuple[Skin, ...] = ()
     folder: str | None = field(default=None, compare=False)  # where relative images are
+    # the last valid rig: what the keys, layers and skins are expressed in while the drawing
+    # is not a rig (a link removed, then put back)
+    basis: Rig | None = field(default=None, compare=False)
 
     @cached_property
     def show(self) -> Show | None:
@@ -138,6 +141,7 @@ def state_of(show: Show) -> State:
         show.pen,
         show.skins,
         show.folder,
+        show.rig,
     )
 
 
@@ -147,12 +151,16 @@ def empty_state(name: str = "untitled") -> State:
 
 @dataclass
 class Recording:
-    """A take being recorded: its layer, what it drives, where it starts, its samples so far."""
+    """A take being recorded: its layer, what it drives, where it starts, its samples so far,
+    and the document and undo depth from before it (the whole recording is one edit)."""
 
     layer: str
     start: float
     key_set: str | None = None
     joint: str | None = None
+    state0: State | None = None
+    depth: int = 0
+    redo: list[State] = field(default_factory=list)
     rows: list[tuple[float, ...]] = field(default_factory=list)
 
 
@@ -200,14 +208,15 @@ class Session:
         self._set(state)
 
     def undo(self) -> bool:
-        if self._drag_from is not None or not self.undo_stack:
+        """Takes the last edit back (not during a drag or a recording: finish it first)."""
+        if self._drag_from is not None or self.recording is not None or not self.undo_stack:
             return False
         self.redo_stack.append(self.state)
         self._set(self.undo_stack.pop())
         return True
 
     def redo(self) -> bool:
-        if self._drag_from is not None or not self.redo_stack:
+        if self._drag_from is not None or self.recording is not None or not self.redo_stack:
             return False
         self.undo_stack.append(self.state)
         self._set(self.redo_stack.pop())
@@ -286,9 +295,12 @@ class Session:
                 out.append(Mark(p.message, tuple(cycle or named), (link,)))
             elif j and int(j[1]) < len(d.joints):
                 out.append(Mark(p.message, (d.joints[int(j[1])].name,)))
-            elif "disconnected parts" in p.message:
-                groups = re.findall(r"\{([^}]*)\}", p.message)
-                loose = [name.strip() for g in groups[1:] for name in g.split(",")]
+            elif "disconnected parts" in p.message:  # mark the parts away from the root's
+                groups = [
+                    [n.strip() for n in g.split(",")] for g in re.findall(r"\{([^}]*)\}", p.message)
+                ]
+                main = next((g for g in groups if d.root in g), max(groups, key=len))
+                loose = [n for g in groups if g is not main for n in g]
                 out.append(Mark(p.message, tuple(loose)))
             else:
                 out.append(Mark(p.message))
@@ -311,26 +323,36 @@ class Session:
     # -- drawing -------------------------------------------------------------------------------
 
     def _with_drawing(self, drawing: Drawing) -> State:
-        """A state with a new drawing: keys, takes and masks kept by joint name."""
+        """A state with a new drawing. Keys, takes, masks and skins are kept by joint name,
+        from the last valid rig (so an edit that breaks the drawing and one that mends it lose
+        nothing); a drawing that is not a rig yet leaves them as they are. The same tree with
+        the joints moved keeps them as they are (only the pose goes back to the drawing)."""
         s = self.state
-        old, new = s.drawing.rig, drawing.rig
-        key_sets, layers, pose = s.key_sets, s.layers, None
-        if new is not None and old is not None:
+        old, new = s.drawing.rig or s.basis, drawing.rig
+        if new is None:
+            return replace(s, drawing=drawing, pose=None, pinned=frozenset(), basis=old)
+        pinned = frozenset(p for p in s.pinned if new.is_effector(p))
+        moved = drawing.joints != s.drawing.joints
+        if old is not None and old.joint_names == new.joint_names and old.parent == new.parent:
+            pose = None if moved else s.pose  # a rename keeps the pose being edited
+            return replace(s, drawing=drawing, pose=pose, pinned=pinned, basis=new)
+        key_sets, layers, skins = s.key_sets, s.layers, s.skins
+        if old is not None:
             key_sets = tuple(
                 replace(ks, keys=tuple(replace(k, pose=remap(old, new, k.pose)) for k in ks.keys))
                 for ks in key_sets
             )
             layers = tuple(_remap_layer(old, new, layer) for layer in layers)
-        pinned = frozenset(p for p in s.pinned if new is not None and new.is_effector(p))
-        skins = tuple(k for k in s.skins if new is None or _is_bone(new, k.link))
+            skins = tuple(k for skin in skins if (k := _remap_skin(new, skin)) is not None)
         return replace(
             s,
             drawing=drawing,
             key_sets=key_sets,
             layers=layers,
-            pose=pose,
+            pose=None,
             pinned=pinned,
             skins=skins,
+            basis=new,
         )
 
     def add_joint(self, x: float, y: float, link_from: str | None = None) -> str:
@@ -340,7 +362,8 @@ class Session:
         while f"j{n}" in taken:
             n += 1
         name = f"j{n}"
-        links = d.links + (((link_from, name),) if link_from else ())
+        linked = link_from is not None and link_from in taken
+        links = d.links + (((link_from, name),) if linked else ())
         root = d.root if d.root is not None else (name if not d.joints else None)
         self.commit(
             self._with_drawing(
@@ -578,7 +601,7 @@ class Session:
             if not (math.isfinite(w) and 0 <= w <= 1):
                 raise ValueError("a layer's weight runs from 0 to 1")
         if "mask" in changes and changes["mask"] is not None:
-            rig = self.rig
+            rig = self.rig or self.state.basis
             mask = frozenset(changes["mask"])  # type: ignore[arg-type]
             if rig is not None:
                 unknown = mask - set(channels(rig))
@@ -635,9 +658,11 @@ class Session:
         buttons: int = 1,
         tilt: tuple[float, float] = (0.0, 0.0),
         joint: str | None = None,
+        at: float | None = None,
     ) -> None:
         """The pen now: over the panel (x, y in 0..1) for the current key set, or dragging
-        ``joint`` on the canvas (x, y in rig units). Recorded while recording."""
+        ``joint`` on the canvas (x, y in rig units). Recorded while recording, at the
+        timeline's time of the clock instant ``at`` (a sample's own stamp; default now)."""
         key_set = None if joint is not None else self.key_set_name
         rec = self.recording
         if rec is not None and rec.key_set is None and rec.joint is None and not rec.rows:
@@ -646,7 +671,8 @@ class Session:
         layer = rec.layer if rec is not None else self.layer_name
         self.live = LiveInput(layer, x, y, pressure, key_set, joint, tilt[0], tilt[1])
         if rec is not None and (rec.joint == joint) and (rec.key_set == key_set):
-            t = self.time() - rec.start
+            now = self.clock() if at is None else at
+            t = self.transport.position(now) - rec.start
             if not rec.rows or t > rec.rows[-1][0]:
                 rec.rows.append((t, x, y, pressure, buttons, tilt[0], tilt[1]))
 
@@ -707,6 +733,7 @@ class Session:
             raise ValueError("bind a pose to a block of the panel first")
         if source not in (None, "panel") and source not in self.show.rig.index:
             raise ValueError(f"no joint {source!r} to record")
+        state0, depth, redo = self.state, len(self.undo_stack), list(self.redo_stack)
         if self.layer_name not in [x.name for x in self.state.layers]:
             self.add_layer(self.layer_name)  # a character on its own has no layer yet
         now = self.clock()
@@ -716,17 +743,23 @@ class Session:
         self.transport.play(now)
         key_set = self.key_set_name if source == "panel" else None
         joint = source if source not in (None, "panel") else None
-        self.recording = Recording(self.layer_name, start, key_set, joint)
+        self.recording = Recording(self.layer_name, start, key_set, joint, state0, depth, redo)
 
     def stop_recording(self) -> Take | None:
-        """Ends the take; it joins its layer as one edit (undo takes it back)."""
+        """Ends the take. It joins its layer, with the layer or mask made for it, as one edit
+        (one undo takes it all back); a recording with nothing in it leaves no trace."""
         rec, self.recording = self.recording, None
         self.live = None
         now = self.clock()
         end = self.transport.position(now)
         self.transport.pause(now)
-        if rec is None or len(rec.rows) < 2 or (rec.key_set is None and rec.joint is None):
-            self.transport = Transport(self._duration())
+        if rec is None:
+            return None
+        made = rec.layer in [x.name for x in self.state.layers]
+        del self.undo_stack[rec.depth :]  # the layer and mask edits fold into the take's
+        if not made or len(rec.rows) < 2 or (rec.key_set is None and rec.joint is None):
+            self.redo_stack[:] = rec.redo
+            self._set(rec.state0)
             self.transport.seek(end, now)
             return None
         samples = Samples.from_rows(rec.rows)
@@ -736,7 +769,9 @@ class Session:
             else DirectTake(rec.joint or "", rec.start, samples)
         )
         layers = tuple(x.with_take(take) if x.name == rec.layer else x for x in self.state.layers)
-        self.commit(replace(self.state, layers=layers))
+        self.undo_stack.append(rec.state0)
+        self.redo_stack.clear()
+        self._set(replace(self.state, layers=layers))
         self.transport.seek(end, now)
         return take
 
@@ -747,9 +782,18 @@ def _kind(take: Take) -> str:
     return "panel" if isinstance(take, PenTake) else "channels"
 
 
-def _is_bone(rig: Rig, link: tuple[str, str]) -> bool:
-    a, b = link
-    return a in rig.index and b in rig.index and rig.parent[rig.index[b]] == rig.index[a]
+def _remap_skin(rig: Rig, skin: Skin) -> Skin | None:
+    """A skin on the new rig: as it was on a bone that is still one; turned end for end (so
+    that the image stays where it was) on a bone the new root reversed; else gone."""
+    a, b = skin.link
+    if rig.is_bone(a, b):
+        return skin
+    if not rig.is_bone(b, a):
+        return None
+    length = rig.lengths[rig.index[a]]
+    ox, oy = skin.offset
+    turned = skin.rotation + 180.0 if skin.rotation <= 180.0 else skin.rotation - 180.0
+    return replace(skin, link=(b, a), offset=(length - ox, -oy), rotation=turned)
 
 
 def remap(old: Rig, new: Rig, pose: Pose) -> Pose:

@@ -123,6 +123,11 @@ class Rig:
     def is_effector(self, name: str) -> bool:
         return name in self.effector_names
 
+    def is_bone(self, parent: str, child: str) -> bool:
+        """Whether the link from ``parent`` to ``child`` is a bone of the tree, that way round."""
+        i, j = self.index.get(parent), self.index.get(child)
+        return i is not None and j is not None and self.parent[j] == i
+
     @cached_property
     def rest(self) -> Pose:
         """The pose of the drawing itself."""

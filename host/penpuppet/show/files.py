@@ -703,8 +703,7 @@ def _decode_skins(check: _Checker, rig: Rig | None, raw: Any) -> list[Skin]:
             ok = False
         elif rig is not None:
             a, b = link
-            bone = a in rig.index and b in rig.index and rig.parent[rig.index[b]] == rig.index[a]
-            if not bone:
+            if not rig.is_bone(a, b):
                 check.add(f"{here}.link", f"{a} - {b} is not a bone of the rig (parent, child)")
                 ok = False
         image = s.get("image")
