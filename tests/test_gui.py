@@ -441,3 +441,87 @@ def test_the_paper_walk_with_a_mouse_alone_needs_no_typing(window, qtbot) -> Non
     assert end_pose.x - start_pose.x == pytest.approx(dragged, rel=0.1)  # it travelled...
     legs = [show.composer.pose_at(t).angles[3] for t in np.linspace(0, end, 20)]
     assert np.ptp(legs) > 0.2  # ...swinging its legs
+
+
+def test_dragging_a_joint_onto_another_links_them_and_moves_nothing(window) -> None:
+    s, canvas = window.session, window.canvas
+    c = canvas.rect().center()
+    a, b = QPointF(c.x(), c.y()), QPointF(c.x() + 120, c.y())
+    click(canvas, a)
+    canvas.selected = None
+    click(canvas, b)  # two loose joints
+    depth = len(s.undo_stack)
+    before = s.positions()
+    drag(canvas, [a, a + QPointF(40, 0), a + QPointF(90, 0), b + QPointF(2, 1)])
+    assert s.state.drawing.links == (("j0", "j1"),) and s.positions() == before
+    assert len(s.undo_stack) == depth + 1  # one edit
+    drag(canvas, [b, b + QPointF(0, 40), b + QPointF(0, 80)])  # into empty canvas: a move
+    assert s.positions()["j1"][1] < before["j1"][1] and len(s.undo_stack) == depth + 2
+    mouse(canvas, "press", a, Qt.MouseButton.MiddleButton)  # other buttons do nothing
+    assert not s.dragging and s.undo()
+
+
+def test_a_double_click_takes_the_keys_pose_back_not_the_edited_one(qtbot) -> None:
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    s, panel = w.session, w.panel
+    key = s.key_set.keys[1]
+    s.drag_joint("hand_r", (30.0, 10.0))  # an edited pose unlike the key's
+    centre = panel.block_centre(key.block)
+    mouse(panel, "press", centre)  # as Qt delivers it: press, release, double-click, release
+    mouse(panel, "release", centre)
+    QApplication.sendEvent(
+        panel,
+        QMouseEvent(
+            QEvent.Type.MouseButtonDblClick,
+            centre,
+            panel.mapToGlobal(centre),
+            LEFT,
+            LEFT,
+            Qt.KeyboardModifier.NoModifier,
+        ),
+    )
+    mouse(panel, "release", centre)
+    assert s.key_set.key_at(key.block).pose == key.pose and s.pose == key.pose
+    w.close()
+
+
+def test_the_puppet_stops_when_the_character_changes_under_it(qtbot) -> None:
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    assert w.puppet.connect_output()
+    w._last_send = 0.0
+    w.frame()
+    assert w.puppet.output.frames == 1
+    w.session.remove_joint("head")
+    w._last_send = 0.0
+    w.frame()
+    assert not w.puppet.connected and "character changed" in w.statusBar().currentMessage()
+    w.close()
+
+
+def test_editors_keep_their_values_and_leaving_a_field_edits_nothing(qtbot, tmp_path) -> None:
+    from PIL import Image
+
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    s = w.session
+    weight = w.timeline.layers.cellWidget(0, 3)
+    weight.setValue(0.7)  # an arrow click: one edit, and the editor stays
+    assert s.layer("limbs").weight == pytest.approx(0.7)
+    assert w.timeline.layers.cellWidget(0, 3) is weight
+    depth = len(s.undo_stack)
+    Image.new("RGB", (333, 7), (0, 0, 255)).save(tmp_path / "odd.png")
+    click(w.canvas, screen_of(w, "hand_l"))
+    assert w.skin.attach_image(str(tmp_path / "odd.png"))
+    scale = s.skin_of("hand_l").scale
+    for spin in w.skin.spins.values():
+        spin.editingFinished.emit()  # focus passes through every field
+    assert s.skin_of("hand_l").scale == scale and len(s.undo_stack) == depth + 2  # pin, attach
+    w.skin.spins["rotation"].setValue(400.0)  # clamped by the field to the file's range
+    w.skin.spins["rotation"].editingFinished.emit()
+    assert s.skin_of("hand_l").rotation == 360.0
+    w.close()

@@ -131,9 +131,11 @@ def test_bind_perform_record_scrub_back_and_layer_a_root_pass(tmp_path) -> None:
     assert dumps_show(again) == dumps_show(s.show)
     for t in (0.1, 0.9, 1.7):
         assert np.allclose(again.composer.pose_at(t).values, s.show.composer.pose_at(t).values)
-    # undo takes the second take back, then the layer
+    # one undo takes the second take back; the layer made by hand for it stays
     s.undo()
     assert not s.layer("travel").takes
+    s.undo()
+    assert "travel" not in [x.name for x in s.state.layers]
 
 
 def test_editing_the_drawing_keeps_keys_by_joint_name() -> None:
@@ -167,8 +169,6 @@ def test_layer_settings_are_checked() -> None:
 def test_skins_attach_to_bones_and_saving_bundles_their_images(tmp_path) -> None:
     from PIL import Image
 
-    from penpuppet.show.model import Skin
-
     elsewhere = tmp_path / "art"
     elsewhere.mkdir()
     Image.new("RGBA", (40, 10), (200, 30, 30, 255)).save(elsewhere / "arm.png")
@@ -201,7 +201,6 @@ def test_skins_attach_to_bones_and_saving_bundles_their_images(tmp_path) -> None
     # saving again does not copy twice; removing a joint drops the skin on its bone
     s.save(show_dir / "walk.json")
     assert len(list((show_dir / "walk-images").iterdir())) == 1
-    assert isinstance(s.state.skins[0], Skin)
     s.remove_joint("hand_l")
     assert s.state.skins == ()
 

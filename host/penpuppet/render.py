@@ -93,8 +93,11 @@ def render_pose(
 def _draw_skin(img: Image.Image, rig: Rig, xy, skin: Skin, folder: str | None, px, scale) -> None:
     """A skin in its bone's frame: its centre at ``offset`` from the parent joint (x along the
     bone), turned with the bone and by ``rotation``, ``scale`` rig units per image pixel."""
+    from penpuppet.show.files import skin_file
+
     a, b = (rig.index.get(n) for n in skin.link)
-    source = skin_image(os.path.join(folder or ".", skin.image))
+    path = skin_file(folder, skin.image)
+    source = skin_image(str(path)) if path is not None else None
     if a is None or b is None or source is None:
         return
     (ax, ay), (bx, by) = xy[a], xy[b]

@@ -50,7 +50,7 @@ class Canvas(QWidget):
         self._images: dict[str, QImage] = {}  # skin images by path, loaded once
         self._press: tuple[str | None, QPointF] | None = None
         self._dragging = False
-        self._hover_link: str | None = None
+        self._band: QPointF | None = None  # draw mode: the pointer while dragging a joint
         self._view: tuple[float, float, float] = (0.0, 0.0, 1.0)  # centre x, y, pixels per unit
         self._box: tuple[float, float, float, float] | None = None
         self.fit()
@@ -93,9 +93,11 @@ class Canvas(QWidget):
         cx, cy, k = self._view
         return (cx + (p.x() - self.width() / 2) / k, cy - (p.y() - self.height() / 2) / k)
 
-    def joint_at(self, p: QPointF) -> str | None:
+    def joint_at(self, p: QPointF, exclude: str | None = None) -> str | None:
         best, best_d = None, HIT_PX
         for name, (x, y) in self._positions().items():
+            if name == exclude:
+                continue
             q = self.to_screen(x, y)
             d = math.hypot(q.x() - p.x(), q.y() - p.y())
             if d <= best_d:
@@ -123,12 +125,12 @@ class Canvas(QWidget):
         bad_joints = {j for m in marks for j in m.joints}
         if s.state.skins and rig is not None and self.preview is None:
             self._draw_skins(painter, pos)
-        if self.preview is not None:
-            painter.setPen(QPen(GHOST, unit, Qt.PenStyle.SolidLine, Qt.PenCapStyle.RoundCap))
         for a, b in d.links:
             if a not in pos or b not in pos:
                 continue
             colour = PROBLEM if frozenset((a, b)) in bad_links else INK
+            if self.preview is not None:
+                colour = GHOST  # a key's pose, previewed: not the one being edited
             painter.setPen(QPen(colour, unit, Qt.PenStyle.SolidLine, Qt.PenCapStyle.RoundCap))
             painter.drawLine(self.to_screen(*pos[a]), self.to_screen(*pos[b]))
         pinned = s.state.pinned
@@ -154,6 +156,12 @@ class Canvas(QWidget):
                 painter.setBrush(Qt.BrushStyle.NoBrush)
                 painter.setPen(QPen(PIN, max(1.5, unit / 4)))
                 painter.drawRect(QRectF(c.x() - r, c.y() - r, 2 * r, 2 * r))
+        if self._band is not None and self._press is not None and self._press[0] in pos:
+            start = self.to_screen(*pos[self._press[0]])  # draw mode: where the drag goes
+            painter.setPen(QPen(SELECTED, max(1.5, unit / 3), Qt.PenStyle.DashLine))
+            painter.setBrush(Qt.BrushStyle.NoBrush)
+            painter.drawLine(start, self._band)
+            painter.drawEllipse(self._band, radius, radius)
         if marks:
             self._draw_marks(painter, pos, marks)
         painter.end()
@@ -173,6 +181,9 @@ class Canvas(QWidget):
                 painter.drawText(QPointF(12, y), text)
                 y += 18
 
+    def forget_images(self) -> None:
+        self._images.clear()
+
     def image(self, path: str) -> QImage:
         """A skin's image (PNG, or SVG at its own size), loaded once; null if unreadable."""
         if path not in self._images:
@@ -185,8 +196,9 @@ class Canvas(QWidget):
         k = self._view[2]
         for skin in sorted(self.session.state.skins, key=lambda x: x.order):
             a, b = skin.link
-            image = self.image(str(self.session.image_path(skin)))
-            if a not in pos or b not in pos or image.isNull():
+            path = self.session.image_path(skin)
+            image = self.image(str(path)) if path is not None else None
+            if a not in pos or b not in pos or image is None or image.isNull():
                 continue
             (ax, ay), (bx, by) = pos[a], pos[b]
             painter.save()
@@ -231,6 +243,8 @@ class Canvas(QWidget):
                 self.selected = None
                 self.changed.emit()
             return
+        if button != Qt.MouseButton.LeftButton:
+            return
         self._press = (joint, p)
         self._dragging = False
         if s.mode == "draw":
@@ -251,7 +265,8 @@ class Canvas(QWidget):
         elif joint is not None:
             self.selected = joint  # the joint the skin controls work on, too
             self.selection.emit(joint)
-            s.begin_drag()
+            if s.mode == "pose":
+                s.begin_drag()  # one edit however long the drag (performing edits nothing)
 
     def _move_to(self, p: QPointF, pressure: float, tilt=(0.0, 0.0)) -> None:
         if self._press is None:
@@ -265,10 +280,7 @@ class Canvas(QWidget):
             return
         point = self.to_rig(p)
         if s.mode == "draw":
-            if self.joint_at(p) in (None, joint):
-                if not s.dragging:
-                    s.begin_drag()
-                s.move_joint(joint, *point)
+            self._band = p  # shown as a line; on release a link, or the joint's new place
         elif s.mode == "pose":
             s.drag_joint(joint, point)
         else:
@@ -282,14 +294,14 @@ class Canvas(QWidget):
         s = self.session
         self._press = None
         if s.mode == "draw":
-            target = self.joint_at(p)
-            if self._dragging and joint is not None and target not in (None, joint):
-                s.end_drag()
+            self._band = None
+            target = self.joint_at(p, exclude=joint)
+            if self._dragging and joint is not None and target is not None:
                 if s.add_link(joint, target):
                     self.message.emit(f"linked {joint} - {target}")
                 self.selected = target
-            else:
-                s.end_drag()
+            elif self._dragging and joint is not None:
+                s.move_joint(joint, *self.to_rig(p))
         elif s.mode == "pose":
             s.end_drag()
             clicked = not self._dragging and joint is not None and s.rig is not None
@@ -297,7 +309,6 @@ class Canvas(QWidget):
                 held = s.toggle_pin(joint)
                 self.message.emit(f"{joint} {'pinned' if held else 'released'}")
         else:
-            s.end_drag()
             s.lift()
         self._dragging = False
         self.changed.emit()

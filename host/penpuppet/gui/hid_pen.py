@@ -43,10 +43,14 @@ class HidPen:
         self._running = True
 
         def run() -> None:
-            raw = self.tablet.samples(running=lambda: self._running)
-            for sample in source.to_panel(raw, mapping, pen_filter):
-                self.samples.put(sample)
-            self.tablet.close()
+            try:
+                raw = self.tablet.samples(running=lambda: self._running)
+                for sample in source.to_panel(raw, mapping, pen_filter):
+                    self.samples.put(sample)
+            except Exception as e:  # the window says it; the mouse and Qt's pen go on working
+                self.messages.put(f"the tablet reader stopped: {e}")
+            finally:
+                self.tablet.close()
 
         self._thread = threading.Thread(target=run, name="hid pen", daemon=True)
         self._thread.start()

@@ -40,6 +40,7 @@ class Panel(QWidget):
         self.pen_at: tuple[float, float] | None = None  # panel coordinates, 0..1
         self._down = False
         self._hover_block: tuple[int, int] | None = None
+        self._bound: tuple[tuple[int, int], int] | None = None  # the last bind, for a double-click
 
     def to_panel(self, p: QPointF) -> tuple[float, float]:
         return (
@@ -109,10 +110,18 @@ class Panel(QWidget):
         self._release()
 
     def mouseDoubleClickEvent(self, e: QMouseEvent) -> None:
+        """Takes a key's pose back for editing. The double-click's first press bound the pose
+        being edited over that key: that bind is taken back first."""
         s = self.session
-        if s.mode != "perform" and s.pick_key(s.key_set.block_at(*self.to_panel(e.position()))):
+        if s.mode == "perform":
+            return
+        block = s.key_set.block_at(*self.to_panel(e.position()))
+        if self._bound == (block, len(s.undo_stack)):
+            s.undo()
+        self._bound = None
+        if s.pick_key(block):
             self.message.emit("the key's pose is on the canvas: adjust it, then bind it again")
-            self.changed.emit()
+        self.changed.emit()
 
     def leaveEvent(self, e) -> None:
         self.pen_at = None
@@ -145,6 +154,7 @@ class Panel(QWidget):
             s.clear(block)
             self.message.emit(f"block {block} cleared")
         elif s.bind(block):
+            self._bound = (block, len(s.undo_stack))
             self.message.emit(f"pose bound to block {block}")
         else:
             self.message.emit("draw a character first: its pose is what a block holds")

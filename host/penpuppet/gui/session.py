@@ -76,12 +76,6 @@ class Drawing:
             raise RigError([Problem("$.root", "click a joint to make it the root")])
         return Rig(self.name, self.joints, self.links, root)
 
-    def joint(self, name: str) -> Joint:
-        for j in self.joints:
-            if j.name == name:
-                return j
-        raise KeyError(name)
-
     @classmethod
     def of(cls, rig: Rig) -> Drawing:
         return cls(rig.name, rig.joints, rig.links, rig.root)
@@ -494,8 +488,10 @@ class Session:
         skin = self.skin_of(joint)
         if skin is None:
             raise KeyError(f"no image on the bone to {joint}")
-        if "scale" in changes and not float(changes["scale"]) > 0:  # type: ignore[arg-type]
-            raise ValueError("a skin's scale must be positive")
+        limits = {"rotation": (-360.0, 360.0), "scale": (1e-6, 1e6)}  # as a show file has them
+        for key, (lo, hi) in limits.items():
+            if key in changes and not lo <= float(changes[key]) <= hi:  # type: ignore[arg-type]
+                raise ValueError(f"a skin's {key} runs from {lo:g} to {hi:g}")
         new = replace(skin, **changes)  # type: ignore[arg-type]
         skins = tuple(new if k is skin else k for k in self.state.skins)
         self.commit(replace(self.state, skins=skins))
@@ -505,11 +501,11 @@ class Session:
         skins = tuple(k for k in self.state.skins if k is not skin)
         self.commit(replace(self.state, skins=skins))
 
-    def image_path(self, skin: Skin) -> Path:
-        """Where a skin's image is: as given if absolute (attached, not saved yet), else in the
-        show's folder."""
-        p = Path(skin.image)
-        return p if p.is_absolute() else Path(self.state.folder or ".") / p
+    def image_path(self, skin: Skin) -> Path | None:
+        """Where a skin's image is (see ``show.files.skin_file``); None if it is not there."""
+        from penpuppet.show.files import skin_file
+
+        return skin_file(self.state.folder, skin.image)
 
     def save(self, path: str | os.PathLike[str]) -> Show:
         """Saves the show at ``path``, its skin images bundled beside it (copied into

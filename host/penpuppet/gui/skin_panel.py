@@ -20,12 +20,22 @@ from PySide6.QtWidgets import (
 
 from penpuppet.gui.session import Session
 
-FIELDS = (  # attribute, label, range, step
-    ("offset_x", "along the bone", (-1e4, 1e4), 1.0),
-    ("offset_y", "across the bone", (-1e4, 1e4), 1.0),
-    ("rotation", "rotation (deg)", (-360.0, 360.0), 5.0),
-    ("scale", "scale (units/px)", (1e-4, 1e3), 0.01),
+FIELDS = (  # attribute, label, range (the show file's), step, decimals
+    ("offset_x", "along the bone", (-1e4, 1e4), 1.0, 3),
+    ("offset_y", "across the bone", (-1e4, 1e4), 1.0, 3),
+    ("rotation", "rotation (deg)", (-360.0, 360.0), 5.0, 2),
+    ("scale", "scale (units/px)", (1e-6, 1e6), 0.01, 6),
 )
+
+
+def _shown_alike(have, shown, attr: str) -> bool:
+    """Whether a skin's value is what its field shows (fields round to their decimals)."""
+    if attr == "order":
+        return have == shown
+    decimals = {f[0]: f[4] for f in FIELDS}
+    places = decimals["offset_x"] if attr.startswith("offset") else decimals[attr]
+    pairs = zip(have, shown, strict=True) if isinstance(have, tuple) else [(have, shown)]
+    return all(abs(a - b) <= 0.5 * 10**-places for a, b in pairs)
 
 
 class SkinPanel(QWidget):
@@ -36,17 +46,18 @@ class SkinPanel(QWidget):
         super().__init__(parent)
         self.session = session
         self.joint: str | None = None
+        self._shown = None  # the skin the fields show
         self.title = QLabel("<b>Skin</b>: pick a joint")
         self.attach = QPushButton("Image…")
         self.attach.setToolTip("put a PNG or SVG on the bone that ends at the selected joint")
         self.remove = QPushButton("Remove")
         self.spins: dict[str, QDoubleSpinBox] = {}
         form = QFormLayout()
-        for attr, label, (lo, hi), step in FIELDS:
+        for attr, label, (lo, hi), step, decimals in FIELDS:
             spin = QDoubleSpinBox()
+            spin.setDecimals(decimals)
             spin.setRange(lo, hi)
             spin.setSingleStep(step)
-            spin.setDecimals(4 if attr == "scale" else 1)
             spin.editingFinished.connect(lambda a=attr: self._edit(a))
             self.spins[attr] = spin
             form.addRow(label, spin)
@@ -66,11 +77,18 @@ class SkinPanel(QWidget):
         self.remove.clicked.connect(self._remove)
         self.show_joint(None)
 
+    def refresh(self) -> None:
+        """After an edit elsewhere: shows the skin again only if it changed (undo, say), so
+        that a value being typed is not overwritten."""
+        if self.joint is not None and self.session.skin_of(self.joint) is not self._shown:
+            self.show_joint(self.joint)
+
     def show_joint(self, joint: str | None) -> None:
         s = self.session
         self.joint = joint
         bone = s.bone_of(joint) if joint else None
         skin = s.skin_of(joint) if bone else None
+        self._shown = skin
         self.title.setText(
             f"<b>Skin</b>: {bone[0]} - {bone[1]}" if bone else "<b>Skin</b>: pick a joint"
         )
@@ -128,9 +146,13 @@ class SkinPanel(QWidget):
             change = {"order": self.order.value()}
         else:
             change = {attr: self.spins[attr].value()}
-        if all(getattr(skin, k) == v for k, v in change.items()):
-            return
-        self.session.set_skin(self.joint, **change)
+        if all(_shown_alike(getattr(skin, k), v, attr) for k, v in change.items()):
+            return  # only left the field: what it shows is what the skin has
+        try:
+            self.session.set_skin(self.joint, **change)
+        except ValueError as e:
+            self.message.emit(str(e))
+        self._shown = self.session.skin_of(self.joint)
         self.changed.emit()
 
     def _remove(self) -> None:

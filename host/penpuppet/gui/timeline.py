@@ -23,6 +23,7 @@ from PySide6.QtWidgets import (
     QPushButton,
     QSlider,
     QTableWidget,
+    QTableWidgetItem,
     QVBoxLayout,
     QWidget,
 )
@@ -41,19 +42,25 @@ class Curves(QWidget):
         super().__init__(parent)
         self.session = session
         self.setMinimumHeight(70)
-        self._cache: tuple[object, str, dict] | None = None
+        self._cache: tuple[tuple, dict] | None = None
         self._picture: tuple[tuple, QPixmap] | None = None
 
     def curves(self) -> dict[str, np.ndarray]:
         s = self.session
-        key = (s.state, s.layer_name)
-        if self._cache is None or self._cache[0] is not s.state or self._cache[1] != key[1]:
+        st = s.state  # what the curves depend on (not the pose being edited, say)
+        key = (st.drawing.rig, st.key_sets, st.layers, s.layer_name)
+        old = self._cache[0] if self._cache is not None else None
+        if (
+            old is None
+            or any(a is not b for a, b in zip(old[:3], key[:3], strict=True))
+            or (old[3] != key[3])
+        ):
             try:
                 data = s.curves(s.layer_name)
             except KeyError:
                 data = {}
-            self._cache = (*key, data)
-        return self._cache[2]
+            self._cache = (key, data)
+        return self._cache[1]
 
     def paintEvent(self, event) -> None:
         """The curves come from a picture drawn once per change of the data or the size; each
@@ -138,6 +145,7 @@ class Timeline(QWidget):
         box.addLayout(layers_row)
         box.addWidget(self.curves)
         self._scale = 1.0  # seconds the slider spans
+        self._names: list[str] | None = None  # the layers the table lists
         self._filling = False
         self.record.toggled.connect(self._on_record)
         self.play.clicked.connect(self._on_play)
@@ -153,10 +161,12 @@ class Timeline(QWidget):
     def _on_record(self, on: bool) -> None:
         s = self.session
         if on and s.recording is None:
+            before = s.mode
             try:
                 s.mode = "perform"
                 s.start_recording()
             except ValueError as e:
+                s.mode = before
                 self.message.emit(str(e))
                 self.record.setChecked(False)
                 return
@@ -217,10 +227,34 @@ class Timeline(QWidget):
         self.changed.emit()
 
     def refresh(self) -> None:
-        """Rebuilds the layer list from the session (after any edit)."""
+        """Shows the session's layers: the editors are updated where they are when the same
+        layers are listed (an editor in use keeps its focus), rebuilt when layers came or
+        went."""
         s = self.session
-        self._filling = True
         layers = s.state.layers
+        self._filling = True
+        if [layer.name for layer in layers] != self._names:
+            self._rebuild(layers)
+        for i, layer in enumerate(layers):
+            mask, mode, weight, mute, solo = (self.layers.cellWidget(i, c) for c in range(1, 6))
+            text = ", ".join(sorted(layer.mask)) if layer.mask else ""
+            if not mask.hasFocus() and mask.text() != text:
+                mask.setText(text)
+            for editor, value, setter in (
+                (mode, layer.mode, mode.setCurrentText),
+                (weight, layer.weight, weight.setValue),
+                (mute, layer.mute, mute.setChecked),
+                (solo, layer.solo, solo.setChecked),
+            ):
+                editor.blockSignals(True)
+                setter(value)
+                editor.blockSignals(False)
+            if layer.name == s.layer_name:
+                self.layers.selectRow(i)
+        self._filling = False
+        self.tick()
+
+    def _rebuild(self, layers) -> None:
         for row in range(self.layers.rowCount()):  # the old editors go now, not at idle
             for col in range(1, self.layers.columnCount()):
                 old = self.layers.cellWidget(row, col)
@@ -228,13 +262,12 @@ class Timeline(QWidget):
                     old.hide()
                     old.deleteLater()
         self.layers.setRowCount(len(layers))
+        self._names = [layer.name for layer in layers]
         for i, layer in enumerate(layers):
-            from PySide6.QtWidgets import QTableWidgetItem
-
             item = QTableWidgetItem(layer.name)
             item.setFlags(item.flags() & ~Qt.ItemFlag.ItemIsEditable)
             self.layers.setItem(i, 0, item)
-            mask = QLineEdit(", ".join(sorted(layer.mask)) if layer.mask else "")
+            mask = QLineEdit()
             mask.setPlaceholderText("every channel")
             mask.editingFinished.connect(
                 lambda n=layer.name, w=mask: self._edit(
@@ -244,25 +277,19 @@ class Timeline(QWidget):
             self.layers.setCellWidget(i, 1, mask)
             mode = QComboBox()
             mode.addItems(MODES)
-            mode.setCurrentText(layer.mode)
             mode.currentTextChanged.connect(lambda m, n=layer.name: self._edit(n, mode=m))
             self.layers.setCellWidget(i, 2, mode)
             weight = QDoubleSpinBox()
             weight.setRange(0.0, 1.0)
             weight.setSingleStep(0.1)
-            weight.setValue(layer.weight)
+            weight.setKeyboardTracking(False)  # a value when typed out, not per keystroke
             weight.valueChanged.connect(lambda v, n=layer.name: self._edit(n, weight=v))
             self.layers.setCellWidget(i, 3, weight)
             for col, attr in ((4, "mute"), (5, "solo")):
                 box = QCheckBox()
-                box.setChecked(getattr(layer, attr))
                 box.toggled.connect(lambda on, n=layer.name, a=attr: self._edit(n, **{a: on}))
                 self.layers.setCellWidget(i, col, box)
-            if layer.name == s.layer_name:
-                self.layers.selectRow(i)
         self.layers.resizeColumnsToContents()
-        self._filling = False
-        self.tick()
 
     def tick(self) -> None:
         """Follows the playhead (called by the window's frame timer)."""

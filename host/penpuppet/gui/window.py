@@ -88,7 +88,8 @@ class MainWindow(QMainWindow):
             Qt.ShortcutContext.ApplicationShortcut
         )
         self._layers_seen = None
-        self._last_send = 0.0
+        self._mode_seen = session.mode
+        self._last_send = self._last_status = 0.0
         self.hid_pen = None  # the direct HID source, when on
         self._hid_last = 0.0
         self.timer = QTimer(self)
@@ -233,6 +234,7 @@ class MainWindow(QMainWindow):
         s = self.session
         s.mode = "pose"
         s.open_document(state_of(show), path)
+        self.canvas.forget_images()  # another show's, or changed on disk since
         self.canvas.fit()
         self.set_mode("pose")
         self.on_changed()
@@ -329,8 +331,8 @@ class MainWindow(QMainWindow):
         s = self.session
         if s.recording is not None and mode != "perform":
             self.timeline.record.setChecked(False)
-        refit = (s.mode == "perform") != (mode == "perform")  # the view frames the motion
-        s.mode = mode
+        refit = (self._mode_seen == "perform") != (mode == "perform")  # the view: the motion
+        s.mode = self._mode_seen = mode
         if mode != "perform":
             s.pause()
             s.lift()
@@ -403,10 +405,11 @@ class MainWindow(QMainWindow):
         samples = pen.drain()
         s = self.session
         now = time.monotonic()
-        for p in samples:
-            s.mode = "perform"
+        if samples and s.mode != "perform":
+            self.set_mode("perform")
+        for p in samples:  # each at its own time: the frame tick would bunch them
             self.panel.pen_at = (p.x, p.y)
-            s.perform(p.x, p.y, p.pressure, p.buttons, (p.tilt_x, p.tilt_y))
+            s.perform(p.x, p.y, p.pressure, p.buttons, (p.tilt_x, p.tilt_y), at=p.t)
         if samples:
             self._hid_last = now
             self.panel.update()
@@ -427,6 +430,17 @@ class MainWindow(QMainWindow):
     def on_changed(self) -> None:
         s = self.session
         self._on_state()
+        if s.mode != self._mode_seen:  # the timeline's play and record switch to perform
+            refit = (s.mode == "perform") != (self._mode_seen == "perform")
+            self._mode_seen = s.mode
+            self.mode_actions[s.mode].setChecked(True)
+            if refit:
+                self.canvas.fit()
+        names = {j.name for j in s.state.drawing.joints}
+        if self.canvas.selected is not None and self.canvas.selected not in names:
+            self.canvas.selected = None  # undone, or removed
+        if self.skin.joint is not None and self.skin.joint not in names:
+            self.skin.show_joint(None)
         self.undo_action.setEnabled(bool(s.undo_stack))
         self.redo_action.setEnabled(bool(s.redo_stack))
         if self.interpolator.currentText() != s.key_set.interpolator:
@@ -437,7 +451,7 @@ class MainWindow(QMainWindow):
         self.panel.update()
         self.timeline.tick()
         if self.skin.joint is not None:
-            self.skin.show_joint(self.skin.joint)
+            self.skin.refresh()
 
     def say(self, text: str) -> None:
         self.statusBar().showMessage(text, 8000)
@@ -456,9 +470,16 @@ class MainWindow(QMainWindow):
             self.timeline.tick()
         now = time.monotonic()
         if self.puppet.connected and now - self._last_send >= 0.02:
+            show = s.show
+            if show is None or not same_tree(self.puppet.output.rig, show.rig):  # its channels
+                self.puppet.stop()  # are the old joints': going on would drive the wrong servos
+                self.say("the character changed: the puppet stopped; connect again")
+                return
             self._last_send = now
             self.puppet.send(s.shown_pose())
-            self.puppet.refresh()
+            if now - self._last_status >= 0.25:
+                self._last_status = now
+                self.puppet.refresh()
 
     def closeEvent(self, event) -> None:
         self.timer.stop()
@@ -470,12 +491,14 @@ class MainWindow(QMainWindow):
         super().closeEvent(event)
 
 
-def new_key_sets():
-    """A character opened on its own gets an empty control panel."""
-    from penpuppet.gui.session import PANEL
-    from penpuppet.perform.keys import KeySet
+def same_tree(a, b) -> bool:
+    """Whether two rigs drive a puppet alike: the same joints, drawn alike, and links."""
+    return a is b or (a.joints, a.links, a.root) == (b.joints, b.links, b.root)
 
-    return (KeySet("keys", *PANEL),)
+
+def new_key_sets():
+    """A character opened on its own gets an empty control panel, as a new one does."""
+    return empty_state().key_sets
 
 
 def make_window(show: Show | None, output: str = "sim", path: Path | None = None) -> MainWindow:

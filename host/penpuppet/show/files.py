@@ -248,6 +248,18 @@ def skin_path_problem(image: str) -> str | None:
     return None
 
 
+def skin_file(folder: str | None, image: str) -> Path | None:
+    """The file a skin's image names: absolute as attached in the app (not saved yet), else
+    in the show's folder, and only if it stays there (a symbolic link out of it is not
+    followed). None when it is not there."""
+    p = Path(image)
+    if p.is_absolute():
+        return p if p.is_file() else None
+    base = Path(folder or ".").resolve()
+    resolved = (base / p).resolve()
+    return resolved if resolved.is_relative_to(base) and resolved.is_file() else None
+
+
 def bundle_skins(show: Show, path: str | os.PathLike[str]) -> Show:
     """The show as it will be saved at ``path``: every skin image that is not already in that
     folder is copied into ``<name>-images/`` beside it, and named relative to the folder. Only
@@ -256,6 +268,8 @@ def bundle_skins(show: Show, path: str | os.PathLike[str]) -> Show:
 
     target = Path(path).resolve().parent
     images = target / f"{Path(path).stem}-images"
+    if images.exists() and not images.resolve().is_relative_to(target):
+        raise FileProblem(images, None, "leads outside the show's folder: not written to")
     skins = []
     for skin in show.skins:
         source = Path(skin.image)
