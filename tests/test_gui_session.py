@@ -356,3 +356,12 @@ def test_a_loose_part_is_marked_away_from_the_roots_part() -> None:
     s.add_joint(30, 10, link_from="j2")
     (mark,) = s.marks()
     assert mark.joints == ("j1", "j2", "j3")  # the part without the root, though it is larger
+
+
+def test_saving_keeps_a_skin_whose_image_is_missing(tmp_path) -> None:
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
+    s.attach_skin("hand_l", str(tmp_path / "gone.png"), (10, 10))
+    saved = s.save(tmp_path / "walk.json")  # nothing lost, and the file opens again
+    assert saved.skins[0].image == "walk-images/gone.png"
+    assert load_show_file(tmp_path / "walk.json").skins == saved.skins
+    assert s.image_path(saved.skins[0]) is None

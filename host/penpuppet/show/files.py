@@ -263,7 +263,8 @@ def skin_file(folder: str | None, image: str) -> Path | None:
 def bundle_skins(show: Show, path: str | os.PathLike[str]) -> Show:
     """The show as it will be saved at ``path``: every skin image that is not already in that
     folder is copied into ``<name>-images/`` beside it, and named relative to the folder. Only
-    that folder is written to."""
+    that folder is written to. A missing image keeps its skin (named where it would be), so
+    that saving never loses work: the show plays without the image until it is there."""
     import shutil
 
     target = Path(path).resolve().parent
@@ -272,15 +273,18 @@ def bundle_skins(show: Show, path: str | os.PathLike[str]) -> Show:
         raise FileProblem(images, None, "leads outside the show's folder: not written to")
     skins = []
     for skin in show.skins:
-        source = Path(skin.image)
-        if not source.is_absolute():
-            source = Path(show.folder or target) / source
-        source = source.resolve()
+        found = skin_file(show.folder, skin.image)  # where the app and the exports find it
+        if found is None:
+            keep = Path(skin.image)
+            rel = f"{images.name}/{keep.name}" if keep.is_absolute() else skin.image
+            if show.folder and not keep.is_absolute() and Path(show.folder).resolve() != target:
+                rel = f"{images.name}/{keep.name}"  # it moves with the show, to be filled in
+            skins.append(replace(skin, image=rel))
+            continue
+        source = found.resolve()
         if source.is_relative_to(target):
             rel = source.relative_to(target).as_posix()
         else:
-            if not source.is_file():
-                raise FileProblem(source, None, "the skin's image is missing")
             images.mkdir(exist_ok=True)
             dest = images / source.name
             n = 1
