@@ -525,3 +525,27 @@ def test_editors_keep_their_values_and_leaving_a_field_edits_nothing(qtbot, tmp_
     w.skin.spins["rotation"].editingFinished.emit()
     assert s.skin_of("hand_l").rotation == 360.0
     w.close()
+
+
+def test_keys_play_pause_record_and_switch_modes(qtbot) -> None:
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    for other in QApplication.topLevelWidgets():  # earlier tests' windows: the keys are ours
+        if other is not w and other.isWindow():
+            other.close()
+    w.windowHandle().requestActivate()
+    qtbot.waitUntil(lambda: QApplication.activeWindow() is w, timeout=5000)
+    w.canvas.setFocus()
+    s = w.session
+    qtbot.keyClick(w.canvas, Qt.Key.Key_Space)
+    assert s.transport.playing and s.mode == "perform" and w.mode_actions["perform"].isChecked()
+    qtbot.keyClick(w.canvas, Qt.Key.Key_Space)
+    assert not s.transport.playing
+    qtbot.keyClick(w.canvas, Qt.Key.Key_R)
+    assert s.recording is not None
+    qtbot.keyClick(w.canvas, Qt.Key.Key_Space)  # ends the recording
+    assert s.recording is None
+    qtbot.keyClick(w.canvas, Qt.Key.Key_D)
+    assert s.mode == "draw" and w.mode_actions["draw"].isChecked()
+    w.close()

@@ -87,6 +87,14 @@ class MainWindow(QMainWindow):
         QShortcut(QKeySequence(Qt.Key.Key_Escape), self, self.puppet.stop).setContext(
             Qt.ShortcutContext.ApplicationShortcut
         )
+        QShortcut(QKeySequence(Qt.Key.Key_Space), self, self.play_pause)  # the usual keys
+        QShortcut(QKeySequence(Qt.Key.Key_R), self, self.timeline.record.click)
+        for key, mode in (
+            (Qt.Key.Key_D, "draw"),
+            (Qt.Key.Key_P, "pose"),
+            (Qt.Key.Key_F, "perform"),
+        ):
+            QShortcut(QKeySequence(key), self, lambda m=mode: self.set_mode(m))
         self._layers_seen = None
         self._mode_seen = session.mode
         self._last_send = self._last_status = 0.0
@@ -341,6 +349,12 @@ class MainWindow(QMainWindow):
         if refit:
             self.canvas.fit()
         self.on_changed()
+
+    def play_pause(self) -> None:
+        if self.session.transport.playing or self.session.recording is not None:
+            self.timeline._on_pause()
+        else:
+            self.timeline._on_play()
 
     def root_tool(self) -> None:
         self.set_mode("draw")
