@@ -549,3 +549,19 @@ def test_keys_play_pause_record_and_switch_modes(qtbot) -> None:
     qtbot.keyClick(w.canvas, Qt.Key.Key_D)
     assert s.mode == "draw" and w.mode_actions["draw"].isChecked()
     w.close()
+
+
+def test_a_layer_is_removed_and_undo_brings_it_back(qtbot) -> None:
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    s = w.session
+    w.timeline.layers.selectRow(1)
+    assert s.layer_name == "travel"
+    w.timeline.remove_layer.click()
+    assert [x.name for x in s.state.layers] == ["limbs"]
+    assert w.timeline.layers.rowCount() == 1
+    w.undo()
+    assert [x.name for x in s.state.layers] == ["limbs", "travel"]
+    assert w.timeline.layers.rowCount() == 2
+    w.close()

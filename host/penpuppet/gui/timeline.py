@@ -130,6 +130,8 @@ class Timeline(QWidget):
         self.layers.verticalHeader().setDefaultSectionSize(30)
         self.layers.setMaximumHeight(130)
         self.add_layer = QPushButton("+ Layer")
+        self.remove_layer = QPushButton("- Layer")
+        self.remove_layer.setToolTip("remove the selected layer and its takes (undo: back)")
         self.curves = Curves(session)
         row = QHBoxLayout()
         for w in (self.record, self.play, self.pause):
@@ -138,7 +140,11 @@ class Timeline(QWidget):
         row.addWidget(self.time_label)
         layers_row = QHBoxLayout()
         layers_row.addWidget(self.layers, 1)
-        layers_row.addWidget(self.add_layer, 0, Qt.AlignmentFlag.AlignTop)
+        buttons = QVBoxLayout()
+        buttons.addWidget(self.add_layer)
+        buttons.addWidget(self.remove_layer)
+        buttons.addStretch(1)
+        layers_row.addLayout(buttons)
         box = QVBoxLayout(self)
         box.setContentsMargins(6, 2, 6, 6)
         box.addLayout(row)
@@ -157,6 +163,7 @@ class Timeline(QWidget):
         self.slider.sliderPressed.connect(lambda: self._on_scrub(self.slider.value()))
         self.layers.itemSelectionChanged.connect(self._on_select)
         self.add_layer.clicked.connect(self._on_add_layer)
+        self.remove_layer.clicked.connect(self._on_remove_layer)
         self.refresh()
 
     # -- transport -----------------------------------------------------------------------------
@@ -221,6 +228,17 @@ class Timeline(QWidget):
         name = self.session.add_layer()
         self.message.emit(f"layer {name!r}: set its mask, then record")
         self.changed.emit()
+
+    def _on_remove_layer(self) -> None:
+        s = self.session
+        if s.recording is not None:
+            self.message.emit("end the recording first")
+            return
+        name = s.layer_name
+        if name in [x.name for x in s.state.layers]:
+            s.remove_layer(name)
+            self.message.emit(f"layer {name!r} removed (undo brings it back)")
+            self.changed.emit()
 
     def _edit(self, name: str, **changes) -> None:
         try:
