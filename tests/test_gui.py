@@ -565,3 +565,25 @@ def test_a_layer_is_removed_and_undo_brings_it_back(qtbot) -> None:
     assert [x.name for x in s.state.layers] == ["limbs", "travel"]
     assert w.timeline.layers.rowCount() == 2
     w.close()
+
+
+@pytest.mark.parametrize("sig", ["SIGTERM", "SIGINT"])
+def test_the_app_stops_cleanly_on_a_signal(sig) -> None:
+    import signal
+
+    proc = subprocess.Popen(
+        [*CLI, "gui", "walk"],
+        env={**os.environ, "QT_QPA_PLATFORM": "offscreen"},
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    time.sleep(2.0)  # up and running (the puppet connected, the frame timer ticking)
+    assert proc.poll() is None
+    proc.send_signal(getattr(signal, sig))
+    try:
+        code = proc.wait(timeout=20)
+    except subprocess.TimeoutExpired:
+        proc.kill()
+        raise AssertionError(f"{sig} did not stop the app") from None
+    err = proc.stderr.read()
+    assert code == 130 and "Traceback" not in err, err

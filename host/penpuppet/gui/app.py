@@ -65,4 +65,23 @@ def run(
             )
         window.close()
         return 0
-    return app.exec()
+    return exec_until_signalled(app, window)
+
+
+def exec_until_signalled(app, window) -> int:
+    """Runs the app; Ctrl-C, SIGTERM and SIGHUP close the window as its close button does (a
+    take being recorded is kept, the puppet goes to its safe state) and end the process with
+    130. A Python handler raising in the middle of a Qt slot would only print a traceback."""
+    import signal
+
+    caught: list[int] = []
+
+    def stop(signum: int, frame: object) -> None:
+        caught.append(signum)
+        window.close()
+        app.quit()
+
+    for sig in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(sig, stop)
+    code = app.exec()  # the window's frame timer gives Python a turn every 16 ms
+    return 130 if caught else code
