@@ -587,3 +587,25 @@ def test_the_app_stops_cleanly_on_a_signal(sig) -> None:
         raise AssertionError(f"{sig} did not stop the app") from None
     err = proc.stderr.read()
     assert code == 130 and "Traceback" not in err, err
+
+
+def test_the_app_exports_the_show_and_a_cancel_leaves_nothing(qtbot, tmp_path, monkeypatch) -> None:
+    from PIL import Image
+    from PySide6.QtWidgets import QProgressDialog
+
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    gif = tmp_path / "walk.gif"
+    assert w.export_to(str(gif), (160, 90))
+    with Image.open(gif) as img:
+        assert img.n_frames == 101 and img.size == (160, 90)  # 4 s at 25 fps
+    assert w.export_to(str(tmp_path / "walk.csv"))
+    assert (tmp_path / "walk.csv").read_text().startswith("t,")
+    assert not w.export_to(str(tmp_path / "walk.avi"))
+    # cancelled half way: no file, no temporary left
+    monkeypatch.setattr(QProgressDialog, "wasCanceled", lambda self: self.value() >= 50)
+    assert not w.export_to(str(tmp_path / "cut.gif"), (160, 90))
+    assert "cancelled" in w.statusBar().currentMessage()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["walk.csv", "walk.gif"]
+    w.close()

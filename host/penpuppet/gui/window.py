@@ -172,6 +172,7 @@ class MainWindow(QMainWindow):
             ("Save", self.save),
             ("Save as…", self.save_as),
             ("Save character as…", self.save_character_as),
+            ("Export…", self.export_dialog),
             ("Keep character in my library…", self.keep_character),
         ):
             menu.addAction(text, slot)
@@ -180,6 +181,61 @@ class MainWindow(QMainWindow):
         edit = self.menuBar().addMenu("&Edit")
         edit.addAction(self.undo_action)
         edit.addAction(self.redo_action)
+
+    def export_dialog(self) -> None:
+        path, _ = QFileDialog.getSaveFileName(
+            self,
+            "Export the show",
+            f"{self.session.state.name}.gif",
+            "Animated GIF (*.gif);;MP4 video (*.mp4);;Joint angles (*.csv)",
+        )
+        if path:
+            self.export_to(path)
+
+    def export_to(self, path: str, size: tuple[int, int] = (640, 360)) -> bool:
+        """The show as a GIF, MP4 or CSV (by the name's ending), as ``penpuppet export`` makes
+        it, with a progress dialog that can cancel (nothing half-written is left)."""
+        from PySide6.QtWidgets import QApplication, QProgressDialog
+
+        from penpuppet import export
+
+        show = self.session.show
+        if show is None or not show.duration:
+            self.say("nothing to export: record a take first")
+            return False
+        kind = Path(path).suffix.lower().lstrip(".")
+        if kind not in ("gif", "mp4", "csv"):
+            self.say(f"{path}: export makes .gif, .mp4 or .csv files")
+            return False
+        dialog = QProgressDialog(f"Exporting {Path(path).name}…", "Cancel", 0, 100, self)
+        dialog.setMinimumDuration(300)
+
+        class Cancelled(Exception):
+            pass
+
+        def progress(done: int, total: int) -> None:
+            dialog.setValue(round(100 * done / max(total, 1)))
+            QApplication.processEvents()
+            if dialog.wasCanceled():
+                raise Cancelled
+
+        try:
+            if kind == "csv":
+                count = export.export_csv(show, path)
+            elif kind == "gif":
+                count = export.export_gif(show, path, 25.0, size, progress)
+            else:
+                count = export.export_mp4(show, path, 25.0, size, progress)
+        except Cancelled:
+            self.say("export cancelled")
+            return False
+        except (OSError, RuntimeError, ValueError) as e:
+            self.say(f"cannot export {path}: {e}")
+            return False
+        finally:
+            dialog.close()
+        self.say(f"exported {path} ({count} {'rows' if kind == 'csv' else 'frames'})")
+        return True
 
     def save_character_as(self) -> bool:
         from penpuppet.rig.files import save_rig
