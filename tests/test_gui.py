@@ -609,3 +609,30 @@ def test_the_app_exports_the_show_and_a_cancel_leaves_nothing(qtbot, tmp_path, m
     assert "cancelled" in w.statusBar().currentMessage()
     assert sorted(p.name for p in tmp_path.iterdir()) == ["walk.csv", "walk.gif"]
     w.close()
+
+
+def test_a_character_from_the_library_opens_ready_to_pose_and_perform(qtbot) -> None:
+    w = make_window(None)
+    qtbot.addWidget(w)
+    w.show()
+    index = w.library.findText("character: dog")
+    assert index > 0
+    w._on_library(index)
+    s = w.session
+    assert s.rig.name == "dog" and [x.name for x in s.state.layers] == ["limbs"]
+    assert s.mode == "pose" and s.key_set.keys == ()
+    w.close()
+
+
+def test_a_right_click_on_a_link_removes_it_and_undo_puts_it_back(window) -> None:
+    s, canvas = window.session, window.canvas
+    c = canvas.rect().center()
+    click(canvas, QPointF(c.x(), c.y()))
+    click(canvas, QPointF(c.x() + 100, c.y()))
+    assert s.state.drawing.links == (("j0", "j1"),)
+    click(canvas, QPointF(c.x() + 50, c.y() + 3), RIGHT)  # on the line, between the joints
+    assert s.state.drawing.links == () and len(s.state.drawing.joints) == 2
+    window.undo()
+    assert s.state.drawing.links == (("j0", "j1"),)
+    click(canvas, QPointF(c.x() + 50, c.y() + 60), RIGHT)  # away from it: nothing
+    assert s.state.drawing.links == (("j0", "j1"),)

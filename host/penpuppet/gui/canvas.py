@@ -3,7 +3,8 @@
 What a press does depends on the session's mode:
 - draw: on empty canvas, a new joint (linked to the selected joint); on a joint, select it;
   dragged from a joint onto another, a link; dragged from a joint into empty canvas, the joint
-  moves. The root tool makes the next joint clicked the root. Delete removes the selected joint.
+  moves. The root tool makes the next joint clicked the root. Delete or a right-click removes
+  the selected joint; a right-click on a link removes the link.
 - pose: drag a joint (the root translates, an end effector solves IK with the pinned ones held,
   any other joint turns its link); click an end effector to pin or release it.
 - perform: drag a joint to perform it directly (recorded when recording): drag the blue root
@@ -102,6 +103,22 @@ class Canvas(QWidget):
             d = math.hypot(q.x() - p.x(), q.y() - p.y())
             if d <= best_d:
                 best, best_d = name, d
+        return best
+
+    def link_at(self, p: QPointF) -> tuple[str, str] | None:
+        """The link whose line passes within the hit distance of ``p``, nearest first."""
+        pos = self._positions()
+        best, best_d = None, HIT_PX
+        for a, b in self.session.state.drawing.links:
+            if a not in pos or b not in pos:
+                continue
+            qa, qb = self.to_screen(*pos[a]), self.to_screen(*pos[b])
+            dx, dy = qb.x() - qa.x(), qb.y() - qa.y()
+            length2 = dx * dx + dy * dy or 1e-9
+            t = max(0.0, min(1.0, ((p.x() - qa.x()) * dx + (p.y() - qa.y()) * dy) / length2))
+            d = math.hypot(qa.x() + t * dx - p.x(), qa.y() + t * dy - p.y())
+            if d <= best_d:
+                best, best_d = (a, b), d
         return best
 
     def _positions(self) -> dict[str, tuple[float, float]]:
@@ -237,10 +254,15 @@ class Canvas(QWidget):
     def _press_at(self, p: QPointF, button) -> None:
         s = self.session
         joint = self.joint_at(p)
-        if button == Qt.MouseButton.RightButton:
+        if button == Qt.MouseButton.RightButton:  # draw mode: remove a joint, or a link
+            link = self.link_at(p) if joint is None else None
             if s.mode == "draw" and joint is not None:
                 s.remove_joint(joint)
                 self.selected = None
+                self.changed.emit()
+            elif s.mode == "draw" and link is not None:
+                s.remove_link(link)
+                self.message.emit(f"unlinked {link[0]} - {link[1]}")
                 self.changed.emit()
             return
         if button != Qt.MouseButton.LeftButton:

@@ -143,6 +143,13 @@ def empty_state(name: str = "untitled") -> State:
     return State(Drawing(name), (KeySet("keys", *PANEL),), (Layer("limbs"),), None, name=name)
 
 
+def show_of_rig(rig: Rig) -> Show:
+    """A character opened on its own: an empty panel and a first layer, as a new one has, so
+    that free trials on the panel move it before anything is recorded."""
+    empty = empty_state(rig.name)
+    return Show(rig.name, rig, empty.key_sets, empty.layers)
+
+
 @dataclass
 class Recording:
     """A take being recorded: its layer, what it drives, where it starts, its samples so far,
@@ -398,10 +405,6 @@ class Session:
     def set_root(self, name: str) -> None:
         d = self.state.drawing
         self.commit(self._with_drawing(replace(d, root=name)))
-
-    def rename(self, name: str) -> None:
-        d = self.state.drawing
-        self.commit(replace(self._with_drawing(replace(d, name=name)), name=name))
 
     # -- posing --------------------------------------------------------------------------------
 

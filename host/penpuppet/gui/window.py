@@ -29,7 +29,7 @@ from PySide6.QtWidgets import (
 from penpuppet.gui.canvas import Canvas
 from penpuppet.gui.panel import Panel
 from penpuppet.gui.puppet_panel import PuppetPanel
-from penpuppet.gui.session import Session, empty_state, state_of
+from penpuppet.gui.session import Session, empty_state, show_of_rig, state_of
 from penpuppet.gui.skin_panel import SkinPanel
 from penpuppet.gui.timeline import Timeline
 from penpuppet.perform.keys import INTERPOLATORS
@@ -287,7 +287,7 @@ class MainWindow(QMainWindow):
                 from penpuppet.rig.files import load_rig
 
                 rig = load_rig(name)
-                self.load(Show(rig.name, rig, new_key_sets(), ()), None)
+                self.load(show_of_rig(rig), None)
         except Exception as e:  # a user's file may be anything: say so, keep what is open
             self.say(f"cannot open {name}: {e}")
 
@@ -334,7 +334,7 @@ class MainWindow(QMainWindow):
                 from penpuppet.rig.files import load_rig
 
                 rig = load_rig(path)
-                self.load(Show(rig.name, rig, new_key_sets(), ()), None)
+                self.load(show_of_rig(rig), None)
                 return True
             except (RigError, FileProblem, ValueError, OSError):
                 pass
@@ -564,11 +564,6 @@ class MainWindow(QMainWindow):
 def same_tree(a, b) -> bool:
     """Whether two rigs drive a puppet alike: the same joints, drawn alike, and links."""
     return a is b or (a.joints, a.links, a.root) == (b.joints, b.links, b.root)
-
-
-def new_key_sets():
-    """A character opened on its own gets an empty control panel, as a new one does."""
-    return empty_state().key_sets
 
 
 def make_window(show: Show | None, output: str = "sim", path: Path | None = None) -> MainWindow:
