@@ -1,32 +1,23 @@
-"""Show files: round trips, every malformation located, journaled recording and its recovery."""
+"""Show files: round trips and every malformation located (recording: test_journal.py)."""
 
 from __future__ import annotations
 
 import base64
 import json
-import os
-import signal
-import subprocess
-import sys
-import time
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import ManualClock, run_cli
+from conftest import run_cli
 from penpuppet.show.examples import BUILDERS
 from penpuppet.show.files import (
     ShowError,
     dumps_show,
-    journal_path,
     load_show,
-    open_show,
     save_show,
     show_from_dict,
 )
-from penpuppet.show.journal import FLUSH_SECONDS, read_journal
-from penpuppet.show.recording import Recorder
 
 LIBRARY = Path(__file__).parent.parent / "host" / "penpuppet" / "show" / "library"
 
@@ -160,86 +151,3 @@ def test_check_reports_every_problem_of_a_show(tmp_path: Path) -> None:
     )
     ok = run_cli("check", "long-jump")
     assert ok.returncode == 0 and "show 'long-jump'" in ok.stdout
-
-
-def test_a_recording_is_journaled_and_finishing_saves_it(tmp_path: Path) -> None:
-    show = load_show("walk")
-    path = tmp_path / "walk.json"
-    clock = ManualClock()
-    rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride", clock=clock)
-    # the show is on disk before any sample, and opening it meanwhile leaves the journal alone
-    assert open_show(path).show.duration == 4.0 and journal_path(path).exists()
-    for k in range(300):  # 3 s at 100 Hz
-        clock.now = k / 100
-        rec.add(k / 100, 0.2 + k / 1000, 0.5, 0.7, 1)
-    # everything older than the flush interval is on disk already
-    _, on_disk = read_journal(journal_path(path))
-    assert on_disk is not None and on_disk.duration >= 2.99 - FLUSH_SECONDS
-    assert not rec.add(1.0, 0.5, 0.5, 0.5, 1)  # a sample going back in time is dropped
-    finished = rec.finish()
-    assert not journal_path(path).exists()
-    assert load_show(path).duration == pytest.approx(4.0 + 2.99)
-    assert len(finished.layer("limbs").takes) == 2
-
-
-def test_opening_a_show_recovers_a_journal_with_a_torn_last_line(tmp_path: Path) -> None:
-    show = load_show("walk")
-    path = tmp_path / "walk.json"
-    clock = ManualClock()
-    rec = Recorder(show, path, show.layer("limbs"), start=1.0, key_set="stride", clock=clock)
-    for k in range(120):
-        clock.now = float(k)  # a second between samples: every one is synced
-        rec.add(k / 100, 0.5, 0.5, 0.5, 1)
-    rec._journal._file.close()  # the process dies here: no finish
-    with open(journal_path(path), "a") as f:
-        f.write("[1.21, 0.5, 0.")  # half a line
-    opened = open_show(path)
-    assert opened.recovered == 120
-    assert not journal_path(path).exists()
-    takes = opened.show.layer("limbs").takes
-    assert len(takes) == 2 and takes[-1].start == 1.0 and len(takes[-1].samples) == 120
-    assert open_show(path).recovered == 0  # and it stays recovered
-
-
-def test_a_kill_during_recording_loses_at_most_the_last_second(tmp_path: Path) -> None:
-    trace = tmp_path / "pen.jsonl"
-    with open(trace, "w") as f:
-        for k in range(3000):  # 15 s at 200 Hz: far longer than the test waits
-            f.write(json.dumps({"t": k / 200, "x": 0.5 + 0.3 * np.sin(k / 40), "y": 0.5}) + "\n")
-    out = tmp_path / "take.json"
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "penpuppet",
-            "live",
-            "--pen",
-            f"trace:{trace}",
-            "--show",
-            "walk",
-            "--record",
-            str(out),
-        ],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    journal = journal_path(out)
-    seen = 0
-    try:
-        deadline = time.monotonic() + 60
-        while time.monotonic() < deadline and seen < 300:
-            time.sleep(0.05)
-            if journal.exists():
-                seen = journal.read_bytes().count(b"\n") - 1  # less the header
-    finally:
-        proc.send_signal(signal.SIGKILL)
-        proc.wait()
-    assert seen >= 300, "the recording never got going"
-    result = run_cli("check", str(out))
-    assert result.returncode == 0, result.stderr
-    assert "recovered" in result.stderr
-    recovered = load_show(out).layer("limbs").takes[-1]
-    # every sample that had reached the disk before the kill is back
-    assert len(recovered.samples) >= seen
-    assert not journal.exists()
-    assert os.path.getsize(out) > 0

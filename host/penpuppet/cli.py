@@ -49,6 +49,24 @@ def _seconds(text: str) -> float:
     return v
 
 
+def _start(text: str) -> float:
+    """A take's place on the timeline: what the show format can hold."""
+    v = _seconds(text)
+    if v > 1e7:
+        raise argparse.ArgumentTypeError(f"a take starts at 10000000 s at the latest, got {text!r}")
+    return v
+
+
+def _iterations(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 0 <= v <= 1_000_000:
+        raise argparse.ArgumentTypeError(f"expected 0 to 1000000 iterations, got {text!r}")
+    return v
+
+
 def _positive(text: str) -> float:
     import math
 
@@ -181,13 +199,7 @@ def cmd_check(args: argparse.Namespace) -> int:
     from penpuppet.show.files import load_any
     from penpuppet.show.model import Show
 
-    item, recovered = load_any(args.file)
-    if recovered:
-        print(
-            f"penpuppet: {args.file}: recovered {recovered} samples of a take that was cut "
-            "off, from its journal",
-            file=sys.stderr,
-        )
+    item, pending = load_any(args.file)  # only reads: a journal is reported, not recovered
     if isinstance(item, Show):
         takes = sum(len(layer.takes) for layer in item.layers)
         print(
@@ -195,6 +207,8 @@ def cmd_check(args: argparse.Namespace) -> int:
             f"{len(item.key_sets)} key sets, {len(item.layers)} layers, {takes} takes, "
             f"{item.duration:.2f} s"
         )
+        if pending is not None:
+            print(f"journal: {pending.describe()}")
         return 0
     rig = item
     print(
@@ -204,17 +218,64 @@ def cmd_check(args: argparse.Namespace) -> int:
     return 0
 
 
+def cmd_recover(args: argparse.Namespace) -> int:
+    import os
+
+    from penpuppet.show.files import load_show_file
+    from penpuppet.show.journal import journal_path, recover
+
+    if not os.path.lexists(journal_path(args.show)):
+        load_show_file(args.show)  # says what is wrong with the show, if anything
+        print(f"{args.show}: no journal: nothing to recover")
+        return 0
+    if args.to is not None:
+        _check_writable(args.to)
+    done = recover(args.show, args.to)
+    assert done is not None
+    print(done.describe(args.show))
+    return 0
+
+
 def _open_show(spec: str):
+    """A show for a command that reads it: as it is on disk; a journal beside it is said in
+    one line (``penpuppet recover`` folds it in) and left alone."""
     from penpuppet.show.files import open_show
 
     opened = open_show(spec)
-    if opened.recovered:
-        print(
-            f"penpuppet: {spec}: recovered {opened.recovered} samples of a take that was cut "
-            "off, from its journal",
-            file=sys.stderr,
-        )
+    if opened.pending is not None:
+        print(f"penpuppet: {opened.pending.describe()}", file=sys.stderr)
     return opened.show
+
+
+def _record_target(args: argparse.Namespace, show_spec: str) -> None:
+    """Makes ``--record OUT`` safe before anything is loaded: OUT's own journal (a take cut
+    off) is recovered first, and an existing OUT that is not the show performed is refused
+    (it would be replaced, and its takes lost)."""
+    import os
+
+    out = args.record
+    if out is None:
+        return
+    _check_writable(out)
+    from penpuppet.show.journal import journal_path, recover
+
+    exists = os.path.exists(out)
+    same = exists and os.path.exists(show_spec) and os.path.samefile(out, show_spec)
+    if exists and not same:
+        raise UsageError(
+            f"--record {out}: the file exists and is not the show performed ({show_spec}): "
+            f"its takes would be lost. Perform it with --show {out} to add a take to it, or "
+            "record into a new file"
+        )
+    if os.path.lexists(journal_path(out)):
+        if not exists:
+            raise UsageError(
+                f"--record {out}: a journal {journal_path(out).name} is there without its show: "
+                "move it away first"
+            )
+        done = recover(out)
+        if done is not None:
+            print(f"penpuppet: {done.describe(out)}", file=sys.stderr)
 
 
 def cmd_play(args: argparse.Namespace) -> int:
@@ -278,6 +339,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     from penpuppet.puppet import open_output
     from penpuppet.stage import StatusLine, live
 
+    _record_target(args, args.show)
     show = _open_show(args.show)
     if not show.key_sets:
         raise UsageError(f"show {show.name!r} has no key set to perform through")
@@ -313,6 +375,9 @@ def cmd_live(args: argparse.Namespace) -> int:
         stamped=args.pen.split(":", 1)[0] == "hid",
         status=StatusLine(),
     )
+    if result.error is not None:
+        print(f"penpuppet: {result.error}; they are saved in {args.record}", file=sys.stderr)
+        return 1
     return 130 if result.interrupted else 0
 
 
@@ -580,6 +645,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
     if not args.output.startswith("feetech:"):
         raise UsageError("capture reads servos back: it needs a feetech: output")
+    _record_target(args, args.show)
     show = _open_show(args.show)
     puppet = _puppet_file(args, show.rig) or puppet_for(
         show.rig, "feetech", show.puppet, show.folder
@@ -711,11 +777,12 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 
 def cmd_scan(args: argparse.Namespace) -> int:
+    from penpuppet.puppet.errors import OutputError
     from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
     from penpuppet.puppet.feetech.tables import BY_NUMBER, MODELS
 
     port, baud = parse_spec(args.spec)
-    bus = FeetechBus(port, baud, MODELS[args.model], retries=0)
+    bus = FeetechBus(port, baud, MODELS[args.model], retries=2)  # 3 tries a servo
     bus.open()
     found = 0
     try:
@@ -735,9 +802,13 @@ def cmd_scan(args: argparse.Namespace) -> int:
             if model is not bus.model:
                 print(f"{ident:>3}  {name:10} (another family: scan with --model {name})")
                 continue
-            pos = bus.read(ident, "present_position") & 0x7FFF
-            volts = bus.read(ident, "present_voltage") / 10
-            temp = bus.read(ident, "present_temperature")
+            try:
+                pos = bus.read(ident, "present_position") & 0x7FFF
+                volts = bus.read(ident, "present_voltage") / 10
+                temp = bus.read(ident, "present_temperature")
+            except OutputError as e:
+                print(f"{ident:>3}  {name:10} (answers pings, but {e.args[0].split(': ', 1)[1]})")
+                continue
             print(f"{ident:>3}  {name:10} {pos:>8} {volts:>6.1f}V {temp:>4}C")
     finally:
         bus.close()
@@ -753,13 +824,11 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def _check_writable(path: str) -> None:
-    import os
+    """Refuses, before any work, an output that could not be written: an empty name, a
+    missing folder, a folder, a FIFO or a device."""
+    from penpuppet.fileio import output_target
 
-    folder = os.path.dirname(os.path.abspath(path))
-    if not os.path.isdir(folder):
-        raise UsageError(f"{path}: the folder {folder} does not exist")
-    if os.path.isdir(path):
-        raise UsageError(f"{path}: is a folder")
+    output_target(path)
 
 
 # -- parser --------------------------------------------------------------------------------------
@@ -838,7 +907,7 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help="stop distance, rig units (default: 1e-3 of the mean link length)",
     )
-    p.add_argument("--max-iterations", type=int, default=500)
+    p.add_argument("--max-iterations", type=_iterations, default=500, metavar="N")
     p.add_argument("--png", metavar="FILE", help="also draw the result to a PNG")
     p.add_argument("--puppet", metavar="FILE", help="solve within this puppet's calibrated limits")
     p.set_defaults(func=cmd_ik)
@@ -846,6 +915,22 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("check", help="validate a show or rig: exit 0, or print every problem")
     p.add_argument("file", help="a show or rig file, or a bundled one by name")
     p.set_defaults(func=cmd_check)
+
+    p = sub.add_parser(
+        "recover",
+        help="add a take cut off by a crash (its journal) to its show",
+        description="A recording keeps its samples in SHOW.journal as it goes. If it was cut "
+        "off (a crash, kill -9, a full disk), this adds the take to the show: the result is "
+        "checked, saved and read back before the journal is removed. Nothing else reads a "
+        "journal into a show; `check` says what this would do.",
+    )
+    p.add_argument("show", help="the show file the journal belongs to")
+    p.add_argument(
+        "--to",
+        metavar="FILE",
+        help="save the recovered show here instead (the show and its journal stay as they are)",
+    )
+    p.set_defaults(func=cmd_recover)
 
     p = sub.add_parser("play", help="play a show in real time to an output")
     p.add_argument("show", help="a show file, or a bundled show by name (walk, long-jump)")
@@ -908,7 +993,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--key-set", help="the key set to map the pen through")
     p.add_argument(
         "--start",
-        type=_seconds,
+        type=_start,
         metavar="S",
         help="where the take starts on the timeline (default: the end, to append)",
     )
@@ -940,7 +1025,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--output", required=True, metavar="feetech:PORT[@BAUD]")
     p.add_argument("--record", required=True, metavar="OUT", help="the show file to save")
     p.add_argument("--layer", default="captured")
-    p.add_argument("--start", type=_seconds, metavar="S", help="default: the end (append)")
+    p.add_argument("--start", type=_start, metavar="S", help="default: the end (append)")
     p.add_argument("--seconds", type=_positive, metavar="S", help="stop after this long")
     p.add_argument("--puppet", metavar="FILE", help="a calibrated puppet file")
     p.set_defaults(func=cmd_capture)
@@ -1025,8 +1110,6 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command is None:
         parser.print_help()
         return 2
-    if getattr(args, "max_iterations", 1) < 0:
-        parser.error("--max-iterations: must not be negative")
     if getattr(args, "tolerance", None) is not None and not args.tolerance > 0:
         parser.error("--tolerance: must be a positive number")
     from penpuppet.fileio import FileProblem

@@ -5,7 +5,9 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import stat
 import tempfile
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -18,26 +20,92 @@ class FileProblem(ValueError):
         super().__init__(f"{self.path}: {where}: {message}" if where else f"{self.path}: {message}")
 
 
-def write_atomic(path: str | os.PathLike[str], text: str | bytes) -> None:
-    """Write a file (text, or bytes as they are) so that a crash leaves either the old file or
-    the new one, whole."""
-    target = Path(path)
-    fd, tmp = tempfile.mkstemp(prefix=f".{target.name}.", suffix=".tmp", dir=target.parent or ".")
+def output_target(path: str | os.PathLike[str]) -> Path:
+    """Where writing ``path`` puts the file: a symbolic link is followed to the file it names
+    (which is replaced, never the link), and only a regular file, or a new name in an existing
+    folder, may be replaced. Raises FileProblem saying why not."""
+    text = os.fspath(path)
+    if not text:
+        raise FileProblem("''", None, "an empty path names no file")
+    if "\0" in text:
+        raise FileProblem(repr(text), None, "a path cannot hold a NUL byte")
+    target = Path(os.path.realpath(text))
+    try:
+        st = target.stat()
+    except FileNotFoundError:
+        if not target.parent.is_dir():
+            raise FileProblem(text, None, f"the folder {target.parent} does not exist") from None
+        return target
+    except OSError as e:
+        raise FileProblem(text, None, f"cannot write: {e.strerror or e}") from None
+    if stat.S_ISDIR(st.st_mode):
+        raise FileProblem(text, None, "is a folder, not a file: not replaced")
+    if not stat.S_ISREG(st.st_mode):
+        kind = "a FIFO" if stat.S_ISFIFO(st.st_mode) else "a device or socket"
+        raise FileProblem(text, None, f"is {kind}, not a file: not replaced")
+    return target
+
+
+@contextlib.contextmanager
+def atomic_output(path: str | os.PathLike[str], suffix: str = ".tmp") -> Iterator[Path]:
+    """A temporary file (from ``mkstemp``, beside the target) to write in full; when the block
+    ends without an error it is synced and replaces the target, else it is removed and the
+    target is left as it was. OS errors become one FileProblem naming the target."""
+    shown = os.fspath(path)
+    target = output_target(path)
+    try:
+        prefix = f".{target.name[:100]}."
+        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=target.parent)
+    except OSError as e:
+        raise FileProblem(shown, None, f"cannot write: {e.strerror or e}") from None
     try:
         os.fchmod(fd, _mode_for(target))
-        with (
-            os.fdopen(fd, "wb")
-            if isinstance(text, bytes)
-            else os.fdopen(fd, "w", encoding="utf-8", newline="\n")
-        ) as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
+        os.close(fd)
+        yield Path(tmp)
+        fd = os.open(tmp, os.O_RDONLY | os.O_CLOEXEC)
+        try:
+            os.fsync(fd)
+        finally:
+            os.close(fd)
         os.replace(tmp, target)
+        _sync_folder(target.parent)
+    except OSError as e:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+        raise FileProblem(shown, None, f"cannot write: {e.strerror or e}") from None
     except BaseException:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+
+
+def write_atomic(
+    path: str | os.PathLike[str],
+    text: str | bytes,
+    validate: Callable[[bytes], None] | None = None,
+) -> None:
+    """Write a file (text as UTF-8, or bytes as they are) so that a crash, a full disk or an
+    I/O error leaves either the old file or the new one, whole. ``validate`` (the reader of
+    that kind of file) is given the bytes first: what it refuses is never written."""
+    data = text.encode("utf-8") if isinstance(text, str) else text
+    if validate is not None:
+        validate(data)
+    with atomic_output(path) as tmp, open(tmp, "wb") as f:
+        f.write(data)
+
+
+def _sync_folder(folder: Path) -> None:
+    """Makes a rename in ``folder`` durable (best effort: some file systems cannot)."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    except OSError:
+        return
+    try:
+        os.fsync(fd)
+    except OSError:
+        pass
+    finally:
+        os.close(fd)
 
 
 def _mode_for(target: Path) -> int:

@@ -118,6 +118,7 @@ class LiveResult:
     samples: int
     recorded: int
     interrupted: bool
+    error: str | None = None  # why the recording stopped early (its take is saved, or kept)
 
 
 def live(
@@ -141,6 +142,7 @@ def live(
     it goes) and saved there with the show. ``stamped`` says the samples carry this clock's
     times (a live tablet), so the status can show the latency from report to pose.
     """
+    from penpuppet.show.journal import MAX_VALUE, JournalError
     from penpuppet.show.recording import Recorder
 
     recorder = (
@@ -153,6 +155,7 @@ def live(
     t0: float | None = None
     wall0 = clock()
     done, interrupted = 0, False
+    error: str | None = None
     arrivals: deque[float] = deque(maxlen=200)
     latencies: deque[float] = deque(maxlen=200)
     try:
@@ -164,12 +167,13 @@ def live(
                 delay = wall0 + rel - clock()
                 if delay > 0:
                     sleep(delay)
+            x, y = min(max(s.x, -MAX_VALUE), MAX_VALUE), min(max(s.y, -MAX_VALUE), MAX_VALUE)
             pose = composer.pose_at(
                 start + rel,
                 LiveInput(
                     layer.name,
-                    s.x,
-                    s.y,
+                    x,
+                    y,
                     s.pressure,
                     key_set=key_set,
                     tilt_x=s.tilt_x,
@@ -178,7 +182,11 @@ def live(
             )
             output.send(pose)
             if recorder is not None:
-                recorder.add(rel, s.x, s.y, s.pressure, s.buttons, s.tilt_x, s.tilt_y)
+                try:
+                    recorder.add(rel, s.x, s.y, s.pressure, s.buttons, s.tilt_x, s.tilt_y)
+                except JournalError as e:  # a full disk: stop now, loudly, keep what we have
+                    error = e.message
+                    break
             done += 1
             arrivals.append(clock())
             if stamped:
@@ -202,4 +210,4 @@ def live(
     if status:
         what = f", recorded {recorded} samples to {record_to}" if recorder is not None else ""
         status.done(f"live: {done} samples{what}; {output.status()}")
-    return LiveResult(done, recorded, interrupted)
+    return LiveResult(done, recorded, interrupted, error)

@@ -15,7 +15,7 @@ from collections.abc import Callable
 from dataclasses import dataclass, replace
 from importlib import resources
 from pathlib import Path, PurePosixPath
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -44,6 +44,9 @@ from penpuppet.rig.files import (
 )
 from penpuppet.rig.model import Problem, RigError
 from penpuppet.show.model import Show, Skin
+
+if TYPE_CHECKING:
+    from penpuppet.show.journal import Pending
 
 SHOW_FORMAT = "penpuppet-show"
 VERSION = 1
@@ -78,22 +81,24 @@ def is_show_file(data: Any) -> bool:
 
 @dataclass(frozen=True)
 class Opened:
-    """A loaded show, where it came from, and how many samples a journal gave back."""
+    """A loaded show, where it came from, and a journal found beside it (not recovered:
+    opening only reads; see ``journal.recover``)."""
 
     show: Show
     path: Path | None
-    recovered: int = 0
+    pending: Pending | None = None
 
 
 def open_show(spec: str | os.PathLike[str]) -> Opened:
-    """A show from a path, or a bundled show by name. A journal left by a recording that was cut
-    off is recovered into the show (and the show saved) first."""
+    """A show from a path, or a bundled show by name, as it is on disk. A journal beside it
+    (a recording cut off, or one going on) is reported in ``pending``, never touched."""
     path = Path(spec)
     if path.suffix == ".json" or path.exists() or os.sep in str(spec):
-        from penpuppet.show.journal import recover
+        # the journal module builds on this one: imported here, not at the top
+        from penpuppet.show.journal import inspect
 
-        recovered = recover(path)
-        return Opened(load_show_file(path), path, recovered)
+        show = load_show_file(path)
+        return Opened(show, path, inspect(path, show))
     name = str(spec)
     if name in library_names():
         resource = resources.files("penpuppet.show") / "library" / f"{name}.json"
@@ -109,7 +114,7 @@ def open_show(spec: str | os.PathLike[str]) -> Opened:
                 f"no such file, and no bundled show of that name ({', '.join(library_names())})",
             )
         ],
-        name,
+        name or "''",
     )
 
 
@@ -124,6 +129,7 @@ def load_show_file(path: str | os.PathLike[str]) -> Show:
 
 
 def journal_path(show_path: str | os.PathLike[str]) -> Path:
+    """Where a recording into ``show_path`` keeps its journal."""
     p = Path(show_path)
     return p.with_name(p.name + ".journal")
 
@@ -136,7 +142,16 @@ def _read(path: Path) -> Any:
 
 
 def save_show(show: Show, path: str | os.PathLike[str]) -> None:
-    write_atomic(path, dumps_show(show))
+    """Saves atomically; the bytes are read back by the loader first, so a saved show always
+    loads (what it refuses raises ShowError and nothing is written)."""
+    folder = str(Path(os.path.realpath(path)).parent) if os.fspath(path) else None
+
+    def loads_again(data: bytes) -> None:
+        import json
+
+        show_from_dict(json.loads(data), f"{os.fspath(path)} (as it would be saved)", folder)
+
+    write_atomic(path, dumps_show(show), loads_again)
 
 
 def dumps_show(show: Show) -> str:
@@ -757,9 +772,9 @@ def _decode_skins(check: _Checker, rig: Rig | None, raw: Any) -> list[Skin]:
     return skins
 
 
-def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, int]:
-    """A show or a rig file, by its ``format`` (for ``penpuppet check``), and the samples a
-    journal gave back."""
+def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, Pending | None]:
+    """A show or a rig file, by its ``format`` (for ``penpuppet check``), and a journal found
+    beside a show. Only reads."""
     p = Path(path)
     from penpuppet.rig import load_rig
 
@@ -767,8 +782,8 @@ def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, int]:
         data = _read(p)
         if is_show_file(data) or journal_path(p).exists():
             opened = open_show(p)
-            return opened.show, opened.recovered
-        return rig_from_dict(data, str(p)), 0
+            return opened.show, opened.pending
+        return rig_from_dict(data, str(p)), None
     if str(path) in library_names():
-        return load_show(path), 0
-    return load_rig(path), 0
+        return load_show(path), None
+    return load_rig(path), None

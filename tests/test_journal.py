@@ -1,0 +1,376 @@
+"""Recording loses nothing: journals, explicit recovery, one recorder at a time, failed saves.
+
+Each test here is one of the ways issue #11 found to lose a take, or a promise of the journal.
+"""
+
+from __future__ import annotations
+
+import errno
+import hashlib
+import itertools
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ManualClock
+from penpuppet.cli import main
+from penpuppet.fileio import FileProblem
+from penpuppet.show.files import journal_path, load_show, load_show_file, save_show
+from penpuppet.show.journal import (
+    JournalBusy,
+    JournalError,
+    inspect,
+    read_journal,
+    recover,
+)
+from penpuppet.show.recording import NotSaved, Recorder
+
+
+def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
+    code = main(list(args))
+    out, err = capsys.readouterr()
+    assert "Traceback" not in err
+    return code, out, err
+
+
+def digest(*paths: Path) -> list[str | None]:
+    return [hashlib.sha256(p.read_bytes()).hexdigest() if p.exists() else None for p in paths]
+
+
+def cut_off(tmp_path: Path, samples: int = 120, torn: str | None = "[1.21, 0.5, 0.") -> Path:
+    """A walk show whose recording was cut off: its journal holds ``samples`` whole samples
+    (and a torn last line)."""
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    rec = Recorder(
+        show, path, show.layer("limbs"), start=1.0, key_set="stride", clock=ManualClock()
+    )
+    for k in range(samples):
+        rec.add(k / 100, 0.5, 0.5, 0.5, 1)
+    rec.journal.close()  # the process dies here: no finish
+    if torn is not None:
+        with open(journal_path(path), "a") as f:
+            f.write(torn)
+    return path
+
+
+def test_every_sample_is_in_the_journal_as_it_is_added(tmp_path: Path) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride")
+    # the show is on disk before any sample, and opening it meanwhile leaves the journal alone
+    assert load_show_file(path).duration == 4.0 and journal_path(path).exists()
+    for k in range(300):
+        rec.add(k / 100, 0.2 + k / 1000, 0.5, 0.7, 1)
+        if k % 50 == 0:  # a kill now would find every sample so far (the OS has them)
+            assert read_journal(journal_path(path)).kept == k + 1
+    assert not rec.add(1.0, 0.5, 0.5, 0.5, 1)  # a sample going back in time is dropped
+    assert not rec.add(3.5, float("nan"), 0.5, 0.5, 1)  # and one that is not a number
+    finished = rec.finish()
+    assert not journal_path(path).exists()
+    assert load_show(path).duration == pytest.approx(4.0 + 2.99)
+    assert len(finished.layer("limbs").takes) == 2
+
+
+def test_the_journal_is_synced_to_disk_by_a_background_thread(tmp_path: Path) -> None:
+    show = load_show("walk")
+    rec = Recorder(show, tmp_path / "w.json", show.layer("limbs"), start=4.0, key_set="stride")
+    journal = rec.journal
+    rec.add(0.0, 0.5, 0.5, 0.5, 1)
+    before = journal.synced_at
+    deadline = time.monotonic() + 30  # no sample comes: the thread alone must sync
+    while journal.synced_at == before and time.monotonic() < deadline:
+        time.sleep(0.01)
+    assert journal.synced_at > before and not journal._dirty
+    rec.finish()
+
+
+def test_check_reads_and_never_writes_a_show_with_a_journal(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path)
+    before = digest(path, journal_path(path))
+    code, out, _ = cli(capsys, "check", str(path))
+    assert code == 0
+    assert "holds a take cut off: 120 samples" in out and "penpuppet recover" in out
+    assert "line 122 dropped (line 122: torn)" in out
+    code, _, err = cli(
+        capsys, "export", str(path), "--format", "csv", "-o", str(tmp_path / "a.csv")
+    )
+    assert code == 0 and "penpuppet recover" in err
+    assert digest(path, journal_path(path)) == before
+
+
+@pytest.mark.parametrize(
+    ("change", "said"),
+    [
+        ({"take": {"kind": "pen", "key_set": "nope", "start": 1.0}}, "key set 'nope'"),
+        ({"take": {"kind": "direct", "joint": "tail", "start": 1.0}}, "'tail', not a joint"),
+        ({"take": {"kind": "pen", "key_set": "stride", "start": -1}}, "$.take.start"),
+        ({"take": {"kind": "pen", "key_set": "stride", "start": 1e300}}, "$.take.start"),
+        ({"take": {"kind": "pen", "key_set": "stride", "start": float("nan")}}, "line 1"),
+        ({"layer": {"name": None}}, "$.layer.name"),
+        ({"layer": {"name": ["a"]}}, "$.layer.name"),
+        ({"layer": {"name": "x", "mask": ["wing"]}}, "channel 'wing'"),
+        ({"version": 99}, "$.version"),
+    ],
+)
+def test_a_bad_journal_header_is_reported_and_nothing_is_touched(
+    tmp_path, capsys, change, said
+) -> None:
+    path = cut_off(tmp_path, torn=None)
+    jpath = journal_path(path)
+    lines = jpath.read_text().split("\n")
+    header = json.loads(lines[0])
+    header.update(change)
+    jpath.write_text("\n".join([json.dumps(header), *lines[1:]]))
+    before = digest(path, jpath)
+    code, out, _ = cli(capsys, "check", str(path))
+    assert code == 0 and "cannot be recovered" in out and said in out
+    code, _, err = cli(capsys, "recover", str(path))
+    assert code == 1 and said in err and str(jpath) in err
+    code, _, err = cli(capsys, "play", str(path), "--speed", "1000", "--to", "0.1")
+    assert code == 0 and "cannot be recovered" in err
+    assert digest(path, jpath) == before  # the show and its journal, as they were
+
+
+def test_recover_adds_the_take_validated_and_read_back(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path)
+    code, out, _ = cli(capsys, "recover", str(path))
+    assert code == 0 and "recovered 120 samples" in out and "line 122 dropped" in out
+    assert not journal_path(path).exists()
+    takes = load_show(path).layer("limbs").takes
+    assert len(takes) == 2 and takes[-1].start == 1.0 and len(takes[-1].samples) == 120
+    code, out, _ = cli(capsys, "recover", str(path))  # and it stays recovered
+    assert code == 0 and "nothing to recover" in out
+
+
+def test_recover_to_another_file_leaves_the_show_and_its_journal(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path)
+    before = digest(path, journal_path(path))
+    other = tmp_path / "saved.json"
+    code, out, _ = cli(capsys, "recover", str(path), "--to", str(other))
+    assert code == 0 and "into" in out and "journal is kept" in out
+    assert digest(path, journal_path(path)) == before
+    assert len(load_show(other).layer("limbs").takes[-1].samples) == 120
+
+
+def test_a_second_recorder_is_refused_before_it_touches_anything(tmp_path, capsys) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    first = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride")
+    for k in range(50):
+        first.add(k / 100, 0.5, 0.5, 0.5, 1)
+    before = digest(path, journal_path(path))
+    with pytest.raises(JournalBusy, match=f"process {os.getpid()}"):
+        Recorder(show, path, show.layer("limbs"), start=9.0, key_set="stride")
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text('{"t": 0, "x": 0.5, "y": 0.5}\n')
+    code, _, err = cli(
+        capsys, "live", "--pen", f"trace:{trace}", "--show", str(path), "--record", str(path)
+    )
+    assert code == 1 and "being recorded by process" in err and str(path) in err
+    assert digest(path, journal_path(path)) == before  # the first take, untouched
+    first.finish()
+    assert len(load_show(path).layer("limbs").takes[-1].samples) == 50
+
+
+def test_a_failed_final_save_keeps_the_whole_take_in_the_journal(tmp_path, monkeypatch) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride")
+    for k in range(200):
+        rec.add(k / 100, 0.5, 0.5, 0.5, 1)
+    before = path.read_bytes()
+
+    def full(*_args: object) -> None:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr("penpuppet.fileio.os.replace", full)
+    with pytest.raises(NotSaved, match=r"No space left on device.*penpuppet recover"):
+        rec.finish()
+    monkeypatch.undo()
+    assert path.read_bytes() == before  # the old show, whole
+    assert not list(tmp_path.glob(".*.tmp"))  # no temporary file left behind
+    assert read_journal(journal_path(path)).kept == 200
+    done = recover(path)
+    assert done is not None and done.samples == 200
+    assert len(load_show(path).layer("limbs").takes[-1].samples) == 200
+
+
+def test_a_journal_write_failing_stops_the_recording_loudly(tmp_path, monkeypatch, capsys) -> None:
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text("".join(f'{{"t": {k / 100}, "x": 0.5, "y": 0.5}}\n' for k in range(400)))
+    out = tmp_path / "take.json"
+    real_write = os.write
+    writes = {"n": 0}
+
+    def filling(fd: int, data: bytes) -> int:
+        writes["n"] += 1
+        if writes["n"] > 100:  # the header, then 99 samples: the disk is full
+            raise OSError(errno.ENOSPC, "No space left on device")
+        return real_write(fd, data)
+
+    monkeypatch.setattr("penpuppet.show.journal.os.write", filling)
+    code, _, err = cli(
+        capsys, "live", "--pen", f"trace:{trace}", "--show", "walk", "--record", str(out), "--fast"
+    )
+    assert code == 1
+    assert "No space left on device" in err and "stopped after 99 samples" in err
+    take = load_show(out).layer("limbs").takes[-1]
+    assert len(take.samples) == 99  # what was recorded before the disk filled is saved
+
+
+def test_live_record_cannot_replace_another_show(tmp_path, capsys) -> None:
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text('{"t": 0, "x": 0.5, "y": 0.5}\n{"t": 0.1, "x": 0.6, "y": 0.5}\n')
+    out = tmp_path / "mine.json"
+    args = ["live", "--pen", f"trace:{trace}", "--fast", "--record", str(out)]
+    assert cli(capsys, *args, "--show", "walk")[0] == 0
+    before = digest(out)
+    code, _, err = cli(capsys, *args, "--show", "walk")  # the same command again
+    assert code == 1 and "its takes would be lost" in err
+    assert digest(out) == before
+    assert cli(capsys, *args, "--show", str(out))[0] == 0  # adding to it is the way
+    assert len(load_show(out).layer("limbs").takes) == 3
+
+
+def test_live_record_recovers_its_journal_before_appending(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path)
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text('{"t": 0, "x": 0.5, "y": 0.5}\n{"t": 0.1, "x": 0.6, "y": 0.5}\n')
+    code, _, err = cli(
+        capsys, "live", "--pen", f"trace:{trace}", "--fast", "--show", str(path),
+        "--record", str(path),
+    )  # fmt: skip
+    assert code == 0 and "recovered 120 samples" in err
+    takes = load_show(path).layer("limbs").takes
+    assert [len(t.samples) for t in takes[1:]] == [120, 2]
+
+
+@pytest.mark.parametrize(
+    "line",
+    [
+        '{"t": 0.1, "x": 1e39, "y": 0.5}',  # beyond float32
+        '{"t": 0.1, "x": -3.5e38, "y": 1e300}',
+    ],
+)
+def test_live_record_always_saves_a_show_that_loads(tmp_path, capsys, line) -> None:
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text('{"t": 0, "x": 0.5, "y": 0.5}\n' + line + "\n")
+    out = tmp_path / "take.json"
+    code, _, err = cli(
+        capsys, "live", "--pen", f"trace:{trace}", "--show", "walk", "--record", str(out), "--fast"
+    )
+    if code == 0:
+        assert np.isfinite(load_show(out).layer("limbs").takes[-1].samples.x).all()
+    else:  # the trace reader may refuse the line: then nothing is written
+        assert str(trace) in err and not out.exists()
+
+
+def test_live_refuses_a_start_the_format_cannot_hold(tmp_path, capsys) -> None:
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text('{"t": 0, "x": 0.5, "y": 0.5}\n')
+    out = tmp_path / "take.json"
+    with pytest.raises(SystemExit) as exit_:
+        main(["live", "--pen", f"trace:{trace}", "--show", "walk", "--record", str(out),
+              "--start", "20000000"])  # fmt: skip
+    assert exit_.value.code == 2 and "10000000 s at the latest" in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize("kind", ["folder", "missing"])
+def test_live_record_into_a_folder_or_nowhere_is_refused(tmp_path, capsys, kind) -> None:
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text('{"t": 0, "x": 0.5, "y": 0.5}\n')
+    target = tmp_path if kind == "folder" else tmp_path / "no" / "take.json"
+    code, _, err = cli(
+        capsys, "live", "--pen", f"trace:{trace}", "--show", "walk", "--record", str(target)
+    )
+    assert code == 1 and str(target) in err
+    assert ("is a folder" if kind == "folder" else "does not exist") in err
+
+
+def test_a_show_the_loader_would_refuse_is_never_saved(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from penpuppet.show.files import ShowError
+
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    save_show(show, path)
+    before = path.read_bytes()
+    bad = replace(show, name="")  # a show needs a name
+    with pytest.raises(ShowError, match="as it would be saved"):
+        save_show(bad, path)
+    assert path.read_bytes() == before and len(list(tmp_path.iterdir())) == 1
+
+
+def test_inspect_of_a_live_recording_names_its_process(tmp_path: Path) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride")
+    pending = inspect(path)
+    assert pending is not None and pending.holder == f"process {os.getpid()} on " + os.uname()[1]
+    with pytest.raises(JournalBusy):
+        recover(path)
+    rec.finish()
+    assert inspect(path) is None
+
+
+def test_a_journal_path_that_is_a_link_is_not_followed(tmp_path: Path) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    victim = tmp_path / "victim.txt"
+    victim.write_text("precious")
+    journal_path(path).symlink_to(victim)
+    with pytest.raises(JournalError, match="symbolic link"):
+        Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride")
+    assert victim.read_text() == "precious" and not path.exists()
+
+
+def _last_status_count(err: bytes) -> int:
+    counts = [0]
+    for line in err.decode().splitlines():
+        words = line.split()
+        counts += [int(w) for a, w in itertools.pairwise(words) if a == "recording"]
+    return counts[-1]
+
+
+def test_kill_9_loses_nothing_the_recorder_had_counted(tmp_path: Path) -> None:
+    trace = tmp_path / "pen.jsonl"
+    with open(trace, "w") as f:
+        for k in range(6000):  # 30 s at 200 Hz: far longer than the test waits
+            f.write(json.dumps({"t": k / 200, "x": 0.5 + 0.3 * np.sin(k / 40), "y": 0.5}) + "\n")
+    out = tmp_path / "take.json"
+    err_path = tmp_path / "err.txt"
+    with open(err_path, "wb") as err:
+        proc = subprocess.Popen(
+            [sys.executable, "-m", "penpuppet", "live", "--pen", f"trace:{trace}",
+             "--show", "walk", "--record", str(out)],
+            stdout=subprocess.DEVNULL, stderr=err,
+        )  # fmt: skip
+        try:
+            deadline = time.monotonic() + 120
+            while time.monotonic() < deadline and _last_status_count(err_path.read_bytes()) < 200:
+                time.sleep(0.05)
+        finally:
+            counted = _last_status_count(err_path.read_bytes())
+            proc.send_signal(signal.SIGKILL)
+            proc.wait()
+    assert counted >= 200, "the recording never got going"
+    assert inspect(out) is not None and inspect(out).holder is None  # the lock died with it
+    done = recover(out)
+    assert done is not None and done.samples >= counted
+    assert len(load_show(out).layer("limbs").takes[-1].samples) == done.samples
+
+
+def test_fileproblem_names_the_show_when_the_folder_is_gone(tmp_path: Path) -> None:
+    show = load_show("walk")
+    with pytest.raises(FileProblem, match="does not exist"):
+        Recorder(show, tmp_path / "gone" / "w.json", show.layer("limbs"), start=0, key_set="stride")
