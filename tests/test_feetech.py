@@ -12,6 +12,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from conftest import ManualClock, run_cli
+from penpuppet.puppet.contract import ContractChecker, check_feetech
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.feetech import protocol as p
 from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus, parse_spec
@@ -392,3 +393,109 @@ def test_dropped_replies_mid_show_leave_it_running() -> None:
         want = np.clip(np.rint(out.last_command), 0, 4095).astype(int).tolist()
         assert wait_for(lambda: [emu.goal(i) for i in ids] == want)  # goals still arrive
         out.stop()
+
+
+# -- starting from out of range (issue 12) --------------------------------------------------------
+
+
+def walk_on_feetech():
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "feetech")
+    return show, puppet, [c.address for c in puppet.channels]
+
+
+def test_a_servo_outside_its_range_comes_in_at_the_soft_start_speed_then_follows() -> None:
+    show, puppet, ids = walk_on_feetech()
+    with FeetechEmulator(ids, record=True, time_scale=4.0) as emu:
+        emu.move_by_hand(5, 100)  # the range is 1024..3072: 924 steps below it
+        emu.move_by_hand(7, 3900)
+        present = [emu.present(i) for i in ids]
+        lines: list[str] = []
+        clock = ManualClock()
+        backend = FeetechBackend(FeetechBus(emu.path), ids, puppet.channels)
+        out = PuppetOutput(
+            show.rig, puppet, backend, clock=clock, threaded=False, report=lines.append
+        ).start()
+        # both were brought to their range's edge, by the servos' own speed registers
+        assert abs(emu.present(5) - 1024) <= backend.margin
+        assert abs(emu.present(7) - 3072) <= backend.margin
+        assert out.last_command[4] >= 1024 and out.last_command[6] <= 3072
+        servo = emu.servo(5)
+        assert servo.get("goal_speed") == 2400 and servo.get("acceleration") == 120
+        assert any("servo 5 was at 100, outside its range 1024..3072" in x for x in lines)
+        for k in range(200):
+            clock.now = k * out.period
+            out.send(show.composer.pose_at(clock.now), clock.now)
+            out.tick(clock.now)
+        out.stop()
+        assert wait_for(lambda: len(emu.log) >= 3 and emu.log[-1].code == p.WRITE)
+        packets = list(emu.log)
+    # on the wire: no goal outside the range, no step beyond the limits, and the two far
+    # goals sent only while the servo's goal speed was the soft start's 600 steps/s
+    checker = ContractChecker.for_puppet(puppet, out.period, 1.0)
+    check_feetech(checker, packets, "sts3215", present)
+    assert checker.violations == [] and checker.commands > 200 * len(ids)
+    first = next(pk for pk in packets if pk.code == p.SYNC_WRITE)
+    assert first.params[:2] == bytes([41, 7])  # acceleration, goal, time, speed in one
+    block = dict(
+        (pk[0], pk[1:]) for pk in (first.params[2 + 8 * k : 10 + 8 * k] for k in range(12))
+    )
+    assert block[5] == bytes([120, 0x00, 0x04, 0, 0, 0x58, 0x02])  # 120, 1024, 0, 600
+
+
+def test_the_old_start_would_break_the_contract_on_the_wire() -> None:
+    # the checker is not blind: a goal stepped to the edge at full speed is what it finds
+    _, puppet, _ = walk_on_feetech()
+    checker = ContractChecker.for_puppet(puppet, 0.01, 1.0)
+    jump = [p.Packet(p.BROADCAST, p.SYNC_WRITE, bytes([42, 2, 5, 0x00, 0x04]))]
+    check_feetech(checker, jump, "sts3215", [2048.0] * 4 + [100.0] + [2048.0] * 7)
+    assert {v.channel for v in checker.violations} == {5}
+    assert "a step of +924.00 where 24.00 is allowed" in str(checker.violations[0])
+
+
+def test_a_blocked_servo_outside_its_range_refuses_the_start_and_says_where() -> None:
+    show, puppet, ids = walk_on_feetech()
+    with FeetechEmulator(ids, faults=Faults.parse("stuck=5"), time_scale=8.0) as emu:
+        emu.move_by_hand(5, 100)
+        backend = FeetechBackend(FeetechBus(emu.path), ids, puppet.channels)
+        with pytest.raises(
+            OutputError, match=r"servo 5 is at 100, outside its range 1024\.\.3072, and did not"
+        ):
+            PuppetOutput(show.rig, puppet, backend, threaded=False).start()
+        assert all(emu.servo(i).get("torque_enable") == 0 for i in ids)  # left safe
+
+
+def test_read_back_that_disagrees_with_the_goal_is_reported() -> None:
+    from penpuppet.rig import Pose
+
+    show, puppet, ids = walk_on_feetech()
+    values = show.rig.rest.values.copy()
+    values[puppet.drive_index(show.rig)[2:4]] += np.radians(30)  # servos 3 and 4 turn 30 degrees
+    pose = Pose(values)
+    with FeetechEmulator(ids) as emu:
+        lines: list[str] = []
+        clock = ManualClock()
+        backend = FeetechBackend(FeetechBus(emu.path), ids, puppet.channels)
+        out = PuppetOutput(
+            show.rig,
+            puppet,
+            backend,
+            clock=clock,
+            threaded=False,
+            telemetry_every=10,
+            report=lines.append,
+        ).start()
+        emu.faults.stuck = {3}  # something blocks servo 3's horn
+        for k in range(300):
+            clock.now = k * out.period
+            out.send(pose, clock.now)
+            out.tick(clock.now)
+            if k == 200:
+                time.sleep(0.3)  # the servos catch up with the host's ticks
+        out.stop()
+    # the host ticks faster than the clock here, so a moving servo may lag for a while;
+    # the one that cannot move is reported, and stays reported, the others not
+    assert [x for x in lines if x.startswith("feetech: servo 3 is at 2048, commanded")], lines
+    assert "stalled, blocked or moved by hand" in " ".join(lines)
+    assert backend.disagreeing == {3: (2048, 2389)}
+    assert out.status().endswith("servo 3 at 2048 commanded 2389")

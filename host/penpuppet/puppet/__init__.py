@@ -71,7 +71,7 @@ def open_output(
         port, baud = parse_spec(spec)
         puppet = puppet or puppet_for(rig, "feetech", settings, folder)
         bus = FeetechBus(port, baud, MODELS[puppet.model or "sts3215"])
-        backend = FeetechBackend(bus, [c.address for c in puppet.channels])
+        backend = FeetechBackend(bus, [c.address for c in puppet.channels], puppet.channels)
         return PuppetOutput(rig, puppet, backend).start()
     if kind == "link":
         from penpuppet.puppet.link.driver import LinkBackend, LinkBus, parse_spec

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import sys
 import threading
 import time
 from collections import deque
@@ -24,6 +25,10 @@ from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import Rig
 from penpuppet.rig.pose import Pose
+
+
+def _to_stderr(line: str) -> None:
+    print(f"penpuppet: {line}", file=sys.stderr, flush=True)
 
 
 class Backend(Protocol):
@@ -49,7 +54,10 @@ class PuppetOutput:
         telemetry_every: int = 50,
         clock: Callable[[], float] = time.monotonic,
         threaded: bool = True,
+        report: Callable[[str], None] | None = None,
     ) -> None:
+        self.report = report or _to_stderr  # one line for each thing the puppeteer must know
+        self.reported: list[str] = []
         self.telemetry_every = telemetry_every  # frames between reads, where the device can
         self.telemetry: dict[int, dict[str, float]] = {}
         self.telemetry_missed = 0
@@ -91,6 +99,7 @@ class PuppetOutput:
         present = self.backend.read_present() if self.backend.can_read else None
         self.last_command = self.safety.start(present)
         self._started = True
+        self._report_events()
         atexit.register(self.stop)
         if self._threaded:
             self._thread = threading.Thread(target=self._run, name="penpuppet-output", daemon=True)
@@ -157,6 +166,7 @@ class PuppetOutput:
                     self.telemetry = read()
             except OutputError:  # a reply lost on the bus: telemetry waits, motion goes on
                 self.telemetry_missed += 1
+            self._report_events()
         if self._last_tick is not None:
             self._periods.append(now - self._last_tick)
         self._last_tick = now
@@ -178,6 +188,13 @@ class PuppetOutput:
                 self._halt.wait(delay)
             else:
                 next_at = self._clock()
+
+    def _report_events(self) -> None:
+        events = getattr(self.backend, "events", None)
+        while events:
+            line = f"{self.backend.name}: {events.pop(0)}"
+            self.reported.append(line)
+            self.report(line)
 
     # -- status -------------------------------------------------------------------------------
 

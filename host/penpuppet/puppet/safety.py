@@ -20,6 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
+SOFT_START = 0.25  # the fraction of the speed limit a start runs at, until every channel arrives
+
 
 class Safety:
     def __init__(
@@ -30,7 +32,7 @@ class Safety:
         max_accel: np.ndarray,
         rest: np.ndarray,
         dt: float,
-        soft_start: float = 0.25,
+        soft_start: float = SOFT_START,
     ) -> None:
         self.lo = np.asarray(minimum, dtype=np.float64)
         self.hi = np.asarray(maximum, dtype=np.float64)

@@ -8,7 +8,8 @@ process, so one process drives one family (STS or SCS) at a time.
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Mapping
+import time
+from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -20,9 +21,12 @@ from penpuppet.puppet.feetech.tables import (
     Model,
     from_sign_magnitude,
 )
+from penpuppet.puppet.model import Channel
 from penpuppet.puppet.ports import parse_serial_spec
+from penpuppet.puppet.safety import SOFT_START
 
 BROADCAST = 0xFE
+ACCEL_UNIT = 100.0  # steps/s^2 per unit of the acceleration register
 
 
 def parse_spec(spec: str) -> tuple[str, int]:
@@ -69,9 +73,22 @@ class FeetechBus:
 
     # -- registers -------------------------------------------------------------------------------
 
+    def _words(self, result: int) -> str:
+        """What an SDK result code means, in our words (the SDK's own text is for its authors)."""
+        sdk = self.sdk
+        return {
+            sdk.COMM_RX_TIMEOUT: "no answer",
+            sdk.COMM_RX_CORRUPT: "a garbled answer",
+            sdk.COMM_RX_FAIL: "no answer",
+            sdk.COMM_TX_FAIL: f"could not send on {self.port_name} (unplugged?)",
+            sdk.COMM_TX_ERROR: "a malformed request",
+            sdk.COMM_PORT_BUSY: f"{self.port_name} is busy",
+            sdk.COMM_NOT_AVAILABLE: "not possible with this servo family",
+        }.get(result, f"bus error {result}")
+
     def _check(self, what: str, ident: int, result: int, error: int) -> None:
         if result != self.sdk.COMM_SUCCESS:
-            raise OutputError(f"servo {ident}: {what}: {self.ph.getTxRxResult(result)}")
+            raise OutputError(f"servo {ident}: {what}: {self._words(result)}")
 
     def ping(self, ident: int) -> int | None:
         """The model number of servo ``ident``, or None if it does not answer."""
@@ -142,9 +159,17 @@ class FeetechBus:
             group.addParam(ident, data)
         result = group.txPacket()
         if result != self.sdk.COMM_SUCCESS:
-            raise OutputError(
-                f"{self.port_name}: sync write of {name}: {self.ph.getTxRxResult(result)}"
-            )
+            raise OutputError(f"{self.port_name}: sync write of {name}: {self._words(result)}")
+
+    def sync_write_block(self, address: int, blocks: Mapping[int, bytes]) -> None:
+        """One SYNC_WRITE of a block of registers from ``address`` (the same length each)."""
+        size = len(next(iter(blocks.values())))
+        group = self.sdk.GroupSyncWrite(self.port, self.ph, address, size)
+        for ident, data in blocks.items():
+            group.addParam(ident, list(data))
+        result = group.txPacket()
+        if result != self.sdk.COMM_SUCCESS:
+            raise OutputError(f"{self.port_name}: sync write at {address}: {self._words(result)}")
 
     def sync_read(self, name: str, ids: Iterable[int]) -> dict[int, int]:
         address, size = self.model.registers[name]
@@ -159,9 +184,7 @@ class FeetechBus:
             if result == self.sdk.COMM_SUCCESS:
                 return {i: group.getData(i, address, size) for i in ids}
             if attempt == self.retries:
-                raise OutputError(
-                    f"{self.port_name}: sync read of {name}: {self.ph.getTxRxResult(result)}"
-                )
+                raise OutputError(f"{self.port_name}: sync read of {name}: {self._words(result)}")
         raise AssertionError("unreachable")
 
     def telemetry(self, ids: Iterable[int]) -> dict[int, dict[str, float]]:
@@ -175,7 +198,7 @@ class FeetechBus:
                 group.addParam(ident)
             result = group.txRxPacket()
             if result != self.sdk.COMM_SUCCESS:
-                raise OutputError(f"{self.port_name}: telemetry: {self.ph.getTxRxResult(result)}")
+                raise OutputError(f"{self.port_name}: telemetry: {self._words(result)}")
             blocks = {i: bytes(group.data_dict[i]) for i in ids}
         else:
             for ident in ids:
@@ -208,15 +231,113 @@ class FeetechBus:
 
 class FeetechBackend:
     """The puppet back-end: goal positions by SYNC_WRITE, present positions read back.
-    Stopping turns every servo's torque off (one broadcast packet)."""
+    Stopping turns every servo's torque off (one broadcast packet).
+
+    With the puppet's ``channels`` it also keeps the servos themselves inside the calibration:
+    each servo's own acceleration register holds the calibrated acceleration and its goal-speed
+    register the calibrated speed (so a goal can never be chased faster), and a servo found
+    outside its range at the start is brought to the range's nearest edge at the soft-start
+    speed before anything else moves; one that does not get there refuses the start. Read-back
+    further than ``margin`` steps from the goal (stalled, blocked, moved by hand) is reported.
+    """
 
     name = "feetech"
     can_read = True
 
-    def __init__(self, bus: FeetechBus, ids: Iterable[int]) -> None:
+    def __init__(
+        self,
+        bus: FeetechBus,
+        ids: Iterable[int],
+        channels: Sequence[Channel] | None = None,
+        *,
+        soft_start: float = SOFT_START,
+        margin: float | None = None,
+    ) -> None:
         self.bus = bus
         self.ids = [int(i) for i in ids]
         self._top = bus.model.resolution - 1
+        self.channels = list(channels) if channels is not None else None
+        if self.channels is not None and [c.address for c in self.channels] != self.ids:
+            raise ValueError("the channels' addresses must be the servo IDs, in order")
+        self.soft_start = soft_start
+        self._lo: np.ndarray | float = 0
+        self._hi: np.ndarray | float = self._top
+        if self.channels is not None:
+            self._lo = np.ceil([c.minimum for c in self.channels])
+            self._hi = np.floor([c.maximum for c in self.channels])
+        self.margin = bus.model.resolution / 50 if margin is None else margin
+        self.goals: np.ndarray | None = None  # the last goals sent
+        self.events: list[str] = []  # one line each, for the output loop to report
+        self.disagreeing: dict[int, tuple[int, int]] = {}  # id -> (present, goal)
+
+    # -- the servo's own limits ------------------------------------------------------------------
+
+    def _registers(self, speed_scale: float) -> tuple[list[int], list[int]]:
+        """Per servo: the goal-speed and acceleration register values for the calibration."""
+        assert self.channels is not None
+        speeds = [max(1, min(0x7FFF, int(c.max_speed * speed_scale))) for c in self.channels]
+        accels = [max(1, min(254, int(c.max_accel / ACCEL_UNIT))) for c in self.channels]
+        return speeds, accels
+
+    def _take_hold(self, here: np.ndarray) -> None:
+        """Torque on where each servo is, or at the nearest edge of its range, softly."""
+        if self.channels is None:  # no calibration known: hold exactly where it is
+            goals = dict(zip(self.ids, here.astype(int).tolist(), strict=True))
+            self.bus.sync_write("goal_position", goals)
+            self.bus.set_torque(self.ids, True)
+            self.goals = here.copy()
+            return
+        lo, hi = np.asarray(self._lo), np.asarray(self._hi)
+        goals = np.clip(np.rint(here), lo, hi)
+        speeds, accels = self._registers(self.soft_start)
+        m = self.bus.model
+        block = {  # acceleration, goal position, goal time (0), goal speed: addresses 41..47
+            i: bytes([a]) + m.encode(int(g), 2) + m.encode(0, 2) + m.encode(v, 2)
+            for i, a, g, v in zip(self.ids, accels, goals.tolist(), speeds, strict=True)
+        }
+        self.bus.sync_write_block(m.address("acceleration"), block)
+        self.bus.set_torque(self.ids, True)
+        self.goals = goals
+        outside = [k for k in range(len(self.ids)) if not lo[k] <= here[k] <= hi[k]]
+        if outside:
+            self._come_into_range(outside, here, goals, speeds)
+        full, _ = self._registers(1.0)
+        self.bus.sync_write("goal_speed", dict(zip(self.ids, full, strict=True)))
+
+    def _come_into_range(
+        self, outside: list[int], here: np.ndarray, goals: np.ndarray, speeds: list[int]
+    ) -> None:
+        """Wait while the servos outside their range move in at the soft-start speed."""
+        assert self.channels is not None
+        longest = max(abs(here[k] - goals[k]) / speeds[k] for k in outside)
+        deadline = time.monotonic() + 1.5 * longest + 0.5
+        now = here
+        while True:
+            time.sleep(0.01)
+            now = self.read_present()
+            late = [k for k in outside if abs(now[k] - goals[k]) > self.margin]
+            if not late or time.monotonic() > deadline:
+                break
+        if late:
+            self.bus.set_torque(self.ids, False)
+            problems = "; ".join(
+                f"servo {self.ids[k]} is at {here[k]:.0f}, outside its range "
+                f"{self.channels[k].minimum:.0f}..{self.channels[k].maximum:.0f}, and did not "
+                f"come into range (it stopped at {now[k]:.0f})"
+                for k in late
+            )
+            raise OutputError(
+                f"{self.bus.port_name}: {problems}: blocked? Torque is off: move it into its "
+                "range by hand and start again"
+            )
+        for k in outside:
+            self.events.append(
+                f"servo {self.ids[k]} was at {here[k]:.0f}, outside its range "
+                f"{self.channels[k].minimum:.0f}..{self.channels[k].maximum:.0f}: brought to "
+                f"{goals[k]:.0f} at {speeds[k]} steps/s"
+            )
+
+    # -- the back-end ----------------------------------------------------------------------------
 
     def open(self) -> None:
         """Connect, check every servo, and take hold where each servo is: torque on alone
@@ -224,11 +345,7 @@ class FeetechBackend:
         self.bus.open()
         try:
             self.bus.check(self.ids)
-            here = self.read_present()
-            self.bus.sync_write(
-                "goal_position", dict(zip(self.ids, here.astype(int).tolist(), strict=True))
-            )
-            self.bus.set_torque(self.ids, True)
+            self._take_hold(self.read_present())
         except Exception:
             self.bus.close()
             raise
@@ -241,11 +358,41 @@ class FeetechBackend:
         return np.array([float(got[i] & 0x7FFF) for i in self.ids])
 
     def write(self, units: np.ndarray) -> None:
-        goals = np.clip(np.rint(units), 0, self._top).astype(int).tolist()
-        self.bus.sync_write("goal_position", dict(zip(self.ids, goals, strict=True)))
+        goals = np.clip(np.rint(units), self._lo, self._hi)  # whole steps, inside the range
+        self.bus.sync_write(
+            "goal_position", dict(zip(self.ids, goals.astype(int).tolist(), strict=True))
+        )
+        self.goals = goals
 
     def telemetry(self) -> dict[int, dict[str, float]]:
-        return self.bus.telemetry(self.ids)
+        got = self.bus.telemetry(self.ids)
+        if self.goals is not None:
+            self._compare(got)
+        return got
+
+    def _compare(self, got: Mapping[int, Mapping[str, float]]) -> None:
+        """Report servos whose read-back is further than the margin from their goal."""
+        assert self.goals is not None
+        for ident, goal in zip(self.ids, self.goals.tolist(), strict=True):
+            if ident not in got:
+                continue
+            present = int(got[ident]["position"])
+            if abs(present - goal) > self.margin:
+                if ident not in self.disagreeing:
+                    self.events.append(
+                        f"servo {ident} is at {present}, commanded {goal:.0f}: "
+                        "stalled, blocked or moved by hand?"
+                    )
+                self.disagreeing[ident] = (present, int(goal))
+            elif self.disagreeing.pop(ident, None) is not None:
+                self.events.append(f"servo {ident} follows again ({present})")
+
+    def note(self) -> str:
+        if not self.disagreeing:
+            return ""
+        return ", ".join(
+            f"servo {i} at {p} commanded {g}" for i, (p, g) in sorted(self.disagreeing.items())
+        )
 
     def stop(self) -> None:
         self.bus.write(BROADCAST, "torque_enable", 0)

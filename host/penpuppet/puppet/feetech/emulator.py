@@ -10,7 +10,10 @@ close and reopen the port (the SDK does on every baud change).
 
 Faults (``--faults``): ``drop=P`` drops a reply with probability P, ``corrupt=P`` flips a bit in
 one, ``garbage=P`` sends stray bytes before one, ``silent=ID[+ID...]`` makes servos go quiet,
-``error=ID:BITS`` sets a servo's error bits, ``seed=N`` fixes the randomness.
+``error=ID:BITS`` sets a servo's error bits, ``stuck=ID[+ID...]`` blocks servos' horns (they
+hold but cannot move), ``seed=N`` fixes the randomness. ``time_scale`` runs the servos' motion
+faster than the clock (for tests); ``record=True`` keeps every instruction packet received in
+``log`` (what was really sent, for checking it).
 """
 
 from __future__ import annotations
@@ -36,6 +39,7 @@ class Faults:
     corrupt: float = 0.0
     garbage: float = 0.0
     silent: set[int] = field(default_factory=set)
+    stuck: set[int] = field(default_factory=set)
     errors: dict[int, int] = field(default_factory=dict)
     seed: int | None = None
 
@@ -50,8 +54,8 @@ class Faults:
                     if not 0.0 <= v <= 1.0:
                         raise ValueError
                     setattr(f, key, v)
-                elif key == "silent":
-                    f.silent = {int(v) for v in value.split("+")}
+                elif key in ("silent", "stuck"):
+                    setattr(f, key, {int(v) for v in value.split("+")})
                 elif key == "error":
                     ident, bits = value.split(":")
                     f.errors[int(ident)] = int(bits, 0) & 0x7F
@@ -61,7 +65,7 @@ class Faults:
                     raise KeyError
             except KeyError:
                 raise ValueError(
-                    f"unknown fault {key!r} (drop, corrupt, garbage, silent, error, seed)"
+                    f"unknown fault {key!r} (drop, corrupt, garbage, silent, stuck, error, seed)"
                 ) from None
             except ValueError:
                 raise ValueError(f"fault {item!r}: bad value") from None
@@ -184,6 +188,8 @@ class FeetechEmulator:
         model: str = "sts3215",
         faults: Faults | None = None,
         step_s: float = 0.002,
+        time_scale: float = 1.0,
+        record: bool = False,
     ) -> None:
         if model not in MODELS:
             raise ValueError(f"unknown model {model!r} ({', '.join(MODELS)})")
@@ -192,6 +198,8 @@ class FeetechEmulator:
         self.faults = faults or Faults()
         self._rng = random.Random(self.faults.seed)
         self.step_s = step_s
+        self.time_scale = time_scale
+        self.log: list[p.Packet] | None = [] if record else None
         self.parser = p.Parser()
         self.master, self.slave = os.openpty()
         tty.setraw(self.slave)  # no echo, no line discipline: bytes as they are
@@ -233,7 +241,8 @@ class FeetechEmulator:
             now = time.monotonic()
             with self._lock:
                 for servo in self.servos.values():
-                    servo.step(now - last)
+                    if servo.ident not in self.faults.stuck:
+                        servo.step((now - last) * self.time_scale)
             last = now
             if ready:
                 try:
@@ -243,6 +252,8 @@ class FeetechEmulator:
                 self.received += len(data)
                 for packet in self.parser.feed(data):
                     with self._lock:
+                        if self.log is not None:
+                            self.log.append(packet)
                         self._handle(packet)
 
     # -- the protocol -----------------------------------------------------------------------------
