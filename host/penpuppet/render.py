@@ -148,13 +148,8 @@ def _box(centre: tuple[float, float], r: float) -> tuple[float, float, float, fl
 
 
 def save_png(img: Image.Image, path: str | os.PathLike[str]) -> None:
-    """Write a PNG atomically (a temporary file in the same folder, then a rename)."""
-    folder = os.path.dirname(os.fspath(path)) or "."
-    tmp = os.path.join(folder, f".{os.path.basename(os.fspath(path))}.tmp")
-    try:
+    """Write a PNG atomically (a ``mkstemp`` file beside it, then a rename)."""
+    from penpuppet.fileio import atomic_output
+
+    with atomic_output(path, ".png") as tmp:
         img.save(tmp, format="PNG", optimize=True)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
