@@ -303,16 +303,20 @@ def cmd_export(args: argparse.Namespace) -> int:
 
     from penpuppet import export
 
-    show = _open_show(args.show)
     target = args.output
+    if target == "-" and args.format != "csv":
+        raise UsageError(f"-o -: only CSV goes to standard output, not {args.format}")
     if args.format == "png":
+        if not target:
+            raise UsageError("-o '': an empty path names no folder")
         if os.path.exists(target) and not os.path.isdir(target):
             raise UsageError(f"{target}: PNG frames go into a folder, and this is a file")
         parent = os.path.dirname(os.path.abspath(target))
         if not os.path.isdir(parent):
             raise UsageError(f"{target}: the folder {parent} does not exist")
-    else:
+    elif target != "-":
         _check_writable(target)
+    show = _open_show(args.show)
     fps = args.fps or (50.0 if args.format == "csv" else 25.0)
     bar = export.progress_bar(f"{args.format} {os.path.basename(target)}")
     if args.format == "csv":
@@ -327,7 +331,11 @@ def cmd_export(args: argparse.Namespace) -> int:
     else:
         count = export.export_png(show, target, fps, args.size, bar)
     unit = "rows" if args.format == "csv" else "frames"
-    print(f"wrote {target} ({count} {unit} at {fps:g} fps)")
+    where = "standard output" if target == "-" else target
+    print(
+        f"wrote {where} ({count} {unit} at {fps:g} fps)",
+        file=sys.stderr if target == "-" else sys.stdout,
+    )
     return 0
 
 

@@ -16,7 +16,7 @@ from pathlib import Path
 
 import numpy as np
 
-from penpuppet.fileio import write_atomic
+from penpuppet.fileio import FileProblem, atomic_output, write_atomic
 from penpuppet.rig.kinematics import forward
 from penpuppet.rig.pose import Pose
 from penpuppet.show.model import Show
@@ -45,7 +45,8 @@ def _fixed(v: float) -> str:
 
 def export_csv(show: Show, path: str | os.PathLike[str], fps: float = 50.0) -> int:
     """``t``, one column per joint angle in degrees (named after the joint; the root's is the
-    world orientation), then ``root_x``, ``root_y``. Returns the number of rows."""
+    world orientation), then ``root_x``, ``root_y``. Returns the number of rows. ``-`` as the
+    path writes to standard output."""
     times = frame_times(show, fps)
     names = show.rig.joint_names
     lines = [",".join(("t", *names, "root_x", "root_y"))]
@@ -58,7 +59,12 @@ def export_csv(show: Show, path: str | os.PathLike[str], fps: float = 50.0) -> i
             _fixed(pose.y),
         ]
         lines.append(",".join(cells))
-    write_atomic(path, "\n".join(lines) + "\n")
+    text = "\n".join(lines) + "\n"
+    if os.fspath(path) == "-":
+        sys.stdout.write(text)
+        sys.stdout.flush()
+    else:
+        write_atomic(path, text)
     return len(times)
 
 
@@ -91,8 +97,7 @@ def export_gif(
     progress: Progress | None = None,
 ) -> int:
     images = list(frames(show, fps, size, progress))
-    tmp = Path(path).with_name(f".{Path(path).name}.tmp")
-    try:
+    with atomic_output(path, ".gif") as tmp:
         images[0].save(
             tmp,
             format="GIF",
@@ -102,11 +107,21 @@ def export_gif(
             loop=0,
             optimize=False,
         )
-        os.replace(tmp, path)
-    finally:
-        if tmp.exists():
-            tmp.unlink()
     return len(images)
+
+
+FRAME_MARK = "penpuppet-frame"  # a PNG text chunk: the frames an export wrote (and may remove)
+
+
+def _our_frame(path: Path) -> bool:
+    """Whether ``path`` is a frame a PNG export wrote (its name and its text chunk say so)."""
+    from PIL import Image
+
+    try:
+        with Image.open(path) as img:
+            return img.format == "PNG" and FRAME_MARK in getattr(img, "text", {})
+    except (OSError, ValueError, Image.DecompressionBombError):
+        return False
 
 
 def export_png(
@@ -116,14 +131,34 @@ def export_png(
     size: tuple[int, int] = (640, 360),
     progress: Progress | None = None,
 ) -> int:
-    from penpuppet.render import save_png
+    """Frames ``frame_NNNNN.png`` into ``folder`` (made if missing), each written atomically.
+    Frames that an earlier export wrote there beyond this one's count are removed, so the
+    folder holds a fresh set; any other file is left alone."""
+    from PIL import PngImagePlugin
 
     out = Path(folder)
-    out.mkdir(parents=True, exist_ok=True)
+    if out.exists() and not out.is_dir():
+        raise FileProblem(out, None, "PNG frames go into a folder, and this is not one")
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise FileProblem(out, None, f"cannot make the folder: {e.strerror or e}") from None
+    info = PngImagePlugin.PngInfo()
+    info.add_text(FRAME_MARK, show.name)
     count = 0
     for k, img in enumerate(frames(show, fps, size, progress)):
-        save_png(img, out / f"frame_{k:05d}.png")
+        with atomic_output(out / f"frame_{k:05d}.png", ".png") as tmp:
+            img.save(tmp, format="PNG", optimize=True, pnginfo=info)
         count += 1
+    for stale in sorted(out.glob("frame_*.png")):
+        tail = stale.stem.removeprefix("frame_")
+        if tail.isdigit() and int(tail) >= count and stale.is_file() and _our_frame(stale):
+            try:
+                stale.unlink()
+            except OSError as e:
+                raise FileProblem(
+                    stale, None, f"cannot remove an old frame: {e.strerror}"
+                ) from None
     return count
 
 
@@ -149,49 +184,52 @@ def export_mp4(
     progress: Progress | None = None,
 ) -> int:
     width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
-    tmp = Path(path).with_name(f".{Path(path).stem}.tmp.mp4")
-    cmd = [
-        ffmpeg_path(),
-        "-y",
-        "-loglevel",
-        "error",
-        "-f",
-        "rawvideo",
-        "-pix_fmt",
-        "rgb24",
-        "-s",
-        f"{width}x{height}",
-        "-r",
-        f"{fps:g}",
-        "-i",
-        "-",
-        "-an",
-        "-c:v",
-        "libx264",
-        "-pix_fmt",
-        "yuv420p",
-        "-preset",
-        "veryfast",
-        str(tmp),
-    ]
     count = 0
-    proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
-    try:
-        assert proc.stdin is not None
-        for img in frames(show, fps, (width, height), progress):
-            proc.stdin.write(img.tobytes())
-            count += 1
-        proc.stdin.close()
-        err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
-        if proc.wait() != 0:
-            raise RuntimeError(f"ffmpeg failed: {err.strip() or proc.returncode}")
-        os.replace(tmp, path)
-    finally:
-        if proc.poll() is None:
-            proc.kill()
+    with atomic_output(path, ".mp4") as tmp:
+        cmd = [
+            ffmpeg_path(),
+            "-y",
+            "-loglevel",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{width}x{height}",
+            "-r",
+            f"{fps:g}",
+            "-i",
+            "-",
+            "-an",
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuv420p",
+            "-preset",
+            "veryfast",
+            "-f",
+            "mp4",
+            str(tmp),
+        ]
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            assert proc.stdin is not None
+            for img in frames(show, fps, (width, height), progress):
+                proc.stdin.write(img.tobytes())
+                count += 1
+            proc.stdin.close()
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            if proc.wait() != 0:
+                raise FileProblem(path, None, f"ffmpeg failed: {err.strip() or proc.returncode}")
+        except BrokenPipeError:
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
             proc.wait()
-        if tmp.exists():
-            tmp.unlink()
+            raise FileProblem(path, None, f"ffmpeg failed: {err.strip() or 'it stopped'}") from None
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
     return count
 
 
