@@ -221,9 +221,13 @@ def cmd_check(args: argparse.Namespace) -> int:
 def cmd_recover(args: argparse.Namespace) -> int:
     import os
 
-    from penpuppet.show.files import load_show_file
+    from penpuppet.show.files import library_names, load_show_file
     from penpuppet.show.journal import journal_path, recover
 
+    if not args.show:
+        raise UsageError("recover '': an empty name names no show file")
+    if not os.path.lexists(args.show) and args.show in library_names():
+        raise UsageError(f"{args.show} is a bundled show: recover takes a show file")
     if not os.path.lexists(journal_path(args.show)):
         load_show_file(args.show)  # says what is wrong with the show, if anything
         print(f"{args.show}: no journal: nothing to recover")

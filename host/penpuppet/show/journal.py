@@ -7,7 +7,7 @@ channel take).
 
 - Every sample is handed to the operating system as it is added, so killing the process
   (``kill -9``) loses nothing that was added; a background thread syncs the file to the disk
-  every ``SYNC_SECONDS``, so a power cut loses at most that much of the take.
+  every ``SYNC_SECONDS``, so a power cut loses at most ``SYNC_PROMISE`` of the take.
 - A recording holds an exclusive lock on its journal, taken before the file is touched: a second
   recorder is refused with a message naming the process that holds it, and never truncates it.
 - Reading never writes. :func:`inspect` says what a journal holds and what recovery would do;
@@ -40,7 +40,8 @@ from penpuppet.show.model import Show
 
 JOURNAL_FORMAT = "penpuppet-journal"
 JOURNAL_VERSION = 1
-SYNC_SECONDS = 0.25  # the longest a sample waits in the page cache before it is on the disk
+SYNC_PROMISE = 0.25  # the longest a sample may wait in the page cache before it is on the disk
+SYNC_SECONDS = 0.2  # how often the thread syncs: room under the promise for a slow fsync
 MAX_START = 1e7  # seconds: the latest a take may start (what the show format accepts)
 MAX_VALUE = 1e6  # the largest magnitude a recorded value may have (the format stores float32)
 MAX_NAME = 200  # characters in a layer, key set, joint or channel name
@@ -162,8 +163,10 @@ class Journal:
             self.synced_at = self._clock()
 
     def _syncer(self) -> None:
-        while not self._stop.wait(self._sync_seconds):
+        due = time.monotonic() + self._sync_seconds
+        while not self._stop.wait(max(0.0, due - time.monotonic())):
             self.sync()
+            due = max(due + self._sync_seconds, time.monotonic())  # late: never a burst
 
     def seal(self) -> None:
         """Stops the background sync and syncs what was added; the lock is still held (so
