@@ -133,10 +133,13 @@ def test_pwm_calibration_by_nudging_from_the_command_line(tmp_path: Path) -> Non
 def test_capture_records_the_puppet_moved_by_hand(tmp_path: Path) -> None:
     show = Show("arm show", ARM)
     puppet = Puppet("feetech", default_puppet(ARM, "feetech").channels[1:], 100.0, "sts3215")
-    with FeetechEmulator([2, 3]) as emu:
+    with FeetechEmulator([2, 3], record=True) as emu:
         done_at = [math.inf]
 
         def hands() -> None:
+            # the hand moves once the capture reads (however slowly this machine starts it)
+            while not any(pk.code == 0x82 for pk in list(emu.log or ())):
+                time.sleep(0.002)
             for pos in np.linspace(2048, 2548, 60):
                 emu.move_by_hand(3, float(pos))
                 time.sleep(0.004)

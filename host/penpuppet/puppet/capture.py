@@ -14,9 +14,12 @@ from pathlib import Path
 import numpy as np
 
 from penpuppet.perform.layers import Layer
+from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.model import Puppet
 from penpuppet.show.model import Show
 from penpuppet.show.recording import Recorder
+
+MAX_MISSED = 10  # samples lost in a row before the capture gives up (the bus is gone)
 
 
 def capture(
@@ -54,11 +57,19 @@ def capture(
     scale = np.array([1.0 if n in ("root_x", "root_y") else math.pi / 180.0 for n in names])
     t0 = clock()
     period = 1.0 / puppet.rate_hz
+    missed = 0
     try:
         while running() and (seconds is None or clock() - t0 <= seconds):
-            got = bus.sync_read("present_position", ids)
-            drive = np.array([c.to_drive(float(got[c.address] & 0x7FFF)) for c in puppet.channels])
-            rec.add_values(clock() - t0, (drive * scale).tolist())
+            try:
+                got = bus.sync_read("present_position", ids)
+            except OutputError:  # one sample lost (after the bus's retries): the next one comes
+                missed += 1
+                if missed > MAX_MISSED:
+                    raise
+            else:
+                missed = 0
+                drive = [c.to_drive(float(got[c.address] & 0x7FFF)) for c in puppet.channels]
+                rec.add_values(clock() - t0, (np.array(drive) * scale).tolist())
             sleep(max(0.0, period - (clock() - t0) % period))
     except KeyboardInterrupt:
         pass
