@@ -200,3 +200,57 @@ def test_the_command_line_plays_to_the_simulated_board() -> None:
     assert "Traceback" not in missing.stderr
     bad = run_cli("play", "walk", "--output", "pca9685:sim:0x30")
     assert bad.returncode == 1 and "0x40..0x7F" in bad.stderr
+
+
+# -- the frequency must leave room for every pulse (issue 12) -------------------------------------
+
+
+def test_a_frequency_without_room_for_the_longest_pulse_is_refused_at_load_and_open(
+    tmp_path,
+) -> None:
+    from penpuppet.puppet.errors import OutputError
+    from penpuppet.puppet.files import save_puppet
+    from penpuppet.puppet.model import Puppet, puppet_from_dict, puppet_to_dict
+    from penpuppet.rig.model import RigError
+
+    show = load_show("walk")
+    base = default_puppet(show.rig, "pca9685")
+    data = puppet_to_dict(base)
+    for hz, reason in (
+        (1000, "1000 Hz is not a servo frequency"),
+        (24, "24 Hz is not a servo frequency"),
+        (400, r"400 Hz leaves a 2500 us period, too short for the longest pulse \(2400 us\)"),
+    ):
+        with pytest.raises(RigError, match=reason) as e:
+            puppet_from_dict(show.rig, "pca9685", {**data, "frequency_hz": hz})
+        assert e.value.problems[0].where == "$.frequency_hz"
+    assert puppet_from_dict(show.rig, "pca9685", {**data, "frequency_hz": 333}).frequency_hz == 333
+    # a channel whose pulse is longer than 50 Hz's period is refused even without a frequency
+    long = {**data, "channels": [{**data["channels"][0], "maximum": 19800.0}]}
+    with pytest.raises(RigError, match="at most 49 Hz"):
+        puppet_from_dict(show.rig, "pca9685", {**long, "frequency_hz": 50})
+    # built in code, past the loader: the back-end refuses at open, before driving anything
+    fast = Puppet("pca9685", base.channels, base.rate_hz, frequency_hz=1000.0)
+    save_puppet(fast, "child", tmp_path / "p.json")  # the saver writes; the loader refuses
+    with pytest.raises(OutputError, match="pca9685: 1000 Hz is not a servo frequency"):
+        open_output("pca9685:sim", show.rig, puppet=fast)
+    bus = SimBus()
+    backend = PCA9685Backend(bus, [0x40], [0], frequency=300.0, longest_us=3000.0)
+    with pytest.raises(OutputError, match="at most 286 Hz"):
+        backend.open()
+    assert all(bus.chips[0x40].pulse_us(n) == 0.0 for n in range(16))
+    result = run_cli(
+        "play", "walk", "--output", "pca9685:sim", "--puppet", str(tmp_path / "p.json")
+    )
+    assert result.returncode == 1 and "1000 Hz is not a servo frequency" in result.stderr
+    assert "Traceback" not in result.stderr
+
+
+def test_a_pulse_that_does_not_fit_the_period_is_never_saturated() -> None:
+    bus = SimBus()
+    board = PCA9685(bus, 0x40)
+    board.configure(300.0, sleep=lambda s: None)
+    board.set_pulses(0, [2400.0])
+    with pytest.raises(ValueError, match="does not fit"):
+        board.set_pulses(1, [3200.0])  # 96 % of the period: refused, not clipped to 4095
+    assert bus.chips[0x40].pulse_us(1) == 0.0

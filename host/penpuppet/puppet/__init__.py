@@ -55,9 +55,13 @@ def open_output(
             [c.address for c in puppet.channels],
             frequency=puppet.frequency_hz or 50.0,
             oscillator=puppet.oscillator_hz or OSCILLATOR_HZ,
+            longest_us=max(c.maximum for c in puppet.channels),
         )
         try:
             return PuppetOutput(rig, puppet, backend).start()
+        except OutputError:
+            bus.close()
+            raise
         except OSError as e:
             bus.close()
             raise OutputError(

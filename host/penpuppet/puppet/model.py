@@ -28,6 +28,7 @@ from penpuppet.rig.model import Problem, RigError
 from penpuppet.rig.pose import ANGLES, Pose
 
 BACKENDS = ("pca9685", "feetech", "link")
+UNITS_LIMIT = 1e9  # any number of a channel's calibration, in size
 
 
 @dataclass(frozen=True)
@@ -219,11 +220,15 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
     def bad(at: str, message: str) -> None:
         problems.append(Problem(at, message))
 
-    def number(v: Any) -> bool:
-        return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+    from penpuppet.rig.files import _is_number, _name_problem, _shown
 
-    if backend not in BACKENDS:
-        raise RigError([Problem(where, f"unknown back-end {backend!r} ({', '.join(BACKENDS)})")])
+    def number(v: Any) -> bool:
+        return _is_number(v, UNITS_LIMIT)
+
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise RigError(
+            [Problem(where, f"unknown back-end {_shown(backend)} ({', '.join(BACKENDS)})")]
+        )
     if not isinstance(data, dict):
         raise RigError([Problem(where, "expected an object with rate_hz and channels")])
     for k in data:
@@ -234,8 +239,8 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         from penpuppet.puppet.feetech.tables import MODELS
 
         model = model or "sts3215"
-        if model not in MODELS:
-            bad(f"{where}.model", f"expected one of {', '.join(MODELS)}, got {model!r}")
+        if not isinstance(model, str) or model not in MODELS:
+            bad(f"{where}.model", f"expected one of {', '.join(MODELS)}, got {_shown(model)}")
     elif model is not None:
         bad(f"{where}.model", "only bus servos have a model")
     pwm_numbers: dict[str, float | None] = {}
@@ -244,12 +249,12 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         if v is not None and backend != "pca9685":
             bad(f"{where}.{key}", "only PCA9685 puppets have one")
         elif v is not None and not (number(v) and lo <= v <= hi):
-            bad(f"{where}.{key}", f"expected {lo:g} to {hi:g}, got {v!r}")
+            bad(f"{where}.{key}", f"expected {lo:g} to {hi:g}, got {_shown(v)}")
         else:
             pwm_numbers[key] = None if v is None else float(v)
     rate = data.get("rate_hz", PWM["rate"] if backend == "pca9685" else STS["rate"])
     if not (number(rate) and 1 <= rate <= 1000):
-        bad(f"{where}.rate_hz", f"expected 1 to 1000, got {rate!r}")
+        bad(f"{where}.rate_hz", f"expected 1 to 1000, got {_shown(rate)}")
     channels: list[Channel] = []
     raw = data.get("channels")
     if not isinstance(raw, list) or not raw:
@@ -269,7 +274,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         ok = True
         addr = c.get("address")
         if not (isinstance(addr, int) and not isinstance(addr, bool) and 0 <= addr <= top):
-            bad(f"{at}.address", f"expected a whole number from 0 to {top}, got {addr!r}")
+            bad(f"{at}.address", f"expected a whole number from 0 to {top}, got {_shown(addr)}")
             ok = False
         elif addr in seen:
             bad(
@@ -280,18 +285,24 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         else:
             seen[addr] = i
         drive = c.get("drive")
-        if drive not in ("root_x", "root_y") and drive not in rig.index:
-            bad(f"{at}.drive", f"{drive!r} is not a joint of rig {rig.name!r}, root_x or root_y")
+        if (why := _name_problem(drive)) is not None:
+            bad(f"{at}.drive", why)
+            ok = False
+        elif drive not in ("root_x", "root_y") and drive not in rig.index:
+            bad(
+                f"{at}.drive",
+                f"{_shown(drive)} is not a joint of rig {rig.name!r}, root_x or root_y",
+            )
             ok = False
         direction = c.get("direction", 1)
         if direction not in (1, -1) or isinstance(direction, bool):
-            bad(f"{at}.direction", f"expected 1 or -1, got {direction!r}")
+            bad(f"{at}.direction", f"expected 1 or -1, got {_shown(direction)}")
             ok = False
         values = {}
         for k in _CHANNEL_NUMBERS:
             v = c.get(k, 0.0 if k == "zero" else None)
             if not number(v):
-                bad(f"{at}.{k}", f"expected a finite number, got {v!r}")
+                bad(f"{at}.{k}", f"expected a number within {UNITS_LIMIT:g}, got {_shown(v)}")
                 ok = False
             else:
                 values[k] = float(v)
@@ -310,6 +321,15 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
                 ok = False
         if ok:
             channels.append(Channel(addr, drive, direction=direction, **values))
+    if backend == "pca9685" and channels and "frequency_hz" in pwm_numbers:
+        from penpuppet.puppet.pca9685 import frequency_problem
+
+        frequency = pwm_numbers.get("frequency_hz") or 50.0
+        longest = max(channels, key=lambda c: c.maximum)
+        problem = frequency_problem(frequency, longest.maximum)
+        if problem:
+            at = f"{where}.frequency_hz" if data.get("frequency_hz") is not None else where
+            bad(at, f"{problem} (channel {longest.address}'s maximum)")
     if problems:
         raise RigError(problems)
     return Puppet(

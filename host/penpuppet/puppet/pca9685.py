@@ -28,6 +28,8 @@ OUTDRV = 0x04
 FULL = 0x10  # bit 4 of LEDn_ON_H (full on) and LEDn_OFF_H (full off)
 DEFAULT_ADDRESS = 0x40
 OSCILLATOR_HZ = 25_000_000.0
+SERVO_HZ = (40.0, 400.0)  # analog servos want about 50 Hz, digital ones take up to 333
+MIN_GAP_US = 500.0  # the low time a servo needs between pulses to see a new frame
 
 
 class SMBusLike(Protocol):
@@ -42,6 +44,27 @@ def prescale_for(frequency: float, oscillator: float = OSCILLATOR_HZ) -> int:
     if not 3 <= value <= 255:
         raise ValueError(f"{frequency} Hz is outside what a PCA9685 makes (about 24 to 1526 Hz)")
     return value
+
+
+def frequency_problem(frequency: float, longest_us: float) -> str | None:
+    """Why ``frequency`` cannot drive servos whose longest pulse is ``longest_us``, or None.
+
+    Only servo frequencies are made, and each period must hold the longest pulse of every
+    channel and a gap after it: at 1000 Hz a 1500 us pulse would be a 100 % duty cycle."""
+    lo, hi = SERVO_HZ
+    if not lo <= frequency <= hi:
+        return (
+            f"{frequency:g} Hz is not a servo frequency (servos take {lo:g} to {hi:g} Hz; "
+            "50 Hz for most)"
+        )
+    period = 1e6 / frequency
+    if longest_us + MIN_GAP_US > period:
+        most = 1e6 / (longest_us + MIN_GAP_US)
+        return (
+            f"{frequency:g} Hz leaves a {period:.0f} us period, too short for the longest "
+            f"pulse ({longest_us:g} us) and a {MIN_GAP_US:g} us gap: at most {most:.0f} Hz"
+        )
+    return None
 
 
 class PCA9685:
@@ -69,7 +92,13 @@ class PCA9685:
         return self.frequency
 
     def counts(self, microseconds: float) -> int:
-        return int(min(4095, max(0, round(microseconds * self.frequency * 4096.0 / 1e6))))
+        """The pulse in counts; one that does not fit the period is refused, never saturated."""
+        c = round(microseconds * self.frequency * 4096.0 / 1e6)
+        if not 0 <= c <= 4095 - round(MIN_GAP_US * self.frequency * 4096.0 / 1e6):
+            raise ValueError(
+                f"a {microseconds:g} us pulse does not fit a {self.frequency:.1f} Hz period"
+            )
+        return int(c)
 
     def set_pulses(self, first: int, microseconds: Sequence[float]) -> None:
         """Pulses for consecutive outputs from ``first``, in as few block writes as fit."""
@@ -117,7 +146,9 @@ class PCA9685Backend:
         channels: Sequence[int],
         frequency: float = 50.0,
         oscillator: float = OSCILLATOR_HZ,
+        longest_us: float = 2500.0,
     ) -> None:
+        self.longest_us = longest_us
         self.bus = bus
         self.boards = [PCA9685(bus, a, oscillator) for a in addresses]
         self.channels = np.asarray(channels, dtype=np.intp)
@@ -129,8 +160,17 @@ class PCA9685Backend:
             )
 
     def open(self) -> None:
+        """Refuses a frequency that would not leave room for the longest pulse (checked again
+        with the frequency the prescaler really makes), before any output is driven."""
+        problem = frequency_problem(self.requested, self.longest_us)
+        if problem:
+            raise OutputError(f"pca9685: {problem}")
         for board in self.boards:
             board.configure(self.requested)
+            problem = frequency_problem(board.frequency, self.longest_us)
+            if problem:
+                board.all_off()
+                raise OutputError(f"pca9685 at 0x{board.address:02x}: {problem}")
 
     def read_present(self) -> np.ndarray | None:
         return None
