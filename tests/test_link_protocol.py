@@ -63,16 +63,72 @@ def test_the_vectors_through_the_python_codec() -> None:
                 assert (reply.protocol, reply.channels, reply.build_id) == (1, 12, 0x12345678)
             elif isinstance(reply, p.StatusReport):
                 assert (reply.good, reply.bad, reply.uptime_ms, reply.flags) == (1234, 5, 987654, 3)
+                assert reply.replies_dropped == num(f["dropped"]), name
             elif isinstance(reply, tuple):
                 assert reply == ("error", num(f["code"]))
             else:
                 assert reply is True
+        elif kind == "exchange":  # good frames in; replies the host's codec reads
+            frames = list(p.Parser().feed(data))
+            assert frames and b"".join(p.frame(x.seq, x.payload) for x in frames) == data, name
+            want = b"" if f["replies"] == "none" else bytes.fromhex(f["replies"])
+            replies = list(p.Parser().feed(want))
+            assert b"".join(p.frame(x.seq, x.payload) for x in replies) == want, name
+            for r in replies:
+                assert r.seq in {x.seq for x in frames}, name
+                p.parse_reply(r.payload)  # every reply readable
         else:
             parser = p.Parser()
             assert len(list(parser.feed(data))) == num(f["frames"]), name
             if "resyncs" in f:
                 assert parser.resyncs == num(f["resyncs"]), name
-    assert seen == {"crc", "h2m", "m2h", "reject", "stream"}
+    assert seen == {"crc", "h2m", "m2h", "reject", "stream", "exchange"}
+
+
+def exchange_vectors() -> list[tuple[str, bytes, bytes, str]]:
+    """(name, host bytes, the firmware's exact replies, setup) of every exchange vector."""
+    return [
+        (
+            name,
+            data,
+            b"" if f["replies"] == "none" else bytes.fromhex(f["replies"]),
+            f["setup"],
+        )
+        for name, kind, data, f in vectors()
+        if kind == "exchange"
+    ]
+
+
+def test_every_argument_rule_has_a_vector_the_host_codec_reads() -> None:
+    names = {name for name, *_ in exchange_vectors()}
+    for rule in (
+        "hold_extra_byte",
+        "relax_extra_byte",
+        "identify_extra_byte",
+        "status_extra_byte",
+        "targets_no_count",
+        "targets_count_0",
+        "targets_count_too_big",
+        "config_pin_0",
+        "config_pin_1",
+        "config_pin_14",
+        "config_shared_pin",
+    ):
+        assert rule in names
+    for name, _, replies, _ in exchange_vectors():
+        for r in p.Parser().feed(replies):
+            answer = p.parse_reply(r.payload)
+            if name.startswith(("config_pin", "config_shared", "config_channel_12")):
+                assert answer == ("error", 3), name
+            elif "extra" in name or name.startswith(("targets_", "failsafe_")):
+                assert answer == ("error", 2), name
+
+
+def test_a_status_report_without_the_dropped_count_still_reads() -> None:
+    old = struct.pack("<BIIIHHIB", p.STATUS_REPORT, 1, 2, 3, 4, 5, 6, 1)
+    assert p.parse_reply(old) == p.StatusReport(1, 2, 3, 4, 5, 6, 1, 0)
+    new = old + struct.pack("<H", 7) + b"\x00\x00"  # and fields appended later are skipped
+    assert p.parse_reply(new).replies_dropped == 7
 
 
 def test_the_firmware_core_passes_its_c_tests_on_the_same_vectors() -> None:

@@ -5,10 +5,11 @@
 
 #include "../src/core/controller.h" // controller_t and its interface
 
-static void
+static uint8_t
 discard(void *ctx, const uint8_t *frame, uint8_t len)
 {
     (void)ctx, (void)frame, (void)len;
+    return 1;
 }
 
 int

@@ -25,9 +25,12 @@
 #define SKEW_AFTER_IDLE 3u // the previous channel is not pulsing
 #define SKEW_ALONE 1u      // channel 0, after the frame's gap
 #define RX_SIZE 128 // a power of two: the receive interrupt wraps with a mask
+#define TX_SIZE 64  // a power of two: two status reports (29 bytes each) fit
 
 static volatile uint8_t rx_buf[RX_SIZE];
 static volatile uint8_t rx_head, rx_tail;
+static volatile uint8_t tx_buf[TX_SIZE];
+static volatile uint8_t tx_head, tx_tail; // head: the main loop's; tail: the interrupt's
 static volatile uint16_t width[CTRL_CHANNELS], pending[CTRL_CHANNELS];
 static volatile uint8_t pending_ready, frame_tick;
 static volatile uint32_t frames;
@@ -110,6 +113,54 @@ ISR(USART_RX_vect, ISR_NAKED)
         [head] "i"(&rx_head), [tail] "i"(&rx_tail), [buf] "i"(rx_buf), [wrap] "M"(RX_SIZE - 1));
 }
 
+// The transmit interrupt (data register empty), naked for the same reason: it turns itself off
+// and re-enables interrupts first (the flag stays set while the register is empty, so it would
+// re-enter at once), then sends the ring's next byte and turns itself on again while bytes are
+// left. The main loop only queues a reply and turns it on: it never waits on the UART.
+ISR(USART_UDRE_vect, ISR_NAKED)
+{
+    asm volatile(
+        "push r24\n\t"
+        "in r24, __SREG__\n\t"
+        "push r24\n\t"
+        "lds r24, %[ucsrb]\n\t"
+        "andi r24, %[off]\n\t"
+        "sts %[ucsrb], r24\n\t"
+        "sei\n\t"
+        "push r25\n\t"
+        "push r30\n\t"
+        "push r31\n\t"
+        "lds r30, %[tail]\n\t"
+        "lds r25, %[head]\n\t"
+        "cp r30, r25\n\t"
+        "breq 1f\n\t"           // empty: stays off
+        "ldi r31, 0\n\t"
+        "subi r30, lo8(-(%[buf]))\n\t"
+        "sbci r31, hi8(-(%[buf]))\n\t"
+        "ld r24, Z\n\t"
+        "sts %[udr], r24\n\t"
+        "lds r30, %[tail]\n\t"
+        "inc r30\n\t"
+        "andi r30, %[wrap]\n\t"
+        "sts %[tail], r30\n\t"
+        "cp r30, r25\n\t"
+        "breq 1f\n\t"           // that was the last one
+        "lds r24, %[ucsrb]\n\t"
+        "ori r24, %[on]\n\t"
+        "sts %[ucsrb], r24\n\t"
+        "1:\n\t"
+        "pop r31\n\t"
+        "pop r30\n\t"
+        "pop r25\n\t"
+        "pop r24\n\t"
+        "out __SREG__, r24\n\t"
+        "pop r24\n\t"
+        "reti\n\t" ::[udr] "n"(_SFR_MEM_ADDR(UDR0)),
+        [ucsrb] "n"(_SFR_MEM_ADDR(UCSR0B)), [off] "M"(0xFF & ~(1 << UDRIE0)),
+        [on] "M"(1 << UDRIE0), [head] "i"(&tx_head), [tail] "i"(&tx_tail), [buf] "i"(tx_buf),
+        [wrap] "M"(TX_SIZE - 1));
+}
+
 ISR(TIMER1_COMPA_vect)
 {
     uint16_t at = OCR1A; // when this compare was due
@@ -158,15 +209,21 @@ ISR(WDT_vect)
 
 /* ---------------------------------------------------------------- board */
 
-static void
+// Queues a reply whole for the transmit interrupt, or drops it (returns 0) when it does not fit:
+// never a wait, so that a flood of requests cannot hold the main loop up.
+static uint8_t
 send(void *ctx, const uint8_t *frame, uint8_t len)
 {
     (void)ctx;
+    uint8_t head = tx_head, used = (uint8_t)((head - tx_tail) & (TX_SIZE - 1));
+    if (len > TX_SIZE - 1 - used) return 0;
     for (uint8_t i = 0; i < len; i++) {
-        while (!(UCSR0A & (1 << UDRE0))) { // a byte time; no watchdog kick in a wait
-        }
-        UDR0 = frame[i];
+        tx_buf[head] = frame[i];
+        head = (uint8_t)((head + 1) & (TX_SIZE - 1));
     }
+    tx_head = head;
+    UCSR0B |= (1 << UDRIE0); // (the interrupt only ever clears this bit back: no race harms)
+    return 1;
 }
 
 static uint32_t
@@ -218,7 +275,9 @@ main(void)
                 controller_receive_byte(&c, b);
             } while (rx_tail != rx_head);
         }
-        if (frame_tick) {
+        // once the interrupt has taken the last widths: each slew step reaches the pins, never
+        // two in one frame (a late main loop repeats a frame's widths instead)
+        if (frame_tick && !pending_ready) {
             frame_tick = 0;
             controller_frame(&c, millis());
             uint16_t next[CTRL_CHANNELS];

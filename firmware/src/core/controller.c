@@ -23,12 +23,14 @@ clamp(uint16_t v, uint16_t lo, uint16_t hi)
 
 /* ---------------------------------------------------------------- replies */
 
+// Queued whole or not at all: a reply that does not fit the board's transmit queue is dropped
+// and counted, never waited for (a flood of requests must not stall the main loop).
 static void
 reply(controller_t *c, uint8_t seq, const uint8_t *payload, uint8_t n)
 {
     uint8_t frame[LINK_MAX_LEN];
     uint8_t len = link_encode(seq, payload, n, frame);
-    if (len && c->send) c->send(c->send_ctx, frame, len);
+    if (len && c->send && !c->send(c->send_ctx, frame, len)) c->replies_dropped++;
 }
 
 static void
@@ -55,7 +57,7 @@ reply_identity(controller_t *c, uint8_t seq)
 static void
 reply_status(controller_t *c, uint8_t seq)
 {
-    uint8_t p[22] = {REPLY_STATUS};
+    uint8_t p[24] = {REPLY_STATUS};
     put32(p + 1, c->parser.good);
     put32(p + 5, c->parser.bad);
     put32(p + 9, c->parser.resyncs);
@@ -65,17 +67,20 @@ reply_status(controller_t *c, uint8_t seq)
     p[16] = (uint8_t)(c->watchdog_resets >> 8);
     put32(p + 17, c->now_ms);
     p[21] = controller_flags(c);
-    reply(c, seq, p, 22);
+    p[22] = (uint8_t)c->replies_dropped;
+    p[23] = (uint8_t)(c->replies_dropped >> 8);
+    reply(c, seq, p, 24);
 }
 
 /* ---------------------------------------------------------------- commands */
 
-static void
+// 0, or ERR_ARGUMENTS for no count, a count of 0 or a count that does not match the length
+static uint8_t
 set_targets(controller_t *c, const uint8_t *a, uint8_t n)
 {
-    if (n < 1 || n != 1 + 2 * a[0]) {
+    if (n < 1 || a[0] == 0 || n != 1 + 2 * a[0]) {
         c->parser.bad++;
-        return;
+        return ERR_ARGUMENTS;
     }
     uint8_t count = a[0];
     for (uint8_t i = 0; i < count; i++) {
@@ -88,21 +93,29 @@ set_targets(controller_t *c, const uint8_t *a, uint8_t n)
     }
     c->relaxed = 0;
     c->failsafe_active = 0;
+    return 0;
 }
 
+// A live channel keeps its present pulse (clamped into the new range) and holds it; a new pin
+// takes over at the next frame boundary.
 static uint8_t
 configure(controller_t *c, const uint8_t *a, uint8_t n)
 {
     if (n != 10) return ERR_ARGUMENTS;
-    if (a[0] >= CTRL_CHANNELS) return ERR_CHANNEL;
+    uint8_t which = a[0], pin = a[1];
+    if (which >= CTRL_CHANNELS || pin < CTRL_PIN_LO || pin > CTRL_PIN_HI) return ERR_CHANNEL;
+    for (uint8_t i = 0; i < CTRL_CHANNELS; i++)
+        if (i != which && c->ch[i].configured && c->ch[i].pin == pin) return ERR_CHANNEL;
     uint16_t min = u16(a + 2), max = u16(a + 4), speed = u16(a + 6), rest = u16(a + 8);
-    if (min >= max || rest < min || rest > max || max > 16000) return ERR_ARGUMENTS;
-    channel_t *ch = &c->ch[a[0]];
-    ch->pin = a[1];
+    if (min < CTRL_MIN_US || min >= max || max > CTRL_MAX_US || rest < min || rest > max)
+        return ERR_ARGUMENTS;
+    channel_t *ch = &c->ch[which];
+    ch->pin = pin;
     ch->min = (uint16_t)(2 * min);
     ch->max = (uint16_t)(2 * max);
     ch->rest = (uint16_t)(2 * rest);
-    ch->step = (uint16_t)((speed + 24) / 25); // us/s -> half-us per 20 ms frame, rounded up
+    ch->speed = speed;
+    ch->rem = 0;
     if (!ch->configured) ch->current = ch->rest;
     ch->current = clamp(ch->current, ch->min, ch->max);
     ch->target = ch->current;
@@ -117,9 +130,11 @@ apply(controller_t *c, uint8_t cmd, const uint8_t *a, uint8_t n)
     case CMD_CONFIG:
         return configure(c, a, n);
     case CMD_HOLD:
+        if (n) return ERR_ARGUMENTS;
         for (uint8_t i = 0; i < CTRL_CHANNELS; i++) c->ch[i].target = c->ch[i].current;
         return 0;
     case CMD_RELAX:
+        if (n) return ERR_ARGUMENTS;
         c->relaxed = 1;
         return 0;
     case CMD_FAILSAFE:
@@ -132,28 +147,39 @@ apply(controller_t *c, uint8_t cmd, const uint8_t *a, uint8_t n)
     }
 }
 
+static uint16_t
+crc_of(const uint8_t *data, uint8_t n)
+{
+    uint16_t crc = CRC16_INIT;
+    for (uint8_t i = 0; i < n; i++) crc = crc16_update(crc, data[i]);
+    return crc;
+}
+
+// Only the host's commands keep the failsafe off: good SET_TARGETS and the acknowledged commands
+// that set something. Telemetry (IDENTIFY, STATUS), refused and empty frames do not, so a host
+// whose targets stall while it goes on asking for the status still reaches the failsafe.
 static void
 on_frame(void *ctx, uint8_t seq, const uint8_t *payload, uint8_t len)
 {
     controller_t *c = ctx;
-    c->last_good_ms = c->now_ms;
     if (len == 0) return;
     uint8_t cmd = payload[0];
     const uint8_t *a = payload + 1;
     uint8_t n = (uint8_t)(len - 1);
     if (cmd == CMD_TARGETS) { // newest wins: applied at once, never acknowledged
-        set_targets(c, a, n);
+        if (set_targets(c, a, n)) reply_error(c, seq, ERR_ARGUMENTS);
+        else c->last_good_ms = c->now_ms;
         return;
     }
-    if (cmd == CMD_IDENTIFY) {
-        reply_identity(c, seq);
+    if (cmd == CMD_IDENTIFY || cmd == CMD_STATUS) { // answered afresh every time; not remembered
+        if (n) reply_error(c, seq, ERR_ARGUMENTS);
+        else if (cmd == CMD_IDENTIFY) reply_identity(c, seq);
+        else reply_status(c, seq);
         return;
     }
-    if (cmd == CMD_STATUS) {
-        reply_status(c, seq);
-        return;
-    }
-    if (seq == c->last_seq) { // a resend of what was applied: answer, do not apply twice
+    uint16_t crc = crc_of(payload, len);
+    if (seq == c->last_seq && crc == c->last_crc) { // a resend of what was applied: answer again,
+        c->last_good_ms = c->now_ms;                 // do not apply twice
         reply_code(c, seq, REPLY_ACK);
         return;
     }
@@ -163,6 +189,8 @@ on_frame(void *ctx, uint8_t seq, const uint8_t *payload, uint8_t len)
         return;
     }
     c->last_seq = seq;
+    c->last_crc = crc;
+    c->last_good_ms = c->now_ms;
     reply_code(c, seq, REPLY_ACK);
 }
 
@@ -176,7 +204,8 @@ controller_init(controller_t *c, uint8_t mcu, uint32_t build_id, uint16_t watchd
         channel_t *ch = &c->ch[i];
         ch->configured = 0;
         ch->pin = 0;
-        ch->min = ch->max = ch->rest = ch->step = ch->target = ch->current = 0;
+        ch->min = ch->max = ch->rest = ch->speed = ch->target = ch->current = 0;
+        ch->rem = 0;
     }
     link_init(&c->parser);
     c->relaxed = 0;
@@ -184,9 +213,11 @@ controller_init(controller_t *c, uint8_t mcu, uint32_t build_id, uint16_t watchd
     c->failsafe_action = FAILSAFE_HOLD;
     c->failsafe_timeout_ms = 500;
     c->failsafes = 0;
+    c->replies_dropped = 0;
     c->watchdog_resets = watchdog_resets;
     c->last_good_ms = c->now_ms = 0;
     c->last_seq = 0xFF;
+    c->last_crc = 0;
     c->mcu = mcu;
     c->build_id = build_id;
     c->send = send;
@@ -229,13 +260,29 @@ controller_frame(controller_t *c, uint32_t now_ms)
         }
         if (c->failsafe_action == FAILSAFE_RELAX) c->relaxed = 1;
     }
+    if (c->relaxed) return; // no pulses: nothing moves until they resume, from where they were
     for (uint8_t i = 0; i < CTRL_CHANNELS; i++) {
         channel_t *ch = &c->ch[i];
         if (!ch->configured) continue;
-        int32_t d = (int32_t)ch->target - (int32_t)ch->current;
-        if (ch->step && d > ch->step) d = ch->step;
-        if (ch->step && d < -(int32_t)ch->step) d = -(int32_t)ch->step;
-        ch->current = (uint16_t)((int32_t)ch->current + d);
+        if (!ch->speed || ch->target == ch->current) {
+            ch->current = ch->target;
+            ch->rem = 0;
+            continue;
+        }
+        // speed us/s over 20 ms is speed / 25 half-us: the whole half-us move now, the rest
+        // carried to the next frame, so that the average is exactly the speed
+        uint32_t budget = (uint32_t)ch->speed + ch->rem;
+        uint16_t allowed = (uint16_t)(budget / 25);
+        uint16_t d = ch->target > ch->current ? (uint16_t)(ch->target - ch->current)
+                                              : (uint16_t)(ch->current - ch->target);
+        if (d <= allowed) {
+            ch->current = ch->target;
+            ch->rem = 0;
+        } else {
+            ch->current = ch->target > ch->current ? (uint16_t)(ch->current + allowed)
+                                                   : (uint16_t)(ch->current - allowed);
+            ch->rem = (uint8_t)(budget - 25u * allowed);
+        }
     }
 }
 

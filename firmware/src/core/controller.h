@@ -8,8 +8,12 @@
 
 #define CTRL_CHANNELS 12
 #define CTRL_FRAME_MS 20
+#define CTRL_MIN_US 100  // the narrowest min_us CONFIG_CHANNEL accepts
+#define CTRL_MAX_US 3000 // the widest max_us: six of them and their gaps fit a 20 ms frame
+#define CTRL_PIN_LO 2    // pins 0 and 1 are the UART
+#define CTRL_PIN_HI 13
 #define FW_MAJOR 0
-#define FW_MINOR 1
+#define FW_MINOR 2
 
 enum { CMD_IDENTIFY = 1, CMD_CONFIG = 2, CMD_TARGETS = 3, CMD_HOLD = 4, CMD_RELAX = 5,
        CMD_STATUS = 6, CMD_FAILSAFE = 7 };
@@ -22,12 +26,14 @@ typedef struct {
     uint8_t configured;
     uint8_t pin;
     uint16_t min, max, rest; // half-microseconds
-    uint16_t step;           // largest change per 20 ms frame, half-microseconds (0: no limit)
+    uint16_t speed;          // us per second (0: no limit)
+    uint8_t rem;             // the slew's carried remainder, in 1/25 half-microseconds
     uint16_t target, current;
 } channel_t;
 
-// Called with each reply frame to send.
-typedef void (*ctrl_send_fn)(void *ctx, const uint8_t *frame, uint8_t len);
+// Called with each reply frame to send; returns 1 if the whole frame was queued, 0 if it was
+// dropped (no room): it must never wait.
+typedef uint8_t (*ctrl_send_fn)(void *ctx, const uint8_t *frame, uint8_t len);
 
 typedef struct {
     channel_t ch[CTRL_CHANNELS];
@@ -36,8 +42,10 @@ typedef struct {
     uint8_t failsafe_active, failsafe_action;
     uint16_t failsafe_timeout_ms;
     uint16_t failsafes, watchdog_resets;
+    uint16_t replies_dropped; // replies that did not fit the transmit queue
     uint32_t last_good_ms, now_ms;
-    uint8_t last_seq; // of the last acknowledged command, 0xFF: none yet
+    uint8_t last_seq;  // of the last acknowledged command, 0xFF: none yet
+    uint16_t last_crc; // and the CRC of its payload: a resend is the same seq and payload
     uint8_t mcu;
     uint32_t build_id;
     ctrl_send_fn send;
@@ -56,7 +64,9 @@ controller_set_time(controller_t *c, uint32_t now_ms)
 {
     c->now_ms = now_ms;
 }
-// Once a 20 ms frame, at a pulse boundary: the failsafe, then each channel's slew step.
+// Once a 20 ms frame, at a pulse boundary: the failsafe, then each channel's slew step (none
+// while relaxed: a channel resumes from the pulse it gave last). The board calls it once for
+// each frame whose widths reach the pins, so that no step is ever skipped on the pins.
 void controller_frame(controller_t *c, uint32_t now_ms);
 // The pulse channel ch gives this frame, in half-microseconds; 0 for none.
 uint16_t controller_pulse(const controller_t *c, uint8_t ch);

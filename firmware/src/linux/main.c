@@ -3,12 +3,12 @@
 // it writes every pulse as a JSON line {"t_us", "channel", "width_us"}.
 #define _GNU_SOURCE
 #include <errno.h>   // errno, EINTR
-#include <fcntl.h>   // open, O_RDWR, O_NOCTTY
+#include <fcntl.h>   // open, fcntl, O_RDWR, O_NOCTTY, O_NONBLOCK
 #include <poll.h>    // poll
 #include <signal.h>  // signal, SIGTERM, SIGINT
 #include <stdio.h>   // printf, fopen, fprintf
 #include <stdlib.h>  // posix_openpt, grantpt, unlockpt, ptsname
-#include <string.h>  // strcmp
+#include <string.h>  // strcmp, memcpy, memmove
 #include <termios.h> // cfmakeraw, tcsetattr
 #include <time.h>    // clock_gettime
 #include <unistd.h>  // read, write, close
@@ -35,16 +35,32 @@ now_us(void)
     return (uint64_t)ts.tv_sec * 1000000u + (uint64_t)ts.tv_nsec / 1000u;
 }
 
-static void
+// Replies wait in a transmit queue, written out as the pty takes them (the master is
+// non-blocking): a reply that does not fit is dropped whole and counted by the core, as on the
+// chip, and the loop never waits on a reader that does not read.
+#define TX_SIZE 256
+static uint8_t tx_buf[TX_SIZE];
+static unsigned tx_len;
+
+static uint8_t
 send_frame(void *ctx, const uint8_t *frame, uint8_t len)
 {
-    int fd = *(int *)ctx;
-    while (len) {
-        ssize_t n = write(fd, frame, len);
+    (void)ctx;
+    if (tx_len + len > TX_SIZE) return 0;
+    memcpy(tx_buf + tx_len, frame, len);
+    tx_len += len;
+    return 1;
+}
+
+static void
+flush_tx(int fd)
+{
+    while (tx_len) {
+        ssize_t n = write(fd, tx_buf, tx_len);
         if (n < 0 && errno == EINTR) continue;
-        if (n <= 0) return;
-        frame += n;
-        len = (uint8_t)(len - n);
+        if (n <= 0) return; // full (EAGAIN): the rest goes when the pty has room
+        memmove(tx_buf, tx_buf + n, tx_len - (unsigned)n);
+        tx_len -= (unsigned)n;
     }
 }
 
@@ -73,6 +89,7 @@ main(int argc, char **argv)
     }
     cfmakeraw(&tio);
     tcsetattr(slave, TCSANOW, &tio);
+    fcntl(master, F_SETFL, fcntl(master, F_GETFL) | O_NONBLOCK);
     FILE *pulses = pulses_path ? fopen(pulses_path, "w") : NULL;
     if (pulses_path && !pulses) {
         perror(pulses_path);
@@ -84,19 +101,20 @@ main(int argc, char **argv)
     signal(SIGINT, on_signal);
 
     controller_t c;
-    controller_init(&c, MCU_HOST, BUILD_ID, 0, send_frame, &master);
+    controller_init(&c, MCU_HOST, BUILD_ID, 0, send_frame, NULL);
     uint64_t start = now_us(), next = start + CTRL_FRAME_MS * 1000u;
     uint8_t buf[256];
     while (!stopping) {
         uint64_t t = now_us();
         int wait = t >= next ? 0 : (int)((next - t) / 1000u);
-        struct pollfd pfd = {master, POLLIN, 0};
+        struct pollfd pfd = {master, (short)(POLLIN | (tx_len ? POLLOUT : 0)), 0};
         int r = poll(&pfd, 1, wait);
         t = now_us();
         if (r > 0 && (pfd.revents & POLLIN)) {
             ssize_t n = read(master, buf, sizeof buf);
             if (n > 0) controller_receive(&c, buf, (uint16_t)n, (uint32_t)((t - start) / 1000u));
         }
+        if (tx_len) flush_tx(master);
         if (t >= next) { // a frame boundary: targets take effect here, never mid-pulse
             controller_frame(&c, (uint32_t)((next - start) / 1000u));
             if (pulses) {

@@ -164,6 +164,7 @@ class StatusReport:
     watchdog_resets: int
     uptime_ms: int
     flags: int
+    replies_dropped: int = 0  # firmware 0.2 on; an older firmware's report ends before it
 
     @property
     def configured(self) -> bool:
@@ -180,7 +181,9 @@ def parse_reply(payload: bytes) -> object:
             return True
         if code == IDENTITY:
             return Identity(*struct.unpack("<BBBBBI", rest))
-        if code == STATUS_REPORT:
+        if code == STATUS_REPORT:  # fields may be appended: the ones known are read
+            if len(rest) >= 23:
+                return StatusReport(*struct.unpack_from("<IIIHHIBH", rest))
             return StatusReport(*struct.unpack("<IIIHHIB", rest))
         if code == ERROR:
             (err,) = struct.unpack("<B", rest)
