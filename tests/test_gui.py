@@ -103,6 +103,14 @@ def screen_of(window: MainWindow, joint: str) -> QPointF:
     return window.canvas.to_screen(x, y)
 
 
+@pytest.fixture(autouse=True)
+def no_questions(monkeypatch, tmp_path):
+    """No modal box in these tests: unsaved work is given up when a window closes; and the
+    recovery folder is the test's own."""
+    monkeypatch.setattr(MainWindow, "ask", lambda self, title, text, buttons: "Discard")
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+
+
 @pytest.fixture
 def window(qtbot):
     w = make_window(None)

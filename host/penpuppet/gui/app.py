@@ -33,7 +33,7 @@ def run(
         return 1
     from penpuppet.gui.window import make_window
 
-    show, path = None, None
+    show, path, opened = None, None, None
     if show_spec is not None:
         from penpuppet.show.files import open_show
 
@@ -45,6 +45,14 @@ def run(
     window = make_window(show, output, path)
     window.resize(*size)
     window.show()
+    if screenshot is None:
+        if opened is not None and opened.pending is not None and path is not None:
+            recovered = window._offer_journal(path, opened.show, opened.pending)
+            if recovered is None:  # Cancel: the show is not opened
+                window.new_character()
+            elif recovered is not opened.show:
+                window.load(recovered, path)
+        window.offer_recovery()  # what a crash left in the recovery folder
     if output:
         window.puppet.connect_output()  # the puppet mirrors the show from the start
     if screenshot is not None:
@@ -70,14 +78,17 @@ def run(
 
 def exec_until_signalled(app, window) -> int:
     """Runs the app; Ctrl-C, SIGTERM and SIGHUP close the window as its close button does (a
-    take being recorded is kept, the puppet goes to its safe state) and end the process with
-    130. A Python handler raising in the middle of a Qt slot would only print a traceback."""
+    take being recorded is kept, the puppet goes to its safe state) but without asking about
+    unsaved work (it stays in the recovery folder, offered on the next start) and end the
+    process with 130. A Python handler raising in the middle of a Qt slot would only print a
+    traceback."""
     import signal
 
     caught: list[int] = []
 
     def stop(signum: int, frame: object) -> None:
         caught.append(signum)
+        window.quit_without_asking = True  # no dialog: the recovery copy is kept instead
         window.close()
         app.quit()
 

@@ -9,6 +9,12 @@ the new character by joint name.
 
 Performing and recording live here too, so that the app only translates pointer events: the pen
 over the panel gives ``perform(x, y, ...)``, and while recording each sample goes into the take.
+A take is also handed, sample by sample, to a :class:`TakeSink` that the app gives the session
+(``Session.recorder``): the app's sink is the show journal, so that a crash loses nothing that
+was performed. Without one (the tests, a script) the take lives in memory only.
+
+``modified`` says whether the document differs from the one last opened or saved: every edit
+makes a new state object, and undoing back to the saved one gives that very object again.
 """
 
 from __future__ import annotations
@@ -20,6 +26,7 @@ from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
+from typing import Any, Protocol
 
 import numpy as np
 
@@ -150,6 +157,23 @@ def show_of_rig(rig: Rig) -> Show:
     return Show(rig.name, rig, empty.key_sets, empty.layers)
 
 
+class TakeSink(Protocol):
+    """Where a take's samples go as they are performed (the app's: the show journal)."""
+
+    def add(self, t: float, *values: float) -> None:
+        """One sample: the time from the take's start, then x, y, pressure, buttons, tilt."""
+
+    def finish(self, show: Show | None) -> None:
+        """The recording ended: ``show`` is the document with the take in it (None: no take
+        was kept, or the document is not a show)."""
+
+
+# the app's recorder: given the show as the take starts (its layer made), the layer, and what
+# the take drives (``{"kind": "pen", "key_set": ..., "start": ...}`` or ``{"kind": "direct",
+# "joint": ..., "start": ...}``, as a journal header has it), a sink, or None to record in memory
+Recorder = Callable[[Show, Layer, dict[str, Any]], "TakeSink | None"]
+
+
 @dataclass
 class Recording:
     """A take being recorded: its layer, what it drives, where it starts, its samples so far,
@@ -163,6 +187,7 @@ class Recording:
     depth: int = 0
     redo: list[State] = field(default_factory=list)
     rows: list[tuple[float, ...]] = field(default_factory=list)
+    sink: TakeSink | None = None
 
 
 class Session:
@@ -182,19 +207,31 @@ class Session:
         self.mode = "pose"  # "draw", "pose" or "perform": what the canvas and the pen do
         self._drag_from: State | None = None
         self.listeners: list[Callable[[], None]] = []
+        self.recorder: Recorder | None = None
+        self._saved: State | None = state  # the document as last opened or saved
+
+    @property
+    def modified(self) -> bool:
+        """Whether there is work that is not in the file: an edit since it was opened or
+        saved, or a recording going on."""
+        return self.recording is not None or self.state is not self._saved
 
     @classmethod
     def of_show(cls, show: Show, clock: Callable[[], float]) -> Session:
         return cls(state_of(show), clock)
 
-    def open_document(self, state: State, path: Path | None) -> None:
-        """Another document: its own history, the playhead at its start, nothing performing."""
+    def open_document(self, state: State, path: Path | None, modified: bool = False) -> None:
+        """Another document: its own history, the playhead at its start, nothing performing.
+        ``modified``: it is not what ``path`` holds (a document recovered after a crash)."""
+        if self.recording is not None:
+            self.stop_recording()  # its sink is told, whatever becomes of the take
         self.undo_stack.clear()
         self.redo_stack.clear()
         self.recording = None
         self.live = None
         self._drag_from = None
         self.path = path
+        self._saved = None if modified else state
         self._set(state)
         self.seek(0.0)
 
@@ -417,7 +454,9 @@ class Session:
 
     def end_drag(self) -> None:
         start, self._drag_from = self._drag_from, None
-        if start is not None and start != self.state:
+        if start is not None and start is not self.state and start == self.state:
+            self.state = start  # a drag that moved nothing: the very same document
+        elif start is not None and start != self.state:
             self.undo_stack.append(start)
             del self.undo_stack[:-UNDO_DEPTH]
             self.redo_stack.clear()
@@ -522,8 +561,10 @@ class Session:
             raise ValueError(f"the character is not finished: {problems}")
         bundled = bundle_skins(show, path)
         save_show(bundled, path)
-        self.state = replace(self.state, skins=bundled.skins, folder=bundled.folder)
+        if (bundled.skins, bundled.folder) != (self.state.skins, self.state.folder):
+            self.state = replace(self.state, skins=bundled.skins, folder=bundled.folder)
         self.path = Path(path)
+        self._saved = self.state
         return bundled
 
     # -- keys ----------------------------------------------------------------------------------
@@ -673,7 +714,17 @@ class Session:
             now = self.clock() if at is None else at
             t = self.transport.position(now) - rec.start
             if not rec.rows or t > rec.rows[-1][0]:
-                rec.rows.append((t, x, y, pressure, buttons, tilt[0], tilt[1]))
+                row = (t, x, y, pressure, buttons, tilt[0], tilt[1])
+                if not rec.rows and self.recorder is not None and self.show is not None:
+                    spec: dict[str, Any] = (
+                        {"kind": "pen", "key_set": key_set, "start": rec.start}
+                        if key_set is not None
+                        else {"kind": "direct", "joint": joint, "start": rec.start}
+                    )
+                    rec.sink = self.recorder(self.show, self.layer(rec.layer), spec)
+                rec.rows.append(row)
+                if rec.sink is not None:
+                    rec.sink.add(*row)
 
     def natural_mask(self, key_set: str | None, joint: str | None) -> frozenset[str]:
         """The channels a take naturally drives: for the panel, those its keys differ in (the
@@ -760,6 +811,8 @@ class Session:
             self.redo_stack[:] = rec.redo
             self._set(rec.state0)
             self.transport.seek(end, now)
+            if rec.sink is not None:
+                rec.sink.finish(None)
             return None
         samples = Samples.from_rows(rec.rows)
         take: Take = (
@@ -772,6 +825,8 @@ class Session:
         self.redo_stack.clear()
         self._set(replace(self.state, layers=layers))
         self.transport.seek(end, now)
+        if rec.sink is not None:
+            rec.sink.finish(self.show)  # the take is in the document: its journal may go
         return take
 
 

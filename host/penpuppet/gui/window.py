@@ -3,6 +3,13 @@ panel and the puppet on the right, time control at the bottom.
 
 The window owns no animation logic: it turns events into session edits and redraws. A frame
 timer (60 Hz) moves the playhead, redraws what moves, and sends the shown pose to the puppet.
+
+Nothing is lost (see ``recovery``): a take is journaled as it is performed, beside a copy of
+the document in the recovery folder, and the copy follows the edits a few seconds after they
+stop; what a crash leaves there is offered on the next start. Before anything replaces unsaved
+work (New, Open, a Library pick, Quit, closing the window) the window asks Save / Discard /
+Cancel; every question goes through :meth:`MainWindow.ask`. The title shows the file and a
+modified marker.
 """
 
 from __future__ import annotations
@@ -29,13 +36,15 @@ from PySide6.QtWidgets import (
 from penpuppet.gui.canvas import Canvas
 from penpuppet.gui.panel import Panel
 from penpuppet.gui.puppet_panel import PuppetPanel
-from penpuppet.gui.session import Session, empty_state, show_of_rig, state_of
+from penpuppet.gui.recovery import Entry, JournalSink, pending_entries
+from penpuppet.gui.session import Session, TakeSink, empty_state, show_of_rig, state_of
 from penpuppet.gui.skin_panel import SkinPanel
 from penpuppet.gui.timeline import Timeline
 from penpuppet.perform.keys import INTERPOLATORS
 from penpuppet.show.model import Show
 
 FRAME_MS = 16
+AUTOSAVE_MS = 3000  # the recovery copy is written after this long without an edit
 MODES = (("draw", "Draw"), ("pose", "Pose"), ("perform", "Perform"))
 
 
@@ -84,6 +93,14 @@ class MainWindow(QMainWindow):
         self.canvas.selection.connect(self.skin.show_joint)
         self.panel.hovered.connect(self.on_hover)
         session.listeners.append(self._on_state)
+        session.recorder = self._start_journal
+        self.recovery: Entry | None = None  # this document's recovery entry, made when needed
+        self._stale_journal = False  # a take's journal kept because its copy failed to save
+        self.quit_without_asking = False  # set by a signal: close now, keep the recovery copy
+        self.autosave_timer = QTimer(self)
+        self.autosave_timer.setSingleShot(True)
+        self.autosave_timer.setInterval(AUTOSAVE_MS)
+        self.autosave_timer.timeout.connect(self.autosave)
         QShortcut(QKeySequence(Qt.Key.Key_Escape), self, self.puppet.stop).setContext(
             Qt.ShortcutContext.ApplicationShortcut
         )
@@ -176,6 +193,7 @@ class MainWindow(QMainWindow):
             ("Keep character in my library…", self.keep_character),
         ):
             menu.addAction(text, slot)
+        menu.addAction("Recover…", lambda: self.offer_recovery(everything=True))
         menu.addSeparator()
         menu.addAction("Quit", self.close)
         edit = self.menuBar().addMenu("&Edit")
@@ -275,7 +293,7 @@ class MainWindow(QMainWindow):
     def _on_library(self, index: int) -> None:
         item = self.library.itemData(index)
         self.library.setCurrentIndex(0)
-        if not item:
+        if not item or not self.may_replace():
             return
         kind, name = item
         try:
@@ -293,11 +311,14 @@ class MainWindow(QMainWindow):
 
     # -- documents -----------------------------------------------------------------------------
 
-    def load(self, show: Show, path: Path | None) -> None:
+    def load(self, show: Show, path: Path | None, modified: bool = False) -> None:
+        """Opens ``show`` in place of the document (ask first: see ``may_replace``);
+        ``modified``: it is not what ``path`` holds (restored after a crash)."""
         self.puppet.stop()
         s = self.session
         s.mode = "pose"
-        s.open_document(state_of(show), path)
+        s.open_document(state_of(show), path, modified)
+        self._forget_recovery()
         self.canvas.forget_images()  # another show's, or changed on disk since
         self.canvas.fit()
         self.set_mode("pose")
@@ -305,8 +326,11 @@ class MainWindow(QMainWindow):
         self.say(f"{show.name}: {len(show.rig.joints)} joints, {len(show.layers)} layers")
 
     def new_character(self) -> None:
+        if not self.may_replace():
+            return
         self.puppet.stop()
         self.session.open_document(empty_state(), None)
+        self._forget_recovery()
         self.canvas.fit()
         self.set_mode("draw")
         self.say(
@@ -314,20 +338,32 @@ class MainWindow(QMainWindow):
         )
 
     def open_dialog(self) -> None:
+        if not self.may_replace():
+            return
         path, _ = QFileDialog.getOpenFileName(
             self, "Open a show or a character", "", "penpuppet (*.json)"
         )
         if path:
-            self.open_path(path)
+            self.open_path(path, asked=True)
 
-    def open_path(self, path: str) -> bool:
+    def open_path(self, path: str, asked: bool = False) -> bool:
+        """Opens a show (or a character) file in place of the document, asking first about
+        unsaved work (unless ``asked``) and about a recording cut off beside it."""
         from penpuppet.fileio import FileProblem
         from penpuppet.rig.model import RigError
         from penpuppet.show.files import open_show
 
+        if not asked and not self.may_replace():
+            return False
         try:
             opened = open_show(path)
-            self.load(opened.show, Path(path))
+            show = opened.show
+            pending = opened.pending
+            if pending is not None:
+                show = self._offer_journal(Path(path), show, pending)
+                if show is None:
+                    return False
+            self.load(show, Path(path))
             return True
         except (RigError, FileProblem, ValueError, OSError) as e:
             try:
@@ -340,6 +376,50 @@ class MainWindow(QMainWindow):
                 pass
             QMessageBox.warning(self, "penpuppet", f"cannot open {path}:\n{e}")
             return False
+
+    def _offer_journal(self, path: Path, show: Show, pending) -> Show | None:
+        """A show with a journal beside it (a recording cut off): Recover folds the take into
+        the show file (``journal.recover``: validated, read back, then the journal goes), Open
+        without it leaves the journal as it is; Cancel opens nothing (None)."""
+        from penpuppet.fileio import FileProblem
+        from penpuppet.show.journal import recover
+
+        if pending.holder is not None:
+            self.say(pending.describe())
+            return show
+        if pending.problem is not None:
+            answer = self.ask(
+                "A recording cut off",
+                f"{pending.describe()}\n\nOpen the show without it?",
+                ("Open without it", "Cancel"),
+            )
+            return show if answer == "Open without it" else None
+        what = (
+            f"{path.name} has a take that was cut off: {pending.samples} samples "
+            f"({pending.seconds:.2f} s) for layer {pending.layer!r}."
+            if pending.samples
+            else f"{path.name} has the journal of a recording that holds no sample."
+        )
+        if pending.dropped:
+            what += f"\n({pending.dropped})"
+        answer = self.ask(
+            "A recording cut off",
+            what + "\n\nRecover it into the show?",
+            ("Recover", "Open without it", "Cancel"),
+        )
+        if answer == "Cancel":
+            return None
+        if answer != "Recover":
+            return show
+        try:
+            done = recover(path)
+        except FileProblem as e:
+            self.ask("Recovery failed", f"{e}", ("OK",))
+            return None
+        if done is None:
+            return show
+        self.say(done.describe(path))
+        return done.show if done.show is not None else show
 
     def save(self) -> bool:
         s = self.session
@@ -362,7 +442,156 @@ class MainWindow(QMainWindow):
             self.say(f"cannot save {path}: {e}")
             return False
         self.say(f"saved {path}")
+        self._forget_recovery()  # the file has it all
+        self._update_title()
         return True
+
+    # -- unsaved work and recovery -------------------------------------------------------------
+
+    def ask(self, title: str, text: str, buttons: tuple[str, ...]) -> str:
+        """Every question the window asks: the text of the button pressed (the last one, the
+        safe choice, if the box is closed). Tests replace this method."""
+        box = QMessageBox(QMessageBox.Icon.Question, title, text, parent=self)
+        pressed = {box.addButton(b, QMessageBox.ButtonRole.ActionRole): b for b in buttons}
+        box.setDefaultButton(next(iter(pressed)))
+        box.setEscapeButton(list(pressed)[-1])
+        box.exec()
+        return pressed.get(box.clickedButton(), buttons[-1])
+
+    def may_replace(self) -> bool:
+        """Whether the document may be replaced: no unsaved work, or the user saved it or
+        gave it up (Save / Discard / Cancel). A recording going on ends first."""
+        s = self.session
+        if s.recording is not None:
+            self.timeline.record.setChecked(False)  # the take joins the document
+        if not s.modified:
+            return True
+        name = s.path.name if s.path is not None else s.state.name
+        answer = self.ask(
+            "Unsaved changes",
+            f"{name} has changes that are not saved. Save them?",
+            ("Save", "Discard", "Cancel"),
+        )
+        if answer == "Save":
+            return self.save()
+        if answer == "Discard":
+            self._forget_recovery()
+            return True
+        return False
+
+    def _entry(self) -> Entry:
+        if self.recovery is None:
+            self.recovery = Entry()
+        return self.recovery
+
+    def _forget_recovery(self) -> None:
+        """The document's recovery copy is not needed (saved, given up, or replaced)."""
+        self.autosave_timer.stop()
+        if self.recovery is not None and self.session.recording is None:
+            self.recovery.clear()
+            if self._stale_journal:
+                self.recovery.journal_file.unlink(missing_ok=True)
+                self._stale_journal = False
+
+    def autosave(self) -> bool:
+        """Writes the recovery copy of the document now (the timer calls this a few seconds
+        after the last edit). Not during a drag or a recording (the copy the journal goes with
+        must stay as it is); an unmodified document needs none. A drawing that is not a valid
+        rig cannot be saved as a show: the last valid copy stays, and that is said."""
+        s = self.session
+        if s.dragging or s.recording is not None:
+            self.autosave_timer.start()
+            return False
+        if not s.modified:
+            self._forget_recovery()
+            return False
+        show = s.show
+        if show is None:  # an unfinished drawing: the last valid copy (if any) is kept
+            return False
+        from penpuppet.fileio import FileProblem
+
+        try:
+            entry = self._entry()
+            entry.save(show, s.path)
+        except (FileProblem, OSError, ValueError) as e:
+            self.say(f"cannot write the recovery copy: {e}")
+            return False
+        if self._stale_journal:  # the copy has the take now
+            entry.journal_file.unlink(missing_ok=True)
+            self._stale_journal = False
+        return True
+
+    def _start_journal(self, show: Show, layer, take: dict) -> TakeSink | None:
+        """The session's recorder: a copy of the show as the take starts, then its journal
+        beside it. When that cannot be (a full disk...), the take is recorded in memory only,
+        and that is said."""
+        from penpuppet.fileio import FileProblem
+        from penpuppet.show.journal import layer_header
+
+        self.autosave_timer.stop()
+        try:
+            entry = self._entry()
+            if self._stale_journal:
+                raise FileProblem(entry.journal_file, None, "an earlier take is still in it")
+            header = {"layer": layer_header(layer), "take": take}
+            journal = entry.journal(show, self.session.path, header)
+        except (FileProblem, OSError, ValueError) as e:
+            self.say(f"cannot journal the take ({e}): it is recorded in memory only")
+            return None
+
+        def finished(sink: JournalSink) -> None:
+            self._stale_journal = sink.kept
+            if not self.session.modified:
+                self._forget_recovery()
+
+        sink = JournalSink(entry, journal, self.say, finished)
+        return sink
+
+    def offer_recovery(self, everything: bool = False) -> bool:
+        """Offers what a crash left in the recovery folder: Restore (opens it, modified, its
+        original file the save target), Discard (removes it) or Later (keeps it). Returns
+        whether a document was restored; after one, the rest wait (unless ``everything``,
+        from the menu, which shows them all; a restore still ends it)."""
+        from penpuppet.fileio import FileProblem
+
+        found = pending_entries()  # this window's own entry is locked: not among them
+        if not found and everything:
+            self.say("nothing to recover")
+        for entry in found:
+            answer = self.ask(
+                "Recover unsaved work",
+                f"penpuppet stopped before this was saved:\n{entry.describe()}",
+                ("Restore", "Discard", "Later"),
+            )
+            if answer == "Discard":
+                entry.discard()
+                continue
+            if answer != "Restore":
+                continue
+            if not self.may_replace():
+                return False
+            try:
+                show, said = entry.restore()
+            except (FileProblem, OSError, ValueError) as e:
+                self.ask("Recovery failed", f"{e}\n\nThe recovery copy is kept.", ("OK",))
+                continue
+            self.load(show, entry.original, modified=True)
+            if self.autosave():  # this window's own copy has it now: the old entry can go
+                entry.discard()
+            if said:
+                self.say(said)
+            self._update_title()
+            return True
+        return False
+
+    def _update_title(self) -> None:
+        s = self.session
+        name = s.path.name if s.path is not None else "untitled"
+        title = f"{name}[*] — penpuppet"
+        if self.windowTitle() != title:
+            self.setWindowTitle(title)
+        if self.isWindowModified() != s.modified:
+            self.setWindowModified(s.modified)
 
     def keep_character(self) -> None:
         from penpuppet.rig.files import save_rig
@@ -493,6 +722,9 @@ class MainWindow(QMainWindow):
         self.canvas.update()
 
     def _on_state(self) -> None:
+        self._update_title()
+        if self.session.modified and self.session.recording is None:
+            self.autosave_timer.start()  # restarted by every edit: written once they stop
         if self.session.state.layers is not self._layers_seen:
             self._layers_seen = self.session.state.layers
             self.timeline.refresh()
@@ -552,13 +784,30 @@ class MainWindow(QMainWindow):
                 self.puppet.refresh()
 
     def closeEvent(self, event) -> None:
+        """Closing asks about unsaved work (Cancel keeps the window open); closed by a signal,
+        it asks nothing: the recovery copy is written and kept for the next start."""
+        if self.session.recording is not None:
+            self.timeline.record.setChecked(False)  # the take joins the document
+            if self.session.recording is not None:
+                self.session.stop_recording()
+        keep = False
+        if self.quit_without_asking:
+            keep = self.session.modified and (self.autosave() or self._has_copy())
+        elif not self.may_replace():
+            event.ignore()
+            return
         self.timer.stop()
+        self.autosave_timer.stop()
         if self.hid_pen is not None:
             self.hid_pen.stop()
-        if self.session.recording is not None:
-            self.session.stop_recording()
         self.puppet.stop()
+        if self.recovery is not None:
+            self.recovery.release(keep=keep or self._stale_journal)
+            self.recovery = None
         super().closeEvent(event)
+
+    def _has_copy(self) -> bool:
+        return self.recovery is not None and self.recovery.copy.exists()
 
 
 def same_tree(a, b) -> bool:
