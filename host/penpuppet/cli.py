@@ -529,6 +529,7 @@ def cmd_pen_record(args: argparse.Namespace) -> int:
     from penpuppet.pen.hid.device import Tablet, TabletError
     from penpuppet.pen.hid.recording import RecordedDevice, write_recording
 
+    _check_writable(args.output)  # before the performance, not after it
     try:
         tablet = Tablet(args.device).open()
     except TabletError as e:
@@ -613,6 +614,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         puppet = puppet_for(rig, backend, None)
     if puppet.backend != backend:
         raise UsageError(f"{source} is a {puppet.backend} puppet; --output is {args.output}")
+    out = args.out or (
+        source
+        if data is not None and data.get("format") == PUPPET_FORMAT
+        else f"{rig.name}-{backend}.puppet.json"
+    )
+    _check_writable(out)  # before the guided session, not after it
     try:
         if backend == "feetech":
             from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
@@ -632,11 +639,6 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
             result = calibrate_pwm(puppet, pwm, _ask)
     except CalibrationError as e:
         raise UsageError(str(e)) from None
-    out = args.out or (
-        source
-        if data is not None and data.get("format") == PUPPET_FORMAT
-        else f"{rig.name}-{backend}.puppet.json"
-    )
     save_puppet(result, rig_ref, out)
     for c in result.channels:
         print(
