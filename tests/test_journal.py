@@ -374,3 +374,22 @@ def test_fileproblem_names_the_show_when_the_folder_is_gone(tmp_path: Path) -> N
     show = load_show("walk")
     with pytest.raises(FileProblem, match="does not exist"):
         Recorder(show, tmp_path / "gone" / "w.json", show.layer("limbs"), start=0, key_set="stride")
+
+
+def test_a_kill_between_saving_and_removing_the_journal_never_doubles_the_take(
+    tmp_path, capsys
+) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride")
+    for k in range(80):
+        rec.add(k / 100, 0.3 + k / 500, 0.5, 0.6, 1, 3.0, -2.0)
+    rec.journal.sync()
+    left = journal_path(path).read_bytes()
+    rec.finish()
+    journal_path(path).write_bytes(left)  # as if the process died before it removed it
+    takes = len(load_show(path).layer("limbs").takes)
+    code, out, _ = cli(capsys, "recover", str(path))
+    assert code == 0 and "already holds the journal's take" in out
+    assert len(load_show(path).layer("limbs").takes) == takes
+    assert not journal_path(path).exists()

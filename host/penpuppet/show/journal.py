@@ -409,6 +409,34 @@ def placement_problem(show: Show, header: dict[str, Any]) -> str | None:
     return None
 
 
+def already_in(show: Show, header: dict[str, Any], samples: Samples | ChannelSamples) -> bool:
+    """Whether ``show`` holds this journal's take already (a recovery, or the recorder's own
+    save, that was cut off between saving the show and removing the journal)."""
+    take = take_from_header(header, samples)
+    try:
+        layer = show.layer(header["layer"]["name"])
+    except KeyError:
+        return False
+    for other in layer.takes:
+        if type(other) is not type(take) or other.start != take.start:
+            continue
+        if len(other.samples) != len(take.samples):
+            continue
+        if isinstance(take, ChannelTake):
+            assert isinstance(other, ChannelTake)
+            same = other.channels == take.channels and np.array_equal(
+                other.samples.values, take.samples.values
+            )
+        else:
+            fields = ("x", "y", "pressure", "buttons")
+            same = all(
+                np.array_equal(getattr(other.samples, f), getattr(take.samples, f)) for f in fields
+            )
+        if same and np.array_equal(other.samples.t, take.samples.t):
+            return True
+    return False
+
+
 def add_recorded(show: Show, header: dict[str, Any], samples: Samples | ChannelSamples) -> Show:
     name = header["layer"]["name"]
     try:
@@ -493,8 +521,12 @@ class Recovered:
     samples: int
     dropped: str | None
     journal_kept: bool
+    already: bool = False  # the show held the take already: nothing was added
 
     def describe(self, show_path: str | os.PathLike[str]) -> str:
+        if self.already:
+            kept = "; the journal is kept" if self.journal_kept else ": its journal is removed"
+            return f"{show_path}: already holds the journal's take{kept}"
         if not self.samples:
             return f"{show_path}: its journal held no sample and is removed"
         where = "" if self.path == Path(show_path) else f" into {self.path}"
@@ -532,6 +564,10 @@ def recover(
         problem = placement_problem(show, contents.header)
         if problem is not None:
             raise JournalError(jpath, None, f"cannot be recovered: {problem} (the journal is kept)")
+        if already_in(show, contents.header, contents.samples):  # cut off after its save
+            if to is None:
+                jpath.unlink()
+            return Recovered(show, show_path, 0, None, to is not None, already=True)
         result = add_recorded(show, contents.header, contents.samples)
         save_show(result, target)  # validated by the loader before it replaces anything
         back = load_show_file(target)
@@ -539,7 +575,7 @@ def recover(
             len(x.takes) for x in result.layers
         ):
             raise JournalError(jpath, None, f"{target} did not read back whole: journal kept")
-        keep = target != show_path
+        keep = not (target == show_path or (target.exists() and target.samefile(show_path)))
         if not keep:
             jpath.unlink()
         return Recovered(back, target, contents.kept, contents.dropped, keep)
