@@ -393,3 +393,18 @@ def test_a_kill_between_saving_and_removing_the_journal_never_doubles_the_take(
     assert code == 0 and "already holds the journal's take" in out
     assert len(load_show(path).layer("limbs").takes) == takes
     assert not journal_path(path).exists()
+
+
+def test_a_kill_before_the_show_was_first_saved_leaves_nothing_in_the_way(tmp_path, capsys):
+    out = tmp_path / "new.json"
+    journal_path(out).write_text(  # the header alone: killed before the show was saved
+        json.dumps({"format": "penpuppet-journal", "version": 1,
+                    "layer": {"name": "limbs"},
+                    "take": {"kind": "pen", "key_set": "stride", "start": 4.0}}) + "\n"
+    )  # fmt: skip
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text('{"t": 0, "x": 0.5, "y": 0.5}\n{"t": 0.1, "x": 0.6, "y": 0.5}\n')
+    args = ["live", "--pen", f"trace:{trace}", "--fast", "--show", "walk", "--record", str(out)]
+    code, _, err = cli(capsys, *args)
+    assert code == 0 and "held no sample" in err
+    assert len(load_show(out).layer("limbs").takes[-1].samples) == 2

@@ -261,7 +261,7 @@ def _record_target(args: argparse.Namespace, show_spec: str) -> None:
     if out is None:
         return
     _check_writable(out)
-    from penpuppet.show.journal import journal_path, recover
+    from penpuppet.show.journal import inspect, journal_path, recover
 
     exists = os.path.exists(out)
     same = exists and os.path.exists(show_spec) and os.path.samefile(out, show_spec)
@@ -272,11 +272,10 @@ def _record_target(args: argparse.Namespace, show_spec: str) -> None:
             "record into a new file"
         )
     if os.path.lexists(journal_path(out)):
-        if not exists:
-            raise UsageError(
-                f"--record {out}: a journal {journal_path(out).name} is there without its show: "
-                "move it away first"
-            )
+        pending = inspect(out)
+        if not exists and (pending is None or pending.samples or pending.problem):
+            what = pending.describe() if pending is not None else str(journal_path(out))
+            raise UsageError(f"--record {out}: a journal is there without its show ({what})")
         done = recover(out)
         if done is not None:
             print(f"penpuppet: {done.describe(out)}", file=sys.stderr)
