@@ -254,3 +254,33 @@ def test_a_pulse_that_does_not_fit_the_period_is_never_saturated() -> None:
     with pytest.raises(ValueError, match="does not fit"):
         board.set_pulses(1, [3200.0])  # 96 % of the period: refused, not clipped to 4095
     assert bus.chips[0x40].pulse_us(1) == 0.0
+
+
+def test_a_new_run_starts_from_the_pulse_the_board_last_drove_not_from_rest() -> None:
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "pca9685")
+    bus = SimBus()
+    chip = bus.chips[0x40]
+    addresses = [c.address for c in puppet.channels]
+    clock = ManualClock()
+
+    def run() -> PuppetOutput:  # the bus opened anew each time, as a new process would
+        backend = PCA9685Backend(SimBus(chips=bus.chips), [0x40], addresses)
+        return PuppetOutput(show.rig, puppet, backend, clock=clock, threaded=False).start()
+
+    out = run()
+    assert np.isnan(out.backend.read_present()).all()  # fresh from power-on: from rest
+    pose = show.composer.pose_at(0.7)
+    for _ in range(200):
+        clock.now += out.period
+        out.send(pose, clock.now)
+        out.tick(clock.now)
+    last = out.last_command.copy()
+    assert np.abs(last - puppet.rest).max() > 100  # far from rest when stopped
+    out.stop()
+    assert all(chip.pulse_us(n) == 0.0 for n in range(16))  # limp
+    again = run()  # STOP, then connect again: from where the servos were left
+    assert again.backend.read_present() == pytest.approx(last, abs=COUNT_US)
+    first = again.tick(clock.now + again.period)
+    assert np.abs(first - last).max() <= COUNT_US  # standing still where it stopped
+    again.stop()

@@ -112,6 +112,26 @@ class PCA9685:
     def all_off(self) -> None:
         self.bus.write_byte_data(self.address, ALL_LED_OFF_H, FULL)
 
+    def limp(self, outputs: Sequence[int]) -> None:
+        """Outputs full-off, each keeping its last pulse in its registers (read back on the
+        next start, so it resumes from there rather than jumping to rest)."""
+        a = self.address
+        for n in outputs:
+            off_h = self.bus.read_byte_data(a, LED0_ON_L + 4 * n + 3)
+            self.bus.write_byte_data(a, LED0_ON_L + 4 * n + 3, off_h | FULL)
+
+    def last_pulse_us(self, n: int) -> float:
+        """The pulse output n drives, or last drove before going full-off (NaN if none)."""
+        base, a = LED0_ON_L + 4 * n, self.address
+        on_l, on_h, off_l, off_h = (self.bus.read_byte_data(a, base + i) for i in range(4))
+        prescale = self.bus.read_byte_data(a, PRE_SCALE)
+        if on_h & FULL and not off_h & FULL:
+            return float("nan")  # full on: not a servo pulse
+        counts = ((off_l | (off_h & 0x0F) << 8) - (on_l | (on_h & 0x0F) << 8)) % 4096
+        if not counts:
+            return float("nan")
+        return counts * 1e6 * 4096.0 * (prescale + 1) / (self.oscillator * 4096.0)
+
 
 def parse_spec(spec: str) -> tuple[str, list[int]]:
     """``pca9685:BUS[:ADDR[,ADDR...]]`` -> (bus, addresses)."""
@@ -134,10 +154,12 @@ def parse_spec(spec: str) -> tuple[str, list[int]]:
 
 
 class PCA9685Backend:
-    """The puppet back-end over one or more boards. Cannot read servos back."""
+    """The puppet back-end over one or more boards. The servos cannot be read back, but the
+    boards can: a start begins from the pulse each output last drove (stopping keeps it in the
+    registers), or from rest on a board fresh from power-on."""
 
     name = "pca9685"
-    can_read = False
+    can_read = True
 
     def __init__(
         self,
@@ -165,6 +187,9 @@ class PCA9685Backend:
         problem = frequency_problem(self.requested, self.longest_us)
         if problem:
             raise OutputError(f"pca9685: {problem}")
+        self._present = np.array(
+            [self.boards[a // 16].last_pulse_us(a % 16) for a in self.channels.tolist()]
+        )
         for board in self.boards:
             board.configure(self.requested)
             problem = frequency_problem(board.frequency, self.longest_us)
@@ -173,7 +198,8 @@ class PCA9685Backend:
                 raise OutputError(f"pca9685 at 0x{board.address:02x}: {problem}")
 
     def read_present(self) -> np.ndarray | None:
-        return None
+        """The pulses found on the boards when they opened (NaN where none)."""
+        return getattr(self, "_present", None)
 
     def write(self, microseconds: np.ndarray) -> None:
         per_board: dict[int, dict[int, float]] = {}
@@ -195,8 +221,15 @@ class PCA9685Backend:
                 board.set_pulses(start, run)
 
     def stop(self) -> None:
-        for board in self.boards:
-            board.all_off()
+        per_board: dict[int, list[int]] = {}
+        for addr in self.channels.tolist():
+            per_board.setdefault(addr // 16, []).append(addr % 16)
+        for k, board in enumerate(self.boards):
+            try:
+                board.limp(per_board.get(k, []))
+            except OSError:
+                board.all_off()  # every output off in one write, the pulses forgotten
+                raise
 
     def close(self) -> None:
         self.bus.close()

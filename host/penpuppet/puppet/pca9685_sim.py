@@ -101,9 +101,14 @@ class SimBus:
     """An SMBus with simulated PCA9685 chips on it (one at 0x40 unless told otherwise)."""
 
     def __init__(
-        self, addresses: Sequence[int] = (0x40, 0x41, 0x42, 0x43), oscillator: float = OSCILLATOR_HZ
+        self,
+        addresses: Sequence[int] = (0x40, 0x41, 0x42, 0x43),
+        oscillator: float = OSCILLATOR_HZ,
+        chips: dict[int, SimChip] | None = None,
     ) -> None:
-        self.chips = {a: SimChip(oscillator) for a in addresses}
+        """``chips``: the chips of another bus object (the same boards, opened again)."""
+        self.chips = chips if chips is not None else {a: SimChip(oscillator) for a in addresses}
+        self.log: list[tuple[int, int, bytes]] | None = None  # set to [] to record writes
         self.fail_next = 0
         self.closed = False
 
@@ -120,6 +125,8 @@ class SimBus:
 
     def write_byte_data(self, i2c_addr: int, register: int, value: int) -> None:
         self._chip(i2c_addr).write(register, value)
+        if self.log is not None:
+            self.log.append((i2c_addr, register, bytes([value & 0xFF])))
 
     def read_byte_data(self, i2c_addr: int, register: int) -> int:
         return self._chip(i2c_addr).read(register)
@@ -132,6 +139,8 @@ class SimBus:
         for value in data:
             chip.write(reg, value)
             reg = chip.next_register(reg)
+        if self.log is not None:
+            self.log.append((i2c_addr, register, bytes(v & 0xFF for v in data)))
 
     def read_i2c_block_data(self, i2c_addr: int, register: int, length: int) -> list[int]:
         chip = self._chip(i2c_addr)
