@@ -22,7 +22,7 @@ import pytest
 from conftest import ManualClock
 from penpuppet.cli import main
 from penpuppet.fileio import FileProblem
-from penpuppet.show.files import journal_path, load_show, load_show_file, save_show
+from penpuppet.show.files import dumps_show, journal_path, load_show, load_show_file, save_show
 from penpuppet.show.journal import (
     JournalBusy,
     JournalError,
@@ -408,3 +408,43 @@ def test_a_kill_before_the_show_was_first_saved_leaves_nothing_in_the_way(tmp_pa
     code, _, err = cli(capsys, *args)
     assert code == 0 and "held no sample" in err
     assert len(load_show(out).layer("limbs").takes[-1].samples) == 2
+
+
+@pytest.fixture
+def small_disk(tmp_path: Path):
+    """A real 256 KiB file system (tmpfs), where this machine lets the tests mount one."""
+    mount = tmp_path / "disk"
+    mount.mkdir()
+    made = subprocess.run(
+        ["mount", "-t", "tmpfs", "-o", "size=256k", "tmpfs", str(mount)],
+        capture_output=True,
+        check=False,
+    )
+    if made.returncode != 0:
+        pytest.skip("cannot mount a tmpfs here (not root?): the injected-error tests cover it")
+    try:
+        yield mount
+    finally:
+        subprocess.run(["umount", "-l", str(mount)], check=False)
+
+
+def test_a_disk_filling_during_a_take_keeps_it_for_recovery(small_disk, tmp_path, capsys):
+    filler = small_disk / "filler.bin"
+    filler.write_bytes(b"\0" * 160 * 1024)  # what the user frees afterwards
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text(
+        "".join(f'{{"t": {k / 200}, "x": {0.5 + k % 7 / 100}, "y": 0.5}}\n' for k in range(6000))
+    )
+    out = small_disk / "take.json"
+    args = ["live", "--pen", f"trace:{trace}", "--fast", "--show", "walk", "--record", str(out)]
+    code, _, err = cli(capsys, *args)
+    assert code == 1 and "No space left on device" in err and str(out) in err
+    assert "penpuppet recover" in err
+    kept = read_journal(journal_path(out)).kept
+    assert kept > 500  # most of the disk's worth of samples
+    assert dumps_show(load_show_file(out)) == dumps_show(load_show("walk"))  # as first saved
+    filler.unlink()  # room again
+    code, out_text, _ = cli(capsys, "recover", str(out))
+    assert code == 0 and f"recovered {kept} samples" in out_text
+    assert len(load_show(out).layer("limbs").takes[-1].samples) == kept
+    assert not journal_path(out).exists()
