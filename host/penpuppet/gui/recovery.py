@@ -22,6 +22,7 @@ from __future__ import annotations
 import contextlib
 import fcntl
 import json
+import math
 import os
 import secrets
 import time
@@ -246,11 +247,16 @@ class JournalSink:
     ) -> None:
         self.entry, self.journal, self.say, self.finished = entry, journal, say, finished
         self.failed = False
+        self.last = -math.inf  # the time of the last sample written
         self.kept = False  # the journal stayed: the copy with the take could not be written
 
     def add(self, t: float, *values: float) -> None:
-        if self.failed:
+        # the journal's reader stops at the first sample not later than the one before (or
+        # before the take, or not a number): such a sample is left out here, so that the
+        # ones after it are not lost with it
+        if self.failed or not (t >= 0 and t > self.last and all(map(math.isfinite, values))):
             return
+        self.last = t
         try:
             self.journal.add(t, *(min(max(v, -MAX_VALUE), MAX_VALUE) for v in values))
         except FileProblem as e:
