@@ -530,10 +530,16 @@ test_replies_and_resends(void)
     config_one(&c, 1, 0);
     target_one(&c, 4800, 0);
     controller_frame(&c, 20);
-    uint8_t narrow[11] = {CMD_CONFIG, 0, 5, 0xE8, 0x03, 0xD0, 0x07, 0, 0, 0xDC, 0x05};
-    send_frame(&c, 2, narrow, 11, 30);
+    sent_count = 0;
+    uint8_t moved[11] = {CMD_CONFIG, 0, 5, 0xE8, 0x03, 0xD0, 0x07, 0, 0, 0xDC, 0x05};
+    send_frame(&c, 2, moved, 11, 30); // another pin: refused, the channel keeps its own
+    CHECK(sent_count == 1 && sent[0][2] == REPLY_ERROR && sent[0][3] == ERR_CHANNEL
+              && c.ch[0].pin == 2 && c.ch[0].max == 5000,
+          "a live channel moved to another pin");
+    uint8_t narrow[11] = {CMD_CONFIG, 0, 2, 0xE8, 0x03, 0xD0, 0x07, 0, 0, 0xDC, 0x05};
+    send_frame(&c, 3, narrow, 11, 30);
     controller_frame(&c, 40);
-    CHECK(c.ch[0].pin == 5 && controller_pulse(&c, 0) == 4000 && c.ch[0].target == 4000,
+    CHECK(c.ch[0].pin == 2 && controller_pulse(&c, 0) == 4000 && c.ch[0].target == 4000,
           "reconfigured: pin %u pulse %u", c.ch[0].pin, controller_pulse(&c, 0));
 }
 

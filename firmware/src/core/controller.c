@@ -96,8 +96,9 @@ set_targets(controller_t *c, const uint8_t *a, uint8_t n)
     return 0;
 }
 
-// A live channel keeps its present pulse (clamped into the new range) and holds it; a new pin
-// takes over at the next frame boundary.
+// A live channel keeps its present pulse (clamped into the new range) and holds it. It keeps its
+// pin too: a pin never changes channel until a reset (the board's edges toggle pins, and a pin
+// handed over mid-frame could be left high).
 static uint8_t
 configure(controller_t *c, const uint8_t *a, uint8_t n)
 {
@@ -106,6 +107,7 @@ configure(controller_t *c, const uint8_t *a, uint8_t n)
     if (which >= CTRL_CHANNELS || pin < CTRL_PIN_LO || pin > CTRL_PIN_HI) return ERR_CHANNEL;
     for (uint8_t i = 0; i < CTRL_CHANNELS; i++)
         if (i != which && c->ch[i].configured && c->ch[i].pin == pin) return ERR_CHANNEL;
+    if (c->ch[which].configured && c->ch[which].pin != pin) return ERR_CHANNEL;
     uint16_t min = u16(a + 2), max = u16(a + 4), speed = u16(a + 6), rest = u16(a + 8);
     if (min < CTRL_MIN_US || min >= max || max > CTRL_MAX_US || rest < min || rest > max)
         return ERR_ARGUMENTS;
