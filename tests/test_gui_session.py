@@ -365,3 +365,61 @@ def test_saving_keeps_a_skin_whose_image_is_missing(tmp_path) -> None:
     assert saved.skins[0].image == "walk-images/gone.png"
     assert load_show_file(tmp_path / "walk.json").skins == saved.skins
     assert s.image_path(saved.skins[0]) is None
+
+
+def test_modified_follows_the_edits_undo_and_save(tmp_path) -> None:
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
+    assert not s.modified
+    s.add_layer("extra")
+    assert s.modified
+    s.undo()
+    assert not s.modified  # back to the very document opened
+    s.redo()
+    s.save(tmp_path / "walk.json")
+    assert not s.modified
+    s.begin_drag()
+    s.end_drag()  # a click that moved nothing
+    assert not s.modified
+    s.open_document(s.state, tmp_path / "walk.json", modified=True)  # as a restored one is
+    assert s.modified
+
+
+class FakeSink:
+    def __init__(self) -> None:
+        self.rows: list[tuple[float, ...]] = []
+        self.finished: list[object] = []
+
+    def add(self, t: float, *values: float) -> None:
+        self.rows.append((t, *values))
+
+    def finish(self, show) -> None:
+        self.finished.append(show)
+
+
+def test_a_take_goes_to_the_recorder_as_it_is_performed() -> None:
+    clock = ManualClock(100.0)
+    s = Session.of_show(load_show("walk"), clock)
+    sinks: list[tuple[object, str, dict, FakeSink]] = []
+
+    def recorder(show, layer, take):
+        sink = FakeSink()
+        sinks.append((show, layer.name, take, sink))
+        return sink
+
+    s.recorder = recorder
+    s.mode = "perform"
+    s.start_recording()
+    assert not sinks  # armed: nothing is known yet
+    for k in range(5):
+        clock.sleep(0.1)
+        s.perform(0.2 + 0.1 * k, 0.5)
+    ((show, layer, take, sink),) = sinks
+    assert layer == "limbs" and take["kind"] == "pen" and take["key_set"] == "stride"
+    assert show.layer("limbs").takes == s.state.layers[0].takes  # the show as it starts
+    assert len(sink.rows) == 5 and sink.rows[-1][1] == pytest.approx(0.6)
+    recorded = s.stop_recording()
+    assert recorded is not None and sink.finished == [s.show]
+    # a recording with nothing kept tells its sink too
+    s.start_recording()
+    s.perform(0.5, 0.5)
+    assert s.stop_recording() is None and sinks[-1][3].finished == [None]

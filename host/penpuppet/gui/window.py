@@ -97,6 +97,7 @@ class MainWindow(QMainWindow):
         self.recovery: Entry | None = None  # this document's recovery entry, made when needed
         self._stale_journal = False  # a take's journal kept because its copy failed to save
         self.quit_without_asking = False  # set by a signal: close now, keep the recovery copy
+        self._closed = False
         self.autosave_timer = QTimer(self)
         self.autosave_timer.setSingleShot(True)
         self.autosave_timer.setInterval(AUTOSAVE_MS)
@@ -462,8 +463,7 @@ class MainWindow(QMainWindow):
         """Whether the document may be replaced: no unsaved work, or the user saved it or
         gave it up (Save / Discard / Cancel). A recording going on ends first."""
         s = self.session
-        if s.recording is not None:
-            self.timeline.record.setChecked(False)  # the take joins the document
+        self._end_recording()
         if not s.modified:
             return True
         name = s.path.name if s.path is not None else s.state.name
@@ -786,10 +786,10 @@ class MainWindow(QMainWindow):
     def closeEvent(self, event) -> None:
         """Closing asks about unsaved work (Cancel keeps the window open); closed by a signal,
         it asks nothing: the recovery copy is written and kept for the next start."""
-        if self.session.recording is not None:
-            self.timeline.record.setChecked(False)  # the take joins the document
-            if self.session.recording is not None:
-                self.session.stop_recording()
+        if self._closed:
+            super().closeEvent(event)
+            return
+        self._end_recording()
         keep = False
         if self.quit_without_asking:
             keep = self.session.modified and (self.autosave() or self._has_copy())
@@ -804,10 +804,20 @@ class MainWindow(QMainWindow):
         if self.recovery is not None:
             self.recovery.release(keep=keep or self._stale_journal)
             self.recovery = None
+        self._closed = True
         super().closeEvent(event)
 
     def _has_copy(self) -> bool:
         return self.recovery is not None and self.recovery.copy.exists()
+
+    def _end_recording(self) -> None:
+        """A recording going on ends: its take joins the document (as the Record button
+        does when it is released)."""
+        if self.session.recording is not None:
+            self.timeline.record.setChecked(False)
+        if self.session.recording is not None:  # started without the button
+            self.session.stop_recording()
+            self.on_changed()
 
 
 def same_tree(a, b) -> bool:
