@@ -370,3 +370,31 @@ def test_the_app_started_on_a_show_with_a_journal_offers_to_recover_it(
     qtbot.addWidget(window)
     assert len(window.session.state.layers[0].takes) == 2 and not journal_path(walk).exists()
     window.close()
+
+
+def test_a_take_that_cannot_be_recovered_is_kept_and_the_document_restored(
+    qtbot, answers, walk
+) -> None:
+    from penpuppet.show.journal import Journal
+
+    w = opened(qtbot, walk)
+    edit(w)
+    w.quit_without_asking = True
+    w.close()
+    (found,) = pending_entries()
+    header = {"layer": {"name": "limbs"}, "take": {"kind": "pen", "key_set": "nope", "start": 0}}
+    journal = Journal(journal_path(found.copy), header)
+    for i in range(3):
+        journal.add(0.1 * i, 0.5, 0.5, 1.0, 1, 0.0, 0.0)
+    journal.close()
+    later = opened(qtbot)
+    answers.queue = ["Restore", "Later"]
+    assert not later.offer_recovery()
+    assert "nope" in answers.asked[1][0]
+    answers.queue = ["Restore", "Restore without the take"]
+    assert later.offer_recovery()
+    assert "extra" in [x.name for x in later.session.state.layers]
+    (kept,) = pending_entries()  # the take's journal stays, offered again
+    assert kept.ident == found.ident and journal_path(kept.copy).exists()
+    answers.queue = ["Discard"]
+    later.close()

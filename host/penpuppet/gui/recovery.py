@@ -159,16 +159,17 @@ class Found:
             text += f"; its take cannot be recovered: {self.pending.problem}"
         return text
 
-    def restore(self) -> tuple[Show, str | None]:
+    def restore(self, with_take: bool = True) -> tuple[Show, str | None]:
         """The document, with the take of its journal folded in (``journal.recover``: checked
         by the loader and read back before the journal goes), its skin images where they
-        were; and what recovery said, if anything. Raises FileProblem (the entry is kept)."""
+        were; and what recovery said, if anything. Raises FileProblem (the entry is kept).
+        ``with_take=False``: the copy as it is, the journal left alone."""
         from dataclasses import replace
 
         from penpuppet.show.files import load_show_file
 
         said = None
-        if os.path.lexists(journal_path(self.copy)):
+        if with_take and os.path.lexists(journal_path(self.copy)):
             done = recover(self.copy)
             if done is not None:
                 said = done.describe(self.copy)

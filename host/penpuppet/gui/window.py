@@ -570,13 +570,26 @@ class MainWindow(QMainWindow):
                 continue
             if not self.may_replace():
                 return False
+            whole = True
             try:
                 show, said = entry.restore()
             except (FileProblem, OSError, ValueError) as e:
-                self.ask("Recovery failed", f"{e}\n\nThe recovery copy is kept.", ("OK",))
-                continue
+                try:  # the take cannot be folded in: the document may still be
+                    show, said = entry.restore(with_take=False)
+                except (FileProblem, OSError, ValueError):
+                    self.ask("Recovery failed", f"{e}\n\nThe recovery copy is kept.", ("OK",))
+                    continue
+                answer = self.ask(
+                    "Recovery failed",
+                    f"{e}\n\nRestore the document without the take? (The take's journal "
+                    "is kept in the recovery folder.)",
+                    ("Restore without the take", "Later"),
+                )
+                if answer != "Restore without the take":
+                    continue
+                whole = False
             self.load(show, entry.original, modified=True)
-            if self.autosave():  # this window's own copy has it now: the old entry can go
+            if self.autosave() and whole:  # this window's own copy has it: the old entry goes
                 entry.discard()
             if said:
                 self.say(said)
