@@ -10,10 +10,11 @@ For every channel of every back-end:
   output), begins standing still where the channel is (its read-back, or where the last command
   left it, or its rest position for a device that cannot say), so the first command is held to
   the same speed and acceleration limits as any other;
-- a Feetech goal further than that is allowed only while the servo's own goal-speed register
+- a Feetech goal beyond those steps is allowed only while the servo's own goal-speed register
   holds it to the soft-start speed and its acceleration register to the calibrated acceleration
-  (the servo then moves there by itself); and while its torque is on, a servo's goal-speed
-  register is never 0 (the model's full speed) nor above the calibrated speed.
+  (the servo then moves there by itself, and stands there after); and while its torque is on,
+  a servo's goal-speed register is never 0 (the model's full speed) nor above the calibrated
+  speed.
 
 The decoders here read the wire: the Feetech emulator's log of instruction packets (replayed into
 control tables of their own), the simulated PCA9685's bus transactions (replayed into chips of
@@ -173,9 +174,7 @@ def check_feetech(
                 checker.bad(k, f"goal {goal:.0f} outside {checker.lo[k]:g}..{checker.hi[k]:g}")
             soft = checker.soft_start * checker.vmax[k]
             limited = 0 < speed <= soft + 1 and 0 < accel <= checker.amax[k]
-            assert checker._pos is not None
-            far = abs(goal - checker._pos[k]) > checker.vmax[k] * checker.dt + 0.5
-            if far and limited:
+            if limited:
                 checker.commands += 1
                 checker.settle(k, goal)  # the servo moves itself there, slowly
                 continue

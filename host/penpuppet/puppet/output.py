@@ -97,6 +97,10 @@ class PuppetOutput:
     def start(self) -> PuppetOutput:
         self.backend.open()
         present = self.backend.read_present() if self.backend.can_read else None
+        if present is not None and getattr(self.backend, "present_is_hint", False):
+            present = np.where(  # a hint outside the range is no hint: the rest position
+                (present >= self.safety.lo) & (present <= self.safety.hi), present, np.nan
+            )
         self.last_command = self.safety.start(present)
         self._started = True
         self._report_events()

@@ -160,6 +160,7 @@ class PCA9685Backend:
 
     name = "pca9685"
     can_read = True
+    present_is_hint = True  # the boards' last pulses, not the servos: used only where in range
 
     def __init__(
         self,

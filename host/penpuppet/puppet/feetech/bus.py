@@ -92,11 +92,21 @@ class FeetechBus:
 
     def ping(self, ident: int) -> int | None:
         """The model number of servo ``ident``, or None if it does not answer."""
-        for _ in range(self.retries + 1):
-            number, result, _ = self.ph.ping(self.port, ident)
+        for attempt in range(self.retries + 1):
+            self._drain(attempt)
+            try:
+                number, result, _ = self.ph.ping(self.port, ident)
+            except IndexError:  # the SDK took a late reply for the model number's read
+                continue
             if result == self.sdk.COMM_SUCCESS:
                 return number
         return None
+
+    def _drain(self, attempt: int) -> None:
+        """Before a retry: a late reply to the last try must not be taken for this one's."""
+        if attempt and self.port is not None and getattr(self.port, "ser", None) is not None:
+            time.sleep(0.002)
+            self.port.ser.reset_input_buffer()
 
     def check(self, ids: Iterable[int]) -> None:
         """Every servo answers and is the model the puppet expects; else one error naming all."""
@@ -129,6 +139,7 @@ class FeetechBus:
         address, size = self.model.registers[name]
         fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx}[size]
         for attempt in range(self.retries + 1):
+            self._drain(attempt)
             value, result, error = fn(self.port, ident, address)
             if result == self.sdk.COMM_SUCCESS or attempt == self.retries:
                 self._check(f"reading {name}", ident, result, error)
@@ -144,6 +155,7 @@ class FeetechBus:
             return
         fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx}[size]
         for attempt in range(self.retries + 1):
+            self._drain(attempt)
             result, error = fn(self.port, ident, address, value)
             if result == self.sdk.COMM_SUCCESS or attempt == self.retries:
                 self._check(f"writing {name}", ident, result, error)
@@ -180,6 +192,7 @@ class FeetechBus:
         for ident in ids:
             group.addParam(ident)
         for attempt in range(self.retries + 1):
+            self._drain(attempt)
             result = group.txRxPacket()
             if result == self.sdk.COMM_SUCCESS:
                 return {i: group.getData(i, address, size) for i in ids}
@@ -315,7 +328,7 @@ class FeetechBackend:
         while True:
             time.sleep(0.01)
             now = self.read_present()
-            late = [k for k in outside if abs(now[k] - goals[k]) > self.margin]
+            late = [k for k in outside if abs(now[k] - goals[k]) > self.margin / 4]
             if not late or time.monotonic() > deadline:
                 break
         if late:

@@ -1,0 +1,89 @@
+"""The safety contract across every back-end, on what each one really sent (issue 12).
+
+Random puppets and calibrations, devices starting anywhere (servos in and out of range, boards
+that last drove anything), random targets (jumps, far outside, NaN), random STOPs (then a new
+connection, perhaps after a hand moved a servo) and lost inputs: every command decoded from the
+device's own wire (the Feetech emulator's packet log, the PCA9685's bus writes replayed into
+chips of our own, the link's frames to the firmware) and checked by ``puppet.contract``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from hypothesis import given, settings
+from hypothesis import strategies as st
+
+from penpuppet.puppet import scenario
+from penpuppet.puppet.link import firmware
+from penpuppet.puppet.safety import Safety
+
+pytest.importorskip("scservo_sdk")
+
+runs = given(seed=st.integers(0, 2**32 - 1), frames=st.integers(20, 160))
+
+
+@pytest.fixture(scope="module")
+def link_port():
+    if not firmware.available():
+        pytest.skip("the firmware sources are not here")
+    with scenario.link_firmware() as path:
+        yield path
+
+
+def contract_holds(result: scenario.Result) -> None:
+    assert result.commands > 0
+    assert result.violations == [], [str(v) for v in result.violations[:5]]
+
+
+@settings(max_examples=20, deadline=None)
+@runs
+def test_sim_takes_every_finite_pose_and_nothing_after_stop(seed: int, frames: int) -> None:
+    contract_holds(scenario.run("sim", seed, frames))
+
+
+@settings(max_examples=40, deadline=None)
+@runs
+def test_pca9685_pulses_keep_the_contract(seed: int, frames: int) -> None:
+    contract_holds(scenario.run("pca9685", seed, frames))
+
+
+@settings(max_examples=20, deadline=None)
+@runs
+def test_feetech_goals_keep_the_contract_through_the_official_sdk(seed: int, frames: int) -> None:
+    contract_holds(scenario.run("feetech", seed, frames))
+
+
+@settings(max_examples=20, deadline=None)
+@runs
+def test_link_targets_keep_the_contract(link_port: str, seed: int, frames: int) -> None:
+    contract_holds(scenario.run("link", seed, frames, link_port))
+
+
+def test_the_checks_find_a_safety_layer_that_only_clamps(monkeypatch, link_port: str) -> None:
+    # with the speed and acceleration limits gone, every back-end's wire shows it
+    def clamp_only(self: Safety, target: np.ndarray) -> np.ndarray:
+        t = np.where(np.isfinite(target), target, self.position)
+        self.position = np.clip(t, self.lo, self.hi)
+        return self.position.copy()
+
+    monkeypatch.setattr(Safety, "step", clamp_only)
+    for kind in ("pca9685", "feetech", "link"):
+        found = [
+            v for seed in range(3) for v in scenario.run(kind, seed, 120, link_port).violations
+        ]
+        assert any("a step of" in v.what for v in found), kind
+
+
+def test_the_checks_find_commands_outside_the_range(monkeypatch, link_port: str) -> None:
+    original = Safety.step
+
+    def unclamped(self: Safety, target: np.ndarray) -> np.ndarray:
+        out = original(self, target)
+        return out + 0.2 * (self.hi - self.lo)  # a calibration applied wrongly
+
+    monkeypatch.setattr(Safety, "step", unclamped)
+    for kind in ("pca9685", "link"):  # (the Feetech back-end clamps goals itself as well)
+        runs = [scenario.run(kind, seed, 60, link_port) for seed in range(3)]
+        found = [v for r in runs for v in r.violations]
+        assert any("outside the range" in v.what for v in found), kind
