@@ -135,7 +135,7 @@ def test_a_failed_save_leaves_the_old_file_whole(tmp_path: Path, monkeypatch) ->
         raise OSError("disk full")
 
     monkeypatch.setattr(fileio.os, "fsync", boom)
-    with pytest.raises(OSError, match="disk full"):
+    with pytest.raises((OSError, fileio.FileProblem), match="disk full"):  # one clear line
         save_rig(load_rig("dog"), path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["child.json"]  # no temporary left behind

@@ -209,7 +209,14 @@ def cmd_check(args: argparse.Namespace) -> int:
         )
         if pending is not None:
             print(f"journal: {pending.describe()}")
-        return 0
+        from penpuppet.render import skin_report  # the exports' own image loader
+
+        errors, warnings = skin_report(item)
+        for line in warnings:
+            print(f"penpuppet: warning: {args.file}: {line}", file=sys.stderr)
+        for line in errors:
+            print(f"penpuppet: {args.file}: {line}", file=sys.stderr)
+        return 1 if errors else 0
     rig = item
     print(
         f"{args.file}: rig {rig.name!r}, {len(rig.joints)} joints, {len(rig.links)} links, "

@@ -5,6 +5,7 @@ from __future__ import annotations
 import contextlib
 import json
 import os
+import re
 import stat
 import tempfile
 from collections.abc import Callable, Iterator
@@ -118,29 +119,128 @@ def _mode_for(target: Path) -> int:
         return 0o666 & ~umask
 
 
-def read_bytes(path: str | os.PathLike[str]) -> bytes:
-    """A file's bytes, or a FileProblem that says why not."""
+MAX_FILE_BYTES = 512 * 1024 * 1024
+"""The largest file any reader takes: a show holding a dozen hour-long takes at 200 Hz (about
+25 MB each) is far inside it, and no reader needs more memory than a few times this."""
+
+
+def shown_path(path: str | os.PathLike[str]) -> str:
+    """A file name as a message shows it: control characters escaped, an empty one quoted,
+    a very long one shortened."""
+    text = os.fspath(path)
+    if isinstance(text, bytes):  # pragma: no cover - the project passes text paths
+        text = text.decode("utf-8", "replace")
+    if not text:
+        return "''"
+    if any(c < " " or c == "\x7f" for c in text):
+        text = text.encode("unicode_escape").decode("ascii")
+    return text if len(text) <= 300 else f"{text[:140]}...{text[-140:]}"
+
+
+def read_bytes(path: str | os.PathLike[str], limit: int | None = None) -> bytes:
+    """A regular file's bytes (at most ``limit``, by default MAX_FILE_BYTES), or a FileProblem
+    that says why not. A device, a FIFO or a socket is refused without waiting on it."""
+    limit = MAX_FILE_BYTES if limit is None else limit
+    name = os.fspath(path)
+    shown = shown_path(path)
+    if not name:
+        raise FileProblem(shown, None, "an empty file name")
+    if "\0" in str(name):
+        raise FileProblem(shown, None, "a file name cannot hold a NUL character")
     try:
-        return Path(path).read_bytes()
+        before = os.stat(name)
+        _check_kind(shown, before.st_mode)
+        fd = os.open(name, os.O_RDONLY | os.O_NONBLOCK | os.O_NOCTTY | os.O_CLOEXEC)
     except FileNotFoundError:
-        raise FileProblem(path, None, "no such file") from None
-    except IsADirectoryError:
-        raise FileProblem(path, None, "is a folder, not a file") from None
+        raise FileProblem(shown, None, "no such file") from None
     except OSError as e:
-        raise FileProblem(path, None, f"cannot read: {e.strerror}") from None
+        raise FileProblem(shown, None, f"cannot read: {e.strerror or e}") from None
+    try:
+        st = os.fstat(fd)
+        _check_kind(shown, st.st_mode)  # it might have been swapped since the stat
+        if st.st_size > limit:
+            raise FileProblem(shown, None, f"{_too_big(st.st_size, limit)}")
+        chunks, total = [], 0
+        while total <= limit:
+            chunk = os.read(fd, min(1 << 22, limit + 1 - total))
+            if not chunk:
+                break
+            chunks.append(chunk)
+            total += len(chunk)
+        if total > limit:
+            raise FileProblem(shown, None, _too_big(total, limit))
+        return b"".join(chunks)
+    except OSError as e:
+        raise FileProblem(shown, None, f"cannot read: {e.strerror or e}") from None
+    finally:
+        os.close(fd)
+
+
+def _check_kind(shown: str, mode: int) -> None:
+    if stat.S_ISDIR(mode):
+        raise FileProblem(shown, None, "is a folder, not a file")
+    if not stat.S_ISREG(mode):
+        kind = (
+            "a FIFO" if stat.S_ISFIFO(mode) else "a socket" if stat.S_ISSOCK(mode) else "a device"
+        )
+        raise FileProblem(shown, None, f"is {kind}, not a regular file: not read")
+
+
+def _too_big(size: int, limit: int) -> str:
+    return f"is {size} bytes or more: larger than the {limit} bytes penpuppet reads"
 
 
 def read_json(path: str | os.PathLike[str]) -> Any:
     """Parse a JSON file, turning every way of failing into one FileProblem that says where."""
     raw = read_bytes(path)
+    shown = shown_path(path)
     try:
         text = raw.decode("utf-8")
     except UnicodeDecodeError as e:
-        raise FileProblem(path, f"byte {e.start}", "not UTF-8 text") from None
+        raise FileProblem(shown, f"byte {e.start}", "not UTF-8 text") from None
+    return parse_json(text, shown)
+
+
+def parse_json(text: str, shown: str, where: str | None = None) -> Any:
+    """JSON text (a file's, or one of its lines: ``where`` names it) or a FileProblem."""
     try:
         return json.loads(text)
     except json.JSONDecodeError as e:
-        where = f"line {e.lineno} column {e.colno}"
-        raise FileProblem(path, where, f"invalid JSON: {e.msg}") from None
+        place = f"line {e.lineno} column {e.colno}" if where is None else f"{where}"
+        raise FileProblem(shown, place, f"invalid JSON: {e.msg}") from None
     except RecursionError:
-        raise FileProblem(path, None, "JSON nested too deeply") from None
+        place = _place(text, _too_deep(text), where)
+        raise FileProblem(shown, place, "JSON nested too deeply") from None
+    except ValueError:  # Python refuses integers of more than sys.get_int_max_str_digits()
+        found = re.search(r"[0-9]{1000,}", text)
+        place = _place(text, found.start() if found else None, where)
+        raise FileProblem(shown, place, "a number with thousands of digits") from None
+
+
+def _place(text: str, offset: int | None, where: str | None) -> str | None:
+    if where is not None or offset is None:
+        return where
+    line = text.count("\n", 0, offset) + 1
+    return f"line {line} column {offset - (text.rfind(chr(10), 0, offset) + 1) + 1}"
+
+
+def _too_deep(text: str, depth: int = 500) -> int | None:
+    """Where the nesting of brackets first passes ``depth`` (strings are skipped roughly)."""
+    level, in_string, escaped = 0, False, False
+    for i, c in enumerate(text):
+        if in_string:
+            if escaped:
+                escaped = False
+            elif c == "\\":
+                escaped = True
+            elif c == '"':
+                in_string = False
+        elif c == '"':
+            in_string = True
+        elif c in "[{":
+            level += 1
+            if level > depth:
+                return i
+        elif c in "]}":
+            level -= 1
+    return None

@@ -8,14 +8,16 @@ from __future__ import annotations
 import functools
 import math
 import os
+import sys
 from collections.abc import Iterable, Mapping
+from typing import Any
 
 from PIL import Image, ImageDraw
 
 from penpuppet.rig.kinematics import forward
 from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import Pose
-from penpuppet.show.model import Skin
+from penpuppet.show.model import Show, Skin
 
 SUPERSAMPLE = 4
 INK = (40, 44, 52)
@@ -92,13 +94,17 @@ def render_pose(
 
 def _draw_skin(img: Image.Image, rig: Rig, xy, skin: Skin, folder: str | None, px, scale) -> None:
     """A skin in its bone's frame: its centre at ``offset`` from the parent joint (x along the
-    bone), turned with the bone and by ``rotation``, ``scale`` rig units per image pixel."""
+    bone), turned with the bone and by ``rotation``, ``scale`` rig units per image pixel. A
+    skin far off the picture is skipped, and a huge one drawn only where the picture is."""
     from penpuppet.show.files import skin_file
 
     a, b = (rig.index.get(n) for n in skin.link)
     path = skin_file(folder, skin.image)
-    source = skin_image(str(path)) if path is not None else None
-    if a is None or b is None or source is None:
+    if a is None or b is None or path is None:
+        return
+    source, problem = load_skin_image(str(path))
+    if source is None:
+        _warn_once(str(path), problem or "cannot be read")
         return
     (ax, ay), (bx, by) = xy[a], xy[b]
     angle = math.atan2(by - ay, bx - ax)
@@ -106,40 +112,279 @@ def _draw_skin(img: Image.Image, rig: Rig, xy, skin: Skin, folder: str | None, p
     cx = ax + ox * math.cos(angle) - oy * math.sin(angle)
     cy = ay + ox * math.sin(angle) + oy * math.cos(angle)
     k = skin.scale * scale  # image pixels -> picture pixels
-    w, h = max(1, round(source.width * k)), max(1, round(source.height * k))
-    turned = source.resize((w, h), Image.Resampling.BILINEAR).rotate(
-        math.degrees(angle) + skin.rotation, Image.Resampling.BILINEAR, expand=True
-    )
     x, y = px(cx, cy)
+    w, h = source.width * k, source.height * k
+    if not all(math.isfinite(v) for v in (x, y, w, h)):
+        return
+    reach = math.hypot(w, h) / 2
+    if x + reach < 0 or x - reach > img.width or y + reach < 0 or y - reach > img.height:
+        return  # nothing of it in the picture
+    turn = math.degrees(angle) + skin.rotation
+    if w * h > 4 * img.width * img.height:
+        # larger than the picture: map the picture's pixels back into the image instead
+        theta = math.radians(turn)
+        c, s = math.cos(theta) / k, math.sin(theta) / k
+        sw, sh = source.width / 2, source.height / 2
+        data = (c, -s, sw - (x * c - y * s), s, c, sh - (x * s + y * c))
+        layer = source.transform(img.size, Image.Transform.AFFINE, data, Image.Resampling.BILINEAR)
+        img.paste(layer, (0, 0), layer)
+        return
+    w, h = max(1, round(w)), max(1, round(h))
+    turned = source.resize((w, h), Image.Resampling.BILINEAR).rotate(
+        turn, Image.Resampling.BILINEAR, expand=True
+    )
     img.paste(turned, (round(x - turned.width / 2), round(y - turned.height / 2)), turned)
 
 
-@functools.lru_cache(maxsize=64)
+# -- skin images: one bounded loader for the renderer, the exports and `check` -------------------
+
+MAX_SKIN_BYTES = 64 * 1024 * 1024
+MAX_SKIN_SIDE = 8192  # pixels, either way
+MAX_SKIN_PIXELS = 4096 * 4096
+MAX_SVG_ELEMENTS = 100_000
+MAX_SVG_DEPTH = 100
+_TEXT = "text (convert it to paths)"
+_FILES = "other files"
+# Elements drawn with fonts (which need a GUI application: without one Qt aborts the process)
+# or that bring in other files or code. Qt's SVG reader goes by an element's local name,
+# whatever its namespace and wherever it is (inside <metadata> too), so these are refused by
+# local name, everywhere.
+SVG_REFUSED = {
+    **dict.fromkeys(("text", "tspan", "textpath", "textarea", "tref", "tbreak"), _TEXT),
+    **dict.fromkeys(("altglyph", "altglyphdef", "glyphref"), _TEXT),
+    **dict.fromkeys(("font", "font-face", "glyph", "missing-glyph"), "fonts"),
+    "foreignobject": "foreign content",
+    **dict.fromkeys(("script", "handler", "listener"), "scripts"),
+    **dict.fromkeys(("image", "feimage"), "images inside it (use a PNG skin)"),
+    **dict.fromkeys(("animation", "video", "audio", "iframe", "prefetch"), _FILES),
+}
+_warned: set[str] = set()
+
+
+def _warn_once(path: str, problem: str) -> None:
+    """One line on stderr the first time an image is found broken: drawn without it."""
+    if path in _warned:
+        return
+    _warned.add(path)
+    from penpuppet.fileio import shown_path
+
+    print(f"penpuppet: warning: {shown_path(path)}: {problem}: drawn without it", file=sys.stderr)
+
+
+def load_skin_image(path: str) -> tuple[Image.Image | None, str | None]:
+    """A skin's image as RGBA and None, or None and why it cannot be drawn. PNG through
+    Pillow, its size checked before a pixel is decoded; SVG through Qt's renderer, with no
+    text, no fonts and no other files. Never raises; read once while the file is unchanged."""
+    try:
+        st = os.stat(path)
+    except (OSError, ValueError) as e:
+        return None, f"cannot be read: {getattr(e, 'strerror', None) or e}"
+    return _load_skin(path, (st.st_mtime_ns, st.st_size, st.st_ino))
+
+
 def skin_image(path: str) -> Image.Image | None:
-    """A skin's image as RGBA, read once per path; None when missing or unreadable (a show
-    plays without it). PNG through Pillow; SVG through Qt's renderer, where PySide6 is."""
+    """A skin's image as RGBA, or None when missing or unreadable (a show plays without it)."""
+    return load_skin_image(path)[0]
+
+
+@functools.lru_cache(maxsize=64)
+def _load_skin(path: str, stamp: tuple[int, int, int]) -> tuple[Image.Image | None, str | None]:
+    from penpuppet.fileio import FileProblem, read_bytes
+
+    try:
+        raw = read_bytes(path, MAX_SKIN_BYTES)
+    except FileProblem as e:
+        return None, e.message
     try:
         if path.lower().endswith(".svg"):
-            return _svg(path)
-        with Image.open(path) as im:
-            return im.convert("RGBA")
-    except (OSError, ValueError):
-        return None
+            return _svg(raw)
+        return _png(raw)
+    except Exception as e:  # a decoder can fail in any way on bad bytes
+        return None, f"cannot be decoded ({_reason(e)})"
 
 
-def _svg(path: str) -> Image.Image | None:
+def _size_problem(w: int, h: int) -> str | None:
+    if w < 1 or h < 1:
+        return f"an image of {w}x{h} pixels: nothing to draw"
+    if max(w, h) > MAX_SKIN_SIDE or w * h > MAX_SKIN_PIXELS:
+        return (
+            f"an image of {w}x{h} pixels: larger than a skin may be "
+            f"({MAX_SKIN_SIDE} a side, {MAX_SKIN_PIXELS} pixels)"
+        )
+    return None
+
+
+def _png(raw: bytes) -> tuple[Image.Image | None, str | None]:
+    import io
+    import struct
+
+    if len(raw) < 24 or not raw.startswith(b"\x89PNG\r\n\x1a\n") or raw[12:16] != b"IHDR":
+        return None, "not a PNG image"
+    w, h = struct.unpack(">II", raw[16:24])  # the header's claim, checked before decoding
+    if (why := _size_problem(w, h)) is not None:
+        return None, why
     try:
-        from PySide6.QtGui import QImage
+        with Image.open(io.BytesIO(raw), formats=["PNG"]) as im:
+            if (why := _size_problem(*im.size)) is not None:
+                return None, why
+            im.load()
+            return im.convert("RGBA"), None
+    except Exception as e:  # Pillow raises many kinds on a corrupt file
+        return None, f"not a readable PNG image ({_reason(e)})"
+
+
+def _reason(e: BaseException) -> str:
+    text = str(e).splitlines()[0] if str(e) else type(e).__name__
+    return text if len(text) <= 120 else text[:120] + "..."
+
+
+def _brief(text: str) -> str:
+    return text if len(text) <= 60 and text.isprintable() else repr(text[:50]) + "..."
+
+
+class _Refused(Exception):
+    pass
+
+
+def svg_problem(raw: bytes) -> str | None:
+    """Why an SVG cannot be a skin, or None: not XML, a DOCTYPE (entities), text or fonts
+    (which need a GUI application), a reference to anything outside the file, a <use> of
+    something holding a <use> (which can multiply without end), too many elements or levels."""
+    import re
+    from xml.parsers import expat
+
+    problems: list[str] = []
+    ids_with_use: set[str] = set()
+    used: list[str] = []
+    stack: list[list[Any]] = []  # per open element: [its id, whether it holds a <use>, name]
+    count = 0
+
+    def refuse(why: str) -> None:
+        problems.append(why)
+        raise _Refused
+
+    def check_urls(value: str, what: str) -> None:
+        for target in re.findall(r"url\(\s*['\"]?([^'\")]*)", value, re.IGNORECASE):
+            if not target.strip().startswith("#"):
+                refuse(f"{what} refers to another file ({_brief(target)})")
+        if "@import" in value.lower():
+            refuse(f"{what} imports another file")
+
+    def local(name: str) -> str:
+        return name.rsplit(" ", 1)[-1].rsplit(":", 1)[-1].lower()
+
+    def start(name: str, attrs: dict[str, str]) -> None:
+        nonlocal count
+        count += 1
+        if count > MAX_SVG_ELEMENTS:
+            refuse(f"more than {MAX_SVG_ELEMENTS} elements")
+        if len(stack) >= MAX_SVG_DEPTH:
+            refuse(f"elements nested more than {MAX_SVG_DEPTH} deep")
+        tag = local(name)
+        if tag in SVG_REFUSED:
+            refuse(f"<{_brief(tag)}>: a skin cannot hold {SVG_REFUSED[tag]}")
+        ident = None
+        for key, value in attrs.items():
+            attr = local(key)
+            if attr == "href":
+                if not value.strip().startswith("#"):
+                    refuse(f"<{_brief(tag)}> refers to another file ({_brief(value)})")
+                if tag == "use":
+                    used.append(value.strip()[1:])
+            elif attr == "id":
+                ident = value
+            check_urls(value, f"<{_brief(tag)} {_brief(attr)}>")
+        if tag == "use":
+            for entry in stack:
+                entry[1] = True
+        stack.append([ident, tag == "use", tag])
+
+    def end(name: str) -> None:
+        ident, has_use, _ = stack.pop()
+        if has_use and ident is not None:
+            ids_with_use.add(ident)
+
+    def text(data: str) -> None:
+        if stack and stack[-1][2] == "style":
+            check_urls(data, "<style>")
+
+    def doctype(*_: object) -> None:
+        refuse("a DOCTYPE (entities and external subsets are not read)")
+
+    def instruction(target: str, _data: str) -> None:
+        refuse(f"a processing instruction <?{_brief(target)}?>")
+
+    parser = expat.ParserCreate(namespace_separator=" ")
+    parser.SetParamEntityParsing(expat.XML_PARAM_ENTITY_PARSING_NEVER)
+    parser.StartElementHandler = start
+    parser.EndElementHandler = end
+    parser.CharacterDataHandler = text
+    parser.StartDoctypeDeclHandler = doctype
+    parser.EntityDeclHandler = doctype
+    parser.ExternalEntityRefHandler = doctype
+    parser.ProcessingInstructionHandler = instruction
+    try:
+        parser.Parse(raw, True)
+    except _Refused:
+        return problems[0]
+    except expat.ExpatError as e:
+        return f"not an SVG image: {expat.errors.messages.get(e.code, 'bad XML')}, line {e.lineno}"
+    except (ValueError, RecursionError) as e:
+        return f"not an SVG image ({_reason(e)})"
+    if count == 0:
+        return "not an SVG image"
+    for target in used:
+        if target in ids_with_use:
+            return f"a <use> of #{_brief(target)}, which holds a <use> itself: not drawn"
+    return None
+
+
+def _svg(raw: bytes) -> tuple[Image.Image | None, str | None]:
+    if (why := svg_problem(raw)) is not None:
+        return None, why
+    try:
+        from PySide6.QtCore import QByteArray, Qt
+        from PySide6.QtGui import QImage, QPainter
+        from PySide6.QtSvg import QSvgRenderer
     except ImportError:
-        return None
-    image = QImage(path)
-    if image.isNull():
-        return None
-    image = image.convertToFormat(QImage.Format.Format_RGBA8888)
+        return None, "SVG skins need PySide6 (penpuppet's gui extra)"
+    renderer = QSvgRenderer(QByteArray(raw))
+    if not renderer.isValid():
+        return None, "not a valid SVG image"
+    size = renderer.defaultSize()
+    w, h = size.width(), size.height()
+    if (why := _size_problem(w, h)) is not None:
+        return None, why
+    image = QImage(w, h, QImage.Format.Format_RGBA8888)
+    image.fill(Qt.GlobalColor.transparent)
+    painter = QPainter(image)
+    try:
+        renderer.render(painter)
+    finally:
+        painter.end()
     data = bytes(image.constBits())[: image.sizeInBytes()]
-    return Image.frombuffer(
-        "RGBA", (image.width(), image.height()), data, "raw", "RGBA", image.bytesPerLine(), 1
-    ).copy()
+    picture = Image.frombuffer("RGBA", (w, h), data, "raw", "RGBA", image.bytesPerLine(), 1)
+    return picture.copy(), None
+
+
+def skin_report(show: Show) -> tuple[list[str], list[str]]:
+    """What ``check`` says of a show's skin images: (errors, warnings), each
+    ``$.skins[i].image: IMAGE: why``. A broken image is an error (the show still loads, plays
+    and exports, without it); a missing one a warning (saving keeps a skin whose image is yet
+    to come)."""
+    from penpuppet.show.files import skin_file
+
+    errors, warnings = [], []
+    for i, skin in enumerate(show.skins):
+        where = f"$.skins[{i}].image: {_brief(skin.image)}"
+        path = skin_file(show.folder, skin.image)
+        if path is None:
+            warnings.append(f"{where}: not there (drawn without it)")
+            continue
+        image, problem = load_skin_image(str(path))
+        if image is None:
+            errors.append(f"{where}: {problem}")
+    return errors, warnings
 
 
 def _box(centre: tuple[float, float], r: float) -> tuple[float, float, float, float]:
@@ -148,8 +393,11 @@ def _box(centre: tuple[float, float], r: float) -> tuple[float, float, float, fl
 
 
 def save_png(img: Image.Image, path: str | os.PathLike[str]) -> None:
-    """Write a PNG atomically (a ``mkstemp`` file beside it, then a rename)."""
-    from penpuppet.fileio import atomic_output
+    """Write a PNG atomically (``fileio.write_atomic``)."""
+    import io
 
-    with atomic_output(path, ".png") as tmp:
-        img.save(tmp, format="PNG", optimize=True)
+    from penpuppet.fileio import write_atomic
+
+    buf = io.BytesIO()
+    img.save(buf, format="PNG", optimize=True)
+    write_atomic(path, buf.getvalue())

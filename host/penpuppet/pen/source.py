@@ -20,6 +20,8 @@ BUTTON_BITS = {"tip": 0, "barrel": 1, "barrel2": 2, "eraser": 3}
 
 def check_settings(data: Any, where: str = "$.pen") -> list[tuple[str, str]]:
     """Problems with a show's ``pen`` object: (JSON path, message)."""
+    from penpuppet.rig.files import _is_number
+
     problems: list[tuple[str, str]] = []
     if data is None:
         return problems
@@ -36,8 +38,8 @@ def check_settings(data: Any, where: str = "$.pen") -> list[tuple[str, str]]:
             for key, value in f.items():
                 if key not in DEFAULTS:
                     problems.append((f"{where}.filter.{key}", "unknown key"))
-                elif isinstance(value, bool) or not isinstance(value, int | float) or value < 0:
-                    problems.append((f"{where}.filter.{key}", "expected a number, 0 or more"))
+                elif not _is_number(value, 1e6) or value < 0:
+                    problems.append((f"{where}.filter.{key}", "expected a number, 0 to 1e6"))
     try:
         mapping_from(data, 1.0, 1.0)
     except (ValueError, TypeError) as e:

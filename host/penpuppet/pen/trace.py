@@ -8,12 +8,12 @@ at the first sample). Blank lines are skipped.
 
 from __future__ import annotations
 
-import json
 import math
 import os
 from dataclasses import dataclass
 
-from penpuppet.fileio import FileProblem, read_bytes
+from penpuppet.fileio import FileProblem, parse_json, read_bytes, shown_path
+from penpuppet.rig.files import _is_number, _shown
 
 
 @dataclass(frozen=True)
@@ -27,45 +27,59 @@ class PenSample:
     tilt_y: float = 0.0
 
 
+TIME_LIMIT = 1e12  # seconds: any origin, a Unix time included
+SPAN_LIMIT = 1e7  # seconds from the first sample to the last (a take's own limit)
+PANEL_LIMIT = 1e6  # panel coordinates: 0..1 on the panel, anything else is far off it
+
+
 def read_trace(path: str | os.PathLike[str]) -> list[PenSample]:
     """Every sample of a trace file; raises FileProblem naming the line of the first bad one."""
     raw = read_bytes(path)
+    shown = shown_path(path)
     samples: list[PenSample] = []
     for n, line in enumerate(raw.split(b"\n"), start=1):
         if not line.strip():
             continue
         where = f"line {n}"
         try:
-            obj = json.loads(line)
-        except (json.JSONDecodeError, UnicodeDecodeError):
-            raise FileProblem(path, where, "not a JSON object") from None
+            text = line.decode("utf-8")
+        except UnicodeDecodeError:
+            raise FileProblem(shown, where, "not UTF-8 text") from None
+        try:
+            obj = parse_json(text, shown, where)
+        except FileProblem as e:
+            raise FileProblem(shown, where, f"not a JSON object ({e.message})") from None
         if not isinstance(obj, dict):
-            raise FileProblem(path, where, "expected an object of t, x, y, pressure, buttons")
+            raise FileProblem(shown, where, "expected an object of t, x, y, pressure, buttons")
         values = {}
-        for key, default in (
-            ("t", None),
-            ("x", None),
-            ("y", None),
-            ("pressure", 1.0),
-            ("tilt_x", 0.0),
-            ("tilt_y", 0.0),
+        for key, default, limit in (
+            ("t", None, TIME_LIMIT),
+            ("x", None, PANEL_LIMIT),
+            ("y", None, PANEL_LIMIT),
+            ("pressure", 1.0, 1.0),
+            ("tilt_x", 0.0, 90.0),
+            ("tilt_y", 0.0, 90.0),
         ):
             v = obj.get(key, default)
-            if isinstance(v, bool) or not isinstance(v, int | float) or not math.isfinite(v):
-                raise FileProblem(path, f"{where}: {key}", f"expected a finite number, got {v!r}")
+            if not _is_number(v, math.inf):
+                raise FileProblem(
+                    shown, f"{where}: {key}", f"expected a finite number, got {_shown(v)}"
+                )
+            if not (0.0 if key == "pressure" else -limit) <= v <= limit:
+                lo = 0 if key == "pressure" else -limit
+                raise FileProblem(
+                    shown, f"{where}: {key}", f"expected {lo:g}..{limit:g}, got {_shown(v)}"
+                )
             values[key] = float(v)
         buttons = obj.get("buttons", 0)
         if isinstance(buttons, bool) or not isinstance(buttons, int) or not 0 <= buttons < 256:
-            raise FileProblem(path, f"{where}: buttons", f"expected 0..255, got {buttons!r}")
-        if not 0.0 <= values["pressure"] <= 1.0:
-            raise FileProblem(
-                path, f"{where}: pressure", f"expected 0..1, got {values['pressure']}"
-            )
+            raise FileProblem(shown, f"{where}: buttons", f"expected 0..255, got {_shown(buttons)}")
         if samples and values["t"] <= samples[-1].t:
-            raise FileProblem(path, f"{where}: t", "times must increase from line to line")
-        for key in ("tilt_x", "tilt_y"):
-            if abs(values[key]) > 90:
-                raise FileProblem(path, f"{where}: {key}", f"expected -90..90, got {values[key]}")
+            raise FileProblem(shown, f"{where}: t", "times must increase from line to line")
+        if samples and values["t"] - samples[0].t > SPAN_LIMIT:
+            raise FileProblem(
+                shown, f"{where}: t", f"more than {SPAN_LIMIT:g} s after the first sample"
+            )
         samples.append(
             PenSample(
                 values["t"],
@@ -78,5 +92,5 @@ def read_trace(path: str | os.PathLike[str]) -> list[PenSample]:
             )
         )
     if not samples:
-        raise FileProblem(path, None, "the trace holds no samples")
+        raise FileProblem(shown, None, "the trace holds no samples")
     return samples

@@ -12,10 +12,10 @@ import os
 from pathlib import Path
 from typing import Any
 
-from penpuppet.fileio import FileProblem, read_json, write_atomic
-from penpuppet.puppet.model import Puppet, puppet_from_dict, puppet_to_dict
+from penpuppet.fileio import FileProblem, read_json, shown_path, write_atomic
+from penpuppet.puppet.model import BACKENDS, Puppet, puppet_from_dict, puppet_to_dict
 from penpuppet.rig import Rig, load_rig
-from penpuppet.rig.files import dumps
+from penpuppet.rig.files import _check_header, _shown, dumps
 from penpuppet.rig.model import Problem, RigError
 
 PUPPET_FORMAT = "penpuppet-puppet"
@@ -35,20 +35,37 @@ def save_puppet(puppet: Puppet, rig_ref: str, path: str | os.PathLike[str]) -> N
 def load_puppet(path: str | os.PathLike[str], rig: Rig | None = None) -> tuple[Puppet, Rig]:
     """A puppet file and the rig it belongs to (``rig``, if given, must have its joints)."""
     p = Path(path)
+    source = shown_path(p)
     try:
         data: Any = read_json(p)
     except FileProblem as e:
-        raise RigError([Problem(e.where or "$", e.message)], str(p)) from None
-    if not isinstance(data, dict) or data.get("format") != PUPPET_FORMAT:
-        raise RigError([Problem("$.format", f"expected {PUPPET_FORMAT!r}")], str(p))
+        raise RigError([Problem(e.where or "", e.message)], e.path) from None
+    problems: list[Problem] = []
+    if not _check_header(data, PUPPET_FORMAT, problems) or problems:
+        raise RigError(problems, source)
     if rig is None:
         ref = data.get("rig")
-        if not isinstance(ref, str):
-            raise RigError([Problem("$.rig", "expected a rig name or path")], str(p))
+        if not isinstance(ref, str) or not ref or "\0" in ref or len(ref) > 4096:
+            raise RigError([Problem("$.rig", "expected a rig name or path")], source)
         local = p.parent / ref
-        rig = load_rig(local if ref.endswith(".json") and local.exists() else ref)
+        try:
+            here = ref.endswith(".json") and local.exists()
+        except OSError:  # a name too long for the file system
+            here = False
+        try:
+            rig = load_rig(local if here else ref)
+        except RigError as e:
+            raise RigError(
+                [Problem("$.rig", f"{e.source or ref}: {q}") for q in e.problems], source
+            ) from None
+    backend = data.get("backend")
+    if not isinstance(backend, str) or backend not in BACKENDS:
+        raise RigError(
+            [Problem("$.backend", f"expected one of {', '.join(BACKENDS)}, got {_shown(backend)}")],
+            source,
+        )
     body = {k: v for k, v in data.items() if k not in ("format", "version", "rig", "backend")}
     try:
-        return puppet_from_dict(rig, str(data.get("backend")), body), rig
+        return puppet_from_dict(rig, backend, body), rig
     except RigError as e:
-        raise RigError(e.problems, str(p)) from None
+        raise RigError(e.problems, source) from None

@@ -15,7 +15,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from penpuppet.fileio import FileProblem, read_json, write_atomic
+from penpuppet.fileio import FileProblem, read_json, shown_path, write_atomic
 from penpuppet.rig.model import Joint, Problem, Rig, RigError
 from penpuppet.rig.pose import Pose
 
@@ -36,8 +36,10 @@ def library_names() -> list[str]:
 def load_rig(spec: str | os.PathLike[str]) -> Rig:
     """A rig from a file path, or a bundled rig by name (``child``, ``dog``...)."""
     path = Path(spec)
-    if path.suffix == ".json" or path.exists() or os.sep in str(spec):
-        return rig_from_dict(_read(path), str(path))
+    if "\0" in str(spec) or not str(spec):
+        raise RigError([Problem("", "not a file name or a rig's name")], shown_path(spec))
+    if path.suffix == ".json" or _exists(path) or os.sep in str(spec):
+        return rig_from_dict(_read(path), shown_path(path))
     name = str(spec)
     if name in library_names():
         resource = resources.files("penpuppet.rig") / "library" / f"{name}.json"
@@ -45,31 +47,100 @@ def load_rig(spec: str | os.PathLike[str]) -> Rig:
     raise RigError(
         [
             Problem(
-                "$", f"no such file, and no bundled rig of that name ({', '.join(library_names())})"
+                "", f"no such file, and no bundled rig of that name ({', '.join(library_names())})"
             )
         ],
-        name,
+        shown_path(name),
     )
+
+
+def _exists(path: Path) -> bool:
+    try:
+        return path.exists()
+    except (OSError, ValueError):  # a name too long for the file system, say
+        return False
 
 
 def _read(path: Path) -> Any:
     try:
         return read_json(path)
     except FileProblem as e:
-        raise RigError([Problem(e.where or "$", e.message)], str(path)) from None
+        raise RigError([Problem(e.where or "", e.message)], e.path) from None
 
 
 # -- rigs ----------------------------------------------------------------------------------------
 
 
-def _is_number(v: Any) -> bool:
-    return isinstance(v, int | float) and not isinstance(v, bool) and math.isfinite(v)
+# Bounds on what a file may hold, so that whatever loads also plays, exports and draws.
+LIMIT = 1e6  # coordinates and offsets (rig units) and angles (degrees): no drawing needs more
+BIG = 1e15  # any other number a file holds, unless its own range is narrower
+NAME_LENGTH = 200  # characters in a name (a joint, a layer, a key set...)
+
+
+def _is_number(v: Any, limit: float = BIG) -> bool:
+    """A finite JSON number of at most ``limit`` in size. Integers of any length are compared
+    exactly (``float()`` of one with hundreds of digits would raise)."""
+    if isinstance(v, bool) or not isinstance(v, int | float):
+        return False
+    if isinstance(v, float) and not math.isfinite(v):
+        return False
+    return -limit <= v <= limit
 
 
 def _type_name(v: Any) -> str:
     return {dict: "an object", list: "a list", str: "a string", bool: "true/false"}.get(
         type(v), "null" if v is None else "a number"
     )
+
+
+def _shown(v: Any) -> str:
+    """A value as a message shows it: short, whatever it is."""
+    if isinstance(v, bool) or v is None:
+        return repr(v)
+    if isinstance(v, int):
+        return str(v) if abs(v) < 10**15 else f"a number of {len(str(abs(v)))} digits"
+    if isinstance(v, float):
+        return f"{v:g}"
+    if isinstance(v, str):
+        return repr(v) if len(v) <= 60 else repr(v[:40]) + f"... ({len(v)} characters)"
+    return _type_name(v)
+
+
+def _number_problem(v: Any, lo: float = -BIG, hi: float = BIG) -> str | None:
+    if _is_number(v, max(abs(lo), abs(hi))) and lo <= v <= hi:
+        return None
+    got = _shown(v) if _is_number(v, math.inf) else _type_name(v)
+    return f"expected a number from {lo:g} to {hi:g}, got {got}"
+
+
+def _name_problem(v: Any, empty: bool = False) -> str | None:
+    """Why ``v`` cannot be a name (of a joint, a layer...), or None."""
+    if not isinstance(v, str):
+        return f"expected a name, got {_type_name(v)}"
+    if not v and not empty:
+        return "expected a name, got an empty string"
+    if len(v) > NAME_LENGTH:
+        return f"a name of {len(v)} characters: at most {NAME_LENGTH}"
+    if any(c < " " or "\x7f" <= c <= "\x9f" or c in "\u2028\u2029" for c in v):
+        return f"a name cannot hold control characters, got {_shown(v)}"
+    return None
+
+
+def _within(values: Any) -> str:
+    """ ", each within LIMIT" when the values are numbers, only too large."""
+    if (
+        isinstance(values, list)
+        and len(values) == 2
+        and all(_is_number(v, math.inf) for v in values)
+        and not all(_is_number(v, LIMIT) for v in values)
+    ):
+        return f", each within {LIMIT:g}"
+    return ""
+
+
+def _short(key: str) -> str:
+    """A JSON key as a path shows it."""
+    return key if len(key) <= 60 and key.isprintable() else repr(key[:40]) + "..."
 
 
 def _check_header(data: Any, fmt: str, problems: list[Problem]) -> bool:
@@ -81,18 +152,19 @@ def _check_header(data: Any, fmt: str, problems: list[Problem]) -> bool:
         return False
     version = data.get("version")
     if not isinstance(version, int) or isinstance(version, bool) or version < 1:
-        problems.append(Problem("$.version", f"expected a whole number, got {version!r}"))
+        problems.append(Problem("$.version", f"expected a whole number, got {_shown(version)}"))
     elif version > VERSION:
         problems.append(
             Problem(
-                "$.version", f"version {version} is newer than this penpuppet reads ({VERSION})"
+                "$.version",
+                f"version {_shown(version)} is newer than this penpuppet reads ({VERSION})",
             )
         )
     return True
 
 
 def _unknown_keys(obj: Mapping[str, Any], allowed: set[str], where: str) -> list[Problem]:
-    return [Problem(f"{where}.{k}", "unknown key") for k in obj if k not in allowed]
+    return [Problem(f"{where}.{_short(k)}", "unknown key") for k in obj if k not in allowed]
 
 
 def rig_from_dict(data: Any, source: str | None = None) -> Rig:
@@ -106,8 +178,12 @@ def rig_from_dict(data: Any, source: str | None = None) -> Rig:
     name, root = data.get("name"), data.get("root")
     if not isinstance(name, str):
         problems.append(Problem("$.name", f"expected a string, got {_type_name(name)}"))
+    elif (why := _name_problem(name, empty=True)) is not None:
+        problems.append(Problem("$.name", why))
     if not isinstance(root, str):
         problems.append(Problem("$.root", f"expected a joint name, got {_type_name(root)}"))
+    elif (why := _name_problem(root)) is not None:
+        problems.append(Problem("$.root", why))
     joints: list[Joint] = []
     raw_joints = data.get("joints")
     if not isinstance(raw_joints, list):
@@ -125,20 +201,28 @@ def rig_from_dict(data: Any, source: str | None = None) -> Rig:
                 Problem(f"{where}.name", f"expected a string, got {_type_name(j.get('name'))}")
             )
             ok = False
+        elif (why := _name_problem(j["name"])) is not None:
+            problems.append(Problem(f"{where}.name", why))
+            ok = False
         for axis in ("x", "y"):
-            if not _is_number(j.get(axis)):
-                problems.append(
-                    Problem(
-                        f"{where}.{axis}",
-                        f"expected a finite number, got {_type_name(j.get(axis))}",
-                    )
+            v = j.get(axis)
+            if not _is_number(v, LIMIT):
+                message = (
+                    f"expected a number from {-LIMIT:g} to {LIMIT:g}, got {_shown(v)}"
+                    if _is_number(v, math.inf)
+                    else f"expected a finite number, got {_type_name(v)}"
                 )
+                problems.append(Problem(f"{where}.{axis}", message))
                 ok = False
         limits = j.get("limits")
         if limits is not None and not (
-            isinstance(limits, list) and len(limits) == 2 and all(_is_number(v) for v in limits)
+            isinstance(limits, list)
+            and len(limits) == 2
+            and all(_is_number(v, LIMIT) for v in limits)
         ):
-            problems.append(Problem(f"{where}.limits", "expected [min, max] in degrees"))
+            problems.append(
+                Problem(f"{where}.limits", "expected [min, max] in degrees" + _within(limits))
+            )
             ok = False
         if ok:
             lim = None if limits is None else (float(limits[0]), float(limits[1]))
@@ -149,13 +233,17 @@ def rig_from_dict(data: Any, source: str | None = None) -> Rig:
         problems.append(Problem("$.links", f"expected a list, got {_type_name(raw_links)}"))
         raw_links = []
     for i, link in enumerate(raw_links):
-        if isinstance(link, list) and len(link) == 2 and all(isinstance(v, str) for v in link):
+        if (
+            isinstance(link, list)
+            and len(link) == 2
+            and all(_name_problem(v) is None for v in link)
+        ):
             links.append((link[0], link[1]))
         else:
             problems.append(Problem(f"$.links[{i}]", "expected [joint name, joint name]"))
     effectors = data.get("effectors")
     if effectors is not None and not (
-        isinstance(effectors, list) and all(isinstance(v, str) for v in effectors)
+        isinstance(effectors, list) and all(_name_problem(v) is None for v in effectors)
     ):
         problems.append(Problem("$.effectors", "expected a list of joint names"))
         effectors = None
@@ -231,8 +319,8 @@ def pose_from_dict(rig: Rig, data: Any, source: str | None = None) -> Pose:
         raise RigError(problems, source)
     problems += _unknown_keys(data, {"format", "version", "rig", "root", "angles_deg"}, "$")
     root = data.get("root", [rig.rest.x, rig.rest.y])
-    if not (isinstance(root, list) and len(root) == 2 and all(_is_number(v) for v in root)):
-        problems.append(Problem("$.root", "expected [x, y]"))
+    if not (isinstance(root, list) and len(root) == 2 and all(_is_number(v, LIMIT) for v in root)):
+        problems.append(Problem("$.root", "expected [x, y]" + _within(root)))
         root = [0.0, 0.0]
     angles = list(rig.rest.angles.tolist())
     given = data.get("angles_deg", {})
@@ -241,13 +329,17 @@ def pose_from_dict(rig: Rig, data: Any, source: str | None = None) -> Pose:
         given = {}
     for name, value in given.items():
         if name not in rig.index:
-            problems.append(Problem(f"$.angles_deg.{name}", f"not a joint of rig {rig.name!r}"))
-        elif not _is_number(value):
+            problems.append(
+                Problem(f"$.angles_deg.{_short(name)}", f"not a joint of rig {rig.name!r}")
+            )
+        elif not _is_number(value, math.inf):
             problems.append(
                 Problem(
                     f"$.angles_deg.{name}", f"expected a finite number, got {_type_name(value)}"
                 )
             )
+        elif (why := _number_problem(value, -LIMIT, LIMIT)) is not None:
+            problems.append(Problem(f"$.angles_deg.{name}", why))
         else:
             angles[rig.index[name]] = math.radians(value)
     if problems:
@@ -256,4 +348,4 @@ def pose_from_dict(rig: Rig, data: Any, source: str | None = None) -> Pose:
 
 
 def load_pose(rig: Rig, path: str | os.PathLike[str]) -> Pose:
-    return pose_from_dict(rig, _read(Path(path)), str(path))
+    return pose_from_dict(rig, _read(Path(path)), shown_path(path))

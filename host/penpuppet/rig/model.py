@@ -28,13 +28,14 @@ MIN_LINK_LENGTH = 1e-9
 
 @dataclass(frozen=True)
 class Problem:
-    """One thing wrong with a rig or a file, and where: a JSON path such as ``$.links[3]``."""
+    """One thing wrong with a rig or a file, and where: a JSON path such as ``$.links[3]``, a
+    line (``line 4``), or ``""`` for the file as a whole (a missing one, say)."""
 
     where: str
     message: str
 
     def __str__(self) -> str:
-        return f"{self.where}: {self.message}"
+        return f"{self.where}: {self.message}" if self.where else self.message
 
 
 class RigError(ValueError):

@@ -32,10 +32,15 @@ from penpuppet.perform.takes import (
 )
 from penpuppet.rig import Rig
 from penpuppet.rig.files import (
+    LIMIT,
     _check_header,
     _is_number,
+    _name_problem,
+    _number_problem,
+    _shown,
     _type_name,
     _unknown_keys,
+    _within,
     dumps,
     pose_from_dict,
     pose_to_dict,
@@ -51,6 +56,9 @@ if TYPE_CHECKING:
 SHOW_FORMAT = "penpuppet-show"
 VERSION = 1
 MAX_PANEL = 64
+MAX_SKIN_PATH = 1024  # bytes in a skin image's path
+TIME_LIMIT = 1e7  # seconds: a take's start, and its samples' times from that start
+MAX_SAMPLES = 100_000_000  # in one take (an hour at 200 Hz is 720 000)
 COLUMNS: tuple[tuple[str, str], ...] = (
     ("t", "<f8"),
     ("x", "<f4"),
@@ -140,7 +148,7 @@ def _read(path: Path) -> Any:
     try:
         return read_json(path)
     except FileProblem as e:
-        raise ShowError([Problem(e.where or "$", e.message)], str(path)) from None
+        raise ShowError([Problem(e.where or "", e.message)], e.path) from None
 
 
 def save_show(show: Show, path: str | os.PathLike[str]) -> None:
@@ -258,6 +266,14 @@ def skin_path_problem(image: str) -> str | None:
     p = PurePosixPath(image.replace("\\", "/"))
     if not image or p.is_absolute() or re.match(r"^[A-Za-z]:", image):
         return "expected a path relative to the show's folder"
+    if any(c < " " or c == "\x7f" for c in image):
+        return "a skin's image path cannot hold control characters (or NUL)"
+    if len(image.encode("utf-8", "surrogatepass")) > MAX_SKIN_PATH or any(
+        len(part.encode("utf-8", "surrogatepass")) > 255 for part in p.parts
+    ):
+        return (
+            f"a path longer than the file system takes (at most {MAX_SKIN_PATH} bytes, 255 a name)"
+        )
     if ".." in p.parts:
         return "a skin's image must be inside the show's folder (no '..')"
     if p.suffix.lower() not in (".png", ".svg"):
@@ -269,12 +285,15 @@ def skin_file(folder: str | None, image: str) -> Path | None:
     """The file a skin's image names: absolute as attached in the app (not saved yet), else
     in the show's folder, and only if it stays there (a symbolic link out of it is not
     followed). None when it is not there."""
-    p = Path(image)
-    if p.is_absolute():
-        return p if p.is_file() else None
-    base = Path(folder or ".").resolve()
-    resolved = (base / p).resolve()
-    return resolved if resolved.is_relative_to(base) and resolved.is_file() else None
+    try:
+        p = Path(image)
+        if p.is_absolute():
+            return p if p.is_file() else None
+        base = Path(folder or ".").resolve()
+        resolved = (base / p).resolve()
+        return resolved if resolved.is_relative_to(base) and resolved.is_file() else None
+    except (OSError, ValueError, RuntimeError):  # too long, a NUL, a loop of links
+        return None
 
 
 def bundle_skins(show: Show, path: str | os.PathLike[str]) -> Show:
@@ -337,16 +356,17 @@ class _Checker:
         return True
 
     def string(self, value: Any, where: str) -> bool:
-        if isinstance(value, str) and value:
+        why = _name_problem(value)
+        if why is None:
             return True
-        self.add(where, f"expected a name, got {_type_name(value)}")
+        self.add(where, why)
         return False
 
     def number(self, value: Any, where: str, lo: float, hi: float) -> bool:
-        if _is_number(value) and lo <= value <= hi:
+        why = _number_problem(value, lo, hi)
+        if why is None:
             return True
-        shown = value if _is_number(value) else _type_name(value)
-        self.add(where, f"expected a number from {lo:g} to {hi:g}, got {shown}")
+        self.add(where, why)
         return False
 
     def boolean(self, value: Any, where: str) -> bool:
@@ -387,22 +407,25 @@ def _rebased(check: _Checker, base: str, fn: Callable[[], Any]) -> Any:
         return None
 
 
+def _count_problem(count: Any) -> str:
+    if isinstance(count, int) and not isinstance(count, bool) and count > MAX_SAMPLES:
+        return f"expected a whole number of samples (at most {MAX_SAMPLES}), got {_shown(count)}"
+    return f"expected a whole number of samples (1 or more), got {_shown(count)}"
+
+
 def decode_samples(check: _Checker, data: Any, where: str) -> Samples | None:
     if not check.obj(data, where, {"count", *(c for c, _ in COLUMNS)}):
         return None
     count = data.get("count")
-    if not (isinstance(count, int) and not isinstance(count, bool) and count >= 1):
-        check.add(
-            f"{where}.count", f"expected a whole number of samples (1 or more), got {count!r}"
-        )
+    if not (isinstance(count, int) and not isinstance(count, bool) and 1 <= count <= MAX_SAMPLES):
+        check.add(f"{where}.count", _count_problem(count))
         return None
     cols: dict[str, np.ndarray] = {}
     for name, dtype in COLUMNS:
         raw = data.get(name)
         here = f"{where}.{name}"
         if raw is None and name in OPTIONAL_COLUMNS:
-            cols[name] = np.zeros(count, dtype=dtype)
-            continue
+            continue  # zeros, once the other columns show that there are ``count`` samples
         if not isinstance(raw, str):
             check.add(here, f"expected base64 text, got {_type_name(raw)}")
             continue
@@ -416,8 +439,11 @@ def decode_samples(check: _Checker, data: Any, where: str) -> Samples | None:
             check.add(here, f"holds {len(buf) // size} values, count says {count}")
             continue
         cols[name] = np.frombuffer(buf, dtype=dtype)
-    if len(cols) != len(COLUMNS):
+    if len(cols) != len(COLUMNS) - sum(data.get(n) is None for n in OPTIONAL_COLUMNS):
         return None
+    for name, dtype in COLUMNS:
+        if name not in cols:
+            cols[name] = np.zeros(count, dtype=dtype)
     t = cols["t"]
     ok = True
     for name in ("t", "x", "y", "pressure"):
@@ -430,6 +456,15 @@ def decode_samples(check: _Checker, data: Any, where: str) -> Samples | None:
     if t[0] < 0:
         check.add(f"{where}.t", "sample 0 has a negative time")
         ok = False
+    late = np.nonzero(t > TIME_LIMIT)[0]
+    if late.size:
+        check.add(f"{where}.t", f"sample {int(late[0])} is later than {TIME_LIMIT:g} s")
+        ok = False
+    for name in ("x", "y"):
+        far = np.nonzero(np.abs(cols[name]) > LIMIT)[0]
+        if far.size:
+            check.add(f"{where}.{name}", f"sample {int(far[0])} is beyond {LIMIT:g}")
+            ok = False
     steps = np.nonzero(np.diff(t) <= 0)[0]
     if steps.size:
         i = int(steps[0]) + 1
@@ -530,7 +565,7 @@ def _decode_key_set(check: _Checker, rig: Rig | None, data: Any, where: str) -> 
 
 def _decode_channel_take(check: _Checker, rig: Rig | None, t: dict, where: str) -> Take | None:
     names = t.get("channels")
-    if not (isinstance(names, list) and names and all(isinstance(n, str) for n in names)):
+    if not (isinstance(names, list) and names and all(_name_problem(n) is None for n in names)):
         check.add(f"{where}.channels", "expected a list of channel names")
         return None
     ok = True
@@ -551,8 +586,8 @@ def _decode_channel_take(check: _Checker, rig: Rig | None, t: dict, where: str) 
     if not check.obj(data, here, {"count", "t", "values"}):
         return None
     count = data.get("count")
-    if not (isinstance(count, int) and not isinstance(count, bool) and count >= 1):
-        check.add(f"{here}.count", f"expected a whole number of samples (1 or more), got {count!r}")
+    if not (isinstance(count, int) and not isinstance(count, bool) and 1 <= count <= MAX_SAMPLES):
+        check.add(f"{here}.count", _count_problem(count))
         return None
     cols = {}
     for name, dtype, per in (("t", "<f8", 1), ("values", "<f4", len(names))):
@@ -576,8 +611,11 @@ def _decode_channel_take(check: _Checker, rig: Rig | None, t: dict, where: str) 
     if not (np.isfinite(cols["t"]).all() and np.isfinite(cols["values"]).all()):
         check.add(here, "holds a value that is not a finite number")
         return None
-    if cols["t"][0] < 0 or (np.diff(cols["t"]) <= 0).any():
-        check.add(f"{here}.t", "times must start at 0 or later and increase")
+    if cols["t"][0] < 0 or (np.diff(cols["t"]) <= 0).any() or cols["t"][-1] > TIME_LIMIT:
+        check.add(f"{here}.t", f"times must start at 0 or later and increase, to {TIME_LIMIT:g}")
+        return None
+    if (np.abs(cols["values"]) > LIMIT).any():
+        check.add(f"{here}.values", f"holds a value beyond {LIMIT:g}")
         return None
     return ChannelTake(
         tuple(names), float(t["start"]), ChannelSamples.of(cols["t"], cols["values"])
@@ -594,6 +632,11 @@ def _decode_layer(
     mask = data.get("mask")
     if mask is not None:
         names = check.list_of(mask, f"{where}.mask")
+        for i, ch in enumerate(names):
+            if (why := _name_problem(ch)) is not None:
+                check.add(f"{where}.mask[{i}]", why)
+                ok = False
+        names = [ch for ch in names if isinstance(ch, str)]
         if rig is not None:
             for i, ch in enumerate(names):
                 try:
@@ -601,7 +644,7 @@ def _decode_layer(
                 except (KeyError, TypeError):
                     check.add(
                         f"{where}.mask[{i}]",
-                        f"{ch!r} is not a channel of rig {rig.name!r} "
+                        f"{_shown(ch)} is not a channel of rig {rig.name!r} "
                         "(root_x, root_y or a joint name)",
                     )
                     ok = False
@@ -628,7 +671,7 @@ def _decode_layer(
             continue
         kind = t.get("kind")
         start = t.get("start", 0.0)
-        good = check.number(start, f"{here}.start", 0.0, 1e7)
+        good = check.number(start, f"{here}.start", 0.0, TIME_LIMIT)
         if kind == "channels":
             take = _decode_channel_take(check, rig, t, here) if good else None
             if take is None:
@@ -637,15 +680,25 @@ def _decode_layer(
                 takes.append(take)
             continue
         if kind == "pen":
-            if t.get("key_set") not in key_sets:
-                check.add(f"{here}.key_set", f"no key set named {t.get('key_set')!r} in this show")
+            if (why := _name_problem(t.get("key_set"))) is not None:
+                check.add(f"{here}.key_set", why)
+                good = False
+            elif t.get("key_set") not in key_sets:
+                check.add(
+                    f"{here}.key_set", f"no key set named {_shown(t.get('key_set'))} in this show"
+                )
                 good = False
         elif kind == "direct":
-            if rig is not None and t.get("joint") not in rig.index:
-                check.add(f"{here}.joint", f"{t.get('joint')!r} is not a joint of rig {rig.name!r}")
+            if (why := _name_problem(t.get("joint"))) is not None:
+                check.add(f"{here}.joint", why)
+                good = False
+            elif rig is not None and t.get("joint") not in rig.index:
+                check.add(
+                    f"{here}.joint", f"{_shown(t.get('joint'))} is not a joint of rig {rig.name!r}"
+                )
                 good = False
         else:
-            check.add(f"{here}.kind", f"expected 'pen', 'direct' or 'channels', got {kind!r}")
+            check.add(f"{here}.kind", f"expected 'pen', 'direct' or 'channels', got {_shown(kind)}")
             good = False
         samples = decode_samples(check, t.get("samples"), f"{here}.samples")
         if good and samples is not None:
@@ -750,15 +803,20 @@ def _decode_skins(check: _Checker, rig: Rig | None, raw: Any) -> list[Skin]:
             ok = False
         offset = s.get("offset", [0.0, 0.0])
         if not (
-            isinstance(offset, list) and len(offset) == 2 and all(_is_number(v) for v in offset)
+            isinstance(offset, list)
+            and len(offset) == 2
+            and all(_is_number(v, LIMIT) for v in offset)
         ):
-            check.add(f"{here}.offset", "expected [x, y]")
+            check.add(f"{here}.offset", "expected [x, y]" + _within(offset))
             ok = False
         ok &= check.number(s.get("rotation", 0.0), f"{here}.rotation", -360, 360)
         ok &= check.number(s.get("scale", 1.0), f"{here}.scale", 1e-6, 1e6)
         order = s.get("order", 0)
-        if isinstance(order, bool) or not isinstance(order, int):
-            check.add(f"{here}.order", f"expected a whole number, got {_type_name(order)}")
+        if isinstance(order, bool) or not isinstance(order, int) or abs(order) > LIMIT:
+            check.add(
+                f"{here}.order",
+                f"expected a whole number from {-LIMIT:g} to {LIMIT:g}, got {_shown(order)}",
+            )
             ok = False
         if ok:
             skins.append(

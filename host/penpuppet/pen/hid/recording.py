@@ -7,10 +7,11 @@ one input report with its time. A file may hold several devices; events belong t
 
 from __future__ import annotations
 
+import math
 import os
 from dataclasses import dataclass, field
 
-from penpuppet.fileio import FileProblem, read_bytes, write_atomic
+from penpuppet.fileio import FileProblem, read_bytes, shown_path, write_atomic
 
 
 @dataclass
@@ -25,21 +26,39 @@ class RecordedDevice:
     events: list[tuple[float, bytes]] = field(default_factory=list)
 
 
-def _hex(path: str | os.PathLike[str], where: str, parts: list[str]) -> bytes:
+MAX_REPORT = 4096  # bytes in a descriptor or a report (hidapi's own bound on descriptors)
+TIME_LIMIT = 1e12  # seconds
+
+
+def _hex(path: str, where: str, parts: list[str]) -> bytes:
     try:
-        length, data = int(parts[0]), bytes.fromhex("".join(parts[1:]))
+        length = _whole(parts[0], 10, MAX_REPORT)
+        data = bytes.fromhex("".join(parts[1:]))
     except (ValueError, IndexError):
-        raise FileProblem(path, where, "expected a length and hex bytes") from None
+        raise FileProblem(
+            path, where, f"expected a length (0 to {MAX_REPORT}) and hex bytes"
+        ) from None
     if len(data) != length:
         raise FileProblem(path, where, f"says {length} bytes but holds {len(data)}")
     return data
 
 
+def _whole(text: str, base: int, top: int) -> int:
+    """A whole number from 0 to ``top``; ValueError otherwise (and for hundreds of digits)."""
+    if not text or len(text) > 12 or not text.isascii() or not text.isalnum():
+        raise ValueError(text)
+    v = int(text, base)
+    if not 0 <= v <= top:
+        raise ValueError(text)
+    return v
+
+
 def read_recording(path: str | os.PathLike[str]) -> list[RecordedDevice]:
+    shown = shown_path(path)
     try:
         text = read_bytes(path).decode("utf-8")
     except UnicodeDecodeError:
-        raise FileProblem(path, None, "not a text file") from None
+        raise FileProblem(shown, None, "not a text file") from None
     devices: list[RecordedDevice] = []
     current: RecordedDevice | None = None
     for n, line in enumerate(text.splitlines(), start=1):
@@ -50,33 +69,50 @@ def read_recording(path: str | os.PathLike[str]) -> list[RecordedDevice]:
         parts = rest.split()
         where = f"line {n}"
         if tag == "D":
-            current = RecordedDevice(index=int(parts[0]) if parts else len(devices))
+            try:
+                index = _whole(parts[0], 10, 255) if parts else len(devices)
+            except ValueError:
+                raise FileProblem(shown, where, "expected D: <device number, 0 to 255>") from None
+            if len(parts) > 1:
+                raise FileProblem(shown, where, "expected D: <device number, 0 to 255>")
+            current = RecordedDevice(index=index)
             devices.append(current)
             continue
         if current is None:
             current = RecordedDevice()
             devices.append(current)
         if tag == "R":
-            current.descriptor = _hex(path, where, parts)
+            current.descriptor = _hex(shown, where, parts)
         elif tag == "N":
             current.name = rest.strip()
         elif tag == "P":
             current.phys = rest.strip()
         elif tag == "I":
             try:
-                current.bus, current.vendor_id, current.product_id = (int(p, 16) for p in parts[:3])
+                if len(parts) < 3:
+                    raise ValueError(rest)
+                current.bus, current.vendor_id, current.product_id = (
+                    _whole(p, 16, 0xFFFF) for p in parts[:3]
+                )
             except ValueError:
-                raise FileProblem(path, where, "expected I: <bus> <vid> <pid> in hex") from None
+                raise FileProblem(
+                    shown, where, "expected I: <bus> <vid> <pid> in hex, each 0 to ffff"
+                ) from None
         elif tag == "E":
             try:
-                t = float(parts[0])
+                t = float(parts[0]) if len(parts[0]) <= 40 else math.nan
             except (ValueError, IndexError):
-                raise FileProblem(path, where, "expected E: <seconds> <len> <hex...>") from None
-            current.events.append((t, _hex(path, where, parts[1:])))
+                raise FileProblem(shown, where, "expected E: <seconds> <len> <hex...>") from None
+            if not (math.isfinite(t) and abs(t) <= TIME_LIMIT):
+                raise FileProblem(
+                    shown, where, f"expected a time in seconds (finite, within {TIME_LIMIT:g})"
+                )
+            current.events.append((t, _hex(shown, where, parts[1:])))
         else:
-            raise FileProblem(path, where, f"unknown line type {tag!r}")
+            tag = tag if len(tag) <= 20 else tag[:20] + "..."
+            raise FileProblem(shown, where, f"unknown line type {tag!r}")
     if not devices or not any(d.descriptor for d in devices):
-        raise FileProblem(path, None, "no report descriptor (R: line) in this recording")
+        raise FileProblem(shown, None, "no report descriptor (R: line) in this recording")
     return devices
 
 
