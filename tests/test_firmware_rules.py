@@ -144,3 +144,120 @@ def test_ten_seconds_of_status_requests_at_wire_rate_reset_nothing(engine, tmp_p
     assert t[-1] - t[0] >= 10e6 if engine == "simavr" else len(t) >= 3
     # the pulses went on, every 20 ms, all through it (the failsafe holds: they never stop)
     assert np.diff(t).max() <= 20_000 + 1.0
+
+
+JITTER_US = {"simavr": 1.0, "native": 0.0}  # an edge's interrupt latency under traffic
+
+
+def stream_until(bus: LinkBus, pulses: Path, targets, done, extra=None, limit_s: float = 60):
+    """Streams `targets` every 20 ms (and `extra` bytes, if any) until done(rows) holds; the
+    limit only bounds a failure (simulated time runs free of the wall clock)."""
+    deadline = time.monotonic() + limit_s
+    while time.monotonic() < deadline:
+        if targets is not None:
+            bus.targets(targets)
+        if extra:
+            bus.serial.write(extra)
+        time.sleep(0.02)
+        rows = read_pulses(pulses)
+        if done(rows):
+            return rows
+    raise AssertionError("the pulses never got there")
+
+
+def channel(rows: list[dict], ch: int) -> tuple[np.ndarray, np.ndarray]:
+    mine = [r for r in rows if r["channel"] == ch]
+    return np.array([r["t_us"] for r in mine]), np.array([r["width_us"] for r in mine])
+
+
+def test_twelve_channels_at_2500_us_keep_a_20_ms_frame_and_a_true_clock(engine, tmp_path):
+    pulses = tmp_path / "pulses.jsonl"
+    with firmware.running(engine, str(pulses)) as (path, _):
+        bus = LinkBus(path)
+        bus.open()
+        bus.handshake()
+        for ch in range(12):
+            bus.command(p.config_channel(ch, ch + 2, 500, 2500, 0, 1500))
+
+        def wide(rows) -> bool:
+            return all(
+                (w >= 2500 - 1).sum() >= 30 for w in (channel(rows, ch)[1] for ch in range(12))
+            )
+
+        before = stream_until(bus, pulses, [5000] * 12, wide)
+        status = bus.command(p.status())
+        after = read_pulses(pulses)
+        bus.close()
+    for ch in range(12):
+        t, w = channel(before, ch)
+        t, w = t[w >= 2500 - 1][-25:], w[w >= 2500 - 1][-25:]
+        # every channel pulses every 20 ms, to a tick (0.5 us), though the widths sum to 30 ms
+        assert np.abs(np.diff(t) - 20_000).max() <= 0.5 + JITTER_US[engine], (ch, np.diff(t))
+        assert np.abs(w - 2500).max() <= 0.5 + JITTER_US[engine], (ch, w)
+    if engine == "simavr":  # millis() true to the timer: the uptime is the simulated time
+        assert before[-1]["t_us"] <= status.uptime_ms * 1000 <= after[-1]["t_us"] + 20_000
+
+
+def test_speed_130_us_a_second_is_exactly_that_on_the_pins(engine, tmp_path) -> None:
+    pulses = tmp_path / "pulses.jsonl"
+    with firmware.running(engine, str(pulses)) as (path, _):
+        bus = LinkBus(path)
+        bus.open()
+        bus.handshake()
+        bus.command(p.config_channel(0, 2, 1000, 2000, 130, 1500))
+        bus.command(p.failsafe(60_000, "hold"))  # a stalled test machine must not stop the ramp
+        rows = stream_until(bus, pulses, [4000], lambda rows: len(channel(rows, 0)[1]) >= 160)
+        bus.close()
+    _, w = channel(rows, 0)
+    w = w[(w > 1500 + 3) & (w < 2000 - 3)]  # the ramp, its ends left out
+    assert len(w) >= 100
+    slack = 0.5 + 2 * JITTER_US[engine]  # one tick of rounding, the two edges' latency
+    for n in (1, 2, 5, 10, 25, 50):  # over any n frames: at most n x 2.6 us
+        moved = w[n:] - w[:-n]
+        assert moved.max() <= n * 2.6 + slack, (n, moved.max())
+        assert moved.min() >= n * 2.6 - slack, (n, moved.min())  # and no slower
+
+
+def test_resuming_after_a_failsafe_is_as_soft_as_starting_under_telemetry(engine, tmp_path):
+    # 1200 us/s: 24 us a frame. The host streams far targets with telemetry between, goes quiet
+    # on targets while its STATUS requests go on (the failsafe must still come), comes back.
+    pulses = tmp_path / "pulses.jsonl"
+    with firmware.running(engine, str(pulses)) as (path, _):
+        bus = LinkBus(path)
+        bus.open()
+        bus.handshake()
+        bus.command(p.config_channel(0, 2, 1000, 2000, 1200, 1500))
+        bus.command(p.failsafe(200, "relax"))
+        telemetry = p.frame(2, p.status()) * 3
+        stops = 0
+        for goal in (4000, 2000, 4000):
+
+            def moved(rows, goal=goal) -> bool:
+                w = channel(rows, 0)[1]
+                return len(w) > 0 and abs(w[-1] - goal / 2) > 100 and len(w) > 10
+
+            stream_until(bus, pulses, [goal], lambda rows: len(channel(rows, 0)[1]) > 0)
+            for _ in range(6):  # a few frames toward it
+                bus.targets([goal])
+                bus.serial.write(telemetry)
+                time.sleep(0.02)
+            count = len(read_pulses(pulses))
+
+            def stopped(rows, count=count) -> bool:  # relaxed: no new pulse for 300 ms
+                t, _ = channel(rows, 0)
+                return len(rows) > count and t[-1] + 300_000 < simulated_now(bus)
+
+            stream_until(bus, pulses, None, stopped, extra=telemetry)
+            stops += 1
+        status = bus.command(p.status())
+        bus.close()
+    assert status.failsafes == stops  # telemetry did not keep the failsafe off
+    t, w = channel(read_pulses(pulses), 0)
+    assert (np.diff(t) > 100_000).sum() >= 2  # the pulses did stop, and came back
+    steps = np.abs(np.diff(w))
+    assert steps.max() <= 24 + 0.5 + 2 * JITTER_US[engine], steps.max()
+
+
+def simulated_now(bus: LinkBus) -> float:
+    """The firmware's own clock, in us (its uptime; true to the timer)."""
+    return bus.command(p.status()).uptime_ms * 1000.0

@@ -496,6 +496,14 @@ test_what_keeps_the_failsafe_off(void)
         controller_frame(&c, t);
     }
     CHECK(c.failsafes == 0, "commands did not keep the failsafe off");
+    // a frame timed just before the targets it follows is no silence (the Linux build)
+    fresh(&c);
+    config_one(&c, 1, 0);
+    for (uint32_t t = 20; t <= 1000; t += 20) {
+        target_one(&c, 4000, t + 3);
+        controller_frame(&c, t);
+    }
+    CHECK(c.failsafes == 0, "a frame timed before its targets fired the failsafe");
 }
 
 // A reply that does not fit is dropped and counted; a resend is known by its seq and payload.

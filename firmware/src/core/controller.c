@@ -251,8 +251,11 @@ void
 controller_frame(controller_t *c, uint32_t now_ms)
 {
     c->now_ms = now_ms;
+    // signed: a board may time a frame a little before the bytes it has just taken (the Linux
+    // build frames at the boundary that passed): that is no time without frames
+    int32_t quiet = (int32_t)(now_ms - c->last_good_ms);
     if (c->failsafe_timeout_ms && !c->failsafe_active && any_configured(c)
-        && now_ms - c->last_good_ms >= c->failsafe_timeout_ms) {
+        && quiet >= (int32_t)c->failsafe_timeout_ms) {
         c->failsafe_active = 1;
         c->failsafes++;
         for (uint8_t i = 0; i < CTRL_CHANNELS; i++) {
