@@ -274,3 +274,47 @@ def test_the_firmware_keeps_up_with_the_wire_and_its_frames_are_cheap() -> None:
     assert figures["firmware_frame_cycles"] <= figures["firmware_frame_cycles_max"]
     # a frame costs well under the 31 byte times (43 000 cycles) it takes on the wire
     assert 0 < figures["firmware_frame_cpu_cycles"] < 43000 / 2
+
+
+def test_sim_link_hang_at_shows_the_watchdog_path(tmp_path) -> None:
+    from conftest import CLI
+
+    pulses, log = tmp_path / "pulses.jsonl", tmp_path / "sim.log"
+    refused = run_cli("sim", "link", "--engine", "native", "--hang-at", "100")
+    assert refused.returncode == 1 and "simavr" in refused.stderr
+    with log.open("w") as err:
+        proc = subprocess.Popen(
+            [*CLI, "sim", "link", "--hang-at", "800", "--pulses", str(pulses)],
+            stdout=subprocess.PIPE,
+            stderr=err,
+            text=True,
+        )
+        try:
+            path = proc.stdout.readline().strip().split(" ", 1)[1]
+            bus = LinkBus(path)
+            bus.open()
+            bus.handshake()
+            bus.command(p.config_channel(0, 2, 600, 2400, 0, 1500))
+            status = None
+            deadline = time.monotonic() + 60  # bounds a failure only: simulated time decides
+            while time.monotonic() < deadline:
+                bus.targets([3200])
+                time.sleep(0.02)
+                if "hanging the program" in log.read_text():
+                    try:
+                        status = bus.command(p.status())
+                    except Exception:  # hung: no answer until the reset
+                        continue
+                    if not status.configured:
+                        break
+            bus.close()
+        finally:
+            proc.terminate()
+            proc.wait(timeout=10)
+    hung_ms = int(re.search(r"hanging the program at (\d+) ms", log.read_text())[1])
+    assert status is not None and not status.configured and status.watchdog_resets == 1
+    t = np.array([r["t_us"] for r in read(pulses)])
+    # pulses went on with the interrupts until the watchdog's first timeout (250 ms), then
+    # stopped for good: the reset left the channel unconfigured
+    assert hung_ms >= 800 and hung_ms * 1000 + 200_000 <= t[-1] <= hung_ms * 1000 + 300_000
+    assert status.uptime_ms * 1000 < t[-1]  # the uptime restarted: a reset, not a pause

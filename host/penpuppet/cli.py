@@ -717,7 +717,11 @@ def cmd_sim_link(args: argparse.Namespace) -> int:
         raise UsageError(
             f"building the firmware failed: {built.stderr.strip() or built.stdout}{hint}"
         )
-    argv = firmware.argv(args.engine, args.pulses)
+    if args.hang_at is not None and (args.engine != "simavr" or args.hang_at <= 0):
+        raise UsageError(
+            "--hang-at needs the simavr engine (it hangs the simulated chip) and a time above 0"
+        )
+    argv = firmware.argv(args.engine, args.pulses, hang_at_ms=args.hang_at)
     sys.stdout.flush()
     os.execv(argv[0], argv)
     return 0  # not reached
@@ -1071,6 +1075,13 @@ def build_parser() -> argparse.ArgumentParser:
         "firmware built for this machine",
     )
     q.add_argument("--pulses", metavar="FILE", help="write every pulse as a JSON line")
+    q.add_argument(
+        "--hang-at",
+        type=int,
+        metavar="MS",
+        help="simavr: hang the firmware's main loop after MS simulated milliseconds, "
+        "interrupts still running (the watchdog must stop the pulses and reset it)",
+    )
     q.set_defaults(func=cmd_sim_link)
 
     p = sub.add_parser("flash", help="build the firmware and flash an Arduino Uno or Nano")
