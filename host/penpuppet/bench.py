@@ -87,6 +87,79 @@ def bench_ik(quick: bool = False) -> Figures:
     return figures
 
 
+def shadow_goals(count: int, seed: int) -> list[tuple[dict[str, tuple[float, float]], list[str]]]:
+    """Random reachable goals on ``shadow`` (the rig with joint limits): each is the targets
+    and the pins of one solve from rest. Half move one effector with only its own joints
+    randomised within their limits (the others pinned, so the goal stays reachable); half
+    move every effector of a random pose within the limits."""
+    from penpuppet.rig import Pose, joint_positions
+
+    rig = load_rig("shadow")
+    rng = np.random.default_rng(seed)
+    rest = rig.rest
+    out = []
+    for k in range(count):
+        angles = rest.angles.copy()
+        if k % 2 == 0:
+            effector = rig.effector_names[int(rng.integers(len(rig.effector_names)))]
+            chain = []
+            j = rig.index[effector]
+            while j != rig.index[rig.root] and len(rig.children[rig.parent[j]]) == 1:
+                chain.append(j)
+                j = rig.parent[j]
+            chain.append(j)
+            names = [effector]
+        else:
+            chain = [j for j in range(len(rig.joints)) if j != rig.index[rig.root]]
+            names = list(rig.effector_names)
+        for j in chain:
+            lim = rig.limits[j]
+            if lim is not None:
+                angles[j] = math.radians(rng.uniform(lim[0], lim[1]))
+        pose = Pose.from_parts(rest.x, rest.y, angles)
+        at = joint_positions(rig, pose)
+        targets = {n: at[n] for n in names}
+        out.append((targets, [e for e in rig.effector_names if e not in targets]))
+    return out
+
+
+def reference_residual(rig, targets, pins) -> float:
+    """The residual scipy's bounded least squares (trust region reflective) reaches from
+    rest: the reference the IK's success is measured against."""
+    from scipy.optimize import least_squares
+
+    from penpuppet.rig import Pose, joint_positions
+
+    rest = rig.rest
+    here = joint_positions(rig, rest)
+    goals = {**targets, **{p: here[p] for p in pins}}
+    free = [j for j in range(len(rig.joints)) if j != rig.index[rig.root]]
+    lo = [math.radians(rig.limits[j][0]) if rig.limits[j] else -np.inf for j in free]
+    hi = [math.radians(rig.limits[j][1]) if rig.limits[j] else np.inf for j in free]
+    x0 = np.clip(rest.angles[free], lo, hi)
+
+    def residuals(x: np.ndarray) -> np.ndarray:
+        angles = rest.angles.copy()
+        angles[free] = x
+        at = joint_positions(rig, Pose.from_parts(rest.x, rest.y, angles))
+        return np.array([v for n, g in goals.items() for v in np.subtract(at[n], g)])
+
+    fit = least_squares(residuals, x0, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    return float(np.sqrt(np.sum(fit.fun**2)))
+
+
+def singular_cases() -> list[tuple[Any, dict[str, tuple[float, float]]]]:
+    """Straight chains with the goal on their own line (nearer the base than the tip), where
+    every CCD step and the Jacobian's component along the line are zero."""
+    cases = []
+    for n in (2, 3, 5, 8):
+        rig = chain_rig(n, straight=True)
+        tip = f"j{n}"
+        for frac in (0.3, 0.6, 0.98):
+            cases.append((rig, {tip: (frac * n, 0.0)}))
+    return cases
+
+
 def _ikpy_chain_us(goals: list[tuple[float, float]]) -> float | None:
     """ikpy on the same planar chain (its solver: scipy least squares), median microseconds."""
     try:
@@ -676,6 +749,109 @@ def bench_firmware_pulses(quick: bool = False) -> Figures:
     }
 
 
+def bench_firmware_safety(quick: bool = False) -> Figures:
+    """The real ELF in simavr, in simulated time. ``firmware_frame_period_us_max``: the longest
+    period of any channel with all 12 at 2500 us (20,000 the promise, to a tick).
+    ``status_flood_resets``: watchdog resets after STATUS requests back to back at the full
+    wire rate (10 s; 2 s quick). ``firmware_pulse_error_us_max``: the worst pulse against its
+    target over a run under traffic (targets every 20 ms, STATUS requests and noise between;
+    60 s of pulses, 5 s quick), the figure PROTOCOL.md promises."""
+    import contextlib
+    import itertools
+    import json
+    import os
+    import random
+    import tempfile
+
+    from penpuppet.puppet.link import firmware
+    from penpuppet.puppet.link import protocol as lp
+    from penpuppet.puppet.link.driver import LinkBus
+
+    if not firmware.available() or firmware.build("simavr").returncode != 0:
+        return dict.fromkeys(
+            ("firmware_frame_period_us_max", "status_flood_resets", "firmware_pulse_error_us_max")
+        )
+    folder = tempfile.mkdtemp()
+
+    def rows(path: str) -> list[dict]:
+        with open(path) as f:
+            return [json.loads(x) for x in f.read().split("\n")[:-1] if x.strip()]
+
+    def session(want: list[int], seconds: float, noise: bool) -> tuple[list[dict], object]:
+        pulses = os.path.join(folder, f"pulses-{len(os.listdir(folder))}.jsonl")
+        rng = random.Random(12)
+        with firmware.running("simavr", pulses) as (path, _):
+            bus = LinkBus(path)
+            bus.open()
+            bus.handshake()
+            for ch in range(12):
+                bus.command(lp.config_channel(ch, ch + 2, 500, 2500, 0, 1500))
+            bus.command(lp.failsafe(60_000, "hold"))
+            deadline = time.monotonic() + 10 * seconds + 60  # bounds a stall only
+            got: list[dict] = []
+            while time.monotonic() < deadline:
+                bus.targets(want)
+                if noise:
+                    noisy = bytes(rng.getrandbits(8) for _ in range(8))
+                    bus.serial.write(lp.frame(3, lp.status()) + noisy)
+                time.sleep(0.02)
+                got = rows(pulses)
+                if got and got[-1]["t_us"] - got[0]["t_us"] >= seconds * 1e6 + 200_000:
+                    break
+            status = bus.command(lp.status())
+            bus.close()
+        return got, status
+
+    # 12 x 2500 us: the widths sum to 30 ms; each bank's six fit its own 20 ms frame
+    got, _ = session([5000] * 12, 1.0 if quick else 3.0, noise=False)
+    period = 0.0
+    for ch in range(12):
+        t = [r["t_us"] for r in got if r["channel"] == ch and r["width_us"] > 2499]
+        period = max([period] + [b - a for a, b in itertools.pairwise(t[5:])])
+    # the pulse error: distinct widths on every channel, traffic all along
+    want = [1200 + 290 * ch for ch in range(12)]
+    got, _ = session(want, 5.0 if quick else 60.0, noise=True)
+    settled = got[0]["t_us"] + 200_000 if got else 0
+    error = max(
+        (abs(r["width_us"] - want[r["channel"]] / 2) for r in got if r["t_us"] > settled),
+        default=None,
+    )
+    # the flood
+    seconds = 2.0 if quick else 10.0
+    pulses = os.path.join(folder, "flood.jsonl")
+    with firmware.running("simavr", pulses) as (path, _):
+        bus = LinkBus(path)
+        bus.open()
+        bus.handshake()
+        for ch in range(12):
+            bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
+        request = lp.frame(1, lp.status())
+        flood = request * int(seconds * 11520 / len(request))
+        fd = os.open(path, os.O_RDWR | os.O_NOCTTY | os.O_NONBLOCK)
+        at = 0
+        while at < len(flood):
+            try:
+                at += os.write(fd, flood[at : at + 4096])
+            except BlockingIOError:
+                time.sleep(0.002)
+            with contextlib.suppress(BlockingIOError):
+                os.read(fd, 65536)  # the replies that made it: read, not kept
+        os.close(fd)
+        after = None
+        for _ in range(300):
+            try:
+                after = bus.command(lp.status())
+                break
+            except Exception:  # still behind the flood: ask again
+                time.sleep(0.1)
+        bus.close()
+    return {
+        "firmware_frame_period_us_max": round(period, 3) if period else None,
+        "status_flood_resets": after.watchdog_resets if after else None,
+        "firmware_pulse_error_us_max": round(error, 4) if error is not None else None,
+    }
+
+
 def bench_gui(quick: bool = False) -> Figures:
     """The app offscreen. ``gui_frame_ms``: the median time to redraw the whole window at
     1280x800 on the bundled walk while it plays (each frame at a new time). ``gui_start_ms``:
@@ -809,6 +985,10 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "pen": (("hid", "filter", "live"), bench_pen),
     "link": (("link_pty", "failsafe"), bench_link),
     "firmware": (("firmware", "link_rate", "link_frames"), bench_firmware),
+    "firmware_safety": (
+        ("firmware_frame_period", "status_flood", "firmware_pulse_error_us"),
+        bench_firmware_safety,
+    ),
     "cli": (("cli",), bench_cli),
     "journal": (("kill9", "journal"), bench_journal),
     "gui": (("gui",), bench_gui),
