@@ -274,22 +274,27 @@ def test_the_walk_moves_the_servos_in_step_within_one_position_step() -> None:
         assert wait_for(lambda: all(emu.servo(i).get("torque_enable") == 0 for i in ids))
 
 
-def test_the_port_vanishing_mid_show_stops_safely_with_a_clear_status() -> None:
+def test_the_port_vanishing_mid_show_is_reported_once_and_left_lost() -> None:
     show = load_show("walk")
     puppet = default_puppet(show.rig, "feetech")
     ids = [c.address for c in puppet.channels]
     emu = FeetechEmulator(ids).start()
-    out = PuppetOutput(show.rig, puppet, FeetechBackend(FeetechBus(emu.path), ids)).start()
+    lines: list[str] = []
+    backend = FeetechBackend(FeetechBus(emu.path), ids, puppet.channels)
+    out = PuppetOutput(show.rig, puppet, backend, report=lines.append).start()
     assert wait_for(lambda: out.frames > 10)
     emu.stop()  # the adapter is pulled out
     os.close(os.open("/dev/null", os.O_RDONLY))
     for _ in range(50):
-        if out.stopped:
+        if out.lost_since is not None:
             break
         out.send(show.composer.pose_at(1.0))
         time.sleep(0.02)
-    assert out.stopped and out.error, out.status()
-    assert "error" in out.status()
+    assert out.lost_since is not None and "LOST" in out.status(), out.status()
+    time.sleep(0.6)  # a reconnection is tried, and fails: the port is gone
+    out.stop()
+    assert out.lost and "cannot send" in out.lost
+    assert len([x for x in lines if "output lost" in x]) == 1, lines  # said once
 
 
 def test_garbage_on_the_line_leaves_the_show_running() -> None:

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli, sim_link
+from conftest import ManualClock, run_cli, sim_link
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
@@ -111,27 +111,107 @@ def test_a_stale_reply_with_the_same_sequence_number_is_not_taken(firmware) -> N
     bus.close()
 
 
-def test_an_unplugged_adapter_is_reopened_and_reconfigured(firmware, monkeypatch) -> None:
-    import penpuppet.puppet.link.driver as driver
-
+def test_an_unplugged_adapter_is_lost_then_reopened_and_reconfigured(firmware, monkeypatch) -> None:
     path, _ = firmware
-    monkeypatch.setattr(driver, "RECONNECT_S", 0.0)
     show = load_show("walk")
     puppet = default_puppet(show.rig, "link")
     backend = LinkBackend(LinkBus(path), puppet.channels)
-    backend.open()
-    serial_port = backend.bus.serial
+    clock = ManualClock()
+    lines: list[str] = []
+    out = PuppetOutput(
+        show.rig, puppet, backend, clock=clock, threaded=False, report=lines.append
+    ).start()
 
     def pulled(data: bytes) -> int:
         raise OSError("the device disappeared")
 
-    monkeypatch.setattr(serial_port, "write", pulled)
-    backend.write(puppet.rest)  # fails: the bus closes
-    assert backend.bus.serial is None
-    backend.write(puppet.rest)  # reopens, identifies, configures again
-    assert backend.reconnects == 1 and backend.bus.serial is not None
-    backend.stop()
-    backend.close()
+    monkeypatch.setattr(backend.bus.serial, "write", pulled)
+    clock.now += out.period
+    out.tick(clock.now)  # fails: lost, said once
+    assert out.lost_since is not None and backend.bus.serial is None
+    assert lines == [
+        f"link: output lost: {path}: the port vanished (the device disappeared); reconnecting"
+    ]
+    clock.now += 0.6
+    out.tick(clock.now)  # reopens, identifies, configures again
+    assert out.lost_since is None and backend.reconnects == 1 and backend.bus.serial is not None
+    out.stop()
+    assert out.lost is None
+
+
+def test_a_frozen_firmware_is_lost_within_100_ms_and_comes_back_when_it_thaws(
+    tmp_path: Path,
+) -> None:
+    import signal
+
+    from penpuppet.puppet.link import firmware as fw
+
+    with fw.running("native", str(tmp_path / "p.jsonl")) as (path, process):
+        frozen_then_thawed(path, process.pid, signal)
+
+
+def frozen_then_thawed(path: str, proc: int, signal) -> None:
+    show = load_show("walk")
+    puppet = default_puppet(show.rig, "link")
+    clock = ManualClock()
+    lines: list[str] = []
+    out = PuppetOutput(
+        show.rig,
+        puppet,
+        LinkBackend(LinkBus(path), puppet.channels),
+        clock=clock,
+        threaded=False,
+        report=lines.append,
+    ).start()
+
+    def ticks(n: int) -> int:
+        for k in range(n):
+            clock.now += out.period
+            out.tick(clock.now)
+            time.sleep(out.period)
+            if out.lost_since is not None:
+                return k + 1
+        return n
+
+    assert ticks(20) == 20 and out.lost_since is None  # heartbeats answered
+    os.kill(proc, signal.SIGSTOP)
+    try:
+        # the firmware is frozen: lost after its heartbeat goes unanswered (80 ms on the
+        # wall clock; a generous bound in frames here, the bench measures the milliseconds)
+        assert ticks(50) < 50, out.status()
+        assert "no answer from the firmware" in lines[-1] and "reconnecting" in lines[-1]
+    finally:
+        os.kill(proc, signal.SIGCONT)
+    for _ in range(100):
+        if out.lost_since is None:
+            break
+        clock.now += out.period
+        out.tick(clock.now)
+        time.sleep(0.01)
+    assert out.lost_since is None and "reconnected" in lines[-1], lines
+    out.stop()
+    assert out.lost is None
+
+
+def test_the_firmware_vanishing_mid_play_exits_non_zero_with_one_line(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    from penpuppet.puppet.link import firmware as fw
+
+    with fw.running("native", str(tmp_path / "p.jsonl")) as (path, proc):
+        play = subprocess.Popen(
+            [sys.executable, "-m", "penpuppet", "play", "walk", "--output", f"link:{path}"],
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        time.sleep(1.5)
+        proc.kill()  # the controller and its pty vanish
+        _, err = play.communicate(timeout=60)
+    assert play.returncode == 1, err
+    assert len([x for x in err.splitlines() if "output lost" in x]) == 1, err
+    assert "the output was lost and did not come back" in err
+    assert "Traceback" not in err
 
 
 def fake_firmware(protocol: int | None):

@@ -173,22 +173,38 @@ def test_lost_input_goes_to_rest_and_a_bad_pose_is_ignored() -> None:
     assert out.rejected == 1
 
 
-def test_a_bus_error_mid_show_stops_safely_with_a_clear_status() -> None:
-    show = load_show("walk")
-    out = open_output("pca9685:sim", show.rig, show.puppet)
-    assert isinstance(out, PuppetOutput)
-    import time
-
+def test_a_bus_error_mid_show_loses_the_output_then_it_comes_back_softly() -> None:
+    show, puppet, chip, out, clock = rig_output()
+    lines: list[str] = []
+    out.report = lines.append
     bus = out.backend.bus
-    deadline = time.monotonic() + 5
-    while out.frames < 5 and time.monotonic() < deadline:
-        out.send(show.composer.pose_at(0.5))
-        time.sleep(0.01)
-    bus.fail_next = 1  # the next write fails; the stop that follows gets through
-    while not out.stopped and time.monotonic() < deadline:
-        time.sleep(0.01)
-    assert out.stopped and "injected bus error" in out.status()
-    assert all(bus.chips[0x40].pulse_us(n) == 0.0 for n in range(16))
+    pose = show.composer.pose_at(0.5)
+    for _ in range(100):
+        clock.now += out.period
+        out.send(pose, clock.now)
+        out.tick(clock.now)
+    before = out.last_command.copy()
+    bus.fail_next = 1  # the next write fails; the safe state that follows gets through
+    clock.now += out.period
+    out.send(pose, clock.now)
+    out.tick(clock.now)
+    assert out.lost_since is not None and "injected bus error" in out.status()
+    assert lines == ["pca9685: output lost: [Errno 5] injected bus error; reconnecting"]
+    assert all(chip.pulse_us(n) == 0.0 for n in range(16))  # limp while lost
+    bus.closed = False  # (the simulated bus: the same chips, reachable again)
+    ticks = 0
+    while out.lost_since is not None and ticks < 100:  # after RECONNECT_S, it reconnects
+        clock.now += out.period
+        out.send(pose, clock.now)
+        out.tick(clock.now)
+        ticks += 1
+    assert 20 <= ticks <= 30 and out.recoveries == 1 and "reconnected" in lines[-1]
+    assert "recovered 1x" in out.status()
+    # the first pulses again: from where the last command left the servos, standing still
+    got = np.array([chip.pulse_us(c.address) for c in puppet.channels])
+    assert got == pytest.approx(before, abs=2 * COUNT_US)
+    out.stop()
+    assert out.lost is None
 
 
 def test_the_command_line_plays_to_the_simulated_board() -> None:

@@ -305,7 +305,20 @@ def cmd_play(args: argparse.Namespace) -> int:
         speed=args.speed,
         status=StatusLine(),
     )
-    return 130 if result.interrupted else 0
+    return _exit_code(result)
+
+
+def _exit_code(result) -> int:
+    """130 for Ctrl-C; 1 (and one line) if the output was lost and never came back."""
+    if result.interrupted:
+        return 130
+    if result.lost:
+        print(
+            f"penpuppet: the output was lost and did not come back: {result.lost}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
 
 
 def cmd_export(args: argparse.Namespace) -> int:
@@ -396,7 +409,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     if result.error is not None:
         print(f"penpuppet: {result.error}; they are saved in {args.record}", file=sys.stderr)
         return 1
-    return 130 if result.interrupted else 0
+    return _exit_code(result)
 
 
 def cmd_rigs(args: argparse.Namespace) -> int:

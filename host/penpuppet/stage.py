@@ -58,6 +58,7 @@ class PlayResult:
     frames: int
     end_time: float
     interrupted: bool
+    lost: str | None = None  # the output was lost and had not come back when play ended
 
 
 def play(
@@ -110,7 +111,7 @@ def play(
             f"{show.name}: {'stopped' if interrupted else 'played'} to {t:.2f} s, "
             f"{frames} frames; {output.status()}"
         )
-    return PlayResult(frames, t, interrupted)
+    return PlayResult(frames, t, interrupted, getattr(output, "lost", None))
 
 
 @dataclass(frozen=True)
@@ -119,6 +120,7 @@ class LiveResult:
     recorded: int
     interrupted: bool
     error: str | None = None  # why the recording stopped early (its take is saved, or kept)
+    lost: str | None = None  # the output was lost and had not come back when live ended
 
 
 def live(
@@ -210,4 +212,4 @@ def live(
     if status:
         what = f", recorded {recorded} samples to {record_to}" if recorder is not None else ""
         status.done(f"live: {done} samples{what}; {output.status()}")
-    return LiveResult(done, recorded, interrupted, error)
+    return LiveResult(done, recorded, interrupted, error, getattr(output, "lost", None))

@@ -20,7 +20,7 @@ from typing import Protocol
 
 import numpy as np
 
-from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import Rig
@@ -29,6 +29,13 @@ from penpuppet.rig.pose import Pose
 
 def _to_stderr(line: str) -> None:
     print(f"penpuppet: {line}", file=sys.stderr, flush=True)
+
+
+RECONNECT_S = 0.5  # between attempts to reopen a lost output
+
+
+class OutputStopped(OutputError, RuntimeError):
+    """A pose offered to an output that has stopped (its safe state)."""
 
 
 class Backend(Protocol):
@@ -84,6 +91,12 @@ class PuppetOutput:
         self.error: str | None = None
         self.stopped = False
         self.last_command: np.ndarray | None = None
+        self.lost_since: float | None = None  # the output is lost (vanished, frozen, reset)
+        self.lost_reason: str | None = None
+        self.losses = 0
+        self.recoveries = 0
+        self.lost: str | None = None  # set at stop: the output was lost and never came back
+        self._retry_at = 0.0
         self._periods: deque[float] = deque(maxlen=1000)
         self._last_tick: float | None = None
         self._lock = threading.Lock()
@@ -115,12 +128,14 @@ class PuppetOutput:
         if self.stopped:
             return
         self.stopped = True
+        if self.lost_since is not None:
+            self.lost = self.lost_reason
         self._halt.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
         with self._lock:
             try:
-                if self._started:
+                if self._started and self.lost_since is None:
                     self.backend.stop()
             except Exception as e:
                 self.error = self.error or f"stop failed: {e}"
@@ -136,7 +151,7 @@ class PuppetOutput:
     def send(self, pose: Pose, now: float | None = None) -> None:
         """Offer the newest pose; the loop sends it at its next tick."""
         if self.stopped:
-            raise RuntimeError(
+            raise OutputStopped(
                 f"the {self.backend.name} output is stopped"
                 + (f": {self.error}" if self.error else "")
             )
@@ -158,9 +173,15 @@ class PuppetOutput:
             target = self.safety.rest.copy()  # the input is lost: go to rest, slowly
         else:
             target = self.puppet.units_for(self.rig, pose, self._index)
+        if self.lost_since is not None and not self._reconnect(now):
+            return self.safety.position.copy()  # lost: nothing reaches the puppet
         command = self.safety.step(target)
-        with self._lock:
-            self.backend.write(command)
+        try:
+            with self._lock:
+                self.backend.write(command)
+        except (OutputLost, OSError) as e:
+            self._lose(now, str(e))
+            return command
         self.last_command = command
         self.frames += 1
         read = getattr(self.backend, "telemetry", None)
@@ -168,6 +189,8 @@ class PuppetOutput:
             try:
                 with self._lock:
                     self.telemetry = read()
+            except OutputLost as e:
+                self._lose(now, str(e))
             except OutputError:  # a reply lost on the bus: telemetry waits, motion goes on
                 self.telemetry_missed += 1
             self._report_events()
@@ -193,12 +216,54 @@ class PuppetOutput:
             else:
                 next_at = self._clock()
 
+    # -- a lost output -------------------------------------------------------------------------
+
+    def _lose(self, now: float, reason: str) -> None:
+        """The device vanished, froze or reset: say so once, leave it as safe as it can be
+        left, and try to reconnect from the next tick on."""
+        self.lost_since, self.lost_reason = now, reason
+        self.losses += 1
+        self._retry_at = now + RECONNECT_S
+        self._say(f"{self.backend.name}: output lost: {reason}; reconnecting")
+        with self._lock:
+            with contextlib.suppress(Exception):
+                self.backend.stop()
+            with contextlib.suppress(Exception):
+                self.backend.close()
+
+    def _reconnect(self, now: float) -> bool:
+        if now < self._retry_at:
+            return False
+        self._retry_at = now + RECONNECT_S
+        try:
+            with self._lock:
+                self.backend.open()
+                present = self.backend.read_present() if self.backend.can_read else None
+        except (OutputError, OSError):
+            with contextlib.suppress(Exception):
+                self.backend.close()
+            return False
+        if present is None or getattr(self.backend, "present_is_hint", False):
+            present = self.last_command  # where the last command left it
+        self.safety.start(present)  # standing still, softly, as at the start
+        assert self.lost_since is not None
+        self._say(
+            f"{self.backend.name}: reconnected after {now - self.lost_since:.1f} s "
+            f"({self.lost_reason})"
+        )
+        self.lost_since = None
+        self.recoveries += 1
+        self._report_events()
+        return True
+
+    def _say(self, line: str) -> None:
+        self.reported.append(line)
+        self.report(line)
+
     def _report_events(self) -> None:
         events = getattr(self.backend, "events", None)
         while events:
-            line = f"{self.backend.name}: {events.pop(0)}"
-            self.reported.append(line)
-            self.report(line)
+            self._say(f"{self.backend.name}: {events.pop(0)}")
 
     # -- status -------------------------------------------------------------------------------
 
@@ -210,6 +275,10 @@ class PuppetOutput:
 
     def status(self) -> str:
         state = "stopped" if self.stopped else ("soft start" if self.safety.soft else "running")
+        if self.lost_since is not None:
+            state = f"LOST ({self.lost_reason})" + (", stopped" if self.stopped else "")
+        elif self.recoveries:
+            state += f", recovered {self.recoveries}x"
         if self.error:
             state = f"error: {self.error}"
         rate = 1.0 / np.mean(self._periods) if self._periods else 0.0

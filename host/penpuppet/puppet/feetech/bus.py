@@ -8,12 +8,13 @@ process, so one process drives one family (STS or SCS) at a time.
 
 from __future__ import annotations
 
+import termios
 import time
 from collections.abc import Iterable, Mapping, Sequence
 
 import numpy as np
 
-from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.feetech.tables import (
     BY_NUMBER,
     SDK_BAUDS,
@@ -372,9 +373,12 @@ class FeetechBackend:
 
     def write(self, units: np.ndarray) -> None:
         goals = np.clip(np.rint(units), self._lo, self._hi)  # whole steps, inside the range
-        self.bus.sync_write(
-            "goal_position", dict(zip(self.ids, goals.astype(int).tolist(), strict=True))
-        )
+        try:
+            self.bus.sync_write(
+                "goal_position", dict(zip(self.ids, goals.astype(int).tolist(), strict=True))
+            )
+        except (OutputError, OSError, termios.error) as e:  # nothing goes out: the adapter is gone
+            raise OutputLost(f"{self.bus.port_name}: cannot send ({e})") from None
         self.goals = goals
 
     def telemetry(self) -> dict[int, dict[str, float]]:

@@ -5,9 +5,9 @@ the puppet (pins D2 upward: channel n on pin n + 2), and sets the failsafe (rela
 without frames) before the first target, so a host that dies leaves the servos limp. Targets
 stream newest-wins, in half-microseconds; other commands are acknowledged and resent (after 64
 idle sync bytes) up to three times. A port that vanishes is reopened and reconfigured, at most
-twice a second, while the firmware's failsafe covers the gap. The firmware's status is read as
-telemetry (once a second from the output loop): a firmware that has restarted (its watchdog, a
-reset button, a brown-out) reports no configured channel, and is configured again at once.
+twice a second, while the firmware's failsafe covers the gap. A STATUS heartbeat between targets
+notices a frozen firmware within 100 ms, and a restarted one (its watchdog, a reset button, a
+brown-out: no configured channel, or its uptime back at zero), which is configured again.
 Connecting waits up to HANDSHAKE_S for an answer: opening the port of an Uno or Nano resets it,
 and its bootloader runs first. Stopping relaxes every channel.
 """
@@ -19,7 +19,7 @@ from collections.abc import Sequence
 
 import numpy as np
 
-from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.ports import parse_serial_spec
 
@@ -29,6 +29,8 @@ RETRIES = 3
 RECONNECT_S = 0.5
 HANDSHAKE_S = 2.5  # optiboot waits about 1 s after a reset, the older Nano bootloader longer
 FAILSAFE_MS = 500
+HEARTBEAT_S = 0.025  # a STATUS request between targets this often
+LOST_S = 0.08  # no reply for this long: the firmware is gone (detected within 100 ms)
 
 
 def parse_spec(spec: str) -> tuple[str, int]:
@@ -124,16 +126,25 @@ class LinkBus:
 
 
 class LinkBackend:
+    """The puppet back-end over the link. Between targets it asks for STATUS every HEARTBEAT_S
+    without waiting; replies are read as they come. No reply for LOST_S (a frozen firmware), a
+    port that fails (vanished), or a status saying the firmware restarted (unconfigured, or its
+    uptime went back) raises OutputLost: the output loop reports it and reconnects, which
+    identifies and configures the firmware again."""
+
     name = "link"
     can_read = False
 
     def __init__(self, bus: LinkBus, channels: Sequence) -> None:  # puppet Channels
         self.bus = bus
         self.channels = list(channels)
-        self._lost_at: float | None = None
         self.reconnects = 0
         self.restarts = 0  # the firmware came back unconfigured and was configured again
         self.last_status: p.StatusReport | None = None
+        self._opened = 0
+        self._waiting_since: float | None = None
+        self._asked_at = 0.0
+        self._parser = p.Parser()
 
     def _configure(self) -> None:
         identity = self.bus.handshake()
@@ -163,40 +174,71 @@ class LinkBackend:
         except Exception:
             self.bus.close()
             raise
+        self._opened += 1
+        self.reconnects = self._opened - 1
+        self.last_status = None
+        self._parser = p.Parser()
+        self._waiting_since = None  # the oldest STATUS request still unanswered
+        self._asked_at = time.monotonic()
 
     def read_present(self) -> np.ndarray | None:
         return None
 
     def write(self, microseconds: np.ndarray) -> None:
         if self.bus.serial is None:
-            self._reconnect()
-            return
+            raise OutputLost(f"{self.bus.port}: the port is closed")
         targets = [0] * (max(c.address for c in self.channels) + 1)
         for c, us in zip(self.channels, microseconds.tolist(), strict=True):
             targets[c.address] = round(2 * us)
         try:
             self.bus.targets(targets)
-        except OSError:  # pyserial's SerialException is one: the adapter was pulled out
+            self._heartbeat()
+        except OSError as e:  # pyserial's SerialException is one: the adapter was pulled out
             self.bus.close()
-            self._lost_at = time.monotonic()
+            raise OutputLost(f"{self.bus.port}: the port vanished ({e})") from None
+
+    def _heartbeat(self) -> None:
+        """Read the replies that came; a request unanswered for LOST_S means a lost firmware."""
+        now = time.monotonic()
+        serial = self.bus.serial
+        data = serial.read(512)
+        for reply in self._parser.feed(data) if data else ():
+            try:
+                answer = p.parse_reply(reply.payload)
+            except ValueError:
+                continue
+            if isinstance(answer, p.StatusReport):
+                self._waiting_since = None
+                self._status(answer)
+        if self._waiting_since is not None and now - self._waiting_since > LOST_S:
+            silent = now - self._waiting_since
+            self.bus.close()
+            raise OutputLost(
+                f"{self.bus.port}: no answer from the firmware for {1000 * silent:.0f} ms "
+                "(frozen, or gone?)"
+            )
+        if now - self._asked_at >= HEARTBEAT_S:
+            serial.write(p.frame(self.bus._next_seq(), p.status()))
+            self._asked_at = now
+            if self._waiting_since is None:
+                self._waiting_since = now
+
+    def _status(self, status: p.StatusReport) -> None:
+        last, self.last_status = self.last_status, status
+        went_back = last is not None and status.uptime_ms < last.uptime_ms
+        if not status.configured or went_back:
+            self.restarts += 1
+            self.bus.close()
+            raise OutputLost(
+                f"{self.bus.port}: the firmware restarted (uptime {status.uptime_ms} ms"
+                f"{', unconfigured' if not status.configured else ''})"
+            )
 
     def telemetry(self) -> dict[int, dict[str, float]]:
-        """The firmware's counters (as channel 0's telemetry); configures a restarted firmware.
-        Raises OutputError when the answer is lost (the output loop counts it and goes on)."""
-        if self.bus.serial is None:
+        """The firmware's counters (as channel 0's telemetry), from the newest heartbeat."""
+        status = self.last_status
+        if status is None:
             return {}
-        try:
-            status = self.bus.command(p.status())
-        except OSError:
-            self.bus.close()
-            self._lost_at = time.monotonic()
-            return {}
-        if not isinstance(status, p.StatusReport):
-            raise OutputError(f"{self.bus.port}: an unexpected answer to STATUS")
-        if not status.configured:  # it restarted: its channels are off until configured
-            self.restarts += 1
-            self._configure()
-        self.last_status = status
         return {
             0: {
                 "good_frames": status.good,
@@ -217,16 +259,6 @@ class LinkBackend:
             f"{s.watchdog_resets} watchdog resets, restarted {self.restarts}x, "
             f"reconnected {self.reconnects}x"
         )
-
-    def _reconnect(self) -> None:
-        if self._lost_at is not None and time.monotonic() - self._lost_at < RECONNECT_S:
-            return
-        try:
-            self.open()
-            self.reconnects += 1
-            self._lost_at = None
-        except OutputError:
-            self._lost_at = time.monotonic()
 
     def stop(self) -> None:
         if self.bus.serial is not None:
