@@ -178,6 +178,14 @@ def test_a_puppet_file_with_a_huge_number_or_a_list_for_a_name_is_refused(
     assert len(err) < 400
 
 
+def test_a_puppet_whose_range_cannot_be_joint_limits_is_refused_naming_its_channel(
+    tmp_path: Path,
+) -> None:
+    path = write(tmp_path / "p.puppet.json", puppet_file(zero=1000001.0))  # far off the drawing
+    refused("ik", "child", "--puppet", path, "--target", "hand_r=40,0", names=path)
+    refused("ik", "child", "--puppet", path, names=path, where="$.channels[0]")
+
+
 def test_a_puppet_file_of_a_newer_version_is_refused(tmp_path: Path) -> None:
     data = puppet_file()
     data["version"] = 2

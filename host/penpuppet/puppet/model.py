@@ -16,6 +16,7 @@ attached (:func:`joint_limits`), so the character on screen cannot take a pose t
 from __future__ import annotations
 
 import math
+import re
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from functools import cached_property
@@ -332,7 +333,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
             bad(at, f"{problem} (channel {longest.address}'s maximum)")
     if problems:
         raise RigError(problems)
-    return Puppet(
+    puppet = Puppet(
         backend,
         tuple(channels),
         float(rate),
@@ -340,6 +341,17 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         pwm_numbers.get("oscillator_hz"),
         pwm_numbers.get("frequency_hz"),
     )
+    try:  # the calibrated ranges become the rig's joint limits while the puppet is attached
+        attach(rig, puppet)
+    except RigError as e:
+        for p in e.problems:
+            found = re.match(r"\$\.joints\[(\d+)\]", p.where)
+            joint = rig.joints[int(found[1])].name if found else None
+            at = [i for i, c in enumerate(channels) if c.drive == joint] or [None]
+            here = where if at[0] is None else f"{where}.channels[{at[0]}]"
+            bad(here, f"its minimum..maximum as {joint or 'joint'} limits: {p.message}")
+        raise RigError(problems) from None
+    return puppet
 
 
 def puppets_of(
