@@ -176,7 +176,7 @@ def frozen_then_thawed(path: str, proc: int, signal) -> None:
     assert ticks(20) == 20 and out.lost_since is None  # heartbeats answered
     os.kill(proc, signal.SIGSTOP)
     try:
-        # the firmware is frozen: lost after its heartbeat goes unanswered (80 ms on the
+        # the firmware is frozen: lost after its heartbeat goes unanswered (60 ms on the
         # wall clock; a generous bound in frames here, the bench measures the milliseconds)
         assert ticks(50) < 50, out.status()
         assert "no answer from the firmware" in lines[-1] and "reconnecting" in lines[-1]

@@ -84,7 +84,37 @@ def bench_ik(quick: bool = False) -> Figures:
     figures["ik_chain100_us"] = round(chain100["us"], 1)
     figures["ik_chain100_iterations"] = chain100["iterations"]
     figures["ik_chain100_converged"] = chain100["converged"]
+    figures.update(_ik_surety(40 if quick else 400))
     return figures
+
+
+def _ik_surety(count: int) -> Figures:
+    """``ik_limited_success``: the share of random reachable goals on ``shadow`` (joint
+    limits) that the IK solves, and ``ik_reference_success`` the same share for scipy's
+    bounded least squares from rest, in the same run (target: ours at least 0.995).
+    ``ik_singular_converged``: the share of straight chains with the goal on their own line
+    that converge (target 1)."""
+    from penpuppet.rig import solve_ik
+
+    rig = load_rig("shadow")
+    tol = 1e-3 * rig.mean_link_length
+    ours = ref = 0
+    times = []
+    cases = shadow_goals(count, seed=14)
+    for targets, pins in cases:
+        t0 = time.perf_counter_ns()
+        result = solve_ik(rig, rig.rest, targets, pinned=pins)
+        times.append(time.perf_counter_ns() - t0)
+        ours += result.converged
+        ref += reference_residual(rig, targets, pins) < tol
+    singular = [solve_ik(r, r.rest, g).converged for r, g in singular_cases()]
+    return {
+        "ik_limited_success": round(ours / len(cases), 4),
+        "ik_reference_success": round(ref / len(cases), 4),
+        "ik_limited_us": round(_median_us(times), 1),
+        "ik_limited_p99_us": round(_p99_us(times), 1),
+        "ik_singular_converged": round(sum(singular) / len(singular), 4),
+    }
 
 
 def shadow_goals(count: int, seed: int) -> list[tuple[dict[str, tuple[float, float]], list[str]]]:
@@ -153,7 +183,7 @@ def singular_cases() -> list[tuple[Any, dict[str, tuple[float, float]]]]:
     every CCD step and the Jacobian's component along the line are zero."""
     cases = []
     for n in (2, 3, 5, 8):
-        rig = chain_rig(n, straight=True)
+        rig = chain_rig(n)
         tip = f"j{n}"
         for frac in (0.3, 0.6, 0.98):
             cases.append((rig, {tip: (frac * n, 0.0)}))
@@ -976,6 +1006,55 @@ def bench_journal(quick: bool = False) -> Figures:
     }
 
 
+def bench_host_safety(quick: bool = False) -> Figures:
+    """``unsafe_commands``: contract violations over the property test's largest runs (every
+    back-end, random puppets, starts, STOPs and lost inputs, decoded from the wire; target 0).
+    ``fault_detect_ms``: a frozen firmware (SIGSTOP, native build) to the output loop's lost
+    state, on the wall clock, worst of several (target at most 100)."""
+    import os
+    import signal
+    from contextlib import ExitStack
+
+    from penpuppet.puppet import scenario
+    from penpuppet.puppet.link import firmware
+    from penpuppet.puppet.link.driver import LinkBackend, LinkBus
+    from penpuppet.puppet.model import default_puppet
+    from penpuppet.puppet.output import PuppetOutput
+
+    frames, seeds = (400, 2) if quick else (2000, 6)
+    unsafe = commands = 0
+    with ExitStack() as stack:
+        port = stack.enter_context(scenario.link_firmware()) if firmware.available() else None
+        for kind in scenario.KINDS:
+            if kind == "link" and port is None:
+                continue
+            for seed in range(seeds):
+                result = scenario.run(kind, 1000 + seed, frames, port)
+                unsafe += len(result.violations)
+                commands += result.commands
+    figures: Figures = {"unsafe_commands": unsafe, "unsafe_commands_checked": commands}
+    if not firmware.available():
+        return {**figures, "fault_detect_ms": None}
+    rig = load_rig("child")
+    puppet = default_puppet(rig, "link")
+    worst = 0.0
+    for _ in range(2 if quick else 5):
+        with firmware.running("native") as (path, proc):
+            out = PuppetOutput(
+                rig, puppet, LinkBackend(LinkBus(path), puppet.channels), report=lambda s: None
+            ).start()
+            time.sleep(0.3)
+            os.kill(proc.pid, signal.SIGSTOP)
+            t0 = time.monotonic()
+            while out.lost_since is None and time.monotonic() - t0 < 2.0:
+                time.sleep(0.0005)
+            worst = max(worst, 1000 * (time.monotonic() - t0))
+            os.kill(proc.pid, signal.SIGCONT)
+            out.stop()
+    figures["fault_detect_ms"] = round(worst, 1)
+    return figures
+
+
 GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "ik": (("ik", "ikpy"), bench_ik),
     "keys": (("rbf", "scipy"), bench_keys),
@@ -992,6 +1071,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "cli": (("cli",), bench_cli),
     "journal": (("kill9", "journal"), bench_journal),
     "gui": (("gui",), bench_gui),
+    "host_safety": (("unsafe_commands", "fault_detect"), bench_host_safety),
 }
 
 

@@ -29,8 +29,8 @@ RETRIES = 3
 RECONNECT_S = 0.5
 HANDSHAKE_S = 2.5  # optiboot waits about 1 s after a reset, the older Nano bootloader longer
 FAILSAFE_MS = 500
-HEARTBEAT_S = 0.025  # a STATUS request between targets this often
-LOST_S = 0.08  # no reply for this long: the firmware is gone (detected within 100 ms)
+HEARTBEAT_S = 0.015  # a STATUS request between targets this often (at most one a frame)
+LOST_S = 0.06  # a request unanswered this long: the firmware is gone (found within 100 ms)
 
 
 def parse_spec(spec: str) -> tuple[str, int]:
