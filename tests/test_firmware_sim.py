@@ -152,7 +152,9 @@ def test_a_hung_main_loop_is_reset_by_the_watchdog_and_configured_again(tmp_path
         try:
 
             def at_target_after_restart() -> bool:
-                if not backend.restarts:
+                # configured again: found restarted by its status, or (the driver noticing the
+                # freeze first) reconnected
+                if not (backend.restarts or backend.reconnects):
                     return False
                 last: dict[int, dict] = {}
                 for r in read(pulses):
@@ -173,7 +175,7 @@ def test_a_hung_main_loop_is_reset_by_the_watchdog_and_configured_again(tmp_path
                 hung_ms = float(found[1]) if found else float("inf")
             assert at_target_after_restart(), (backend.restarts, out.status())
             assert backend.last_status.watchdog_resets == 1  # counted across the reset
-            assert "1 watchdog resets, restarted 1x" in out.status()
+            assert "1 watchdog resets" in out.status()
         finally:
             out.stop()
     channel = puppet.channels[0].address
