@@ -215,3 +215,11 @@ def test_bench_covers_keys_pipeline_and_shows() -> None:
         "rbf_fit_speedup_vs_scipy",
     ):
         assert isinstance(figures[key], float) and figures[key] > 0, key
+
+
+def test_ik_says_so_and_exits_3_when_the_goal_is_out_of_reach() -> None:
+    result = run_cli("ik", "child", "--target", "hand_r=400,0")
+    assert result.returncode == 3 and "Traceback" not in result.stderr
+    assert "the goal is not reached: hand_r 333 from its goal" in result.stderr
+    assert json.loads(result.stdout)["converged"] is False  # the nearest pose, still printed
+    assert run_cli("ik", "child", "--target", "hand_r=40,0").returncode == 0

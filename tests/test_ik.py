@@ -49,8 +49,9 @@ def test_released_effectors_are_free_to_move() -> None:
     result = solve_ik(rig, rig.rest, {"hand_r": goal}, pinned=["foot_l", "foot_r"])
     after = joint_positions(rig, result.pose)
     assert math.dist(after["hand_r"], goal) < 0.03
-    # hand_l's own chain did not move, so it swung with the shared link
-    assert math.dist(after["hand_l"], rest["hand_l"]) > 1.0
+    # hand_l is not held: it swings with the shared link (a pinned one stays within 0.03;
+    # the solver's preference for the smallest change keeps the swing small)
+    assert math.dist(after["hand_l"], rest["hand_l"]) > 0.1
     for k in ("elbow_l", "hand_l"):
         assert result.pose.angles[rig.index[k]] == rig.rest.angles[rig.index[k]]
 
@@ -211,3 +212,55 @@ def test_reachable_goals_are_reached_with_the_pins_held(rig, data) -> None:
     for k in effectors:
         if k != e:
             assert math.dist(after[rig.joint_names[k]], before[rig.joint_names[k]]) < tol
+
+
+# -- the solver reaches what is reachable (issue #14) ---------------------------------------
+
+
+def test_a_joint_at_its_limit_lets_the_rest_of_the_chain_turn() -> None:
+    rig = load_rig("shadow")  # CCD alone stalled here with hand_f held at its -65 degree limit
+    result = solve_ik(rig, rig.rest, {"hand_f": (14.29, -26.19)})
+    assert result.converged, result.residual
+    for j, lim in enumerate(rig.limits):
+        if lim is not None:
+            assert lim[0] - 1e-9 <= result.pose.angles[j] <= lim[1] + 1e-9
+
+
+@pytest.mark.parametrize("case", range(12))
+def test_a_straight_chain_with_its_goal_on_its_own_line_is_bent_to_reach(case: int) -> None:
+    from penpuppet.bench import singular_cases
+
+    rig, goal = singular_cases()[case]
+    result = solve_ik(rig, rig.rest, goal)
+    assert result.converged, (rig.name, goal, result.residual)
+    ((name, point),) = goal.items()
+    assert math.dist(joint_positions(rig, result.pose)[name], point) <= result.residual + 1e-12
+
+
+def test_a_long_chain_bends_evenly_instead_of_folding_at_its_tip() -> None:
+    rig = load_rig("snake")
+    result = solve_ik(rig, rig.rest, {"tail": (-100.0, 60.0)})
+    assert result.converged
+    change = np.degrees(np.abs(result.pose.angles - rig.rest.angles))
+    assert change.max() < 20.0, change.round(1)  # it was a 150-degree zig-zag at the tail
+
+
+def test_random_reachable_goals_on_a_rig_with_limits_are_solved() -> None:
+    from penpuppet.bench import shadow_goals
+
+    rig = load_rig("shadow")
+    cases = shadow_goals(200, seed=7)
+    missed = [t for t, pins in cases if not solve_ik(rig, rig.rest, t, pinned=pins).converged]
+    assert len(missed) <= 1, missed  # the bench's ik_limited_success: at least 0.995
+
+
+def test_an_unreachable_goal_ends_at_the_nearest_point_bounded_least_squares_finds() -> None:
+    pytest.importorskip("scipy")
+    from penpuppet.bench import reference_residual
+
+    rig = load_rig("shadow")
+    for goal in ((400.0, 0.0), (0.0, -300.0), (-60.0, 90.0)):
+        pins = [e for e in rig.effector_names if e != "hand_f"]
+        ours = solve_ik(rig, rig.rest, {"hand_f": goal}, pinned=pins)
+        assert not ours.converged
+        assert ours.residual <= reference_residual(rig, {"hand_f": goal}, pins) + 1e-3

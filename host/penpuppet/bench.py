@@ -144,8 +144,8 @@ def shadow_goals(count: int, seed: int) -> list[tuple[dict[str, tuple[float, flo
             names = list(rig.effector_names)
         for j in chain:
             lim = rig.limits[j]
-            if lim is not None:
-                angles[j] = math.radians(rng.uniform(lim[0], lim[1]))
+            if lim is not None:  # radians, as the rig keeps them
+                angles[j] = rng.uniform(lim[0], lim[1])
         pose = Pose.from_parts(rest.x, rest.y, angles)
         at = joint_positions(rig, pose)
         targets = {n: at[n] for n in names}
@@ -164,8 +164,8 @@ def reference_residual(rig, targets, pins) -> float:
     here = joint_positions(rig, rest)
     goals = {**targets, **{p: here[p] for p in pins}}
     free = [j for j in range(len(rig.joints)) if j != rig.index[rig.root]]
-    lo = [math.radians(rig.limits[j][0]) if rig.limits[j] else -np.inf for j in free]
-    hi = [math.radians(rig.limits[j][1]) if rig.limits[j] else np.inf for j in free]
+    lo = [rig.limits[j][0] if rig.limits[j] else -np.inf for j in free]  # radians
+    hi = [rig.limits[j][1] if rig.limits[j] else np.inf for j in free]
     x0 = np.clip(rest.angles[free], lo, hi)
 
     def residuals(x: np.ndarray) -> np.ndarray:

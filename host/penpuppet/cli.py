@@ -138,7 +138,12 @@ def cmd_gui(args: argparse.Namespace) -> int:
     return run(args.show, args.output, args.screenshot, args.window, started)
 
 
+IK_NOT_REACHED = 3  # the exit code of an ik whose goal is out of reach (the pose is still printed)
+
+
 def cmd_ik(args: argparse.Namespace) -> int:
+    import math
+
     from penpuppet.rig import joint_positions, load_rig, solve_ik
     from penpuppet.rig.files import load_pose, pose_to_dict
 
@@ -192,6 +197,16 @@ def cmd_ik(args: argparse.Namespace) -> int:
         _check_writable(args.png)
         save_png(render_pose(rig, pose, targets=targets, pinned=pins if targets else ()), args.png)
         print(f"wrote {args.png}", file=sys.stderr)
+    if not converged:
+        far = ", ".join(
+            f"{n} {math.dist(out['joints'][n], g):.3g} from its goal" for n, g in targets.items()
+        )
+        print(
+            f"penpuppet: ik: the goal is not reached: {far} (residual {residual:.3g} over "
+            f"{iterations} iterations; the pose printed is the nearest found)",
+            file=sys.stderr,
+        )
+        return IK_NOT_REACHED
     return 0
 
 
@@ -913,7 +928,9 @@ def build_parser() -> argparse.ArgumentParser:
         "ik",
         help="solve inverse kinematics on a rig and print the pose as JSON",
         description="Move effectors to goals with the others pinned (multi-"
-        "constraint CCD). With no target, prints the rest pose (or --pose).",
+        "constraint CCD). With no target, prints the rest pose (or --pose). Exit 3 (with a "
+        "line on standard error) when a goal is not reached: the pose printed is then the "
+        "nearest the solver found.",
     )
     p.add_argument("rig", help="a rig file, or a bundled rig by name (see `penpuppet rigs`)")
     p.add_argument(

@@ -36,6 +36,12 @@
 #define SLOW_RATE 0.5     /* a sweep keeping more than this share of the error is slow */
 #define DLS_TRIES 4       /* damping increases per least-squares step before giving up */
 #define DLS_MAX_STEP 0.5  /* radians: the largest joint change of one least-squares step */
+#define POLISH_STEPS 60   /* projected least-squares steps after CCD stalls short of the goal */
+#define RESTARTS 16       /* fresh starts tried when a goal that may be reachable is missed */
+#define RESTART_ITER 60   /* CCD iterations of one fresh start */
+#define RELAX_FROM 0.35   /* radians: a solve that moved a joint this far relaxes toward the start */
+#define RELAX_STEPS 40    /* null-space steps toward the start pose, at most */
+#define AT_LIMIT 1e-9     /* radians: this close to a limit, a joint counts as resting on it */
 
 typedef struct {
     PyObject_HEAD
@@ -52,6 +58,10 @@ typedef struct {
     double *rc, *rs;         /* relative rotations */
     double *c0, *s0;         /* relative rotations at the start of a solve */
     double *best_a, *best_rc, *best_rs;
+    double *keep_a, *keep_rc, *keep_rs; /* the best of several starts */
+    double *a0;              /* angles at the start of a solve (limited joints clamped) */
+    unsigned char *frozen;   /* per adjustable joint: held at its limit in a least-squares step */
+    unsigned long long rng;  /* the fresh starts' generator, seeded the same for every solve */
     int *mark;               /* per joint flags, see MARK_* */
     int *first, *count;      /* CSR of the active effectors below each joint */
     int *members;            /* capacity n * depth */
@@ -159,7 +169,8 @@ Solver_dealloc(Solver *S)
 {
     void *blocks[] = {S->parent, S->order, S->length, S->lo, S->hi, S->limited,
                       S->px, S->py, S->dc, S->ds, S->rc, S->rs, S->c0, S->s0,
-                      S->best_a, S->best_rc, S->best_rs, S->mark, S->first,
+                      S->best_a, S->best_rc, S->best_rs, S->keep_a, S->keep_rc,
+                      S->keep_rs, S->a0, S->frozen, S->mark, S->first,
                       S->count, S->members, S->adj, S->seg_bottom, S->seg_top,
                       S->seg_of, S->stack, S->ex, S->ey, S->gx, S->gy, S->active,
                       S->jac, S->gram, S->delta, S->trial};
@@ -226,8 +237,10 @@ Solver_init(Solver *S, PyObject *args, PyObject *kwds)
         S->hi = alloc_or_fail(N, sizeof(double), &failed);
         S->limited = alloc_or_fail(N, 1, &failed);
         double **scratch[] = {&S->px, &S->py, &S->dc, &S->ds, &S->rc, &S->rs, &S->c0,
-                              &S->s0, &S->best_a, &S->best_rc, &S->best_rs, &S->ex,
-                              &S->ey, &S->gx, &S->gy};
+                              &S->s0, &S->best_a, &S->best_rc, &S->best_rs, &S->keep_a,
+                              &S->keep_rc, &S->keep_rs, &S->a0, &S->ex, &S->ey, &S->gx,
+                              &S->gy};
+        S->frozen = alloc_or_fail(N, 1, &failed);
         for (size_t i = 0; i < sizeof scratch / sizeof scratch[0]; i++)
             *scratch[i] = alloc_or_fail(N, sizeof(double), &failed);
         S->mark = alloc_or_fail(N, sizeof(int), &failed);
@@ -594,7 +607,7 @@ apply_delta(Solver *S, double *angle, int n_adj, double scale)
  * only if it lowers the error. Expects positions current. Returns the new error. */
 static double
 least_squares_step(Solver *S, double *angle, int na, int n_adj, const int *eff, double rx,
-                   double ry, double e, double *mu)
+                   double ry, double e, double *mu, int active_set)
 {
     int rows = 2 * na;
     if (grow(&S->jac, &S->jac_cap, (size_t)rows * (size_t)n_adj) < 0
@@ -611,6 +624,24 @@ least_squares_step(Solver *S, double *angle, int na, int n_adj, const int *eff, 
             int a = mem[q];
             J[(2 * a) * n_adj + i] = -(S->ey[a] - S->py[p]);
             J[(2 * a + 1) * n_adj + i] = S->ex[a] - S->px[p];
+        }
+    }
+    if (active_set) {
+        /* a joint resting on a limit that the step would push further is held there, so
+         * that the other joints take the whole rotation (a projected step, not a clamped one) */
+        for (int i = 0; i < n_adj; i++) {
+            int j = S->adj[i];
+            S->frozen[i] = 0;
+            if (!S->limited[j]) continue;
+            double g = 0.0;
+            for (int a = 0; a < na; a++)
+                g += J[(2 * a) * n_adj + i] * (S->gx[a] - S->ex[a])
+                     + J[(2 * a + 1) * n_adj + i] * (S->gy[a] - S->ey[a]);
+            if ((angle[j] <= S->lo[j] + AT_LIMIT && g < 0.0)
+                || (angle[j] >= S->hi[j] - AT_LIMIT && g > 0.0)) {
+                S->frozen[i] = 1;
+                for (int u = 0; u < rows; u++) J[u * n_adj + i] = 0.0;
+            }
         }
     }
     double trace = 0.0;
@@ -668,6 +699,265 @@ least_squares_step(Solver *S, double *angle, int na, int n_adj, const int *eff, 
     return e;
 }
 
+/* ---------------------------------------------------------------- the solve */
+
+/* Everything one solve needs besides the solver's scratch. */
+typedef struct {
+    double *angle;
+    const int *eff;
+    const unsigned char *moved;
+    int na, n_adj, n_seg;
+    double rx, ry, tol, tol2;
+} Goal;
+
+/* The paper's CCD from the current rotations, with its least-squares assist and the nudges
+ * that bend a stalled straight chain. Returns the summed squared error; adds the iterations
+ * done to *iters. Leaves positions current. */
+static double
+ccd(Solver *S, const Goal *G, int max_iter, int *iters)
+{
+    double *angle = G->angle;
+    forward(S, G->rx, G->ry);
+    double e = load_effectors(S, G->na, G->eff);
+    double best = INFINITY, prev = e, mu = 0.0;
+    int it = 0, nudges = 0;
+    while (e >= G->tol2 && it < max_iter) {
+        if (it > 0) {
+            forward(S, G->rx, G->ry);
+            load_effectors(S, G->na, G->eff);
+        }
+        double maxstep;
+        sweep(S, angle, G->n_seg, G->na > 0 ? G->tol2 / G->na : G->tol2, &maxstep);
+        renormalise(S, G->n_adj);
+        e = error_now(S, G->na);
+        it++;
+        if (e < G->tol2) break;
+        if (e > SLOW_RATE * prev && maxstep >= 1e-12) {
+            forward(S, G->rx, G->ry);
+            e = least_squares_step(S, angle, G->na, G->n_adj, G->eff, G->rx, G->ry, e, &mu, 0);
+            if (e < G->tol2) break;
+        }
+        int stalled = prev - e <= STALL_REL * prev || maxstep < 1e-12;
+        if (stalled) {
+            if (nudges >= MAX_NUDGES || !bend_would_help(S, G->na, G->moved, G->tol)) break;
+            if (e < best) {
+                best = e;
+                snapshot(S, angle);
+            }
+            nudge(S, angle, G->n_adj);
+            nudges++;
+            prev = INFINITY;
+            continue;
+        }
+        prev = e;
+    }
+    if (best < e) {
+        size_t N = (size_t)S->n * sizeof(double);
+        memcpy(angle, S->best_a, N);
+        memcpy(S->rc, S->best_rc, N);
+        memcpy(S->rs, S->best_rs, N);
+        e = best;
+    }
+    forward(S, G->rx, G->ry);
+    e = load_effectors(S, G->na, G->eff);
+    *iters += it;
+    return e;
+}
+
+/* Projected least squares (Levenberg-Marquardt with the limits as an active set) from where
+ * CCD stopped: where a joint rests on a limit, the rest of the chain takes the rotation that
+ * CCD's joint-by-joint clamp keeps refusing. Returns the new error; positions current. */
+static double
+polish(Solver *S, const Goal *G, double e)
+{
+    double mu = 0.0;
+    for (int k = 0; k < POLISH_STEPS && e >= G->tol2; k++) {
+        double before = e;
+        e = least_squares_step(S, G->angle, G->na, G->n_adj, G->eff, G->rx, G->ry, e, &mu, 1);
+        if (!(before - e > STALL_REL * before)) break;
+    }
+    return e;
+}
+
+static double
+uniform(Solver *S)
+{
+    /* xorshift64*: enough for spreading fresh starts, the same sequence every solve */
+    S->rng ^= S->rng >> 12;
+    S->rng ^= S->rng << 25;
+    S->rng ^= S->rng >> 27;
+    return (double)((S->rng * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
+}
+
+/* Whether some moved effector's goal lies beyond the reach of the links above it: then no
+ * start can reach it and fresh starts are not worth their time. */
+static int
+surely_unreachable(Solver *S, const Goal *G)
+{
+    double rx = S->px[S->root], ry = S->py[S->root];
+    for (int a = 0; a < G->na; a++) {
+        if (!G->moved[S->active[a]]) continue;
+        double reach = 0.0;
+        for (int j = G->eff[S->active[a]]; j != S->root; j = S->parent[j]) reach += S->length[j];
+        if (hypot(S->gx[a] - rx, S->gy[a] - ry) > reach + G->tol) return 1;
+    }
+    return 0;
+}
+
+static void
+keep_current(Solver *S, const double *angle)
+{
+    size_t N = (size_t)S->n * sizeof(double);
+    memcpy(S->keep_a, angle, N);
+    memcpy(S->keep_rc, S->rc, N);
+    memcpy(S->keep_rs, S->rs, N);
+}
+
+static void
+restore_kept(Solver *S, double *angle)
+{
+    size_t N = (size_t)S->n * sizeof(double);
+    memcpy(angle, S->keep_a, N);
+    memcpy(S->rc, S->keep_rc, N);
+    memcpy(S->rs, S->keep_rs, N);
+}
+
+/* A fresh start: the adjustable joints spread from the start pose, more widely each time;
+ * every other start puts each limited joint anywhere in its range or near one of its ends
+ * (where a folded arm's answer often lies), and an unlimited one at any angle. */
+static void
+fresh_start(Solver *S, const Goal *G, int r)
+{
+    double spread = 0.25 + 0.75 * (double)r / (double)RESTARTS;
+    int kind = r % 4; /* 0, 2: near the start; 1: near the ends; 3: anywhere */
+    for (int i = 0; i < G->n_adj; i++) {
+        int j = S->adj[i];
+        double u = 2.0 * uniform(S) - 1.0;
+        if (S->limited[j]) {
+            double width = S->hi[j] - S->lo[j], a;
+            if (kind == 1)
+                a = u < 0.0 ? S->lo[j] + 0.05 * width * (u + 1.0) : S->hi[j] - 0.05 * width * u;
+            else if (kind == 3)
+                a = S->lo[j] + 0.5 * (u + 1.0) * width;
+            else
+                a = clamp(S->a0[j] + u * spread * width, S->lo[j], S->hi[j]);
+            G->angle[j] = a;
+            set_rotation(S, j, a);
+        } else {
+            double d = u * Py_MATH_PI * (kind % 2 == 1 ? 1.0 : spread);
+            S->rc[j] = S->c0[j];
+            S->rs[j] = S->s0[j];
+            turn(S, G->angle, j, d);
+        }
+    }
+}
+
+/* How far each adjustable joint is from the start pose (radians), into S->delta; returns
+ * the sum of squares. */
+static double
+offsets(Solver *S, const Goal *G, double *out)
+{
+    double sum = 0.0;
+    for (int i = 0; i < G->n_adj; i++) {
+        int j = S->adj[i];
+        double d;
+        if (S->limited[j]) {
+            d = G->angle[j] - S->a0[j];
+        } else {
+            double c = S->rc[j] * S->c0[j] + S->rs[j] * S->s0[j];
+            double s = S->rs[j] * S->c0[j] - S->rc[j] * S->s0[j];
+            d = atan2(s, c);
+        }
+        out[i] = d;
+        sum += d * d;
+    }
+    return sum;
+}
+
+/* Prefers the smallest change: having reached the goals, moves the joints back toward the
+ * start pose within the goals' null space (dtheta = -(I - J+ J) k d + J+ r), keeping a step
+ * only if the goals stay reached and the change shrinks. A chain that CCD folded from the tip
+ * unfolds into the even bend the start pose suggests. Returns the error; positions current. */
+static double
+relax(Solver *S, const Goal *G, double e)
+{
+    int rows = 2 * G->na, n = G->n_adj;
+    if (rows == 0 || n == 0) return e;
+    if (grow(&S->jac, &S->jac_cap, (size_t)rows * (size_t)n) < 0
+        || grow(&S->gram, &S->gram_cap, 2 * (size_t)rows * (size_t)rows + 2 * (size_t)rows) < 0)
+        return e;
+    double *off = S->trial; /* each adjustable joint's offset from the start */
+    double change = offsets(S, G, off);
+    double kappa = 0.5;
+    for (int k = 0; k < RELAX_STEPS && kappa > 1e-3; k++) {
+        /* J, A = J J^T (+ a little damping), the residual */
+        size_t rr = (size_t)rows * (size_t)rows;
+        double *J = S->jac, *A = S->gram, *y = S->gram + rr;
+        memset(J, 0, (size_t)rows * (size_t)n * sizeof(double));
+        for (int i = 0; i < n; i++) {
+            int j = S->adj[i], p = S->parent[j];
+            const int *mem = S->members + S->first[j];
+            for (int q = 0; q < S->count[j]; q++) {
+                int a = mem[q];
+                J[(2 * a) * n + i] = -(S->ey[a] - S->py[p]);
+                J[(2 * a + 1) * n + i] = S->ex[a] - S->px[p];
+            }
+        }
+        double trace = 0.0;
+        for (int u = 0; u < rows; u++)
+            for (int v = 0; v <= u; v++) {
+                double sum = 0.0;
+                for (int i = 0; i < n; i++) sum += J[u * n + i] * J[v * n + i];
+                A[u * rows + v] = A[v * rows + u] = sum;
+                if (u == v) trace += sum;
+            }
+        for (int u = 0; u < rows; u++) A[u * rows + u] += 1e-9 * trace / rows + 1e-300;
+        /* y = (J J^T)^-1 (r + J k off): the step's row-space part, which keeps the goals
+         * (J dtheta = r) while -k off is taken in the null space */
+        for (int u = 0; u < rows; u++) {
+            double sum = 0.0;
+            for (int i = 0; i < n; i++) sum += J[u * n + i] * kappa * off[i];
+            int a = u / 2;
+            double r = (u % 2 == 0) ? S->gx[a] - S->ex[a] : S->gy[a] - S->ey[a];
+            y[u] = r + sum;
+        }
+        if (cholesky_solve(A, y, rows) < 0) break;
+        double biggest = 0.0;
+        for (int i = 0; i < n; i++) {
+            double sum = 0.0;
+            for (int u = 0; u < rows; u++) sum += J[u * n + i] * y[u];
+            S->delta[i] = sum - kappa * off[i];
+            if (fabs(S->delta[i]) > biggest) biggest = fabs(S->delta[i]);
+        }
+        double scale = biggest > DLS_MAX_STEP ? DLS_MAX_STEP / biggest : 1.0;
+        keep_current(S, G->angle);
+        apply_delta(S, G->angle, n, scale);
+        forward(S, G->rx, G->ry);
+        double trial = load_effectors(S, G->na, G->eff);
+        /* the null-space step is exact only to first order: bring the goals back */
+        double mu = 0.0;
+        for (int c = 0; c < 4 && trial >= G->tol2; c++) {
+            double before = trial;
+            trial = least_squares_step(S, G->angle, G->na, n, G->eff, G->rx, G->ry, trial, &mu, 1);
+            if (!(trial < before)) break;
+        }
+        double trial_change = offsets(S, G, off);
+        if (trial < G->tol2 && trial_change < change * (1.0 - 1e-6)) {
+            e = trial;
+            if (change - trial_change < 1e-6 * change) break;
+            change = trial_change;
+            kappa = kappa * 1.5 > 0.9 ? 0.9 : kappa * 1.5;
+        } else {
+            restore_kept(S, G->angle);
+            forward(S, G->rx, G->ry);
+            e = load_effectors(S, G->na, G->eff);
+            change = offsets(S, G, off);
+            kappa *= 0.5;
+        }
+    }
+    return e;
+}
+
 PyDoc_STRVAR(solve_doc,
 "solve(angles, root_x, root_y, effectors, goals, moved, tolerance, max_iterations)\n--\n\n"
 "Multi-constraint CCD. angles (float64, writable) is the warm start and receives\n"
@@ -716,6 +1006,7 @@ Solver_solve(Solver *S, PyObject *args)
 
     for (int j = 0; j < S->n; j++) {
         if (S->limited[j]) angle[j] = clamp(angle[j], S->lo[j], S->hi[j]);
+        S->a0[j] = angle[j];
         set_rotation(S, j, angle[j]);
         S->c0[j] = S->rc[j];
         S->s0[j] = S->rs[j];
@@ -726,47 +1017,60 @@ Solver_solve(Solver *S, PyObject *args)
         S->gx[a] = goals[2 * S->active[a]];
         S->gy[a] = goals[2 * S->active[a] + 1];
     }
-    double tol2 = tol * tol;
-    forward(S, rx, ry);
-    double e = load_effectors(S, na, eff);
-    double best = INFINITY, prev = e, mu = 0.0;
-    int it = 0, nudges = 0;
-    while (e >= tol2 && it < max_iter) {
-        if (it > 0) {
-            forward(S, rx, ry);
-            load_effectors(S, na, eff);
-        }
-        double maxstep;
-        sweep(S, angle, n_seg, na > 0 ? tol2 / na : tol2, &maxstep);
-        renormalise(S, n_adj);
-        e = error_now(S, na);
-        it++;
-        if (e < tol2) break;
-        if (e > SLOW_RATE * prev && maxstep >= 1e-12) {
-            forward(S, rx, ry);
-            e = least_squares_step(S, angle, na, n_adj, eff, rx, ry, e, &mu);
-            if (e < tol2) break;
-        }
-        int stalled = prev - e <= STALL_REL * prev || maxstep < 1e-12;
-        if (stalled) {
-            if (nudges >= MAX_NUDGES || !bend_would_help(S, na, moved, tol)) break;
-            if (e < best) {
-                best = e;
-                snapshot(S, angle);
+    Goal G = {angle, eff, moved, na, n_adj, n_seg, rx, ry, tol, tol * tol};
+    int it = 0;
+    double e = ccd(S, &G, max_iter, &it);
+    int more = n_adj > 0 && max_iter > 0; /* a cap of 0 asks for the start pose back */
+    if (e >= G.tol2 && more) e = polish(S, &G, e);
+    if (e >= G.tol2 && more && !surely_unreachable(S, &G)) {
+        /* CCD and the polish end in a local minimum (an elbow that must swing through its
+         * range, a straight chain): fresh starts, keeping the best */
+        keep_current(S, angle);
+        double best = e;
+        S->rng = 0x9E3779B97F4A7C15ULL;
+        for (int r = 0; r < RESTARTS && best >= G.tol2; r++) {
+            fresh_start(S, &G, r);
+            int budget = RESTART_ITER < max_iter ? RESTART_ITER : max_iter;
+            double er = ccd(S, &G, budget, &it);
+            if (er >= G.tol2) er = polish(S, &G, er);
+            if (er < best) {
+                best = er;
+                keep_current(S, angle);
             }
-            nudge(S, angle, n_adj);
-            nudges++;
-            prev = INFINITY;
-            continue;
         }
-        prev = e;
+        restore_kept(S, angle);
+        forward(S, rx, ry);
+        e = load_effectors(S, na, eff);
     }
-    if (best < e) {
-        size_t N = (size_t)S->n * sizeof(double);
-        memcpy(angle, S->best_a, N);
-        memcpy(S->rc, S->best_rc, N);
-        memcpy(S->rs, S->best_rs, N);
-        e = best;
+    if (e < G.tol2 && more) {
+        double biggest = 0.0;
+        offsets(S, &G, S->trial);
+        for (int i = 0; i < n_adj; i++)
+            if (fabs(S->trial[i]) > biggest) biggest = fabs(S->trial[i]);
+        if (biggest > RELAX_FROM) {
+            /* a big move: least squares straight from the start takes the smallest change
+             * to first order at every step; keep it if it reaches the goals with less change
+             * than CCD's tip-first answer, then relax whichever is kept */
+            double ccd_change = offsets(S, &G, S->trial);
+            double ccd_e = e;
+            keep_current(S, angle);
+            for (int j = 0; j < S->n; j++) {
+                angle[j] = S->a0[j];
+                S->rc[j] = S->c0[j];
+                S->rs[j] = S->s0[j];
+            }
+            forward(S, rx, ry);
+            double el = polish(S, &G, load_effectors(S, na, eff));
+            if (el < G.tol2 && offsets(S, &G, S->trial) < ccd_change) {
+                e = el;
+            } else {
+                restore_kept(S, angle);
+                forward(S, rx, ry);
+                load_effectors(S, na, eff);
+                e = ccd_e;
+            }
+            e = relax(S, &G, e);
+        }
     }
     /* Unlimited joints: the net rotation from the start, taken the short way,
      * so successive solves of a drag give continuous angles. */

@@ -8,7 +8,19 @@ affected sub-chain tip to base, and turns each shared parent link by the least-s
 a dragged one cannot move and are left alone. Joint limits hold at every step; an unreachable goal
 gives the best reach; a straight chain whose goal lies on its own line is bent so it can reach.
 
-Two refinements keep CCD from crawling, both in ``_ccd.c`` with the rest of the arithmetic:
+What makes it sure, after CCD (all in ``_ccd.c``):
+- where CCD stops short, a projected least-squares polish with the limits as an active set: a
+  joint resting on a limit is held there and the rest of the chain takes the rotation;
+- where that too ends in a local minimum (an elbow that must swing through its range, a straight
+  chain whose goal lies on its own line) and the goal is not beyond reach, up to 16 fresh starts
+  (near the start pose, near the limits' ends, anywhere), the same for every solve;
+- after a big move, the smallest change: least squares straight from the start is tried beside
+  CCD's tip-first answer, and the kept one relaxes toward the start pose in the goals' null
+  space, so a long chain bends evenly instead of folding at its tip.
+An unreachable goal ends at the nearest point found (as near as scipy's bounded least squares
+gets, in the tests), with ``converged`` false.
+
+Two refinements keep CCD from crawling:
 - each iteration adjusts one segment (a run of joints with the same effectors below) until its
   effectors reach or stop gaining, as the paper's steps 2-3 say ("until E2 reaches G2"), before
   the shared parent link turns;
