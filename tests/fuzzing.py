@@ -40,6 +40,7 @@ import sys
 import tempfile
 import time
 import traceback
+import warnings
 import zlib
 from collections.abc import Callable, Iterator
 from pathlib import Path
@@ -49,6 +50,7 @@ ROOT = Path(__file__).resolve().parent.parent
 HOST = ROOT / "host" / "penpuppet"
 SHARED = ROOT.parent / "shared" / "tablets" / "descriptors.md"
 HANG_SECONDS = 20.0  # a case that takes this long is stuck: generous, only a hang detector
+RUNTIME_WARNING = "fuzzing: RuntimeWarning"
 KINDS = ("show", "rig", "pose", "puppet", "trace", "hidrec", "journal", "png", "svg")
 
 
@@ -290,6 +292,7 @@ def _recorded_show(folder: Path) -> bytes | None:
 
 # -- mutations -----------------------------------------------------------------------------------
 
+BOUNDARY = (1e6, -1e6, 999_999, 1e7, 9_999_999.5, 1e-6, 1e-300, 1e9, 2**31, 255, 256, 64, 65)
 HUGE_INTS = (10**20, 10**400, -(10**400), 2**63, 2**64 + 1)
 ODD_VALUES: tuple[Any, ...] = (
     *HUGE_INTS,
@@ -304,6 +307,8 @@ ODD_VALUES: tuple[Any, ...] = (
     0.5,
     1e6 + 1,
     1e7 + 1,
+    # at the limits the readers allow: accepted, so they must play, export and draw too
+    *BOUNDARY,
     True,
     False,
     None,
@@ -359,7 +364,9 @@ def _mutate_column(rng: random.Random, text: str) -> tuple[str, str]:
     if not raw:
         return text, "column empty"
     size = rng.choice((8, 4, 1))
-    what = rng.choice(("nan", "inf", "huge", "negative", "swap", "zero", "bytes", "shorter"))
+    what = rng.choice(
+        ("nan", "inf", "huge", "negative", "swap", "zero", "bytes", "shorter", "edge", "edge")
+    )
     i = rng.randrange(max(1, len(raw) // size)) * size
     if what == "shorter":
         raw = raw[: max(0, len(raw) - size * rng.randint(1, 3))]
@@ -370,6 +377,7 @@ def _mutate_column(rng: random.Random, text: str) -> tuple[str, str]:
         raw[i : i + size], raw[j : j + size] = raw[j : j + size], raw[i : i + size]
     else:
         value = {"nan": math.nan, "inf": math.inf, "huge": 1e30, "negative": -5.0, "zero": 0.0}
+        value.update(edge=rng.choice((1e6, -1e6, 9.9e6, 1e-6, 0.999)))
         v = value.get(what, 0.0)
         fmt = {8: "<d", 4: "<f", 1: "<B"}[size]
         try:
@@ -415,7 +423,9 @@ def mutate_json(rng: random.Random, data: Any, pool: list[Any]) -> tuple[Any, st
         _set_at(data, path, [copy.deepcopy(node[0]) for _ in range(n)] if n else [])
         return data, f"{where} made {n} long"
     if isinstance(node, int | float) and not isinstance(node, bool):
-        value = rng.choice((node * 1e30, -node, node + 1, node * 10**300))
+        value = rng.choice(
+            (node * 1e30, -node, node + 1, node * 1000, node / 1000, node * 10**300, *BOUNDARY)
+        )
         return _set_at(data, path, value), f"{where} = {_short(value)}"
     value = rng.choice(ODD_VALUES)
     return _set_at(data, path, copy.deepcopy(value)), f"{where} = {_short(value)}"
@@ -691,7 +701,12 @@ def call(argv: list[str], limit: float = HANG_SECONDS) -> tuple[int | None, str,
     signal.setitimer(signal.ITIMER_REAL, limit)
     code: int | None
     try:
-        with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        with (
+            contextlib.redirect_stdout(out),
+            contextlib.redirect_stderr(err),
+            warnings.catch_warnings(record=True) as caught,
+        ):
+            warnings.simplefilter("always", RuntimeWarning)  # numbers that got out of hand
             try:
                 code = main(argv)
             except SystemExit as e:  # argparse: the command line itself was refused
@@ -705,6 +720,9 @@ def call(argv: list[str], limit: float = HANG_SECONDS) -> tuple[int | None, str,
         signal.setitimer(signal.ITIMER_REAL, 0)
         for s, handler in saved.items():
             signal.signal(s, handler)
+    for w in caught:
+        if issubclass(w.category, RuntimeWarning):
+            err.write(f"\n{RUNTIME_WARNING}: {w.filename}:{w.lineno}: {w.message}\n")
     return code, out.getvalue(), err.getvalue()
 
 
@@ -727,6 +745,11 @@ class Plan:
     removes: set[str] = dataclasses.field(default_factory=set)  # may disappear
     shows: set[str] = dataclasses.field(default_factory=set)  # must load if they changed
     json_lines: bool = False  # stdout must be JSON lines with no NaN
+    codes: tuple[int, ...] = (0, 1)  # the exit codes it may give (ik: 3, a goal not reached)
+
+    def __post_init__(self) -> None:
+        if self.argv[:1] == ["ik"]:
+            self.codes = (0, 1, 3)
 
 
 def _fps_for(show_path: Path) -> str:
@@ -747,7 +770,8 @@ def plan_case(rng: random.Random, kind: str, folder: Path) -> Plan:
     f = str(folder)
     show = f"{f}/s.json"
     if kind in ("show", "journal", "png", "svg"):
-        choices = ["check", "play", "export-csv", "export-gif", "export-png", "live", "live-rec"]
+        choices = ["check", "play", "play-pwm", "export-csv", "export-gif", "export-png"]
+        choices += ["live", "live-rec"]
         if kind == "journal":
             choices += ["recover", "recover", "recover-to"]
         what = rng.choice(choices)
@@ -755,6 +779,8 @@ def plan_case(rng: random.Random, kind: str, folder: Path) -> Plan:
             return Plan(["check", show])
         if what == "play":
             return Plan(["play", show, "--to", "0.05", "--speed", "1000"])
+        if what == "play-pwm":  # the show's own puppet, through the safety layer
+            return Plan(["play", show, "--to", "0.05", "--speed", "1000", "--output", PWM_SIM])
         if what.startswith("export"):
             fmt = what.split("-")[1]
             out = {"csv": "out.csv", "gif": "out.gif", "png": "frames"}[fmt]
@@ -796,7 +822,7 @@ def plan_case(rng: random.Random, kind: str, folder: Path) -> Plan:
                 ["ik", "child", "--puppet", f"{f}/p.puppet.json", "--target", "hand_r=40,0"]
             )
         output = _puppet_output(folder / "p.puppet.json")
-        if output is None:  # a bus servo puppet needs a port: ik only
+        if output is None:  # a bus servo puppet needs a port, and the simulated bus has 4 boards
             return Plan(["ik", "child", "--puppet", f"{f}/p.puppet.json"])
         argv = ["play", "walk", "--to", "0.1", "--speed", "1000", "--output", output]
         return Plan([*argv, "--puppet", f"{f}/p.puppet.json"])
@@ -822,8 +848,15 @@ def _puppet_output(path: Path) -> str | None:
     top = 0
     with contextlib.suppress(TypeError, AttributeError, ValueError, KeyError):
         top = max(int(c["address"]) for c in data["channels"] if isinstance(c["address"], int))
-    boards = [a for a in range(0x40, 0x80) if a != 0x70][: max(1, min(63, top // 16 + 1))]
-    return "pca9685:sim:" + ",".join(hex(a) for a in boards)
+    return _pwm_sim(top // 16 + 1) if top < 64 else None  # the simulated bus has four boards
+
+
+def _pwm_sim(boards: int) -> str:
+    found = [a for a in range(0x40, 0x80) if a != 0x70][: max(1, min(63, boards))]
+    return "pca9685:sim:" + ",".join(hex(a) for a in found)
+
+
+PWM_SIM = _pwm_sim(4)
 
 
 def make_case(seed: int, index: int, all_seeds: dict[str, list[Seed]]) -> tuple[Case, Seed]:
@@ -880,10 +913,12 @@ def run_case(
     seconds = time.perf_counter() - started
     if code is None and not problems:
         problems.append("an exception escaped main (a traceback)")
-    elif code is not None and code not in (0, 1):
-        problems.append(f"exit code {code}: expected 0, or 1 with a message")
+    elif code is not None and code not in plan.codes:
+        problems.append(f"exit code {code}: expected one of {plan.codes}")
     if "Traceback (most recent call last)" in err and code is not None:
         problems.append("a traceback was printed")
+    if RUNTIME_WARNING in err:
+        problems.append("a RuntimeWarning: a number overflowed or became NaN on the way")
     if code == 1:
         names = {p.name for p in folder.iterdir()} | {str(folder)}
         lines = [line for line in err.splitlines() if line.startswith("penpuppet:")]

@@ -13,7 +13,13 @@ from pathlib import Path
 from typing import Any
 
 from penpuppet.fileio import FileProblem, read_json, shown_path, write_atomic
-from penpuppet.puppet.model import BACKENDS, Puppet, puppet_from_dict, puppet_to_dict
+from penpuppet.puppet.model import (
+    BACKENDS,
+    Puppet,
+    limit_problems,
+    puppet_from_dict,
+    puppet_to_dict,
+)
 from penpuppet.rig import Rig, load_rig
 from penpuppet.rig.files import _check_header, _shown, dumps
 from penpuppet.rig.model import Problem, RigError
@@ -32,8 +38,12 @@ def save_puppet(puppet: Puppet, rig_ref: str, path: str | os.PathLike[str]) -> N
     write_atomic(path, dumps(data))
 
 
-def load_puppet(path: str | os.PathLike[str], rig: Rig | None = None) -> tuple[Puppet, Rig]:
-    """A puppet file and the rig it belongs to (``rig``, if given, must have its joints)."""
+def load_puppet(
+    path: str | os.PathLike[str], rig: Rig | None = None, *, limits: bool = True
+) -> tuple[Puppet, Rig]:
+    """A puppet file and the rig it belongs to (``rig``, if given, must have its joints). With
+    ``limits``, its ranges must also be able to become the rig's joint limits (as ``--puppet``
+    attaches them); a show's own puppet is not held to that when the show loads."""
     p = Path(path)
     source = shown_path(p)
     try:
@@ -66,6 +76,10 @@ def load_puppet(path: str | os.PathLike[str], rig: Rig | None = None) -> tuple[P
         )
     body = {k: v for k, v in data.items() if k not in ("format", "version", "rig", "backend")}
     try:
-        return puppet_from_dict(rig, backend, body), rig
+        puppet = puppet_from_dict(rig, backend, body)
     except RigError as e:
         raise RigError(e.problems, source) from None
+    problems = limit_problems(rig, puppet) if limits else []
+    if problems:
+        raise RigError(problems, source)
+    return puppet, rig

@@ -333,7 +333,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
             bad(at, f"{problem} (channel {longest.address}'s maximum)")
     if problems:
         raise RigError(problems)
-    puppet = Puppet(
+    return Puppet(
         backend,
         tuple(channels),
         float(rate),
@@ -341,17 +341,25 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         pwm_numbers.get("oscillator_hz"),
         pwm_numbers.get("frequency_hz"),
     )
-    try:  # the calibrated ranges become the rig's joint limits while the puppet is attached
+
+
+def limit_problems(rig: Rig, puppet: Puppet, where: str = "$") -> list[Problem]:
+    """Why the puppet's calibrated ranges cannot be the rig's joint limits (see ``attach``),
+    each at the channel that drives the joint."""
+    try:
         attach(rig, puppet)
     except RigError as e:
+        problems = []
         for p in e.problems:
             found = re.match(r"\$\.joints\[(\d+)\]", p.where)
             joint = rig.joints[int(found[1])].name if found else None
-            at = [i for i, c in enumerate(channels) if c.drive == joint] or [None]
+            at = [i for i, c in enumerate(puppet.channels) if c.drive == joint] or [None]
             here = where if at[0] is None else f"{where}.channels[{at[0]}]"
-            bad(here, f"its minimum..maximum as {joint or 'joint'} limits: {p.message}")
-        raise RigError(problems) from None
-    return puppet
+            problems.append(
+                Problem(here, f"its minimum..maximum as {joint or 'joint'} limits: {p.message}")
+            )
+        return problems
+    return []
 
 
 def puppets_of(
@@ -369,7 +377,7 @@ def puppets_of(
 
             path = os.path.join(folder or ".", data)
             try:
-                puppet, _ = load_puppet(path, rig)
+                puppet, _ = load_puppet(path, rig, limits=False)
             except RigError as e:
                 raise RigError([Problem(where, f"{data}: {p}") for p in e.problems]) from None
             if puppet.backend != backend:
