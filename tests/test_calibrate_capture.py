@@ -226,7 +226,7 @@ def test_a_show_can_name_its_puppet_file_and_ik_can_use_its_limits(tmp_path: Pat
     bad = run_cli("check", str(tmp_path / "walk.json"))
     assert (
         bad.returncode == 1
-        and "$.puppet.pca9685: missing.puppet.json: $: no such file" in bad.stderr
+        and "$.puppet.pca9685: missing.puppet.json: no such file" in bad.stderr
     )
     # ik within the puppet's range: 100 us of 11.1 us a degree is 9 degrees each way
     free = json.loads(run_cli("ik", "child", "--target", "hand_r=60,20").stdout)
