@@ -114,10 +114,25 @@ def test_rbf_is_clamped_outside_the_keys() -> None:
     m = compile_key_set(ks)
     far = m(50.0, -50.0)
     corner = m(*ks.centre((2, 1)))
-    assert far == pytest.approx(corner)
+    assert far == pytest.approx(corner)  # the pen point is clamped onto the keys' span
     for x in np.linspace(0, 1, 11):
-        for y in np.linspace(0, 1, 11):
-            assert 0.0 <= m(x, y)[0] <= 40.0
+        for y in np.linspace(0, 1, 11):  # nowhere a runaway value
+            assert -1.0 <= m(x, y)[0] <= 41.0
+
+
+def test_rbf_root_translation_is_the_interpolant_inside_the_keys_hull() -> None:
+    # issue 14: root_x was clamped to the keys' range of root values (0.0 here, scipy -2.98)
+    scipy_interpolate = pytest.importorskip("scipy.interpolate")
+    ks = KeySet("k", 4, 4, interpolator="rbf")
+    for block, x in (((0, 0), 0.0), ((2, 1), 0.0), ((3, 2), 10.0), ((3, 3), 0.0)):
+        ks = ks.bind(block, pose(x, 0.0, 0.0))
+    m = compile_key_set(ks)
+    points = np.array([ks.centre(k.block) for k in ks.keys])
+    peer = scipy_interpolate.RBFInterpolator(
+        points, np.array([k.pose.x for k in ks.keys]), kernel="linear", degree=1
+    )
+    assert m(0.5, 0.4375)[0] == pytest.approx(float(peer([[0.5, 0.4375]])[0]), abs=1e-9)
+    assert m(0.5, 0.4375)[0] == pytest.approx(-2.98, abs=0.01)
 
 
 def test_rbf_matches_scipy_inside_the_keys_span() -> None:
@@ -132,10 +147,14 @@ def test_rbf_matches_scipy_inside_the_keys_span() -> None:
     peer = scipy_interpolate.RBFInterpolator(
         points, np.array([k.pose.x for k in ks.keys]), kernel="linear", degree=1
     )
-    lo, hi = min(k.pose.x for k in ks.keys), max(k.pose.x for k in ks.keys)
+    from scipy.spatial import Delaunay
+
+    hull = Delaunay(points)
     box_lo, box_hi = points.min(axis=0), points.max(axis=0)
-    for p in rng.uniform(box_lo, box_hi, size=(200, 2)):
-        assert m(*p)[0] == pytest.approx(float(np.clip(peer(p[None])[0], lo, hi)), abs=1e-9)
+    inside = [p for p in rng.uniform(box_lo, box_hi, size=(400, 2)) if hull.find_simplex(p) >= 0]
+    assert len(inside) > 100
+    for p in inside:
+        assert m(*p)[0] == pytest.approx(float(peer(p[None])[0]), abs=1e-9)
 
 
 def test_pressure_axis() -> None:
@@ -178,7 +197,11 @@ def test_any_key_set_maps_every_point_to_a_finite_bounded_pose(keys, kind, x, y)
     v = compile_key_set(ks)(x, y)
     assert np.isfinite(v).all()
     xs = [k.pose.x for k in ks.keys]
-    assert min(xs) - 1e-9 <= v[0] <= max(xs) + 1e-9
+    if kind == "linear-xy":  # between two keys' values
+        assert min(xs) - 1e-9 <= v[0] <= max(xs) + 1e-9
+    else:  # the interpolant may swing past the keys' values inside their hull, not run away
+        span = max(xs) - min(xs)
+        assert min(xs) - 2 * span - 1e-9 <= v[0] <= max(xs) + 2 * span + 1e-9
     j = 2 + RIG.index["elbow_l"]
     keyed = [k.pose.values[j] for k in ks.keys]
     if kind == "rbf":  # within half a turn of the first key: no full-turn jumps

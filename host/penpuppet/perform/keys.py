@@ -17,8 +17,11 @@ centre. Two interpolators turn a pen point into a pose (paper section 1.3):
   the pen's tilt (``axes="xyt"``: 0 upright to 1 at 60 degrees), for one reached by leaning it;
   a key's ``pressure`` is then its place on that axis.
 
-Outside the keys' span both clamp: no runaway extrapolation. Angles come out within half a turn
-of the first key's, so a joint never jumps a full turn between neighbouring pen points.
+Outside the keys' span both clamp the pen point onto it (``rbf``: onto the keys' convex hull on
+the panel, their bounding box with a third axis): no runaway extrapolation. Inside it every
+channel, root translation included, is the interpolant itself (``rbf``: the values of scipy's
+``RBFInterpolator(kernel="linear", degree=1)``). Angles come out within half a turn of the first
+key's, so a joint never jumps a full turn between neighbouring pen points.
 """
 
 from __future__ import annotations
@@ -208,10 +211,6 @@ class RBF(Mapper):
         )
         points, features = _merge_coincident(raw_points, features)
         self._lo, self._hi = points.min(axis=0), points.max(axis=0)
-        self._root_lo, self._root_hi = (
-            values[:, :ANGLES].min(axis=0),
-            values[:, :ANGLES].max(axis=0),
-        )
         self._n_angles = len(angle_channels)
         self._points = points
         self._keys_values = values
@@ -240,16 +239,32 @@ class RBF(Mapper):
         self._w = solution[:n]
         self._c = solution[n:]
         self._sq = (points**2).sum(axis=1)
+        # on the panel's plane the pen is kept inside the keys' convex hull (projected onto
+        # its nearest edge when outside), where the interpolant is scipy's exactly; with a
+        # third axis, or keys on a line, inside their bounding box
+        self._hull = _convex_hull(points) if dim == 2 and self._basis.shape[1] == 2 else None
+        if self._hull is not None:
+            a = self._hull
+            self._edge_a = a
+            self._edge_d = np.roll(a, -1, axis=0) - a
+            self._edge_len2 = (self._edge_d**2).sum(axis=1)
 
     def __call__(self, x: float, y: float, pressure: float = 0.0) -> np.ndarray:
         p = np.array((x, y, pressure)[: self._points.shape[1]])
         p = np.minimum(np.maximum(p, self._lo), self._hi)  # no extrapolation past the keys
+        if self._hull is not None:
+            rel = p - self._edge_a
+            cross = self._edge_d[:, 0] * rel[:, 1] - self._edge_d[:, 1] * rel[:, 0]
+            if (cross < -1e-12).any():  # outside (the hull runs anticlockwise)
+                t = np.clip((rel * self._edge_d).sum(axis=1) / self._edge_len2, 0.0, 1.0)
+                near = self._edge_a + t[:, None] * self._edge_d
+                p = near[int(np.argmin(((near - p) ** 2).sum(axis=1)))]
         r = np.sqrt(np.maximum(self._sq - 2.0 * (self._points @ p) + p @ p, 0.0))
         q = (p - self._origin) @ self._basis
         f = r @ self._w + self._c[0] + q @ self._c[1:]
         n = self._n_angles
         out = np.empty(ANGLES + n)
-        out[:ANGLES] = np.minimum(np.maximum(f[:ANGLES], self._root_lo), self._root_hi)
+        out[:ANGLES] = f[:ANGLES]  # the interpolant itself, as for every channel
         cos, sin = f[ANGLES : ANGLES + n], f[ANGLES + n :]
         angles = np.arctan2(sin, cos)
         weak = cos * cos + sin * sin < 1e-12  # keys pull in opposite directions: no direction
@@ -258,6 +273,25 @@ class RBF(Mapper):
             angles[weak] = self._keys_values[int(np.argmin(d)), ANGLES:][weak]
         out[ANGLES:] = self._ref + _wrap(angles - self._ref)
         return out
+
+
+def _convex_hull(points: np.ndarray) -> np.ndarray:
+    """The corners of the convex hull of 2D points, anticlockwise (Andrew's monotone chain)."""
+    pts = sorted(map(tuple, points.tolist()))
+
+    def half(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
+        out: list[tuple[float, float]] = []
+        for q in seq:
+            while len(out) >= 2:
+                (ax, ay), (bx, by) = out[-2], out[-1]
+                if (bx - ax) * (q[1] - ay) - (by - ay) * (q[0] - ax) > 1e-15:
+                    break
+                out.pop()
+            out.append(q)
+        return out
+
+    lower, upper = half(pts), half(pts[::-1])
+    return np.array(lower[:-1] + upper[:-1], dtype=np.float64)
 
 
 def _merge_coincident(points: np.ndarray, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
