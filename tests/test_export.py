@@ -297,3 +297,22 @@ def test_exports_draw_the_skins_where_the_app_does(tmp_path: Path, kind: str) ->
     frame = next(frames(load_show(str(tmp_path / "walk.json")), 5.0, (200, 200)))
     f = np.asarray(frame).astype(int)
     assert ((f[:, :, 0] > 200) & (f[:, :, 1] < 80) & (f[:, :, 2] < 80)).sum() > 5
+
+
+@pytest.mark.parametrize("fps", [30.0, 60.0, 7.0])
+def test_a_gif_lasts_as_long_as_the_show_at_any_fps(tmp_path: Path, fps: float) -> None:
+    from penpuppet.export import export_gif, frame_times
+
+    show = load_show("walk")
+    out = tmp_path / "walk.gif"
+    count = export_gif(show, out, fps, (48, 32))
+    assert count == len(frame_times(show, fps))
+    durations = []
+    with Image.open(out) as img:
+        for k in range(img.n_frames):
+            img.seek(k)
+            durations.append(img.info["duration"])
+    # the frames' durations add up to count / fps (4.03 s at 30 fps; it was 3.63 s), and none
+    # is under 2 centiseconds (which browsers would show for 10)
+    assert abs(sum(durations) - 1000 * count / fps) <= 10
+    assert min(durations) >= 20

@@ -97,17 +97,43 @@ def export_gif(
     progress: Progress | None = None,
 ) -> int:
     images = list(frames(show, fps, size, progress))
+    kept, durations = gif_timing(len(images), fps)
+    chosen = [images[k] for k in kept]
     with atomic_output(path, ".gif") as tmp:
-        images[0].save(
+        chosen[0].save(
             tmp,
             format="GIF",
             save_all=True,
-            append_images=images[1:],
-            duration=round(1000 / fps),
+            append_images=chosen[1:],
+            duration=durations,
             loop=0,
             optimize=False,
         )
     return len(images)
+
+
+GIF_MIN_CS = 2  # browsers show a frame of 0 or 1 centisecond for 10: never write one
+
+
+def gif_timing(count: int, fps: float) -> tuple[list[int], list[int]]:
+    """Which of ``count`` frames at ``fps`` a GIF keeps, and each one's duration in ms.
+
+    A GIF times frames in whole centiseconds. Rounding every frame's 1/fps on its own drifts
+    (30 fps: 3 cs a frame, a 4 s show in 3.63 s); instead each frame starts at its own time on
+    the show's clock rounded to a centisecond, so the whole lasts ``count / fps`` to within
+    one. A frame that would start under 2 cs after the one kept before it (above 50 fps) is
+    left out, that one lasting until the next, so the GIF plays at the show's speed in every
+    browser (they show a 0 or 1 cs frame for 10 cs)."""
+    kept: list[int] = []
+    starts: list[int] = []
+    for k in range(count):
+        start = round(100 * k / fps)  # centiseconds on the show's clock
+        if not kept or start - starts[-1] >= GIF_MIN_CS:
+            kept.append(k)
+            starts.append(start)
+    end = max(round(100 * count / fps), starts[-1] + GIF_MIN_CS) if kept else 0
+    durations = [10 * (b - a) for a, b in zip(starts, [*starts[1:], end], strict=True)]
+    return kept, durations
 
 
 FRAME_MARK = "penpuppet-frame"  # a PNG text chunk: the frames an export wrote (and may remove)
