@@ -375,25 +375,27 @@ def test_dropped_replies_mid_show_leave_it_running() -> None:
     show = load_show("walk")
     puppet = default_puppet(show.rig, "feetech")
     ids = [c.address for c in puppet.channels]
-    with FeetechEmulator(ids) as emu:
+    # (every reply dropped is a silent bus, a lost output: see test_feetech_faults.py)
+    with FeetechEmulator(ids, faults=Faults.parse("seed=1")) as emu:
         clock = ManualClock()
         bus = FeetechBus(emu.path, retries=0)
         out = PuppetOutput(
             show.rig,
             puppet,
-            FeetechBackend(bus, ids),
+            FeetechBackend(bus, ids, clock=clock),
             clock=clock,
             threaded=False,
             telemetry_every=2,
         ).start()
-        emu.faults.drop = 1.0  # from now on no servo answers
+        emu.faults.drop = 0.3  # from now on almost one reply in three is lost
         for k in range(20):
             clock.now = k * out.period
             out.send(show.composer.pose_at(clock.now), clock.now)
             cmd = out.tick(clock.now)
             assert (cmd >= puppet.minimum).all() and (cmd <= puppet.maximum).all()
-        assert not out.stopped and out.telemetry_missed == 10
-        assert "telemetry missed 10x" in out.status()
+        assert not out.stopped and out.losses == 0, out.reported
+        assert out.telemetry_missed >= 8  # a sync read of 12 servos rarely survives
+        assert f"telemetry missed {out.telemetry_missed}x" in out.status()
         emu.faults.drop = 0.0
         want = np.clip(np.rint(out.last_command), 0, 4095).astype(int).tolist()
         assert wait_for(lambda: [emu.goal(i) for i in ids] == want)  # goals still arrive

@@ -130,6 +130,12 @@ class PuppetOutput:
         self.stopped = True
         if self.lost_since is not None:
             self.lost = self.lost_reason
+        safed = getattr(self.backend, "safe_state", None)  # channels it took out of the run
+        if safed:
+            why = "; ".join(
+                f"servo {i} ({what}) was put in its safe state" for i, what in safed.items()
+            )
+            self.lost = f"{self.lost}; {why}" if self.lost else f"{self.backend.name}: {why}"
         self._halt.set()
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
@@ -184,6 +190,7 @@ class PuppetOutput:
             return command
         self.last_command = command
         self.frames += 1
+        self._report_events()
         read = getattr(self.backend, "telemetry", None)
         if read is not None and self.telemetry_every and self.frames % self.telemetry_every == 0:
             try:

@@ -8,13 +8,15 @@ process, so one process drives one family (STS or SCS) at a time.
 
 from __future__ import annotations
 
+import contextlib
 import termios
 import time
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Callable, Iterable, Iterator, Mapping, Sequence
 
 import numpy as np
 
 from penpuppet.puppet.errors import OutputError, OutputLost
+from penpuppet.puppet.feetech.protocol import SAFE_STATE_BITS, error_names
 from penpuppet.puppet.feetech.tables import (
     BY_NUMBER,
     SDK_BAUDS,
@@ -28,6 +30,9 @@ from penpuppet.puppet.safety import SOFT_START
 
 BROADCAST = 0xFE
 ACCEL_UNIT = 100.0  # steps/s^2 per unit of the acceleration register
+HEARTBEAT_MS = 10.0  # a servo answers a READ within a millisecond; this long is no answer
+HEARTBEAT_S = 0.015  # a servo asked where it is this often (at most once a frame)
+LOST_S = 0.06  # no servo answering this long: the bus is lost (found within 100 ms)
 
 
 def parse_spec(spec: str) -> tuple[str, int]:
@@ -47,6 +52,7 @@ class FeetechBus:
         self.port_name, self.baud, self.model, self.retries = port, baud, model, retries
         self.port = None
         self.ph = None
+        self.errors: dict[int, int] = {}  # id -> the error byte of its newest status packet
 
     def open(self) -> None:
         try:
@@ -90,16 +96,43 @@ class FeetechBus:
     def _check(self, what: str, ident: int, result: int, error: int) -> None:
         if result != self.sdk.COMM_SUCCESS:
             raise OutputError(f"servo {ident}: {what}: {self._words(result)}")
+        self.errors[ident] = error
+
+    @contextlib.contextmanager
+    def _timeout(self, ms: float) -> Iterator[None]:
+        """Replies waited for ``ms`` (plus their bytes' time) instead of the SDK's 34 ms."""
+        port = self.port
+        port.setPacketTimeout = lambda n: port.setPacketTimeoutMillis(
+            ms + n * port.tx_time_per_byte
+        )
+        try:
+            yield
+        finally:
+            del port.setPacketTimeout
+
+    def heartbeat(self, ident: int) -> int | None:
+        """One quick READ of servo ``ident``'s present position (its error byte kept), or None
+        if it does not answer at once."""
+        if getattr(self.port, "ser", None) is not None:
+            self.port.ser.reset_input_buffer()  # a late reply to an earlier one is not this one
+        address, size = self.model.registers["present_position"]
+        with self._timeout(HEARTBEAT_MS):
+            data, result, error = self.ph.readTxRx(self.port, ident, address, size)
+        if result != self.sdk.COMM_SUCCESS or len(data) != size:
+            return None
+        self.errors[ident] = error
+        return self.model.decode(bytes(data)) & 0x7FFF
 
     def ping(self, ident: int) -> int | None:
         """The model number of servo ``ident``, or None if it does not answer."""
         for attempt in range(self.retries + 1):
             self._drain(attempt)
             try:
-                number, result, _ = self.ph.ping(self.port, ident)
+                number, result, error = self.ph.ping(self.port, ident)
             except IndexError:  # the SDK took a late reply for the model number's read
                 continue
             if result == self.sdk.COMM_SUCCESS:
+                self.errors[ident] = error
                 return number
         return None
 
@@ -110,13 +143,22 @@ class FeetechBus:
             self.port.ser.reset_input_buffer()
 
     def check(self, ids: Iterable[int]) -> None:
-        """Every servo answers and is the model the puppet expects; else one error naming all."""
-        problems = []
+        """Every servo answers and is the model the puppet expects; else one error naming all.
+        A bus where the first two servos asked do not answer is silent: no need to ask on."""
+        problems: list[str] = []
+        answered = 0
         for ident in ids:
             number = self.ping(ident)
             if number is None:
                 problems.append(f"servo {ident} does not answer")
-            elif number != self.model.number:
+                if not answered and len(problems) == 2:
+                    raise OutputError(
+                        f"{self.port_name}: no servo answers ({problems[0]}, nor the next): "
+                        f"powered, wired, at {self.baud} baud?"
+                    )
+                continue
+            answered += 1
+            if number != self.model.number:
                 found = BY_NUMBER.get(number)
                 swapped = BY_NUMBER.get(((number & 0xFF) << 8) | (number >> 8))
                 if found:
@@ -189,17 +231,30 @@ class FeetechBus:
         ids = list(ids)
         if not self.model.sync_read:
             return {i: self.read(i, name) for i in ids}
-        group = self.sdk.GroupSyncRead(self.port, self.ph, address, size)
-        for ident in ids:
-            group.addParam(ident)
         for attempt in range(self.retries + 1):
             self._drain(attempt)
-            result = group.txRxPacket()
+            result, blocks = self._sync_read(address, size, ids)
             if result == self.sdk.COMM_SUCCESS:
-                return {i: group.getData(i, address, size) for i in ids}
+                return {i: self.model.decode(b) for i, b in blocks.items()}
             if attempt == self.retries:
                 raise OutputError(f"{self.port_name}: sync read of {name}: {self._words(result)}")
         raise AssertionError("unreachable")
+
+    def _sync_read(self, address: int, size: int, ids: list[int]) -> tuple[int, dict[int, bytes]]:
+        """One SYNC_READ, as the SDK's GroupSyncRead does it (its request, then each servo's
+        reply in turn), keeping what GroupSyncRead drops: each reply's error byte."""
+        result = self.ph.syncReadTx(self.port, address, size, ids, len(ids))
+        blocks: dict[int, bytes] = {}
+        for ident in ids if result == self.sdk.COMM_SUCCESS else ():
+            data, result, error = self.ph.readRx(self.port, ident, size)
+            if result != self.sdk.COMM_SUCCESS:
+                break
+            if len(data) != size:
+                result = self.sdk.COMM_RX_CORRUPT
+                break
+            self.errors[ident] = error
+            blocks[ident] = bytes(data)
+        return result, blocks
 
     def telemetry(self, ids: Iterable[int]) -> dict[int, dict[str, float]]:
         """Position, speed, load, voltage and temperature of each servo: one 8-byte block from
@@ -207,17 +262,13 @@ class FeetechBus:
         ids = list(ids)
         blocks: dict[int, bytes] = {}
         if self.model.sync_read:
-            group = self.sdk.GroupSyncRead(self.port, self.ph, 56, 8)
-            for ident in ids:
-                group.addParam(ident)
-            result = group.txRxPacket()
+            result, blocks = self._sync_read(56, 8, ids)
             if result != self.sdk.COMM_SUCCESS:
                 raise OutputError(f"{self.port_name}: telemetry: {self._words(result)}")
-            blocks = {i: bytes(group.data_dict[i]) for i in ids}
         else:
             for ident in ids:
-                data, result, _ = self.ph.readTxRx(self.port, ident, 56, 8)
-                self._check("reading telemetry", ident, result, 0)
+                data, result, error = self.ph.readTxRx(self.port, ident, 56, 8)
+                self._check("reading telemetry", ident, result, error)
                 blocks[ident] = bytes(data)
         m = self.model
         return {
@@ -253,6 +304,12 @@ class FeetechBackend:
     outside its range at the start is brought to the range's nearest edge at the soft-start
     speed before anything else moves; one that does not get there refuses the start. Read-back
     further than ``margin`` steps from the goal (stalled, blocked, moved by hand) is reported.
+
+    Every frame after the goals one servo (each in turn) is asked for its position: the bus
+    answering nobody for ``LOST_S`` is a lost output. The error byte of every status packet is
+    kept: new error bits are reported once, by name, and a servo reporting overheat, overload or
+    over-current is put in its safe state (its torque off, no more goals) until the next start,
+    while the others play on.
     """
 
     name = "feetech"
@@ -266,8 +323,15 @@ class FeetechBackend:
         *,
         soft_start: float = SOFT_START,
         margin: float | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         self.bus = bus
+        self.clock = clock
+        self._heard = 0.0  # when a servo last answered
+        self._asked = -1e9  # when the last heartbeat was asked
+        self._turn = 0  # whose turn it is to answer the heartbeat
+        self.reported_errors: dict[int, int] = {}  # id -> the error bits last reported
+        self.safe_state: dict[int, str] = {}  # id -> why it was put in its safe state
         self.ids = [int(i) for i in ids]
         self._top = bus.model.resolution - 1
         self.channels = list(channels) if channels is not None else None
@@ -294,29 +358,38 @@ class FeetechBackend:
         return speeds, accels
 
     def _take_hold(self, here: np.ndarray) -> None:
-        """Torque on where each servo is, or at the nearest edge of its range, softly."""
+        """Torque on where each servo is, or at the nearest edge of its range, softly (not for
+        a servo in its safe state)."""
+        live = [k for k, i in enumerate(self.ids) if i not in self.safe_state]
+        ids = [self.ids[k] for k in live]
         if self.channels is None:  # no calibration known: hold exactly where it is
-            goals = dict(zip(self.ids, here.astype(int).tolist(), strict=True))
-            self.bus.sync_write("goal_position", goals)
-            self.bus.set_torque(self.ids, True)
+            if ids:
+                goals = {self.ids[k]: int(here[k]) for k in live}
+                self.bus.sync_write("goal_position", goals)
+                self.bus.set_torque(ids, True)
             self.goals = here.copy()
             return
         lo, hi = np.asarray(self._lo), np.asarray(self._hi)
         goals = np.clip(np.rint(here), lo, hi)
+        self.goals = goals
+        if not ids:
+            return
         speeds, accels = self._registers(self.soft_start)
         m = self.bus.model
         block = {  # acceleration, goal position, goal time (0), goal speed: addresses 41..47
-            i: bytes([a]) + m.encode(int(g), 2) + m.encode(0, 2) + m.encode(v, 2)
-            for i, a, g, v in zip(self.ids, accels, goals.tolist(), speeds, strict=True)
+            self.ids[k]: bytes([accels[k]])
+            + m.encode(int(goals[k]), 2)
+            + m.encode(0, 2)
+            + m.encode(speeds[k], 2)
+            for k in live
         }
         self.bus.sync_write_block(m.address("acceleration"), block)
-        self.bus.set_torque(self.ids, True)
-        self.goals = goals
-        outside = [k for k in range(len(self.ids)) if not lo[k] <= here[k] <= hi[k]]
+        self.bus.set_torque(ids, True)
+        outside = [k for k in live if not lo[k] <= here[k] <= hi[k]]
         if outside:
             self._come_into_range(outside, here, goals, speeds)
         full, _ = self._registers(1.0)
-        self.bus.sync_write("goal_speed", dict(zip(self.ids, full, strict=True)))
+        self.bus.sync_write("goal_speed", {self.ids[k]: full[k] for k in live})
 
     def _come_into_range(
         self, outside: list[int], here: np.ndarray, goals: np.ndarray, speeds: list[int]
@@ -359,10 +432,12 @@ class FeetechBackend:
         self.bus.open()
         try:
             self.bus.check(self.ids)
+            self._check_errors()
             self._take_hold(self.read_present())
         except Exception:
             self.bus.close()
             raise
+        self._heard = self.clock()
 
     def read_present(self) -> np.ndarray:
         try:
@@ -373,16 +448,87 @@ class FeetechBackend:
 
     def write(self, units: np.ndarray) -> None:
         goals = np.clip(np.rint(units), self._lo, self._hi)  # whole steps, inside the range
+        send = {
+            i: g
+            for i, g in zip(self.ids, goals.astype(int).tolist(), strict=True)
+            if i not in self.safe_state
+        }
         try:
-            self.bus.sync_write(
-                "goal_position", dict(zip(self.ids, goals.astype(int).tolist(), strict=True))
-            )
+            if send:
+                self.bus.sync_write("goal_position", send)
         except (OutputError, OSError, termios.error) as e:  # nothing goes out: the adapter is gone
             raise OutputLost(f"{self.bus.port_name}: cannot send ({e})") from None
+        if self.goals is not None:
+            for k, i in enumerate(self.ids):
+                if i in self.safe_state:
+                    goals[k] = self.goals[k]  # what it was last sent
         self.goals = goals
+        self._heartbeat()
+        self._check_errors()
+
+    def _heartbeat(self) -> None:
+        """Every HEARTBEAT_S, ask the next servo (two, if the first is silent) where it is;
+        nobody answering for LOST_S means the bus is gone (power, a wire, the adapter)."""
+        now = self.clock()
+        asking = now - self._asked >= HEARTBEAT_S - 1e-9
+        if asking:
+            self._asked = now
+        for _ in range((2 if len(self.ids) > 1 else 1) if asking else 0):
+            ident = self.ids[self._turn % len(self.ids)]
+            self._turn += 1
+            try:
+                answer = self.bus.heartbeat(ident)
+            except (OSError, termios.error) as e:
+                raise OutputLost(f"{self.bus.port_name}: cannot send ({e})") from None
+            if answer is not None:
+                self._heard = now
+                return
+        if now - self._heard >= LOST_S - 1e-9:
+            raise OutputLost(
+                f"{self.bus.port_name}: no servo answers (silent for "
+                f"{1000 * (now - self._heard):.0f} ms: power, a wire, the adapter?)"
+            )
+
+    def _check_errors(self) -> None:
+        """Report error bits as they appear or clear, once; put a servo in its safe state when
+        its bits say it is overheating or overloaded."""
+        for ident in self.ids:
+            bits = self.bus.errors.get(ident, 0)
+            last = self.reported_errors.get(ident, 0)
+            if bits == last:
+                continue
+            self.reported_errors[ident] = bits
+            names = ", ".join(error_names(bits))
+            if bits & ~last & SAFE_STATE_BITS and ident not in self.safe_state:
+                self.safe_state[ident] = names
+                self._torque_off(ident)
+                self.events.append(
+                    f"servo {ident} reports {names}: put in its safe state (torque off)"
+                )
+            elif bits & ~last:
+                self.events.append(f"servo {ident} reports {names}")
+            elif not bits:
+                stays = (
+                    "; it stays in its safe state until the next start"
+                    if ident in self.safe_state
+                    else ""
+                )
+                self.events.append(
+                    f"servo {ident} reports no error now "
+                    f"(was {', '.join(error_names(last))}){stays}"
+                )
+
+    def _torque_off(self, ident: int) -> None:
+        try:
+            self.bus.write(ident, "torque_enable", 0)
+        except OutputError:  # its reply lost: once more, not waiting for one
+            address, _ = self.bus.model.registers["torque_enable"]
+            self.bus.ph.write1ByteTxOnly(self.bus.port, ident, address, 0)
 
     def telemetry(self) -> dict[int, dict[str, float]]:
         got = self.bus.telemetry(self.ids)
+        self._heard = self.clock()
+        self._check_errors()
         if self.goals is not None:
             self._compare(got)
         return got
@@ -391,7 +537,7 @@ class FeetechBackend:
         """Report servos whose read-back is further than the margin from their goal."""
         assert self.goals is not None
         for ident, goal in zip(self.ids, self.goals.tolist(), strict=True):
-            if ident not in got:
+            if ident not in got or ident in self.safe_state:
                 continue
             present = int(got[ident]["position"])
             if abs(present - goal) > self.margin:
@@ -405,11 +551,19 @@ class FeetechBackend:
                 self.events.append(f"servo {ident} follows again ({present})")
 
     def note(self) -> str:
-        if not self.disagreeing:
-            return ""
-        return ", ".join(
+        """The servos reporting errors (by name) or in their safe state, and those whose
+        read-back disagrees with their goal."""
+        parts = []
+        for i in self.ids:
+            names = ", ".join(error_names(self.reported_errors.get(i, 0)))
+            if i in self.safe_state:
+                parts.append(f"servo {i}: {names or self.safe_state[i]} (safe state)")
+            elif names:
+                parts.append(f"servo {i}: {names}")
+        parts += [
             f"servo {i} at {p} commanded {g}" for i, (p, g) in sorted(self.disagreeing.items())
-        )
+        ]
+        return ", ".join(parts)
 
     def stop(self) -> None:
         self.bus.write(BROADCAST, "torque_enable", 0)

@@ -15,6 +15,25 @@ BROADCAST = 0xFE
 INSTRUCTIONS = {PING, READ, WRITE, REG_WRITE, ACTION, RESET, SYNC_READ, SYNC_WRITE}
 MAX_LENGTH = 250
 
+# The error byte of a status packet, bit by bit (bit 7 never arrives: the SDK drops such replies).
+ERROR_BITS = {
+    0x01: "voltage",
+    0x02: "angle sensor",
+    0x04: "overheat",
+    0x08: "over-current",
+    0x10: "error bit 4",
+    0x20: "overload",
+    0x40: "error bit 6",
+}
+# Bits that put the servo reporting them in its safe state (torque off) for the rest of the run:
+# it is hurting itself or what it drives. The others are said, and the servo plays on.
+SAFE_STATE_BITS = 0x04 | 0x08 | 0x20
+
+
+def error_names(bits: int) -> list[str]:
+    """The names of the bits set in a status packet's error byte, lowest bit first."""
+    return [name for bit, name in ERROR_BITS.items() if bits & bit]
+
 
 def checksum(body: Sequence[int]) -> int:
     return ~sum(body) & 0xFF
