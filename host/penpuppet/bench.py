@@ -717,7 +717,9 @@ def bench_firmware_frames(quick: bool = False) -> Figures:
     cpu = sorted(
         sum(r["isr"] + r["core"] for r in got[k * size : (k + 1) * size]) for k in range(count)
     )
-    span_s = (last[-1]["done"] - last[0]["done"]) / 16e6
+    # from the first frame's last byte on the wire to the last frame applied: the wire paces
+    # the arrivals, so a first frame applied late cannot make the rate look above the wire's
+    span_s = (last[-1]["done"] - last[0]["arrived"]) / 16e6
     return {
         "firmware_frame_cycles": latency[count // 2],
         "firmware_frame_cycles_max": latency[-1],
