@@ -45,3 +45,37 @@ def test_every_bundled_rig_can_be_posed() -> None:
             assert result.converged, (name, end)
             reached = joint_positions(rig, result.pose)[end]
             assert math.dist(reached, goal) < 1e-3 * rig.mean_link_length
+
+
+def test_every_bundled_character_has_a_show_that_plays_and_exports(tmp_path) -> None:
+    from penpuppet.export import export_csv, export_gif
+    from penpuppet.puppet import open_output
+    from penpuppet.rig.files import library_names as rig_names
+    from penpuppet.show.files import CHARACTER_SHOWS, load_show
+    from penpuppet.stage import play
+
+    assert set(CHARACTER_SHOWS) == set(rig_names())
+    for character, name in CHARACTER_SHOWS.items():
+        show = load_show(character)  # a character's name opens its show
+        assert show.name == name and show.rig.name == character
+        assert show.duration >= 3.0 and all(layer.takes for layer in show.layers)
+        # the show moves every joint it drives: a show, not a still
+        poses = [show.composer.pose_at(t).values for t in (0.0, 0.7, 1.9, show.duration)]
+        assert max(abs(p - poses[0]).max() for p in poses) > 0.2
+        for spec in ("sim", "pca9685:sim"):
+            result = play(show, open_output(spec, show.rig, show.puppet), speed=50.0)
+            assert result.frames > 0 and not result.interrupted
+        assert export_csv(show, tmp_path / f"{name}.csv", 10.0) == round(show.duration * 10) + 1
+        assert export_gif(show, tmp_path / f"{name}.gif", 2.0, (64, 48)) > 0
+
+
+def test_the_shadow_play_keeps_every_joint_within_its_limits() -> None:
+    from penpuppet.show.files import load_show
+
+    show = load_show("shadow-play")
+    rig = show.rig
+    for k in range(int(show.duration * 25) + 1):
+        angles = show.composer.pose_at(k / 25).angles
+        for j, lim in enumerate(rig.limits):
+            if lim is not None:
+                assert lim[0] - 1e-9 <= angles[j] <= lim[1] + 1e-9, (rig.joint_names[j], k)

@@ -430,12 +430,14 @@ def cmd_live(args: argparse.Namespace) -> int:
 def cmd_rigs(args: argparse.Namespace) -> int:
     from penpuppet.rig import load_rig
     from penpuppet.rig.files import library_names
+    from penpuppet.show.files import CHARACTER_SHOWS
 
     for name in library_names():
         rig = load_rig(name)
+        show = CHARACTER_SHOWS.get(name)
         print(
             f"{name:8} {len(rig.joints):3} joints  root {rig.root:10} "
-            f"effectors {', '.join(rig.effector_names)}"
+            f"show {show or '-':12} effectors {', '.join(rig.effector_names)}"
         )
     return 0
 
@@ -831,18 +833,16 @@ def cmd_sim(args: argparse.Namespace) -> int:
 def cmd_scan(args: argparse.Namespace) -> int:
     from penpuppet.puppet.errors import OutputError
     from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
+    from penpuppet.puppet.feetech.protocol import error_names
     from penpuppet.puppet.feetech.tables import BY_NUMBER, MODELS
 
     port, baud = parse_spec(args.spec)
-    bus = FeetechBus(port, baud, MODELS[args.model], retries=2)  # 3 tries a servo
+    # 3 tries a servo; the SDK would wait about 34 ms for every absent ID where a servo
+    # answers within a millisecond: 5 ms, longer if replies come late
+    bus = FeetechBus(port, baud, MODELS[args.model], retries=2, reply_ms=5.0)
     bus.open()
     found = 0
     try:
-        # the SDK waits about 34 ms for every absent ID; a servo answers within a millisecond
-        port_handler = bus.port
-        port_handler.setPacketTimeout = lambda n: port_handler.setPacketTimeoutMillis(
-            5.0 + n * port_handler.tx_time_per_byte
-        )
         print(f"{'id':>3}  {'model':10} {'position':>8} {'voltage':>7} {'temp':>5}")
         for ident in args.ids:
             number = bus.ping(ident)
@@ -855,13 +855,14 @@ def cmd_scan(args: argparse.Namespace) -> int:
                 print(f"{ident:>3}  {name:10} (another family: scan with --model {name})")
                 continue
             try:
-                pos = bus.read(ident, "present_position") & 0x7FFF
-                volts = bus.read(ident, "present_voltage") / 10
-                temp = bus.read(ident, "present_temperature")
+                status = bus.status(ident)  # position, voltage, temperature: one READ
             except OutputError as e:
                 print(f"{ident:>3}  {name:10} (answers pings, but {e.args[0].split(': ', 1)[1]})")
                 continue
-            print(f"{ident:>3}  {name:10} {pos:>8} {volts:>6.1f}V {temp:>4}C")
+            pos, volts, temp = int(status["position"]), status["voltage"], status["temperature"]
+            bits = error_names(bus.errors.get(ident, 0))
+            errors = f"  reports {', '.join(bits)}" if bits else ""
+            print(f"{ident:>3}  {name:10} {pos:>8} {volts:>6.1f}V {temp:>4.0f}C{errors}")
     finally:
         bus.close()
     print(f"{found} servo(s) on {port} at {baud} baud", file=sys.stderr)

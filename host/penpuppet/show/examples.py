@@ -2,7 +2,9 @@
 
 ``walk`` is the paper's section 2.3 example: two keys, one limb take, one root-translation layer.
 ``long-jump`` is the paper's evaluation task, a child's standing long jump: four keys (rbf), a
-pen take through them, and the body's flight as a second layer. The files in ``library/`` are
+pen take through them, and the body's flight as a second layer. Each other bundled character has
+a show of its own: ``trot`` (the dog), ``slither`` (the snake), ``shadow-play`` (the shadow
+puppet, within its joint limits). The files in ``library/`` are
 written by ``write_library()``; a test checks they are what this module builds.
 """
 
@@ -138,6 +140,138 @@ def build_long_jump() -> Show:
     return Show("long-jump", rig, (keys,), (body, flight), default_puppets(rig))
 
 
+def _angles(rig: Rig, degrees: dict[str, float]) -> Pose:
+    """The rest pose with some joints turned by ``degrees`` from rest."""
+    angles = rig.rest.angles.copy()
+    for name, d in degrees.items():
+        angles[rig.index[name]] += math.radians(d)
+    return Pose.from_parts(rig.rest.x, rig.rest.y, angles)
+
+
+def _swing(seconds: float, cycle: float, a: tuple[float, float], b: tuple[float, float]):
+    """A pen swinging between two panel points, ``cycle`` seconds a swing there and back."""
+    rows = []
+    for k in range(int(seconds * RATE) + 1):
+        t = k / RATE
+        u = 0.5 - 0.5 * math.cos(2 * math.pi * t / cycle)
+        rows.append((t, a[0] + u * (b[0] - a[0]), a[1] + u * (b[1] - a[1]), 0.8, 1))
+    return Samples.from_rows(rows)
+
+
+def _travel(seconds: float, position) -> Samples:
+    """A direct take of the root along ``position(t) -> (x, y)``."""
+    rows = [(k / RATE, *position(k / RATE), 1.0, 1) for k in range(int(seconds * RATE) + 1)]
+    return Samples.from_rows(rows)
+
+
+DOG_LEGS = ("elbow_fl", "paw_fl", "elbow_fr", "paw_fr", "knee_hl", "paw_hl", "knee_hr", "paw_hr")
+DOG_TAIL = ("tail_1", "tail_2", "tail_tip")
+
+
+def build_trot() -> Show:
+    """The dog trots: diagonal pairs of legs swing together (front left with hind right), the
+    tail wags against them, and a second layer carries the body along with a bob."""
+    rig = load_rig("dog")
+    a = _pose(
+        rig,
+        {"paw_fl": (12, 5), "paw_hr": (12, 5), "paw_fr": (-10, 0), "paw_hl": (-10, 0),
+         "tail_tip": (6, 8), "nose": (0, 2)},
+    )  # fmt: skip
+    b = _pose(
+        rig,
+        {"paw_fr": (12, 5), "paw_hl": (12, 5), "paw_fl": (-10, 0), "paw_hr": (-10, 0),
+         "tail_tip": (-6, -6), "nose": (0, -2)},
+    )  # fmt: skip
+    gait = KeySet("gait", 4, 3, interpolator="linear-xy").bind((0, 1), a).bind((3, 1), b)
+    seconds, cycle = 4.0, 0.6
+    legs = Layer(
+        "legs",
+        (PenTake("gait", 0.0, _swing(seconds, cycle, gait.centre((0, 1)), gait.centre((3, 1)))),),
+        frozenset((*DOG_LEGS, *DOG_TAIL, "head", "nose")),
+    )
+    travel = Layer(
+        "travel",
+        (
+            DirectTake(
+                "withers",
+                0.0,
+                _travel(
+                    seconds, lambda t: (85.0 * t, -1.5 * abs(math.sin(2 * math.pi * t / cycle)))
+                ),
+            ),
+        ),
+        frozenset({"root_x", "root_y"}),
+    )
+    return Show("trot", rig, (gait,), (legs, travel), default_puppets(rig))
+
+
+def build_slither() -> Show:
+    """The snake slithers: four keys hold a wave along the body a quarter turn apart, set
+    round the panel, and the pen circling them makes the wave travel from head to tail while
+    a second layer carries the head forward."""
+    rig = load_rig("snake")
+    segments = [j.name for j in rig.joints if j.name != rig.root]
+    keys = KeySet("wave", 3, 3, interpolator="rbf")
+    blocks = ((1, 0), (2, 1), (1, 2), (0, 1))  # north, east, south, west: a circle
+    rest = rig.rest.angles
+    chain = [rig.index[n] for n in segments]  # head to tail, each after its parent
+    for q, block in enumerate(blocks):
+        phase = q * math.pi / 2
+        # each segment's heading along a sine (a quarter turn later per key); its joint's
+        # angle is the turn from the segment before, so the body waves about a straight line
+        heading = [math.radians(28.0) * math.sin(0.6 * k - phase) for k in range(len(chain))]
+        angles = rest.copy()
+        for k, j in enumerate(chain):
+            angles[j] = rest[j] + heading[k] - (heading[k - 1] if k else 0.0)
+        keys = keys.bind(block, Pose.from_parts(rig.rest.x, rig.rest.y, angles))
+    seconds, period = 6.0, 1.5  # one wave a period
+    centre, radius = (0.5, 0.5), 1.0 / 3.0
+    rows = []
+    for k in range(int(seconds * RATE) + 1):
+        t = k / RATE
+        a = -math.pi / 2 + 2 * math.pi * t / period  # from north, clockwise on the panel
+        rows.append((t, centre[0] + radius * math.cos(a), centre[1] + radius * math.sin(a), 0.7, 1))
+    body = Layer("body", (PenTake("wave", 0.0, Samples.from_rows(rows)),), frozenset(segments))
+    travel = Layer(
+        "travel",
+        (DirectTake("head", 0.0, _travel(seconds, lambda t: (28.0 * t, 0.0))),),
+        frozenset({"root_x", "root_y"}),
+    )
+    return Show("slither", rig, (keys,), (body, travel), default_puppets(rig))
+
+
+def build_shadow_play() -> Show:
+    """A shadow-puppet scene: the figure walks in, waves three times, bows and straightens,
+    its joints within their limits (the rig's limits are the puppet's rods and pins)."""
+    rig = load_rig("shadow")
+    stand = rig.rest
+    wave_up = _pose(rig, {"hand_f": (6, 62)})
+    wave_down = _pose(rig, {"hand_f": (16, 40)})
+    # the upper body leans forward (the root's turn) over legs and arms kept hanging, head low
+    bow = _angles(
+        rig, {"body": -35.0, "waist": 35.0, "head": -15.0, "elbow_f": 35.0, "elbow_b": 35.0}
+    )
+    keys = KeySet("scene", 4, 2, interpolator="rbf")
+    for block, pose in (((0, 0), stand), ((1, 0), wave_up), ((2, 0), wave_down), ((3, 1), bow)):
+        keys = keys.bind(block, pose)
+    c = {n: keys.centre(b) for n, b in
+         (("stand", (0, 0)), ("up", (1, 0)), ("down", (2, 0)), ("bow", (3, 1)))}  # fmt: skip
+    timing = [("stand", 0.0), ("stand", 1.6), ("up", 2.0), ("down", 2.35), ("up", 2.7),
+              ("down", 3.05), ("up", 3.4), ("stand", 3.9), ("stand", 4.2), ("bow", 4.8),
+              ("bow", 5.4), ("stand", 6.0), ("stand", 6.4)]  # fmt: skip
+    pen = path_samples([(t, *c[name], 0.8) for name, t in timing])
+    act = Layer("act", (PenTake("scene", 0.0, pen),), None)
+    steps = [(k / RATE, -70.0 + 70.0 * _ease(min(1.0, k / RATE / 1.6)),
+              -2.0 * abs(math.sin(math.pi * k / RATE / 0.4)) if k / RATE < 1.6 else 0.0,
+              1.0, 1) for k in range(int(6.4 * RATE) + 1)]  # fmt: skip
+    walk_in = Layer(
+        "walk-in",
+        (DirectTake("body", 0.0, Samples.from_rows(steps)),),
+        frozenset({"root_x", "root_y"}),
+    )
+    return Show("shadow-play", rig, (keys,), (act, walk_in), default_puppets(rig))
+
+
 def default_puppets(rig: Rig) -> dict:
     """A puppet for each back-end: Feetech IDs from 1, PWM channels from 0, one per joint."""
     from penpuppet.puppet.model import default_puppet, puppet_to_dict
@@ -145,7 +279,13 @@ def default_puppets(rig: Rig) -> dict:
     return {b: puppet_to_dict(default_puppet(rig, b)) for b in ("feetech", "pca9685")}
 
 
-BUILDERS = {"walk": build_walk, "long-jump": build_long_jump}
+BUILDERS = {
+    "walk": build_walk,
+    "long-jump": build_long_jump,
+    "trot": build_trot,
+    "slither": build_slither,
+    "shadow-play": build_shadow_play,
+}
 
 
 def write_library(folder: Path | None = None) -> None:

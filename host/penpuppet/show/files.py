@@ -83,6 +83,10 @@ def library_names() -> list[str]:
     return sorted(p.name[:-5] for p in folder.iterdir() if p.name.endswith(".json"))
 
 
+# each bundled character's show: `penpuppet play dog` plays the dog's
+CHARACTER_SHOWS = {"child": "walk", "dog": "trot", "snake": "slither", "shadow": "shadow-play"}
+
+
 def is_show_file(data: Any) -> bool:
     return isinstance(data, dict) and data.get("format") == SHOW_FORMAT
 
@@ -109,7 +113,7 @@ def open_show(spec: str | os.PathLike[str]) -> Opened:
 
         show = load_show_file(path)
         return Opened(show, path, inspect(path, show))
-    name = str(spec)
+    name = CHARACTER_SHOWS.get(str(spec), str(spec))
     if name in library_names():
         resource = resources.files("penpuppet.show") / "library" / f"{name}.json"
         import json
@@ -121,7 +125,8 @@ def open_show(spec: str | os.PathLike[str]) -> Opened:
         [
             Problem(
                 "$",
-                f"no such file, and no bundled show of that name ({', '.join(library_names())})",
+                f"no such file, and no bundled show of that name ({', '.join(library_names())}; "
+                f"or a character: {', '.join(CHARACTER_SHOWS)})",
             )
         ],
         name or "''",
