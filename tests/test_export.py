@@ -31,11 +31,14 @@ def test_csv_has_the_named_columns_and_the_same_bytes_every_run(tmp_path: Path) 
     last = dict(zip(rows[0], rows[-1], strict=True))
     pose = show.composer.pose_at(4.0)
     assert float(last["t"]) == 4.0
-    assert float(last["root_x"]) == pytest.approx(pose.x, abs=1e-6)
+    assert float(last["root_x"]) == pytest.approx(pose.x, rel=1e-7)  # float32's digits
+    assert last["root_x"] == "280"  # 70 units a second for 4 s, not 279.999969 or 280.000031
+    # the root's digits are float32's, not its binary noise: none has more than 8 significant
+    assert all(len(r[-2].replace("-", "").replace(".", "").lstrip("0")) <= 8 for r in rows[1:])
     assert float(last["hand_l"]) == pytest.approx(
         math.degrees(pose.angles[show.rig.index["hand_l"]]), abs=1e-6
     )
-    assert not any(cell.startswith("-0.000000") for row in rows[1:] for cell in row)
+    assert not any(cell in ("-0.000000", "-0") for row in rows[1:] for cell in row)
 
 
 def test_gif_and_png_frames(tmp_path: Path) -> None:

@@ -43,10 +43,18 @@ def _fixed(v: float) -> str:
     return f"{round(v, 6) + 0.0:.6f}"  # + 0.0: no "-0.000000"
 
 
+def _single(v: float) -> str:
+    """A value that went through the show format's float32 (a take's samples: the root's
+    x and y): the digits float32 holds, not its binary noise (278.6, not 278.600006)."""
+    text = np.format_float_positional(np.float32(v), unique=True, trim="-")
+    return "0" if text in ("-0", "0") else text
+
+
 def export_csv(show: Show, path: str | os.PathLike[str], fps: float = 50.0) -> int:
     """``t``, one column per joint angle in degrees (named after the joint; the root's is the
-    world orientation), then ``root_x``, ``root_y``. Returns the number of rows. ``-`` as the
-    path writes to standard output."""
+    world orientation) with six decimals, then ``root_x``, ``root_y`` in rig units with the
+    digits their float32 samples hold. Returns the number of rows. ``-`` as the path writes to
+    standard output."""
     times = frame_times(show, fps)
     names = show.rig.joint_names
     lines = [",".join(("t", *names, "root_x", "root_y"))]
@@ -55,8 +63,8 @@ def export_csv(show: Show, path: str | os.PathLike[str], fps: float = 50.0) -> i
         cells = [
             _fixed(float(t)),
             *(_fixed(float(a)) for a in angles),
-            _fixed(pose.x),
-            _fixed(pose.y),
+            _single(pose.x),
+            _single(pose.y),
         ]
         lines.append(",".join(cells))
     text = "\n".join(lines) + "\n"
