@@ -213,3 +213,27 @@ def test_a_bus_that_never_comes_back_or_whose_pty_closes_fails_the_run() -> None
     play_frames(out, show, clock, 30)  # a reconnection is tried, and fails
     out.stop()
     assert out.lost is not None and len([x for x in lines if "output lost" in x]) == 1
+
+
+# -- scan on a lossy bus -------------------------------------------------------------------------
+
+
+def test_scan_finds_every_servo_through_dropped_replies_and_speaks_our_words() -> None:
+    with FeetechEmulator(WALK_IDS, faults=Faults.parse("drop=0.1,seed=7"), record=True) as emu:
+        scan = run_cli("scan", f"feetech:{emu.path}", "--ids", "0-14")
+        assert emu.log is not None
+        pings = [pk.ident for pk in emu.log if pk.code == p.PING]
+        asked = [pk.ident for pk in emu.log if pk.ident in WALK_IDS]
+    assert scan.returncode == 0, scan.stderr
+    rows = [line.split() for line in scan.stdout.splitlines()[1:]]
+    assert [int(r[0]) for r in rows] == WALK_IDS, scan.stdout
+    assert all(r[1] == "sts3215" and r[2] == "2048" for r in rows), scan.stdout
+    assert "12 servo(s)" in scan.stderr
+    # replies were lost, and tried again: up to 3 tries a servo (the absent ones got 3 each)
+    assert len(asked) > 3 * len(WALK_IDS)  # more than a PING, a READ of the model and one of
+    # the status each
+    assert all(pings.count(i) <= 3 for i in range(15))
+    assert [pings.count(i) for i in (0, 13, 14)] == [3, 3, 3]
+    said = scan.stdout + scan.stderr
+    for sdk_text in ("[TxRxResult]", "[RxPacketError]", "status packet", "Traceback"):
+        assert sdk_text not in said, said

@@ -47,9 +47,18 @@ def parse_spec(spec: str) -> tuple[str, int]:
 
 class FeetechBus:
     def __init__(
-        self, port: str, baud: int = 1_000_000, model: Model = STS3215, retries: int = 2
+        self,
+        port: str,
+        baud: int = 1_000_000,
+        model: Model = STS3215,
+        retries: int = 2,
+        reply_ms: float | None = None,
     ) -> None:
+        """``reply_ms``: how long to wait for a reply beyond its bytes' time (None: the SDK's
+        own 34 ms); a late reply seen before a retry doubles it, up to 50 ms."""
         self.port_name, self.baud, self.model, self.retries = port, baud, model, retries
+        self.reply_ms = reply_ms
+        self.late = 0  # replies that came after their wait was over
         self.port = None
         self.ph = None
         self.errors: dict[int, int] = {}  # id -> the error byte of its newest status packet
@@ -73,6 +82,11 @@ class FeetechBus:
         if not ok:
             raise OutputError(f"cannot open {self.port_name} at {self.baud} baud")
         self.ph = sdk.PacketHandler(1 if self.model.big_endian else 0)
+        if self.reply_ms is not None:
+            port = self.port
+            port.setPacketTimeout = lambda n: port.setPacketTimeoutMillis(
+                self.reply_ms + n * port.tx_time_per_byte
+            )
 
     def close(self) -> None:
         if self.port is not None and self.port.is_open:
@@ -102,19 +116,33 @@ class FeetechBus:
     def _timeout(self, ms: float) -> Iterator[None]:
         """Replies waited for ``ms`` (plus their bytes' time) instead of the SDK's 34 ms."""
         port = self.port
+        before = port.__dict__.get("setPacketTimeout")
         port.setPacketTimeout = lambda n: port.setPacketTimeoutMillis(
             ms + n * port.tx_time_per_byte
         )
         try:
             yield
         finally:
-            del port.setPacketTimeout
+            if before is None:
+                del port.setPacketTimeout
+            else:
+                port.setPacketTimeout = before
+
+    def _flush(self) -> bool:
+        """Drop whatever has come in unasked; whether anything had (a late reply)."""
+        ser = getattr(self.port, "ser", None)
+        if ser is None:
+            return False
+        late = ser.in_waiting > 0
+        ser.reset_input_buffer()
+        if late:
+            self.late += 1
+        return late
 
     def heartbeat(self, ident: int) -> int | None:
         """One quick READ of servo ``ident``'s present position (its error byte kept), or None
         if it does not answer at once."""
-        if getattr(self.port, "ser", None) is not None:
-            self.port.ser.reset_input_buffer()  # a late reply to an earlier one is not this one
+        self._flush()  # a late reply to an earlier one is not this one (but it counts)
         address, size = self.model.registers["present_position"]
         with self._timeout(HEARTBEAT_MS):
             data, result, error = self.ph.readTxRx(self.port, ident, address, size)
@@ -124,23 +152,40 @@ class FeetechBus:
         return self.model.decode(bytes(data)) & 0x7FFF
 
     def ping(self, ident: int) -> int | None:
-        """The model number of servo ``ident``, or None if it does not answer."""
+        """The model number of servo ``ident``, or None if it does not answer. As the SDK's
+        ``ping`` (a PING, then a READ of the model number), but each of the two with its own
+        tries: a lost reply to the READ does not make an answering servo absent."""
+        sdk = self.sdk
+        for attempt in range(self.retries + 1):
+            self._drain(attempt)
+            packet = [0, 0, ident, 2, sdk.INST_PING, 0]  # the SDK adds the header and checksum
+            try:
+                _, result, error = self.ph.txRxPacket(self.port, packet)
+            except IndexError:  # the SDK took a late reply for this one
+                continue
+            if result == sdk.COMM_SUCCESS:
+                self.errors[ident] = error
+                break
+        else:
+            return None
+        address, size = self.model.registers["model_number"]
         for attempt in range(self.retries + 1):
             self._drain(attempt)
             try:
-                number, result, error = self.ph.ping(self.port, ident)
-            except IndexError:  # the SDK took a late reply for the model number's read
+                data, result, error = self.ph.readTxRx(self.port, ident, address, size)
+            except IndexError:
                 continue
-            if result == self.sdk.COMM_SUCCESS:
+            if result == sdk.COMM_SUCCESS and len(data) == size:
                 self.errors[ident] = error
-                return number
+                return sdk.SCS_MAKEWORD(data[0], data[1])  # as the SDK reads it, either family
         return None
 
     def _drain(self, attempt: int) -> None:
         """Before a retry: a late reply to the last try must not be taken for this one's."""
-        if attempt and self.port is not None and getattr(self.port, "ser", None) is not None:
+        if attempt and self.port is not None:
             time.sleep(0.002)
-            self.port.ser.reset_input_buffer()
+            if self._flush() and self.reply_ms is not None:  # the bus is slower than we waited
+                self.reply_ms = min(2 * self.reply_ms, 50.0)
 
     def check(self, ids: Iterable[int]) -> None:
         """Every servo answers and is the model the puppet expects; else one error naming all.
@@ -270,16 +315,27 @@ class FeetechBus:
                 data, result, error = self.ph.readTxRx(self.port, ident, 56, 8)
                 self._check("reading telemetry", ident, result, error)
                 blocks[ident] = bytes(data)
+        return {i: self._decode_telemetry(b) for i, b in blocks.items()}
+
+    def status(self, ident: int) -> dict[str, float]:
+        """One servo's telemetry (as ``telemetry``), by one READ with retries."""
+        for attempt in range(self.retries + 1):
+            self._drain(attempt)
+            data, result, error = self.ph.readTxRx(self.port, ident, 56, 8)
+            if result == self.sdk.COMM_SUCCESS and len(data) == 8:
+                self.errors[ident] = error
+                return self._decode_telemetry(bytes(data))
+        self._check("reading its status", ident, result, error)
+        raise OutputError(f"servo {ident}: reading its status: a garbled answer")
+
+    def _decode_telemetry(self, b: bytes) -> dict[str, float]:
         m = self.model
         return {
-            i: {
-                "position": m.decode(b[0:2]) & 0x7FFF,
-                "speed": float(from_sign_magnitude(m.decode(b[2:4]))),
-                "load": float(from_sign_magnitude(m.decode(b[4:6]), 10)),
-                "voltage": b[6] / 10.0,
-                "temperature": float(b[7]),
-            }
-            for i, b in blocks.items()
+            "position": m.decode(b[0:2]) & 0x7FFF,
+            "speed": float(from_sign_magnitude(m.decode(b[2:4]))),
+            "load": float(from_sign_magnitude(m.decode(b[4:6]), 10)),
+            "voltage": b[6] / 10.0,
+            "temperature": float(b[7]),
         }
 
     def set_torque(self, ids: Iterable[int], on: bool) -> None:
@@ -476,11 +532,12 @@ class FeetechBackend:
         for _ in range((2 if len(self.ids) > 1 else 1) if asking else 0):
             ident = self.ids[self._turn % len(self.ids)]
             self._turn += 1
+            late = self.bus.late
             try:
                 answer = self.bus.heartbeat(ident)
             except (OSError, termios.error) as e:
                 raise OutputLost(f"{self.bus.port_name}: cannot send ({e})") from None
-            if answer is not None:
+            if answer is not None or self.bus.late > late:  # a late reply: slow, not silent
                 self._heard = now
                 return
         if now - self._heard >= LOST_S - 1e-9:

@@ -196,7 +196,7 @@ class FeetechEmulator:
         self.model = MODELS[model]
         self.servos = {i: Servo(i, self.model) for i in ids}
         self.faults = faults or Faults()
-        self._rng = random.Random(self.faults.seed)
+        self._rngs: dict[int, random.Random] = {}  # one stream a servo (see _rng)
         self.step_s = step_s
         self.time_scale = time_scale
         self.log: list[p.Packet] | None = [] if record else None
@@ -266,20 +266,29 @@ class FeetechEmulator:
         level = servo.get("status_return_level")
         if (level == 0 and not ping) or (level == 1 and not (ping or read)):
             return
-        if self._rng.random() < self.faults.drop:
+        rng = self._rng(servo.ident)
+        if rng.random() < self.faults.drop:
             return
         error = self.faults.errors.get(servo.ident, 0)
         out = bytearray(p.packet(servo.ident, error, params))
-        if self._rng.random() < self.faults.corrupt:
-            i = self._rng.randrange(2, len(out))
-            out[i] ^= 1 << self._rng.randrange(8)
-        if self._rng.random() < self.faults.garbage:
-            out[:0] = bytes(self._rng.randrange(256) for _ in range(self._rng.randrange(1, 8)))
+        if rng.random() < self.faults.corrupt:
+            i = rng.randrange(2, len(out))
+            out[i] ^= 1 << rng.randrange(8)
+        if rng.random() < self.faults.garbage:
+            out[:0] = bytes(rng.randrange(256) for _ in range(rng.randrange(1, 8)))
         delay = servo.get("return_delay") * 2e-6
         if delay:
             time.sleep(delay)
         os.write(self.master, bytes(out))
         self.replies += 1
+
+    def _rng(self, ident: int) -> random.Random:
+        """Each servo's faults from a stream of its own: with a seed, what happens to a servo's
+        n-th reply does not depend on how the host talked to the others."""
+        if ident not in self._rngs:
+            seed = None if self.faults.seed is None else self.faults.seed * 1000 + ident
+            self._rngs[ident] = random.Random(seed)
+        return self._rngs[ident]
 
     def _targets(self, ident: int) -> list[Servo]:
         if ident == p.BROADCAST:
