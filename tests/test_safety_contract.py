@@ -87,3 +87,12 @@ def test_the_checks_find_commands_outside_the_range(monkeypatch, link_port: str)
         runs = [scenario.run(kind, seed, 60, link_port) for seed in range(3)]
         found = [v for r in runs for v in r.violations]
         assert any("outside the range" in v.what for v in found), kind
+
+
+def test_feetech_runs_lose_the_bus_and_come_back_within_the_contract() -> None:
+    # the random runs' outages: every servo silent for a while, the output lost, reconnected
+    results = [scenario.run("feetech", seed, 160) for seed in range(4)]
+    assert any("output lost" in e for r in results for e in r.events)
+    assert any("reconnected after" in e for r in results for e in r.events)
+    for r in results:
+        contract_holds(r)

@@ -139,8 +139,9 @@ def run(kind: str, seed: int, frames: int = 200, link_port: str | None = None) -
     return result
 
 
-def _schedule(rng: random.Random, frames: int) -> list[str]:
-    """What happens at each frame: send, nothing (a lost input), stop (then a new start)."""
+def _schedule(rng: random.Random, frames: int, outages: bool = False) -> list[str]:
+    """What happens at each frame: send, nothing (a lost input), stop (then a new start), and
+    with ``outages`` the device gone for a while (``gone``: it does not answer) and back."""
     out: list[str] = []
     while len(out) < frames:
         r = rng.random()
@@ -148,6 +149,8 @@ def _schedule(rng: random.Random, frames: int) -> list[str]:
             out.append("stop")
         elif r < 0.02:
             out += ["pause"] * rng.randint(1, 12)
+        elif outages and r < 0.03:
+            out += ["gone"] * rng.randint(10, 80)  # 0.1-0.8 s at 100 Hz: lost, and back
         else:
             out.append("send")
     return out[:frames]
@@ -162,12 +165,20 @@ def _drive(
     start: Callable[[_Clock], PuppetOutput],  # begins a run (and its checking)
     after_tick: Callable[[PuppetOutput], None],  # decodes what this tick sent
     stopped: Callable[[PuppetOutput], None],  # a run ended: check it
+    gone: Callable[[bool], None] | None = None,  # the device stops answering, or answers again
 ) -> None:
     clock = _Clock()
     out = start(clock)
     result.runs += 1
-    for what, units in zip(_schedule(rng, frames), targets(rng, puppet, frames), strict=True):
+    away = False
+    plan = _schedule(rng, frames, gone is not None)
+    for what, units in zip(plan, targets(rng, puppet, frames), strict=True):
         clock.now += out.period
+        if gone is not None and (what == "gone") != away:
+            away = not away
+            gone(away)
+        if what == "gone":
+            what = "send"
         if what == "stop":
             out.stop()
             stopped(out)
@@ -179,6 +190,8 @@ def _drive(
         out.tick(clock.now)
         after_tick(out)
         result.frames += 1
+    if away and gone is not None:
+        gone(False)
     out.stop()
     stopped(out)
 
@@ -346,8 +359,11 @@ def _run_feetech(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, resu
             hands()
             state["present"] = [float(emu.present(i)) for i in ids]
             state["from"] = len(emu.log or [])
-            backend = FeetechBackend(FeetechBus(emu.path), ids, puppet.channels)
+            backend = FeetechBackend(FeetechBus(emu.path), ids, puppet.channels, clock=clock)
             return _output(rig, puppet, backend, clock, result)
+
+        def gone(away: bool) -> None:  # the servos' power fails, and comes back
+            emu.faults.silent = set(ids) if away else set()
 
         def stopped(out: PuppetOutput) -> None:
             import time
@@ -363,7 +379,7 @@ def _run_feetech(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, resu
             result.commands += checker.commands
             result.violations += checker.violations
 
-        _drive(rng, rig, puppet, frames, result, start, lambda out: None, stopped)
+        _drive(rng, rig, puppet, frames, result, start, lambda out: None, stopped, gone)
 
 
 # link ------------------------------------------------------------------------------------------
