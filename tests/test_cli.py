@@ -173,7 +173,7 @@ def test_demo_writes_its_pictures_and_says_where(tmp_path: Path) -> None:
     assert any(max(c) < 60 for c in colours)  # the dark links
     gif = Image.open(tmp_path / "walk.gif")
     assert gif.n_frames == 101 and gif.size == (320, 240)
-    fails(run_cli("demo", "-o", str(tmp_path / "no/such/dir")), 1, "not a folder")
+    fails(run_cli("demo", "-o", str(tmp_path / "walk.gif")), 1, "not a folder")  # a file
     fails(run_cli("demo", "--size", "huge"), 2, "WIDTHxHEIGHT")
 
 

@@ -101,8 +101,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from penpuppet.show.files import load_show
     from penpuppet.stage import StatusLine, play
 
-    if not os.path.isdir(args.output):
+    if os.path.exists(args.output) and not os.path.isdir(args.output):
         raise UsageError(f"{args.output}: not a folder")
+    try:
+        os.makedirs(args.output, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{args.output}: cannot make the folder: {e.strerror}") from None
     picture = run_demo(os.path.join(args.output, "child-ik.png"), args.size)
     print(
         f"wrote {picture.path} (child posed by IK: residual {picture.residual:.2g}, "
@@ -344,6 +348,16 @@ def cmd_export(args: argparse.Namespace) -> int:
     target = args.output
     if target == "-" and args.format != "csv":
         raise UsageError(f"-o -: only CSV goes to standard output, not {args.format}")
+    named = os.path.splitext(target)[1].lower().lstrip(".")
+    if named in export.FORMATS and named != args.format:
+        raise UsageError(f"-o {target}: the name says {named} and --format is {args.format}")
+    if args.format == "mp4" and (args.size[0] % 2 or args.size[1] % 2):
+        even = (args.size[0] // 2 * 2, args.size[1] // 2 * 2)
+        print(
+            f"penpuppet: --size {args.size[0]}x{args.size[1]}: MP4 (H.264) needs even sizes: "
+            f"writing {even[0]}x{even[1]}",
+            file=sys.stderr,
+        )
     if args.format == "png":
         if not target:
             raise UsageError("-o '': an empty path names no folder")
@@ -503,32 +517,75 @@ def cmd_devices(args: argparse.Namespace) -> int:
 
     from penpuppet.pen.hid.device import TabletError, digitizers, hid_module
 
+    tablets: list[dict[str, Any]] = []
+    tablet_error = None
     try:
         found = digitizers(hid_module())
     except TabletError as e:
-        print(f"pen tablets: {e}")
-        found = None
-    if found is not None:
-        print(f"pen tablets ({len(found)}):" if found else "pen tablets: none found")
-        for d in found:
-            path = d["path"].decode() if isinstance(d["path"], bytes) else str(d["path"])
-            note = ""
-            if path.startswith("/dev/") and not os.access(path, os.R_OK | os.W_OK):
-                note = "  (no permission: install hardware/99-penpuppet.rules, then replug)"
-            print(
-                f"  {d['vendor_id']:04x}:{d['product_id']:04x}  {d.get('product_string') or '?'}"
-                f"  {path}  usage {d['usage_page']:04x}:{d['usage']:02x}{note}"
-            )
+        tablet_error, found = str(e), []
+    for d in found:
+        path = d["path"].decode() if isinstance(d["path"], bytes) else str(d["path"])
+        usable = not path.startswith("/dev/") or os.access(path, os.R_OK | os.W_OK)
+        tablets.append(
+            {
+                "id": f"{d['vendor_id']:04x}:{d['product_id']:04x}",
+                "product": d.get("product_string") or "",
+                "path": path,
+                "usage": f"{d['usage_page']:04x}:{d['usage']:02x}",
+                "access": usable,
+            }
+        )
+    ports: list[dict[str, Any]] = []
+    port_error = None
     try:
         from serial.tools import list_ports
     except ImportError:
-        print("serial ports: pyserial is not installed")
+        port_error = "pyserial is not installed"
+    else:
+        for p in sorted(list_ports.comports(), key=lambda p: p.device):
+            ports.append({"device": p.device, "description": p.description, "hwid": p.hwid})
+    if args.json:
+        print(
+            json.dumps(
+                {
+                    "tablets": tablets,
+                    "tablets_error": tablet_error,
+                    "serial_ports": ports,
+                    "serial_ports_error": port_error,
+                },
+                indent=2,
+            )
+        )
         return 0
-    ports = sorted(list_ports.comports(), key=lambda p: p.device)
-    print(f"serial ports ({len(ports)}):" if ports else "serial ports: none found")
-    for p in ports:
-        print(f"  {p.device}  {p.description}  {p.hwid}")
+    if tablet_error:
+        print(f"pen tablets: {tablet_error}")
+    elif not tablets:
+        print("pen tablets: none found")
+    else:
+        print(f"pen tablets ({len(tablets)}):")
+        _table(
+            ["id", "product", "path", "usage", "access"],
+            [
+                [t["id"], t["product"] or "?", t["path"], t["usage"],
+                 "yes" if t["access"] else "no: install hardware/99-penpuppet.rules, replug"]
+                for t in tablets
+            ],
+        )  # fmt: skip
+    if port_error:
+        print(f"serial ports: {port_error}")
+    elif not ports:
+        print("serial ports: none found")
+    else:
+        print(f"serial ports ({len(ports)}):")
+        _table(["port", "description", "hardware id"], [list(p.values()) for p in ports])
     return 0
+
+
+def _table(headings: list[str], rows: list[list[str]]) -> None:
+    """Columns under their headings, two spaces apart, indented by two."""
+    widths = [max(len(str(c)) for c in col) for col in zip(headings, *rows, strict=False)]
+    for row in (headings, *rows):
+        print("  " + "  ".join(str(c).ljust(w) for c, w in zip(row, widths, strict=True)).rstrip())
 
 
 def cmd_pen_decode(args: argparse.Namespace) -> int:
@@ -887,6 +944,24 @@ def _check_writable(path: str) -> None:
 # -- parser --------------------------------------------------------------------------------------
 
 
+SHOW_HELP = (
+    "a show file, a bundled show (walk, long-jump, trot, slither, shadow-play) or a character, "
+    "for its show (child, dog, snake, shadow)"
+)
+OUTPUT = {
+    "default": "sim",
+    "metavar": "SPEC",
+    "help": "where the poses go: sim, pca9685:BUS[:ADDR,...] (pca9685:sim simulated), "
+    "feetech:PORT[@BAUD] or link:PORT[@BAUD] (default: sim)",
+}
+SIZE = {
+    "type": _size,
+    "default": (640, 360),
+    "metavar": "WxH",
+    "help": "picture size in pixels (default: 640x360; MP4 rounds down to even numbers)",
+}
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="penpuppet",
@@ -899,15 +974,16 @@ def build_parser() -> argparse.ArgumentParser:
         "demo",
         help="the main job: play the bundled walk to the simulated "
         "puppet, and write pictures of it",
+        epilog="example: penpuppet demo -o out --no-play",
     )
     p.add_argument(
         "-o",
         "--output",
         default=".",
         metavar="FOLDER",
-        help="where child-ik.png and walk.gif go (default: here)",
+        help="where child-ik.png and walk.gif go, made if missing (default: here)",
     )
-    p.add_argument("--size", type=_size, default=(640, 360), metavar="WxH")
+    p.add_argument("--size", **SIZE)
     p.add_argument("--no-play", action="store_true", help="only write the pictures")
     p.set_defaults(func=cmd_demo)
 
@@ -917,12 +993,18 @@ def build_parser() -> argparse.ArgumentParser:
         description="Opens the app on a show (a file or a bundled name; none: a new "
         "character), with the puppet on --output. With no display it says so and runs the "
         "headless demo (pictures in --demo-folder) instead.",
+        epilog="example: penpuppet gui dog --output feetech:/dev/ttyUSB0",
     )
-    p.add_argument("show", nargs="?", help="a show file, or a bundled show by name")
-    p.add_argument("--output", default="sim", metavar="SPEC", help="the puppet (default: sim)")
+    p.add_argument("show", nargs="?", help=SHOW_HELP)
+    p.add_argument("--output", **OUTPUT)
     p.add_argument("--screenshot", metavar="PNG", help="render the window offscreen and exit")
-    p.add_argument("--window", type=_size, default=(1280, 800), metavar="WxH")
-    p.add_argument("--demo-folder", default="out", metavar="FOLDER", help=argparse.SUPPRESS)
+    p.add_argument("--window", type=_size, default=(1280, 800), metavar="WxH", help="window size")
+    p.add_argument(
+        "--demo-folder",
+        default="out",
+        metavar="FOLDER",
+        help="with no display: where the demo's pictures go, made if missing (default: out)",
+    )
     p.set_defaults(func=cmd_gui)
 
     p = sub.add_parser(
@@ -932,6 +1014,7 @@ def build_parser() -> argparse.ArgumentParser:
         "constraint CCD). With no target, prints the rest pose (or --pose). Exit 3 (with a "
         "line on standard error) when a goal is not reached: the pose printed is then the "
         "nearest the solver found.",
+        epilog="example: penpuppet ik child --target hand_r=40,0 --png child.png",
     )
     p.add_argument("rig", help="a rig file, or a bundled rig by name (see `penpuppet rigs`)")
     p.add_argument(
@@ -962,12 +1045,24 @@ def build_parser() -> argparse.ArgumentParser:
         type=float,
         help="stop distance, rig units (default: 1e-3 of the mean link length)",
     )
-    p.add_argument("--max-iterations", type=_iterations, default=500, metavar="N")
+    p.add_argument(
+        "--max-iterations",
+        type=_iterations,
+        default=500,
+        metavar="N",
+        help="the CCD iterations at most, 0 to 1000000 (default: 500)",
+    )
     p.add_argument("--png", metavar="FILE", help="also draw the result to a PNG")
     p.add_argument("--puppet", metavar="FILE", help="solve within this puppet's calibrated limits")
     p.set_defaults(func=cmd_ik)
 
-    p = sub.add_parser("check", help="validate a show or rig: exit 0, or print every problem")
+    p = sub.add_parser(
+        "check",
+        help="validate a show or rig: exit 0, or print every problem",
+        description="Reads a show or rig and prints what it holds, or every problem with its "
+        "place (exit 1). Only reads: a journal beside a show is described, not recovered.",
+        epilog="example: penpuppet check my-show.json",
+    )
     p.add_argument("file", help="a show or rig file, or a bundled one by name")
     p.set_defaults(func=cmd_check)
 
@@ -978,6 +1073,7 @@ def build_parser() -> argparse.ArgumentParser:
         "off (a crash, kill -9, a full disk), this adds the take to the show: the result is "
         "checked, saved and read back before the journal is removed. Nothing else reads a "
         "journal into a show; `check` says what this would do.",
+        epilog="example: penpuppet recover my-show.json --to my-show-recovered.json",
     )
     p.add_argument("show", help="the show file the journal belongs to")
     p.add_argument(
@@ -987,25 +1083,53 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.set_defaults(func=cmd_recover)
 
-    p = sub.add_parser("play", help="play a show in real time to an output")
-    p.add_argument("show", help="a show file, or a bundled show by name (walk, long-jump)")
-    p.add_argument("--from", dest="t_from", type=_seconds, default=0.0, metavar="S")
-    p.add_argument("--to", dest="t_to", type=_seconds, metavar="S")
+    p = sub.add_parser(
+        "play",
+        help="play a show in real time to an output",
+        epilog="example: penpuppet play trot --output pca9685:1 --loop",
+    )
+    p.add_argument("show", help=SHOW_HELP)
+    p.add_argument(
+        "--from",
+        dest="t_from",
+        type=_seconds,
+        default=0.0,
+        metavar="S",
+        help="start here, seconds into the show (default: 0)",
+    )
+    p.add_argument(
+        "--to", dest="t_to", type=_seconds, metavar="S", help="stop here (default: the end)"
+    )
     p.add_argument("--loop", action="store_true", help="loop the range until Ctrl-C")
-    p.add_argument("--speed", type=_positive, default=1.0, metavar="X")
-    p.add_argument("--output", default="sim", metavar="SPEC", help="where poses go (default: sim)")
+    p.add_argument(
+        "--speed",
+        type=_positive,
+        default=1.0,
+        metavar="X",
+        help="how fast: 1 is real time, 0.5 half speed (default: 1)",
+    )
+    p.add_argument("--output", **OUTPUT)
     p.add_argument("--puppet", metavar="FILE", help="a calibrated puppet file for the output")
     p.set_defaults(func=cmd_play)
 
-    p = sub.add_parser("export", help="export a show: joint angles as CSV, or the animation")
-    p.add_argument("show")
-    p.add_argument("--format", required=True, choices=("csv", "gif", "mp4", "png"))
+    p = sub.add_parser(
+        "export",
+        help="export a show: joint angles as CSV, or the animation",
+        epilog="example: penpuppet export long-jump --format gif -o jump.gif --fps 30",
+    )
+    p.add_argument("show", help=SHOW_HELP)
+    p.add_argument(
+        "--format",
+        required=True,
+        choices=("csv", "gif", "mp4", "png"),
+        help="csv: joint angles a row a frame; gif, mp4: the animation; png: a folder of frames",
+    )
     p.add_argument(
         "-o",
         "--output",
         required=True,
         metavar="PATH",
-        help="the file to write (a folder of frames for png)",
+        help="the file to write (a folder of frames for png; - for CSV on standard output)",
     )
     p.add_argument(
         "--fps",
@@ -1013,10 +1137,11 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="N",
         help="frames per second (default: 50 for csv, 25 for pictures)",
     )
-    p.add_argument("--size", type=_size, default=(640, 360), metavar="WxH")
+    p.add_argument("--size", **SIZE)
     p.set_defaults(func=cmd_export)
 
     p = sub.add_parser("devices", help="list pen tablets and serial ports")
+    p.add_argument("--json", action="store_true", help="one JSON object, for scripts")
     p.set_defaults(func=cmd_devices)
 
     p = sub.add_parser("pen", help="pen data: decode recordings, record a tablet")
@@ -1031,15 +1156,24 @@ def build_parser() -> argparse.ArgumentParser:
     q.add_argument("--seconds", type=_positive)
     q.set_defaults(func=cmd_pen_record)
 
-    p = sub.add_parser("live", help="perform a show from a pen source, optionally recording")
+    p = sub.add_parser(
+        "live",
+        help="perform a show from a pen source, optionally recording",
+        epilog="example: penpuppet live --pen hid --show walk --output pca9685:1 "
+        "--record mine.json",
+    )
     p.add_argument(
         "--pen",
         required=True,
         metavar="SOURCE",
         help="trace:FILE (JSON lines), hidrec:FILE (a recording), hid or hid:PATH",
     )
-    p.add_argument("--show", required=True)
-    p.add_argument("--record", metavar="OUT", help="record the take and save the show here")
+    p.add_argument("--show", required=True, help=SHOW_HELP)
+    p.add_argument(
+        "--record",
+        metavar="OUT",
+        help="record the take and save the show here (a new file, or the --show file itself)",
+    )
     p.add_argument(
         "--layer",
         help="the layer to perform into (new if no layer has that name; "
@@ -1052,7 +1186,7 @@ def build_parser() -> argparse.ArgumentParser:
         metavar="S",
         help="where the take starts on the timeline (default: the end, to append)",
     )
-    p.add_argument("--output", default="sim", metavar="SPEC")
+    p.add_argument("--output", **OUTPUT)
     p.add_argument(
         "--fast",
         action="store_true",

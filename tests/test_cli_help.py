@@ -1,0 +1,68 @@
+"""The command line a maker meets first: help that says what each option does, clear refusals,
+and lists a script can read (issue 15)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from conftest import run_cli
+from penpuppet.cli import build_parser, main
+
+
+def _options(parser) -> list:
+    sub = next(a for a in parser._actions if a.__class__.__name__ == "_SubParsersAction")
+    return list(sub.choices.items())
+
+
+@pytest.mark.parametrize("command", ["play", "export", "live", "demo", "gui", "check", "ik"])
+def test_every_option_of_the_main_commands_says_what_it_does(command: str) -> None:
+    parsers = dict(_options(build_parser()))
+    for action in parsers[command]._actions:
+        if action.dest == "help":
+            continue
+        assert action.help, f"{command} {action.option_strings or action.dest} has no help"
+        assert action.help != "==SUPPRESS==", f"{command} {action.option_strings} is hidden"
+    assert parsers[command].epilog and parsers[command].epilog.startswith("example: penpuppet")
+
+
+def test_a_gif_named_png_is_refused_and_nothing_written(tmp_path: Path) -> None:
+    out = tmp_path / "x.png"
+    result = run_cli("export", "walk", "--format", "gif", "-o", str(out))
+    assert result.returncode == 1 and "the name says png and --format is gif" in result.stderr
+    assert not out.exists()
+
+
+def test_an_odd_mp4_size_is_said(tmp_path: Path) -> None:
+    pytest.importorskip("imageio_ffmpeg")
+    out = tmp_path / "x.mp4"
+    result = run_cli(
+        "export", "walk", "--format", "mp4", "-o", str(out), "--size", "65x49", "--fps", "2"
+    )
+    assert result.returncode == 0, result.stderr
+    assert "--size 65x49: MP4 (H.264) needs even sizes: writing 64x48" in result.stderr
+
+
+def test_demo_makes_its_folder_as_gui_does(tmp_path: Path) -> None:
+    folder = tmp_path / "new" / "pictures"
+    result = run_cli("demo", "-o", str(folder), "--no-play", "--size", "64x48")
+    assert result.returncode == 0, result.stderr
+    assert (folder / "walk.gif").is_file() and (folder / "child-ik.png").is_file()
+
+
+def test_devices_has_headings_and_json(monkeypatch, capsys) -> None:
+    import penpuppet.pen.hid.device as device_module
+    from penpuppet.pen.hid.builder import standard_pen
+    from penpuppet.pen.hid.sim import SimHid, SimTablet
+
+    hid = SimHid([SimTablet(b"/dev/null", 0x256C, 0x006D, standard_pen(), [], name="Sim Tablet")])
+    monkeypatch.setattr(device_module, "hid_module", lambda: hid)
+    assert main(["devices"]) == 0
+    out = capsys.readouterr().out
+    assert "id         product     path" in out and "256c:006d  Sim Tablet  /dev/null" in out
+    assert main(["devices", "--json"]) == 0
+    data = json.loads(capsys.readouterr().out)
+    assert data["tablets"][0]["id"] == "256c:006d" and data["tablets"][0]["access"] is True
+    assert isinstance(data["serial_ports"], list)
