@@ -33,6 +33,7 @@ import math
 import os
 import random
 import re
+import resource
 import shutil
 import signal
 import struct
@@ -49,6 +50,7 @@ from typing import Any
 ROOT = Path(__file__).resolve().parent.parent
 HOST = ROOT / "host" / "penpuppet"
 SHARED = ROOT.parent / "shared" / "tablets" / "descriptors.md"
+MEMORY_BYTES = 8 << 30  # address space while fuzzing: a case that wants more fails, alone
 HANG_SECONDS = 20.0  # a case that takes this long is stuck: generous, only a hang detector
 RUNTIME_WARNING = "fuzzing: RuntimeWarning"
 KINDS = ("show", "rig", "pose", "puppet", "trace", "hidrec", "journal", "png", "svg")
@@ -423,10 +425,11 @@ def mutate_json(rng: random.Random, data: Any, pool: list[Any]) -> tuple[Any, st
         _set_at(data, path, [copy.deepcopy(node[0]) for _ in range(n)] if n else [])
         return data, f"{where} made {n} long"
     if isinstance(node, int | float) and not isinstance(node, bool):
-        value = rng.choice(
-            (node * 1e30, -node, node + 1, node * 1000, node / 1000, node * 10**300, *BOUNDARY)
-        )
-        return _set_at(data, path, value), f"{where} = {_short(value)}"
+        with contextlib.suppress(OverflowError):  # an int of hundreds of digits, already
+            value = rng.choice(
+                (node * 1e30, -node, node + 1, node * 1000, node / 1000, node * 10**300, *BOUNDARY)
+            )
+            return _set_at(data, path, value), f"{where} = {_short(value)}"
     value = rng.choice(ODD_VALUES)
     return _set_at(data, path, copy.deepcopy(value)), f"{where} = {_short(value)}"
 
@@ -506,6 +509,25 @@ def mutate_lines(rng: random.Random, data: bytes, pool: list[bytes]) -> tuple[by
     return mutate_bytes(rng, data, pool)
 
 
+DESCRIPTOR_ITEMS = (
+    "95 ff",
+    "97 ff ff ff 7f",
+    "77 ff ff ff 7f",
+    "75 40",
+    "75 00",
+    "a4 " * 300,
+    "a1 01 " * 300,
+    "c0",
+    "b4",
+    "19 00 2a ff ff " * 4,
+    "85 00",
+    "85 ff",
+    "27 ff ff ff 7f",
+    "17 00 00 00 80",
+    "55 0f 65 14 09 3d",
+    "fe ff 00",
+    "05 0d 09 20 a1 00 09 42 09 30 95 01 75 20 81 02 c0",
+)
 HID_TOKENS = ("nan", "inf", "-inf", "1e400", "-1", "x", "9" * 500, "0x10", "", "1_0", "ff" * 300)
 
 
@@ -515,6 +537,14 @@ def mutate_hid(rng: random.Random, data: bytes, pool: list[bytes]) -> tuple[byte
     i = rng.randrange(len(lines))
     parts = lines[i].split(" ")
     choice = rng.random()
+    if choice < 0.15 and parts[0] == "R:" and len(parts) > 2:
+        # an item the parser must bound: huge sizes and counts, usage ranges, pushes, nesting
+        item = rng.choice(DESCRIPTOR_ITEMS)
+        body = parts[2:]
+        k = rng.randrange(len(body) + 1)
+        body = body[:k] + item.split() + body[k:]
+        lines[i] = " ".join(["R:", str(len(body)), *body])
+        return "\n".join(lines).encode(), f"line {i + 1}: descriptor item {item[:20]!r} at {k}"
     if choice < 0.35 and len(parts) > 1:
         j = rng.randrange(1, len(parts))
         parts[j] = rng.choice(HID_TOKENS)
@@ -1011,6 +1041,9 @@ def fuzz(
     indices = [only] if only is not None else range(count)
     started = time.perf_counter()
     stats: dict[str, list] = {}
+    memory = resource.getrlimit(resource.RLIMIT_AS)
+    cap = MEMORY_BYTES if memory[1] == resource.RLIM_INFINITY else min(MEMORY_BYTES, memory[1])
+    resource.setrlimit(resource.RLIMIT_AS, (cap, memory[1]))  # a MemoryError, not the OOM killer
     try:
         for n, index in enumerate(indices):
             case, _ = make_case(seed, index, all_seeds)
@@ -1032,6 +1065,7 @@ def fuzz(
             for key, (n, total) in sorted(stats.items()):
                 say(f"  {key}: {n} cases, {total / n:.3f} s each")
     finally:
+        resource.setrlimit(resource.RLIMIT_AS, memory)
         if own and not failures and only is None:
             shutil.rmtree(base, ignore_errors=True)
     return failures

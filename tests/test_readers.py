@@ -366,6 +366,38 @@ def test_a_bad_id_line_is_reported(tmp_path: Path, ids: str) -> None:
     refused("pen", "decode", path, names=path, where="line 4")
 
 
+@pytest.mark.parametrize(
+    ("old", "new"),
+    [
+        ("75 10 95 02", "75 10 97 ff ff ff 7f"),  # Report Count 2**31 - 1: gigabytes of fields
+        ("75 10 95 02", "77 ff ff ff 7f 95 02"),  # Report Size 2**31 - 1
+        ("09 30 09 31", "19 00 2a ff ff " * 3 + "09 30 09 31"),  # usage ranges piling up
+    ],
+)
+def test_a_descriptor_declaring_enormous_reports_is_refused_without_building_them(
+    tmp_path: Path, old: str, new: str
+) -> None:
+    d = bytes.fromhex(PEN_DESCRIPTOR.hex(" ").replace(old, new))
+    text = recording("E: 0.01 6 02 01 f4 01 f4 01").replace(
+        f"R: {len(PEN_DESCRIPTOR)} " + PEN_DESCRIPTOR.hex(" "),
+        f"R: {len(d)} " + d.hex(" "),
+    )
+    path = write(tmp_path / "pen.hid", text)
+    refused("pen", "decode", path, names=path)
+
+
+def test_a_tilt_beyond_90_degrees_is_decoded_as_90() -> None:
+    from penpuppet.pen.hid.decoder import Decoder
+
+    tilt = bytes.fromhex(  # PEN_DESCRIPTOR with a 32-bit X tilt in degrees, exponent -1
+        "05 0d 09 02 a1 01 85 02 09 20 a1 00 09 42 15 00 25 01 75 01 95 01 81 02 75 07 81 03"
+        " 05 01 09 30 09 31 15 00 26 e8 03 75 10 95 02 81 02 05 0d 09 3d 17 00 00 00 80"
+        " 27 ff ff ff 7f 55 0f 65 14 75 20 95 01 81 02 c0 c0"
+    )
+    sample = Decoder(tilt).decode(bytes.fromhex("02 01 f4 01 f4 01 ff ff ff 7f"), 0.0)
+    assert sample is not None and sample.tilt_x == 90.0
+
+
 def test_pen_decode_never_prints_nan(tmp_path: Path) -> None:
     path = write(tmp_path / "pen.hid", recording("E: 0.01 6 02 01 f4 01 f4 01"))
     code, out, _ = run("pen", "decode", path)

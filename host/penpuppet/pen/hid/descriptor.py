@@ -107,6 +107,9 @@ class ReportDescriptor:
         return sorted({f.report_id for f in self.fields if f.kind == INPUT})
 
 
+MAX_REPORT_BITS = 8 * 4096  # hidapi's bound on a report, and on a descriptor
+
+
 def _signed(value: int, size: int) -> int:
     bits = size * 8
     return value - (1 << bits) if bits and value >> (bits - 1) else value
@@ -172,7 +175,7 @@ def parse(data: bytes | bytearray | list[int]) -> ReportDescriptor:
             elif tag == 0x1:
                 usage_min = full
             elif tag == 0x2 and usage_min is not None:
-                if full - usage_min > 0xFFFF:
+                if full - usage_min > 0xFFFF or len(usages) + full - usage_min > 0xFFFF:
                     raise DescriptorError(f"byte {at}: a usage range of {full - usage_min}")
                 usages.extend(range(usage_min, full + 1))
                 usage_min = None
@@ -208,6 +211,11 @@ def _add_fields(
 ) -> None:
     key = (kind, g.report_id)
     bit = offsets.get(key, 0)
+    if bit + g.report_size * g.report_count > MAX_REPORT_BITS:  # before a field is made
+        raise DescriptorError(
+            f"report 0x{g.report_id:02x} would be longer than {MAX_REPORT_BITS // 8} bytes "
+            f"(Report Size {g.report_size} x Report Count {g.report_count})"
+        )
     lmax = _range_max(g.logical_min, g.logical_max_raw)
     pmax = _range_max(g.physical_min, g.physical_max_raw)
     if g.physical_min == 0 and pmax == 0:  # no physical range given: the logical one

@@ -134,7 +134,7 @@ class PenLayout:
             value = float(raw[role])
             if field.unit & 0xFF == DEGREES_UNIT:
                 value *= 10.0**field.unit_exp
-            return value
+            return min(90.0, max(-90.0, value))  # a pen leans at most flat on the surface
 
         def on(role: str) -> bool:
             return bool(raw.get(role, 0))
@@ -165,8 +165,8 @@ def pen_layouts(desc: ReportDescriptor, eraser_is_barrel2: bool = False) -> dict
         fields: dict[str, Field] = {}
         mouse_style = False
         for f in desc.inputs(rid):
-            if f.is_constant or not f.is_variable:
-                continue
+            if f.is_constant or not f.is_variable or not 0 < f.size <= 32:
+                continue  # a pen's values are at most 32 bits: anything wider is not one
             page, ident = equivalent_usage(f.usage)
             in_pen = f.application in PEN_APPLICATIONS
             if f.application == MOUSE_APPLICATION and page == BUTTON and ident in MOUSE_BUTTONS:
