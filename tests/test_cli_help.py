@@ -66,3 +66,19 @@ def test_devices_has_headings_and_json(monkeypatch, capsys) -> None:
     data = json.loads(capsys.readouterr().out)
     assert data["tablets"][0]["id"] == "256c:006d" and data["tablets"][0]["access"] is True
     assert isinstance(data["serial_ports"], list)
+
+
+def test_dev_shell_runs_piped_commands_in_the_environment() -> None:
+    import subprocess
+
+    root = Path(__file__).resolve().parent.parent
+    result = subprocess.run(
+        [str(root / "dev"), "shell"],
+        input="echo $VIRTUAL_ENV; penpuppet --version\n",
+        capture_output=True,
+        text=True,
+        timeout=600,
+        check=False,
+    )
+    assert result.returncode == 0, result.stderr
+    assert str(root / ".venv") in result.stdout and "penpuppet" in result.stdout
