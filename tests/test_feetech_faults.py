@@ -237,3 +237,12 @@ def test_scan_finds_every_servo_through_dropped_replies_and_speaks_our_words() -
     said = scan.stdout + scan.stderr
     for sdk_text in ("[TxRxResult]", "[RxPacketError]", "status packet", "Traceback"):
         assert sdk_text not in said, said
+
+
+def test_scan_in_the_wrong_family_names_the_right_one() -> None:
+    # issue 15: an STS bus scanned as SCS suggested `--model #2307`, not a model name
+    with FeetechEmulator([1, 2], "sts3215") as emu:
+        scan = run_cli("scan", f"feetech:{emu.path}", "--ids", "0-3", "--model", "scs0009")
+    assert scan.returncode == 0, scan.stderr
+    assert "sts3215    (another family: scan with --model sts3215)" in scan.stdout, scan.stdout
+    assert "#" not in scan.stdout

@@ -907,7 +907,12 @@ def cmd_scan(args: argparse.Namespace) -> int:
                 continue
             found += 1
             model = BY_NUMBER.get(number)
-            name = model.name if model else f"#{number}"
+            if model is None:  # read in the other family's byte order (STS little, SCS big)
+                model = BY_NUMBER.get(((number & 0xFF) << 8) | (number >> 8))
+            if model is None:
+                print(f"{ident:>3}  {'unknown':10} (model number {number}: not a family we speak)")
+                continue
+            name = model.name
             if model is not bus.model:
                 print(f"{ident:>3}  {name:10} (another family: scan with --model {name})")
                 continue
