@@ -465,9 +465,13 @@ def test_a_missing_file_is_reported_without_a_stray_place(
     assert "$:" not in err
 
 
-def test_a_missing_name_is_reported_without_a_stray_place() -> None:
-    err = refused("check", "no-such-thing", names="no-such-thing")
+@pytest.mark.parametrize("command", ["check", "play", "export"])
+def test_a_missing_name_is_reported_without_a_stray_place(command: str, tmp_path: Path) -> None:
+    extra = ["--format", "csv", "-o", str(tmp_path / "a.csv")] if command == "export" else []
+    err = refused(command, "no-such-thing", *extra, names="no-such-thing")
     assert "$:" not in err
+    if command == "play":
+        assert "$:" not in refused(command, "", names="''")
 
 
 # -- skins ---------------------------------------------------------------------------------------

@@ -105,7 +105,7 @@ def open_show(spec: str | os.PathLike[str]) -> Opened:
     """A show from a path, or a bundled show by name, as it is on disk. A journal beside it
     (a recording cut off, or one going on) is reported in ``pending``, never touched."""
     if not os.fspath(spec):
-        raise ShowError([Problem("$", "an empty name names no show")], "''")
+        raise ShowError([Problem("", "an empty name names no show")], "''")
     path = Path(spec)
     if path.suffix == ".json" or path.exists() or os.sep in str(spec):
         # the journal module builds on this one: imported here, not at the top
@@ -124,7 +124,7 @@ def open_show(spec: str | os.PathLike[str]) -> Opened:
     raise ShowError(
         [
             Problem(
-                "$",
+                "",
                 f"no such file, and no bundled show of that name ({', '.join(library_names())}; "
                 f"or a character: {', '.join(CHARACTER_SHOWS)})",
             )
