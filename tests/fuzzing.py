@@ -776,6 +776,7 @@ class Plan:
     shows: set[str] = dataclasses.field(default_factory=set)  # must load if they changed
     json_lines: bool = False  # stdout must be JSON lines with no NaN
     codes: tuple[int, ...] = (0, 1)  # the exit codes it may give (ik: 3, a goal not reached)
+    kept_on_failure: set[str] = dataclasses.field(default_factory=set)  # writes a failure keeps
 
     def __post_init__(self) -> None:
         if self.argv[:1] == ["ik"]:
@@ -816,7 +817,11 @@ def plan_case(rng: random.Random, kind: str, folder: Path) -> Plan:
             out = {"csv": "out.csv", "gif": "out.gif", "png": "frames"}[fmt]
             argv = ["export", show, "--format", fmt, "-o", f"{f}/{out}", "--fps"]
             argv += [_fps_for(folder / "s.json"), "--size", "32x24"]
-            return Plan(argv, writes={out} | ({f"{out}/"} if fmt == "png" else set()))
+            if rng.random() < 0.5:  # an earlier export is there: kept whole if this one fails
+                old = folder / (f"{out}/frame_00000.png" if fmt == "png" else out)
+                old.parent.mkdir(exist_ok=True)
+                old.write_bytes(b"an earlier export\n")
+            return Plan(argv, writes={out}, kept_on_failure={out})
         if what.startswith("live"):
             argv = ["live", "--fast", "--pen", f"trace:{f}/pen.jsonl", "--show", show]
             if what == "live-rec":
@@ -963,6 +968,8 @@ def run_case(
             except ValueError as e:
                 problems.append(f"stdout is not JSON lines: {line[:100]!r} ({e})")
                 break
+    if code != 0:  # a command that failed replaces no output it would have written
+        plan.writes -= plan.kept_on_failure
     problems += _changes(before, _hashes(folder), plan, folder)
     outcome = Outcome(case, code, out, err, problems, seconds, folder)
     if not outcome.failed and not keep:
