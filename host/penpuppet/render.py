@@ -182,11 +182,6 @@ def load_skin_image(path: str) -> tuple[Image.Image | None, str | None]:
     return _load_skin(path, (st.st_mtime_ns, st.st_size, st.st_ino))
 
 
-def skin_image(path: str) -> Image.Image | None:
-    """A skin's image as RGBA, or None when missing or unreadable (a show plays without it)."""
-    return load_skin_image(path)[0]
-
-
 @functools.lru_cache(maxsize=64)
 def _load_skin(path: str, stamp: tuple[int, int, int]) -> tuple[Image.Image | None, str | None]:
     from penpuppet.fileio import FileProblem, read_bytes
