@@ -16,6 +16,7 @@ from hypothesis import strategies as st
 
 from penpuppet.puppet import scenario
 from penpuppet.puppet.link import firmware
+from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.safety import Safety
 
 pytest.importorskip("scservo_sdk")
@@ -96,3 +97,28 @@ def test_feetech_runs_lose_the_bus_and_come_back_within_the_contract() -> None:
     assert any("reconnected after" in e for r in results for e in r.events)
     for r in results:
         contract_holds(r)
+
+
+def resume_at_the_old_speed(monkeypatch) -> None:
+    """A broken reconnection: the safety layer keeps the position and speed it had when the
+    output was lost, as if nothing had happened, instead of standing still where the device is."""
+    original = PuppetOutput._reconnect
+
+    def stale(self: PuppetOutput, now: float) -> bool:
+        s = self.safety
+        kept = s.position.copy(), s.velocity.copy(), s._scale
+        back = original(self, now)
+        if back:
+            s.position, s.velocity, s._scale = kept
+        return back
+
+    monkeypatch.setattr(PuppetOutput, "_reconnect", stale)
+
+
+def test_the_checks_find_a_reconnection_at_the_old_speed_feetech(monkeypatch) -> None:
+    # every outage begins while a channel moves fast (at a standstill a stale speed is none)
+    resume_at_the_old_speed(monkeypatch)
+    results = [scenario.run("feetech", seed, 400, at_speed=1.0) for seed in range(4)]
+    assert any("reconnected after" in e for r in results for e in r.events)
+    found = [v for r in results for v in r.violations]
+    assert any("the step changed by" in v.what or "a step of" in v.what for v in found)

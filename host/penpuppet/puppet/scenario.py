@@ -115,8 +115,16 @@ class _Clock:
         return self.now
 
 
-def run(kind: str, seed: int, frames: int = 200, link_port: str | None = None) -> Result:
-    """One random run of ``kind``; ``link_port``: a running firmware's pty (else one starts)."""
+def run(
+    kind: str,
+    seed: int,
+    frames: int = 200,
+    link_port: str | None = None,
+    at_speed: float = 0.5,
+) -> Result:
+    """One random run of ``kind``; ``link_port``: a running firmware's pty (else one starts);
+    ``at_speed``: the share of outages that wait until a channel moves at a fifth of its speed limit
+    or more (1: every one, as a check that a stale resumption is caught needs)."""
     rng = random.Random(seed)
     rig = load_rig("child")
     puppet = random_puppet(rng, kind, rig)
@@ -127,7 +135,7 @@ def run(kind: str, seed: int, frames: int = 200, link_port: str | None = None) -
         elif kind == "pca9685":
             _run_pca9685(rng, rig, puppet, frames, result)
         elif kind == "feetech":
-            _run_feetech(rng, rig, puppet, frames, result)
+            _run_feetech(rng, rig, puppet, frames, result, at_speed)
         elif kind == "link":
             if link_port is None:
                 from penpuppet.puppet.link import firmware
@@ -139,9 +147,12 @@ def run(kind: str, seed: int, frames: int = 200, link_port: str | None = None) -
     return result
 
 
-def _schedule(rng: random.Random, frames: int, outages: bool = False) -> list[str]:
-    """What happens at each frame: send, nothing (a lost input), stop (then a new start), and
-    with ``outages`` the device gone for a while (``gone``: it does not answer) and back."""
+def _schedule(
+    rng: random.Random, frames: int, outages: bool = False, quiet: bool = False
+) -> list[str]:
+    """What happens at each frame: send, nothing (a lost input), stop (then a new start), with
+    ``outages`` the device gone for a while (``gone``: it does not answer) and back, and with
+    ``quiet`` the host itself silent for a while (``quiet``: no frame at all, the loop stalled)."""
     out: list[str] = []
     while len(out) < frames:
         r = rng.random()
@@ -151,9 +162,17 @@ def _schedule(rng: random.Random, frames: int, outages: bool = False) -> list[st
             out += ["pause"] * rng.randint(1, 12)
         elif outages and r < 0.03:
             out += ["gone"] * rng.randint(10, 80)  # 0.1-0.8 s at 100 Hz: lost, and back
+        elif quiet and r < 0.035:
+            out.append("quiet")
         else:
             out.append("send")
     return out[:frames]
+
+
+def _moving(out: PuppetOutput, fraction: float) -> bool:
+    """Some channel moves at ``fraction`` of its speed limit or more (a loss that matters)."""
+    s = out.safety
+    return bool(np.any(np.abs(s.velocity) >= fraction * s.vmax))
 
 
 def _drive(
@@ -166,18 +185,31 @@ def _drive(
     after_tick: Callable[[PuppetOutput], None],  # decodes what this tick sent
     stopped: Callable[[PuppetOutput], None],  # a run ended: check it
     gone: Callable[[bool], None] | None = None,  # the device stops answering, or answers again
+    quiet: Callable[[PuppetOutput], float] | None = None,  # the host stalls: for how long (s)
+    at_speed: float = 0.5,  # how often an outage waits until a channel moves fast
 ) -> None:
     clock = _Clock()
     out = start(clock)
     result.runs += 1
     away = False
-    plan = _schedule(rng, frames, gone is not None)
+    plan = _schedule(rng, frames, gone is not None, quiet is not None)
+    waits: bool | None = None  # this outage waits for a channel at a fifth of its speed, or more
     for what, units in zip(plan, targets(rng, puppet, frames), strict=True):
         clock.now += out.period
+        if what == "gone" and not away and gone is not None:
+            if waits is None:
+                waits = rng.random() < at_speed
+            if waits and not _moving(out, 0.2):
+                what = "send"  # not yet: a loss at a standstill tells little
         if gone is not None and (what == "gone") != away:
             away = not away
             gone(away)
+            waits = None
         if what == "gone":
+            what = "send"
+        if what == "quiet":
+            assert quiet is not None
+            clock.now += quiet(out)
             what = "send"
         if what == "stop":
             out.stop()
@@ -340,7 +372,9 @@ def _copy_chip(chip):
 # Feetech ---------------------------------------------------------------------------------------
 
 
-def _run_feetech(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, result: Result) -> None:
+def _run_feetech(
+    rng: random.Random, rig: Rig, puppet: Puppet, frames: int, result: Result, at_speed: float
+) -> None:
     from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus
     from penpuppet.puppet.feetech.emulator import FeetechEmulator
 
@@ -379,7 +413,18 @@ def _run_feetech(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, resu
             result.commands += checker.commands
             result.violations += checker.violations
 
-        _drive(rng, rig, puppet, frames, result, start, lambda out: None, stopped, gone)
+        _drive(
+            rng,
+            rig,
+            puppet,
+            frames,
+            result,
+            start,
+            lambda out: None,
+            stopped,
+            gone,
+            at_speed=at_speed,
+        )
 
 
 # link ------------------------------------------------------------------------------------------
