@@ -143,10 +143,12 @@ def test_ten_seconds_of_status_requests_at_wire_rate_reset_nothing(engine, tmp_p
     t = np.array([r["t_us"] for r in rows])
     assert t[-1] - t[0] >= 10e6 if engine == "simavr" else len(t) >= 3
     # the pulses went on, every 20 ms, all through it (the failsafe holds: they never stop)
-    assert np.diff(t).max() <= 20_000 + 1.0
+    assert np.diff(t).max() <= 20_000 + 0.5 + JITTER_US[engine]  # a tick, the edge's latency
 
 
-JITTER_US = {"simavr": 1.0, "native": 0.0}  # an edge's interrupt latency under traffic
+# an edge's interrupt latency under traffic: the worst seen in simavr is 1.06 us (a receive
+# interrupt just before a compare); PROTOCOL.md promises a pulse within 2 us
+JITTER_US = {"simavr": 1.5, "native": 0.0}
 
 
 def stream_until(bus: LinkBus, pulses: Path, targets, done, extra=None, limit_s: float = 60):

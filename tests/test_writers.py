@@ -193,8 +193,13 @@ def test_two_exports_to_one_path_at_once_leave_one_whole_file(tmp_path: Path) ->
         assert "Traceback" not in err
         assert code == 0 or str(out) in err
     assert any(code == 0 for code, _ in results)
-    with Image.open(out) as img:  # whole: one of the two exports, every frame there
-        frames = img.n_frames
-    expected = {len(export.frame_times(load_show(name), 8.0)) for name in ("walk", "long-jump")}
-    assert frames in expected
+    with Image.open(out) as img:  # whole: one of the two exports, all its time there
+        lasts = 0
+        for k in range(img.n_frames):  # (Pillow merges identical frames: count the time)
+            img.seek(k)
+            lasts += img.info["duration"]
+    expected = [
+        1000 * len(export.frame_times(load_show(name), 8.0)) / 8.0 for name in ("walk", "long-jump")
+    ]
+    assert any(abs(lasts - e) <= 10 for e in expected), (lasts, expected)
     assert [p.name for p in tmp_path.iterdir()] == ["same.gif"]
