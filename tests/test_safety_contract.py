@@ -122,3 +122,79 @@ def test_the_checks_find_a_reconnection_at_the_old_speed_feetech(monkeypatch) ->
     assert any("reconnected after" in e for r in results for e in r.events)
     found = [v for r in results for v in r.violations]
     assert any("the step changed by" in v.what or "a step of" in v.what for v in found)
+
+
+def test_pca9685_runs_lose_the_bus_and_come_back_within_the_contract() -> None:
+    # the random runs' outages: the I2C bus failing for a while (perhaps in the middle of a
+    # frame's writes, so some outputs took the frame and others not), then answering again
+    results = [scenario.run("pca9685", seed, 400) for seed in range(4)]
+    assert any("output lost" in e for r in results for e in r.events)
+    assert any("reconnected after" in e for r in results for e in r.events)
+    for r in results:
+        contract_holds(r)
+
+
+def test_the_checks_find_a_reconnection_at_the_old_speed_pca9685(monkeypatch) -> None:
+    resume_at_the_old_speed(monkeypatch)
+    results = [scenario.run("pca9685", seed, 400, at_speed=1.0) for seed in range(4)]
+    assert any("reconnected after" in e for r in results for e in r.events)
+    found = [v for r in results for v in r.violations]
+    assert any("the step changed by" in v.what or "a step of" in v.what for v in found)
+
+
+def test_a_pca9685_lost_mid_frame_reconnects_from_each_boards_own_pulse() -> None:
+    # Two bugs the random runs found: a lost PCA9685 closed its bus for good (no reconnection
+    # ever succeeded), and the reconnection resumed from the last *whole* command, while a bus
+    # error in the middle of a frame had left some outputs a step further on.
+    import errno
+
+    from penpuppet.puppet.model import Channel, Puppet
+    from penpuppet.puppet.pca9685 import PCA9685Backend
+    from penpuppet.puppet.pca9685_sim import SimBus
+    from penpuppet.rig import load_rig
+
+    class Failing(SimBus):
+        passing: int | None = None  # transactions still let through before failing
+
+        def _chip(self, addr: int):  # a SimChip
+            if self.passing is not None and not self.closed:
+                if self.passing <= 0:
+                    raise OSError(errno.EIO, "injected: the I2C bus fails")
+                self.passing -= 1
+            return super()._chip(addr)
+
+    rig = load_rig("child")
+    joints = [j for j in rig.joint_names if j != rig.root][:2]
+    channels = tuple(  # output 0 of each of two boards: a frame is two block writes
+        Channel(16 * n, j, 1500.0, 10.0, 1000.0, 2000.0, 2000.0, 5000.0, 1500.0)
+        for n, j in enumerate(joints)
+    )
+    puppet = Puppet("pca9685", channels, 50.0)
+    bus = Failing([0x40, 0x41])
+    clock = scenario._Clock()
+    backend = PCA9685Backend(bus, [0x40, 0x41], [0, 16])
+    out = PuppetOutput(
+        rig, puppet, backend, clock=clock, threaded=False, report=lambda line: None
+    ).start()
+    pose = scenario.pose_for(rig, puppet, np.array([1900.0, 1900.0]))
+
+    def tick() -> None:
+        clock.now += out.period
+        out.send(pose, clock.now)
+        out.tick(clock.now)
+
+    for _ in range(12):  # both channels on their way up, at the soft start's speed
+        tick()
+    assert np.all(out.safety.velocity > 0.2 * out.safety.vmax)
+    bus.passing = 1  # the next frame reaches the first board only
+    tick()
+    assert out.lost_since is not None
+    bus.passing = None  # the bus answers again
+    board = np.array([bus.chips[0x40].pulse_us(0), bus.chips[0x41].pulse_us(0)])
+    while out.lost_since is not None and clock.now < 5.0:
+        tick()
+    assert out.recoveries == 1, out.reported
+    # the first command: from where each board stood, within one frame's acceleration
+    step = out.safety.amax * out.period**2
+    assert np.all(np.abs(out.last_command - board) <= step + 1e-6), (out.last_command, board)
+    out.stop()

@@ -250,8 +250,14 @@ class PuppetOutput:
             with contextlib.suppress(Exception):
                 self.backend.close()
             return False
-        if present is None or getattr(self.backend, "present_is_hint", False):
+        if present is None:
             present = self.last_command  # where the last command left it
+        elif getattr(self.backend, "present_is_hint", False):
+            # a board's last pulse, where in range: a frame cut off by the loss may have set
+            # some outputs and not others, so the last command is not where they all stand
+            s = self.safety
+            hint = np.isfinite(present) & (present >= s.lo) & (present <= s.hi)
+            present = np.where(hint, present, self.last_command)
         self.safety.start(present)  # standing still, softly, as at the start
         assert self.lost_since is not None
         self._say(

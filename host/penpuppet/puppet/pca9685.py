@@ -188,6 +188,9 @@ class PCA9685Backend:
         problem = frequency_problem(self.requested, self.longest_us)
         if problem:
             raise OutputError(f"pca9685: {problem}")
+        reopen = getattr(self.bus, "reopen", None)  # closed when the output was lost
+        if reopen is not None:
+            reopen()
         self._present = np.array(
             [self.boards[a // 16].last_pulse_us(a % 16) for a in self.channels.tolist()]
         )
@@ -245,8 +248,16 @@ def open_bus(bus: str) -> SMBusLike:
         from smbus2 import SMBus
     except ImportError:
         raise OutputError("the pca9685 output needs smbus2 (pip install smbus2)") from None
+
+    class ReopeningSMBus(SMBus):
+        """smbus2's bus, opened again by the backend after a lost output closed it."""
+
+        def reopen(self) -> None:
+            if self.fd is None:
+                self.open(int(bus))
+
     try:
-        return SMBus(int(bus))
+        return ReopeningSMBus(int(bus))
     except FileNotFoundError:
         raise OutputError(
             f"no I2C bus /dev/i2c-{bus}: enable I2C (raspi-config) or pick another bus number"

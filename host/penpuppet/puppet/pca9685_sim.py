@@ -152,3 +152,7 @@ class SimBus:
 
     def close(self) -> None:
         self.closed = True
+
+    def reopen(self) -> None:
+        """Opened again (the same chips): a lost output's reconnection does this."""
+        self.closed = False

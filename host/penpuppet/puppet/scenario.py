@@ -133,7 +133,7 @@ def run(
         if kind == "sim":
             _run_sim(rng, rig, puppet, frames, result)
         elif kind == "pca9685":
-            _run_pca9685(rng, rig, puppet, frames, result)
+            _run_pca9685(rng, rig, puppet, frames, result, at_speed)
         elif kind == "feetech":
             _run_feetech(rng, rig, puppet, frames, result, at_speed)
         elif kind == "link":
@@ -276,9 +276,27 @@ def _run_sim(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, result: 
 # PCA9685 ---------------------------------------------------------------------------------------
 
 
-def _run_pca9685(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, result: Result) -> None:
+def _run_pca9685(
+    rng: random.Random, rig: Rig, puppet: Puppet, frames: int, result: Result, at_speed: float
+) -> None:
+    import errno
+
     from penpuppet.puppet.pca9685 import FULL, LED0_ON_L, MIN_GAP_US, PCA9685Backend
     from penpuppet.puppet.pca9685_sim import SimBus
+
+    class FailingBus(SimBus):
+        """The boards' bus, failing while ``down`` (after ``passing`` more transactions, so an
+        outage may begin in the middle of a frame's writes): an I2C error, then back."""
+
+        down = False
+        passing = 0
+
+        def _chip(self, addr: int):  # a SimChip
+            if self.down and not self.closed:
+                if self.passing <= 0:
+                    raise OSError(errno.EIO, "injected: the I2C bus fails")
+                self.passing -= 1
+            return super()._chip(addr)
 
     addresses = [0x40, 0x41]
     chips = SimBus(addresses).chips
@@ -307,17 +325,20 @@ def _run_pca9685(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, resu
             out.append(us if us else math.nan)
         return np.array(out)
 
-    def replay(bus: SimBus) -> None:
+    def replay(bus: SimBus) -> set[int]:
+        """The bus's new writes into the shadow; the channels whose pulse registers they set."""
         log = bus.log or []
+        written: set[int] = set()
         for addr, reg, data in log[state.get("seen", 0) :]:
             shadow.write_i2c_block_data(addr, reg, list(data))
+            for r in range(reg, reg + len(data)):
+                if LED0_ON_L <= r < LED0_ON_L + 64:
+                    written.add(16 * addresses.index(addr) + (r - LED0_ON_L) // 4)
         state["seen"] = len(log)
+        return written
 
-    def start(clock: _Clock) -> PuppetOutput:
-        bus = SimBus(addresses, chips=chips)
-        bus.log = []
-        state["bus"], state["seen"] = bus, 0
-        # where the shadow says each output stands: its last pulse (kept while full-off)
+    def standing() -> np.ndarray:
+        """Where the shadow says each output stands: its last pulse (kept while full-off)."""
         last = []
         for a in channels:
             chip = shadow.chips[addresses[a // 16]]
@@ -328,8 +349,14 @@ def _run_pca9685(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, resu
                 - (regs[base] | (regs[base + 1] & 0x0F) << 8)
             ) % 4096
             last.append(counts * 1e6 / (chip.frequency * 4096.0) if counts else math.nan)
+        return np.array(last)
+
+    def start(clock: _Clock) -> PuppetOutput:
+        bus = FailingBus(addresses, chips=chips)
+        bus.log = []
+        state["bus"], state["seen"], state["recoveries"] = bus, 0, 0
         checker = ContractChecker.for_puppet(puppet, period, 1e6 / (50.0 * 4096.0) * 1.1)
-        where = np.array(last)  # a last pulse outside the range says nothing: from rest
+        where = standing()  # a last pulse outside the range says nothing: from rest
         known = np.isfinite(where) & (where >= checker.lo) & (where <= checker.hi)
         checker.begin(np.where(known, where, checker.rest))
         state["checker"] = checker
@@ -344,21 +371,32 @@ def _run_pca9685(rng: random.Random, rig: Rig, puppet: Puppet, frames: int, resu
         return out
 
     def after_tick(out: PuppetOutput) -> None:
-        replay(state["bus"])  # type: ignore[arg-type]
-        us = pulses()
         checker: ContractChecker = state["checker"]  # type: ignore[assignment]
-        on = [k for k in range(len(us)) if math.isfinite(us[k])]
+        if out.recoveries > state["recoveries"]:  # type: ignore[operator]
+            # reconnected: every output stands still where its board drove it last
+            state["recoveries"] = out.recoveries
+            where = standing()
+            known = np.isfinite(where) & (where >= checker.lo) & (where <= checker.hi)
+            checker.begin(np.where(known, where, checker._pos))
+        written = replay(state["bus"])  # type: ignore[arg-type]
+        us = pulses()
+        # what this tick sent (a board cut off by a bus error holds its pulse: nothing sent)
+        on = [k for k in range(len(us)) if math.isfinite(us[k]) and channels[k] in written]
         checker.command(us, on)
 
     def stopped(out: PuppetOutput) -> None:
         replay(state["bus"])  # type: ignore[arg-type]
         checker: ContractChecker = state["checker"]  # type: ignore[assignment]
-        if np.isfinite(pulses()).any():
+        if np.isfinite(pulses()).any() and out.lost is None:  # (lost: it cannot be reached)
             result.violations.append(Violation(-1, result.frames, "outputs pulse after STOP"))
         result.commands += checker.commands
         result.violations += checker.violations
 
-    _drive(rng, rig, puppet, frames, result, start, after_tick, stopped)
+    def gone(away: bool) -> None:
+        bus: FailingBus = state["bus"]  # type: ignore[assignment]
+        bus.down, bus.passing = away, rng.randint(0, 3)
+
+    _drive(rng, rig, puppet, frames, result, start, after_tick, stopped, gone, at_speed=at_speed)
 
 
 def _copy_chip(chip):
