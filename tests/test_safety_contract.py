@@ -9,6 +9,8 @@ chips of our own, the link's frames to the firmware) and checked by ``puppet.con
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 import pytest
 from hypothesis import given, settings
@@ -101,7 +103,11 @@ def test_feetech_runs_lose_the_bus_and_come_back_within_the_contract() -> None:
 
 def resume_at_the_old_speed(monkeypatch) -> None:
     """A broken reconnection: the safety layer keeps the position and speed it had when the
-    output was lost, as if nothing had happened, instead of standing still where the device is."""
+    output was lost, as if nothing had happened, instead of standing still where the device is
+    (and the loop's own guard, a late frame moving off from standing, is gone too)."""
+    from penpuppet.puppet import output
+
+    monkeypatch.setattr(output, "STALL_PERIODS", math.inf)
     original = PuppetOutput._reconnect
 
     def stale(self: PuppetOutput, now: float) -> bool:
@@ -197,4 +203,50 @@ def test_a_pca9685_lost_mid_frame_reconnects_from_each_boards_own_pulse() -> Non
     # the first command: from where each board stood, within one frame's acceleration
     step = out.safety.amax * out.period**2
     assert np.all(np.abs(out.last_command - board) <= step + 1e-6), (out.last_command, board)
+    out.stop()
+
+
+def test_link_runs_freeze_go_quiet_and_come_back_within_the_contract(link_port: str) -> None:
+    # the firmware frozen (SIGSTOP) until the driver finds it, then going on: reconnected and
+    # configured again; the host quiet past the firmware's failsafe (it relaxes), then resuming
+    results = [scenario.run("link", seed, 300, link_port) for seed in range(3)]
+    events = [e for r in results for e in r.events]
+    assert any("output lost" in e for e in events) and any("reconnected after" in e for e in events)
+    assert "quiet" in events
+    for r in results:
+        contract_holds(r)
+
+
+def test_the_checks_find_a_reconnection_at_the_old_speed_link(monkeypatch, link_port) -> None:
+    resume_at_the_old_speed(monkeypatch)
+    results = [scenario.run("link", seed, 300, link_port, at_speed=1.0) for seed in range(3)]
+    assert any("reconnected after" in e for r in results for e in r.events)
+    found = [v for r in results for v in r.violations]
+    assert any("the step changed by" in v.what or "a step of" in v.what for v in found)
+
+
+def test_after_a_stalled_loop_the_channels_move_off_from_standing() -> None:
+    # a bug the link runs found: a loop that stalled past the firmware's failsafe went on at
+    # the speed it had, while the servos had stood still (relaxed) meanwhile
+    from penpuppet.puppet.model import Channel, Puppet
+    from penpuppet.puppet.pca9685 import PCA9685Backend
+    from penpuppet.puppet.pca9685_sim import SimBus
+    from penpuppet.rig import load_rig
+
+    rig = load_rig("child")
+    joint = next(j for j in rig.joint_names if j != rig.root)
+    puppet = Puppet(
+        "pca9685", (Channel(0, joint, 1500.0, 10.0, 1000.0, 2000.0, 2000.0, 5000.0, 1500.0),), 50.0
+    )
+    clock = scenario._Clock()
+    out = PuppetOutput(
+        rig, puppet, PCA9685Backend(SimBus(), [0x40], [0]), clock=clock, threaded=False
+    ).start()
+    pose = scenario.pose_for(rig, puppet, np.array([1900.0]))
+    for stall in [0.0] * 12 + [0.6]:
+        clock.now += out.period + stall
+        last = out.last_command.copy()
+        out.send(pose, clock.now)
+        out.tick(clock.now)
+    assert abs(out.last_command[0] - last[0]) <= out.safety.amax[0] * out.period**2 + 1e-9
     out.stop()

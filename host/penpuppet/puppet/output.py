@@ -32,6 +32,7 @@ def _to_stderr(line: str) -> None:
 
 
 RECONNECT_S = 0.5  # between attempts to reopen a lost output
+STALL_PERIODS = 2.5  # a frame this late: the device has stood still since the last one
 
 
 class OutputStopped(OutputError, RuntimeError):
@@ -181,6 +182,11 @@ class PuppetOutput:
             target = self.puppet.units_for(self.rig, pose, self._index)
         if self.lost_since is not None and not self._reconnect(now):
             return self.safety.position.copy()  # lost: nothing reaches the puppet
+        if self._last_tick is not None and now - self._last_tick > STALL_PERIODS * self.period:
+            # the loop stalled (the host busy, asleep, suspended): the device has stood still
+            # at the last command meanwhile (the link's failsafe may have relaxed it), so it
+            # moves off from standing, not at the speed it had
+            self.safety.velocity[:] = 0.0
         command = self.safety.step(target)
         try:
             with self._lock:

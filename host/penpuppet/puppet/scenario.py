@@ -3,7 +3,10 @@
 One run: a random puppet (random channels and calibrations), devices that start anywhere (servos
 in and out of range, boards that last drove anything), and a random stream of targets (jumps,
 far outside the range, NaN) interrupted by random STOPs (then a new connection, perhaps after
-someone moved a servo by hand), lost inputs and lost connections. The output loop runs on an
+someone moved a servo by hand), lost inputs and lost outputs (every Feetech servo silent, the
+PCA9685's I2C bus failing, perhaps mid-frame, the link's firmware frozen), each followed by the
+reconnection, and for the link a quiet host (no frame past the firmware's own failsafe), every
+resumption checked as a start from standing still where the device is. The output loop runs on an
 injected clock; what reached each device is decoded from its own wire: the Feetech emulator's
 packet log, the simulated PCA9685's bus writes replayed into chips of our own, the link's bytes
 parsed frame by frame. The property test draws these runs with hypothesis; ``penpuppet bench``
@@ -138,10 +141,8 @@ def run(
             _run_feetech(rng, rig, puppet, frames, result, at_speed)
         elif kind == "link":
             if link_port is None:
-                from penpuppet.puppet.link import firmware
-
-                link_port, _ = stack.enter_context(firmware.running("native"))
-            _run_link(rng, rig, puppet, frames, link_port, result)
+                link_port = stack.enter_context(link_firmware())
+            _run_link(rng, rig, puppet, frames, link_port, result, at_speed)
         else:
             raise ValueError(f"unknown kind {kind!r} ({', '.join(KINDS)})")
     return result
@@ -162,7 +163,7 @@ def _schedule(
             out += ["pause"] * rng.randint(1, 12)
         elif outages and r < 0.03:
             out += ["gone"] * rng.randint(10, 80)  # 0.1-0.8 s at 100 Hz: lost, and back
-        elif quiet and r < 0.035:
+        elif quiet and r < 0.033:
             out.append("quiet")
         else:
             out.append("send")
@@ -467,16 +468,35 @@ def _run_feetech(
 
 # link ------------------------------------------------------------------------------------------
 
+QUIET_S = 0.6  # a host stall longer than the firmware's failsafe (500 ms: relax)
+_FIRMWARES: dict[str, object] = {}  # pty -> the firmware's process (subprocess.Popen)
+
 
 def _run_link(
-    rng: random.Random, rig: Rig, puppet: Puppet, frames: int, port: str, result: Result
+    rng: random.Random,
+    rig: Rig,
+    puppet: Puppet,
+    frames: int,
+    port: str,
+    result: Result,
+    at_speed: float,
 ) -> None:
+    """The host's frames to the firmware, parsed tick by tick. Outages freeze the firmware's
+    process (SIGSTOP) until the driver finds it frozen, then let it go on (SIGCONT): the output
+    reconnects, configuring it again. A quiet host (no frame for QUIET_S) lets the firmware's
+    own failsafe relax the servos; the next targets resume them. After either the channels
+    stand still where the last targets left them."""
+    import os
+    import signal
+    import time
+
     from penpuppet.puppet.link import protocol as lp
     from penpuppet.puppet.link.driver import LinkBackend, LinkBus
 
     period = 1.0 / puppet.rate_hz
-    state: dict[str, object] = {"wire": bytearray()}
+    state: dict[str, object] = {"wire": bytearray(), "frozen": False}
     by_address = {c.address: k for k, c in enumerate(puppet.channels)}
+    proc = _FIRMWARES.get(port)
 
     class TappedBus(LinkBus):
         """The driver's own bus, with every byte it writes kept for decoding."""
@@ -492,11 +512,14 @@ def _run_link(
 
             self.serial.write = tapped
 
-    def decode(checker: ContractChecker) -> None:
-        parser = lp.Parser()
+    def decode() -> None:
+        checker: ContractChecker = state["checker"]  # type: ignore[assignment]
+        parser: lp.Parser = state["parser"]  # type: ignore[assignment]
         wire: bytearray = state["wire"]  # type: ignore[assignment]
         for f in parser.feed(bytes(wire)):
-            if f.command == lp.SET_TARGETS:
+            if f.command == lp.IDENTIFY:  # a (re)connection: standing where it was left
+                checker.begin(None)
+            elif f.command == lp.SET_TARGETS:
                 count = f.payload[1]
                 half = np.frombuffer(f.payload[2 : 2 + 2 * count], dtype="<u2")
                 values = np.full(len(puppet.channels), math.nan)
@@ -516,17 +539,54 @@ def _run_link(
     def start(clock: _Clock) -> PuppetOutput:
         checker = ContractChecker.for_puppet(puppet, period, 0.5)
         checker.begin(checker.rest)  # the link cannot say: a run starts from rest
-        state["checker"] = checker
+        state["checker"], state["parser"] = checker, lp.Parser()
         backend = LinkBackend(TappedBus(port), puppet.channels)
         return _output(rig, puppet, backend, clock, result)
 
-    def stopped(out: PuppetOutput) -> None:
+    def freeze(on: bool) -> None:
+        if proc is not None and on != state["frozen"]:
+            os.kill(proc.pid, signal.SIGSTOP if on else signal.SIGCONT)  # type: ignore[attr-defined]
+            state["frozen"] = on
+
+    def gone(away: bool) -> None:
+        freeze(away)
+
+    def after_tick(out: PuppetOutput) -> None:
+        if state["frozen"]:
+            if out.lost_since is None:
+                time.sleep(period)  # the driver's heartbeat runs on the wall clock
+            else:
+                freeze(False)  # found frozen: it goes on, and the output reconnects
+        decode()
+
+    def quiet(out: PuppetOutput) -> float:
+        decode()
+        time.sleep(QUIET_S)  # no frame: the firmware's failsafe relaxes the servos
         checker: ContractChecker = state["checker"]  # type: ignore[assignment]
-        decode(checker)
+        checker.begin(None)  # they stand where the last targets left them
+        result.events.append("quiet")
+        return QUIET_S
+
+    def stopped(out: PuppetOutput) -> None:
+        freeze(False)
+        decode()
+        checker: ContractChecker = state["checker"]  # type: ignore[assignment]
         result.commands += checker.commands
         result.violations += checker.violations
 
-    _drive(rng, rig, puppet, frames, result, start, lambda out: None, stopped)
+    _drive(
+        rng,
+        rig,
+        puppet,
+        frames,
+        result,
+        start,
+        after_tick,
+        stopped,
+        gone if proc is not None else None,
+        quiet,
+        at_speed=at_speed,
+    )
 
 
 @contextmanager
@@ -534,5 +594,9 @@ def link_firmware() -> Iterator[str]:
     """The firmware's native build behind a pty, for many runs."""
     from penpuppet.puppet.link import firmware
 
-    with firmware.running("native") as (path, _):
-        yield path
+    with firmware.running("native") as (path, proc):
+        _FIRMWARES[path] = proc
+        try:
+            yield path
+        finally:
+            _FIRMWARES.pop(path, None)

@@ -191,8 +191,8 @@ class LinkBackend:
         for c, us in zip(self.channels, microseconds.tolist(), strict=True):
             targets[c.address] = round(2 * us)
         try:
+            self._heartbeat()  # first: targets for a firmware found lost are never sent
             self.bus.targets(targets)
-            self._heartbeat()
         except OSError as e:  # pyserial's SerialException is one: the adapter was pulled out
             self.bus.close()
             raise OutputLost(f"{self.bus.port}: the port vanished ({e})") from None
