@@ -1010,7 +1010,10 @@ def bench_journal(quick: bool = False) -> Figures:
 
 def bench_host_safety(quick: bool = False) -> Figures:
     """``unsafe_commands``: contract violations over the property test's largest runs (every
-    back-end, random puppets, starts, STOPs and lost inputs, decoded from the wire; target 0).
+    back-end, random puppets, starts, STOPs, lost inputs, lost outputs and their reconnections
+    (Feetech silent, PCA9685 bus errors, the link's firmware frozen) and the link's host quiet
+    past the firmware's failsafe, decoded from the wire; target 0), and how many of those
+    reconnections (``unsafe_commands_reconnects``) and quiet moments (``_quiet``) they held.
     ``fault_detect_ms``: a frozen firmware (SIGSTOP, native build) to the output loop's lost
     state, on the wall clock, worst of several (target at most 100)."""
     import os
@@ -1024,7 +1027,7 @@ def bench_host_safety(quick: bool = False) -> Figures:
     from penpuppet.puppet.output import PuppetOutput
 
     frames, seeds = (400, 2) if quick else (2000, 6)
-    unsafe = commands = 0
+    unsafe = commands = reconnects = quiet = 0
     with ExitStack() as stack:
         port = stack.enter_context(scenario.link_firmware()) if firmware.available() else None
         for kind in scenario.KINDS:
@@ -1034,7 +1037,14 @@ def bench_host_safety(quick: bool = False) -> Figures:
                 result = scenario.run(kind, 1000 + seed, frames, port)
                 unsafe += len(result.violations)
                 commands += result.commands
-    figures: Figures = {"unsafe_commands": unsafe, "unsafe_commands_checked": commands}
+                reconnects += sum("reconnected after" in e for e in result.events)
+                quiet += result.events.count("quiet")
+    figures: Figures = {
+        "unsafe_commands": unsafe,
+        "unsafe_commands_checked": commands,
+        "unsafe_commands_reconnects": reconnects,
+        "unsafe_commands_quiet": quiet,
+    }
     if not firmware.available():
         return {**figures, "fault_detect_ms": None}
     rig = load_rig("child")
