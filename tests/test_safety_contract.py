@@ -2,7 +2,9 @@
 
 Random puppets and calibrations, devices starting anywhere (servos in and out of range, boards
 that last drove anything), random targets (jumps, far outside, NaN), random STOPs (then a new
-connection, perhaps after a hand moved a servo) and lost inputs: every command decoded from the
+connection, perhaps after a hand moved a servo), lost inputs, lost outputs and their reconnections
+(Feetech silent, PCA9685 bus errors mid-frame, the link's firmware frozen) and a host quiet past
+the firmware's failsafe: every command decoded from the
 device's own wire (the Feetech emulator's packet log, the PCA9685's bus writes replayed into
 chips of our own, the link's frames to the firmware) and checked by ``puppet.contract``.
 """
