@@ -117,11 +117,50 @@ def test_a_new_take_overlays_within_its_span_and_appends_at_the_end() -> None:
     assert c.duration == 3.0
     assert active_take(layer.takes, 99.0) is after  # holds the last take's end
     late = Layer(
-        "late", (PenTake("k", 5.0, sweep(1.0, RIGHT[0], RIGHT[0])),), frozenset({"elbow_l"})
+        "late",
+        (PenTake("k", 5.0, sweep(1.0, RIGHT[0], RIGHT[0])),),
+        frozenset({"elbow_l"}),
+        hold="both",
     )
     assert elbow(Composer(RIG, [KEYS], [late]).values_at(1.0)) == pytest.approx(
         90.0
     )  # holds its start
+
+
+def test_a_layer_plays_nothing_outside_its_takes_unless_it_holds() -> None:
+    # issue 15: a take appended on a new layer froze its joints over the whole earlier show
+    base = Layer("base", (PenTake("k", 0.0, sweep(6.0, LEFT[0], LEFT[0])),), frozenset({"elbow_l"}))
+    take = PenTake("k", 2.0, sweep(2.0, RIGHT[0], RIGHT[0]))  # elbow 90 for 2..4 s
+    for hold, before, after in (
+        ("none", 0, 0),
+        ("first", 90, 0),
+        ("last", 0, 90),
+        ("both", 90, 90),
+    ):
+        extra = Layer("extra", (take,), frozenset({"elbow_l"}), hold=hold)
+        c = Composer(RIG, [KEYS], [base, extra])
+        assert elbow(c.values_at(1.0)) == pytest.approx(before), hold
+        assert elbow(c.values_at(3.0)) == pytest.approx(90.0), hold
+        assert elbow(c.values_at(5.0)) == pytest.approx(after), hold
+
+
+def test_a_take_blends_in_and_out_where_its_layer_holds_nothing() -> None:
+    from penpuppet.perform.layers import BLEND
+
+    base = Layer("base", (PenTake("k", 0.0, sweep(6.0, LEFT[0], LEFT[0])),), frozenset({"elbow_l"}))
+    extra = Layer(
+        "extra", (PenTake("k", 2.0, sweep(2.0, RIGHT[0], RIGHT[0])),), frozenset({"elbow_l"})
+    )
+    c = Composer(RIG, [KEYS], [base, extra])
+    ts = np.arange(1.5, 4.5, 0.005)
+    curve = np.array([elbow(c.values_at(float(t))) for t in ts])
+    assert np.abs(np.diff(curve)).max() < 90.0 * 0.005 / BLEND + 1e-6  # no jump, in or out
+    assert elbow(c.values_at(2.0 + BLEND / 2)) == pytest.approx(45.0)  # halfway in
+    assert elbow(c.values_at(4.0 - BLEND / 2)) == pytest.approx(45.0)  # halfway out
+    # a take at the show's start, or one held on its side, does not blend there
+    held = Layer("held", extra.takes, extra.mask, hold="last")
+    c = Composer(RIG, [KEYS], [base, held])
+    assert elbow(c.values_at(3.999)) == pytest.approx(90.0)
 
 
 def test_the_papers_walk_limbs_in_place_plus_the_root_is_a_walk() -> None:

@@ -151,3 +151,39 @@ def test_check_reports_every_problem_of_a_show(tmp_path: Path) -> None:
     )
     ok = run_cli("check", "long-jump")
     assert ok.returncode == 0 and "show 'long-jump'" in ok.stdout
+
+
+def test_version_1_shows_play_as_they_did_and_version_2_says_what_a_layer_holds() -> None:
+    data = walk()
+    assert data["version"] == 2 and all(layer["hold"] == "none" for layer in data["layers"])
+    old = json.loads(json.dumps(data))
+    old["version"] = 1
+    for layer in old["layers"]:
+        del layer["hold"]
+    assert {layer.hold for layer in show_from_dict(old).layers} == {"both"}  # as they played
+    del data["layers"][0]["hold"]
+    assert show_from_dict(data).layers[0].hold == "none"  # version 2's default
+    data["layers"][0]["hold"] = "sometimes"
+    with pytest.raises(ShowError, match=r"\$\.layers\[0\]\.hold: expected one of none, first"):
+        show_from_dict(data)
+    old["layers"][0]["hold"] = "last"
+    with pytest.raises(ShowError, match="a version 1 show has no hold"):
+        show_from_dict(old)
+
+
+def test_a_take_appended_on_a_new_layer_leaves_the_earlier_show_alone(tmp_path: Path) -> None:
+    # issue 15: the new layer held its first value from t = 0, freezing those joints
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text("".join(f'{{"t": {k / 50}, "x": 0.9, "y": 0.2}}\n' for k in range(50)))
+    out = tmp_path / "more.json"
+    result = run_cli(
+        "live", "--pen", f"trace:{trace}", "--show", "walk", "--layer", "extra",
+        "--record", str(out), "--fast",
+    )  # fmt: skip
+    assert result.returncode == 0, result.stderr
+    before, after = load_show("walk"), load_show(out)
+    assert after.layer("extra").takes[0].start == before.duration  # appended at the end
+    for t in (0.0, 1.3, 3.5):  # the show before the take is as it was
+        assert after.composer.pose_at(t).values == pytest.approx(before.composer.pose_at(t).values)
+    moved = after.composer.pose_at(before.duration + 0.5).values
+    assert moved != pytest.approx(before.composer.pose_at(before.duration).values)

@@ -32,6 +32,7 @@ import numpy as np
 
 from penpuppet.perform.keys import INTERPOLATORS, KeySet
 from penpuppet.perform.layers import (
+    HOLDS,
     MODES,
     Composer,
     Layer,
@@ -634,6 +635,8 @@ class Session:
         return name
 
     def set_layer(self, name: str, **changes: object) -> None:
+        if "hold" in changes and changes["hold"] not in HOLDS:
+            raise ValueError(f"unknown hold {changes['hold']!r}: one of {', '.join(HOLDS)}")
         if "mode" in changes and changes["mode"] not in MODES:
             raise ValueError(f"unknown mode {changes['mode']!r}: one of {', '.join(MODES)}")
         if "weight" in changes:
@@ -753,18 +756,26 @@ class Session:
         mask = self.natural_mask(key_set, joint)
         kinds = {_kind(t) for t in layer.takes}
         kind = "panel" if joint is None else f"joint {joint}"
+        # a body dragged along stays where it was taken to after the take (it would slide
+        # back otherwise); other layers play nothing outside their takes
+        travel = joint is not None and joint == self.rig.root
         if not layer.takes:
             if layer.mask is None:
                 self.set_layer(layer.name, mask=mask)
+            if travel and layer.hold == "none":
+                self.set_layer(layer.name, hold="last")
             return layer.name
         if kinds == {kind}:
             return layer.name
-        base = "travel" if joint == self.rig.root else ("swing" if joint is None else joint)
+        base = "travel" if travel else ("swing" if joint is None else joint)
         taken = {x.name for x in self.state.layers}
         name, n = base, 2
         while name in taken:
             name, n = f"{base} {n}", n + 1
-        return self.add_layer(name, mask)
+        name = self.add_layer(name, mask)
+        if travel:
+            self.set_layer(name, hold="last")
+        return name
 
     def lift(self) -> None:
         """The pen left the panel (or the drag ended): the layer plays its takes again."""

@@ -8,8 +8,11 @@ joint angles, the root joint's name being the world orientation), a mode and a w
 - ``additive``: the layer adds weight x (its value - the rig's rest) to the masked channels.
 
 Layers apply in order over the rig's rest pose. Within a layer the most recently recorded take
-that covers t wins, so a new take overlays what is there; between and after its takes a layer holds
-the last value it reached, and before its first take the first value. A layer's weight can follow
+that covers t wins, so a new take overlays what is there. Outside its takes a layer contributes
+nothing unless its ``hold`` says otherwise: ``first`` holds its first value before its first
+take, ``last`` the last value it reached after (and between) its takes, ``both`` does both (how
+shows of format version 1 played). Where a take starts or ends with nothing held on that side,
+it blends in or out over ``BLEND`` seconds, so the joints never jump. A layer's weight can follow
 the pen's pressure (press harder, move more) or its tilt (lean further, move more: 0 upright to 1
 at 60 degrees). Angles blend the short way round. Muted layers are
 skipped; if any layer is solo, only solo layers play. Evaluation is a pure function of t.
@@ -29,6 +32,8 @@ from penpuppet.rig.ik import solve_ik
 from penpuppet.rig.pose import ANGLES, Pose
 
 MODES = ("override", "additive")
+HOLDS = ("none", "first", "last", "both")
+BLEND = 0.2  # seconds a take blends in or out where its layer holds nothing
 WEIGHT_SOURCES = (None, "pressure", "tilt")
 ROOT_CHANNELS = ("root_x", "root_y")
 
@@ -43,6 +48,7 @@ class Layer:
     weight_from: str | None = None
     mute: bool = False
     solo: bool = False
+    hold: str = "none"  # what the layer plays outside its takes: see HOLDS
 
     @property
     def end(self) -> float:
@@ -111,6 +117,7 @@ class Composer:
                 (layer, np.nonzero(mask & ~is_angle)[0], np.nonzero(mask & is_angle)[0])
             )
         self._soloing = any(layer.solo for layer in self.layers)
+        self._end = max((layer.end for layer in self.layers), default=0.0)
 
     def mapper(self, key_set: str) -> Mapper:
         return self._mappers[key_set]
@@ -133,13 +140,14 @@ class Composer:
                 got = self._layer_value(layer, t, out)
             if got is None:
                 continue
-            value, pressure, tilt = got
+            value, pressure, tilt, fade = got
             if layer.weight_from == "pressure":
                 w = layer.weight * pressure
             elif layer.weight_from == "tilt":
                 w = layer.weight * tilt
             else:
                 w = layer.weight
+            w *= fade
             if layer.mode == "additive":
                 out[linear] += w * (value[linear] - self._rest[linear])
                 out[angular] += w * _wrap(value[angular] - self._rest[angular])
@@ -149,33 +157,36 @@ class Composer:
         return out
 
     def _layer_value(self, layer: Layer, t: float, below: np.ndarray):
-        take = active_take(layer.takes, t)
+        take = active_take(layer.takes, t, layer.hold)
         if take is None:
+            return None
+        fade = take_fade(layer, take, t, self._end)
+        if fade <= 0.0:
             return None
         if isinstance(take, ChannelTake):
             value = below.copy()
             value[[channel_index(self.rig, c) for c in take.channels]] = take.samples.at(
                 t - take.start
             )
-            return value, 1.0, 0.0
+            return value, 1.0, 0.0, fade
         x, y, pressure, _ = take.samples.at(t - take.start)
         tilt = tilt_amount(*take.samples.tilt_at(t - take.start))
         if isinstance(take, PenTake):
             mapper = self._mappers.get(take.key_set)
             if mapper is None:
                 return None
-            return mapper(x, y, _third(mapper, pressure, tilt)), pressure, tilt
-        return self._direct(take.joint, x, y, below), pressure, tilt
+            return mapper(x, y, _third(mapper, pressure, tilt)), pressure, tilt, fade
+        return self._direct(take.joint, x, y, below), pressure, tilt, fade
 
     def _live_value(self, live: LiveInput, below: np.ndarray):
         tilt = tilt_amount(live.tilt_x, live.tilt_y)
         if live.joint is not None:
-            return self._direct(live.joint, live.x, live.y, below), live.pressure, tilt
+            return self._direct(live.joint, live.x, live.y, below), live.pressure, tilt, 1.0
         mapper = self._mappers.get(live.key_set or "")
         if mapper is None:
             return None
         third = _third(mapper, live.pressure, tilt)
-        return mapper(live.x, live.y, third), live.pressure, tilt
+        return mapper(live.x, live.y, third), live.pressure, tilt, 1.0
 
     def _direct(self, joint: str, x: float, y: float, below: np.ndarray) -> np.ndarray:
         if joint == self.rig.root:
@@ -191,8 +202,9 @@ def _third(mapper: Mapper, pressure: float, tilt: float) -> float:
     return tilt if mapper.key_set.axes == "xyt" else pressure
 
 
-def active_take(takes: Sequence[Take], t: float) -> Take | None:
-    """The take a layer plays at t: the newest covering t, else the one it holds from."""
+def active_take(takes: Sequence[Take], t: float, hold: str = "both") -> Take | None:
+    """The take a layer plays at t: the newest covering t, else the one it holds from (the
+    last to end before t with ``hold`` last or both, the first with first or both), else None."""
     if not takes:
         return None
     for take in reversed(takes):
@@ -200,10 +212,43 @@ def active_take(takes: Sequence[Take], t: float) -> Take | None:
             return take
     before = [k for k in takes if k.end < t]
     if before:
+        if hold not in ("last", "both"):
+            return None
         latest_end = max(k.end for k in before)
         return [k for k in before if k.end == latest_end][-1]
+    if hold not in ("first", "both"):
+        return None
     first_start = min(k.start for k in takes)
     return [k for k in takes if k.start == first_start][-1]
+
+
+def _covered(takes: Sequence[Take], t: float, hold: str) -> bool:
+    """Whether the layer plays something at t."""
+    return active_take(takes, t, hold) is not None
+
+
+def take_fade(layer: Layer, take: Take, t: float, show_end: float) -> float:
+    """How much of ``take`` plays at t, 0 to 1: 1 inside it, ramping over BLEND seconds at a
+    start or an end where the layer holds nothing on the other side, so that its joints would
+    jump while the show plays (not at the show's own start or end)."""
+    span = take.end - take.start
+    blend = min(BLEND, span / 2)
+    if blend <= 0.0 or not (take.start <= t <= take.end):
+        return 1.0  # a held value, or a take too short to ramp
+    fade, eps = 1.0, 1e-9
+    if (
+        t - take.start < blend
+        and take.start > eps
+        and not _covered(layer.takes, take.start - eps, layer.hold)
+    ):
+        fade = min(fade, (t - take.start) / blend)  # nothing played just before it: in
+    if (
+        take.end - t < blend
+        and take.end < show_end - eps
+        and not _covered(layer.takes, take.end + eps, layer.hold)
+    ):
+        fade = min(fade, (take.end - t) / blend)  # nothing played just after it: out
+    return max(0.0, fade)
 
 
 def layer_masks(rig: Rig, layers: Sequence[Layer]) -> Mapping[str, frozenset[str]]:
@@ -211,6 +256,8 @@ def layer_masks(rig: Rig, layers: Sequence[Layer]) -> Mapping[str, frozenset[str
 
 
 __all__ = [
+    "BLEND",
+    "HOLDS",
     "MODES",
     "WEIGHT_SOURCES",
     "ChannelTake",

@@ -143,7 +143,9 @@ def _short(key: str) -> str:
     return key if len(key) <= 60 and key.isprintable() else repr(key[:40]) + "..."
 
 
-def _check_header(data: Any, fmt: str, problems: list[Problem]) -> bool:
+def _check_header(
+    data: Any, fmt: str, problems: list[Problem], newest: int = VERSION
+) -> bool:
     if not isinstance(data, dict):
         problems.append(Problem("$", f"expected a {fmt} object, got {_type_name(data)}"))
         return False
@@ -153,11 +155,11 @@ def _check_header(data: Any, fmt: str, problems: list[Problem]) -> bool:
     version = data.get("version")
     if not isinstance(version, int) or isinstance(version, bool) or version < 1:
         problems.append(Problem("$.version", f"expected a whole number, got {_shown(version)}"))
-    elif version > VERSION:
+    elif version > newest:
         problems.append(
             Problem(
                 "$.version",
-                f"version {_shown(version)} is newer than this penpuppet reads ({VERSION})",
+                f"version {_shown(version)} is newer than this penpuppet reads ({newest})",
             )
         )
     return True

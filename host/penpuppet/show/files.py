@@ -21,7 +21,7 @@ import numpy as np
 
 from penpuppet.fileio import FileProblem, read_json, write_atomic
 from penpuppet.perform.keys import AXES, INTERPOLATORS, Key, KeySet
-from penpuppet.perform.layers import MODES, Layer, channel_index
+from penpuppet.perform.layers import HOLDS, MODES, Layer, channel_index
 from penpuppet.perform.takes import (
     ChannelSamples,
     ChannelTake,
@@ -54,7 +54,7 @@ if TYPE_CHECKING:
     from penpuppet.show.journal import Pending
 
 SHOW_FORMAT = "penpuppet-show"
-VERSION = 1
+VERSION = 2  # 2: layers say what they hold outside their takes (1: they held both ends)
 MAX_PANEL = 64
 MAX_SKIN_PATH = 1024  # bytes in a skin image's path
 TIME_LIMIT = 1e7  # seconds: a take's start, and its samples' times from that start
@@ -243,6 +243,7 @@ def show_to_dict(show: Show) -> dict[str, Any]:
                 "weight_from": layer.weight_from,
                 "mute": layer.mute,
                 "solo": layer.solo,
+                "hold": layer.hold,
                 "takes": [_take_to_dict(t) for t in layer.takes],
             }
             for layer in show.layers
@@ -628,9 +629,14 @@ def _decode_channel_take(check: _Checker, rig: Rig | None, t: dict, where: str) 
 
 
 def _decode_layer(
-    check: _Checker, rig: Rig | None, key_sets: set[str], data: Any, where: str
+    check: _Checker,
+    rig: Rig | None,
+    key_sets: set[str],
+    data: Any,
+    where: str,
+    version: int = VERSION,
 ) -> Layer | None:
-    allowed = {"name", "mask", "mode", "weight", "weight_from", "mute", "solo", "takes"}
+    allowed = {"name", "mask", "mode", "weight", "weight_from", "mute", "solo", "takes", "hold"}
     if not check.obj(data, where, allowed):
         return None
     ok = check.string(data.get("name"), f"{where}.name")
@@ -718,14 +724,24 @@ def _decode_layer(
             ok = False
     if not ok:
         return None
-    return Layer(data["name"], tuple(takes), mask, mode, float(weight), weight_from, mute, solo)
+    # version 1 had no hold: its layers held their first and last values, and still do
+    hold = data.get("hold", "both" if version < 2 else "none")
+    if hold not in HOLDS:
+        check.add(f"{where}.hold", f"expected one of {', '.join(HOLDS)}, got {_shown(hold)}")
+        return None
+    if version < 2 and "hold" in data:
+        check.add(f"{where}.hold", "a version 1 show has no hold (it came with version 2)")
+        return None
+    layer = Layer(data["name"], tuple(takes), mask, mode, float(weight), weight_from, mute, solo)
+    return replace(layer, hold=hold)
 
 
 def show_from_dict(data: Any, source: str | None = None, folder: str | None = None) -> Show:
     """Build a show from parsed JSON; raises ShowError listing every problem found."""
     problems: list[Problem] = []
-    if not _check_header(data, SHOW_FORMAT, problems):
+    if not _check_header(data, SHOW_FORMAT, problems, newest=VERSION):
         raise ShowError(problems, source)
+    version = data.get("version") if isinstance(data.get("version"), int) else VERSION
     check = _Checker()
     check.problems = problems
     check.problems += _unknown_keys(
@@ -750,7 +766,7 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     layer_names: dict[str, int] = {}
     for i, layer in enumerate(check.list_of(data.get("layers", []), "$.layers")):
         check.unique_name(layer, layer_names, "$.layers", i, "layer")
-        decoded = _decode_layer(check, rig, set(names), layer, f"$.layers[{i}]")
+        decoded = _decode_layer(check, rig, set(names), layer, f"$.layers[{i}]", version)
         if decoded is not None:
             layers.append(decoded)
     puppet = data.get("puppet")

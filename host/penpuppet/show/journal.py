@@ -34,7 +34,7 @@ from typing import Any
 import numpy as np
 
 from penpuppet.fileio import FileProblem, read_bytes
-from penpuppet.perform.layers import MODES, WEIGHT_SOURCES, Layer, channel_index
+from penpuppet.perform.layers import HOLDS, MODES, WEIGHT_SOURCES, Layer, channel_index
 from penpuppet.perform.takes import ChannelSamples, ChannelTake, DirectTake, PenTake, Samples, Take
 from penpuppet.show.model import Show
 
@@ -277,6 +277,8 @@ def _header_problems(header: Any) -> list[str]:
         wf = layer.get("weight_from")
         if not (wf is None or (isinstance(wf, str) and wf in WEIGHT_SOURCES)):
             out.append("$.layer.weight_from: expected null, 'pressure' or 'tilt'")
+        if layer.get("hold", "none") not in HOLDS:
+            out.append(f"$.layer.hold: expected one of {', '.join(HOLDS)}")
     take = header.get("take")
     if not isinstance(take, dict):
         out.append("$.take: expected an object")
@@ -379,6 +381,7 @@ def layer_from_header(header: dict[str, Any]) -> Layer:
         spec.get("mode", "override"),
         float(spec.get("weight", 1.0)),
         spec.get("weight_from"),
+        hold=spec.get("hold", "none"),
     )
 
 
@@ -389,6 +392,7 @@ def layer_header(layer: Layer) -> dict[str, Any]:
         "mode": layer.mode,
         "weight": layer.weight,
         "weight_from": layer.weight_from,
+        "hold": layer.hold,
     }
 
 
