@@ -644,3 +644,27 @@ def test_a_right_click_on_a_link_removes_it_and_undo_puts_it_back(window) -> Non
     assert s.state.drawing.links == (("j0", "j1"),)
     click(canvas, QPointF(c.x() + 50, c.y() + 60), RIGHT)  # away from it: nothing
     assert s.state.drawing.links == (("j0", "j1"),)
+
+
+def test_the_canvas_loads_skins_as_the_exports_do_no_external_files(tmp_path, qtbot) -> None:
+    # issue 11: QImage(path) followed an SVG skin's external references (and text aborts
+    # without fonts); the canvas now loads through render.load_skin_image
+    from PIL import Image
+
+    secret = tmp_path / "secret.png"
+    Image.new("RGB", (8, 8), (0, 255, 0)).save(secret)
+    (tmp_path / "peek.svg").write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" xmlns:xlink="http://www.w3.org/1999/xlink" '
+        f'width="8" height="8"><image xlink:href="file://{secret}" width="8" height="8"/></svg>'
+    )
+    (tmp_path / "ok.svg").write_text(
+        '<svg xmlns="http://www.w3.org/2000/svg" width="10" height="4">'
+        '<rect width="10" height="4" fill="#ff0000"/></svg>'
+    )
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    assert w.canvas.image(str(tmp_path / "peek.svg")).isNull()
+    ok = w.canvas.image(str(tmp_path / "ok.svg"))
+    assert not ok.isNull() and (ok.width(), ok.height()) == (10, 4)
+    assert ok.pixelColor(5, 2).red() > 200 and ok.pixelColor(5, 2).green() < 60
+    w.close()

@@ -202,9 +202,22 @@ class Canvas(QWidget):
         self._images.clear()
 
     def image(self, path: str) -> QImage:
-        """A skin's image (PNG, or SVG at its own size), loaded once; null if unreadable."""
+        """A skin's image (PNG, or SVG at its own size), loaded once; null if unreadable.
+        Through the loader the exports and ``check`` use: bounded in size, an SVG with no text,
+        fonts or other files (Qt's own loader would follow an SVG's external references)."""
         if path not in self._images:
-            self._images[path] = QImage(path)
+            from penpuppet.render import load_skin_image
+
+            img, _ = load_skin_image(path)
+            if img is None:
+                self._images[path] = QImage()
+            else:
+                rgba = img.convert("RGBA")
+                data = rgba.tobytes()
+                q = QImage(
+                    data, rgba.width, rgba.height, 4 * rgba.width, QImage.Format.Format_RGBA8888
+                )
+                self._images[path] = q.copy()  # its own pixels: `data` goes away
         return self._images[path]
 
     def _draw_skins(self, painter: QPainter, pos) -> None:
