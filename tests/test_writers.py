@@ -8,6 +8,7 @@ export leaving an earlier export's extra frames behind.
 from __future__ import annotations
 
 import errno
+import json
 import os
 import subprocess
 import sys
@@ -20,7 +21,7 @@ from PIL import Image
 from penpuppet import export
 from penpuppet.cli import main
 from penpuppet.fileio import FileProblem, write_atomic
-from penpuppet.show.files import load_show, save_show
+from penpuppet.show.files import dumps_show, load_show, save_show
 
 
 def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -203,3 +204,24 @@ def test_two_exports_to_one_path_at_once_leave_one_whole_file(tmp_path: Path) ->
     ]
     assert any(abs(lasts - e) <= 10 for e in expected), (lasts, expected)
     assert [p.name for p in tmp_path.iterdir()] == ["same.gif"]
+
+
+def test_an_export_of_an_endless_show_is_refused_before_any_work(tmp_path, capsys) -> None:
+    # a take may start as late as 10^7 s: 2.5e8 frames at 25 fps, once all held in memory
+    data = json.loads(dumps_show(SHORT))
+    data["layers"][0]["takes"][0]["start"] = 1e7
+    path = tmp_path / "late.json"
+    path.write_text(json.dumps(data))
+    for fmt in ("gif", "png", "mp4", "csv"):
+        out = tmp_path / f"out.{fmt}"
+        code, _, err = cli(capsys, "export", str(path), "--format", fmt, "-o", str(out))
+        assert code == 1 and str(path) in err and "lower --fps" in err
+        assert not out.exists()
+    code, _, _ = cli(capsys, "export", str(path), "--format", "csv", "-o", str(tmp_path / "a.csv"),
+                     "--fps", "0.01")  # fmt: skip
+    assert code == 0
+
+
+def test_check_of_an_empty_name_says_so(capsys) -> None:
+    code, _, err = cli(capsys, "check", "")
+    assert code == 1 and "an empty name names no show or rig" in err and "folder" not in err

@@ -370,6 +370,12 @@ def cmd_export(args: argparse.Namespace) -> int:
         _check_writable(target)
     show = _open_show(args.show)
     fps = args.fps or (50.0 if args.format == "csv" else 25.0)
+    limit = export.MAX_ROWS if args.format == "csv" else export.MAX_FRAMES
+    if (count := export.frame_count(show, fps)) > limit:
+        raise UsageError(
+            f"{args.show}: {show.duration:.0f} s at {fps:g} fps is {count} frames, and an "
+            f"export makes at most {limit}: lower --fps"
+        )
     bar = export.progress_bar(f"{args.format} {os.path.basename(target)}")
     if args.format == "csv":
         count = export.export_csv(show, target, fps)

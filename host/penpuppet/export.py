@@ -33,6 +33,11 @@ def frame_times(
     return t_from + np.arange(max(count, 1)) / fps
 
 
+def frame_count(show: Show, fps: float) -> int:
+    """How many frames ``frame_times`` gives, without making them."""
+    return max(math.floor(show.duration * fps + 1e-9) + 1, 1)
+
+
 def poses(show: Show, times: np.ndarray) -> Iterator[Pose]:
     composer = show.composer
     for t in times:
@@ -55,6 +60,7 @@ def export_csv(show: Show, path: str | os.PathLike[str], fps: float = 50.0) -> i
     world orientation) with six decimals, then ``root_x``, ``root_y`` in rig units with the
     digits their float32 samples hold. Returns the number of rows. ``-`` as the path writes to
     standard output."""
+    check_frames(show, fps, frame_count(show, fps), MAX_ROWS)
     times = frame_times(show, fps)
     names = show.rig.joint_names
     lines = [",".join(("t", *names, "root_x", "root_y"))]
@@ -104,20 +110,38 @@ def export_gif(
     size: tuple[int, int] = (640, 360),
     progress: Progress | None = None,
 ) -> int:
-    images = list(frames(show, fps, size, progress))
-    kept, durations = gif_timing(len(images), fps)
-    chosen = [images[k] for k in kept]
+    count = frame_count(show, fps)
+    check_frames(show, fps, count)
+    kept, durations = gif_timing(count, fps)
+    keep = set(kept)
+    chosen = (img for k, img in enumerate(frames(show, fps, size, progress)) if k in keep)
+    first = next(chosen)
     with atomic_output(path, ".gif") as tmp:
-        chosen[0].save(
+        first.save(  # the frames are made as Pillow writes them, not held all at once
             tmp,
             format="GIF",
             save_all=True,
-            append_images=chosen[1:],
+            append_images=chosen,
             duration=durations,
             loop=0,
             optimize=False,
         )
-    return len(images)
+    return count
+
+
+MAX_FRAMES = 200_000  # a picture export's frames at most: over two hours at 25 fps
+MAX_ROWS = 2_000_000  # a CSV export's rows at most: eleven hours at 50 fps
+
+
+def check_frames(show: Show, fps: float, count: int, limit: int = MAX_FRAMES) -> None:
+    """Refuses, before any work, an export of more frames (or rows) than ``limit``."""
+    if count > limit:
+        raise FileProblem(
+            show.name,
+            None,
+            f"a {show.duration:.0f} s show at {fps:g} fps is {count} frames: an export makes "
+            f"at most {limit} (lower --fps)",
+        )
 
 
 GIF_MIN_CS = 2  # browsers show a frame of 0 or 1 centisecond for 10: never write one
@@ -177,6 +201,7 @@ def export_png(
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise FileProblem(out, None, f"cannot make the folder: {e.strerror or e}") from None
+    check_frames(show, fps, frame_count(show, fps))
     info = PngImagePlugin.PngInfo()
     info.add_text(FRAME_MARK, show.name)
     count = 0
@@ -218,6 +243,7 @@ def export_mp4(
     progress: Progress | None = None,
 ) -> int:
     width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
+    check_frames(show, fps, frame_count(show, fps))
     count = 0
     with atomic_output(path, ".mp4") as tmp:
         cmd = [

@@ -856,6 +856,8 @@ def _decode_skins(check: _Checker, rig: Rig | None, raw: Any) -> list[Skin]:
 def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, Pending | None]:
     """A show or a rig file, by its ``format`` (for ``penpuppet check``), and a journal found
     beside a show. Only reads."""
+    if not os.fspath(path):
+        raise ShowError([Problem("", "an empty name names no show or rig")], "''")
     p = Path(path)
     from penpuppet.rig import load_rig
 
