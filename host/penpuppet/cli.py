@@ -308,13 +308,10 @@ def _record_target(args: argparse.Namespace, show_spec: str) -> None:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    from penpuppet.puppet import open_output
     from penpuppet.stage import StatusLine, play
 
     show = _open_show(args.show)
-    output = open_output(
-        args.output, show.rig, show.puppet, _puppet_file(args, show.rig), show.folder
-    )
+    output = _open_output(args, show)
     result = play(
         show,
         output,
@@ -402,7 +399,6 @@ def cmd_live(args: argparse.Namespace) -> int:
 
     from penpuppet.perform.layers import Layer
     from penpuppet.perform.takes import PenTake
-    from penpuppet.puppet import open_output
     from penpuppet.stage import StatusLine, live
 
     _record_target(args, args.show)
@@ -426,9 +422,7 @@ def cmd_live(args: argparse.Namespace) -> int:
     start = show.duration if args.start is None else args.start
     ks = show.key_set(key_set)
     samples, realtime = _pen_source(args, show, ks.cols / ks.rows)
-    output = open_output(
-        args.output, show.rig, show.puppet, _puppet_file(args, show.rig), show.folder
-    )
+    output = _open_output(args, show)
     result = live(
         show,
         samples,
@@ -660,6 +654,20 @@ def cmd_pen_record(args: argparse.Namespace) -> int:
     write_recording(device, args.output)
     print(f"wrote {args.output} ({len(events)} reports)")
     return 0
+
+
+def _open_output(args: argparse.Namespace, show):
+    """The output of ``--output``, with the puppet of ``--puppet`` or the show's; a puppet that
+    does not fit it is said with the file (or show) it came from."""
+    from penpuppet.puppet import open_output
+    from penpuppet.puppet.errors import OutputError
+
+    puppet = _puppet_file(args, show.rig)
+    try:
+        return open_output(args.output, show.rig, show.puppet, puppet, show.folder)
+    except OutputError as e:
+        source = f"the puppet {args.puppet}" if puppet is not None else f"show {args.show}'s puppet"
+        raise OutputError(f"--output {args.output} with {source}: {e}") from None
 
 
 def _puppet_file(args: argparse.Namespace, rig):
