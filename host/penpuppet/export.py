@@ -78,7 +78,7 @@ def export_csv(show: Show, path: str | os.PathLike[str], fps: float = 50.0) -> i
         sys.stdout.write(text)
         sys.stdout.flush()
     else:
-        write_atomic(path, text)
+        write_atomic(path, text, writer="a csv export")
     return len(times)
 
 
@@ -116,7 +116,7 @@ def export_gif(
     keep = set(kept)
     chosen = (img for k, img in enumerate(frames(show, fps, size, progress)) if k in keep)
     first = next(chosen)
-    with atomic_output(path, ".gif") as tmp:
+    with atomic_output(path, ".gif", writer="a gif export") as tmp:
         first.save(  # the frames are made as Pillow writes them, not held all at once
             tmp,
             format="GIF",
@@ -245,7 +245,7 @@ def export_mp4(
     width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
     check_frames(show, fps, frame_count(show, fps))
     count = 0
-    with atomic_output(path, ".mp4") as tmp:
+    with atomic_output(path, ".mp4", writer="an mp4 export") as tmp:
         cmd = [
             ffmpeg_path(),
             "-y",

@@ -31,6 +31,10 @@ def output_target(path: str | os.PathLike[str]) -> Path:
     if "\0" in text:
         raise FileProblem(repr(text), None, "a path cannot hold a NUL byte")
     target = Path(os.path.realpath(text))
+    if text.endswith(JOURNAL_SUFFIX) or target.name.endswith(JOURNAL_SUFFIX):
+        raise FileProblem(
+            text, None, "is a recording's journal: only its recorder writes it, not replaced"
+        )
     try:
         st = target.stat()
     except FileNotFoundError:
@@ -47,13 +51,61 @@ def output_target(path: str | os.PathLike[str]) -> Path:
     return target
 
 
+JOURNAL_SUFFIX = ".journal"  # a recording's journal: only show/journal.py writes those
+
+_PENPUPPET_FILE = re.compile(  # an object whose own "format" (not a nested one's) comes early
+    rb'\A(?:\xef\xbb\xbf)?\s*\{[^{}]{0,200}?"format"\s*:\s*"(penpuppet-[a-z0-9-]{1,40})"'
+)
+
+
+def penpuppet_kind(path: str | os.PathLike[str]) -> str | None:
+    """The format a file names (``penpuppet-show``...) when its first bytes show it is one of
+    penpuppet's JSON files (a JSON object whose ``format`` comes near the start), else None."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(4096)
+    except OSError:
+        return None
+    found = _PENPUPPET_FILE.match(head)
+    return found.group(1).decode("ascii") if found else None
+
+
+def check_replaceable(
+    shown: str, target: Path, kind: str | None = None, writer: str | None = None
+) -> None:
+    """Refuses to replace a penpuppet file (a show, a rig, a puppet, a journal...) by a writer
+    of anything else: ``kind`` is the format the writer writes (``penpuppet-show``), ``writer``
+    what it is called in the message (by default "a penpuppet show" or "a file of another
+    kind")."""
+    found = penpuppet_kind(target)
+    if found is None or found == kind:
+        return
+    if writer is None:
+        writer = f"a {_kind_name(kind)}" if kind else "a file of another kind"
+    raise FileProblem(shown, None, f"is a {_kind_name(found)}: not replaced by {writer}")
+
+
+def _kind_name(kind: str) -> str:
+    return "penpuppet " + kind.removeprefix("penpuppet-")
+
+
 @contextlib.contextmanager
-def atomic_output(path: str | os.PathLike[str], suffix: str = ".tmp") -> Iterator[Path]:
+def atomic_output(
+    path: str | os.PathLike[str],
+    suffix: str = ".tmp",
+    *,
+    kind: str | None = None,
+    writer: str | None = None,
+) -> Iterator[Path]:
     """A temporary file (from ``mkstemp``, beside the target) to write in full; when the block
     ends without an error it is synced and replaces the target, else it is removed and the
-    target is left as it was. OS errors become one FileProblem naming the target."""
+    target is left as it was. OS errors become one FileProblem naming the target.
+
+    A penpuppet file of another kind than ``kind`` (see check_replaceable) and a journal are
+    never replaced."""
     shown = os.fspath(path)
     target = output_target(path)
+    check_replaceable(shown, target, kind, writer)
     try:
         prefix = f".{target.name[:100]}."
         fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=target.parent)
@@ -84,14 +136,19 @@ def write_atomic(
     path: str | os.PathLike[str],
     text: str | bytes,
     validate: Callable[[bytes], None] | None = None,
+    *,
+    kind: str | None = None,
+    writer: str | None = None,
 ) -> None:
     """Write a file (text as UTF-8, or bytes as they are) so that a crash, a full disk or an
     I/O error leaves either the old file or the new one, whole. ``validate`` (the reader of
-    that kind of file) is given the bytes first: what it refuses is never written."""
+    that kind of file) is given the bytes first: what it refuses is never written. ``kind``
+    is the penpuppet format written, if any: only a file of that format is replaced (see
+    check_replaceable)."""
     data = text.encode("utf-8") if isinstance(text, str) else text
     if validate is not None:
         validate(data)
-    with atomic_output(path) as tmp, open(tmp, "wb") as f:
+    with atomic_output(path, kind=kind, writer=writer) as tmp, open(tmp, "wb") as f:
         f.write(data)
 
 

@@ -103,7 +103,7 @@ class Entry:
             "saved": time.time(),
             "pid": os.getpid(),
         }
-        write_atomic(self.meta, json.dumps(meta, indent=1) + "\n")
+        write_atomic(self.meta, json.dumps(meta, indent=1) + "\n", kind=META_FORMAT)
 
     def journal(self, show: Show, original: Path | None, header: dict[str, Any]) -> Journal:
         """Starts the journal of a take, beside a fresh copy of ``show`` (a journal always

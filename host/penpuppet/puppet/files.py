@@ -35,7 +35,7 @@ def save_puppet(puppet: Puppet, rig_ref: str, path: str | os.PathLike[str]) -> N
         "backend": puppet.backend,
         **puppet_to_dict(puppet),
     }
-    write_atomic(path, dumps(data))
+    write_atomic(path, dumps(data), kind=PUPPET_FORMAT)
 
 
 def load_puppet(

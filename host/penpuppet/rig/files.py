@@ -296,7 +296,7 @@ def dumps(data: Mapping[str, Any]) -> str:
 
 
 def save_rig(rig: Rig, path: str | os.PathLike[str]) -> None:
-    write_atomic(path, dumps(rig_to_dict(rig)))
+    write_atomic(path, dumps(rig_to_dict(rig)), kind=RIG_FORMAT)
 
 
 # -- poses ---------------------------------------------------------------------------------------

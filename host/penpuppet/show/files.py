@@ -166,7 +166,7 @@ def save_show(show: Show, path: str | os.PathLike[str]) -> None:
 
         show_from_dict(json.loads(data), f"{os.fspath(path)} (as it would be saved)", folder)
 
-    write_atomic(path, dumps_show(show), loads_again)
+    write_atomic(path, dumps_show(show), loads_again, kind=SHOW_FORMAT)
 
 
 def dumps_show(show: Show) -> str:
