@@ -98,7 +98,7 @@ def test_check_reads_and_never_writes_a_show_with_a_journal(tmp_path, capsys) ->
     code, out, _ = cli(capsys, "check", str(path))
     assert code == 0
     assert "holds a take cut off: 120 samples" in out and "penpuppet recover" in out
-    assert "line 122 dropped (line 122: torn)" in out
+    assert "1 line dropped (line 122: torn)" in out
     code, _, err = cli(
         capsys, "export", str(path), "--format", "csv", "-o", str(tmp_path / "a.csv")
     )
@@ -142,7 +142,7 @@ def test_a_bad_journal_header_is_reported_and_nothing_is_touched(
 def test_recover_adds_the_take_validated_and_read_back(tmp_path, capsys) -> None:
     path = cut_off(tmp_path)
     code, out, _ = cli(capsys, "recover", str(path))
-    assert code == 0 and "recovered 120 samples" in out and "line 122 dropped" in out
+    assert code == 0 and "recovered 120 samples" in out and "(line 122: torn)" in out
     assert not journal_path(path).exists()
     takes = load_show(path).layer("limbs").takes
     assert len(takes) == 2 and takes[-1].start == 1.0 and len(takes[-1].samples) == 120
@@ -448,3 +448,210 @@ def test_a_disk_filling_during_a_take_keeps_it_for_recovery(small_disk, tmp_path
     assert code == 0 and f"recovered {kept} samples" in out_text
     assert len(load_show(out).layer("limbs").takes[-1].samples) == kept
     assert not journal_path(out).exists()
+
+
+# -- from the outside attack on recording and recovery ------------------------------------------
+
+
+def _trace(tmp_path: Path, n: int = 20) -> Path:
+    trace = tmp_path / f"pen{n}.jsonl"
+    trace.write_text("".join(f'{{"t": {k / 100}, "x": 0.5, "y": 0.5}}\n' for k in range(n)))
+    return trace
+
+
+def test_a_second_recorder_through_a_link_to_the_show_is_refused(tmp_path, capsys) -> None:
+    show = load_show("walk")
+    mine, alias = tmp_path / "mine.json", tmp_path / "alias.json"
+    first = Recorder(show, mine, show.layer("limbs"), start=4.0, key_set="stride")
+    alias.symlink_to(mine)
+    code, _, err = cli(
+        capsys, "live", "--pen", f"trace:{_trace(tmp_path)}", "--fast",
+        "--show", str(alias), "--record", str(alias),
+    )  # fmt: skip
+    assert code == 1 and "being recorded by process" in err
+    assert journal_path(alias) == journal_path(mine)  # one show, one journal, one lock
+    first.finish()
+
+
+def test_the_show_is_read_only_while_its_journal_is_locked(tmp_path, capsys, monkeypatch) -> None:
+    # two recorders raced: one read the show before the other saved it, then saved over it
+    import penpuppet.show.files as files
+
+    out = tmp_path / "x.json"
+    seen = []
+    real = files.open_show
+
+    def watching(spec):
+        pending = inspect(out)
+        seen.append(pending is not None and pending.holder is not None)
+        return real(spec)
+
+    monkeypatch.setattr(files, "open_show", watching)
+    args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast", "--record", str(out)]
+    assert cli(capsys, *args, "--show", "walk")[0] == 0
+    assert cli(capsys, *args, "--show", str(out))[0] == 0
+    assert seen == [True, True]
+
+
+@pytest.mark.parametrize("content", [b"", b'{"format": "penpuppet-jour'])
+def test_a_journal_cut_off_in_its_header_is_in_no_ones_way(tmp_path, capsys, content) -> None:
+    out = tmp_path / "s.json"
+    save_show(load_show("walk"), out)
+    journal_path(out).write_bytes(content)
+    code, text, _ = cli(capsys, "check", str(out))
+    assert code == 0 and "holds no sample" in text
+    args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast", "--show", str(out)]
+    assert cli(capsys, *args, "--record", str(out))[0] == 0
+    assert not journal_path(out).exists()
+    assert len(load_show(out).layer("limbs").takes) == 2
+
+
+def test_a_full_disk_at_the_start_of_a_take_is_one_line_and_leaves_no_journal(
+    tmp_path, capsys, monkeypatch
+) -> None:
+    def full(fd: int, data: bytes) -> int:
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr("penpuppet.show.journal.os.write", full)
+    out = tmp_path / "s.json"
+    args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast", "--show", "walk"]
+    code, _, err = cli(capsys, *args, "--record", str(out))
+    assert code == 1 and "cannot start the journal: No space left on device" in err
+    assert not journal_path(out).exists()
+    monkeypatch.undo()
+    assert cli(capsys, *args, "--record", str(tmp_path / "t.json"))[0] == 0
+
+
+def test_one_bad_line_costs_that_line_only_and_the_journal_is_kept(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path, samples=200, torn=None)
+    jpath = journal_path(path)
+    lines = jpath.read_text().split("\n")
+    lines[11] = ""  # a hole in the middle
+    lines[2] = "[-0.5, 0.5, 0.5, 0.5, 1, 0, 0]"  # the first samples go back in time
+    lines[40] = '{"no": "sample"}'
+    jpath.write_text("\n".join(lines))
+    code, out, _ = cli(capsys, "recover", str(path))
+    assert code == 0 and "recovered 197 samples" in out
+    assert "3 lines dropped" in out and "kept as" in out
+    kept = list(tmp_path.glob("walk.json.journal.kept-*"))
+    assert len(kept) == 1 and kept[0].read_text() == "\n".join(lines)  # as it was
+    assert not jpath.exists()
+    assert len(load_show(path).layer("limbs").takes[-1].samples) == 197
+    assert cli(capsys, "recover", str(path))[1].endswith("nothing to recover\n")
+
+
+def test_the_reason_for_a_first_sample_before_the_take_is_right(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path, samples=5, torn=None)
+    jpath = journal_path(path)
+    lines = jpath.read_text().split("\n")
+    lines[1] = "[-0.5" + lines[1][lines[1].index(",") :]
+    jpath.write_text("\n".join(lines))
+    code, out, _ = cli(capsys, "check", str(path))
+    assert code == 0
+    assert "line 2: a negative time" in out and "4 samples" in out
+
+
+def test_recover_to_never_writes_over_another_file(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path)
+    precious = tmp_path / "precious.json"
+    precious.write_text("mine")
+    before = digest(path, journal_path(path))
+    for target in (precious, journal_path(path)):
+        code, _, err = cli(capsys, "recover", str(path), "--to", str(target))
+        assert code == 1 and ("the file exists" in err or "a recording's journal" in err)
+    assert precious.read_text() == "mine" and digest(path, journal_path(path)) == before
+
+
+def test_a_finishing_recorder_removes_only_its_own_journal(tmp_path: Path) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride")
+    rec.add(0.0, 0.5, 0.5, 0.5, 1)
+    journal_path(path).rename(tmp_path / "moved")
+    journal_path(path).write_text("the user's")  # put there while the take went on
+    rec.finish()
+    assert journal_path(path).read_text() == "the user's"
+
+
+def test_a_fifo_at_the_journal_path_hangs_nothing(tmp_path, capsys) -> None:
+    path = tmp_path / "f.json"
+    save_show(load_show("walk"), path)
+    os.mkfifo(journal_path(path))
+    code, out, _ = cli(capsys, "check", str(path))
+    assert code == 0 and "is not a regular file" in out
+    code, _, err = cli(capsys, "export", str(path), "--format", "csv", "-o", "-")
+    assert code == 0 and "is not a regular file" in err
+    code, _, err = cli(capsys, "recover", str(path))
+    assert code == 1 and "not a regular file" in err
+
+
+def test_no_locks_and_failed_removals_are_one_line(tmp_path, capsys, monkeypatch) -> None:
+    path = cut_off(tmp_path)
+
+    def refuse(fd: int, op: int) -> None:
+        raise OSError(errno.ENOLCK, "No locks available")
+
+    monkeypatch.setattr("penpuppet.show.journal.fcntl.flock", refuse)
+    code, _, err = cli(capsys, "recover", str(path))
+    assert code == 1 and "cannot lock the journal: No locks available" in err
+    monkeypatch.undo()
+    real = os.unlink
+
+    def eio(p, *a, **k):
+        if str(p).endswith(".journal"):
+            raise OSError(errno.EIO, "Input/output error")
+        return real(p, *a, **k)
+
+    monkeypatch.setattr("penpuppet.show.journal.os.unlink", eio)
+    code, out, _ = cli(capsys, "recover", str(path))
+    assert code == 0 and "recovered 120 samples" in out and "remove it by hand" in out
+
+
+def test_check_says_what_recover_would_do_in_the_odd_cases(tmp_path, capsys) -> None:
+    show = load_show("walk")
+    path = tmp_path / "walk.json"
+    rec = Recorder(show, path, show.layer("limbs"), start=4.0, key_set="stride")
+    for k in range(10):
+        rec.add(k / 100, 0.5, 0.5, 0.5, 1)
+    rec.journal.sync()
+    left = journal_path(path).read_bytes()
+    rec.finish()
+    journal_path(path).write_bytes(left)  # its take is in the show already
+    assert "holds a take the show has already" in cli(capsys, "check", str(path))[1]
+    assert "already holds" in cli(capsys, "recover", str(path))[1]
+    journal_path(path).symlink_to(tmp_path / "elsewhere")
+    assert "symbolic link" in cli(capsys, "check", str(path))[1]
+    code, _, err = cli(capsys, "recover", str(path))
+    assert code == 1 and "symbolic link" in err
+
+
+def test_a_lock_held_by_a_recovery_names_no_dead_recorder(tmp_path: Path) -> None:
+    from penpuppet.show.journal import Lock
+
+    path = cut_off(tmp_path)  # its header names this process: make it name a dead one
+    jpath = journal_path(path)
+    lines = jpath.read_text().split("\n")
+    head = json.loads(lines[0])
+    head["pid"] = 2**31 - 2
+    jpath.write_text("\n".join([json.dumps(head), *lines[1:]]))
+    held = Lock(jpath, path, write=False)
+    try:
+        with pytest.raises(JournalBusy, match="being recorded by another process"):
+            recover(path)
+    finally:
+        held.release()
+
+
+def test_recover_of_a_show_that_is_gone_says_what_its_journal_needs(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path)
+    path.rename(tmp_path / "moved.json")
+    code, _, err = cli(capsys, "recover", str(path))
+    assert code == 1 and "its journal needs it" in err and "120 samples" in err
+
+
+def test_appending_past_the_latest_start_says_to_give_one(tmp_path, capsys) -> None:
+    args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast"]
+    out = tmp_path / "late.json"
+    assert cli(capsys, *args, "--show", "walk", "--record", str(out), "--start", "10000000")[0] == 0
+    code, _, err = cli(capsys, *args, "--show", str(out), "--record", str(out))
+    assert code == 1 and "give --start" in err

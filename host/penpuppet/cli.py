@@ -248,63 +248,108 @@ def cmd_recover(args: argparse.Namespace) -> int:
     import os
 
     from penpuppet.show.files import library_names, load_show_file
-    from penpuppet.show.journal import journal_path, recover
+    from penpuppet.show.journal import inspect, journal_path, recover
 
     if not args.show:
         raise UsageError("recover '': an empty name names no show file")
     if not os.path.lexists(args.show) and args.show in library_names():
         raise UsageError(f"{args.show} is a bundled show: recover takes a show file")
-    if not os.path.lexists(journal_path(args.show)):
+    jpath = journal_path(args.show)
+    if not os.path.lexists(jpath):
         load_show_file(args.show)  # says what is wrong with the show, if anything
         print(f"{args.show}: no journal: nothing to recover")
         return 0
+    if not os.path.exists(args.show):
+        pending = inspect(args.show)
+        what = pending.describe() if pending is not None else str(jpath)
+        raise UsageError(
+            f"{args.show}: no such file, and its journal needs it ({what}): put the show back "
+            "where it was, then recover"
+        )
     if args.to is not None:
         _check_writable(args.to)
+        same = os.path.exists(args.to) and os.path.samefile(args.to, args.show)
+        if os.path.lexists(args.to) and not same:
+            raise UsageError(
+                f"--to {args.to}: the file exists: recover writes a new file (or the show "
+                "itself), never over another"
+            )
     done = recover(args.show, args.to)
     assert done is not None
     print(done.describe(args.show))
     return 0
 
 
-def _open_show(spec: str):
+def _open_show(spec: str, quiet: bool = False):
     """A show for a command that reads it: as it is on disk; a journal beside it is said in
-    one line (``penpuppet recover`` folds it in) and left alone."""
+    one line (``penpuppet recover`` folds it in) and left alone. ``quiet``: this command
+    holds the journal itself (it records into the show)."""
     from penpuppet.show.files import open_show
 
     opened = open_show(spec)
-    if opened.pending is not None:
+    if opened.pending is not None and not (quiet and opened.pending.holder is not None):
         print(f"penpuppet: {opened.pending.describe()}", file=sys.stderr)
     return opened.show
 
 
-def _record_target(args: argparse.Namespace, show_spec: str) -> None:
-    """Makes ``--record OUT`` safe before anything is loaded: OUT's own journal (a take cut
-    off) is recovered first, and an existing OUT that is not the show performed is refused
-    (it would be replaced, and its takes lost)."""
+def _append_at(show) -> float:
+    """Where a new take goes by default: at the show's end, if a take may start there."""
+    from penpuppet.show.journal import MAX_START
+
+    if show.duration > MAX_START:
+        raise UsageError(
+            f"show {show.name!r} ends at {show.duration:.0f} s, past the latest a take may "
+            f"start ({MAX_START:.0f} s): give --start"
+        )
+    return show.duration
+
+
+def _record_target(args: argparse.Namespace, show_spec: str):
+    """Makes ``--record OUT`` safe before anything is loaded, and returns the journal's lock
+    (None without --record). The lock is taken first, so that no other recorder can save OUT
+    between this command reading the show and saving it; then an existing OUT that is not the
+    show performed is refused (it would be replaced, and its takes lost), and a take cut off
+    in OUT's journal is recovered into it."""
     import os
 
     out = args.record
     if out is None:
-        return
+        return None
     _check_writable(out)
-    from penpuppet.show.journal import inspect, journal_path, recover
+    from penpuppet.show.journal import Lock, inspect, journal_path, read_journal, recover
 
-    exists = os.path.exists(out)
-    same = exists and os.path.exists(show_spec) and os.path.samefile(out, show_spec)
-    if exists and not same:
-        raise UsageError(
-            f"--record {out}: the file exists and is not the show performed ({show_spec}): "
-            f"its takes would be lost. Perform it with --show {out} to add a take to it, or "
-            "record into a new file"
-        )
-    if os.path.lexists(journal_path(out)):
+    jpath = journal_path(out)
+    if os.path.lexists(jpath) and not os.path.exists(out):
         pending = inspect(out)
-        if not exists and (pending is None or pending.samples or pending.problem):
-            what = pending.describe() if pending is not None else str(journal_path(out))
-            raise UsageError(f"--record {out}: a journal is there without its show ({what})")
-        done = recover(out)
-        if done is not None:
-            print(f"penpuppet: {done.describe(out)}", file=sys.stderr)
+        if pending is not None and (pending.samples or pending.problem or pending.holder):
+            raise UsageError(
+                f"--record {out}: a journal is there without its show ({pending.describe()})"
+            )
+    lock = Lock(jpath, out)  # refuses, naming the recorder, while another records into OUT
+    try:
+        exists = os.path.exists(out)
+        same = exists and os.path.exists(show_spec) and os.path.samefile(out, show_spec)
+        if exists and not same:
+            raise UsageError(
+                f"--record {out}: the file exists and is not the show performed ({show_spec}): "
+                f"its takes would be lost. Perform it with --show {out} to add a take to it, or "
+                "record into a new file"
+            )
+        if not lock.empty() and exists:
+            done = recover(out, lock=lock)
+            if done is not None:
+                print(f"penpuppet: {done.describe(out)}", file=sys.stderr)
+        elif not lock.empty():  # a journal without its show: only one holding nothing goes
+            if read_journal(jpath, lock.fd).samples is not None:
+                raise UsageError(f"--record {out}: a journal is there without its show")
+            os.ftruncate(lock.fd, 0)
+            print(f"penpuppet: {out}: its journal held no sample and is removed", file=sys.stderr)
+        elif not lock.created and os.fstat(lock.fd).st_size:
+            os.ftruncate(lock.fd, 0)  # a header cut off: nothing in it
+    except BaseException:
+        lock.drop()
+        raise
+    return lock
 
 
 def cmd_play(args: argparse.Namespace) -> int:
@@ -395,14 +440,22 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def cmd_live(args: argparse.Namespace) -> int:
+    lock = _record_target(args, args.show)
+    try:
+        return _live(args, lock)
+    finally:
+        if lock is not None:
+            lock.drop()  # (the recorder let it go already, unless it never started)
+
+
+def _live(args: argparse.Namespace, lock) -> int:
     from pathlib import Path
 
     from penpuppet.perform.layers import Layer
     from penpuppet.perform.takes import PenTake
     from penpuppet.stage import StatusLine, live
 
-    _record_target(args, args.show)
-    show = _open_show(args.show)
+    show = _open_show(args.show, quiet=lock is not None)
     if not show.key_sets:
         raise UsageError(f"show {show.name!r} has no key set to perform through")
     names = [layer.name for layer in show.layers]
@@ -419,7 +472,7 @@ def cmd_live(args: argparse.Namespace) -> int:
         used = [t.key_set for t in layer.takes if isinstance(t, PenTake)]
         key_set = used[-1] if used else show.key_sets[0].name
     show.key_set(key_set)  # raises for an unknown name
-    start = show.duration if args.start is None else args.start
+    start = _append_at(show) if args.start is None else args.start
     ks = show.key_set(key_set)
     samples, realtime = _pen_source(args, show, ks.cols / ks.rows)
     output = _open_output(args, show)
@@ -434,6 +487,7 @@ def cmd_live(args: argparse.Namespace) -> int:
         realtime=realtime,
         stamped=args.pen.split(":", 1)[0] == "hid",
         status=StatusLine(),
+        lock=lock,
     )
     if result.error is not None:
         print(f"penpuppet: {result.error}; they are saved in {args.record}", file=sys.stderr)
@@ -766,22 +820,30 @@ def cmd_capture(args: argparse.Namespace) -> int:
 
     if not args.output.startswith("feetech:"):
         raise UsageError("capture reads servos back: it needs a feetech: output")
-    _record_target(args, args.show)
-    show = _open_show(args.show)
-    puppet = _puppet_file(args, show.rig) or puppet_for(
-        show.rig, "feetech", show.puppet, show.folder
-    )
-    port, baud = parse_spec(args.output)
-    print("torque off: move the puppet by hand; Ctrl-C ends the take", file=sys.stderr, flush=True)
-    result = capture(
-        show,
-        Path(args.record),
-        puppet,
-        FeetechBus(port, baud, MODELS[puppet.model or "sts3215"]),
-        layer=args.layer,
-        start=args.start,
-        seconds=args.seconds,
-    )
+    lock = _record_target(args, args.show)
+    try:
+        show = _open_show(args.show, quiet=True)
+        puppet = _puppet_file(args, show.rig) or puppet_for(
+            show.rig, "feetech", show.puppet, show.folder
+        )
+        port, baud = parse_spec(args.output)
+        start = _append_at(show) if args.start is None else args.start
+        print(
+            "torque off: move the puppet by hand; Ctrl-C ends the take", file=sys.stderr, flush=True
+        )
+        result = capture(
+            show,
+            Path(args.record),
+            puppet,
+            FeetechBus(port, baud, MODELS[puppet.model or "sts3215"]),
+            layer=args.layer,
+            start=start,
+            seconds=args.seconds,
+            lock=lock,
+        )
+    finally:
+        if lock is not None:
+            lock.drop()
     take = result.layer(args.layer).takes[-1]
     print(
         f"recorded {len(take.samples)} samples ({take.samples.duration:.2f} s) of "
@@ -1349,3 +1411,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 130
     except BrokenPipeError:
         return 0
+    except OSError as e:  # what no reader or writer turned into a FileProblem: stdout full, ...
+        where = f" ({e.filename})" if e.filename else ""
+        print(f"penpuppet: cannot go on: {e.strerror or e}{where}", file=sys.stderr)
+        return 1

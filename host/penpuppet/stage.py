@@ -137,18 +137,20 @@ def live(
     clock: Clock = time.monotonic,
     sleep: Sleep = time.sleep,
     stamped: bool = False,
+    lock=None,
 ) -> LiveResult:
     """Perform ``samples`` into ``layer`` through ``key_set``, the other layers playing along.
 
     The take starts at ``start`` on the timeline; with ``record_to`` it is recorded (journaled as
-    it goes) and saved there with the show. ``stamped`` says the samples carry this clock's
-    times (a live tablet), so the status can show the latency from report to pose.
+    it goes) and saved there with the show (``lock``: its journal's lock, taken by the caller
+    before it loaded the show). ``stamped`` says the samples carry this clock's times (a live
+    tablet), so the status can show the latency from report to pose.
     """
     from penpuppet.show.journal import MAX_VALUE, JournalError
     from penpuppet.show.recording import Recorder
 
     recorder = (
-        Recorder(show, record_to, layer, start=start, key_set=key_set, clock=clock)
+        Recorder(show, record_to, layer, start=start, key_set=key_set, clock=clock, lock=lock)
         if record_to is not None
         else None
     )
@@ -209,6 +211,8 @@ def live(
         recorded = len(recorder) if recorder is not None else 0
         if recorder is not None:
             recorder.finish()
+            if recorder.warning:
+                print(f"penpuppet: {record_to}: {recorder.warning}", file=sys.stderr)
     if status:
         what = f", recorded {recorded} samples to {record_to}" if recorder is not None else ""
         status.done(f"live: {done} samples{what}; {output.status()}")

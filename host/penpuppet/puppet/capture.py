@@ -34,6 +34,7 @@ def capture(
     clock: Callable[[], float] = time.monotonic,
     sleep: Callable[[float], None] = time.sleep,
     running: Callable[[], bool] = lambda: True,
+    lock=None,
 ) -> Show:
     ids = [c.address for c in puppet.channels]
     names = tuple(c.drive for c in puppet.channels)
@@ -53,6 +54,7 @@ def capture(
         start=show.duration if start is None else start,
         channels=names,
         clock=clock,
+        lock=lock,
     )
     scale = np.array([1.0 if n in ("root_x", "root_y") else math.pi / 180.0 for n in names])
     t0 = clock()

@@ -144,9 +144,11 @@ def load_show_file(path: str | os.PathLike[str]) -> Show:
 
 
 def journal_path(show_path: str | os.PathLike[str]) -> Path:
-    """Where a recording into ``show_path`` keeps its journal."""
-    p = Path(show_path)
-    return p.with_name(p.name + ".journal")
+    """Where a recording into ``show_path`` keeps its journal: beside the file the path names,
+    symbolic links followed, so that every spelling of one show has one journal (and one
+    lock)."""
+    real = Path(os.path.realpath(os.fspath(show_path) or "."))
+    return real.with_name(real.name + ".journal")
 
 
 def _read(path: Path) -> Any:

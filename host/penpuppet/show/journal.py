@@ -56,18 +56,25 @@ class JournalError(FileProblem):
 
 
 def journal_path(show_path: str | os.PathLike[str]) -> Path:
-    p = Path(show_path)
-    return p.with_name(p.name + ".journal")
+    """Where a recording into ``show_path`` keeps its journal (symbolic links followed)."""
+    from penpuppet.show.files import journal_path as beside
+
+    return beside(show_path)
 
 
 def _holder(path: Path) -> str:
-    """Who records into a locked journal, from its header (the lock itself does not say)."""
+    """Who holds a locked journal: the recorder its header names while that process lives,
+    else another process (a recovery, say: the lock itself does not say)."""
     try:
-        with open(path, "rb") as f:
-            first = f.readline(4096)
+        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK)
+        try:
+            first = os.read(fd, 4096).split(b"\n", 1)[0]
+        finally:
+            os.close(fd)
         head = json.loads(first)
         pid, host = head.get("pid"), head.get("host")
-        if isinstance(pid, int):
+        if isinstance(pid, int) and 0 < pid < 1 << 31:
+            os.kill(pid, 0)  # raises when no such process lives
             return f"process {pid}" + (f" on {host}" if isinstance(host, str) else "")
     except (OSError, ValueError, AttributeError, RecursionError):
         pass
@@ -85,12 +92,14 @@ class Journal:
         *,
         sync_seconds: float = SYNC_SECONDS,
         show: str | os.PathLike[str] | None = None,
+        lock: Lock | None = None,
     ) -> None:
         self.path = Path(path)
         self._clock = clock
         self._sync_seconds = sync_seconds
         self._lock = threading.Lock()
-        self._fd = lock_journal(self.path, show)
+        self._held = lock if lock is not None else Lock(self.path, show)
+        self._fd = self._held.fd
         self._dirty = False
         self._error: OSError | None = None
         self.synced_at = clock()
@@ -104,21 +113,32 @@ class Journal:
             "started": time.time(),
         }
         try:
-            if os.fstat(self._fd).st_size:
+            if not self._held.empty():
                 raise JournalError(
                     self.path,
                     None,
                     "holds a take that was not recovered: run `penpuppet recover "
                     f"{show or self.path.name.removesuffix('.journal')}` first",
                 )
+            os.ftruncate(self._fd, 0)  # nothing in it to lose: empty, or cut off in its header
             self._write((json.dumps(head) + "\n").encode())
             os.fsync(self._fd)
+        except OSError as e:
+            self._held.release(remove=True)
+            raise JournalError(
+                self.path, None, f"cannot start the journal: {e.strerror or e}"
+            ) from None
         except BaseException:
-            os.close(self._fd)  # releases the lock; a journal found full is left as it was
+            self._held.release(remove=self._held.created)
             raise
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._syncer, name="journal-sync", daemon=True)
         self._thread.start()
+
+    @property
+    def error(self) -> OSError | None:
+        """A write or sync that failed (the recording's journal is not whole on disk)."""
+        return self._error
 
     def _write(self, data: bytes) -> None:
         view = memoryview(data)
@@ -184,41 +204,122 @@ class Journal:
             return
         self.seal()
         with self._lock:
-            os.close(self._fd)
+            self._held.release()
             self._fd = -1
 
     def discard(self) -> None:
-        """Removes the journal (its take is safe elsewhere), then closes it."""
-        if self._fd >= 0:
-            with contextlib.suppress(FileNotFoundError):
-                self.path.unlink()
-        self.close()
+        """Removes the journal (its take is safe elsewhere), then closes it. Raises
+        JournalError when it cannot be removed (the take is safe: say so)."""
+        if self._fd < 0:
+            return
+        self.seal()
+        with self._lock:
+            problem = self._held.release(remove=True)
+            self._fd = -1
+        if problem:
+            raise JournalError(self.path, None, problem)
 
 
-def lock_journal(path: Path, show: str | os.PathLike[str] | None = None) -> int:
-    """Opens (creating, never truncating) and exclusively locks a journal; returns its file
-    descriptor. A journal that another process holds raises JournalBusy naming that process;
-    a journal path that is a link, a folder or a device raises JournalError."""
-    flags = os.O_RDWR | os.O_CREAT | os.O_CLOEXEC | os.O_NOFOLLOW
-    try:
-        fd = os.open(path, flags, 0o666)
-    except OSError as e:
-        why = "is a symbolic link: not followed" if e.errno == 40 else (e.strerror or str(e))
-        raise JournalError(path, None, f"cannot open the journal: {why}") from None
-    try:
-        if not stat.S_ISREG(os.fstat(fd).st_mode):
-            raise JournalError(path, None, "is not a regular file: not used as a journal")
+class Lock:
+    """The exclusive lock on a journal, taken before anything touches the journal or its show
+    and held through recovery, loading and recording. The journal file is opened (made if
+    missing, never truncated here). Raises JournalBusy naming the holder, or JournalError for
+    a journal path that is a link, a folder, a device, or cannot be locked."""
+
+    def __init__(
+        self, path: Path, show: str | os.PathLike[str] | None = None, *, write: bool = True
+    ) -> None:
+        self.path = Path(path)
+        self.created = False
+        flags = os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK
+        try:
+            if write:
+                try:
+                    self.fd = os.open(self.path, flags | os.O_RDWR | os.O_CREAT | os.O_EXCL, 0o666)
+                    self.created = True
+                except FileExistsError:
+                    self.fd = os.open(self.path, flags | os.O_RDWR)
+            else:
+                self.fd = os.open(self.path, flags | os.O_RDONLY)
+        except OSError as e:
+            why = "is a symbolic link: not followed" if e.errno == 40 else (e.strerror or str(e))
+            raise JournalError(self.path, None, f"cannot open the journal: {why}") from None
+        try:
+            self._stat = os.fstat(self.fd)
+            if not stat.S_ISREG(self._stat.st_mode):
+                raise JournalError(self.path, None, "is not a regular file: not used as a journal")
+            try:
+                fcntl.flock(self.fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except BlockingIOError:
+                what = f"show {os.fspath(show)}" if show is not None else "this show"
+                raise JournalBusy(
+                    self.path,
+                    None,
+                    f"{what} is being recorded by {_holder(self.path)}: not touched",
+                ) from None
+            except OSError as e:
+                raise JournalError(
+                    self.path, None, f"cannot lock the journal: {e.strerror or e}"
+                ) from None
+        except BaseException:
+            os.close(self.fd)
+            if self.created:
+                with contextlib.suppress(OSError):
+                    os.unlink(self.path)
+            raise
+
+    def empty(self) -> bool:
+        """Whether the journal holds nothing to lose: no byte, or a first line cut off before
+        its end (a recorder killed while writing its header: no sample can follow)."""
+        size = os.fstat(self.fd).st_size
+        if size == 0:
+            return True
+        head = os.pread(self.fd, min(size, 1 << 16), 0)
+        return b"\n" not in head and size < 1 << 16
+
+    def ours(self) -> bool:
+        """Whether the journal path still names the file this lock holds (not one put there
+        since)."""
+        try:
+            here = os.lstat(self.path)
+        except OSError:
+            return False
+        return (here.st_dev, here.st_ino) == (self._stat.st_dev, self._stat.st_ino)
+
+    def renew(self) -> None:
+        """After the journal was kept aside under another name: a fresh, empty journal at the
+        path, locked before the old one's lock is let go (which stays with the kept file)."""
+        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC | os.O_NOFOLLOW)
         try:
             fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            what = f"show {os.fspath(show)}" if show is not None else "this show"
-            raise JournalBusy(
-                path, None, f"{what} is being recorded by {_holder(path)}: not touched"
-            ) from None
-    except BaseException:
-        os.close(fd)
-        raise
-    return fd
+        except BaseException:
+            os.close(fd)
+            raise
+        os.close(self.fd)
+        self.fd, self.created, self._stat = fd, True, os.fstat(fd)
+
+    def drop(self) -> None:
+        """Lets the journal go if it is still held, removing it if it holds nothing (a
+        recording refused, or never started)."""
+        if self.fd >= 0:
+            self.release(remove=self.empty())
+
+    def release(self, remove: bool = False) -> str | None:
+        """Lets the journal go, removing it first if ``remove`` (only the file this lock
+        holds). Returns what went wrong removing it, or None."""
+        if self.fd < 0:
+            return None
+        problem = None
+        if remove and self.ours():
+            try:
+                os.unlink(self.path)
+            except FileNotFoundError:
+                pass
+            except OSError as e:
+                problem = f"could not be removed ({e.strerror or e}): remove it by hand"
+        os.close(self.fd)
+        self.fd = -1
+        return problem
 
 
 # -- reading ----------------------------------------------------------------------------------
@@ -226,13 +327,20 @@ def lock_journal(path: Path, show: str | os.PathLike[str] | None = None) -> int:
 
 @dataclass(frozen=True)
 class Contents:
-    """A journal as read: its header, the whole sample lines (None when there are none), how
-    many lines were kept, and what was dropped and why (None: nothing)."""
+    """A journal as read: its header (None: cut off before its header ended), its whole, valid
+    sample lines (None when there are none), how many were kept, what was dropped and why
+    (None: nothing), and whether only a torn last line was dropped (``clean``)."""
 
-    header: dict[str, Any]
+    header: dict[str, Any] | None
     samples: Samples | ChannelSamples | None
     kept: int
     dropped: str | None
+    clean: bool = True
+
+
+HEADER_KEYS = {"format", "version", "layer", "take", "pid", "host", "started"}
+LAYER_KEYS = {"name", "mask", "mode", "weight", "weight_from", "hold"}
+TAKE_KEYS = {"kind", "start", "key_set", "joint", "channels"}
 
 
 def _reject_constant(name: str) -> float:
@@ -241,11 +349,13 @@ def _reject_constant(name: str) -> float:
 
 def _header_problems(header: Any) -> list[str]:
     """Everything wrong with a journal header, each with its place."""
+    from penpuppet.rig.files import _name_problem
+
     if not isinstance(header, dict):
         return ["the first line is not a journal header"]
     if header.get("format") != JOURNAL_FORMAT:
         return [f"$.format: expected {JOURNAL_FORMAT!r}, got {header.get('format')!r:.60}"]
-    out: list[str] = []
+    out: list[str] = [f"$.{k!s:.40}: unknown key" for k in header if k not in HEADER_KEYS]
     version = header.get("version")
     if not (isinstance(version, int) and not isinstance(version, bool) and version >= 1):
         out.append(f"$.version: expected a whole number, got {version!r:.40}")
@@ -253,8 +363,8 @@ def _header_problems(header: Any) -> list[str]:
         out.append(f"$.version: version {version} is newer than this penpuppet reads (1)")
 
     def name(value: Any, where: str) -> None:
-        if not (isinstance(value, str) and 0 < len(value) <= MAX_NAME):
-            out.append(f"{where}: expected a name (1 to {MAX_NAME} characters)")
+        if (why := _name_problem(value)) is not None:
+            out.append(f"{where}: {why}")
 
     def number(value: Any, where: str, lo: float, hi: float) -> None:
         ok = isinstance(value, int | float) and not isinstance(value, bool)
@@ -265,10 +375,13 @@ def _header_problems(header: Any) -> list[str]:
     if not isinstance(layer, dict):
         out.append("$.layer: expected an object")
     else:
+        out += [f"$.layer.{k!s:.40}: unknown key" for k in layer if k not in LAYER_KEYS]
         name(layer.get("name"), "$.layer.name")
         mask = layer.get("mask")
         if mask is not None and not (
-            isinstance(mask, list) and all(isinstance(m, str) and len(m) <= MAX_NAME for m in mask)
+            isinstance(mask, list)
+            and len(mask) <= 4096
+            and all(_name_problem(m) is None for m in mask)
         ):
             out.append("$.layer.mask: expected null or a list of channel names")
         if layer.get("mode", "override") not in MODES:
@@ -279,37 +392,80 @@ def _header_problems(header: Any) -> list[str]:
             out.append("$.layer.weight_from: expected null, 'pressure' or 'tilt'")
         if layer.get("hold", "none") not in HOLDS:
             out.append(f"$.layer.hold: expected one of {', '.join(HOLDS)}")
+    if (pid := header.get("pid")) is not None and not (
+        isinstance(pid, int) and not isinstance(pid, bool) and 0 < pid < 1 << 31
+    ):
+        out.append("$.pid: expected a process number")
+    if (host := header.get("host")) is not None and not (
+        isinstance(host, str) and len(host) <= 255
+    ):
+        out.append("$.host: expected a host name")
+    if (started := header.get("started")) is not None:
+        number(started, "$.started", 0.0, 1e11)
     take = header.get("take")
     if not isinstance(take, dict):
         out.append("$.take: expected an object")
         return out
+    out += [f"$.take.{k!s:.40}: unknown key" for k in take if k not in TAKE_KEYS]
     number(take.get("start"), "$.take.start", 0.0, MAX_START)
     kind = take.get("kind")
+    needs = {"pen": "key_set", "direct": "joint", "channels": "channels"}
+    if kind not in needs:
+        out.append(f"$.take.kind: expected 'pen', 'direct' or 'channels', got {kind!r:.40}")
+        return out
+    for other in set(needs.values()) - {needs[kind]}:
+        if other in take:
+            out.append(f"$.take.{other}: not part of a {kind} take")
     if kind == "pen":
         name(take.get("key_set"), "$.take.key_set")
     elif kind == "direct":
         name(take.get("joint"), "$.take.joint")
-    elif kind == "channels":
+    else:
         ch = take.get("channels")
         if not (
             isinstance(ch, list)
             and 0 < len(ch) <= 4096
-            and all(isinstance(c, str) and 0 < len(c) <= MAX_NAME for c in ch)
+            and all(_name_problem(c) is None for c in ch)
             and len(set(ch)) == len(ch)
         ):
             out.append("$.take.channels: expected a list of distinct channel names")
-    else:
-        out.append(f"$.take.kind: expected 'pen', 'direct' or 'channels', got {kind!r:.40}")
     return out
 
 
-def read_journal(path: str | os.PathLike[str]) -> Contents:
-    """A journal's header and its samples up to its first torn, malformed or out-of-order line.
-    A header that is not a valid journal header raises JournalError saying where."""
+def _sample_problem(row: Any, width: int, channels: bool) -> str | None:
+    """Why a parsed line is not a sample of a journal's take (None: it is one)."""
+    if not isinstance(row, list) or len(row) != width:
+        return f"not a sample of {width} numbers"
+    if not all(isinstance(v, int | float) and not isinstance(v, bool) for v in row):
+        return "holds something that is not a number"
+    if not all(abs(v) <= MAX_VALUE for v in row) or not all(map(math.isfinite, row)):
+        return f"a value beyond {MAX_VALUE:g} in size"
+    if row[0] < 0:
+        return "a negative time"
+    if channels:
+        return None
+    _, _, _, pressure, buttons, tx, ty = row
+    if not 0 <= pressure <= 1:
+        return "a pressure outside 0..1"
+    if buttons != int(buttons) or not 0 <= buttons <= 255:
+        return "buttons that are not a whole number from 0 to 255"
+    if not (-90 <= tx <= 90 and -90 <= ty <= 90):
+        return "a tilt outside -90..90 degrees"
+    return None
+
+
+def read_journal(path: str | os.PathLike[str], fd: int | None = None) -> Contents:
+    """A journal's header and every whole, valid sample line, in order of time. A line that
+    is torn, malformed or out of order is left out and said (the ones after it are kept). A
+    header that is not a valid journal header raises JournalError saying where; a journal cut
+    off inside its header reads as holding nothing. ``fd``: read through a held lock."""
     path = Path(path)
-    lines = read_bytes(path).split(b"\n")
+    raw = _read_fd(fd, path) if fd is not None else read_bytes(path)
+    first, newline, rest = raw.partition(b"\n")
+    if not newline:  # no whole first line: cut off before (or while) writing its header
+        return Contents(None, None, 0, "cut off before its header" if raw else None)
     try:
-        header = json.loads(lines[0], parse_constant=_reject_constant)
+        header = json.loads(first, parse_constant=_reject_constant)
     except (ValueError, RecursionError):
         raise JournalError(path, "line 1", "not a penpuppet journal header") from None
     problems = _header_problems(header)
@@ -319,45 +475,54 @@ def read_journal(path: str | os.PathLike[str]) -> Contents:
     channels = take["kind"] == "channels"
     width = 1 + len(take["channels"]) if channels else 7
     rows: list[list[float]] = []
-    dropped: str | None = None
-    body = lines[1:]
-    torn_end = body[-1] != b"" if body else False  # the file does not end with a newline
+    drops: list[tuple[int, str]] = []
+    body = rest.split(b"\n")
     for n, line in enumerate(body):
         lineno = n + 2
-        if n == len(body) - 1 and not torn_end:
+        last = n == len(body) - 1
+        if last and line == b"":
             break  # the empty string after the final newline
-        why = None
         try:
             row = json.loads(line, parse_constant=_reject_constant)
         except (ValueError, RecursionError):
-            row, why = None, "torn" if n == len(body) - 1 else "not a JSON line"
-        if why is None and not (
-            isinstance(row, list)
-            and len(row) == width
-            and all(
-                isinstance(v, int | float) and not isinstance(v, bool) and abs(v) <= MAX_VALUE
-                for v in row
-            )
-        ):
-            why = f"not a sample of {width} numbers (each at most {MAX_VALUE:g} in size)"
-        if why is None and (row[0] < 0 or (rows and row[0] <= rows[-1][0])):
+            drops.append((lineno, "torn" if last else "not a JSON line"))
+            continue
+        why = _sample_problem(row, width, channels)
+        if why is None and rows and row[0] <= rows[-1][0]:
             why = "its time is not later than the sample before"
         if why is not None:
-            last = len(body) + 1 if torn_end else len(body)
-            span = f"line {lineno}" if lineno == last else f"lines {lineno}-{last}"
-            dropped = f"{span} dropped (line {lineno}: {why})"
-            break
+            drops.append((lineno, why))
+            continue
         rows.append([float(v) for v in row])
+    dropped = None
+    clean = all(why == "torn" for _, why in drops)
+    if drops:
+        shown = "; ".join(f"line {n}: {why}" for n, why in drops[:3])
+        more = f"; {len(drops) - 3} more" if len(drops) > 3 else ""
+        dropped = f"{len(drops)} line{'s' if len(drops) > 1 else ''} dropped ({shown}{more})"
     if not rows:
-        return Contents(header, None, 0, dropped)
+        return Contents(header, None, 0, dropped, clean)
     a = np.array(rows)
     if channels:
-        return Contents(header, ChannelSamples.of(a[:, 0], a[:, 1:]), len(rows), dropped)
-    a[:, 3] = np.clip(a[:, 3], 0.0, 1.0)
-    a[:, 4] = np.clip(np.round(a[:, 4]), 0, 255)
-    a[:, 5:7] = np.clip(a[:, 5:7], -90.0, 90.0)
+        return Contents(header, ChannelSamples.of(a[:, 0], a[:, 1:]), len(rows), dropped, clean)
     samples = Samples.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6])
-    return Contents(header, samples, len(rows), dropped)
+    return Contents(header, samples, len(rows), dropped, clean)
+
+
+def _read_fd(fd: int, path: Path) -> bytes:
+    from penpuppet.fileio import MAX_FILE_BYTES
+
+    size = os.fstat(fd).st_size
+    if size > MAX_FILE_BYTES:
+        raise JournalError(path, None, f"is {size} bytes: more than a journal can be")
+    chunks, offset = [], 0
+    while offset < size:
+        chunk = os.pread(fd, min(1 << 24, size - offset), offset)
+        if not chunk:
+            break
+        chunks.append(chunk)
+        offset += len(chunk)
+    return b"".join(chunks)
 
 
 def take_from_header(header: dict[str, Any], samples: Samples | ChannelSamples) -> Take:
@@ -464,6 +629,7 @@ class Pending:
     dropped: str | None  # what recovery would leave out, and why
     problem: str | None  # why it cannot be recovered (None: it can)
     holder: str | None  # who records into it now (None: nobody)
+    already: bool = False  # the show holds its take already
 
     def describe(self) -> str:
         """One line: what the journal holds and what recovery would do."""
@@ -471,8 +637,10 @@ class Pending:
             return f"{self.journal}: being recorded by {self.holder} (left alone)"
         if self.problem is not None:
             return f"{self.journal}: cannot be recovered: {self.problem} (the journal is kept)"
-        if not self.samples:
-            what = "holds no sample: recovery removes it"
+        if self.already:
+            what = "holds a take the show has already: `penpuppet recover` removes it"
+        elif not self.samples:
+            what = "holds no sample: `penpuppet recover` removes it"
         else:
             what = (
                 f"holds a take cut off: {self.samples} samples ({self.seconds:.2f} s) for "
@@ -481,39 +649,47 @@ class Pending:
         return f"{self.journal}: {what}" + (f"; {self.dropped}" if self.dropped else "")
 
 
-def _locked_by_other(path: Path) -> str | None:
+def inspect(show_path: str | os.PathLike[str], show: Show | None = None) -> Pending | None:
+    """The journal beside ``show_path``, if there is one, and what recovering it would do
+    (the same checks as :func:`recover`). Only reads. ``show``: the show as loaded."""
+    jpath = journal_path(show_path)
     try:
-        fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC | os.O_NOFOLLOW)
-    except OSError:
+        st = os.lstat(jpath)
+    except FileNotFoundError:
         return None
+    except OSError as e:
+        return Pending(jpath, 0, 0.0, None, None, f"cannot be read: {e.strerror}", None)
+    if stat.S_ISLNK(st.st_mode):
+        return Pending(jpath, 0, 0.0, None, None, "is a symbolic link: not followed", None)
+    if not stat.S_ISREG(st.st_mode):
+        return Pending(jpath, 0, 0.0, None, None, "is not a regular file", None)
     try:
-        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
-    except BlockingIOError:
-        return _holder(path)
+        fd = os.open(jpath, os.O_RDONLY | os.O_CLOEXEC | os.O_NOFOLLOW | os.O_NONBLOCK)
+    except OSError as e:
+        return Pending(jpath, 0, 0.0, None, None, f"cannot be read: {e.strerror}", None)
+    try:
+        try:
+            fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+        except BlockingIOError:
+            return Pending(jpath, 0, 0.0, None, None, None, _holder(jpath))
+        except OSError:
+            pass  # no locks here (NFS): read it anyway; recover will say
+        try:
+            contents = read_journal(jpath, fd)
+        except FileProblem as e:
+            why = f"{e.where}: {e.message}" if e.where else e.message
+            return Pending(jpath, 0, 0.0, None, None, why, None)
     finally:
         os.close(fd)
-    return None
-
-
-def inspect(show_path: str | os.PathLike[str], show: Show | None = None) -> Pending | None:
-    """The journal beside ``show_path``, if there is one, and what recovering it would do.
-    Only reads. ``show``: the show as loaded (to check that the take fits it)."""
-    jpath = journal_path(show_path)
-    if not os.path.lexists(jpath):
-        return None
-    holder = _locked_by_other(jpath)
-    if holder is not None:
-        return Pending(jpath, 0, 0.0, None, None, None, holder)
-    try:
-        contents = read_journal(jpath)
-    except FileProblem as e:
-        why = f"{e.where}: {e.message}" if e.where else e.message
-        return Pending(jpath, 0, 0.0, None, None, why, None)
     header = contents.header
-    problem = placement_problem(show, header) if show is not None and contents.samples else None
     n = contents.kept
     seconds = contents.samples.duration if contents.samples is not None else 0.0
-    return Pending(jpath, n, seconds, header["layer"]["name"], contents.dropped, problem, None)
+    layer = header["layer"]["name"] if header is not None else None
+    problem, already = None, False
+    if show is not None and header is not None and contents.samples is not None:
+        problem = placement_problem(show, header)
+        already = problem is None and already_in(show, header, contents.samples)
+    return Pending(jpath, n, seconds, layer, contents.dropped, problem, None, already)
 
 
 @dataclass(frozen=True)
@@ -526,62 +702,114 @@ class Recovered:
     dropped: str | None
     journal_kept: bool
     already: bool = False  # the show held the take already: nothing was added
+    kept_as: Path | None = None  # where the journal was kept, lines having been dropped
+    warning: str | None = None  # the take is safe, but something else went wrong
 
     def describe(self, show_path: str | os.PathLike[str]) -> str:
         if self.already:
             kept = "; the journal is kept" if self.journal_kept else ": its journal is removed"
-            return f"{show_path}: already holds the journal's take{kept}"
-        if not self.samples:
-            return f"{show_path}: its journal held no sample and is removed"
-        where = "" if self.path == Path(show_path) else f" into {self.path}"
-        text = f"{show_path}: recovered {self.samples} samples of a take that was cut off{where}"
-        if self.dropped:
-            text += f"; {self.dropped}"
-        if self.journal_kept:
-            text += f"; the journal is kept ({journal_path(show_path).name})"
+            text = f"{show_path}: already holds the journal's take{kept}"
+        elif not self.samples:
+            text = f"{show_path}: its journal held no sample and is removed"
+            if self.journal_kept:
+                text = f"{show_path}: its journal holds no sample (kept: --to leaves it)"
+        else:
+            where = "" if self.path == Path(show_path) else f" into {self.path}"
+            text = (
+                f"{show_path}: recovered {self.samples} samples of a take that was cut off{where}"
+            )
+            if self.dropped:
+                text += f"; {self.dropped}"
+            if self.kept_as is not None:
+                text += f"; the journal is kept as {self.kept_as.name}, as it was"
+            elif self.journal_kept:
+                text += f"; the journal is kept ({journal_path(show_path).name})"
+        if self.warning:
+            text += f"; {self.warning}"
         return text
 
 
+def _keep_aside(jpath: Path) -> Path:
+    """Renames a journal (lines were dropped from its take) to a name of its own beside it,
+    so that nothing in it is lost and the show can be recorded into again."""
+    n = 1
+    while True:
+        kept = jpath.with_name(f"{jpath.name}.kept-{time.strftime('%Y%m%d-%H%M%S')}-{n}")
+        try:
+            os.link(jpath, kept)  # fails if the name is taken: never replaces one
+        except FileExistsError:
+            n += 1
+            continue
+        os.unlink(jpath)
+        return kept
+
+
 def recover(
-    show_path: str | os.PathLike[str], to: str | os.PathLike[str] | None = None
+    show_path: str | os.PathLike[str],
+    to: str | os.PathLike[str] | None = None,
+    lock: Lock | None = None,
 ) -> Recovered | None:
     """Folds the journal beside ``show_path`` into the show, saved at ``to`` (default: the show
     itself). None when there is no journal. The result is validated by the loader and read back
-    before anything is removed; with ``to`` elsewhere, the show and its journal stay as they
-    were. Raises JournalBusy while a recording holds the journal, JournalError (the journal
-    kept) when its take cannot be recovered."""
+    before the journal goes; with ``to`` elsewhere, the show and its journal stay as they were.
+    A journal whose lines had to be dropped is kept, renamed, after its take is saved. Raises
+    JournalBusy while a recording holds the journal, JournalError (the journal kept) when its
+    take cannot be recovered. ``lock``: the journal's lock, already held by the caller."""
     from penpuppet.show.files import load_show_file, save_show
 
     show_path = Path(show_path)
     jpath = journal_path(show_path)
-    if not os.path.lexists(jpath):
+    if lock is None and not os.path.lexists(jpath):
         return None
-    fd = lock_journal(jpath, show_path)  # no recording may start while this runs
+    held = lock if lock is not None else Lock(jpath, show_path, write=False)
     try:
-        contents = read_journal(jpath)
+        contents = read_journal(jpath, held.fd)
         target = Path(to) if to is not None else show_path
+        in_place = to is None or (target.exists() and target.samefile(show_path))
         if contents.samples is None:  # nothing to recover (a recording cut off at its start)
-            if to is None:
-                jpath.unlink()
-            return Recovered(None, target, 0, contents.dropped, to is not None)
+            warning = None
+            if in_place:
+                warning = held.release(remove=True) if lock is None else _empty_it(held)
+            return Recovered(None, target, 0, contents.dropped, not in_place, warning=warning)
+        assert contents.header is not None
         show = load_show_file(show_path)
         problem = placement_problem(show, contents.header)
         if problem is not None:
             raise JournalError(jpath, None, f"cannot be recovered: {problem} (the journal is kept)")
         if already_in(show, contents.header, contents.samples):  # cut off after its save
-            if to is None:
-                jpath.unlink()
-            return Recovered(show, show_path, 0, None, to is not None, already=True)
+            warning = None
+            if in_place:
+                warning = held.release(remove=True) if lock is None else _empty_it(held)
+            return Recovered(show, show_path, 0, None, not in_place, already=True, warning=warning)
         result = add_recorded(show, contents.header, contents.samples)
         save_show(result, target)  # validated by the loader before it replaces anything
         back = load_show_file(target)
-        if len(back.layers) != len(result.layers) or sum(len(x.takes) for x in back.layers) != sum(
-            len(x.takes) for x in result.layers
-        ):
+        if sum(len(x.takes) for x in back.layers) != sum(len(x.takes) for x in result.layers):
             raise JournalError(jpath, None, f"{target} did not read back whole: journal kept")
-        keep = not (target == show_path or (target.exists() and target.samefile(show_path)))
-        if not keep:
-            jpath.unlink()
-        return Recovered(back, target, contents.kept, contents.dropped, keep)
+        kept_as, warning = None, None
+        if in_place:
+            try:
+                if not contents.clean:
+                    kept_as = _keep_aside(jpath)
+                    if lock is not None:
+                        held.renew()  # the caller records next: into a new journal
+                else:
+                    warning = held.release(remove=True) if lock is None else _empty_it(held)
+            except OSError as e:
+                warning = f"the journal could not be removed ({e.strerror}): remove it by hand"
+        return Recovered(
+            back, target, contents.kept, contents.dropped, not in_place, False, kept_as, warning
+        )
     finally:
-        os.close(fd)
+        if lock is None:
+            held.release()
+
+
+def _empty_it(held: Lock) -> str | None:
+    """Empties a journal whose lock the caller keeps (to record into it next)."""
+    try:
+        if held.ours():
+            os.ftruncate(held.fd, 0)
+    except OSError as e:
+        return f"the journal could not be emptied ({e.strerror})"
+    return None

@@ -13,7 +13,15 @@ from penpuppet.fileio import FileProblem, output_target
 from penpuppet.perform.layers import Layer
 from penpuppet.perform.takes import ChannelSamples, ChannelTake, DirectTake, PenTake, Samples
 from penpuppet.show.files import save_show
-from penpuppet.show.journal import MAX_START, MAX_VALUE, Journal, journal_path, layer_header
+from penpuppet.show.journal import (
+    MAX_START,
+    MAX_VALUE,
+    Journal,
+    JournalError,
+    Lock,
+    journal_path,
+    layer_header,
+)
 from penpuppet.show.model import Show
 
 
@@ -24,11 +32,12 @@ class NotSaved(FileProblem):
 class Recorder:
     """Records one take into ``layer`` of ``show``, saved at ``path``.
 
-    The journal is locked first (a second recorder of the same show is refused before anything
-    is written), then the show (with the layer, if new) is saved, so that a journal always has
-    its show. ``add`` takes samples with times relative to the take's start; ``finish`` adds
-    the take, saves the show atomically and removes the journal. If that save fails, the
-    journal stays, whole, for ``penpuppet recover``.
+    The journal is locked first (``lock``: a lock the caller took before it loaded the show),
+    so a second recorder of the same show is refused before anything is written; then the
+    show (with the layer, if new) is saved, so that a journal always has its show. ``add``
+    takes samples with times relative to the take's start; ``finish`` adds the take, saves
+    the show atomically and removes the journal. If that save fails, the journal stays, whole,
+    for ``penpuppet recover``.
     """
 
     def __init__(
@@ -42,6 +51,7 @@ class Recorder:
         joint: str | None = None,
         channels: tuple[str, ...] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        lock: Lock | None = None,
     ) -> None:
         if sum(x is not None for x in (key_set, joint, channels)) != 1:
             raise ValueError("a take drives a key set, a joint, or channels")
@@ -69,7 +79,9 @@ class Recorder:
             {"layer": layer_header(show.layer(layer.name)), "take": take},
             clock,
             show=self.path,
+            lock=lock,
         )
+        self.warning: str | None = None  # the take is safe, but something else went wrong
         try:
             save_show(show, self.path)
         except BaseException:
@@ -161,5 +173,13 @@ class Recorder:
                 ) from None
         self.show = show
         self.finished = True
-        self._journal.discard()
+        if self._journal.error is not None:
+            self.warning = (
+                f"the journal could not be kept on disk ({self._journal.error.strerror}); the "
+                "take is saved all the same"
+            )
+        try:
+            self._journal.discard()
+        except JournalError as e:
+            self.warning = f"the take is saved; its journal {e.message}"
         return show
