@@ -655,3 +655,14 @@ def test_appending_past_the_latest_start_says_to_give_one(tmp_path, capsys) -> N
     assert cli(capsys, *args, "--show", "walk", "--record", str(out), "--start", "10000000")[0] == 0
     code, _, err = cli(capsys, *args, "--show", str(out), "--record", str(out))
     assert code == 1 and "give --start" in err
+
+
+def test_calibrate_onto_a_read_only_folder_is_refused_before_its_questions(small_disk):
+    subprocess.run(["mount", "-o", "remount,ro", str(small_disk)], check=True)
+    result = subprocess.run(
+        [sys.executable, "-m", "penpuppet", "calibrate", "child", "--output", "pca9685:sim",
+         "-o", str(small_disk / "p.json")],
+        input="", capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert result.returncode == 1 and "Read-only file system" in result.stderr
+    assert "Traceback" not in result.stderr and "channel" not in result.stderr.lower()

@@ -676,7 +676,7 @@ def cmd_pen_record(args: argparse.Namespace) -> int:
     from penpuppet.pen.hid.device import Tablet, TabletError
     from penpuppet.pen.hid.recording import RecordedDevice, write_recording
 
-    _check_writable(args.output)  # before the performance, not after it
+    _check_writable(args.output, probe=True)  # before the performance, not after it
     try:
         tablet = Tablet(args.device).open()
     except TabletError as e:
@@ -780,7 +780,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         if data is not None and data.get("format") == PUPPET_FORMAT
         else f"{rig.name}-{backend}.puppet.json"
     )
-    _check_writable(out)  # before the guided session, not after it
+    _check_writable(out, probe=True)  # before the guided session, not after it
     try:
         if backend == "feetech":
             from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
@@ -1014,12 +1014,27 @@ def cmd_bench(args: argparse.Namespace) -> int:
     return 0
 
 
-def _check_writable(path: str) -> None:
+def _check_writable(path: str, probe: bool = False) -> None:
     """Refuses, before any work, an output that could not be written: an empty name, a
-    missing folder, a folder, a FIFO or a device."""
+    missing folder, a folder, a FIFO or a device; with ``probe``, a folder that takes no new
+    file (read-only, no permission, full), tried with a file made and removed (before a long
+    session whose result would otherwise be lost at its end)."""
+    import os
+    import tempfile
+
     from penpuppet.fileio import output_target
 
-    output_target(path)
+    target = output_target(path)
+    if probe:
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=".penpuppet-probe.", dir=target.parent)
+            try:
+                os.write(fd, b"\0" * 4096)
+            finally:
+                os.close(fd)
+                os.unlink(tmp)
+        except OSError as e:
+            raise UsageError(f"{path}: cannot be written there: {e.strerror or e}") from None
 
 
 # -- parser --------------------------------------------------------------------------------------
