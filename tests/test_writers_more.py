@@ -4,7 +4,15 @@ duplicate JSON keys, a two-line ffmpeg message."""
 
 from __future__ import annotations
 
+import errno
+import fcntl
 import json
+import os
+import signal
+import stat
+import subprocess
+import sys
+import time
 from pathlib import Path
 
 import pytest
@@ -91,3 +99,197 @@ def test_a_file_that_only_mentions_penpuppet_is_replaced(tmp_path: Path) -> None
     for path in (notes, other):
         export.export_csv(SHORT, path, 2.0)
         assert path.read_text().startswith("t,")
+
+
+# -- 1: a PNG export is whole or not at all ----------------------------------------------------
+
+
+def _frame_set(folder: Path) -> dict[str, bytes]:
+    return {p.name: p.read_bytes() for p in sorted(folder.glob("frame_*.png"))}
+
+
+def _made_by(folder: Path) -> set[str]:
+    """Which shows the frames in ``folder`` come from (their FRAME_MARK chunk says)."""
+    from PIL import Image
+
+    shows = set()
+    for p in folder.glob("frame_*.png"):
+        with Image.open(p) as img:
+            shows.add(img.text[export.FRAME_MARK])
+    return shows
+
+
+def _temps(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir() if p.name.startswith("."))
+
+
+def test_a_png_export_killed_while_rendering_leaves_the_old_frames(tmp_path: Path) -> None:
+    frames = tmp_path / "frames"
+    export.export_png(SHORT, frames, 1.0, (64, 48))
+    old = _frame_set(frames)
+    assert len(old) == 5
+    cmd = [sys.executable, "-m", "penpuppet", "export", "long-jump", "--format", "png",
+           "-o", str(frames), "--fps", "200", "--size", "320x240"]  # fmt: skip
+    proc = subprocess.Popen(cmd, stderr=subprocess.DEVNULL)
+    try:
+        deadline = time.monotonic() + 60  # a bound for a broken test, not a measurement
+        rendered = 0
+        while proc.poll() is None and time.monotonic() < deadline:
+            rendered = sum(len(list(d.glob("frame_*.png"))) for d in frames.glob(".*"))
+            if rendered >= 5:
+                break
+            time.sleep(0.01)
+        proc.send_signal(signal.SIGKILL)
+    finally:
+        proc.wait()
+    assert rendered >= 5, "the export ended before it was killed"
+    assert _frame_set(frames) == old  # the old set, whole
+    assert len(_temps(frames)) == 1  # the dead export's temp folder, until the next export
+    export.export_png(SHORT, frames, 2.0, (64, 48))
+    assert len(_frame_set(frames)) == 9 and _temps(frames) == []
+
+
+def test_a_png_export_failing_midway_leaves_the_old_frames(tmp_path, monkeypatch) -> None:
+    frames = tmp_path / "frames"
+    export.export_png(SHORT, frames, 1.0, (64, 48))
+    (frames / "notes.txt").write_text("mine")
+    old = _frame_set(frames)
+    calls = []
+    real_fsync = os.fsync
+
+    def full_disk(fd: int) -> None:
+        calls.append(fd)
+        if len(calls) == 4:
+            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", full_disk)
+    with pytest.raises(FileProblem, match=f"{frames}: .*No space left on device"):
+        export.export_png(load_show("long-jump"), frames, 10.0, (64, 48))
+    monkeypatch.undo()
+    assert _frame_set(frames) == old and _temps(frames) == []
+    assert sorted(p.name for p in frames.iterdir()) == [*old, "notes.txt"]
+
+
+def test_a_png_export_into_a_new_folder_that_fails_leaves_no_folder(tmp_path, monkeypatch):
+    def full_disk(fd: int) -> None:
+        raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC))
+
+    monkeypatch.setattr(os, "fsync", full_disk)
+    with pytest.raises(FileProblem, match="No space left"):
+        export.export_png(SHORT, tmp_path / "new", 1.0, (64, 48))
+    assert list(tmp_path.iterdir()) == []
+
+
+def test_two_png_exports_to_one_folder_at_once_leave_one_whole_set(tmp_path: Path) -> None:
+    frames = tmp_path / "frames"
+    counts = {"walk": 0, "long-jump": 0}
+    procs = {}
+    for name in counts:
+        counts[name] = len(export.frame_times(load_show(name), 20.0))
+        cmd = [sys.executable, "-m", "penpuppet", "export", name, "--format", "png",
+               "-o", str(frames), "--fps", "20", "--size", "64x48"]  # fmt: skip
+        procs[name] = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
+    for proc in procs.values():
+        assert proc.wait() == 0, proc.stderr.read() if proc.stderr else ""
+    made = _made_by(frames)
+    assert len(made) == 1, made  # one show's frames, not a mix
+    (show,) = made
+    names = sorted(p.name for p in frames.iterdir())
+    assert names == [f"frame_{k:05d}.png" for k in range(counts[show])]
+
+
+# -- 2: a killed writer's temp file or folder is swept by the next write -------------------------
+
+
+def _planted(folder: Path, name: str, folder_temp: bool = False) -> Path:
+    path = folder / name
+    if folder_temp:
+        path.mkdir()
+        (path / ".lock").write_bytes(b"")
+        (path / "frame_00000.png").write_bytes(b"a frame of a dead export")
+    else:
+        path.write_bytes(b"half of a dead writer's file")
+    return path
+
+
+def test_stale_temp_files_of_dead_writers_are_removed_and_live_ones_kept(tmp_path) -> None:
+    for target, suffix, write in [
+        ("out.csv", "tmp", lambda p: export.export_csv(SHORT, p, 2.0)),
+        ("o.gif", "gif", lambda p: export.export_gif(SHORT, p, 2.0, (32, 24))),
+        ("s.json", "tmp", lambda p: save_show(SHORT, p)),
+    ]:
+        stale = _planted(tmp_path, f".{target}.abcd_123.{suffix}")
+        live = _planted(tmp_path, f".{target}.live5678.{suffix}")
+        other = _planted(tmp_path, f".{target}.notes")  # not a name we make: the user's
+        alien = _planted(tmp_path, f".x{target}.abcd_123.{suffix}")  # another target's
+        with open(live, "rb") as held:
+            fcntl.flock(held, fcntl.LOCK_EX)  # a writer still at work
+            write(tmp_path / target)
+            assert not stale.exists() and live.exists()
+        assert other.exists() and alien.exists()
+        assert (tmp_path / target).exists()
+        for p in (live, other, alien):
+            p.unlink()
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["o.gif", "out.csv", "s.json"]
+
+
+def test_a_temp_file_is_locked_while_it_is_written(tmp_path: Path) -> None:
+    from penpuppet.fileio import atomic_output
+
+    with atomic_output(tmp_path / "out.txt") as tmp:
+        tmp.write_text("x")
+        with open(tmp, "rb") as other, pytest.raises(BlockingIOError):
+            fcntl.flock(other, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        write_atomic(tmp_path / "out.txt", "a second writer meanwhile")  # leaves it alone
+        assert tmp.exists()
+    assert (tmp_path / "out.txt").read_text() == "x"
+    assert [p.name for p in tmp_path.iterdir()] == ["out.txt"]
+
+
+def test_stale_png_temp_folders_are_removed_and_live_ones_kept(tmp_path: Path) -> None:
+    frames = tmp_path / "frames"
+    frames.mkdir()
+    stale = _planted(frames, ".penpuppet-frames.dead0000", folder_temp=True)
+    live = _planted(frames, ".penpuppet-frames.live0000", folder_temp=True)
+    with open(live / ".lock", "rb") as held:
+        fcntl.flock(held, fcntl.LOCK_EX)
+        export.export_png(SHORT, frames, 1.0, (32, 24))
+    assert not stale.exists() and live.exists()
+    assert len(_frame_set(frames)) == 5
+
+
+# -- 3: an I/O error syncing the folder after the rename is an error -----------------------------
+
+
+def _failing_folder_fsync(monkeypatch: pytest.MonkeyPatch, code: int) -> None:
+    real_fsync = os.fsync
+
+    def fsync(fd: int) -> None:
+        if stat.S_ISDIR(os.fstat(fd).st_mode):
+            raise OSError(code, os.strerror(code))
+        real_fsync(fd)
+
+    monkeypatch.setattr(os, "fsync", fsync)
+
+
+@pytest.mark.parametrize("code", [errno.EIO, errno.ENOSPC])
+def test_an_io_error_syncing_the_folder_is_reported(tmp_path, monkeypatch, capsys, code) -> None:
+    _failing_folder_fsync(monkeypatch, code)
+    message = f"cannot write: {os.strerror(code)}"
+    with pytest.raises(FileProblem, match=message):
+        save_show(SHORT, tmp_path / "s.json")
+    with pytest.raises(FileProblem, match=message):
+        export.export_png(SHORT, tmp_path / "frames", 1.0, (32, 24))
+    out = tmp_path / "out.csv"
+    code_, _, err = cli(capsys, "export", "walk", "--format", "csv", "-o", str(out))
+    assert code_ == 1 and str(out) in err and os.strerror(code) in err
+    assert len(err.strip().splitlines()) == 1
+
+
+@pytest.mark.parametrize("code", [errno.EINVAL, errno.EOPNOTSUPP])
+def test_a_folder_that_cannot_be_synced_at_all_is_no_error(tmp_path, monkeypatch, code) -> None:
+    _failing_folder_fsync(monkeypatch, code)
+    save_show(SHORT, tmp_path / "s.json")
+    assert export.export_png(SHORT, tmp_path / "frames", 1.0, (32, 24)) == 5
+    assert load_show(tmp_path / "s.json").name == SHORT.name

@@ -6,17 +6,31 @@ every export of a show is the same: the CSV is identical byte for byte on every 
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import math
 import os
+import re
 import shutil
+import stat
 import subprocess
 import sys
+import tempfile
 from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
 
-from penpuppet.fileio import FileProblem, atomic_output, write_atomic
+from penpuppet.fileio import (
+    LOCK_NAME,
+    TEMP_TAIL,
+    FileProblem,
+    atomic_output,
+    locked_folder,
+    sweep_stale_temps,
+    sync_folder,
+    write_atomic,
+)
 from penpuppet.rig.kinematics import forward
 from penpuppet.rig.pose import Pose
 from penpuppet.show.model import Show
@@ -182,6 +196,9 @@ def _our_frame(path: Path) -> bool:
         return False
 
 
+FRAMES_TEMP = ".penpuppet-frames."  # a PNG export's temporary folder, inside the target one
+
+
 def export_png(
     show: Show,
     folder: str | os.PathLike[str],
@@ -189,26 +206,104 @@ def export_png(
     size: tuple[int, int] = (640, 360),
     progress: Progress | None = None,
 ) -> int:
-    """Frames ``frame_NNNNN.png`` into ``folder`` (made if missing), each written atomically.
-    Frames that an earlier export wrote there beyond this one's count are removed, so the
-    folder holds a fresh set; any other file is left alone."""
+    """Frames ``frame_NNNNN.png`` into ``folder`` (made if missing), the set whole or not at
+    all: every frame is rendered and synced into a fresh temporary folder inside ``folder``
+    first, and only then moved into place, under an exclusive flock on ``folder`` (two exports
+    at once: the last one's set wins, whole). Frames that an earlier export wrote there beyond
+    this one's count are then removed, so the folder holds a fresh set; any other file is left
+    alone. On any failure (a full disk, an I/O error, a kill while rendering) the old frames
+    stay as they were; the temporary folder of a killed export is removed by the next."""
     from PIL import PngImagePlugin
 
     out = Path(folder)
     if out.exists() and not out.is_dir():
         raise FileProblem(out, None, "PNG frames go into a folder, and this is not one")
+    check_frames(show, fps, frame_count(show, fps))
+    made = not out.exists()
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise FileProblem(out, None, f"cannot make the folder: {e.strerror or e}") from None
-    check_frames(show, fps, frame_count(show, fps))
     info = PngImagePlugin.PngInfo()
     info.add_text(FRAME_MARK, show.name)
-    count = 0
-    for k, img in enumerate(frames(show, fps, size, progress)):
-        with atomic_output(out / f"frame_{k:05d}.png", ".png") as tmp:
-            img.save(tmp, format="PNG", optimize=True, pnginfo=info)
-        count += 1
+    sweep_stale_temps(out, re.compile(re.escape(FRAMES_TEMP) + TEMP_TAIL))
+    done = False
+    try:
+        temp = Path(tempfile.mkdtemp(prefix=FRAMES_TEMP, dir=out))
+    except OSError as e:
+        _remove_if_made(out, made)
+        raise FileProblem(out, None, f"cannot write: {e.strerror or e}") from None
+    try:
+        lock = os.open(temp / LOCK_NAME, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o600)
+        try:
+            fcntl.flock(lock, fcntl.LOCK_EX)  # held until the end: this export is alive
+            names = []
+            for k, img in enumerate(frames(show, fps, size, progress)):
+                name = f"frame_{k:05d}.png"
+                img.save(temp / name, format="PNG", optimize=True, pnginfo=info)
+                _sync_file(temp / name)
+                names.append(name)
+            with locked_folder(out, os.fspath(out)):
+                _swap_in(out, temp, names)
+                _remove_stale_frames(out, len(names))
+                sync_folder(out, os.fspath(out))
+            done = True
+            return len(names)
+        finally:
+            os.close(lock)
+    except OSError as e:
+        raise FileProblem(out, None, f"cannot write: {e.strerror or e}") from None
+    finally:
+        shutil.rmtree(temp, ignore_errors=True)
+        if not done:
+            _remove_if_made(out, made)
+
+
+def _sync_file(path: Path) -> None:
+    fd = os.open(path, os.O_RDONLY | os.O_CLOEXEC)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _remove_if_made(out: Path, made: bool) -> None:
+    if made:
+        with contextlib.suppress(OSError):
+            out.rmdir()  # only while it is empty
+
+
+def _swap_in(out: Path, temp: Path, names: list[str]) -> None:
+    """Moves the frames ``names`` from ``temp`` into ``out``; on an error, puts back what was
+    there (the frames replaced wait in ``temp`` until every new one is in place)."""
+    for name in names:
+        try:
+            st = os.lstat(out / name)
+        except FileNotFoundError:
+            continue
+        if not stat.S_ISREG(st.st_mode):
+            raise FileProblem(out / name, None, "is not a regular file: not replaced")
+    moved: list[tuple[Path, Path | None]] = []
+    try:
+        for name in names:
+            dest = out / name
+            backup = None
+            if os.path.lexists(dest):
+                backup = temp / f"was-{name}"
+                os.replace(dest, backup)
+            moved.append((dest, backup))
+            os.replace(temp / name, dest)
+    except OSError:
+        for dest, backup in reversed(moved):
+            with contextlib.suppress(OSError):
+                if backup is not None:
+                    os.replace(backup, dest)
+                else:
+                    os.unlink(dest)
+        raise
+
+
+def _remove_stale_frames(out: Path, count: int) -> None:
     for stale in sorted(out.glob("frame_*.png")):
         tail = stale.stem.removeprefix("frame_")
         if tail.isdigit() and int(tail) >= count and stale.is_file() and _our_frame(stale):
@@ -218,7 +313,6 @@ def export_png(
                 raise FileProblem(
                     stale, None, f"cannot remove an old frame: {e.strerror}"
                 ) from None
-    return count
 
 
 def ffmpeg_path() -> str:

@@ -3,9 +3,12 @@
 from __future__ import annotations
 
 import contextlib
+import errno
+import fcntl
 import json
 import os
 import re
+import shutil
 import stat
 import tempfile
 from collections.abc import Callable, Iterator
@@ -101,27 +104,23 @@ def atomic_output(
     ends without an error it is synced and replaces the target, else it is removed and the
     target is left as it was. OS errors become one FileProblem naming the target.
 
+    The temporary file is held under an exclusive ``flock`` until the rename, so that a
+    writer killed before it (``kill -9``) leaves a temporary file anyone can tell from a live
+    one: each write first removes the dead writers' temporary files of the same target.
+
     A penpuppet file of another kind than ``kind`` (see check_replaceable) and a journal are
     never replaced."""
     shown = os.fspath(path)
     target = output_target(path)
     check_replaceable(shown, target, kind, writer)
-    try:
-        prefix = f".{target.name[:100]}."
-        fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=target.parent)
-    except OSError as e:
-        raise FileProblem(shown, None, f"cannot write: {e.strerror or e}") from None
+    prefix = f".{target.name[:100]}."
+    sweep_stale_temps(target.parent, re.compile(re.escape(prefix) + TEMP_TAIL))
+    fd, tmp = _locked_temp(shown, prefix, suffix, target.parent)
     try:
         os.fchmod(fd, _mode_for(target))
-        os.close(fd)
         yield Path(tmp)
-        fd = os.open(tmp, os.O_RDONLY | os.O_CLOEXEC)
-        try:
-            os.fsync(fd)
-        finally:
-            os.close(fd)
+        os.fsync(fd)
         os.replace(tmp, target)
-        _sync_folder(target.parent)
     except OSError as e:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
@@ -130,6 +129,106 @@ def atomic_output(
         with contextlib.suppress(OSError):
             os.unlink(tmp)
         raise
+    finally:
+        os.close(fd)  # the lock goes with it: after the rename, or the removal
+    sync_folder(target.parent, shown)
+
+
+TEMP_TAIL = r"[a-z0-9_]{8}(?:\.[A-Za-z0-9]{1,10})?"
+"""What follows the prefix in a temporary file's name from ``mkstemp`` (eight of its random
+characters, then the writer's suffix): only names of this shape are ever swept."""
+
+LOCK_NAME = ".lock"  # in a temporary folder (a PNG export's): held by its live writer
+
+
+def _locked_temp(shown: str, prefix: str, suffix: str, folder: Path) -> tuple[int, str]:
+    """A fresh ``mkstemp`` file, under our exclusive flock. A sweeper may take the lock and
+    remove the file in the instant between mkstemp and flock: then another is made."""
+    for _ in range(100):
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=prefix, suffix=suffix, dir=folder)
+        except OSError as e:
+            raise FileProblem(shown, None, f"cannot write: {e.strerror or e}") from None
+        if _try_lock(fd) != "busy" and _still_there(fd, tmp):
+            return fd, tmp
+        os.close(fd)
+    raise FileProblem(shown, None, "cannot write: no temporary file could be locked")
+
+
+def _try_lock(fd: int) -> str:
+    """``locked`` (an exclusive flock taken), ``busy`` (another process holds it) or
+    ``unsupported`` (this file system has no locks: then nothing is ever swept)."""
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        return "busy"
+    except OSError:
+        return "unsupported"
+    return "locked"
+
+
+def _still_there(fd: int, path: str) -> bool:
+    try:
+        a, b = os.fstat(fd), os.lstat(path)
+    except OSError:
+        return False
+    return (a.st_dev, a.st_ino) == (b.st_dev, b.st_ino)
+
+
+def sweep_stale_temps(folder: Path, names: re.Pattern[str]) -> None:
+    """Removes from ``folder`` the temporary files (and temporary folders, by the LOCK_NAME
+    file inside them) whose name ``names`` matches in full, that we own, and whose flock can
+    be taken: their writer is dead. One that is locked (a writer at work), a link, or anything
+    that cannot be checked is left alone; this never fails."""
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return
+    for entry in entries:
+        if not names.fullmatch(entry.name):
+            continue
+        try:
+            st = entry.stat(follow_symlinks=False)
+        except OSError:
+            continue
+        is_dir = stat.S_ISDIR(st.st_mode)
+        if st.st_uid != os.getuid() or not (is_dir or stat.S_ISREG(st.st_mode)):
+            continue
+        lock = os.path.join(entry.path, LOCK_NAME) if is_dir else entry.path
+        try:
+            fd = os.open(lock, os.O_RDONLY | os.O_NOFOLLOW | os.O_NONBLOCK | os.O_CLOEXEC)
+        except OSError:
+            continue  # a folder without its lock yet, or gone meanwhile
+        try:
+            if _try_lock(fd) != "locked":
+                continue
+            now = os.lstat(entry.path)
+            if (now.st_dev, now.st_ino) != (st.st_dev, st.st_ino):
+                continue
+            if is_dir:
+                shutil.rmtree(entry.path, ignore_errors=True)
+            else:
+                os.unlink(entry.path)
+        except OSError:
+            continue
+        finally:
+            os.close(fd)
+
+
+@contextlib.contextmanager
+def locked_folder(folder: Path, shown: str) -> Iterator[None]:
+    """An exclusive flock on ``folder`` itself for the block (waiting for another holder):
+    what replaces several files in it at once does so one writer at a time."""
+    try:
+        fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
+    except OSError as e:
+        raise FileProblem(shown, None, f"cannot write: {e.strerror or e}") from None
+    try:
+        with contextlib.suppress(OSError):  # no locks on this file system: not serialised
+            fcntl.flock(fd, fcntl.LOCK_EX)
+        yield
+    finally:
+        os.close(fd)
 
 
 def write_atomic(
@@ -152,18 +251,31 @@ def write_atomic(
         f.write(data)
 
 
-def _sync_folder(folder: Path) -> None:
-    """Makes a rename in ``folder`` durable (best effort: some file systems cannot)."""
+def sync_folder(folder: Path, shown: str) -> None:
+    """Makes a rename in ``folder`` durable. Best effort, as far as a file system cannot
+    do it at all; but a real I/O error (EIO, ENOSPC...) means the rename may not survive a
+    crash: a FileProblem naming ``shown``, so that no caller reports a success (``recover``
+    then keeps the journal)."""
     try:
         fd = os.open(folder, os.O_RDONLY | os.O_DIRECTORY | os.O_CLOEXEC)
     except OSError:
-        return
+        return  # a folder we may write but not read (mode -wx): it cannot be synced
     try:
         os.fsync(fd)
-    except OSError:
-        pass
+    except OSError as e:
+        if e.errno not in _SYNC_UNSUPPORTED:
+            why = f"{e.strerror or e} (syncing its folder after the rename)"
+            raise FileProblem(shown, None, f"cannot write: {why}") from None
     finally:
         os.close(fd)
+
+
+# What a file system that cannot sync a folder says: EINVAL (many FUSE and network file systems),
+# ENOTSUP/EOPNOTSUPP, ENOSYS, EROFS (a read-only mount has no pending rename to make durable),
+# EBADF (a few say so of a read-only descriptor). Nothing else (EIO, ENOSPC, EDQUOT...) passes.
+_SYNC_UNSUPPORTED = frozenset(
+    {errno.EINVAL, errno.ENOTSUP, errno.EOPNOTSUPP, errno.ENOSYS, errno.EROFS, errno.EBADF}
+)
 
 
 def _mode_for(target: Path) -> int:
