@@ -293,3 +293,31 @@ def test_a_folder_that_cannot_be_synced_at_all_is_no_error(tmp_path, monkeypatch
     save_show(SHORT, tmp_path / "s.json")
     assert export.export_png(SHORT, tmp_path / "frames", 1.0, (32, 24)) == 5
     assert load_show(tmp_path / "s.json").name == SHORT.name
+
+
+# -- 4: a duplicate key in a JSON object is refused with its place -------------------------------
+
+
+def test_a_duplicate_key_is_refused_with_its_line_column_and_path(tmp_path: Path) -> None:
+    from penpuppet.fileio import read_json
+
+    path = tmp_path / "d.json"
+    path.write_text('{\n  "a": [1, {"b": 2,\n   "b": 3}],\n  "c": 1\n}\n')
+    with pytest.raises(FileProblem) as raised:
+        read_json(path)
+    assert raised.value.where == "line 3 column 4"
+    assert raised.value.message == 'duplicate key "b" in $.a[1] (a key may appear once)'
+    path.write_text('{"format": "x", "odd key": {}, "odd key": 1}')
+    with pytest.raises(FileProblem, match=r'line 1 column 32: duplicate key "odd key" in \$ '):
+        read_json(path)
+    path.write_text('{"a": {"x": 1}, "b": {"x": 1}, "c": [{"x": 1}, {"x": 2}]}')
+    assert read_json(path)["c"][1] == {"x": 2}  # the same key in different objects is fine
+
+
+def test_a_show_with_a_duplicate_key_is_refused_by_check(tmp_path, capsys) -> None:
+    path = tmp_path / "dup.json"
+    save_show(SHORT, path)
+    text = path.read_text()
+    path.write_text(text.replace('"name": "walk"', '"name": "walk", "name": "run"', 1))
+    code, out, err = cli(capsys, "check", str(path))
+    assert code == 1 and 'duplicate key "name"' in out + err

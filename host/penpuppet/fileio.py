@@ -371,9 +371,17 @@ def read_json(path: str | os.PathLike[str]) -> Any:
 
 
 def parse_json(text: str, shown: str, where: str | None = None) -> Any:
-    """JSON text (a file's, or one of its lines: ``where`` names it) or a FileProblem."""
+    """JSON text (a file's, or one of its lines: ``where`` names it) or a FileProblem. A key
+    twice in one object is refused (json would keep the last silently), with its place."""
     try:
-        return json.loads(text)
+        return json.loads(text, object_pairs_hook=_no_duplicates)
+    except _DuplicateKey as e:
+        found = _find_duplicate(text)
+        if found is None:  # pragma: no cover - the hook and the finder agree
+            raise FileProblem(shown, where, f"duplicate key {json.dumps(e.key)}") from None
+        offset, key, inside = found
+        message = f"duplicate key {json.dumps(key)} in {inside} (a key may appear once)"
+        raise FileProblem(shown, _place(text, offset, where), message) from None
     except json.JSONDecodeError as e:
         place = f"line {e.lineno} column {e.colno}" if where is None else f"{where}"
         raise FileProblem(shown, place, f"invalid JSON: {e.msg}") from None
@@ -384,6 +392,87 @@ def parse_json(text: str, shown: str, where: str | None = None) -> Any:
         found = re.search(r"[0-9]{1000,}", text)
         place = _place(text, found.start() if found else None, where)
         raise FileProblem(shown, place, "a number with thousands of digits") from None
+
+
+class _DuplicateKey(Exception):
+    def __init__(self, key: str) -> None:
+        self.key = key
+
+
+def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
+    data = dict(pairs)
+    if len(data) != len(pairs):
+        seen: set[str] = set()
+        for key, _ in pairs:
+            if key in seen:
+                raise _DuplicateKey(key)
+            seen.add(key)
+    return data
+
+
+_SPACE = re.compile(r"[ \t\n\r]*")
+
+
+def _skip(text: str, i: int) -> int:
+    """Past the white space at ``i``."""
+    found = _SPACE.match(text, i)
+    return found.end() if found else i
+
+
+def _find_duplicate(text: str) -> tuple[int, str, str] | None:
+    """Where (the offset of its second occurrence) the first key twice in one object is,
+    that key, and the JSON path of the object: a walk over text json has already parsed but
+    for its duplicates."""
+    decoder = json.JSONDecoder()
+    scanstring: Callable[[str, int], tuple[str, int]] = json.decoder.scanstring  # type: ignore[attr-defined]
+
+    class Found(Exception):
+        pass
+
+    result: list[tuple[int, str, str]] = []
+
+    def value(i: int, path: str) -> int:
+        i = _skip(text, i)
+        c = text[i]
+        if c == "{":
+            i = _skip(text, i + 1)
+            if text[i] == "}":
+                return i + 1
+            seen: set[str] = set()
+            while True:
+                key, j = scanstring(text, i + 1)
+                if key in seen:
+                    result.append((i, key, path))
+                    raise Found
+                seen.add(key)
+                j = _skip(text, j)  # then ":"
+                j = _skip(text, value(j + 1, path + _step(key)))
+                if text[j] == "}":
+                    return j + 1
+                i = _skip(text, j + 1)  # after ","
+        if c == "[":
+            i = _skip(text, i + 1)
+            if text[i] == "]":
+                return i + 1
+            k = 0
+            while True:
+                j = _skip(text, value(i, f"{path}[{k}]"))
+                if text[j] == "]":
+                    return j + 1
+                i, k = j + 1, k + 1
+        return decoder.raw_decode(text, i)[1]
+
+    try:
+        value(0, "$")
+    except Found:
+        return result[0]
+    except (RecursionError, ValueError, IndexError):
+        return None
+    return None
+
+
+def _step(key: str) -> str:
+    return f".{key}" if re.fullmatch(r"[A-Za-z_][A-Za-z0-9_]*", key) else f"[{json.dumps(key)}]"
 
 
 def _place(text: str, offset: int | None, where: str | None) -> str | None:
