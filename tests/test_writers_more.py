@@ -321,3 +321,31 @@ def test_a_show_with_a_duplicate_key_is_refused_by_check(tmp_path, capsys) -> No
     path.write_text(text.replace('"name": "walk"', '"name": "walk", "name": "run"', 1))
     code, out, err = cli(capsys, "check", str(path))
     assert code == 1 and 'duplicate key "name"' in out + err
+
+
+# -- 5: ffmpeg's failure is one line -------------------------------------------------------------
+
+FFMPEG_FULL_DISK = """#!/bin/sh
+{read}
+echo '[out#0/mp4 @ 0x55d0c1] Error writing trailer: No space left on device' >&2
+echo '[out#0/mp4 @ 0x55d0c1] Error closing file: No space left on device' >&2
+echo '' >&2
+echo 'Conversion failed!' >&2
+exit 1
+"""
+
+
+@pytest.mark.parametrize("reads", [True, False])
+def test_an_ffmpeg_failure_is_one_line(tmp_path, monkeypatch, capsys, reads) -> None:
+    fake = tmp_path / "ffmpeg"
+    fake.write_text(FFMPEG_FULL_DISK.format(read="cat >/dev/null" if reads else ""))
+    fake.chmod(0o755)
+    monkeypatch.setattr(export, "ffmpeg_path", lambda: str(fake))
+    out = tmp_path / "o.mp4"
+    code, _, err = cli(capsys, "export", "walk", "--format", "mp4", "-o", str(out),
+                       "--fps", "10", "--size", "64x48")  # fmt: skip
+    assert code == 1 and not out.exists()
+    assert err.strip().splitlines() == [
+        f"penpuppet: {out}: ffmpeg failed: Error closing file: No space left on device"
+    ]
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["ffmpeg"]

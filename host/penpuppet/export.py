@@ -375,16 +375,33 @@ def export_mp4(
             proc.stdin.close()
             err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
             if proc.wait() != 0:
-                raise FileProblem(path, None, f"ffmpeg failed: {err.strip() or proc.returncode}")
+                raise FileProblem(
+                    path, None, f"ffmpeg failed: {ffmpeg_reason(err) or proc.returncode}"
+                )
         except BrokenPipeError:
             err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
             proc.wait()
-            raise FileProblem(path, None, f"ffmpeg failed: {err.strip() or 'it stopped'}") from None
+            why = ffmpeg_reason(err) or "it stopped"
+            raise FileProblem(path, None, f"ffmpeg failed: {why}") from None
         finally:
             if proc.poll() is None:
                 proc.kill()
                 proc.wait()
     return count
+
+
+_FFMPEG_SOURCE = re.compile(r"^\[[^\]]* @ 0x[0-9a-f]+\]\s*")  # "[out#0/mp4 @ 0x55d0c1] "
+_FFMPEG_NOISE = ("conversion failed!", "exiting normally")  # a summary, never the reason
+
+
+def ffmpeg_reason(stderr: str) -> str:
+    """The last meaningful line of ffmpeg's standard error, without the "[muxer @ 0x...]"
+    it starts with ("" if there is none): one line, what a message shows."""
+    for line in reversed(stderr.splitlines()):
+        text = _FFMPEG_SOURCE.sub("", line.strip()).strip()
+        if text and not text.lower().startswith(_FFMPEG_NOISE):
+            return text[:300]
+    return ""
 
 
 def progress_bar(label: str) -> Progress | None:
