@@ -183,14 +183,19 @@ def test_a_png_export_into_a_new_folder_that_fails_leaves_no_folder(tmp_path, mo
 
 def test_two_png_exports_to_one_folder_at_once_leave_one_whole_set(tmp_path: Path) -> None:
     frames = tmp_path / "frames"
-    counts = {"walk": 0, "long-jump": 0}
-    procs = {}
-    for name in counts:
-        counts[name] = len(export.frame_times(load_show(name), 20.0))
+    counts = {}
+    procs = []
+    for name in ("walk", "long-jump"):  # the second starts while the first renders
+        counts[name] = len(export.frame_times(load_show(name), 50.0))
         cmd = [sys.executable, "-m", "penpuppet", "export", name, "--format", "png",
-               "-o", str(frames), "--fps", "20", "--size", "64x48"]  # fmt: skip
-        procs[name] = subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True)
-    for proc in procs.values():
+               "-o", str(frames), "--fps", "50", "--size", "64x48"]  # fmt: skip
+        procs.append(subprocess.Popen(cmd, stderr=subprocess.PIPE, text=True))
+        deadline = time.monotonic() + 60  # a bound for a broken test, not a measurement
+        while procs[0].poll() is None and time.monotonic() < deadline:
+            if frames.exists() and len(list(frames.rglob("frame_*.png"))) >= 10:
+                break
+            time.sleep(0.01)
+    for proc in procs:
         assert proc.wait() == 0, proc.stderr.read() if proc.stderr else ""
     made = _made_by(frames)
     assert len(made) == 1, made  # one show's frames, not a mix
