@@ -777,6 +777,8 @@ class Plan:
     json_lines: bool = False  # stdout must be JSON lines with no NaN
     codes: tuple[int, ...] = (0, 1)  # the exit codes it may give (ik: 3, a goal not reached)
     kept_on_failure: set[str] = dataclasses.field(default_factory=set)  # writes a failure keeps
+    # journals recovery may keep aside, as they were, when it had to drop lines of their take
+    kept_aside: set[str] = dataclasses.field(default_factory=set)
 
     def __post_init__(self) -> None:
         if self.argv[:1] == ["ik"]:
@@ -832,11 +834,16 @@ def plan_case(rng: random.Random, kind: str, folder: Path) -> Plan:
                     writes={target, f"{target}.journal"},
                     removes={f"{target}.journal", "s.json.journal"},
                     shows={target},
+                    kept_aside={f"{target}.journal"},
                 )
             return Plan(argv)
         if what == "recover":
             return Plan(
-                ["recover", show], writes={"s.json"}, removes={"s.json.journal"}, shows={"s.json"}
+                ["recover", show],
+                writes={"s.json"},
+                removes={"s.json.journal"},
+                shows={"s.json"},
+                kept_aside={"s.json.journal"},
             )
         return Plan(
             ["recover", show, "--to", f"{f}/rec.json"], writes={"rec.json"}, shows={"rec.json"}
@@ -1000,6 +1007,9 @@ def _changes(before: dict[str, str], after: dict[str, str], plan: Plan, folder: 
             problems.append(f"{name} was changed")
     for name in after:
         if name not in before and not _under(name, plan.writes):
+            journal, sep, _ = name.partition(".kept-")
+            if sep and journal in plan.kept_aside and after[name] == before.get(journal):
+                continue  # a journal kept aside, byte for byte as it was: nothing lost
             problems.append(f"{name} was left behind")
     for name in plan.shows:
         if name in after and after[name] != before.get(name):
