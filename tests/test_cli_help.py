@@ -82,3 +82,12 @@ def test_dev_shell_runs_piped_commands_in_the_environment() -> None:
     )
     assert result.returncode == 0, result.stderr
     assert str(root / ".venv") in result.stdout and "penpuppet" in result.stdout
+
+
+def test_a_pose_of_another_character_is_said_in_one_line(tmp_path: Path) -> None:
+    pose = tmp_path / "child-pose.json"
+    pose.write_text(json.dumps(json.loads(run_cli("ik", "child").stdout)["pose"]))
+    result = run_cli("ik", "dog", "--pose", str(pose))
+    assert result.returncode == 1
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and "this pose is for rig 'child', not 'dog'" in lines[0], lines

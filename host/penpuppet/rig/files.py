@@ -143,9 +143,7 @@ def _short(key: str) -> str:
     return key if len(key) <= 60 and key.isprintable() else repr(key[:40]) + "..."
 
 
-def _check_header(
-    data: Any, fmt: str, problems: list[Problem], newest: int = VERSION
-) -> bool:
+def _check_header(data: Any, fmt: str, problems: list[Problem], newest: int = VERSION) -> bool:
     if not isinstance(data, dict):
         problems.append(Problem("$", f"expected a {fmt} object, got {_type_name(data)}"))
         return False
@@ -320,6 +318,21 @@ def pose_from_dict(rig: Rig, data: Any, source: str | None = None) -> Pose:
     if not _check_header(data, POSE_FORMAT, problems):
         raise RigError(problems, source)
     problems += _unknown_keys(data, {"format", "version", "rig", "root", "angles_deg"}, "$")
+    named = data.get("rig")
+    given_names = data.get("angles_deg")
+    unknown = set(given_names) - set(rig.index) if isinstance(given_names, dict) else set()
+    if isinstance(named, str) and named != rig.name and len(unknown) >= 2:
+        # a pose of another character: one line, not one a joint
+        raise RigError(
+            [
+                Problem(
+                    "$.rig",
+                    f"this pose is for rig {_short(named)!r}, not {rig.name!r} ({len(unknown)} "
+                    f"of its {len(given_names)} joints are not in it)",
+                )
+            ],
+            source,
+        )
     root = data.get("root", [rig.rest.x, rig.rest.y])
     if not (isinstance(root, list) and len(root) == 2 and all(_is_number(v, LIMIT) for v in root)):
         problems.append(Problem("$.root", "expected [x, y]" + _within(root)))
