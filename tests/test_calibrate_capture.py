@@ -225,8 +225,7 @@ def test_a_show_can_name_its_puppet_file_and_ik_can_use_its_limits(tmp_path: Pat
     (tmp_path / "walk.json").write_text(json.dumps(data))
     bad = run_cli("check", str(tmp_path / "walk.json"))
     assert (
-        bad.returncode == 1
-        and "$.puppet.pca9685: missing.puppet.json: no such file" in bad.stderr
+        bad.returncode == 1 and "$.puppet.pca9685: missing.puppet.json: no such file" in bad.stderr
     )
     # ik within the puppet's range: 100 us of 11.1 us a degree is 9 degrees each way
     free = json.loads(run_cli("ik", "child", "--target", "hand_r=60,20").stdout)
@@ -281,3 +280,44 @@ def test_sigterm_leaves_the_servos_safe() -> None:
             err = proc.communicate(timeout=10)[1]
         assert proc.returncode == 130 and "Traceback" not in err
         assert all(emu.servo(i).get("torque_enable") == 0 for i in ids)
+
+
+def test_feetech_calibration_by_hand_goes_on_through_dropped_replies() -> None:
+    # a missed read killed the watching thread, and the range came out short (a full-run flake)
+    from penpuppet.puppet.errors import OutputError
+    from penpuppet.puppet.feetech.emulator import Faults
+
+    class Unlucky(FeetechBus):
+        """Every seventh position read while the hand moves gets no answer at all (all its
+        tries lost)."""
+
+        reads = 0
+
+        def read(self, ident, name):
+            import threading
+
+            if name == "present_position" and threading.current_thread().name != "MainThread":
+                self.reads += 1
+                if self.reads % 7 == 0:
+                    raise OutputError(f"servo {ident}: reading {name}: no answer")
+            return super().read(ident, name)
+
+    puppet = default_puppet(ARM, "feetech")
+    with FeetechEmulator([1, 2, 3], faults=Faults.parse("drop=0.05,seed=3")) as emu:
+
+        def hands(prompt: str) -> str:
+            ident = int(prompt.split()[1])
+            centre, low, high = HANDS[ident]
+            if "centre" in prompt:
+                emu.move_by_hand(ident, centre)
+            else:
+                for pos in [*np.linspace(centre, low, 15), *np.linspace(low, high, 30), centre]:
+                    emu.move_by_hand(ident, float(pos))
+                    time.sleep(0.1 if pos in (low, high) else 0.005)
+            return ""
+
+        bus = Unlucky(emu.path)
+        result = calibrate_feetech(puppet, bus, hands, period=0.002)
+    assert bus.reads > 70  # some were lost, and the watching went on
+    for ch in result.channels:
+        assert (ch.minimum, ch.maximum) == HANDS[ch.address][1:]

@@ -15,6 +15,7 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.model import Channel, Puppet
 
 Ask = Callable[[str], str]  # shows a prompt, returns the line typed (raises EOFError at the end)
@@ -35,14 +36,27 @@ def _range_while(
     prompt: str,
     period: float,
 ) -> tuple[int, int]:
-    """The lowest and highest position servo ``ident`` reaches until the prompt is answered."""
+    """The lowest and highest position servo ``ident`` reaches until the prompt is answered.
+    A read that gets no answer is tried again at the next period (a busy bus, a slow
+    adapter); a servo silent for a whole second ends the calibration, said."""
     seen = [centre, centre]
     done = threading.Event()
+    lost: list[OutputError] = []
 
     def watch() -> None:
+        silent_since = None
         while not done.is_set():
-            pos = bus.read(ident, "present_position") & 0x7FFF
-            seen[0], seen[1] = min(seen[0], pos), max(seen[1], pos)
+            try:
+                pos = bus.read(ident, "present_position") & 0x7FFF
+            except OutputError as e:
+                now = time.monotonic()
+                silent_since = silent_since or now
+                if now - silent_since > 1.0:
+                    lost.append(e)
+                    return
+            else:
+                silent_since = None
+                seen[0], seen[1] = min(seen[0], pos), max(seen[1], pos)
             time.sleep(period)
 
     watcher = threading.Thread(target=watch, daemon=True)
@@ -52,6 +66,8 @@ def _range_while(
     finally:
         done.set()
         watcher.join()
+    if lost:
+        raise CalibrationError(f"{lost[0]}: the servo stopped answering while it was moved")
     return seen[0], seen[1]
 
 
