@@ -398,3 +398,38 @@ def test_a_take_that_cannot_be_recovered_is_kept_and_the_document_restored(
     assert kept.ident == found.ident and journal_path(kept.copy).exists()
     answers.queue = ["Discard"]
     later.close()
+
+
+def test_discard_then_a_cancelled_open_keeps_the_work_guarded(
+    qtbot, answers, walk, monkeypatch
+) -> None:
+    # found by an outsider on Xvfb: Discard removed the recovery copy at once; the file
+    # dialog was then cancelled, the unsaved layer stayed on screen, and a kill lost it
+    from PySide6.QtWidgets import QFileDialog
+
+    w = opened(qtbot, walk)
+    edit(w)
+    assert w.autosave() and any(n.endswith(".meta.json") for n in entry_files())
+    monkeypatch.setattr(QFileDialog, "getOpenFileName", lambda *a, **k: ("", ""))
+    answers.queue = ["Discard"]
+    w.open_dialog()  # Discard, then Esc in the file chooser
+    assert w.session.modified and "extra" in [x.name for x in w.session.state.layers]
+    assert any(n.endswith(".meta.json") for n in entry_files())  # still guarded
+    answers.queue = ["Discard"]
+    w.close()
+    assert not any(n.endswith(".json") for n in entry_files())  # given up: now it goes
+
+
+def test_ctrl_q_quits_asking_first(qtbot, answers, walk) -> None:
+    from PySide6.QtGui import QKeySequence
+
+    w = opened(qtbot, walk)
+    quits = [a for a in w.menuBar().actions()[0].menu().actions() if a.text() == "Quit"]
+    assert quits and quits[0].shortcut() == QKeySequence(QKeySequence.StandardKey.Quit)
+    edit(w)
+    answers.queue = ["Cancel"]
+    quits[0].trigger()
+    assert w.isVisible() and answers.asked  # asked, and stayed
+    answers.queue = ["Discard"]
+    quits[0].trigger()
+    assert not w.isVisible()

@@ -384,6 +384,18 @@ def test_modified_follows_the_edits_undo_and_save(tmp_path) -> None:
     assert s.modified
 
 
+def test_posing_alone_changes_nothing_a_save_would_keep(tmp_path) -> None:
+    # found on Xvfb: a pose drag marked the show modified, and Save then wrote the same bytes
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
+    s.mode = "pose"
+    s.begin_drag()
+    assert s.drag_joint("hand_l", (-30.0, -40.0)) is not None
+    s.end_drag()
+    assert s.state.pose is not None and not s.modified
+    s.bind((1, 1))  # the pose bound to a block: that is in the show
+    assert s.modified
+
+
 class FakeSink:
     def __init__(self) -> None:
         self.rows: list[tuple[float, ...]] = []

@@ -98,6 +98,21 @@ class Mark:
     links: tuple[tuple[str, str], ...] = ()
 
 
+# what a saved show holds of a State: a pose being edited, or the pins, are not in the file
+DOCUMENT_FIELDS = ("drawing", "key_sets", "layers", "name", "skins", "puppet", "pen")
+
+
+def _same_document(a: State, b: State | None) -> bool:
+    """Whether two states save as the same show (unchanged parts are the same objects)."""
+    if b is None:
+        return False
+    if a is b:
+        return True
+    return all(
+        getattr(a, f) is getattr(b, f) or getattr(a, f) == getattr(b, f) for f in DOCUMENT_FIELDS
+    )
+
+
 @dataclass(frozen=True)
 class State:
     drawing: Drawing
@@ -215,7 +230,7 @@ class Session:
     def modified(self) -> bool:
         """Whether there is work that is not in the file: an edit since it was opened or
         saved, or a recording going on."""
-        return self.recording is not None or self.state is not self._saved
+        return self.recording is not None or not _same_document(self.state, self._saved)
 
     @classmethod
     def of_show(cls, show: Show, clock: Callable[[], float]) -> Session:

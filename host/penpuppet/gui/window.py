@@ -196,7 +196,9 @@ class MainWindow(QMainWindow):
             menu.addAction(text, slot)
         menu.addAction("Recover…", lambda: self.offer_recovery(everything=True))
         menu.addSeparator()
-        menu.addAction("Quit", self.close)
+        quit_action = menu.addAction("Quit", self.close)
+        quit_action.setShortcut(QKeySequence.StandardKey.Quit)  # Ctrl-Q: asks, as closing does
+        quit_action.setShortcutContext(Qt.ShortcutContext.ApplicationShortcut)
         edit = self.menuBar().addMenu("&Edit")
         edit.addAction(self.undo_action)
         edit.addAction(self.redo_action)
@@ -474,10 +476,9 @@ class MainWindow(QMainWindow):
         )
         if answer == "Save":
             return self.save()
-        if answer == "Discard":
-            self._forget_recovery()
-            return True
-        return False
+        # Discard: the recovery copy goes when the document is replaced (load, New, close): if
+        # what follows is cancelled (a file dialog, a broken file), the work stays, guarded
+        return answer == "Discard"
 
     def _entry(self) -> Entry:
         if self.recovery is None:
