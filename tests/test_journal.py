@@ -666,3 +666,119 @@ def test_calibrate_onto_a_read_only_folder_is_refused_before_its_questions(small
     )  # fmt: skip
     assert result.returncode == 1 and "Read-only file system" in result.stderr
     assert "Traceback" not in result.stderr and "channel" not in result.stderr.lower()
+
+
+# -- from the second outside attack -------------------------------------------------------------
+
+
+def _damaged(tmp_path: Path) -> tuple[Path, bytes]:
+    path = cut_off(tmp_path, samples=60, torn=None)
+    jpath = journal_path(path)
+    lines = jpath.read_text().split("\n")
+    lines[11] = "garbage"
+    jpath.write_text("\n".join(lines))
+    return path, jpath.read_bytes()
+
+
+def test_a_kept_journal_is_a_file_of_its_own_whatever_comes_next(
+    tmp_path, capsys, monkeypatch
+) -> None:
+    path, bad = _damaged(tmp_path)
+    real = os.unlink
+
+    def eio(p, *a, **k):
+        if str(p).endswith(".journal"):
+            raise OSError(errno.EIO, "Input/output error")
+        return real(p, *a, **k)
+
+    monkeypatch.setattr("penpuppet.show.journal.os.unlink", eio)
+    assert cli(capsys, "recover", str(path))[0] == 0  # the journal could not be removed
+    monkeypatch.undo()
+    args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast", "--show", str(path)]
+    assert cli(capsys, *args, "--record", str(path))[0] == 0  # records into that journal
+    kept = list(tmp_path.glob("walk.json.journal.kept-*"))
+    assert [k.read_bytes() for k in kept] == [bad]  # the copy is as it was, untouched
+
+
+def test_a_damaged_journal_whose_take_is_in_the_show_already_is_kept_aside(tmp_path, capsys):
+    path, bad = _damaged(tmp_path)
+    other = tmp_path / "r.json"
+    assert cli(capsys, "recover", str(path), "--to", str(other))[0] == 0
+    other.replace(path)  # as if the process died between the save and the keeping
+    code, out, _ = cli(capsys, "recover", str(path))
+    assert code == 0 and "already holds" in out and "kept as" in out
+    assert [k.read_bytes() for k in tmp_path.glob("walk.json.journal.kept-*")] == [bad]
+
+
+def test_one_wild_time_costs_one_sample(tmp_path, capsys) -> None:
+    path = cut_off(tmp_path, samples=200, torn=None)
+    jpath = journal_path(path)
+    lines = jpath.read_text().split("\n")
+    lines[11] = "[100.0" + lines[11][lines[11].index(",") :]
+    jpath.write_text("\n".join(lines))
+    code, out, _ = cli(capsys, "recover", str(path))
+    assert code == 0 and "recovered 199 samples" in out and "out of order" in out
+    assert load_show(path).layer("limbs").takes[-1].samples.duration == pytest.approx(1.99)
+
+
+@pytest.mark.parametrize("content", [b"hello", b'{"format": "penpuppet-show", "version": 2}'])
+def test_a_one_line_file_that_is_no_journal_is_not_cleared(tmp_path, capsys, content) -> None:
+    out = tmp_path / "q.json"
+    save_show(load_show("walk"), out)
+    journal_path(out).write_bytes(content)
+    code, _, err = cli(capsys, "recover", str(out))
+    assert code == 1 and "not a penpuppet journal header" in err
+    args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast", "--show", str(out)]
+    assert cli(capsys, *args, "--record", str(out))[0] == 1
+    assert journal_path(out).read_bytes() == content
+
+
+def test_a_show_with_two_names_is_not_recorded_into(tmp_path, capsys) -> None:
+    path = tmp_path / "s.json"
+    save_show(load_show("walk"), path)
+    os.link(path, tmp_path / "h.json")
+    args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast", "--show", str(path)]
+    code, _, err = cli(capsys, *args, "--record", str(path))
+    assert code == 1 and "hard links" in err
+    assert not journal_path(path).exists()
+
+
+def test_a_full_stderr_costs_the_status_not_the_take(tmp_path: Path) -> None:
+    out = tmp_path / "f.json"
+    with open("/dev/full", "w") as full:
+        result = subprocess.run(
+            [sys.executable, "-m", "penpuppet", "live", "--pen", f"trace:{_trace(tmp_path, 200)}",
+             "--show", "walk", "--record", str(out)],
+            stderr=full, stdout=subprocess.DEVNULL, timeout=120, check=False,
+        )  # fmt: skip
+    assert result.returncode == 0
+    assert len(load_show(out).layer("limbs").takes[-1].samples) == 200
+
+
+def test_recover_to_never_replaces_a_file_that_appears_meanwhile(tmp_path, monkeypatch) -> None:
+    import penpuppet.show.files as files
+
+    path = cut_off(tmp_path)
+    target = tmp_path / "new.json"
+    real = files.save_show
+
+    def and_someone_writes(show, where, *a, **k):
+        real(show, where, *a, **k)
+        target.write_text("the user's")  # created while recovery saved
+
+    monkeypatch.setattr(files, "save_show", and_someone_writes)
+    with pytest.raises(JournalError, match="appeared while the show was recovered"):
+        recover(path, target)
+    assert target.read_text() == "the user's"
+
+
+def test_calibrate_over_a_show_is_refused_before_its_questions(tmp_path: Path) -> None:
+    show = tmp_path / "s.json"
+    save_show(load_show("walk"), show)
+    result = subprocess.run(
+        [sys.executable, "-m", "penpuppet", "calibrate", "child", "--output", "pca9685:sim",
+         "-o", str(show)],
+        input="", capture_output=True, text=True, timeout=120, check=False,
+    )  # fmt: skip
+    assert result.returncode == 1 and "is a penpuppet show" in result.stderr
+    assert "channel" not in result.stderr.lower()

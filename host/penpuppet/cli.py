@@ -328,6 +328,11 @@ def _record_target(args: argparse.Namespace, show_spec: str):
     lock = Lock(jpath, out)  # refuses, naming the recorder, while another records into OUT
     try:
         exists = os.path.exists(out)
+        if exists and os.stat(out).st_nlink > 1:  # another name would get another journal
+            raise UsageError(
+                f"--record {out}: the file has {os.stat(out).st_nlink} names (hard links): "
+                "record into a copy of its own, or one name only"
+            )
         same = exists and os.path.exists(show_spec) and os.path.samefile(out, show_spec)
         if exists and not same:
             raise UsageError(
@@ -781,6 +786,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         else f"{rig.name}-{backend}.puppet.json"
     )
     _check_writable(out, probe=True)  # before the guided session, not after it
+
+    from penpuppet.fileio import check_replaceable, output_target
+
+    check_replaceable(out, output_target(out), PUPPET_FORMAT)  # not over a show, say
     try:
         if backend == "feetech":
             from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec

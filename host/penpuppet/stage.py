@@ -38,19 +38,21 @@ class StatusLine:
     def update(self, text: str, force: bool = False) -> None:
         if not (force or self.due()):
             return
-        if self.live:
-            self.stream.write("\r" + text[:160].ljust(100))
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
+        self._write("\r" + text[:160].ljust(100) if self.live else text + "\n")
         self._last = self._clock()
 
     def done(self, text: str) -> None:
-        if self.live:
-            self.stream.write("\r" + text.ljust(100) + "\n")
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
+        self._write("\r" + text.ljust(100) + "\n" if self.live else text + "\n")
+
+    def _write(self, text: str) -> None:
+        """A status that cannot be shown (stderr full or gone) is given up, never the take."""
+        if self.stream is None:
+            return
+        try:
+            self.stream.write(text)
+            self.stream.flush()
+        except (OSError, ValueError):
+            self.stream = None
 
 
 @dataclass(frozen=True)

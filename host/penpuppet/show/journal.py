@@ -28,6 +28,7 @@ import threading
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from glob import escape as glob_escape
 from pathlib import Path
 from typing import Any
 
@@ -275,7 +276,7 @@ class Lock:
         if size == 0:
             return True
         head = os.pread(self.fd, min(size, 1 << 16), 0)
-        return b"\n" not in head and size < 1 << 16
+        return b"\n" not in head and size < 1 << 16 and _header_start(head)
 
     def ours(self) -> bool:
         """Whether the journal path still names the file this lock holds (not one put there
@@ -341,6 +342,15 @@ class Contents:
 HEADER_KEYS = {"format", "version", "layer", "take", "pid", "host", "started"}
 LAYER_KEYS = {"name", "mask", "mode", "weight", "weight_from", "hold"}
 TAKE_KEYS = {"kind", "start", "key_set", "joint", "channels"}
+
+
+HEADER_START = b'{"format": "penpuppet-journal"'
+
+
+def _header_start(data: bytes) -> bool:
+    """Whether ``data`` is how our recorder's header line begins, or a piece of that (a
+    recorder cut off while writing it): anything else is not ours to clear."""
+    return data.startswith(HEADER_START) or HEADER_START.startswith(data)
 
 
 def _reject_constant(name: str) -> float:
@@ -462,8 +472,10 @@ def read_journal(path: str | os.PathLike[str], fd: int | None = None) -> Content
     path = Path(path)
     raw = _read_fd(fd, path) if fd is not None else read_bytes(path)
     first, newline, rest = raw.partition(b"\n")
-    if not newline:  # no whole first line: cut off before (or while) writing its header
+    if not newline and _header_start(raw):  # cut off before (or while) writing its header
         return Contents(None, None, 0, "cut off before its header" if raw else None)
+    if not newline:
+        raise JournalError(path, "line 1", "not a penpuppet journal header")
     try:
         header = json.loads(first, parse_constant=_reject_constant)
     except (ValueError, RecursionError):
@@ -475,6 +487,7 @@ def read_journal(path: str | os.PathLike[str], fd: int | None = None) -> Content
     channels = take["kind"] == "channels"
     width = 1 + len(take["channels"]) if channels else 7
     rows: list[list[float]] = []
+    linenos: list[int] = []
     drops: list[tuple[int, str]] = []
     body = rest.split(b"\n")
     for n, line in enumerate(body):
@@ -488,12 +501,19 @@ def read_journal(path: str | os.PathLike[str], fd: int | None = None) -> Content
             drops.append((lineno, "torn" if last else "not a JSON line"))
             continue
         why = _sample_problem(row, width, channels)
-        if why is None and rows and row[0] <= rows[-1][0]:
-            why = "its time is not later than the sample before"
         if why is not None:
             drops.append((lineno, why))
             continue
         rows.append([float(v) for v in row])
+        linenos.append(lineno)
+    keep = _in_time_order([r[0] for r in rows])
+    if len(keep) < len(rows):  # a time out of line: keep the most samples in order of time
+        kept = set(keep)
+        drops += [
+            (linenos[i], "its time is out of order") for i in range(len(rows)) if i not in kept
+        ]
+        drops.sort()
+        rows = [rows[i] for i in keep]
     dropped = None
     clean = all(why == "torn" for _, why in drops)
     if drops:
@@ -507,6 +527,29 @@ def read_journal(path: str | os.PathLike[str], fd: int | None = None) -> Content
         return Contents(header, ChannelSamples.of(a[:, 0], a[:, 1:]), len(rows), dropped, clean)
     samples = Samples.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], a[:, 5], a[:, 6])
     return Contents(header, samples, len(rows), dropped, clean)
+
+
+def _in_time_order(times: list[float]) -> list[int]:
+    """The indices of the longest run of strictly increasing times (in order): one sample
+    with a wild time costs that sample, not every sample after it."""
+    import bisect
+
+    tails: list[float] = []  # the smallest last time of an increasing run of each length
+    tail_at: list[int] = []
+    before = [-1] * len(times)
+    for i, t in enumerate(times):
+        k = bisect.bisect_left(tails, t)
+        if k == len(tails):
+            tails.append(t)
+            tail_at.append(i)
+        else:
+            tails[k], tail_at[k] = t, i
+        before[i] = tail_at[k - 1] if k else -1
+    out, i = [], tail_at[-1] if tail_at else -1
+    while i >= 0:
+        out.append(i)
+        i = before[i]
+    return out[::-1]
 
 
 def _read_fd(fd: int, path: Path) -> bytes:
@@ -709,6 +752,8 @@ class Recovered:
         if self.already:
             kept = "; the journal is kept" if self.journal_kept else ": its journal is removed"
             text = f"{show_path}: already holds the journal's take{kept}"
+            if self.kept_as is not None:
+                text += f" (a copy kept as {self.kept_as.name}: it had lost lines)"
         elif not self.samples:
             text = f"{show_path}: its journal held no sample and is removed"
             if self.journal_kept:
@@ -729,18 +774,36 @@ class Recovered:
         return text
 
 
-def _keep_aside(jpath: Path) -> Path:
-    """Renames a journal (lines were dropped from its take) to a name of its own beside it,
-    so that nothing in it is lost and the show can be recorded into again."""
+def _keep_aside(jpath: Path, fd: int) -> Path:
+    """A copy of a journal (lines of its take were dropped) under a name of its own beside it,
+    written whole and synced: a file of its own, so that nothing done to the journal after
+    (emptied to record again, removed) touches it. Raises OSError when it cannot be made."""
+    data = _read_fd(fd, jpath)
+    base = jpath.name if len(jpath.name) <= 180 else jpath.name[:180]
+    for earlier in sorted(jpath.parent.glob(f"{glob_escape(base)}.kept-*")):
+        with contextlib.suppress(OSError):  # kept already (a removal that failed before)
+            if earlier.stat().st_size == len(data) and earlier.read_bytes() == data:
+                return earlier
+    stamp = time.strftime("%Y%m%d-%H%M%S")
     n = 1
     while True:
-        kept = jpath.with_name(f"{jpath.name}.kept-{time.strftime('%Y%m%d-%H%M%S')}-{n}")
+        kept = jpath.with_name(f"{base}.kept-{stamp}-{n}")
         try:
-            os.link(jpath, kept)  # fails if the name is taken: never replaces one
+            out = os.open(kept, os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC, 0o666)
         except FileExistsError:
             n += 1
             continue
-        os.unlink(jpath)
+        try:
+            view = memoryview(data)
+            while view:
+                view = view[os.write(out, view) :]
+            os.fsync(out)
+        except BaseException:
+            os.close(out)
+            with contextlib.suppress(OSError):
+                os.unlink(kept)
+            raise
+        os.close(out)
         return kept
 
 
@@ -767,42 +830,85 @@ def recover(
         target = Path(to) if to is not None else show_path
         in_place = to is None or (target.exists() and target.samefile(show_path))
         if contents.samples is None:  # nothing to recover (a recording cut off at its start)
-            warning = None
+            warning, kept_as = None, None
             if in_place:
-                warning = held.release(remove=True) if lock is None else _empty_it(held)
-            return Recovered(None, target, 0, contents.dropped, not in_place, warning=warning)
+                kept_as, warning = _let_go(jpath, held, lock is not None, contents.clean)
+            return Recovered(
+                None, target, 0, contents.dropped, not in_place, kept_as=kept_as, warning=warning
+            )
         assert contents.header is not None
         show = load_show_file(show_path)
         problem = placement_problem(show, contents.header)
         if problem is not None:
             raise JournalError(jpath, None, f"cannot be recovered: {problem} (the journal is kept)")
         if already_in(show, contents.header, contents.samples):  # cut off after its save
-            warning = None
+            warning, kept_as = None, None
             if in_place:
-                warning = held.release(remove=True) if lock is None else _empty_it(held)
-            return Recovered(show, show_path, 0, None, not in_place, already=True, warning=warning)
+                kept_as, warning = _let_go(jpath, held, lock is not None, contents.clean)
+            return Recovered(show, show_path, 0, None, not in_place, True, kept_as, warning)
         result = add_recorded(show, contents.header, contents.samples)
-        save_show(result, target)  # validated by the loader before it replaces anything
+        if in_place:
+            save_show(result, target)  # validated by the loader before it replaces anything
+        else:
+            _save_new(result, target)  # --to: a new file, never over one that appeared since
         back = load_show_file(target)
         if sum(len(x.takes) for x in back.layers) != sum(len(x.takes) for x in result.layers):
             raise JournalError(jpath, None, f"{target} did not read back whole: journal kept")
         kept_as, warning = None, None
         if in_place:
-            try:
-                if not contents.clean:
-                    kept_as = _keep_aside(jpath)
-                    if lock is not None:
-                        held.renew()  # the caller records next: into a new journal
-                else:
-                    warning = held.release(remove=True) if lock is None else _empty_it(held)
-            except OSError as e:
-                warning = f"the journal could not be removed ({e.strerror}): remove it by hand"
+            kept_as, warning = _let_go(jpath, held, lock is not None, contents.clean)
         return Recovered(
             back, target, contents.kept, contents.dropped, not in_place, False, kept_as, warning
         )
     finally:
         if lock is None:
             held.release()
+
+
+def _save_new(show: Show, target: Path) -> None:
+    """Saves ``show`` as a new file at ``target``: written whole beside it, then linked in,
+    which fails (JournalError) if a file is there by then; never replaces one."""
+    import tempfile
+
+    from penpuppet.show.files import save_show
+
+    fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:100]}.recover-", dir=target.parent)
+    os.close(fd)
+    try:
+        save_show(show, tmp)
+        try:
+            os.link(tmp, target)
+        except FileExistsError:
+            raise JournalError(
+                target, None, "appeared while the show was recovered: not replaced"
+            ) from None
+        except OSError as e:
+            raise JournalError(target, None, f"cannot write: {e.strerror or e}") from None
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(tmp)
+
+
+def _let_go(
+    jpath: Path, held: Lock, keep_lock: bool, clean: bool
+) -> tuple[Path | None, str | None]:
+    """The journal, its take safe in the show: removed (emptied, if the caller records into
+    it next); one that lost lines is first kept aside as a copy of its own. If that copy cannot
+    be made, the journal stays where it is (nothing is lost; recording waits for it). Returns
+    where it was kept, and what went wrong, if anything."""
+    kept_as = None
+    if not clean:
+        try:
+            kept_as = _keep_aside(jpath, held.fd)
+        except OSError as e:
+            return None, (
+                f"the journal, which lost lines, could not be kept aside ({e.strerror or e}): "
+                f"it stays as {jpath.name}"
+            )
+    if keep_lock:
+        return kept_as, _empty_it(held)
+    problem = held.release(remove=True)
+    return kept_as, (f"its journal {problem}" if problem else None)
 
 
 def _empty_it(held: Lock) -> str | None:
