@@ -354,3 +354,22 @@ def test_an_ffmpeg_failure_is_one_line(tmp_path, monkeypatch, capsys, reads) -> 
         f"penpuppet: {out}: ffmpeg failed: Error closing file: No space left on device"
     ]
     assert sorted(p.name for p in tmp_path.iterdir()) == ["ffmpeg"]
+
+
+def test_a_users_file_named_like_a_temp_is_never_swept(tmp_path: Path) -> None:
+    from penpuppet.fileio import write_atomic
+
+    target = tmp_path / "s.csv"
+    users = [tmp_path / ".s.csv.abcdefgh.tmpx", tmp_path / ".s.csv.abcdefgh.tmpfoo"]
+    for u in users:
+        u.write_text("mine")
+    write_atomic(target, "a,b\n")
+    assert all(u.read_text() == "mine" for u in users)
+
+
+def test_a_png_export_never_makes_a_folder_at_a_journals_name(tmp_path: Path) -> None:
+    from conftest import run_cli
+
+    target = tmp_path / "zz.json.journal"
+    result = run_cli("export", "walk", "--format", "png", "-o", str(target))
+    assert result.returncode == 1 and "recording's" in result.stderr and not target.exists()

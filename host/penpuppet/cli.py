@@ -408,6 +408,8 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.format == "png":
         if not target:
             raise UsageError("-o '': an empty path names no folder")
+        if target.rstrip("/").endswith(".journal"):
+            raise UsageError(f"{target}: a name ending .journal is a recording's: not a folder")
         if os.path.exists(target) and not os.path.isdir(target):
             raise UsageError(f"{target}: PNG frames go into a folder, and this is a file")
         parent = os.path.dirname(os.path.abspath(target))

@@ -114,7 +114,9 @@ def atomic_output(
     target = output_target(path)
     check_replaceable(shown, target, kind, writer)
     prefix = f".{target.name[:100]}."
-    sweep_stale_temps(target.parent, re.compile(re.escape(prefix) + TEMP_TAIL))
+    # only names this writer makes: the prefix, mkstemp's eight characters, its own suffix
+    ours = re.compile(re.escape(prefix) + TEMP_RANDOM + re.escape(suffix))
+    sweep_stale_temps(target.parent, ours)
     fd, tmp = _locked_temp(shown, prefix, suffix, target.parent)
     try:
         os.fchmod(fd, _mode_for(target))
@@ -134,7 +136,8 @@ def atomic_output(
     sync_folder(target.parent, shown)
 
 
-TEMP_TAIL = r"[a-z0-9_]{8}(?:\.[A-Za-z0-9]{1,10})?"
+TEMP_RANDOM = r"[a-z0-9_]{8}"  # the random part of a name from ``mkstemp``
+TEMP_TAIL = TEMP_RANDOM + r"(?:\.[A-Za-z0-9]{1,10})?"
 """What follows the prefix in a temporary file's name from ``mkstemp`` (eight of its random
 characters, then the writer's suffix): only names of this shape are ever swept."""
 
