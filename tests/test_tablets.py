@@ -356,3 +356,36 @@ def test_live_and_pen_record_from_a_simulated_tablet(tmp_path: Path, monkeypatch
     recorded = read_recording(rec)[0]
     assert recorded.descriptor == standard_pen() and len(recorded.events) == 123
     assert [e[1] for e in recorded.events][:120] == stroke
+
+
+KEYBOARD = bytes.fromhex(  # a boot keyboard's report descriptor: no pen in it
+    "05010906a101050719e029e71500250175019508810295017508810395057501050819012905910295"
+    "0175039103950675081500256505071900296581 00c0".replace(" ", "")
+)
+
+
+@pytest.mark.parametrize("layout", ["keyboard and tablet", "one device, D: repeated"])
+def test_a_recording_of_several_devices_decodes_the_tablets_reports(tmp_path, layout) -> None:
+    # issue 15: hid-recorder lists every device's header, then "D: N" before N's events; each
+    # D: line was taken for a new device, and the tablet's reports were lost
+    pen = standard_pen()
+    reports = [pen_report(2, 1000 * k, 500 * k, 300 * k, tip=True) for k in range(1, 21)]
+    hexed = lambda b: f"{len(b)} " + " ".join(f"{x:02x}" for x in b)  # noqa: E731
+    lines = []
+    if layout == "keyboard and tablet":
+        lines += ["D: 0", f"R: {hexed(KEYBOARD)}", "N: a keyboard", "I: 3 046d c31c"]
+        tablet = 1
+    else:
+        tablet = 0
+    lines += [f"D: {tablet}", f"R: {hexed(pen)}", "N: a tablet", "I: 3 256c 006d", f"D: {tablet}"]
+    lines += [f"E: {k / 100:.6f} {hexed(r)}" for k, r in enumerate(reports)]
+    path = tmp_path / "both.hid"
+    path.write_text("\n".join(lines) + "\n")
+    devices = read_recording(path)
+    assert len(devices) == (2 if tablet else 1)
+    assert len(devices[tablet].events) == 20
+    result = run_cli("pen", "decode", str(path))
+    assert result.returncode == 0, result.stderr
+    samples = [json.loads(line) for line in result.stdout.splitlines()]
+    assert len(samples) == 20
+    assert samples[-1]["x"] == pytest.approx(20000 / 32767, abs=1e-4)

@@ -2,7 +2,9 @@
 
 ``# comment``, ``D: <index>`` (a device), ``R: <len> <hex...>`` its report descriptor,
 ``N: <name>``, ``P: <phys>``, ``I: <bus> <vid> <pid>`` (hex), and ``E: <sec>.<usec> <len> <hex...>``
-one input report with its time. A file may hold several devices; events belong to the last ``D:``.
+one input report with its time. A file may hold several devices (hid-recorder lists every one's
+header first, then a ``D:`` line before each run of one device's events): events belong to the
+device the last ``D:`` line named.
 """
 
 from __future__ import annotations
@@ -75,8 +77,15 @@ def read_recording(path: str | os.PathLike[str]) -> list[RecordedDevice]:
                 raise FileProblem(shown, where, "expected D: <device number, 0 to 255>") from None
             if len(parts) > 1:
                 raise FileProblem(shown, where, "expected D: <device number, 0 to 255>")
-            current = RecordedDevice(index=index)
-            devices.append(current)
+            # hid-recorder gives every device's header first (D: 0, R:, N:, ...; D: 1, ...),
+            # then a D: line before the events of whichever device sent them: a number seen
+            # before means that device again, not a new one
+            known = [d for d in devices if d.index == index]
+            if known:
+                current = known[0]
+            else:
+                current = RecordedDevice(index=index)
+                devices.append(current)
             continue
         if current is None:
             current = RecordedDevice()
