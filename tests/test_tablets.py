@@ -389,3 +389,13 @@ def test_a_recording_of_several_devices_decodes_the_tablets_reports(tmp_path, la
     samples = [json.loads(line) for line in result.stdout.splitlines()]
     assert len(samples) == 20
     assert samples[-1]["x"] == pytest.approx(20000 / 32767, abs=1e-4)
+
+
+def test_live_from_a_recording_with_no_pen_sample_says_so(tmp_path) -> None:
+    # issue 15: live --pen hidrec:FILE recorded 0 samples and said it had succeeded
+    pen = standard_pen()
+    hexed = f"{len(pen)} " + " ".join(f"{x:02x}" for x in pen)
+    path = tmp_path / "quiet.hid"
+    path.write_text(f"D: 0\nR: {hexed}\nN: a tablet\nI: 3 256c 006d\n")
+    result = run_cli("live", "--pen", f"hidrec:{path}", "--show", "walk", "--fast")
+    assert result.returncode == 1 and "gave no pen sample" in result.stderr

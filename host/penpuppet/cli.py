@@ -499,6 +499,10 @@ def _live(args: argparse.Namespace, lock) -> int:
     if result.error is not None:
         print(f"penpuppet: {result.error}; they are saved in {args.record}", file=sys.stderr)
         return 1
+    if not result.samples and not result.interrupted:
+        print(f"penpuppet: --pen {args.pen}: gave no pen sample: nothing was performed",
+              file=sys.stderr)  # fmt: skip
+        return 1
     return _exit_code(result)
 
 
