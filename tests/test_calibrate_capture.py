@@ -31,25 +31,33 @@ ARM = Rig(
 HANDS = {1: (2000, 1200, 2900), 2: (2100, 1500, 2600), 3: (1900, 900, 3000)}  # centre, low, high
 
 
+def puppeteer(emu: FeetechEmulator, prompts: list[str] | None = None):
+    """What a puppeteer does before pressing Enter at each calibration prompt: holds the
+    servo at its centre, or moves it through its range (lingering at the ends)."""
+
+    def hands(prompt: str) -> str:
+        if prompts is not None:
+            prompts.append(prompt)
+        ident = int(prompt.split()[1])
+        centre, low, high = HANDS[ident]
+        if "centre" in prompt:
+            emu.move_by_hand(ident, centre)
+        else:
+            for pos in [*np.linspace(centre, low, 15), *np.linspace(low, high, 30), centre]:
+                emu.move_by_hand(ident, float(pos))
+                time.sleep(0.1 if pos in (low, high) else 0.005)
+        return ""
+
+    return hands
+
+
 def test_feetech_calibration_by_hand_writes_the_description_and_the_servos(tmp_path: Path) -> None:
     puppet = default_puppet(ARM, "feetech")
     with FeetechEmulator([1, 2, 3]) as emu:
-        prompts = []
-
-        def hands(prompt: str) -> str:  # what the puppeteer does before pressing Enter
-            prompts.append(prompt)
-            ident = int(prompt.split()[1])
-            centre, low, high = HANDS[ident]
-            if "centre" in prompt:
-                emu.move_by_hand(ident, centre)
-            else:
-                for pos in [*np.linspace(centre, low, 15), *np.linspace(low, high, 30), centre]:
-                    emu.move_by_hand(ident, float(pos))
-                    # a hand lingers at the ends of the range
-                    time.sleep(0.1 if pos in (low, high) else 0.005)
-            return ""
-
-        result = calibrate_feetech(puppet, FeetechBus(emu.path), hands, period=0.002)
+        prompts: list[str] = []
+        result = calibrate_feetech(
+            puppet, FeetechBus(emu.path), puppeteer(emu, prompts), period=0.002
+        )
         for ch in result.channels:
             centre, low, high = HANDS[ch.address]
             assert (ch.neutral, ch.rest) == (centre, centre)
@@ -304,20 +312,8 @@ def test_feetech_calibration_by_hand_goes_on_through_dropped_replies() -> None:
 
     puppet = default_puppet(ARM, "feetech")
     with FeetechEmulator([1, 2, 3], faults=Faults.parse("drop=0.05,seed=3")) as emu:
-
-        def hands(prompt: str) -> str:
-            ident = int(prompt.split()[1])
-            centre, low, high = HANDS[ident]
-            if "centre" in prompt:
-                emu.move_by_hand(ident, centre)
-            else:
-                for pos in [*np.linspace(centre, low, 15), *np.linspace(low, high, 30), centre]:
-                    emu.move_by_hand(ident, float(pos))
-                    time.sleep(0.1 if pos in (low, high) else 0.005)
-            return ""
-
         bus = Unlucky(emu.path)
-        result = calibrate_feetech(puppet, bus, hands, period=0.002)
+        result = calibrate_feetech(puppet, bus, puppeteer(emu), period=0.002)
     assert bus.reads > 70  # some were lost, and the watching went on
     for ch in result.channels:
         assert (ch.minimum, ch.maximum) == HANDS[ch.address][1:]
