@@ -91,3 +91,26 @@ def test_a_pose_of_another_character_is_said_in_one_line(tmp_path: Path) -> None
     assert result.returncode == 1
     lines = result.stderr.strip().splitlines()
     assert len(lines) == 1 and "this pose is for rig 'child', not 'dog'" in lines[0], lines
+
+
+def test_the_status_line_fits_an_80_column_terminal_and_shows_no_minus_zero(monkeypatch) -> None:
+    import io
+
+    from penpuppet.puppet.sim import SimOutput
+    from penpuppet.rig import load_rig
+    from penpuppet.stage import StatusLine
+
+    class Terminal(io.StringIO):
+        def isatty(self) -> bool:
+            return True
+
+    monkeypatch.setenv("COLUMNS", "80")
+    term = Terminal()
+    line = StatusLine(term)
+    line.update("x" * 135, force=True)
+    assert all(len(part) <= 80 for part in term.getvalue().split("\r"))
+    rig = load_rig("child")
+    out = SimOutput(rig)
+    pose = rig.rest
+    out.send(type(pose).from_parts(-0.01, -0.04, pose.angles))
+    assert "-0.0" not in out.status() and "root=(0.0,0.0)" in out.status()

@@ -7,6 +7,7 @@ output goes to its safe state and a take being recorded is saved.
 
 from __future__ import annotations
 
+import shutil
 import sys
 import time
 from collections import deque
@@ -38,11 +39,19 @@ class StatusLine:
     def update(self, text: str, force: bool = False) -> None:
         if not (force or self.due()):
             return
-        self._write("\r" + text[:160].ljust(100) if self.live else text + "\n")
+        if self.live:  # one line that fits the terminal: a wrapped line is not rewritten
+            width = max(20, shutil.get_terminal_size((100, 24)).columns - 1)
+            self._write("\r" + text[:width].ljust(width))
+        else:
+            self._write(text + "\n")
         self._last = self._clock()
 
     def done(self, text: str) -> None:
-        self._write("\r" + text.ljust(100) + "\n" if self.live else text + "\n")
+        if self.live:
+            width = max(20, shutil.get_terminal_size((100, 24)).columns - 1)
+            self._write("\r" + " " * width + "\r" + text + "\n")
+        else:
+            self._write(text + "\n")
 
     def _write(self, text: str) -> None:
         """A status that cannot be shown (stderr full or gone) is given up, never the take."""
@@ -110,7 +119,7 @@ def play(
         output.stop()
     if status:
         status.done(
-            f"{show.name}: {'stopped' if interrupted else 'played'} to {t:.2f} s, "
+            f"{show.name}: {f'stopped at {t:.2f} s' if interrupted else f'played to {t:.2f} s'}, "
             f"{frames} frames; {output.status()}"
         )
     return PlayResult(frames, t, interrupted, getattr(output, "lost", None))

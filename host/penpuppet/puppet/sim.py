@@ -42,9 +42,11 @@ class SimOutput:
             return "sim: waiting"
         a = np.degrees(self.last.angles)
         shown = " ".join(
-            f"{name}={a[self.rig.index[name]]:+6.1f}" for name in self.rig.effector_names[:4]
+            f"{name}={round(a[self.rig.index[name]], 1) + 0.0:+6.1f}"
+            for name in self.rig.effector_names[:4]
         )
-        root = f"root=({self.last.x:.1f},{self.last.y:.1f})"
+        x, y = round(self.last.x, 1) + 0.0, round(self.last.y, 1) + 0.0  # + 0.0: never "-0.0"
+        root = f"root=({x:.1f},{y:.1f})"
         return f"sim: {self.frames} frames {self.rate_hz:5.1f} Hz  {root} {shown}"
 
     def stop(self) -> None:
