@@ -266,3 +266,36 @@ def test_bench_measures_the_link() -> None:
     figures = json.loads(result.stdout)
     assert figures["link_pty_frames_lost"] == 0 and figures["link_pty_rate_ratio"] > 0
     assert 0 < figures["failsafe_ms"] < 2000
+
+
+def test_a_second_hold_after_a_wrap_is_never_taken_for_a_resend(tmp_path) -> None:
+    # found by a host written from PROTOCOL.md alone: sixteen commands after a HOLD, a new HOLD
+    # got the same seq and read as its resend: ACKed, not applied
+    from penpuppet.puppet.link import firmware
+    from penpuppet.puppet.link import protocol as lp
+    from penpuppet.puppet.link.driver import LinkBus
+
+    with firmware.running("native", str(tmp_path / "pulses.jsonl")) as (path, _):
+        bus = LinkBus(path)
+        bus.open()
+        bus.handshake()
+        bus.command(lp.config_channel(0, 2, 1000, 2000, 0, 1500))
+        sent: list[bytes] = []
+        real = bus.serial.write
+
+        def watch(data: bytes) -> int:
+            sent.append(bytes(data))
+            return real(data)
+
+        bus.serial.write = watch
+        bus.command(lp.hold())
+        for _ in range(15):  # the counter comes round to the HOLD's seq again
+            bus.command(lp.status())
+        bus.command(lp.hold())
+        status = bus.command(lp.status())
+        bus.close()
+    parser = lp.Parser()
+    frames = [f for data in sent for f in parser.feed(data)]
+    holds = [f.seq for f in frames if f.payload == lp.hold()]
+    assert len(holds) == 2 and holds[0] != holds[1]  # a new seq: a new command, applied
+    assert status.bad == 0

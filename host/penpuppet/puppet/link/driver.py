@@ -24,6 +24,8 @@ from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.ports import parse_serial_spec
 
 DEFAULT_BAUD = 115200
+# the commands the firmware remembers for resends (PROTOCOL.md, "What is remembered")
+REMEMBERED = {bytes([p.CONFIG_CHANNEL]), bytes([p.HOLD]), bytes([p.RELAX]), bytes([p.FAILSAFE])}
 REPLY_TIMEOUT_S = 0.05
 RETRIES = 3
 RECONNECT_S = 0.5
@@ -44,6 +46,7 @@ class LinkBus:
         self.serial = None
         self.parser = p.Parser()
         self._seq = 0
+        self._remembered: tuple[int, bytes] | None = None  # the firmware's resend memory
         self.identity: p.Identity | None = None
 
     def open(self) -> None:
@@ -71,6 +74,8 @@ class LinkBus:
     def command(self, payload: bytes) -> object:
         """Sends a command and returns its reply, resending as PROTOCOL.md says."""
         seq = self._next_seq()
+        if self._remembered == (seq, payload):  # after a wrap it would read as a resend
+            seq = self._next_seq()
         frame = p.frame(seq, payload)
         # Bytes already waiting predate this command, so none can be its answer: a stale
         # reply with the same sequence number (after a wrap, or to someone else's frame on
@@ -95,6 +100,8 @@ class LinkBus:
                                 f"{self.port}: the firmware refused command "
                                 f"0x{payload[0]:02x} (error {answer[1]})"
                             )
+                        if payload[:1] in REMEMBERED:
+                            self._remembered = (seq, payload)
                         return answer
         raise OutputError(
             f"{self.port}: no answer from the penpuppet firmware "
