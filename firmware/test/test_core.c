@@ -549,6 +549,17 @@ test_replies_and_resends(void)
     controller_frame(&c, 40);
     CHECK(c.ch[0].pin == 2 && controller_pulse(&c, 0) == 4000 && c.ch[0].target == 4000,
           "reconfigured: pin %u pulse %u", c.ch[0].pin, controller_pulse(&c, 0));
+    // a range narrowed under a channel with a speed limit brings it in at that speed, no jump
+    fresh(&c);
+    config_one(&c, 1, 0);
+    target_one(&c, 4800, 0);
+    controller_frame(&c, 20);
+    uint8_t slow[11] = {CMD_CONFIG, 0, 2, 0xE8, 0x03, 0xD0, 0x07, 0x64, 0, 0xDC, 0x05};
+    send_frame(&c, 4, slow, 11, 30); // 1000..2000 us at 100 us/s: 2 us (4 ticks) a frame
+    CHECK(controller_pulse(&c, 0) == 4800 && c.ch[0].target == 4000,
+          "a narrowed range moved the pulse at once: %u", controller_pulse(&c, 0));
+    controller_frame(&c, 40);
+    CHECK(controller_pulse(&c, 0) == 4796, "narrowed: %u after a frame", controller_pulse(&c, 0));
 }
 
 int

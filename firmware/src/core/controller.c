@@ -96,9 +96,10 @@ set_targets(controller_t *c, const uint8_t *a, uint8_t n)
     return 0;
 }
 
-// A live channel keeps its present pulse (clamped into the new range) and holds it. It keeps its
-// pin too: a pin never changes channel until a reset (the board's edges toggle pins, and a pin
-// handed over mid-frame could be left high).
+// A live channel keeps its present pulse and moves it into the new range at its (new) speed, as
+// softly as any target: a narrowed range never jumps the servo. It keeps its pin too: a pin never
+// changes channel until a reset (the board's edges toggle pins, and a pin handed over mid-frame
+// could be left high).
 static uint8_t
 configure(controller_t *c, const uint8_t *a, uint8_t n)
 {
@@ -119,8 +120,7 @@ configure(controller_t *c, const uint8_t *a, uint8_t n)
     ch->speed = speed;
     ch->rem = 0;
     if (!ch->configured) ch->current = ch->rest;
-    ch->current = clamp(ch->current, ch->min, ch->max);
-    ch->target = ch->current;
+    ch->target = clamp(ch->current, ch->min, ch->max);
     ch->configured = 1;
     return 0;
 }
