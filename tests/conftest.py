@@ -119,3 +119,16 @@ def run_cli(*args: str, cwd: str | None = None) -> subprocess.CompletedProcess[s
         check=False,
         timeout=300,
     )
+
+
+def wait_for(check, timeout: float = 2.0) -> bool:
+    """Polls ``check`` until it holds or ``timeout`` passes (a bound on a failure, not a
+    timed assertion); returns whether it held."""
+    import time
+
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        if check():
+            return True
+        time.sleep(0.002)
+    return bool(check())

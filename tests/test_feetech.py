@@ -11,7 +11,7 @@ import serial
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import ManualClock, run_cli
+from conftest import ManualClock, run_cli, wait_for
 from penpuppet.puppet.contract import ContractChecker, check_feetech
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.feetech import protocol as p
@@ -23,15 +23,6 @@ from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
 
 sdk = pytest.importorskip("scservo_sdk")
-
-
-def wait_for(check, timeout: float = 2.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if check():
-            return True
-        time.sleep(0.002)
-    return bool(check())
 
 
 @pytest.fixture

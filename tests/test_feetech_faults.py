@@ -8,11 +8,10 @@ from __future__ import annotations
 
 import subprocess
 import sys
-import time
 
 import pytest
 
-from conftest import ManualClock, run_cli
+from conftest import ManualClock, run_cli, wait_for
 from penpuppet.puppet.feetech import protocol as p
 from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus
 from penpuppet.puppet.feetech.emulator import Faults, FeetechEmulator
@@ -21,15 +20,6 @@ from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
 
 sdk = pytest.importorskip("scservo_sdk")
-
-
-def wait_for(check, timeout: float = 2.0) -> bool:
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        if check():
-            return True
-        time.sleep(0.002)
-    return bool(check())
 
 
 def walk_output(emu: FeetechEmulator, lines: list[str], clock: ManualClock, **kw):

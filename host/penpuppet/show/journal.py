@@ -287,18 +287,6 @@ class Lock:
             return False
         return (here.st_dev, here.st_ino) == (self._stat.st_dev, self._stat.st_ino)
 
-    def renew(self) -> None:
-        """After the journal was kept aside under another name: a fresh, empty journal at the
-        path, locked before the old one's lock is let go (which stays with the kept file)."""
-        fd = os.open(self.path, os.O_RDWR | os.O_CREAT | os.O_EXCL | os.O_CLOEXEC | os.O_NOFOLLOW)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BaseException:
-            os.close(fd)
-            raise
-        os.close(self.fd)
-        self.fd, self.created, self._stat = fd, True, os.fstat(fd)
-
     def drop(self) -> None:
         """Lets the journal go if it is still held, removing it if it holds nothing (a
         recording refused, or never started)."""
