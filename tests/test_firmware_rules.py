@@ -197,7 +197,9 @@ def test_twelve_channels_at_2500_us_keep_a_20_ms_frame_and_a_true_clock(engine, 
         assert np.abs(np.diff(t) - 20_000).max() <= 0.5 + JITTER_US[engine], (ch, np.diff(t))
         assert np.abs(w - 2500).max() <= 0.5 + JITTER_US[engine], (ch, w)
     if engine == "simavr":  # millis() true to the timer: the uptime is the simulated time
-        assert before[-1]["t_us"] <= status.uptime_ms * 1000 <= after[-1]["t_us"] + 20_000
+        # (counted as each frame begins: up to a frame ahead, PROTOCOL.md says; and the last
+        # pulse logged may be a frame older than the STATUS)
+        assert before[-1]["t_us"] <= status.uptime_ms * 1000 <= after[-1]["t_us"] + 40_000
 
 
 def test_speed_130_us_a_second_is_exactly_that_on_the_pins(engine, tmp_path) -> None:
