@@ -10,8 +10,14 @@ from hypothesis import assume, given
 from hypothesis import strategies as st
 
 from conftest import random_rigs
-from penpuppet.bench import chain_rig, pen_path
 from penpuppet.rig import Pose, forward, joint_positions, load_rig, solve_ik
+from penpuppet.rig.reference import (
+    chain_rig,
+    pen_path,
+    reference_residual,
+    shadow_goals,
+    singular_cases,
+)
 
 
 def test_a_chain_reaches_a_goal() -> None:
@@ -228,8 +234,6 @@ def test_a_joint_at_its_limit_lets_the_rest_of_the_chain_turn() -> None:
 
 @pytest.mark.parametrize("case", range(12))
 def test_a_straight_chain_with_its_goal_on_its_own_line_is_bent_to_reach(case: int) -> None:
-    from penpuppet.bench import singular_cases
-
     rig, goal = singular_cases()[case]
     result = solve_ik(rig, rig.rest, goal)
     assert result.converged, (rig.name, goal, result.residual)
@@ -246,8 +250,6 @@ def test_a_long_chain_bends_evenly_instead_of_folding_at_its_tip() -> None:
 
 
 def test_random_reachable_goals_on_a_rig_with_limits_are_solved() -> None:
-    from penpuppet.bench import shadow_goals
-
     rig = load_rig("shadow")
     cases = shadow_goals(200, seed=7)
     missed = [t for t, pins in cases if not solve_ik(rig, rig.rest, t, pinned=pins).converged]
@@ -256,8 +258,6 @@ def test_random_reachable_goals_on_a_rig_with_limits_are_solved() -> None:
 
 def test_an_unreachable_goal_ends_at_the_nearest_point_bounded_least_squares_finds() -> None:
     pytest.importorskip("scipy")
-    from penpuppet.bench import reference_residual
-
     rig = load_rig("shadow")
     for goal in ((400.0, 0.0), (0.0, -300.0), (-60.0, 90.0)):
         pins = [e for e in rig.effector_names if e != "hand_f"]
