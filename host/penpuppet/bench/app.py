@@ -1,0 +1,76 @@
+"""Start-up and app figures: ``penpuppet --version`` from process start to exit, and the
+desktop app offscreen (a whole window's redraw, a fresh process's first frame)."""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+import tempfile
+import time
+
+import numpy as np
+
+from penpuppet.bench.timing import Figures, median_ms, time_each
+from penpuppet.show.files import load_show
+
+
+def bench_cli(quick: bool = False) -> Figures:
+    """Process start to exit for ``penpuppet --version`` (target 300 ms)."""
+    command = [sys.executable, "-m", "penpuppet", "--version"]
+    calls = [(command,)] * (3 if quick else 10)
+    times = time_each(subprocess.run, calls, check=True, capture_output=True)
+    return {"cli_start_ms": round(median_ms(times), 1)}
+
+
+def bench_gui(quick: bool = False) -> Figures:
+    """The app offscreen. ``gui_frame_ms``: the median time to redraw the whole window at
+    1280x800 on the bundled walk while it plays (each frame at a new time). ``gui_start_ms``:
+    from starting ``penpuppet gui walk --screenshot`` to its first frame, a fresh process."""
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    try:  # optional (the gui extra)
+        from PySide6.QtWidgets import QApplication
+    except ImportError:
+        return {"gui_frame_ms": None, "gui_start_ms": None}
+    from penpuppet.gui.window import make_window  # needs PySide6, imported just above
+
+    app = QApplication.instance() or QApplication([])
+    window = make_window(load_show("walk"))
+    window.resize(1280, 800)
+    window.show()
+    app.processEvents()
+    window.set_mode("perform")
+    times = []
+    count = 30 if quick else 200
+    for i in range(count):
+        window.session.seek(4.0 * i / count)
+        t0 = time.perf_counter()
+        window.repaint()
+        times.append(time.perf_counter() - t0)
+    window.close()
+    starts = []
+    folder = tempfile.mkdtemp()
+    for _ in range(1 if quick else 3):
+        t0 = time.perf_counter()
+        proc = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "penpuppet",
+                "gui",
+                "walk",
+                "--screenshot",
+                os.path.join(folder, "start.png"),
+            ],
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for line in proc.stderr:
+            if line.startswith("first frame after"):
+                starts.append(time.perf_counter() - t0)
+                break
+        proc.wait()
+    return {
+        "gui_frame_ms": round(1000 * float(np.median(times)), 2),
+        "gui_start_ms": round(1000 * min(starts), 1) if starts else None,
+    }
