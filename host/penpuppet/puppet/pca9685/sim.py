@@ -13,28 +13,32 @@ from __future__ import annotations
 import errno
 from collections.abc import Sequence
 
-from penpuppet.puppet.pca9685 import (
+from penpuppet.puppet.pca9685.registers import (
     AI,
     ALL_LED_ON_L,
     FULL,
+    LAST_LED,
     LED0_ON_L,
     MODE1,
+    MODE1_POWER_ON,
+    MODE2,
+    MODE2_POWER_ON,
     OSCILLATOR_HZ,
     PRE_SCALE,
+    PRE_SCALE_POWER_ON,
     RESTART,
     SLEEP,
+    frequency_for,
 )
-
-LAST_LED = LED0_ON_L + 4 * 16 - 1  # 0x45
 
 
 class SimChip:
     def __init__(self, oscillator: float = OSCILLATOR_HZ) -> None:
         self.oscillator = oscillator
         self.regs = bytearray(256)
-        self.regs[MODE1] = 0x11
-        self.regs[0x01] = 0x04
-        self.regs[PRE_SCALE] = 0x1E
+        self.regs[MODE1] = MODE1_POWER_ON
+        self.regs[MODE2] = MODE2_POWER_ON
+        self.regs[PRE_SCALE] = PRE_SCALE_POWER_ON
         for n in range(16):
             self.regs[LED0_ON_L + 4 * n + 3] = FULL  # every output full-off at power-on
         self.writes = 0
@@ -45,7 +49,7 @@ class SimChip:
 
     @property
     def frequency(self) -> float:
-        return self.oscillator / (4096.0 * (self.regs[PRE_SCALE] + 1))
+        return frequency_for(self.regs[PRE_SCALE], self.oscillator)
 
     def _running(self) -> bool:
         return any(self.pulse_counts(n) for n in range(16))
@@ -67,7 +71,7 @@ class SimChip:
         elif ALL_LED_ON_L <= reg <= ALL_LED_ON_L + 3:
             for n in range(16):
                 self.regs[LED0_ON_L + 4 * n + reg - ALL_LED_ON_L] = value
-        elif reg < 0xFA or reg == 0xFF:
+        elif reg < ALL_LED_ON_L or reg == 0xFF:
             self.regs[reg] = value
 
     def read(self, reg: int) -> int:

@@ -1,8 +1,6 @@
-"""PCA9685 16-channel PWM boards over I2C (smbus2), for hobby servos.
-
-``--output pca9685:BUS[:ADDR[,ADDR...]]``: BUS is the I2C bus number (``/dev/i2c-BUS``) or ``sim``
-for the simulated chip; ADDR the boards' addresses (default 0x40). Channel address ``16 * k + n`` is
-output n of the k-th board listed. Device units are microseconds of pulse.
+"""PCA9685 16-channel PWM boards over I2C (smbus2), for hobby servos, and the puppet back-end on
+them. Channel address ``16 * k + n`` is output n of the k-th board; device units are
+microseconds of pulse.
 
 Start-up follows the datasheet: MODE1 cleared, SLEEP set, PRE_SCALE written (it only takes while
 asleep), SLEEP cleared, at least 500 us for the oscillator, then RESTART with auto-increment.
@@ -19,15 +17,24 @@ from typing import Protocol
 import numpy as np
 
 from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.pca9685.registers import (
+    AI,
+    ALL_LED_OFF_H,
+    DEFAULT_ADDRESS,
+    FULL,
+    LED0_ON_L,
+    MODE1,
+    MODE2,
+    OSCILLATOR_HZ,
+    OUTDRV,
+    PRE_SCALE,
+    RESTART,
+    SLEEP,
+    frequency_for,
+    prescale_for,
+)
+from penpuppet.puppet.pca9685.sim import SimBus
 
-MODE1, MODE2, PRE_SCALE = 0x00, 0x01, 0xFE
-LED0_ON_L = 0x06
-ALL_LED_ON_L, ALL_LED_OFF_H = 0xFA, 0xFD
-RESTART, SLEEP, AI, ALLCALL = 0x80, 0x10, 0x20, 0x01
-OUTDRV = 0x04
-FULL = 0x10  # bit 4 of LEDn_ON_H (full on) and LEDn_OFF_H (full off)
-DEFAULT_ADDRESS = 0x40
-OSCILLATOR_HZ = 25_000_000.0
 SERVO_HZ = (40.0, 400.0)  # analog servos want about 50 Hz, digital ones take up to 333
 MIN_GAP_US = 500.0  # the low time a servo needs between pulses to see a new frame
 
@@ -37,13 +44,9 @@ class SMBusLike(Protocol):
     def read_byte_data(self, i2c_addr: int, register: int) -> int: ...
     def write_i2c_block_data(self, i2c_addr: int, register: int, data: Sequence[int]) -> None: ...
     def close(self) -> None: ...
-
-
-def prescale_for(frequency: float, oscillator: float = OSCILLATOR_HZ) -> int:
-    value = round(oscillator / (4096.0 * frequency)) - 1
-    if not 3 <= value <= 255:
-        raise ValueError(f"{frequency} Hz is outside what a PCA9685 makes (about 24 to 1526 Hz)")
-    return value
+    def reopen(self) -> None:
+        """Opened again after a lost output closed it (nothing if it is open)."""
+        ...
 
 
 def frequency_problem(frequency: float, longest_us: float) -> str | None:
@@ -88,7 +91,7 @@ class PCA9685:
         bus.write_byte_data(a, MODE1, old & ~SLEEP & 0x7F)
         sleep(0.0005)  # the oscillator needs 500 us
         bus.write_byte_data(a, MODE1, (old & ~SLEEP & 0x7F) | RESTART | AI)
-        self.frequency = self.oscillator / (4096.0 * (prescale + 1))
+        self.frequency = frequency_for(prescale, self.oscillator)
         return self.frequency
 
     def counts(self, microseconds: float) -> int:
@@ -133,26 +136,6 @@ class PCA9685:
         return counts * 1e6 * 4096.0 * (prescale + 1) / (self.oscillator * 4096.0)
 
 
-def parse_spec(spec: str) -> tuple[str, list[int]]:
-    """``pca9685:BUS[:ADDR[,ADDR...]]`` -> (bus, addresses)."""
-    parts = spec.split(":")
-    if parts[0] != "pca9685" or len(parts) not in (2, 3) or not parts[1]:
-        raise ValueError(f"{spec!r}: expected pca9685:BUS[:ADDR[,ADDR...]] (BUS a number or sim)")
-    bus = parts[1]
-    if bus != "sim" and not bus.isdigit():
-        raise ValueError(f"{spec!r}: the bus is an I2C bus number or sim, not {bus!r}")
-    addresses = [DEFAULT_ADDRESS]
-    if len(parts) == 3:
-        try:
-            addresses = [int(a, 0) for a in parts[2].split(",")]
-        except ValueError:
-            raise ValueError(f"{spec!r}: addresses are numbers like 0x40") from None
-        bad = [a for a in addresses if not 0x40 <= a <= 0x7F or a == 0x70]
-        if bad or len(set(addresses)) != len(addresses):
-            raise ValueError(f"{spec!r}: board addresses are distinct, 0x40..0x7F, not 0x70")
-    return bus, addresses
-
-
 class PCA9685Backend:
     """The puppet back-end over one or more boards. The servos cannot be read back, but the
     boards can: a start begins from the pulse each output last drove (stopping keeps it in the
@@ -170,8 +153,14 @@ class PCA9685Backend:
         frequency: float = 50.0,
         oscillator: float = OSCILLATOR_HZ,
         longest_us: float = 2500.0,
+        spec: str = "pca9685",
     ) -> None:
+        """``spec``: the output's spec, as errors name it."""
         self.longest_us = longest_us
+        self.spec = spec
+        self.events: list[str] = []
+        self.safe_state: dict[int, str] = {}  # (no channel is ever taken out of a run)
+        self._present: np.ndarray | None = None
         self.bus = bus
         self.boards = [PCA9685(bus, a, oscillator) for a in addresses]
         self.channels = np.asarray(channels, dtype=np.intp)
@@ -188,22 +177,26 @@ class PCA9685Backend:
         problem = frequency_problem(self.requested, self.longest_us)
         if problem:
             raise OutputError(f"pca9685: {problem}")
-        reopen = getattr(self.bus, "reopen", None)  # closed when the output was lost
-        if reopen is not None:
-            reopen()
-        self._present = np.array(
-            [self.boards[a // 16].last_pulse_us(a % 16) for a in self.channels.tolist()]
-        )
-        for board in self.boards:
-            board.configure(self.requested)
-            problem = frequency_problem(board.frequency, self.longest_us)
-            if problem:
-                board.all_off()
-                raise OutputError(f"pca9685 at 0x{board.address:02x}: {problem}")
+        try:
+            self.bus.reopen()  # closed when the output was lost
+            self._present = np.array(
+                [self.boards[a // 16].last_pulse_us(a % 16) for a in self.channels.tolist()]
+            )
+            for board in self.boards:
+                board.configure(self.requested)
+                problem = frequency_problem(board.frequency, self.longest_us)
+                if problem:
+                    board.all_off()
+                    raise OutputError(f"pca9685 at 0x{board.address:02x}: {problem}")
+        except OSError as e:
+            raise OutputError(
+                f"{self.spec}: the board does not answer ({e.strerror or e}); check the "
+                "wiring, the power and the address (i2cdetect -y BUS)"
+            ) from None
 
     def read_present(self) -> np.ndarray | None:
         """The pulses found on the boards when they opened (NaN where none)."""
-        return getattr(self, "_present", None)
+        return self._present
 
     def write(self, microseconds: np.ndarray) -> None:
         per_board: dict[int, dict[int, float]] = {}
@@ -238,14 +231,18 @@ class PCA9685Backend:
     def close(self) -> None:
         self.bus.close()
 
+    def telemetry(self) -> dict[int, dict[str, float]]:
+        return {}  # the boards only drive: nothing to report
+
+    def note(self) -> str:
+        return ""
+
 
 def open_bus(bus: str) -> SMBusLike:
     if bus == "sim":
-        from penpuppet.puppet.pca9685_sim import SimBus
-
         return SimBus()
     try:
-        from smbus2 import SMBus
+        from smbus2 import SMBus  # an optional dependency, needed only for a real bus
     except ImportError:
         raise OutputError("the pca9685 output needs smbus2 (pip install smbus2)") from None
 
