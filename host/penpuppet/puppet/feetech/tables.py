@@ -106,3 +106,8 @@ def sign_magnitude(value: int, bit: int = 15) -> int:
 
 def from_sign_magnitude(raw: int, bit: int = 15) -> int:
     return -(raw & ~(1 << bit)) if raw & (1 << bit) else raw
+
+
+def magnitude(raw: int, bit: int = 15) -> int:
+    """A sign-magnitude register's value without its sign (a position: the steps from 0)."""
+    return raw & ((1 << bit) - 1)

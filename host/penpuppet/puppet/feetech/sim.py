@@ -30,7 +30,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass, field
 
 from penpuppet.puppet.feetech import protocol as p
-from penpuppet.puppet.feetech.tables import EEPROM_END, MODELS, Model
+from penpuppet.puppet.feetech.tables import EEPROM_END, MODELS, Model, magnitude
 
 
 @dataclass
@@ -108,8 +108,8 @@ class Servo:
         return self.model.decode(bytes(self.regs[a : a + n]))
 
     def _sync_present(self) -> None:
-        self._set("present_position", round(self.position) & 0x7FFF)
-        raw_speed = round(abs(self.speed)) & 0x7FFF
+        self._set("present_position", magnitude(round(self.position)))
+        raw_speed = magnitude(round(abs(self.speed)))
         self._set("present_speed", raw_speed | (0x8000 if self.speed < 0 else 0))  # sign bit 15
         self.regs[self.model.address("moving")] = 1 if abs(self.speed) > 0.5 else 0
 
@@ -129,7 +129,7 @@ class Servo:
 
     def _clamp_goal(self) -> None:
         lo, hi = self.get("min_angle_limit"), self.get("max_angle_limit")
-        goal = self.get("goal_position") & 0x7FFF
+        goal = magnitude(self.get("goal_position"))
         if lo or hi:  # both zero: no limits (wheel mode)
             goal = min(max(goal, lo), hi)
         self._set("goal_position", goal)
@@ -144,14 +144,14 @@ class Servo:
             self.speed = 0.0
             self._sync_present()
             return
-        goal = float(self.get("goal_position") & 0x7FFF)
+        goal = float(magnitude(self.get("goal_position")))
         err = goal - self.position
         if abs(err) < 1e-9:
             self.speed = 0.0
             self._sync_present()
             return
         goal_time = self.get("goal_time")
-        vmax = float(self.get("goal_speed") & 0x7FFF) or self.model.max_speed
+        vmax = float(magnitude(self.get("goal_speed"))) or self.model.max_speed
         if self.model.big_endian and goal_time:  # SCS: reach the goal in goal_time ms
             vmax = max(
                 vmax if self.get("goal_speed") else 0.0, abs(err) / max(goal_time / 1000.0, dt)
@@ -359,11 +359,11 @@ class FeetechEmulator:
 
     def goal(self, ident: int) -> int:
         with self._lock:
-            return self.servo(ident).get("goal_position") & 0x7FFF
+            return magnitude(self.servo(ident).get("goal_position"))
 
     def present(self, ident: int) -> int:
         with self._lock:
-            return self.servo(ident).get("present_position") & 0x7FFF
+            return magnitude(self.servo(ident).get("present_position"))
 
 
 def parse_ids(spec: str) -> list[int]:
