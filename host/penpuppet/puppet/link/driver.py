@@ -21,7 +21,7 @@ import numpy as np
 
 from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.link import protocol as p
-from penpuppet.puppet.ports import parse_serial_spec
+from penpuppet.puppet.model import Channel
 
 DEFAULT_BAUD = 115200
 # the commands the firmware remembers for resends (PROTOCOL.md, "What is remembered")
@@ -35,11 +35,6 @@ HEARTBEAT_S = 0.015  # a STATUS request between targets this often (at most one 
 LOST_S = 0.06  # a request unanswered this long: the firmware is gone (found within 100 ms)
 
 
-def parse_spec(spec: str) -> tuple[str, int]:
-    """``link:PORT[@BAUD]`` -> (port, baud)."""
-    return parse_serial_spec(spec, "link", DEFAULT_BAUD)
-
-
 class LinkBus:
     def __init__(self, port: str, baud: int = DEFAULT_BAUD) -> None:
         self.port, self.baud = port, baud
@@ -51,7 +46,7 @@ class LinkBus:
 
     def open(self) -> None:
         try:
-            import serial
+            import serial  # an optional dependency, needed only once this output opens
         except ImportError:
             raise OutputError("the link output needs pyserial (pip install pyserial)") from None
         try:
@@ -141,10 +136,13 @@ class LinkBackend:
 
     name = "link"
     can_read = False
+    present_is_hint = False
 
-    def __init__(self, bus: LinkBus, channels: Sequence) -> None:  # puppet Channels
+    def __init__(self, bus: LinkBus, channels: Sequence[Channel]) -> None:
         self.bus = bus
         self.channels = list(channels)
+        self.events: list[str] = []
+        self.safe_state: dict[int, str] = {}  # (the firmware's own failsafe covers them all)
         self.reconnects = 0
         self.restarts = 0  # the firmware came back unconfigured and was configured again
         self.last_status: p.StatusReport | None = None

@@ -19,6 +19,7 @@ class SimOutput:
     frames: int = 0
     last: Pose | None = None
     stopped: bool = False
+    lost: str | None = None  # (never: nothing can be lost)
     _times: list[float] = field(default_factory=list)
 
     def send(self, pose: Pose, now: float | None = None) -> None:
