@@ -1,87 +1,104 @@
-"""Puppet outputs: where poses go. ``open_output(spec, rig, settings)`` picks one by its spec.
+"""Puppet outputs: where poses go. ``open_output(spec, rig, puppets)`` picks one by its spec.
 
 - ``sim``: the simulated puppet (takes every pose, reports what it got);
 - ``pca9685:BUS[:ADDR,...]``: PWM servo boards over I2C (``pca9685:sim`` is a simulated chip);
 - ``feetech:PORT[@BAUD]``: Feetech STS/SCS bus servos (``penpuppet sim feetech`` emulates a bus);
 - ``link:PORT[@BAUD]``: penpuppet's own firmware (``penpuppet sim link`` runs it behind a pty).
 
-Every output but ``sim`` runs through the puppet's calibration and the safety layer.
+Every output but ``sim`` runs through the puppet's calibration and the safety layer. Each output
+is a folder here whose package exports one ``DESCRIPTOR`` (``puppet/backend.py``); ``OUTPUTS``
+names them, and a folder is imported only when its output is used (as pip's ``commands_dict``).
+Adding an output is adding its folder and its line in ``OUTPUTS``.
 """
 
 from __future__ import annotations
 
+import importlib
+import math
 from collections.abc import Mapping
 from typing import Any
 
+from penpuppet.puppet.backend import BackendDescriptor, Output
 from penpuppet.puppet.errors import OutputError
-from penpuppet.puppet.model import Puppet, default_puppet, puppets_of
+from penpuppet.puppet.model import Channel, Puppet
 from penpuppet.puppet.output import PuppetOutput
-from penpuppet.puppet.sim import SimOutput
 from penpuppet.rig import Rig
 
-OUTPUTS = ("sim", "pca9685", "feetech", "link")
-__all__ = ["OUTPUTS", "OutputError", "open_output", "puppet_for"]
+OUTPUTS = {  # name -> the package whose DESCRIPTOR it is
+    "sim": "penpuppet.puppet.sim",
+    "pca9685": "penpuppet.puppet.pca9685",
+    "feetech": "penpuppet.puppet.feetech",
+    "link": "penpuppet.puppet.link",
+}
+__all__ = ["OUTPUTS", "OutputError", "default_puppet", "descriptor", "open_output"]
 
 
-def puppet_for(
-    rig: Rig, backend: str, settings: Mapping[str, Any] | None = None, folder: str | None = None
-) -> Puppet:
-    """The show's puppet for a back-end, or the default one (a channel per joint)."""
-    return puppets_of(rig, settings, folder).get(backend) or default_puppet(rig, backend)
+def descriptor(name: str) -> BackendDescriptor:
+    """The descriptor of the output ``name`` (its package imported now, if not yet)."""
+    if name not in OUTPUTS:
+        raise ValueError(f"unknown output {name!r} ({', '.join(OUTPUTS)})")
+    found: BackendDescriptor = importlib.import_module(OUTPUTS[name]).DESCRIPTOR
+    return found
+
+
+def descriptors() -> list[BackendDescriptor]:
+    """Every output's descriptor, in the table's order."""
+    return [descriptor(name) for name in OUTPUTS]
+
+
+def puppet_backends() -> list[str]:
+    """The outputs that have puppets (channels and their calibration), in the table's order."""
+    return [d.name for d in descriptors() if d.addresses]
+
+
+def default_puppet(rig: Rig, backend: str, options: Mapping[str, Any] | None = None) -> Puppet:
+    """One channel per joint of the rig, neutral at its drawn angle, from the output's first
+    address (PWM channels from 0, Feetech IDs from 1), with the output's defaults."""
+    kind = descriptor(backend)
+    assert kind.defaults is not None, f"{backend} has no puppet"
+    chosen = {**kind.default_options, **(options or {})}
+    d = kind.defaults(chosen)
+    channels = []
+    for i, joint in enumerate(rig.joints):
+        zero = math.degrees(rig.rest_angles[i]) if rig.parent[i] >= 0 else 0.0
+        channels.append(
+            Channel(
+                kind.first_address + i,
+                joint.name,
+                d.neutral,
+                d.per_degree,
+                d.minimum,
+                d.maximum,
+                d.speed,
+                d.accel,
+                d.neutral,
+                round(zero, 6),
+            )
+        )
+    return Puppet(backend, tuple(channels), d.rate, chosen)
 
 
 def open_output(
     spec: str,
     rig: Rig,
-    settings: Mapping[str, Any] | None = None,
+    puppets: Mapping[str, Puppet] | None = None,
     puppet: Puppet | None = None,
-    folder: str | None = None,
-) -> SimOutput | PuppetOutput:
-    """The output a spec names; ``puppet`` (a calibrated one) overrides the show's settings."""
-    if puppet is not None and puppet.backend != spec.split(":", 1)[0]:
+) -> Output:
+    """The output a spec names, driving ``puppet`` (a calibrated one), else the show's puppet
+    for it among ``puppets``, else the default one."""
+    name = spec.split(":", 1)[0]
+    if puppet is not None and puppet.backend != name:
         raise ValueError(f"the puppet is for {puppet.backend}, the output is {spec}")
-    kind = spec.split(":", 1)[0]
-    if kind == "sim":
-        return SimOutput(rig)
-    if kind == "pca9685":
-        from penpuppet.puppet.pca9685 import OSCILLATOR_HZ, PCA9685Backend, open_bus, parse_spec
-
-        bus_name, addresses = parse_spec(spec)
-        puppet = puppet or puppet_for(rig, "pca9685", settings, folder)
-        bus = open_bus(bus_name)
-        backend = PCA9685Backend(
-            bus,
-            addresses,
-            [c.address for c in puppet.channels],
-            frequency=puppet.frequency_hz or 50.0,
-            oscillator=puppet.oscillator_hz or OSCILLATOR_HZ,
-            longest_us=max(c.maximum for c in puppet.channels),
-        )
-        try:
-            return PuppetOutput(rig, puppet, backend).start()
-        except OutputError:
-            bus.close()
-            raise
-        except OSError as e:
-            bus.close()
-            raise OutputError(
-                f"{spec}: the board does not answer ({e.strerror or e}); check the "
-                "wiring, the power and the address (i2cdetect -y BUS)"
-            ) from None
-    if kind == "feetech":
-        from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus, parse_spec
-        from penpuppet.puppet.feetech.tables import MODELS
-
-        port, baud = parse_spec(spec)
-        puppet = puppet or puppet_for(rig, "feetech", settings, folder)
-        bus = FeetechBus(port, baud, MODELS[puppet.model or "sts3215"])
-        backend = FeetechBackend(bus, [c.address for c in puppet.channels], puppet.channels)
+    if name not in OUTPUTS:
+        raise ValueError(f"unknown output {spec!r}: this version drives {', '.join(OUTPUTS)}")
+    kind = descriptor(name)
+    if kind.direct is not None:  # poses as they are: no puppet, no calibration
+        return kind.direct(spec, rig)
+    assert kind.open is not None
+    puppet = puppet or (puppets or {}).get(name) or default_puppet(rig, name)
+    backend = kind.open(spec, puppet)
+    try:
         return PuppetOutput(rig, puppet, backend).start()
-    if kind == "link":
-        from penpuppet.puppet.link.driver import LinkBackend, LinkBus, parse_spec
-
-        port, baud = parse_spec(spec)
-        puppet = puppet or puppet_for(rig, "link", settings, folder)
-        backend = LinkBackend(LinkBus(port, baud), puppet.channels)
-        return PuppetOutput(rig, puppet, backend).start()
-    raise ValueError(f"unknown output {spec!r}: this version drives {', '.join(OUTPUTS)}")
+    except BaseException:
+        backend.close()
+        raise

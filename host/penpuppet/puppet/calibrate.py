@@ -1,11 +1,13 @@
-"""Guided calibration, one channel at a time (``penpuppet calibrate``).
+"""Guided calibration, one channel at a time (``penpuppet calibrate``); each output's descriptor
+says which of the two ways fits its devices.
 
-Feetech, as LeRobot does: torque off, the puppeteer holds each joint at its centre (its drawn
-pose) and presses Enter, then moves it through its whole range while the bus is read, and presses
-Enter again. The range becomes the channel's limits and is written into the servo's own angle
-limits too, so the servo clamps even without penpuppet. PWM servos cannot report where they are,
-so each channel is nudged instead (+ and - by 10 us, ++ and -- by 50 us, =N to jump), to its
-centre and then to each end of its travel.
+By hand, for devices that say where they are (Feetech servos), as LeRobot does: torque off, the
+puppeteer holds each joint at its centre (its drawn pose) and presses Enter, then moves it
+through its whole range while the devices are read, and presses Enter again. The range becomes
+the channel's limits and is written into the device's own limits too (a servo's angle limits),
+so it clamps even without penpuppet. PWM servos cannot report where they are, so each channel is
+nudged instead (+ and - by 10 us, ++ and -- by 50 us, =N to jump), to its centre and then to
+each end of its travel.
 """
 
 from __future__ import annotations
@@ -15,10 +17,11 @@ import time
 from collections.abc import Callable
 from dataclasses import replace
 
+import numpy as np
+
+from penpuppet.puppet.backend import Ask, Backend, Readable
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.model import Channel, Puppet
-
-Ask = Callable[[str], str]  # shows a prompt, returns the line typed (raises EOFError at the end)
 
 MIN_TRAVEL = 20  # steps: a range smaller than this was not really moved through
 PWM_HARD = (500.0, 2500.0)  # microseconds no hobby servo is sent beyond, even while calibrating
@@ -29,7 +32,7 @@ class CalibrationError(Exception):
 
 
 def _range_while(
-    bus,
+    bus: Readable,
     ident: int,
     centre: int,
     ask: Ask,
@@ -47,7 +50,7 @@ def _range_while(
         silent_since = None
         while not done.is_set():
             try:
-                pos = bus.read(ident, "present_position") & 0x7FFF
+                pos = bus.read_position(ident)
             except OutputError as e:
                 now = time.monotonic()
                 silent_since = silent_since or now
@@ -71,7 +74,7 @@ def _range_while(
     return seen[0], seen[1]
 
 
-def calibrate_feetech(puppet: Puppet, bus, ask: Ask, period: float = 0.02) -> Puppet:
+def calibrate_by_hand(puppet: Puppet, bus: Readable, ask: Ask, period: float = 0.02) -> Puppet:
     ids = [c.address for c in puppet.channels]
     bus.open()
     try:
@@ -81,7 +84,7 @@ def calibrate_feetech(puppet: Puppet, bus, ask: Ask, period: float = 0.02) -> Pu
         for ch in puppet.channels:
             name = f"servo {ch.address} ({ch.drive})"
             ask(f"{name}: hold it at its centre, the drawn pose, then press Enter")
-            centre = bus.read(ch.address, "present_position") & 0x7FFF
+            centre = bus.read_position(ch.address)
             low, high = _range_while(
                 bus,
                 ch.address,
@@ -130,9 +133,7 @@ def _nudge(ask: Ask, prompt: str, value: float, write: Callable[[float], None]) 
         write(value)
 
 
-def calibrate_pwm(puppet: Puppet, backend, ask: Ask) -> Puppet:
-    import numpy as np
-
+def calibrate_by_nudges(puppet: Puppet, backend: Backend, ask: Ask) -> Puppet:
     backend.open()
     pulses = [c.neutral for c in puppet.channels]  # the others hold their centres meanwhile
     try:

@@ -3,28 +3,188 @@
 ``{"format": "penpuppet-puppet", "version": 1, "rig": "child", "backend": "feetech",
 "model": "sts3215", "rate_hz": 100, "channels": [...]}``; ``rig`` is a bundled rig's name or a
 rig file's path (relative to the puppet file). ``penpuppet calibrate`` writes them; ``play`` and
-``live`` take one with ``--puppet``.
+``live`` take one with ``--puppet``. A show's ``puppet`` object holds one such puppet per
+back-end (without the header), or a puppet file's path. What a back-end's puppet may hold (its
+addresses, its own fields) its descriptor says, found through the table of outputs.
 """
 
 from __future__ import annotations
 
 import os
+from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
 from penpuppet.fileio import FileProblem, read_json, shown_path, write_atomic
-from penpuppet.puppet.model import (
-    BACKENDS,
-    Puppet,
-    limit_problems,
-    puppet_from_dict,
-    puppet_to_dict,
-)
+from penpuppet.puppet import default_puppet, descriptor, descriptors, puppet_backends
+from penpuppet.puppet.model import Channel, Puppet, limit_problems
 from penpuppet.rig import Rig, load_rig
-from penpuppet.rig.files import _check_header, _shown, dumps
+from penpuppet.rig.files import _check_header, _is_number, _name_problem, _shown, dumps
 from penpuppet.rig.model import Problem, RigError
 
 PUPPET_FORMAT = "penpuppet-puppet"
+UNITS_LIMIT = 1e9  # any number of a channel's calibration, in size
+
+_CHANNEL_NUMBERS = (
+    "neutral",
+    "units_per_drive",
+    "minimum",
+    "maximum",
+    "max_speed",
+    "max_accel",
+    "rest",
+    "zero",
+)
+
+
+def puppet_to_dict(p: Puppet) -> dict[str, Any]:
+    return {
+        **p.options,
+        "rate_hz": p.rate_hz,
+        "channels": [
+            {
+                "address": c.address,
+                "drive": c.drive,
+                "direction": c.direction,
+                **{k: getattr(c, k) for k in _CHANNEL_NUMBERS},
+            }
+            for c in p.channels
+        ],
+    }
+
+
+def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Puppet:
+    """A puppet from its JSON object; raises RigError listing every problem with its path."""
+    problems: list[Problem] = []
+
+    def bad(at: str, message: str) -> None:
+        problems.append(Problem(at, message))
+
+    def number(v: Any) -> bool:
+        return _is_number(v, UNITS_LIMIT)
+
+    names = puppet_backends()
+    if not isinstance(backend, str) or backend not in names:
+        raise RigError([Problem(where, f"unknown back-end {_shown(backend)} ({', '.join(names)})")])
+    kind = descriptor(backend)
+    if not isinstance(data, dict):
+        raise RigError([Problem(where, "expected an object with rate_hz and channels")])
+    foreign = [k for k in data if k not in ("rate_hz", "channels", *kind.options)]
+    elsewhere = _options_of_others(backend) if foreign else {}
+    for k in foreign:
+        if k not in elsewhere:
+            bad(f"{where}.{k}", "unknown key")
+    options = kind.check_options(data, where, bad)
+    for k, why in elsewhere.items():
+        if data.get(k) is not None:
+            bad(f"{where}.{k}", why)
+    rate = data.get("rate_hz", kind.rate_hz)
+    if not (number(rate) and 1 <= rate <= 1000):
+        bad(f"{where}.rate_hz", f"expected 1 to 1000, got {_shown(rate)}")
+    channels: list[Channel] = []
+    raw = data.get("channels")
+    if not isinstance(raw, list) or not raw:
+        bad(f"{where}.channels", "expected a list of channels")
+        raw = []
+    seen: dict[int, int] = {}
+    top = kind.addresses[-1]
+    for i, c in enumerate(raw):
+        at = f"{where}.channels[{i}]"
+        if not isinstance(c, dict):
+            bad(at, "expected an object")
+            continue
+        allowed = {"address", "drive", "direction", *_CHANNEL_NUMBERS}
+        for k in c:
+            if k not in allowed:
+                bad(f"{at}.{k}", "unknown key")
+        ok = True
+        addr = c.get("address")
+        if not (isinstance(addr, int) and not isinstance(addr, bool) and addr in kind.addresses):
+            bad(f"{at}.address", f"expected a whole number from 0 to {top}, got {_shown(addr)}")
+            ok = False
+        elif addr in seen:
+            bad(
+                f"{at}.address",
+                f"address {addr} is used twice (first at {where}.channels[{seen[addr]}])",
+            )
+            ok = False
+        else:
+            seen[addr] = i
+        drive = c.get("drive")
+        if (why := _name_problem(drive)) is not None:
+            bad(f"{at}.drive", why)
+            ok = False
+        elif drive not in ("root_x", "root_y") and drive not in rig.index:
+            bad(
+                f"{at}.drive",
+                f"{_shown(drive)} is not a joint of rig {rig.name!r}, root_x or root_y",
+            )
+            ok = False
+        direction = c.get("direction", 1)
+        if direction not in (1, -1) or isinstance(direction, bool):
+            bad(f"{at}.direction", f"expected 1 or -1, got {_shown(direction)}")
+            ok = False
+        values = {}
+        for k in _CHANNEL_NUMBERS:
+            v = c.get(k, 0.0 if k == "zero" else None)
+            if not number(v):
+                bad(f"{at}.{k}", f"expected a number within {UNITS_LIMIT:g}, got {_shown(v)}")
+                ok = False
+            else:
+                values[k] = float(v)
+        if ok:
+            if values["units_per_drive"] <= 0:
+                bad(f"{at}.units_per_drive", "must be positive")
+                ok = False
+            if not values["minimum"] < values["maximum"]:
+                bad(f"{at}", "minimum must be below maximum")
+                ok = False
+            elif not values["minimum"] <= values["rest"] <= values["maximum"]:
+                bad(f"{at}.rest", "must lie within minimum..maximum")
+                ok = False
+            if values["max_speed"] <= 0 or values["max_accel"] <= 0:
+                bad(f"{at}", "max_speed and max_accel must be positive")
+                ok = False
+        if ok:
+            channels.append(Channel(addr, drive, direction=direction, **values))
+    kind.check_channels(options, channels, data, where, bad)
+    if problems:
+        raise RigError(problems)
+    return Puppet(backend, tuple(channels), float(rate), options)
+
+
+def _options_of_others(backend: str) -> dict[str, str]:
+    """The fields other back-ends' puppets have, each with what is said when this one has it."""
+    return {k: why for d in descriptors() if d.name != backend for k, why in d.options.items()}
+
+
+def puppets_of(
+    rig: Rig, settings: Mapping[str, Any] | None, folder: str | None = None
+) -> dict[str, Puppet]:
+    """The puppets a show's ``puppet`` object describes, by back-end. A back-end's entry is a
+    puppet object, or the path of a puppet file relative to the show's ``folder``."""
+    out = {}
+    for backend, data in (settings or {}).items():
+        where = f"$.puppet.{backend}"
+        if isinstance(data, str):
+            path = os.path.join(folder or ".", data)
+            try:
+                puppet, _ = load_puppet(path, rig, limits=False)
+            except RigError as e:
+                raise RigError([Problem(where, f"{data}: {p}") for p in e.problems]) from None
+            if puppet.backend != backend:
+                raise RigError([Problem(where, f"{data} is a {puppet.backend} puppet")])
+            out[backend] = puppet
+        else:
+            out[backend] = puppet_from_dict(rig, backend, data, where)
+    return out
+
+
+def puppet_for(
+    rig: Rig, backend: str, settings: Mapping[str, Any] | None = None, folder: str | None = None
+) -> Puppet:
+    """The show's puppet for a back-end, or the default one (a channel per joint)."""
+    return puppets_of(rig, settings, folder).get(backend) or default_puppet(rig, backend)
 
 
 def save_puppet(puppet: Puppet, rig_ref: str, path: str | os.PathLike[str]) -> None:
@@ -69,9 +229,10 @@ def load_puppet(
                 [Problem("$.rig", f"{e.source or ref}: {q}") for q in e.problems], source
             ) from None
     backend = data.get("backend")
-    if not isinstance(backend, str) or backend not in BACKENDS:
+    names = puppet_backends()
+    if not isinstance(backend, str) or backend not in names:
         raise RigError(
-            [Problem("$.backend", f"expected one of {', '.join(BACKENDS)}, got {_shown(backend)}")],
+            [Problem("$.backend", f"expected one of {', '.join(names)}, got {_shown(backend)}")],
             source,
         )
     body = {k: v for k, v in data.items() if k not in ("format", "version", "rig", "backend")}

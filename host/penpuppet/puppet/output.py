@@ -16,10 +16,10 @@ import threading
 import time
 from collections import deque
 from collections.abc import Callable
-from typing import Protocol
 
 import numpy as np
 
+from penpuppet.puppet.backend import Backend
 from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.safety import Safety
@@ -37,17 +37,6 @@ STALL_PERIODS = 2.5  # a frame this late: the device has stood still since the l
 
 class OutputStopped(OutputError, RuntimeError):
     """A pose offered to an output that has stopped (its safe state)."""
-
-
-class Backend(Protocol):
-    name: str
-    can_read: bool
-
-    def open(self) -> None: ...
-    def read_present(self) -> np.ndarray | None: ...
-    def write(self, units: np.ndarray) -> None: ...
-    def stop(self) -> None: ...
-    def close(self) -> None: ...
 
 
 class PuppetOutput:
@@ -111,7 +100,7 @@ class PuppetOutput:
     def start(self) -> PuppetOutput:
         self.backend.open()
         present = self.backend.read_present() if self.backend.can_read else None
-        if present is not None and getattr(self.backend, "present_is_hint", False):
+        if present is not None and self.backend.present_is_hint:
             present = np.where(  # a hint outside the range is no hint: the rest position
                 (present >= self.safety.lo) & (present <= self.safety.hi), present, np.nan
             )
@@ -131,7 +120,7 @@ class PuppetOutput:
         self.stopped = True
         if self.lost_since is not None:
             self.lost = self.lost_reason
-        safed = getattr(self.backend, "safe_state", None)  # channels it took out of the run
+        safed = self.backend.safe_state  # channels it took out of the run
         if safed:
             why = "; ".join(
                 f"servo {i} ({what}) was put in its safe state" for i, what in safed.items()
@@ -197,11 +186,10 @@ class PuppetOutput:
         self.last_command = command
         self.frames += 1
         self._report_events()
-        read = getattr(self.backend, "telemetry", None)
-        if read is not None and self.telemetry_every and self.frames % self.telemetry_every == 0:
+        if self.telemetry_every and self.frames % self.telemetry_every == 0:
             try:
                 with self._lock:
-                    self.telemetry = read()
+                    self.telemetry = self.backend.telemetry()
             except OutputLost as e:
                 self._lose(now, str(e))
             except OutputError:  # a reply lost on the bus: telemetry waits, motion goes on
@@ -258,7 +246,7 @@ class PuppetOutput:
             return False
         if present is None:
             present = self.last_command  # where the last command left it
-        elif getattr(self.backend, "present_is_hint", False):
+        elif self.backend.present_is_hint:
             # a board's last pulse, where in range: a frame cut off by the loss may have set
             # some outputs and not others, so the last command is not where they all stand
             s = self.safety
@@ -280,7 +268,7 @@ class PuppetOutput:
         self.report(line)
 
     def _report_events(self) -> None:
-        events = getattr(self.backend, "events", None)
+        events = self.backend.events
         while events:
             self._say(f"{self.backend.name}: {events.pop(0)}")
 
@@ -304,9 +292,9 @@ class PuppetOutput:
         extra = ""
         if self.telemetry_missed:
             extra += f", telemetry missed {self.telemetry_missed}x"
-        note = getattr(self.backend, "note", None)  # a back-end that describes its telemetry
-        if note is not None and note():
-            extra += f", {note()}"
+        note = self.backend.note()  # a back-end that describes its own telemetry
+        if note:
+            extra += f", {note}"
         elif self.telemetry:  # bus servos: temperature and voltage
             values = self.telemetry.values()
             extra += (
