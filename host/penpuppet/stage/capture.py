@@ -14,6 +14,7 @@ from pathlib import Path
 import numpy as np
 
 from penpuppet.perform.layers import Layer
+from penpuppet.puppet.backend import Readable
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.model import Puppet
 from penpuppet.show.model import Show
@@ -26,7 +27,7 @@ def capture(
     show: Show,
     path: str | Path,
     puppet: Puppet,
-    bus,
+    bus: Readable,
     *,
     layer: str = "captured",
     start: float | None = None,
@@ -63,14 +64,14 @@ def capture(
     try:
         while running() and (seconds is None or clock() - t0 <= seconds):
             try:
-                got = bus.sync_read("present_position", ids)
+                got = bus.read_positions(ids)
             except OutputError:  # one sample lost (after the bus's retries): the next one comes
                 missed += 1
                 if missed > MAX_MISSED:
                     raise
             else:
                 missed = 0
-                drive = [c.to_drive(float(got[c.address] & 0x7FFF)) for c in puppet.channels]
+                drive = [c.to_drive(float(got[c.address])) for c in puppet.channels]
                 rec.add_values(clock() - t0, (np.array(drive) * scale).tolist())
             sleep(max(0.0, period - (clock() - t0) % period))
     except KeyboardInterrupt:

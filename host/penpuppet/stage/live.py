@@ -1,0 +1,121 @@
+"""``live``: a performance from a pen source into a layer, the other layers playing along,
+recorded as a take if asked."""
+
+from __future__ import annotations
+
+import sys
+import time
+from collections import deque
+from collections.abc import Iterable
+from dataclasses import dataclass
+from pathlib import Path
+
+from penpuppet.pen.trace import PenSample
+from penpuppet.perform.layers import Layer, LiveInput
+from penpuppet.puppet.backend import Output
+from penpuppet.show.journal import MAX_VALUE, JournalError
+from penpuppet.show.model import Show
+from penpuppet.show.recording import Recorder
+from penpuppet.stage.status import Clock, Sleep, StatusLine
+
+
+@dataclass(frozen=True)
+class LiveResult:
+    samples: int
+    recorded: int
+    interrupted: bool
+    error: str | None = None  # why the recording stopped early (its take is saved, or kept)
+    lost: str | None = None  # the output was lost and had not come back when live ended
+
+
+def live(
+    show: Show,
+    samples: Iterable[PenSample],
+    output: Output,
+    *,
+    layer: Layer,
+    key_set: str,
+    start: float,
+    record_to: Path | None = None,
+    realtime: bool = True,
+    status: StatusLine | None = None,
+    clock: Clock = time.monotonic,
+    sleep: Sleep = time.sleep,
+    stamped: bool = False,
+    lock=None,
+) -> LiveResult:
+    """Perform ``samples`` into ``layer`` through ``key_set``, the other layers playing along.
+
+    The take starts at ``start`` on the timeline; with ``record_to`` it is recorded (journaled as
+    it goes) and saved there with the show (``lock``: its journal's lock, taken by the caller
+    before it loaded the show). ``stamped`` says the samples carry this clock's times (a live
+    tablet), so the status can show the latency from report to pose.
+    """
+    recorder = (
+        Recorder(show, record_to, layer, start=start, key_set=key_set, clock=clock, lock=lock)
+        if record_to is not None
+        else None
+    )
+    stage_show = recorder.show if recorder is not None else show.with_layer(layer)
+    composer = stage_show.composer
+    t0: float | None = None
+    wall0 = clock()
+    done, interrupted = 0, False
+    error: str | None = None
+    arrivals: deque[float] = deque(maxlen=200)
+    latencies: deque[float] = deque(maxlen=200)
+    try:
+        for s in samples:
+            if t0 is None:
+                t0 = s.t
+            rel = s.t - t0
+            if realtime:
+                delay = wall0 + rel - clock()
+                if delay > 0:
+                    sleep(delay)
+            x, y = min(max(s.x, -MAX_VALUE), MAX_VALUE), min(max(s.y, -MAX_VALUE), MAX_VALUE)
+            pose = composer.pose_at(
+                start + rel,
+                LiveInput(
+                    layer.name,
+                    x,
+                    y,
+                    s.pressure,
+                    key_set=key_set,
+                    tilt_x=s.tilt_x,
+                    tilt_y=s.tilt_y,
+                ),
+            )
+            output.send(pose)
+            if recorder is not None:
+                try:
+                    recorder.add(rel, s.x, s.y, s.pressure, s.buttons, s.tilt_x, s.tilt_y)
+                except JournalError as e:  # a full disk: stop now, loudly, keep what we have
+                    error = e.message
+                    break
+            done += 1
+            arrivals.append(clock())
+            if stamped:
+                latencies.append(clock() - s.t)
+            if status and status.due():
+                rec = f" recording {len(recorder)}" if recorder is not None else ""
+                span = arrivals[-1] - arrivals[0] if len(arrivals) > 1 else 0.0
+                rate = (len(arrivals) - 1) / span if span > 0 else 0.0
+                lat = f" latency {1000 * max(latencies):.1f} ms" if latencies else ""
+                status.update(
+                    f"live {start + rel:7.2f} s  pen ({s.x:.3f},{s.y:.3f}) "
+                    f"p={s.pressure:.2f} {rate:.0f} Hz{lat}{rec}  {output.status()}"
+                )
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        output.stop()
+        recorded = len(recorder) if recorder is not None else 0
+        if recorder is not None:
+            recorder.finish()
+            if recorder.warning:
+                print(f"penpuppet: {record_to}: {recorder.warning}", file=sys.stderr)
+    if status:
+        what = f", recorded {recorded} samples to {record_to}" if recorder is not None else ""
+        status.done(f"live: {done} samples{what}; {output.status()}")
+    return LiveResult(done, recorded, interrupted, error, output.lost)

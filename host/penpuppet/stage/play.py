@@ -1,0 +1,72 @@
+"""``play``: a show to an output, at a steady rate, from a time to a time, looped or not."""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass
+
+from penpuppet.perform.timeline import Transport
+from penpuppet.puppet.backend import Output
+from penpuppet.show.model import Show
+from penpuppet.stage.status import Clock, Sleep, StatusLine
+
+
+@dataclass(frozen=True)
+class PlayResult:
+    frames: int
+    end_time: float
+    interrupted: bool
+    lost: str | None = None  # the output was lost and had not come back when play ended
+
+
+def play(
+    show: Show,
+    output: Output,
+    *,
+    t_from: float = 0.0,
+    t_to: float | None = None,
+    loop: bool = False,
+    speed: float = 1.0,
+    rate: float = 50.0,
+    status: StatusLine | None = None,
+    clock: Clock = time.monotonic,
+    sleep: Sleep = time.sleep,
+    max_seconds: float | None = None,
+) -> PlayResult:
+    end = show.duration if t_to is None else min(t_to, show.duration)
+    if t_from >= end and not (t_from == end == 0.0):
+        raise ValueError(f"--from {t_from:g} is not before the end ({end:g} s)")
+    transport = Transport(end, speed, (t_from, end) if loop and end > t_from else None)
+    start = clock()
+    transport.seek(t_from, start)
+    transport.play(start)
+    composer = show.composer
+    frames, t, interrupted = 0, t_from, False
+    period = 1.0 / rate
+    next_frame = start
+    try:
+        while True:
+            now = clock()
+            t = transport.position(now)
+            output.send(composer.pose_at(t), now)
+            frames += 1
+            if status and status.due():
+                status.update(f"{show.name} {t:7.2f}/{end:.2f} s  x{speed:g}  {output.status()}")
+            if transport.finished(now) or (max_seconds is not None and now - start >= max_seconds):
+                break
+            next_frame += period
+            delay = next_frame - clock()
+            if delay > 0:
+                sleep(delay)
+            else:
+                next_frame = clock()  # late: do not try to catch up in a burst
+    except KeyboardInterrupt:
+        interrupted = True
+    finally:
+        output.stop()
+    if status:
+        status.done(
+            f"{show.name}: {f'stopped at {t:.2f} s' if interrupted else f'played to {t:.2f} s'}, "
+            f"{frames} frames; {output.status()}"
+        )
+    return PlayResult(frames, t, interrupted, output.lost)
