@@ -99,7 +99,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     from penpuppet.export import export_gif, progress_bar
     from penpuppet.puppet import open_output
     from penpuppet.show.files import load_show
-    from penpuppet.stage import StatusLine, play
+    from penpuppet.stage.play import play
+    from penpuppet.stage.status import StatusLine
 
     if os.path.exists(args.output) and not os.path.isdir(args.output):
         raise UsageError(f"{args.output}: not a folder")
@@ -118,7 +119,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     export_gif(show, gif, 25.0, args.size, progress_bar("walk.gif"))
     print(f"wrote {gif} (the walk show: {show.duration:g} s)", flush=True)
     if not args.no_play:
-        play(show, open_output("sim", show.rig, show.puppet), status=StatusLine())
+        play(show, open_output("sim", show.rig), status=StatusLine())
     return 0
 
 
@@ -358,7 +359,8 @@ def _record_target(args: argparse.Namespace, show_spec: str):
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    from penpuppet.stage import StatusLine, play
+    from penpuppet.stage.play import play
+    from penpuppet.stage.status import StatusLine
 
     show = _open_show(args.show)
     output = _open_output(args, show)
@@ -460,7 +462,8 @@ def _live(args: argparse.Namespace, lock) -> int:
 
     from penpuppet.perform.layers import Layer
     from penpuppet.perform.takes import PenTake
-    from penpuppet.stage import StatusLine, live
+    from penpuppet.stage.live import live
+    from penpuppet.stage.status import StatusLine
 
     show = _open_show(args.show, quiet=lock is not None)
     if not show.key_sets:
@@ -726,10 +729,12 @@ def _open_output(args: argparse.Namespace, show):
     does not fit it is said with the file (or show) it came from."""
     from penpuppet.puppet import open_output
     from penpuppet.puppet.errors import OutputError
+    from penpuppet.puppet.files import puppets_of
 
     puppet = _puppet_file(args, show.rig)
     try:
-        return open_output(args.output, show.rig, show.puppet, puppet, show.folder)
+        puppets = puppets_of(show.rig, show.puppet, show.folder)
+        return open_output(args.output, show.rig, puppets, puppet)
     except OutputError as e:
         source = f"the puppet {args.puppet}" if puppet is not None else f"show {args.show}'s puppet"
         raise OutputError(f"--output {args.output} with {source}: {e}") from None
@@ -755,16 +760,18 @@ def _ask(prompt: str) -> str:
 def cmd_calibrate(args: argparse.Namespace) -> int:
     import os
 
-    from penpuppet.puppet import puppet_for
-    from penpuppet.puppet.calibrate import CalibrationError, calibrate_feetech, calibrate_pwm
-    from penpuppet.puppet.files import PUPPET_FORMAT, load_puppet, save_puppet
+    from penpuppet.puppet import descriptor, descriptors
+    from penpuppet.puppet.calibrate import CalibrationError
+    from penpuppet.puppet.files import PUPPET_FORMAT, load_puppet, puppet_for, save_puppet
     from penpuppet.rig import load_rig
     from penpuppet.rig.files import library_names as rig_names
     from penpuppet.show.files import is_show_file, load_show
 
     backend = args.output.split(":", 1)[0]
-    if backend not in ("feetech", "pca9685"):
-        raise UsageError(f"--output {args.output}: calibrate drives feetech: or pca9685: outputs")
+    guided = [d.name for d in descriptors() if d.calibrate is not None]
+    if backend not in guided:
+        drives = " or ".join(f"{name}:" for name in guided)
+        raise UsageError(f"--output {args.output}: calibrate drives {drives} outputs")
     source = args.puppet
     data = None
     if os.path.isfile(source):
@@ -796,23 +803,10 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from penpuppet.fileio import check_replaceable, output_target
 
     check_replaceable(out, output_target(out), PUPPET_FORMAT)  # not over a show, say
+    calibrate = descriptor(backend).calibrate
+    assert calibrate is not None
     try:
-        if backend == "feetech":
-            from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
-            from penpuppet.puppet.feetech.tables import MODELS
-
-            port, baud = parse_spec(args.output)
-            result = calibrate_feetech(
-                puppet, FeetechBus(port, baud, MODELS[puppet.model or "sts3215"]), _ask
-            )
-        else:
-            from penpuppet.puppet.pca9685 import PCA9685Backend, open_bus, parse_spec
-
-            bus_name, addresses = parse_spec(args.output)
-            pwm = PCA9685Backend(
-                open_bus(bus_name), addresses, [c.address for c in puppet.channels]
-            )
-            result = calibrate_pwm(puppet, pwm, _ask)
+        result = calibrate(args.output, puppet, _ask)
     except CalibrationError as e:
         raise UsageError(str(e)) from None
     save_puppet(result, rig_ref, out)
@@ -828,20 +822,23 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 def cmd_capture(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from penpuppet.puppet import puppet_for
-    from penpuppet.puppet.capture import capture
-    from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
-    from penpuppet.puppet.feetech.tables import MODELS
+    from penpuppet.puppet import descriptor, descriptors
+    from penpuppet.puppet.files import puppet_for
+    from penpuppet.stage.capture import capture
 
-    if not args.output.startswith("feetech:"):
-        raise UsageError("capture reads servos back: it needs a feetech: output")
+    backend = args.output.split(":", 1)[0]
+    readable = [d.name for d in descriptors() if d.readable is not None]
+    if backend not in readable:
+        needs = " or ".join(f"{name}:" for name in readable)
+        raise UsageError(f"capture reads servos back: it needs a {needs} output")
+    read_back = descriptor(backend).readable
+    assert read_back is not None
     lock = _record_target(args, args.show)
     try:
         show = _open_show(args.show, quiet=True)
         puppet = _puppet_file(args, show.rig) or puppet_for(
-            show.rig, "feetech", show.puppet, show.folder
+            show.rig, backend, show.puppet, show.folder
         )
-        port, baud = parse_spec(args.output)
         start = _append_at(show) if args.start is None else args.start
         print(
             "torque off: move the puppet by hand; Ctrl-C ends the take", file=sys.stderr, flush=True
@@ -850,7 +847,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
             show,
             Path(args.record),
             puppet,
-            FeetechBus(port, baud, MODELS[puppet.model or "sts3215"]),
+            read_back(args.output, puppet),
             layer=args.layer,
             start=start,
             seconds=args.seconds,
@@ -958,7 +955,7 @@ def cmd_flash(args: argparse.Namespace) -> int:
 def cmd_sim(args: argparse.Namespace) -> int:
     import signal
 
-    from penpuppet.puppet.feetech.emulator import Faults, FeetechEmulator, parse_ids
+    from penpuppet.puppet.feetech.sim import Faults, FeetechEmulator, parse_ids
 
     emulator = FeetechEmulator(parse_ids(args.ids), args.model, Faults.parse(args.faults))
     print(f"pty: {emulator.path}", flush=True)
@@ -980,7 +977,8 @@ def cmd_sim(args: argparse.Namespace) -> int:
 
 def cmd_scan(args: argparse.Namespace) -> int:
     from penpuppet.puppet.errors import OutputError
-    from penpuppet.puppet.feetech.bus import FeetechBus, parse_spec
+    from penpuppet.puppet.feetech import parse_spec
+    from penpuppet.puppet.feetech.bus import FeetechBus
     from penpuppet.puppet.feetech.protocol import error_names
     from penpuppet.puppet.feetech.tables import BY_NUMBER, MODELS
 
@@ -1376,9 +1374,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     p.add_argument(
         "--ids",
-        type=lambda t: __import__(
-            "penpuppet.puppet.feetech.emulator", fromlist=["parse_ids"]
-        ).parse_ids(t),
+        type=lambda t: __import__("penpuppet.puppet.feetech.sim", fromlist=["parse_ids"]).parse_ids(
+            t
+        ),
         default=list(range(0, 254)),
         help="IDs to try (default all)",
     )

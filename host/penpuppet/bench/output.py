@@ -13,12 +13,12 @@ import numpy as np
 import scservo_sdk as sdk
 
 from penpuppet.bench.timing import Figures, median_us
-from penpuppet.puppet import scenario
-from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus
-from penpuppet.puppet.feetech.emulator import FeetechEmulator
+from penpuppet.puppet import default_puppet, scenario
+from penpuppet.puppet.feetech.backend import FeetechBackend
+from penpuppet.puppet.feetech.bus import FeetechBus
+from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
-from penpuppet.puppet.model import default_puppet
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import load_rig

@@ -75,6 +75,7 @@ class PuppetPanel(QWidget):
 
     def connect_output(self) -> bool:
         from penpuppet.puppet import OutputError, open_output
+        from penpuppet.puppet.files import puppets_of
 
         self.stop()
         show = self.session.show
@@ -83,7 +84,8 @@ class PuppetPanel(QWidget):
             return False
         spec = self.spec.currentText().strip()
         try:
-            self.output = open_output(spec, show.rig, show.puppet, None, show.folder)
+            puppets = puppets_of(show.rig, show.puppet, show.folder)
+            self.output = open_output(spec, show.rig, puppets)
         except (OutputError, ValueError, OSError) as e:
             self.output = None
             self.status.setText(f"cannot connect: {e}")

@@ -274,7 +274,8 @@ def build_shadow_play() -> Show:
 
 def default_puppets(rig: Rig) -> dict:
     """A puppet for each back-end: Feetech IDs from 1, PWM channels from 0, one per joint."""
-    from penpuppet.puppet.model import default_puppet, puppet_to_dict
+    from penpuppet.puppet import default_puppet
+    from penpuppet.puppet.files import puppet_to_dict
 
     return {b: puppet_to_dict(default_puppet(rig, b)) for b in ("feetech", "pca9685")}
 

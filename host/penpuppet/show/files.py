@@ -775,7 +775,7 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     if puppet is not None and not isinstance(puppet, dict):
         check.add("$.puppet", f"expected an object or null, got {_type_name(puppet)}")
     elif puppet is not None and rig is not None:
-        from penpuppet.puppet.model import puppets_of
+        from penpuppet.puppet.files import puppets_of
 
         _rebased(check, "$", lambda: puppets_of(rig, puppet, folder))
     from penpuppet.pen.source import check_settings
