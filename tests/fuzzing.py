@@ -242,8 +242,8 @@ SVG_SEEDS = {
 
 def seeds(folder: Path) -> dict[str, list[Seed]]:
     """Every seed, by kind: the bundled files, files the program writes, real recordings."""
+    from penpuppet.puppet import default_puppet
     from penpuppet.puppet.files import save_puppet
-    from penpuppet.puppet.model import default_puppet
     from penpuppet.rig import load_rig
     from penpuppet.rig.files import dumps, pose_to_dict
 

@@ -12,15 +12,16 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
-from penpuppet.puppet.calibrate import CalibrationError, calibrate_feetech
-from penpuppet.puppet.capture import capture
+from penpuppet.puppet import default_puppet
+from penpuppet.puppet.calibrate import CalibrationError, calibrate_by_hand
 from penpuppet.puppet.feetech.bus import FeetechBus
-from penpuppet.puppet.feetech.emulator import FeetechEmulator
+from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.files import load_puppet, save_puppet
-from penpuppet.puppet.model import Puppet, default_puppet
+from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Joint, Rig
 from penpuppet.show.files import load_show
 from penpuppet.show.model import Show
+from penpuppet.stage.capture import capture
 
 ARM = Rig(
     "arm",
@@ -55,7 +56,7 @@ def test_feetech_calibration_by_hand_writes_the_description_and_the_servos(tmp_p
     puppet = default_puppet(ARM, "feetech")
     with FeetechEmulator([1, 2, 3]) as emu:
         prompts: list[str] = []
-        result = calibrate_feetech(
+        result = calibrate_by_hand(
             puppet, FeetechBus(emu.path), puppeteer(emu, prompts), period=0.002
         )
         for ch in result.channels:
@@ -82,7 +83,7 @@ def test_a_joint_that_was_not_moved_is_refused() -> None:
         FeetechEmulator([1, 2, 3]) as emu,
         pytest.raises(CalibrationError, match=r"servo 1 .* moved only from 2048 to 2048"),
     ):
-        calibrate_feetech(default_puppet(ARM, "feetech"), FeetechBus(emu.path), lambda p: "")
+        calibrate_by_hand(default_puppet(ARM, "feetech"), FeetechBus(emu.path), lambda p: "")
 
 
 def test_pwm_calibration_by_nudging_from_the_command_line(tmp_path: Path) -> None:
@@ -140,7 +141,9 @@ def test_pwm_calibration_by_nudging_from_the_command_line(tmp_path: Path) -> Non
 
 def test_capture_records_the_puppet_moved_by_hand(tmp_path: Path) -> None:
     show = Show("arm show", ARM)
-    puppet = Puppet("feetech", default_puppet(ARM, "feetech").channels[1:], 100.0, "sts3215")
+    puppet = Puppet(
+        "feetech", default_puppet(ARM, "feetech").channels[1:], 100.0, {"model": "sts3215"}
+    )
     with FeetechEmulator([2, 3], record=True) as emu:
         done_at = [math.inf]
 
@@ -210,8 +213,7 @@ def test_a_show_can_name_its_puppet_file_and_ik_can_use_its_limits(tmp_path: Pat
             for c in puppet.channels
         ),
         puppet.rate_hz,
-        oscillator_hz=25.3e6,
-        frequency_hz=60.0,
+        {"oscillator_hz": 25.3e6, "frequency_hz": 60.0},
     )
     save_puppet(narrow, "child", tmp_path / "child.puppet.json")
     data = json.loads(
@@ -220,9 +222,12 @@ def test_a_show_can_name_its_puppet_file_and_ik_can_use_its_limits(tmp_path: Pat
     data["puppet"] = {"pca9685": "child.puppet.json"}
     (tmp_path / "walk.json").write_text(json.dumps(data))
     from penpuppet.puppet import open_output
+    from penpuppet.puppet.files import puppets_of
 
     loaded = load_show(tmp_path / "walk.json")
-    out = open_output("pca9685:sim", loaded.rig, loaded.puppet, folder=loaded.folder)
+    out = open_output(
+        "pca9685:sim", loaded.rig, puppets_of(loaded.rig, loaded.puppet, loaded.folder)
+    )
     try:
         assert out.puppet == narrow
         chip = out.backend.bus.chips[0x40]
@@ -293,7 +298,7 @@ def test_sigterm_leaves_the_servos_safe() -> None:
 def test_feetech_calibration_by_hand_goes_on_through_dropped_replies() -> None:
     # a missed read killed the watching thread, and the range came out short (a full-run flake)
     from penpuppet.puppet.errors import OutputError
-    from penpuppet.puppet.feetech.emulator import Faults
+    from penpuppet.puppet.feetech.sim import Faults
 
     class Unlucky(FeetechBus):
         """Every seventh position read while the hand moves gets no answer at all (all its
@@ -313,7 +318,7 @@ def test_feetech_calibration_by_hand_goes_on_through_dropped_replies() -> None:
     puppet = default_puppet(ARM, "feetech")
     with FeetechEmulator([1, 2, 3], faults=Faults.parse("drop=0.05,seed=3")) as emu:
         bus = Unlucky(emu.path)
-        result = calibrate_feetech(puppet, bus, puppeteer(emu), period=0.002)
+        result = calibrate_by_hand(puppet, bus, puppeteer(emu), period=0.002)
     assert bus.reads > 70  # some were lost, and the watching went on
     for ch in result.channels:
         assert (ch.minimum, ch.maximum) == HANDS[ch.address][1:]

@@ -96,9 +96,9 @@ def test_a_pose_of_another_character_is_said_in_one_line(tmp_path: Path) -> None
 def test_the_status_line_fits_an_80_column_terminal_and_shows_no_minus_zero(monkeypatch) -> None:
     import io
 
-    from penpuppet.puppet.sim import SimOutput
+    from penpuppet.puppet.sim.output import SimOutput
     from penpuppet.rig import load_rig
-    from penpuppet.stage import StatusLine
+    from penpuppet.stage.status import StatusLine
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:

@@ -14,9 +14,10 @@ from PIL import Image
 from conftest import ManualClock, run_cli
 from penpuppet.pen.trace import read_trace
 from penpuppet.perform.layers import Layer
-from penpuppet.puppet.sim import SimOutput
+from penpuppet.puppet.sim.output import SimOutput
 from penpuppet.show.files import load_show
-from penpuppet.stage import live, play
+from penpuppet.stage.live import live
+from penpuppet.stage.play import play
 
 
 def test_csv_has_the_named_columns_and_the_same_bytes_every_run(tmp_path: Path) -> None:

@@ -12,13 +12,16 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from conftest import ManualClock, run_cli, wait_for
-from penpuppet.puppet.contract import ContractChecker, check_feetech
+from penpuppet.puppet import default_puppet
+from penpuppet.puppet.contract import ContractChecker
 from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.feetech import parse_spec
 from penpuppet.puppet.feetech import protocol as p
-from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus, parse_spec
-from penpuppet.puppet.feetech.emulator import Faults, FeetechEmulator, parse_ids
+from penpuppet.puppet.feetech.backend import FeetechBackend
+from penpuppet.puppet.feetech.bus import FeetechBus
+from penpuppet.puppet.feetech.contract import check_feetech
+from penpuppet.puppet.feetech.sim import Faults, FeetechEmulator, parse_ids
 from penpuppet.puppet.feetech.tables import SCS0009, STS3215, from_sign_magnitude, sign_magnitude
-from penpuppet.puppet.model import default_puppet
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
 

@@ -12,10 +12,11 @@ import sys
 import pytest
 
 from conftest import ManualClock, run_cli, wait_for
+from penpuppet.puppet import default_puppet
 from penpuppet.puppet.feetech import protocol as p
-from penpuppet.puppet.feetech.bus import FeetechBackend, FeetechBus
-from penpuppet.puppet.feetech.emulator import Faults, FeetechEmulator
-from penpuppet.puppet.model import default_puppet
+from penpuppet.puppet.feetech.backend import FeetechBackend
+from penpuppet.puppet.feetech.bus import FeetechBus
+from penpuppet.puppet.feetech.sim import Faults, FeetechEmulator
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
 

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 
 from conftest import ManualClock, run_cli, sim_link
+from penpuppet.puppet import default_puppet
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
-from penpuppet.puppet.model import default_puppet
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
 

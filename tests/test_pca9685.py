@@ -8,20 +8,12 @@ import numpy as np
 import pytest
 
 from conftest import ManualClock, run_cli
-from penpuppet.puppet import open_output
-from penpuppet.puppet.model import default_puppet
+from penpuppet.puppet import default_puppet, open_output
 from penpuppet.puppet.output import PuppetOutput
-from penpuppet.puppet.pca9685 import (
-    AI,
-    LED0_ON_L,
-    MODE1,
-    PCA9685,
-    PRE_SCALE,
-    PCA9685Backend,
-    parse_spec,
-    prescale_for,
-)
-from penpuppet.puppet.pca9685_sim import SimBus
+from penpuppet.puppet.pca9685 import parse_spec
+from penpuppet.puppet.pca9685.driver import PCA9685, PCA9685Backend
+from penpuppet.puppet.pca9685.registers import AI, LED0_ON_L, MODE1, PRE_SCALE, prescale_for
+from penpuppet.puppet.pca9685.sim import SimBus
 from penpuppet.show.files import load_show
 
 COUNT_US = 1e6 / (50.03 * 4096)  # one count at 50 Hz
@@ -225,8 +217,8 @@ def test_a_frequency_without_room_for_the_longest_pulse_is_refused_at_load_and_o
     tmp_path,
 ) -> None:
     from penpuppet.puppet.errors import OutputError
-    from penpuppet.puppet.files import save_puppet
-    from penpuppet.puppet.model import Puppet, puppet_from_dict, puppet_to_dict
+    from penpuppet.puppet.files import puppet_from_dict, puppet_to_dict, save_puppet
+    from penpuppet.puppet.model import Puppet
     from penpuppet.rig.model import RigError
 
     show = load_show("walk")
@@ -240,13 +232,16 @@ def test_a_frequency_without_room_for_the_longest_pulse_is_refused_at_load_and_o
         with pytest.raises(RigError, match=reason) as e:
             puppet_from_dict(show.rig, "pca9685", {**data, "frequency_hz": hz})
         assert e.value.problems[0].where == "$.frequency_hz"
-    assert puppet_from_dict(show.rig, "pca9685", {**data, "frequency_hz": 333}).frequency_hz == 333
+    assert (
+        puppet_from_dict(show.rig, "pca9685", {**data, "frequency_hz": 333}).options["frequency_hz"]
+        == 333
+    )
     # a channel whose pulse is longer than 50 Hz's period is refused even without a frequency
     long = {**data, "channels": [{**data["channels"][0], "maximum": 19800.0}]}
     with pytest.raises(RigError, match="at most 49 Hz"):
         puppet_from_dict(show.rig, "pca9685", {**long, "frequency_hz": 50})
     # built in code, past the loader: the back-end refuses at open, before driving anything
-    fast = Puppet("pca9685", base.channels, base.rate_hz, frequency_hz=1000.0)
+    fast = Puppet("pca9685", base.channels, base.rate_hz, {"frequency_hz": 1000.0})
     save_puppet(fast, "child", tmp_path / "p.json")  # the saver writes; the loader refuses
     with pytest.raises(OutputError, match="pca9685: 1000 Hz is not a servo frequency"):
         open_output("pca9685:sim", show.rig, puppet=fast)

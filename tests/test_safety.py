@@ -9,7 +9,8 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from penpuppet.puppet.model import attach, default_puppet, joint_limits
+from penpuppet.puppet import default_puppet
+from penpuppet.puppet.model import attach, joint_limits
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import load_rig, solve_ik
 from penpuppet.rig.kinematics import joint_positions

@@ -22,6 +22,7 @@ from penpuppet.puppet import scenario
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.safety import Safety
+from penpuppet.puppet.scenario.drive import Clock, pose_for
 
 pytest.importorskip("scservo_sdk")
 
@@ -157,8 +158,8 @@ def test_a_pca9685_lost_mid_frame_reconnects_from_each_boards_own_pulse() -> Non
     import errno
 
     from penpuppet.puppet.model import Channel, Puppet
-    from penpuppet.puppet.pca9685 import PCA9685Backend
-    from penpuppet.puppet.pca9685_sim import SimBus
+    from penpuppet.puppet.pca9685.driver import PCA9685Backend
+    from penpuppet.puppet.pca9685.sim import SimBus
     from penpuppet.rig import load_rig
 
     class Failing(SimBus):
@@ -179,12 +180,12 @@ def test_a_pca9685_lost_mid_frame_reconnects_from_each_boards_own_pulse() -> Non
     )
     puppet = Puppet("pca9685", channels, 50.0)
     bus = Failing([0x40, 0x41])
-    clock = scenario._Clock()
+    clock = Clock()
     backend = PCA9685Backend(bus, [0x40, 0x41], [0, 16])
     out = PuppetOutput(
         rig, puppet, backend, clock=clock, threaded=False, report=lambda line: None
     ).start()
-    pose = scenario.pose_for(rig, puppet, np.array([1900.0, 1900.0]))
+    pose = pose_for(rig, puppet, np.array([1900.0, 1900.0]))
 
     def tick() -> None:
         clock.now += out.period
@@ -231,8 +232,8 @@ def test_after_a_stalled_loop_the_channels_move_off_from_standing() -> None:
     # a bug the link runs found: a loop that stalled past the firmware's failsafe went on at
     # the speed it had, while the servos had stood still (relaxed) meanwhile
     from penpuppet.puppet.model import Channel, Puppet
-    from penpuppet.puppet.pca9685 import PCA9685Backend
-    from penpuppet.puppet.pca9685_sim import SimBus
+    from penpuppet.puppet.pca9685.driver import PCA9685Backend
+    from penpuppet.puppet.pca9685.sim import SimBus
     from penpuppet.rig import load_rig
 
     rig = load_rig("child")
@@ -240,11 +241,11 @@ def test_after_a_stalled_loop_the_channels_move_off_from_standing() -> None:
     puppet = Puppet(
         "pca9685", (Channel(0, joint, 1500.0, 10.0, 1000.0, 2000.0, 2000.0, 5000.0, 1500.0),), 50.0
     )
-    clock = scenario._Clock()
+    clock = Clock()
     out = PuppetOutput(
         rig, puppet, PCA9685Backend(SimBus(), [0x40], [0]), clock=clock, threaded=False
     ).start()
-    pose = scenario.pose_for(rig, puppet, np.array([1900.0]))
+    pose = pose_for(rig, puppet, np.array([1900.0]))
     for stall in [0.0] * 12 + [0.6]:
         clock.now += out.period + stall
         last = out.last_command.copy()

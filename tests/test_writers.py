@@ -39,8 +39,7 @@ def _save_rig(path: Path) -> None:
 
 
 def _save_puppet(path: Path) -> None:
-    from penpuppet.puppet import puppet_for
-    from penpuppet.puppet.files import save_puppet
+    from penpuppet.puppet.files import puppet_for, save_puppet
     from penpuppet.rig import load_rig
 
     rig = load_rig("child")

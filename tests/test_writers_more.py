@@ -69,8 +69,7 @@ def test_a_show_is_not_replaced_by_an_export_or_a_picture(tmp_path, capsys) -> N
 
 
 def test_each_penpuppet_writer_replaces_its_own_kind_only(tmp_path: Path) -> None:
-    from penpuppet.puppet import puppet_for
-    from penpuppet.puppet.files import save_puppet
+    from penpuppet.puppet.files import puppet_for, save_puppet
     from penpuppet.rig import load_rig
     from penpuppet.rig.files import save_rig
 
