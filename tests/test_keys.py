@@ -212,3 +212,97 @@ def test_any_key_set_maps_every_point_to_a_finite_bounded_pose(keys, kind, x, y)
             return abs(math.remainder(b - a, math.tau))
 
         assert any(arc(a, v[j]) + arc(v[j], b) <= arc(a, b) + 1e-7 for a in keyed for b in keyed)
+
+
+def _system_residual(points, origin, basis, features, w, c) -> float:
+    """How far w, c are from solving the interpolation system (scaled by the features)."""
+    kernel = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2))
+    poly = np.concatenate((np.ones((len(points), 1)), (points - origin) @ basis), axis=1)
+    fit = kernel @ w + poly @ c - features
+    side = poly.T @ w
+    return float(max(np.abs(fit).max(), np.abs(side).max()) / max(1.0, np.abs(features).max()))
+
+
+@pytest.mark.parametrize(
+    "n, dim, seed",
+    [(1, 2, 0), (2, 2, 1), (3, 2, 2), (4, 2, 3), (17, 2, 4), (100, 2, 5), (60, 3, 6), (5, 3, 7)],
+)
+def test_rbf_c_fit_solves_the_system_as_the_dense_solve_does(n: int, dim: int, seed: int) -> None:
+    from penpuppet.perform import _rbf
+    from penpuppet.perform.keys import _solve_dense, _span
+
+    rng = np.random.default_rng(seed)
+    points = rng.uniform(0.0, 1.0, size=(n, dim))
+    features = rng.normal(size=(n, 26))
+    origin = points.mean(axis=0)
+    basis = _span(points - origin) if n > 1 else np.zeros((dim, 0))
+    rank = basis.shape[1]
+    w, c = np.empty((n, 26)), np.empty((1 + rank, 26))
+    assert _rbf.fit(n, dim, rank, 26, points, origin, basis, features, w, c)
+    assert _system_residual(points, origin, basis, features, w, c) < 1e-9
+    dense_w, dense_c = _solve_dense(points, origin, basis, features)
+    assert np.allclose(w, dense_w, atol=1e-7) and np.allclose(c, dense_c, atol=1e-7)
+
+
+def test_rbf_c_fit_refuses_keys_it_cannot_tell_apart_and_the_dense_solve_takes_them() -> None:
+    from penpuppet.perform import _rbf
+
+    points = np.array([[0.1, 0.1], [0.9, 0.2], [0.5, 0.8], [0.5, 0.8]])  # two at one point
+    features = np.arange(8.0).reshape(4, 2)
+    origin = points.mean(axis=0)
+    w, c = np.empty((4, 2)), np.empty((3, 2))
+    assert not _rbf.fit(4, 2, 2, 2, points, origin, np.eye(2), features, w, c)
+    # through the key set, coincident keys are merged and the result stays finite
+    ks = KeySet("k", 4, 4, interpolator="rbf", axes="xyp")
+    ks = ks.bind((0, 0), pose(deg=0)).bind((3, 1), pose(deg=30)).bind((1, 3), pose(deg=60))
+    ks = ks.bind((1, 3), pose(deg=61), 1e-12)
+    assert np.isfinite(compile_key_set(ks)(0.4, 0.5, 0.0)).all()
+
+
+def test_rbf_c_binding_checks_its_buffers() -> None:
+    from penpuppet.perform import _rbf
+
+    points = np.zeros((3, 2))
+    with pytest.raises(ValueError, match="points"):
+        _rbf.fit(
+            4,
+            2,
+            2,
+            2,
+            points,
+            np.zeros(2),
+            np.eye(2),
+            np.zeros((4, 2)),
+            np.empty((4, 2)),
+            np.empty((3, 2)),
+        )
+    with pytest.raises(ValueError, match="float64"):
+        _rbf.hull(3, np.zeros((3, 2), dtype=np.float32), np.empty(12))
+    with pytest.raises(TypeError):
+        _rbf.Model().pose(0.0, 0.0, 0.0, np.empty(3))
+
+
+@given(
+    st.lists(st.tuples(st.integers(0, 9), st.integers(0, 9)), min_size=3, max_size=40, unique=True)
+)
+def test_rbf_c_hull_matches_the_monotone_chain(blocks) -> None:
+    from penpuppet.perform import _rbf
+
+    pts = np.array(blocks, dtype=np.float64)
+    out = np.empty(4 * len(pts))
+    corners = out[: 2 * _rbf.hull(len(pts), pts, out)].reshape(-1, 2)
+    ordered = sorted(map(tuple, pts.tolist()))
+
+    def half(seq):
+        chain = []
+        for q in seq:
+            while len(chain) >= 2:
+                (ax, ay), (bx, by) = chain[-2], chain[-1]
+                if (bx - ax) * (q[1] - ay) - (by - ay) * (q[0] - ax) > 1e-15:
+                    break
+                chain.pop()
+            chain.append(q)
+        return chain
+
+    expected = half(ordered)[:-1] + half(ordered[::-1])[:-1]
+    assert [tuple(p) for p in corners.tolist()] == expected

@@ -32,6 +32,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from penpuppet.perform import _rbf
 from penpuppet.rig.pose import ANGLES, Pose
 
 INTERPOLATORS = ("linear-xy", "rbf")
@@ -190,108 +191,110 @@ def _axis_segments(points: np.ndarray) -> list[tuple[int, int, int]]:
 
 
 class RBF(Mapper):
-    """Spatial keyframing (Igarashi et al. 2005): phi(r) = r with a degree-1 polynomial."""
+    """Spatial keyframing (Igarashi et al. 2005): phi(r) = r with a degree-1 polynomial.
+
+    The fit and the evaluation are C (``rbf.c``): the system is solved by the null-space method
+    (Householder reflections, then Cholesky), the interpolant evaluated in one pass over the keys.
+    """
 
     def __init__(self, key_set: KeySet, angle_channels: np.ndarray) -> None:
         super().__init__(key_set, angle_channels)
         keys = key_set.keys
         dim = 2 if key_set.axes == "xy" else 3
-        raw_points = np.array(
-            [(*key_set.centre(k.block), k.pressure)[:dim] for k in keys], dtype=np.float64
-        )
+        raw_points = np.empty((len(keys), dim))
+        raw_points[:, :2] = np.array([k.block for k in keys], dtype=np.float64)
+        raw_points[:, :2] += 0.5
+        raw_points[:, :2] /= (key_set.cols, key_set.rows)  # the blocks' centres
+        if dim == 3:
+            raw_points[:, 2] = [k.pressure for k in keys]
         values = np.array([k.pose.values for k in keys])
+        na = len(angle_channels)
         self._ref = values[0, angle_channels].copy()
-        features = np.concatenate(
-            (
-                values[:, :ANGLES],
-                np.cos(values[:, angle_channels]),
-                np.sin(values[:, angle_channels]),
-            ),
-            axis=1,
-        )
-        points, features = _merge_coincident(raw_points, features)
-        self._lo, self._hi = points.min(axis=0), points.max(axis=0)
-        self._n_angles = len(angle_channels)
-        self._points = points
+        features = np.empty((len(keys), ANGLES + 2 * na))
+        features[:, :ANGLES] = values[:, :ANGLES]
+        np.cos(values[:, angle_channels], out=features[:, ANGLES : ANGLES + na])
+        np.sin(values[:, angle_channels], out=features[:, ANGLES + na :])
+        points = raw_points
+        if dim == 3 or len({k.block for k in keys}) < len(
+            keys
+        ):  # (on the panel, a block is a point)
+            points, features = _merge_coincident(raw_points, features)
+        n, k = features.shape
+        self._n_angles = na
         self._keys_values = values
         self._raw_points = raw_points
         # the polynomial lives in the affine span of the keys (a point, a line or the plane)
-        self._origin = points.mean(axis=0)
-        centred = points - self._origin
-        if len(points) > 1:
-            _, sv, vt = np.linalg.svd(centred, full_matrices=False)
-            rank = int((sv > 1e-9 * max(1.0, sv[0])).sum())
-            self._basis = vt[:rank].T
-        else:
-            self._basis = np.zeros((dim, 0))
-        poly = np.concatenate((np.ones((len(points), 1)), centred @ self._basis), axis=1)
-        n, m = len(points), poly.shape[1]
-        system = np.zeros((n + m, n + m))
-        system[:n, :n] = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2))
-        system[:n, n:] = poly
-        system[n:, :n] = poly.T
-        rhs = np.zeros((n + m, features.shape[1]))
-        rhs[:n] = features
-        try:
-            solution = np.linalg.solve(system, rhs)
-        except np.linalg.LinAlgError:
-            solution = np.linalg.lstsq(system, rhs, rcond=None)[0]
-        self._w = solution[:n]
-        self._c = solution[n:]
-        self._sq = (points**2).sum(axis=1)
+        origin = points.mean(axis=0)
+        hull = np.empty(0)
+        basis = np.eye(2)
+        if dim == 2 and n >= 3:
+            corners = np.empty(4 * n)
+            hull = corners[: 2 * _rbf.hull(n, points, corners)].copy()
+        if len(hull) < 6:  # not spread over the plane: find the span they do have
+            hull = np.empty(0)
+            basis = _span(points - origin) if n > 1 else np.zeros((dim, 0))
+        rank = basis.shape[1]
+        w = np.empty((n, k))
+        c = np.empty((1 + rank, k))
+        if not _rbf.fit(n, dim, rank, k, points, origin, basis, features, w, c):
+            w, c = _solve_dense(points, origin, basis, features)
         # on the panel's plane the pen is kept inside the keys' convex hull (projected onto
         # its nearest edge when outside), where the interpolant is scipy's exactly; with a
         # third axis, or keys on a line, inside their bounding box
-        self._hull = _convex_hull(points) if dim == 2 and self._basis.shape[1] == 2 else None
-        if self._hull is not None:
-            a = self._hull
-            self._edge_a = a
-            self._edge_d = np.roll(a, -1, axis=0) - a
-            self._edge_len2 = (self._edge_d**2).sum(axis=1)
+        self._model = _rbf.Model(
+            n,
+            dim,
+            rank,
+            ANGLES,
+            self._n_angles,
+            points,
+            w,
+            c,
+            origin,
+            basis,
+            points.min(axis=0),
+            points.max(axis=0),
+            hull,
+            self._ref,
+        )
 
     def __call__(self, x: float, y: float, pressure: float = 0.0) -> np.ndarray:
-        p = np.array((x, y, pressure)[: self._points.shape[1]])
-        p = np.minimum(np.maximum(p, self._lo), self._hi)  # no extrapolation past the keys
-        if self._hull is not None:
-            rel = p - self._edge_a
-            cross = self._edge_d[:, 0] * rel[:, 1] - self._edge_d[:, 1] * rel[:, 0]
-            if (cross < -1e-12).any():  # outside (the hull runs anticlockwise)
-                t = np.clip((rel * self._edge_d).sum(axis=1) / self._edge_len2, 0.0, 1.0)
-                near = self._edge_a + t[:, None] * self._edge_d
-                p = near[int(np.argmin(((near - p) ** 2).sum(axis=1)))]
-        r = np.sqrt(np.maximum(self._sq - 2.0 * (self._points @ p) + p @ p, 0.0))
-        q = (p - self._origin) @ self._basis
-        f = r @ self._w + self._c[0] + q @ self._c[1:]
-        n = self._n_angles
-        out = np.empty(ANGLES + n)
-        out[:ANGLES] = f[:ANGLES]  # the interpolant itself, as for every channel
-        cos, sin = f[ANGLES : ANGLES + n], f[ANGLES + n :]
-        angles = np.arctan2(sin, cos)
-        weak = cos * cos + sin * sin < 1e-12  # keys pull in opposite directions: no direction
-        if weak.any():
-            d = ((self._raw_points - p) ** 2).sum(axis=1)
-            angles[weak] = self._keys_values[int(np.argmin(d)), ANGLES:][weak]
-        out[ANGLES:] = self._ref + _wrap(angles - self._ref)
+        out = np.empty(ANGLES + self._n_angles)
+        if self._model.pose(x, y, pressure, out):  # keys pull in opposite directions: no direction
+            features = np.empty(ANGLES + 2 * self._n_angles)
+            at = np.array(
+                self._model.features(x, y, pressure, features)[: self._raw_points.shape[1]]
+            )
+            weak = np.isnan(out)
+            nearest = int(np.argmin(((self._raw_points - at) ** 2).sum(axis=1)))
+            out[weak] = self._keys_values[nearest][weak]
         return out
 
 
-def _convex_hull(points: np.ndarray) -> np.ndarray:
-    """The corners of the convex hull of 2D points, anticlockwise (Andrew's monotone chain)."""
-    pts = sorted(map(tuple, points.tolist()))
+def _span(centred: np.ndarray) -> np.ndarray:
+    """An orthonormal basis (columns) of the space the centred points span."""
+    _, sv, vt = np.linalg.svd(centred, full_matrices=False)
+    rank = int((sv > 1e-9 * max(1.0, sv[0])).sum())
+    return np.ascontiguousarray(vt[:rank].T)
 
-    def half(seq: list[tuple[float, float]]) -> list[tuple[float, float]]:
-        out: list[tuple[float, float]] = []
-        for q in seq:
-            while len(out) >= 2:
-                (ax, ay), (bx, by) = out[-2], out[-1]
-                if (bx - ax) * (q[1] - ay) - (by - ay) * (q[0] - ax) > 1e-15:
-                    break
-                out.pop()
-            out.append(q)
-        return out
 
-    lower, upper = half(pts), half(pts[::-1])
-    return np.array(lower[:-1] + upper[:-1], dtype=np.float64)
+def _solve_dense(
+    points: np.ndarray, origin: np.ndarray, basis: np.ndarray, features: np.ndarray
+) -> tuple[np.ndarray, np.ndarray]:
+    """The interpolation system solved whole, for keys the null-space method cannot tell apart."""
+    poly = np.concatenate((np.ones((len(points), 1)), (points - origin) @ basis), axis=1)
+    n, m = len(points), poly.shape[1]
+    system = np.zeros((n + m, n + m))
+    system[:n, :n] = np.sqrt(((points[:, None, :] - points[None, :, :]) ** 2).sum(axis=2))
+    system[:n, n:] = poly
+    system[n:, :n] = poly.T
+    rhs = np.zeros((n + m, features.shape[1]))
+    rhs[:n] = features
+    try:
+        solution = np.linalg.solve(system, rhs)
+    except np.linalg.LinAlgError:
+        solution = np.linalg.lstsq(system, rhs, rcond=None)[0]
+    return np.ascontiguousarray(solution[:n]), np.ascontiguousarray(solution[n:])
 
 
 def _merge_coincident(points: np.ndarray, features: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
