@@ -1,15 +1,17 @@
-"""Builds the C cores: the kinematics (penpuppet/rig/) and the RBF interpolator (penpuppet/perform/).
-
-Everything else is in pyproject.
-"""
+"""Builds the C cores: the kinematics (penpuppet/rig/: the pure solver ccd*.c and its CPython
+binding _ccd.c) and the RBF interpolator (penpuppet/perform/: rbf.c and its binding _rbf.c);
+everything else is in pyproject."""
 
 from setuptools import Extension, setup
+
+RIG = "penpuppet/rig"
 
 setup(
     ext_modules=[
         Extension(
             "penpuppet.rig._ccd",
-            sources=["penpuppet/rig/_ccd.c"],
+            sources=[f"{RIG}/{name}.c" for name in ("_ccd", "ccd", "ccd_sweep", "ccd_lsq")],
+            depends=[f"{RIG}/ccd.h", f"{RIG}/ccd_internal.h"],
             extra_compile_args=["-O2", "-Wall", "-Wextra", "-Werror", "-std=c11"],
         ),
         Extension(
@@ -17,7 +19,10 @@ setup(
             sources=["penpuppet/perform/_rbf.c", "penpuppet/perform/rbf.c"],
             depends=["penpuppet/perform/rbf.h"],
             # -O3 vectorises the loops along rows; FMA where the machine has it
-            extra_compile_args=["-O3", "-fno-math-errno", "-ffp-contract=fast", "-Wall", "-Wextra", "-Werror", "-std=c11"],
+            extra_compile_args=[
+                *("-O3", "-fno-math-errno", "-ffp-contract=fast"),
+                *("-Wall", "-Wextra", "-Werror", "-std=c11"),
+            ],
         ),
     ]
 )

@@ -8,7 +8,7 @@ affected sub-chain tip to base, and turns each shared parent link by the least-s
 a dragged one cannot move and are left alone. Joint limits hold at every step; an unreachable goal
 gives the best reach; a straight chain whose goal lies on its own line is bent so it can reach.
 
-What makes it sure, after CCD (all in ``_ccd.c``):
+What makes it sure, after CCD (all in C: ``ccd.c`` and its parts, bound by ``_ccd.c``):
 - where CCD stops short, a projected least-squares polish with the limits as an active set: a
   joint resting on a limit is held there and the rest of the chain takes the rotation;
 - where that too ends in a local minimum (an elbow that must swing through its range, a straight
