@@ -37,8 +37,9 @@ AVR_CFLAGS = -mmcu=atmega328p -DF_CPU=16000000UL -Os -std=gnu11 -Wall -Wextra -W
 	-ffunction-sections -fdata-sections -Wl,--gc-sections
 avr: $(BUILD)/penpuppet.hex
 
-$(BUILD)/penpuppet.elf: src/avr/main.c $(CORE) src/core/*.h | $(BUILD)
-	avr-gcc $(AVR_CFLAGS) -o $@ src/avr/main.c $(CORE)
+AVR = src/avr/main.c src/avr/uart.c src/avr/servo.c src/avr/watchdog.c
+$(BUILD)/penpuppet.elf: $(AVR) $(CORE) src/avr/*.h src/core/*.h | $(BUILD)
+	avr-gcc $(AVR_CFLAGS) -o $@ $(AVR) $(CORE)
 	avr-size -C --mcu=atmega328p $@
 
 $(BUILD)/penpuppet.hex: $(BUILD)/penpuppet.elf
