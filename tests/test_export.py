@@ -320,3 +320,35 @@ def test_a_gif_lasts_as_long_as_the_show_at_any_fps(tmp_path: Path, fps: float) 
     # is under 2 centiseconds (which browsers would show for 10)
     assert abs(sum(durations) - 1000 * count / fps) <= 10
     assert min(durations) >= 20
+
+
+def test_frames_from_workers_are_the_frames_drawn_here(monkeypatch: pytest.MonkeyPatch) -> None:
+    import penpuppet.export as export
+
+    show = load_show("trot")
+    palette = export.gif_palette(show, 25.0, (160, 90))
+    here = [img.tobytes() for img in export.frames(show, 25.0, (160, 90), None, palette)]
+    monkeypatch.setattr(export, "_workers", lambda frames: 2)
+    seen: list[tuple[int, int]] = []
+    pooled = export.frames(show, 25.0, (160, 90), lambda k, n: seen.append((k, n)), palette)
+    assert [img.tobytes() for img in pooled] == here
+    assert len(here) == 101 and seen == [(k + 1, 101) for k in range(101)]
+    # a subset, as a GIF at a low fps keeps, and the progress still reaches the end
+    seen.clear()
+    kept = list(
+        export.frames(
+            show, 25.0, (160, 90), lambda k, n: seen.append((k, n)), None, lambda k: k % 10 == 0
+        )
+    )
+    assert len(kept) == 11 and seen[-1] == (101, 101)
+
+
+def test_exports_use_one_palette_for_every_frame(tmp_path: Path) -> None:
+    out = tmp_path / "t.gif"
+    assert run_cli("export", "trot", "--format", "gif", "-o", str(out)).returncode == 0
+    with Image.open(out) as gif:
+        palettes = set()
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            palettes.add(bytes(gif.getpalette() or []))  # none: the file's global table
+    assert len(palettes - {b""}) == 1

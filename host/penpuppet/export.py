@@ -20,6 +20,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 
 import numpy as np
+from PIL import Image
 
 from penpuppet.fileio import (
     LOCK_NAME,
@@ -106,15 +107,112 @@ def view_frame(show: Show, times: np.ndarray) -> tuple[float, float, float, floa
     return (min(xs), min(ys), max(xs), max(ys))
 
 
-def frames(show: Show, fps: float, size: tuple[int, int], progress: Progress | None = None):
-    from penpuppet.render import render_pose
+def frames(
+    show: Show,
+    fps: float,
+    size: tuple[int, int],
+    progress: Progress | None = None,
+    palette: Image.Image | None = None,
+    keep: Callable[[int], bool] | None = None,
+) -> Iterator[Image.Image]:
+    """The show's frames in order (mapped onto ``palette`` if given; only those ``keep`` takes).
 
+    Long exports render on every core: forked workers draw the frames while this process
+    writes them, in order. Not where forking is unsafe (threads running, Qt loaded: the app)."""
     times = frame_times(show, fps)
     view = view_frame(show, times)
-    for k, pose in enumerate(poses(show, times)):
-        if progress:
-            progress(k + 1, len(times))
-        yield render_pose(show.rig, pose, size, frame=view, skins=show.skins, folder=show.folder)
+    wanted = [k for k in range(len(times)) if keep is None or keep(k)]
+    job = _Job(show, times, view, size, palette)
+    workers = _workers(len(wanted))
+    if workers < 2:
+        made: Iterator[Image.Image] = map(job.image, wanted)
+        pool = None
+    else:
+        pool = _start_pool(job, workers)
+        made = (job.decode(d) for d in pool.imap(_render_in_worker, wanted, chunksize=4))
+    try:
+        for k, img in zip(wanted, made, strict=True):
+            if progress:
+                progress(k + 1, len(times))
+            yield img
+        if progress and wanted and wanted[-1] + 1 < len(times):
+            progress(len(times), len(times))
+    finally:
+        if pool is not None:
+            pool.terminate()
+            pool.join()
+
+
+class _Job:
+    """What every frame of an export needs: handed to forked workers by inheritance."""
+
+    def __init__(self, show: Show, times: np.ndarray, view, size, palette) -> None:
+        self.show, self.times, self.view, self.size, self.palette = show, times, view, size, palette
+
+    def image(self, k: int) -> Image.Image:
+        from penpuppet.render import render_pose  # Pillow's drawing, only for picture exports
+
+        show = self.show
+        pose = show.composer.pose_at(float(self.times[k]))
+        img = render_pose(
+            show.rig, pose, self.size, frame=self.view, skins=show.skins, folder=show.folder
+        )
+        if self.palette is not None:
+            img = img.quantize(palette=self.palette, dither=Image.Dither.NONE)
+        return img
+
+    def decode(self, data: bytes) -> Image.Image:
+        mode = "RGB" if self.palette is None else "P"
+        img = Image.frombytes(mode, self.size, data)
+        if self.palette is not None:
+            img.putpalette(self.palette.getpalette() or [])
+        return img
+
+
+_job: _Job | None = None  # the export a forked worker renders frames of
+MIN_POOLED_FRAMES = 48  # fewer frames than this render faster than workers start
+
+
+def _workers(frames: int) -> int:
+    import threading
+
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    if (
+        frames < MIN_POOLED_FRAMES
+        or "fork" not in _mp().get_all_start_methods()
+        or threading.active_count() > 1
+        or "PySide6" in sys.modules
+    ):
+        return 1
+    return max(1, min(4, cores or 1))
+
+
+def _mp():
+    import multiprocessing  # only long exports use workers
+
+    return multiprocessing
+
+
+def _start_pool(job: _Job, workers: int):
+    global _job
+    _job = job
+    try:
+        return _mp().get_context("fork").Pool(workers, initializer=_quiet_worker)
+    finally:
+        _job = None  # the workers have their copy
+
+
+def _quiet_worker() -> None:
+    """A worker leaves Ctrl-C and termination to the exporting process, which stops it."""
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
+def _render_in_worker(k: int) -> bytes:
+    assert _job is not None
+    return _job.image(k).tobytes()
 
 
 def export_gif(
@@ -128,7 +226,7 @@ def export_gif(
     check_frames(show, fps, count)
     kept, durations = gif_timing(count, fps)
     keep = set(kept)
-    chosen = (img for k, img in enumerate(frames(show, fps, size, progress)) if k in keep)
+    chosen = frames(show, fps, size, progress, gif_palette(show, fps, size), keep.__contains__)
     first = next(chosen)
     with atomic_output(path, ".gif", writer="a gif export") as tmp:
         first.save(  # the frames are made as Pillow writes them, not held all at once
@@ -141,6 +239,24 @@ def export_gif(
             optimize=False,
         )
     return count
+
+
+def gif_palette(show: Show, fps: float, size: tuple[int, int], samples: int = 9) -> Image.Image:
+    """One palette for every frame, from frames spread over the show: each frame is then mapped
+    onto it (no dithering: the drawing is flat colours and their edges), which is far faster
+    than a palette per frame and keeps colours from flickering between frames."""
+    from penpuppet.render import render_pose  # Pillow's drawing, only for picture exports
+
+    times = frame_times(show, fps)
+    view = view_frame(show, times)
+    picks = np.unique(np.linspace(0, len(times) - 1, min(samples, len(times))).round())
+    sheet = Image.new("RGB", (size[0], size[1] * len(picks)), (255, 255, 255))
+    composer = show.composer
+    for row, k in enumerate(picks):
+        pose = composer.pose_at(float(times[int(k)]))
+        img = render_pose(show.rig, pose, size, frame=view, skins=show.skins, folder=show.folder)
+        sheet.paste(img, (0, row * size[1]))
+    return sheet.quantize(colors=256, method=Image.Quantize.MEDIANCUT)
 
 
 MAX_FRAMES = 200_000  # a picture export's frames at most: over two hours at 25 fps

@@ -1,6 +1,7 @@
 """Pictures of a posed character (Pillow), for the headless demo and exports.
 
-Drawn 4x larger and scaled down, which gives smooth edges without a vector back-end.
+Drawn 4x larger and averaged down (each pixel's share of the shapes), which gives smooth edges
+without a vector back-end.
 """
 
 from __future__ import annotations
@@ -41,7 +42,10 @@ def render_pose(
 ) -> Image.Image:
     """The character as an RGB image. ``frame`` (xmin, ymin, xmax, ymax in rig units) fixes the
     view, as an animation needs; by default it fits the pose and its targets. ``skins`` are
-    drawn under the bones, their images read from ``folder`` (as the app draws them)."""
+    drawn under the bones, their images read from ``folder`` (as the app draws them).
+
+    Only the region the character covers is drawn (SUPERSAMPLE times larger, then averaged
+    down: each pixel's share of the shapes, exactly), and pasted onto the white picture."""
     xy = forward(rig, pose)
     targets = dict(targets or {})
     if frame is None:
@@ -54,16 +58,44 @@ def render_pose(
     scale = 0.85 * min(width / span_x, height / span_y) * SUPERSAMPLE
     cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
     W, H = width * SUPERSAMPLE, height * SUPERSAMPLE
-
-    def px(x: float, y: float) -> tuple[float, float]:
-        return (W / 2 + (x - cx) * scale, H / 2 - (y - cy) * scale)  # y up in the rig
-
-    img = Image.new("RGB", (W, H), (255, 255, 255))
-    for skin in sorted(skins, key=lambda s: s.order):
-        _draw_skin(img, rig, xy, skin, folder, px, scale)
-    draw = ImageDraw.Draw(img)
     thick = max(2, round(rig.mean_link_length * scale * 0.12))
     radius = thick * 0.9
+
+    def at(x: float, y: float) -> tuple[float, float]:
+        return (W / 2 + (x - cx) * scale, H / 2 - (y - cy) * scale)  # y up in the rig
+
+    placed = [
+        p for s in sorted(skins, key=lambda s: s.order) if (p := _place_skin(rig, xy, s, folder))
+    ]
+    # the region drawn: every shape with its outline, in whole output pixels, within the picture
+    reach = radius * 1.8 + thick
+    spots = [at(float(x), float(y)) for x, y in xy] + [at(gx, gy) for gx, gy in targets.values()]
+    boxes = [(x - reach, y - reach, x + reach, y + reach) for x, y in spots]
+    for skin_x, skin_y, w, h, _, _ in placed:
+        sx, sy = at(skin_x, skin_y)
+        r = math.hypot(w * scale, h * scale) / 2 + 2
+        boxes.append((sx - r, sy - r, sx + r, sy + r))
+    finite = [b for b in boxes if all(math.isfinite(v) for v in b)]
+    picture = Image.new("RGB", (width, height), (255, 255, 255))
+    if not finite:
+        return picture
+    ss = SUPERSAMPLE
+    left = max(0, min(width, math.floor(min(b[0] for b in finite) / ss)))
+    top = max(0, min(height, math.floor(min(b[1] for b in finite) / ss)))
+    right = max(left, min(width, math.ceil(max(b[2] for b in finite) / ss)))
+    bottom = max(top, min(height, math.ceil(max(b[3] for b in finite) / ss)))
+    if right == left or bottom == top:
+        return picture  # nothing of it in the picture
+    ox, oy = left * ss, top * ss
+
+    def px(x: float, y: float) -> tuple[float, float]:
+        u, v = at(x, y)
+        return (u - ox, v - oy)
+
+    img = Image.new("RGB", ((right - left) * ss, (bottom - top) * ss), (255, 255, 255))
+    for placement in placed:
+        _draw_skin(img, placement, px, scale)
+    draw = ImageDraw.Draw(img)
     pts = [px(float(x), float(y)) for x, y in xy]
     for j, p in enumerate(rig.parent):
         if p >= 0:
@@ -89,29 +121,44 @@ def render_pose(
         w = max(1, thick // 3)
         draw.line([(x - r, y - r), (x + r, y + r)], fill=TARGET, width=w)
         draw.line([(x - r, y + r), (x + r, y - r)], fill=TARGET, width=w)
-    return img.resize((width, height), Image.Resampling.LANCZOS)
+    picture.paste(img.reduce(ss), (left, top))
+    return picture
 
 
-def _draw_skin(img: Image.Image, rig: Rig, xy, skin: Skin, folder: str | None, px, scale) -> None:
-    """A skin in its bone's frame: its centre at ``offset`` from the parent joint (x along the
-    bone), turned with the bone and by ``rotation``, ``scale`` rig units per image pixel. A
-    skin far off the picture is skipped, and a huge one drawn only where the picture is."""
+SkinPlacement = tuple[float, float, float, float, float, Image.Image]
+
+
+def _place_skin(rig: Rig, xy, skin: Skin, folder: str | None) -> SkinPlacement | None:
+    """Where a skin goes: its centre (rig units), its size (rig units), its turn (degrees) and
+    its image; None for a skin that cannot be drawn. Its centre is at ``offset`` from the
+    parent joint (x along the bone), turned with the bone and by ``rotation``, ``scale`` rig
+    units per image pixel."""
     from penpuppet.show.files import skin_file
 
     a, b = (rig.index.get(n) for n in skin.link)
     path = skin_file(folder, skin.image)
     if a is None or b is None or path is None:
-        return
+        return None
     source, problem = load_skin_image(str(path))
     if source is None:
         _warn_once(str(path), problem or "cannot be read")
-        return
+        return None
     (ax, ay), (bx, by) = xy[a], xy[b]
     angle = math.atan2(by - ay, bx - ax)
     ox, oy = skin.offset
     cx = ax + ox * math.cos(angle) - oy * math.sin(angle)
     cy = ay + ox * math.sin(angle) + oy * math.cos(angle)
-    k = skin.scale * scale  # image pixels -> picture pixels
+    w, h = source.width * skin.scale, source.height * skin.scale
+    if not all(math.isfinite(v) for v in (cx, cy, w, h)):
+        return None
+    return (cx, cy, w, h, math.degrees(angle) + skin.rotation, source)
+
+
+def _draw_skin(img: Image.Image, placement: SkinPlacement, px, scale: float) -> None:
+    """A placed skin, in the picture's pixels (``px``, ``scale`` of them per rig unit). A skin
+    far off the picture is skipped, and a huge one drawn only where the picture is."""
+    cx, cy, w, h, turn, source = placement
+    k = scale * w / source.width  # image pixels -> picture pixels
     x, y = px(cx, cy)
     w, h = source.width * k, source.height * k
     if not all(math.isfinite(v) for v in (x, y, w, h)):
@@ -119,7 +166,6 @@ def _draw_skin(img: Image.Image, rig: Rig, xy, skin: Skin, folder: str | None, p
     reach = math.hypot(w, h) / 2
     if x + reach < 0 or x - reach > img.width or y + reach < 0 or y - reach > img.height:
         return  # nothing of it in the picture
-    turn = math.degrees(angle) + skin.rotation
     if w * h > 4 * img.width * img.height:
         # larger than the picture: map the picture's pixels back into the image instead
         theta = math.radians(turn)

@@ -3,7 +3,7 @@
 Each figure group is a function returning a dict of figures; ``--only PREFIX`` runs the groups
 that make figures with that prefix. Figures are reported, never asserted: machines are noisy.
 One module per kind of figure (``ik``, ``keys``, ``pipeline``, ``show``, ``output``,
-``firmware``, ``app``), the timing helpers in ``timing``; this table joins them.
+``firmware``, ``app``, ``export``), the timing helpers in ``timing``; this table joins them.
 """
 
 from __future__ import annotations
@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Callable, Iterable
 
 from penpuppet.bench.app import bench_cli, bench_gui
+from penpuppet.bench.export import bench_export
 from penpuppet.bench.firmware import bench_firmware, bench_firmware_safety, bench_link
 from penpuppet.bench.ik import bench_ik
 from penpuppet.bench.keys import bench_keys
@@ -35,6 +36,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "cli": (("cli",), bench_cli),
     "journal": (("kill9", "journal"), bench_journal),
     "gui": (("gui",), bench_gui),
+    "export": (("export",), bench_export),
     "host_safety": (("unsafe_commands", "fault_detect"), bench_host_safety),
 }
 
