@@ -2,8 +2,8 @@
 
 Each figure group is a function returning a dict of figures; ``--only PREFIX`` runs the groups
 that make figures with that prefix. Figures are reported, never asserted: machines are noisy.
-One module per kind of figure (``ik``, ``keys``, ``pipeline``, ``show``, ``output``,
-``firmware``, ``app``, ``export``), the timing helpers in ``timing``; this table joins them.
+One module per kind of figure (``ik``, ``keys``, ``pipeline``, ``show``, ``output``, ``firmware``,
+``app``, ``export``, ``latency``), the timing helpers in ``timing``; this table joins them.
 """
 
 from __future__ import annotations
@@ -15,6 +15,7 @@ from penpuppet.bench.export import bench_export
 from penpuppet.bench.firmware import bench_firmware, bench_firmware_safety, bench_link
 from penpuppet.bench.ik import bench_ik
 from penpuppet.bench.keys import bench_keys
+from penpuppet.bench.latency import bench_e2e
 from penpuppet.bench.output import bench_host_safety, bench_output
 from penpuppet.bench.pipeline import bench_pen, bench_pipeline
 from penpuppet.bench.show import bench_journal, bench_show
@@ -37,6 +38,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "journal": (("kill9", "journal"), bench_journal),
     "gui": (("gui",), bench_gui),
     "export": (("export",), bench_export),
+    "e2e": (("e2e",), bench_e2e),
     "host_safety": (("unsafe_commands", "fault_detect"), bench_host_safety),
 }
 

@@ -1,10 +1,19 @@
-"""The output loop: the newest pose -> calibration -> safety -> back-end, at a fixed rate.
+"""The output loop: the newest pose -> calibration -> safety -> back-end, at most at its rate.
 
 It runs apart from input and drawing (its own thread), sends whatever pose is newest at each tick,
-and measures its own timing. Every path out of it leaves the puppet safe: ``stop()``, an error
-from the back-end, and interpreter exit all end in the back-end's safe state (PWM outputs
-full-off, bus servos torque off); input that stops arriving for ``input_timeout`` seconds sends the
-channels to their rest positions, slowly.
+and measures its own timing. While poses keep coming (a pen performing), the ticks follow them: a
+tick that finds no pose newer than ``FRESH`` waits up to half a period for the next one and
+goes out as it arrives, so a pose reaches the wire within a fraction of a millisecond of its
+input instead of up to a period later. Ticks are never closer than one period (the safety
+layer's limits are per period), so the rate stays between 2/3 and 1 times the puppet's; with no
+input arriving the loop ticks on its period. Every back-end is paced this way (none needs its
+commands at exact intervals: PCA9685 boards make their own pulses, Feetech servos and the link's
+firmware slew to each goal themselves).
+
+Every path out of it leaves the puppet safe: ``stop()``, an error from the back-end, and
+interpreter exit all end in the back-end's safe state (PWM outputs full-off, bus servos torque
+off); input that stops arriving for ``input_timeout`` seconds sends the channels to their rest
+positions, slowly.
 """
 
 from __future__ import annotations
@@ -25,6 +34,9 @@ from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import Rig
 from penpuppet.rig.pose import Pose
+
+FRESH = 0.0005  # s: a pose this new when a tick is due goes out at once
+WAIT_FRACTION = 0.5  # of a period: how long a due tick waits for a pose still coming
 
 
 def _to_stderr(line: str) -> None:
@@ -88,6 +100,11 @@ class PuppetOutput:
         self.lost: str | None = None  # set at stop: the output was lost and never came back
         self._retry_at = 0.0
         self._periods: deque[float] = deque(maxlen=1000)
+        self._late: deque[float] = deque(maxlen=1000)  # a tick's start after it was due
+        self._latency: deque[float] = deque(maxlen=1000)  # a fresh pose's input to its write
+        self.sends: deque[tuple[float, float]] = deque(maxlen=1000)  # (input, handed to write)
+        self._sent_at: float | None = None  # the input time of the pose last written
+        self._fresh = threading.Event()  # a pose came since the last tick
         self._last_tick: float | None = None
         self._lock = threading.Lock()
         self._halt = threading.Event()
@@ -127,6 +144,7 @@ class PuppetOutput:
             )
             self.lost = f"{self.lost}; {why}" if self.lost else f"{self.backend.name}: {why}"
         self._halt.set()
+        self._fresh.set()  # a tick waiting for input: on, to its end
         if self._thread is not None and self._thread is not threading.current_thread():
             self._thread.join(timeout=2.0)
         with self._lock:
@@ -145,7 +163,8 @@ class PuppetOutput:
     # -- input -------------------------------------------------------------------------------
 
     def send(self, pose: Pose, now: float | None = None) -> None:
-        """Offer the newest pose; the loop sends it at its next tick."""
+        """Offer the newest pose; the loop sends it at its next tick. ``now`` is when its input
+        arrived (a tablet's report), by this output's clock; by default, now."""
         if self.stopped:
             raise OutputStopped(
                 f"the {self.backend.name} output is stopped"
@@ -156,13 +175,15 @@ class PuppetOutput:
             return
         self._latest = pose
         self._latest_at = self._clock() if now is None else now
+        self._fresh.set()
 
     # -- the loop --------------------------------------------------------------------------------
 
     def tick(self, now: float | None = None) -> np.ndarray:
         """One frame: what the loop sends at each period (the tests call it directly)."""
         now = self._clock() if now is None else now
-        pose = self._latest
+        self._fresh.clear()
+        pose, pose_at = self._latest, self._latest_at
         if pose is None:
             target = self.safety.position.copy()  # nothing yet: hold where we started
         elif now - self._latest_at > self.input_timeout:
@@ -179,10 +200,15 @@ class PuppetOutput:
         command = self.safety.step(target)
         try:
             with self._lock:
+                handed = self._clock()
                 self.backend.write(command)
         except (OutputLost, OSError) as e:
             self._lose(now, str(e))
             return command
+        if pose is not None and pose_at != self._sent_at:
+            self._latency.append(handed - pose_at)
+            self.sends.append((pose_at, handed))
+            self._sent_at = pose_at
         self.last_command = command
         self.frames += 1
         self._report_events()
@@ -201,21 +227,36 @@ class PuppetOutput:
         return command
 
     def _run(self) -> None:
-        next_at = self._clock()
+        due = self._clock()
         while not self._halt.is_set():
+            started = self._clock()
+            self._late.append(max(0.0, started - due))
             try:
-                self.tick()
+                self.tick(started)
             except Exception as e:
                 self.errors += 1
                 self.error = f"{type(e).__name__}: {e}"
                 self.stop()
                 return
-            next_at += self.period
-            delay = next_at - self._clock()
+            due = max(started + self.period, due + self.period)
+            delay = due - self._clock()
             if delay > 0:
                 self._halt.wait(delay)
             else:
-                next_at = self._clock()
+                due = self._clock()  # behind: on from now, never two ticks close together
+            due = self._await_input(due)
+
+    def _await_input(self, due: float) -> float:
+        """When poses are coming but none is new, wait a little for the next: the time to tick."""
+        now = self._clock()
+        if self._latest is None or now - self._latest_at > 2 * self.period:
+            return due  # no input coming: tick on the period
+        if self._fresh.is_set() and now - self._latest_at <= FRESH:
+            return due
+        self._fresh.clear()
+        if self._fresh.wait(self.period * WAIT_FRACTION):
+            return self._clock()
+        return due
 
     # -- a lost output -------------------------------------------------------------------------
 
@@ -275,10 +316,20 @@ class PuppetOutput:
     # -- status -------------------------------------------------------------------------------
 
     def period_error_p99_ms(self) -> float:
+        """How late ticks start after they are due (the loop's own jitter: a tick held for a
+        pose on its way is due when the pose comes); ticks called by hand: the periods' error."""
+        if self._late:
+            return float(np.percentile(np.array(self._late) * 1000.0, 99))
         if not self._periods:
             return 0.0
         err = np.abs(np.array(self._periods) - self.period) * 1000.0
         return float(np.percentile(err, 99))
+
+    def latency_p99_ms(self) -> float | None:
+        """From a pose's input (``send``'s ``now``) to its command handed to the back-end."""
+        if not self._latency:
+            return None
+        return float(np.percentile(np.array(self._latency) * 1000.0, 99))
 
     def status(self) -> str:
         state = "stopped" if self.stopped else ("soft start" if self.safety.soft else "running")

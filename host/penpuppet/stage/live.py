@@ -86,7 +86,7 @@ def live(
                     tilt_y=s.tilt_y,
                 ),
             )
-            output.send(pose)
+            output.send(pose, s.t if stamped else None)  # stamped: when its report came
             if recorder is not None:
                 try:
                     recorder.add(rel, s.x, s.y, s.pressure, s.buttons, s.tilt_x, s.tilt_y)
@@ -101,7 +101,10 @@ def live(
                 rec = f" recording {len(recorder)}" if recorder is not None else ""
                 span = arrivals[-1] - arrivals[0] if len(arrivals) > 1 else 0.0
                 rate = (len(arrivals) - 1) / span if span > 0 else 0.0
+                wire = output.latency_p99_ms()  # report to the bytes written, where there are
                 lat = f" latency {1000 * max(latencies):.1f} ms" if latencies else ""
+                if stamped and wire is not None:
+                    lat = f" report to wire p99 {wire:.1f} ms"
                 status.update(
                     f"live {start + rel:7.2f} s  pen ({s.x:.3f},{s.y:.3f}) "
                     f"p={s.pressure:.2f} {rate:.0f} Hz{lat}{rec}  {output.status()}"

@@ -50,6 +50,9 @@ class SimOutput:
         root = f"root=({x:.1f},{y:.1f})"
         return f"sim: {self.frames} frames {self.rate_hz:5.1f} Hz  {root} {shown}"
 
+    def latency_p99_ms(self) -> float | None:
+        return None  # no wire: a pose is taken as it is sent
+
     def stop(self) -> None:
         """The safe state: hold the last pose, take no more."""
         self.stopped = True

@@ -1,0 +1,104 @@
+"""The output loop follows its input: a fresh pose goes out as it arrives, never sooner than a
+period after the last command (the safety layer's limits are per period)."""
+
+from __future__ import annotations
+
+import threading
+import time
+
+import numpy as np
+
+from penpuppet.puppet import default_puppet
+from penpuppet.puppet.output import FRESH, PuppetOutput
+from penpuppet.rig import load_rig
+
+RIG = load_rig("child")
+
+
+class Stamped:
+    """A back-end that notes when each command was written."""
+
+    name = "stamped"
+    can_read = False
+    present_is_hint = False
+
+    def __init__(self) -> None:
+        self.times: list[float] = []
+        self.events: list[str] = []
+        self.safe_state: dict[int, str] = {}
+
+    def open(self) -> None: ...
+    def read_present(self) -> np.ndarray | None:
+        return None
+
+    def write(self, units: np.ndarray) -> None:
+        self.times.append(time.monotonic())
+
+    def stop(self) -> None: ...
+    def close(self) -> None: ...
+    def telemetry(self) -> dict[int, dict[str, float]]:
+        return {}
+
+    def note(self) -> str:
+        return ""
+
+
+def output(backend: Stamped, rate: float = 50.0, threaded: bool = True) -> PuppetOutput:
+    puppet = default_puppet(RIG, "link")
+    return PuppetOutput(
+        RIG, puppet, backend, rate_hz=rate, threaded=threaded, report=lambda s: None
+    )
+
+
+def test_commands_are_never_closer_than_a_period_while_input_paces_them() -> None:
+    backend = Stamped()
+    out = output(backend).start()
+    stop = threading.Event()
+
+    def pen() -> None:  # a 230 Hz tablet: no whole number of reports a period
+        while not stop.is_set():
+            out.send(RIG.rest)
+            time.sleep(1 / 230)
+
+    feeder = threading.Thread(target=pen)
+    feeder.start()
+    time.sleep(0.6)
+    stop.set()
+    feeder.join()
+    out.stop()
+    gaps = np.diff(backend.times)
+    assert len(gaps) > 10
+    assert gaps.min() >= 0.02 - 1e-4  # the period, less the clock's resolution
+    assert out.latency_p99_ms() is not None
+
+
+def test_a_due_tick_waits_for_a_pose_on_its_way_and_goes_when_it_comes() -> None:
+    now = [100.0]
+    out = output(Stamped(), threaded=False)
+    out._clock = lambda: now[0]
+    assert out._await_input(100.0) == 100.0  # nothing sent yet: on the period
+    out.send(RIG.rest)
+    assert out._await_input(100.0) == 100.0  # as fresh as can be: at once
+    now[0] = 100.0 + 2 * FRESH  # the last pose is a little old: wait for the next
+    arrive = threading.Timer(0.001, lambda: out.send(RIG.rest, now[0]))
+    arrive.start()
+    assert out._await_input(100.0) == now[0]  # it came: the tick goes with it
+    arrive.join()
+    now[0] = 100.0 + 10 * FRESH  # none comes within half a period: on the period
+    assert out._await_input(100.0) == 100.0
+    now[0] = 101.0  # the input stopped long ago: no waiting (a wait would clear the flag)
+    out._fresh.set()
+    assert out._await_input(101.0) == 101.0 and out._fresh.is_set()
+
+
+def test_latency_counts_each_pose_once_from_its_input() -> None:
+    now = [10.0]
+    out = output(Stamped(), threaded=False)
+    out._clock = lambda: now[0]
+    out.start()
+    out.send(RIG.rest, 9.998)  # its report came 2 ms ago
+    out.tick()
+    out.tick()  # the same pose again: not a new latency
+    assert out.latency_p99_ms() is not None
+    assert abs(out.latency_p99_ms() - 2.0) < 1e-6 and len(out._latency) == 1
+    out.stop()
