@@ -3,6 +3,7 @@ period after the last command (the safety layer's limits are per period)."""
 
 from __future__ import annotations
 
+import os
 import threading
 import time
 
@@ -102,3 +103,20 @@ def test_latency_counts_each_pose_once_from_its_input() -> None:
     assert out.latency_p99_ms() is not None
     assert abs(out.latency_p99_ms() - 2.0) < 1e-6 and len(out._latency) == 1
     out.stop()
+
+
+def test_real_time_priority_is_given_back_after_the_block() -> None:
+    from penpuppet.puppet.output import realtime_priority
+    from penpuppet.puppet.sim.output import SimOutput
+    from penpuppet.show.files import load_show
+    from penpuppet.stage.play import play
+
+    before = (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority)
+    with realtime_priority() as raised:
+        inside = os.sched_getscheduler(0)
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+    if raised:  # permitted here (root, CAP_SYS_NICE, rtprio): it was real time inside
+        assert inside == os.SCHED_FIFO
+    show = load_show("walk")
+    play(show, SimOutput(show.rig), t_to=0.05)  # real time: the feeder raised, then given back
+    assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before

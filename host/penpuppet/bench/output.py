@@ -6,6 +6,8 @@ from __future__ import annotations
 
 import os
 import signal
+import subprocess
+import sys
 import time
 from contextlib import ExitStack
 
@@ -19,7 +21,7 @@ from penpuppet.puppet.feetech.bus import FeetechBus
 from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
-from penpuppet.puppet.output import PuppetOutput
+from penpuppet.puppet.output import PuppetOutput, realtime_priority
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import load_rig
 
@@ -74,24 +76,8 @@ def bench_output(quick: bool = False) -> Figures:
         times.append(time.perf_counter_ns() - t0)
     figures: Figures = {"output_frame_us": round(median_us(times), 2)}
 
-    class Null:
-        name, can_read = "null", False
-
-        def open(self) -> None: ...
-        def read_present(self):
-            return None
-
-        def write(self, units) -> None: ...
-        def stop(self) -> None: ...
-        def close(self) -> None: ...
-
-    out = PuppetOutput(rig, puppet, Null(), rate_hz=100.0).start()
-    end = time.monotonic() + (0.5 if quick else 3.0)
-    while time.monotonic() < end:
-        out.send(poses[out.frames % len(poses)])
-        time.sleep(0.003)
-    out.stop()
-    figures["output_period_p99_ms"] = round(out.period_error_p99_ms(), 3)
+    figures["output_period_p99_ms"] = _loop_timing(rig, puppet, poses, quick, loaded=False)
+    figures["output_period_p99_loaded_ms"] = _loop_timing(rig, puppet, poses, quick, loaded=True)
 
     with FeetechEmulator(ids) as emu:
         bus = FeetechBus(emu.path)
@@ -111,6 +97,55 @@ def bench_output(quick: bool = False) -> Figures:
     figures["feetech_frames_per_s"] = round(frames / elapsed, 1)
     figures["feetech_rate_ratio"] = round(frames / elapsed / wire_limit, 3)
     return figures
+
+
+class _NullBackend:
+    """Takes every command and says nothing: the output loop's own timing, alone."""
+
+    name, can_read, present_is_hint = "null", False, False
+
+    def __init__(self) -> None:
+        self.events: list[str] = []
+        self.safe_state: dict[int, str] = {}
+
+    def open(self) -> None: ...
+    def read_present(self) -> None:
+        return None
+
+    def write(self, units) -> None: ...
+    def stop(self) -> None: ...
+    def close(self) -> None: ...
+    def telemetry(self) -> dict[int, dict[str, float]]:
+        return {}
+
+    def note(self) -> str:
+        return ""
+
+
+def _loop_timing(rig, puppet, poses, quick: bool, loaded: bool) -> float:
+    """The output loop's p99 lateness at 100 Hz, poses offered every 3 ms; ``loaded``: with a
+    busy process on every core beside it (as a test suite or a renderer would be)."""
+    hogs = []
+    if loaded:
+        cores = len(os.sched_getaffinity(0))
+        hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(cores)]
+        time.sleep(0.2)  # the hogs running before the loop starts
+    try:
+        out = PuppetOutput(rig, puppet, _NullBackend(), rate_hz=100.0, report=lambda s: None)
+        with realtime_priority():  # the feeder as live and play run it
+            out.start()
+            end = time.monotonic() + (0.5 if quick else 3.0)
+            while time.monotonic() < end:
+                out.send(poses[out.frames % len(poses)])
+                time.sleep(0.003)
+            out.stop()
+    finally:
+        for hog in hogs:
+            hog.kill()
+            hog.wait()
+    if out.error:
+        raise RuntimeError(f"the output loop failed: {out.error}")
+    return round(out.period_error_p99_ms(), 3)
 
 
 def bench_host_safety(quick: bool = False) -> Figures:

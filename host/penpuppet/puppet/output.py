@@ -20,11 +20,12 @@ from __future__ import annotations
 
 import atexit
 import contextlib
+import os
 import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 import numpy as np
 
@@ -37,6 +38,39 @@ from penpuppet.rig.pose import Pose
 
 FRESH = 0.0005  # s: a pose this new when a tick is due goes out at once
 WAIT_FRACTION = 0.5  # of a period: how long a due tick waits for a pose still coming
+SPIN = 0.001  # s: the last of a wait spent awake, so a busy machine's wake-up is not late
+REALTIME_PRIORITY = 10  # SCHED_FIFO, where permitted: above every ordinary process, low among
+#                         the kernel's own real-time threads
+
+
+def _realtime() -> bool:
+    """Give the calling thread real-time priority, where the system permits (root, or
+    CAP_SYS_NICE, or an rtprio limit): its ticks then wake on time on a busy machine."""
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
+    except (AttributeError, OSError):  # not Linux, or not permitted: ordinary scheduling
+        return False
+    return True
+
+
+@contextlib.contextmanager
+def realtime_priority() -> Iterator[bool]:
+    """The calling thread at real-time priority for the block, where permitted (yields whether
+    it is), then as it was. For the thread that feeds an output (``live``, ``play``): the output
+    loop needs the interpreter's lock to tick, and a feeder preempted while holding it would
+    make the loop late by the lock's switch interval (5 ms) on a busy machine."""
+    try:
+        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
+    except (AttributeError, OSError):
+        yield False
+        return
+    raised = policy != os.SCHED_FIFO and _realtime()
+    try:
+        yield raised or policy == os.SCHED_FIFO
+    finally:
+        if raised:
+            with contextlib.suppress(OSError):
+                os.sched_setscheduler(0, policy, param)
 
 
 def _to_stderr(line: str) -> None:
@@ -106,6 +140,7 @@ class PuppetOutput:
         self._sent_at: float | None = None  # the input time of the pose last written
         self._fresh = threading.Event()  # a pose came since the last tick
         self._last_tick: float | None = None
+        self.realtime = False  # the loop's thread runs with real-time priority
         self._lock = threading.Lock()
         self._halt = threading.Event()
         self._thread: threading.Thread | None = None
@@ -227,6 +262,7 @@ class PuppetOutput:
         return command
 
     def _run(self) -> None:
+        self.realtime = _realtime()
         due = self._clock()
         while not self._halt.is_set():
             started = self._clock()
@@ -241,10 +277,17 @@ class PuppetOutput:
             due = max(started + self.period, due + self.period)
             delay = due - self._clock()
             if delay > 0:
-                self._halt.wait(delay)
+                self._wait_until(due, delay)
             else:
                 due = self._clock()  # behind: on from now, never two ticks close together
             due = self._await_input(due)
+
+    def _wait_until(self, due: float, delay: float) -> None:
+        """Sleep to just before ``due``, then stay awake to it (letting other threads run)."""
+        if delay > SPIN and self._halt.wait(delay - SPIN):
+            return
+        while self._clock() < due and not self._halt.is_set():
+            time.sleep(0)
 
     def _await_input(self, due: float) -> float:
         """When poses are coming but none is new, wait a little for the next: the time to tick."""

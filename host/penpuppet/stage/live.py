@@ -3,6 +3,7 @@ recorded as a take if asked."""
 
 from __future__ import annotations
 
+import contextlib
 import sys
 import time
 from collections import deque
@@ -13,6 +14,7 @@ from pathlib import Path
 from penpuppet.pen.trace import PenSample
 from penpuppet.perform.layers import Layer, LiveInput
 from penpuppet.puppet.backend import Output
+from penpuppet.puppet.output import realtime_priority
 from penpuppet.show.journal import MAX_VALUE, JournalError
 from penpuppet.show.model import Show
 from penpuppet.show.recording import Recorder
@@ -64,6 +66,9 @@ def live(
     error: str | None = None
     arrivals: deque[float] = deque(maxlen=200)
     latencies: deque[float] = deque(maxlen=200)
+    priority = contextlib.ExitStack()
+    if realtime and sleep is time.sleep:  # the feeding thread too (see realtime_priority)
+        priority.enter_context(realtime_priority())
     try:
         for s in samples:
             if t0 is None:
@@ -113,6 +118,7 @@ def live(
         interrupted = True
     finally:
         output.stop()
+        priority.close()
         recorded = len(recorder) if recorder is not None else 0
         if recorder is not None:
             recorder.finish()

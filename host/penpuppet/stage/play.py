@@ -2,11 +2,13 @@
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass
 
 from penpuppet.perform.timeline import Transport
 from penpuppet.puppet.backend import Output
+from penpuppet.puppet.output import realtime_priority
 from penpuppet.show.model import Show
 from penpuppet.stage.status import Clock, Sleep, StatusLine
 
@@ -44,26 +46,34 @@ def play(
     frames, t, interrupted = 0, t_from, False
     period = 1.0 / rate
     next_frame = start
-    try:
-        while True:
-            now = clock()
-            t = transport.position(now)
-            output.send(composer.pose_at(t), now)
-            frames += 1
-            if status and status.due():
-                status.update(f"{show.name} {t:7.2f}/{end:.2f} s  x{speed:g}  {output.status()}")
-            if transport.finished(now) or (max_seconds is not None and now - start >= max_seconds):
-                break
-            next_frame += period
-            delay = next_frame - clock()
-            if delay > 0:
-                sleep(delay)
-            else:
-                next_frame = clock()  # late: do not try to catch up in a burst
-    except KeyboardInterrupt:
-        interrupted = True
-    finally:
-        output.stop()
+    # real time: the feeding thread at real-time priority too, where permitted (see
+    # realtime_priority); a test's clock: as it is
+    priority = realtime_priority() if sleep is time.sleep else contextlib.nullcontext(False)
+    with priority:
+        try:
+            while True:
+                now = clock()
+                t = transport.position(now)
+                output.send(composer.pose_at(t), now)
+                frames += 1
+                if status and status.due():
+                    status.update(
+                        f"{show.name} {t:7.2f}/{end:.2f} s  x{speed:g}  {output.status()}"
+                    )
+                if transport.finished(now) or (
+                    max_seconds is not None and now - start >= max_seconds
+                ):
+                    break
+                next_frame += period
+                delay = next_frame - clock()
+                if delay > 0:
+                    sleep(delay)
+                else:
+                    next_frame = clock()  # late: do not try to catch up in a burst
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            output.stop()
     if status:
         status.done(
             f"{show.name}: {f'stopped at {t:.2f} s' if interrupted else f'played to {t:.2f} s'}, "
