@@ -111,7 +111,7 @@ def compile_key_set(key_set: KeySet) -> Mapper:
     if not key_set.keys:
         raise ValueError(f"key set {key_set.name!r} has no keys")
     size = key_set.keys[0].pose.values.size
-    if any(k.pose.values.size != size for k in key_set.keys):
+    if len({k.pose.values.size for k in key_set.keys}) > 1:
         raise ValueError(f"key set {key_set.name!r} mixes poses of different rigs")
     angles = np.arange(ANGLES, size)
     if key_set.interpolator == "linear-xy":
@@ -201,19 +201,21 @@ class RBF(Mapper):
         super().__init__(key_set, angle_channels)
         keys = key_set.keys
         dim = 2 if key_set.axes == "xy" else 3
-        raw_points = np.empty((len(keys), dim))
-        raw_points[:, :2] = np.array([k.block for k in keys], dtype=np.float64)
+        count = len(keys)
+        raw_points = np.empty((count, dim))
+        blocks = itertools.chain.from_iterable(k.block for k in keys)
+        raw_points[:, :2] = np.fromiter(blocks, np.float64, 2 * count).reshape(count, 2)
         raw_points[:, :2] += 0.5
         raw_points[:, :2] /= (key_set.cols, key_set.rows)  # the blocks' centres
         if dim == 3:
             raw_points[:, 2] = [k.pressure for k in keys]
-        values = np.array([k.pose.values for k in keys])
-        na = len(angle_channels)
-        self._ref = values[0, angle_channels].copy()
-        features = np.empty((len(keys), ANGLES + 2 * na))
+        values = np.concatenate([k.pose.values for k in keys]).reshape(count, -1)
+        na = len(angle_channels)  # the angles are every channel after the root's
+        self._ref = values[0, ANGLES:].copy()
+        features = np.empty((count, ANGLES + 2 * na))
         features[:, :ANGLES] = values[:, :ANGLES]
-        np.cos(values[:, angle_channels], out=features[:, ANGLES : ANGLES + na])
-        np.sin(values[:, angle_channels], out=features[:, ANGLES + na :])
+        np.cos(values[:, ANGLES:], out=features[:, ANGLES : ANGLES + na])
+        np.sin(values[:, ANGLES:], out=features[:, ANGLES + na :])
         points = raw_points
         if dim == 3 or len({k.block for k in keys}) < len(
             keys
@@ -224,7 +226,7 @@ class RBF(Mapper):
         self._keys_values = values
         self._raw_points = raw_points
         # the polynomial lives in the affine span of the keys (a point, a line or the plane)
-        origin = points.mean(axis=0)
+        origin = points.sum(axis=0) / n
         hull = np.empty(0)
         basis = np.eye(2)
         if dim == 2 and n >= 3:

@@ -11,11 +11,12 @@
 /* ---- the fit ------------------------------------------------------------------------------- */
 
 /* The loops below run along contiguous rows (axpy form, no reductions), so the compiler
- * vectorises them; on x86-64 each public function is also built for Haswell's AVX2 and FMA and
- * the best is picked when the module loads (gcc and clang's target_clones). */
-#if defined(__x86_64__) && defined(__GNUC__) && defined(__has_attribute)
+ * vectorises them; on x86-64 gcc also builds each public function for x86-64-v3 (AVX2, FMA) and
+ * the loader picks it on a machine that has those (an "arch=CPU" clone would be picked only on
+ * that very CPU model). */
+#if defined(__x86_64__) && defined(__GNUC__) && !defined(__clang__) && defined(__has_attribute)
 #if __has_attribute(target_clones)
-#define VECTOR_CLONES __attribute__((target_clones("default", "arch=haswell")))
+#define VECTOR_CLONES __attribute__((target_clones("default", "arch=x86-64-v3")))
 #endif
 #endif
 #ifndef VECTOR_CLONES
