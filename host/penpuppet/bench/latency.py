@@ -24,6 +24,7 @@ from penpuppet.perform.layers import LiveInput
 from penpuppet.puppet import default_puppet, open_output
 from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.link import firmware
+from penpuppet.puppet.output import realtime_priority
 from penpuppet.show.files import load_show
 
 
@@ -83,11 +84,12 @@ def _pen_to_wire(kind: str, show, composer, stroke: list[bytes]) -> float | None
                 PenFilter(),
             )
             try:
-                for s in samples:
-                    pose = composer.pose_at(
-                        1.0, LiveInput("limbs", s.x, s.y, s.pressure, key_set="stride")
-                    )
-                    out.send(pose, arrived[-1])
+                with realtime_priority():  # the feeder as live runs it
+                    for s in samples:
+                        pose = composer.pose_at(
+                            1.0, LiveInput("limbs", s.x, s.y, s.pressure, key_set="stride")
+                        )
+                        out.send(pose, arrived[-1])
             finally:
                 out.stop()
                 tablet.close()
