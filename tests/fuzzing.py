@@ -116,7 +116,8 @@ class Outcome:
 
 def _walk_with_skins(folder: Path) -> bytes:
     """A show the program writes itself: the walk with a PNG and an SVG skin, saved."""
-    from penpuppet.show.files import dumps_show, load_show
+    from penpuppet.show.codec import dumps_show
+    from penpuppet.show.files import load_show
     from penpuppet.show.model import Skin
 
     show = load_show("walk")
@@ -196,7 +197,8 @@ def _pen_recording() -> bytes:
 def _journal(folder: Path) -> bytes:
     """A journal written by the program's own recorder and cut off (never finished)."""
     from penpuppet.show.files import load_show
-    from penpuppet.show.journal import Journal, layer_header
+    from penpuppet.show.journal import layer_header
+    from penpuppet.show.recording import Journal
 
     show = load_show("walk")
     layer = show.layers[0]
@@ -242,10 +244,11 @@ SVG_SEEDS = {
 
 def seeds(folder: Path) -> dict[str, list[Seed]]:
     """Every seed, by kind: the bundled files, files the program writes, real recordings."""
+    from penpuppet.fileio import dumps
     from penpuppet.puppet import default_puppet
     from penpuppet.puppet.files import save_puppet
     from penpuppet.rig import load_rig
-    from penpuppet.rig.files import dumps, pose_to_dict
+    from penpuppet.rig.files import pose_to_dict
 
     out: dict[str, list[Seed]] = {k: [] for k in KINDS}
     for p in sorted((HOST / "show" / "library").glob("*.json")):
@@ -788,12 +791,12 @@ class Plan:
 def _fps_for(show_path: Path) -> str:
     """Frames per second that keep an export to a few frames, whatever the show's length (a
     long export is slow, not wrong)."""
-    from penpuppet.rig.model import RigError
+    from penpuppet.fileio import FormatError
     from penpuppet.show.files import load_show_file
 
     try:
         duration = load_show_file(show_path).duration
-    except (RigError, ValueError, OSError):
+    except (FormatError, ValueError, OSError):
         return "1"
     return f"{min(2.0, 4.0 / max(duration, 1e-3)):.6g}"
 
@@ -1023,12 +1026,12 @@ def _under(name: str, allowed: set[str]) -> bool:
 
 def _loads(path: Path) -> list[str]:
     """A show a command saved must load again."""
-    from penpuppet.rig.model import RigError
+    from penpuppet.fileio import FormatError
     from penpuppet.show.files import load_show_file
 
     try:
         load_show_file(path)
-    except (RigError, ValueError) as e:
+    except (FormatError, ValueError) as e:
         return [f"{path.name} was saved but does not load: {str(e).splitlines()[0][:300]}"]
     return []
 

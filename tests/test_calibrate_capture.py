@@ -19,7 +19,7 @@ from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.files import load_puppet, save_puppet
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Joint, Rig
-from penpuppet.show.files import load_show
+from penpuppet.show.files import load_show, save_show
 from penpuppet.show.model import Show
 from penpuppet.stage.capture import capture
 
@@ -222,18 +222,19 @@ def test_a_show_can_name_its_puppet_file_and_ik_can_use_its_limits(tmp_path: Pat
     data["puppet"] = {"pca9685": "child.puppet.json"}
     (tmp_path / "walk.json").write_text(json.dumps(data))
     from penpuppet.puppet import open_output
-    from penpuppet.puppet.files import puppets_of
 
     loaded = load_show(tmp_path / "walk.json")
-    out = open_output(
-        "pca9685:sim", loaded.rig, puppets_of(loaded.rig, loaded.puppet, loaded.folder)
-    )
+    out = open_output("pca9685:sim", loaded.rig, loaded.puppet)
     try:
         assert out.puppet == narrow
         chip = out.backend.bus.chips[0x40]
         assert chip.regs[0xFE] == round(25.3e6 / (4096 * 60.0)) - 1  # the calibrated oscillator
     finally:
         out.stop()
+    assert loaded.puppet["pca9685"] == narrow  # read once, as the show loaded
+    save_show(loaded, tmp_path / "again.json")  # the show names the puppet file again
+    saved = json.loads((tmp_path / "again.json").read_text())
+    assert saved["puppet"] == {"pca9685": "child.puppet.json"}
     data["puppet"] = {"pca9685": "missing.puppet.json"}
     (tmp_path / "walk.json").write_text(json.dumps(data))
     bad = run_cli("check", str(tmp_path / "walk.json"))

@@ -8,8 +8,9 @@ from pathlib import Path
 
 import pytest
 
-from penpuppet.rig import RigError, load_rig, rig_from_dict, rig_to_dict, save_rig
-from penpuppet.rig.files import dumps, library_names, load_pose, pose_from_dict, pose_to_dict
+from penpuppet.fileio import FormatError, dumps
+from penpuppet.rig import load_rig, rig_from_dict, rig_to_dict, save_rig
+from penpuppet.rig.files import library_names, load_pose, pose_from_dict, pose_to_dict
 
 LIBRARY = Path(__file__).parent.parent / "host" / "penpuppet" / "rig" / "library"
 
@@ -41,7 +42,7 @@ def test_a_hand_written_rig_reads_and_writes_canonically(tmp_path: Path) -> None
 
 
 def bad(data: object) -> list[str]:
-    with pytest.raises(RigError) as err:
+    with pytest.raises(FormatError) as err:
         rig_from_dict(data, "test.json")
     assert err.value.source == "test.json"
     return [str(p) for p in err.value.problems]
@@ -111,16 +112,16 @@ def test_unreadable_files(tmp_path: Path) -> None:
     }
     for name, raw in cases.items():
         (tmp_path / name).write_bytes(raw)
-        with pytest.raises(RigError) as err:
+        with pytest.raises(FormatError) as err:
             load_rig(tmp_path / name)
         assert str(tmp_path / name) in str(err.value)
-    with pytest.raises(RigError, match="line 1 column 43: invalid JSON"):
+    with pytest.raises(FormatError, match="line 1 column 43: invalid JSON"):
         load_rig(tmp_path / "truncated.json")
-    with pytest.raises(RigError, match="not UTF-8"):
+    with pytest.raises(FormatError, match="not UTF-8"):
         load_rig(tmp_path / "binary.json")
-    with pytest.raises(RigError, match="no such file"):
+    with pytest.raises(FormatError, match="no such file"):
         load_rig(tmp_path / "missing.json")
-    with pytest.raises(RigError, match="no bundled rig of that name"):
+    with pytest.raises(FormatError, match="no bundled rig of that name"):
         load_rig("unicorn")
 
 
@@ -129,13 +130,13 @@ def test_a_failed_save_leaves_the_old_file_whole(tmp_path: Path, monkeypatch) ->
     path = tmp_path / "child.json"
     save_rig(rig, path)
     before = path.read_bytes()
-    import penpuppet.fileio as fileio
+    import penpuppet.fileio.atomic as atomic
 
     def boom(*args: object) -> None:
         raise OSError("disk full")
 
-    monkeypatch.setattr(fileio.os, "fsync", boom)
-    with pytest.raises((OSError, fileio.FileProblem), match="disk full"):  # one clear line
+    monkeypatch.setattr(atomic.os, "fsync", boom)
+    with pytest.raises((OSError, atomic.FileProblem), match="disk full"):  # one clear line
         save_rig(load_rig("dog"), path)
     assert path.read_bytes() == before
     assert [p.name for p in tmp_path.iterdir()] == ["child.json"]  # no temporary left behind
@@ -157,7 +158,7 @@ def test_poses_round_trip_through_degrees(tmp_path: Path) -> None:
 
 def test_bad_poses() -> None:
     rig = load_rig("child")
-    with pytest.raises(RigError) as err:
+    with pytest.raises(FormatError) as err:
         pose_from_dict(
             rig,
             {

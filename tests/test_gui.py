@@ -23,7 +23,8 @@ from PySide6.QtWidgets import QApplication, QLineEdit
 
 from conftest import CLI, run_cli
 from penpuppet.gui.window import MainWindow, make_window
-from penpuppet.show.files import dumps_show, load_show, load_show_file
+from penpuppet.show.codec import dumps_show
+from penpuppet.show.files import load_show, load_show_file
 
 LEFT, RIGHT = Qt.MouseButton.LeftButton, Qt.MouseButton.RightButton
 PEN = QPointingDevice(

@@ -375,7 +375,7 @@ def test_the_app_started_on_a_show_with_a_journal_offers_to_recover_it(
 def test_a_take_that_cannot_be_recovered_is_kept_and_the_document_restored(
     qtbot, answers, walk
 ) -> None:
-    from penpuppet.show.journal import Journal
+    from penpuppet.show.recording import Journal
 
     w = opened(qtbot, walk)
     edit(w)

@@ -11,7 +11,8 @@ import pytest
 from conftest import ManualClock
 from penpuppet.gui.session import Session, empty_state
 from penpuppet.rig.kinematics import joint_positions
-from penpuppet.show.files import dumps_show, load_show, load_show_file, save_show
+from penpuppet.show.codec import dumps_show
+from penpuppet.show.files import load_show, load_show_file, save_show
 
 
 def flat(positions: dict) -> list[float]:
@@ -217,13 +218,14 @@ def test_skins_attach_to_bones_and_saving_bundles_their_images(tmp_path) -> None
     ],
 )
 def test_a_show_with_a_bad_skin_is_refused_with_its_place(tmp_path, skin, where, message) -> None:
-    from penpuppet.show.files import ShowError, show_to_dict
+    from penpuppet.fileio import FormatError
+    from penpuppet.show.codec import show_to_dict
 
     data = show_to_dict(load_show("walk"))
     data["skins"] = [skin]
     path = tmp_path / "bad.json"
     path.write_text(json.dumps(data))
-    with pytest.raises(ShowError) as e:
+    with pytest.raises(FormatError) as e:
         load_show_file(path)
     (problem,) = e.value.problems
     assert problem.where.startswith(f"$.skins[0].{where}") or problem.where == "$.skins[0]"

@@ -22,15 +22,11 @@ import pytest
 from conftest import ManualClock
 from penpuppet.cli import main
 from penpuppet.fileio import FileProblem
-from penpuppet.show.files import dumps_show, journal_path, load_show, load_show_file, save_show
-from penpuppet.show.journal import (
-    JournalBusy,
-    JournalError,
-    inspect,
-    read_journal,
-    recover,
-)
+from penpuppet.show.codec import dumps_show
+from penpuppet.show.files import load_show, load_show_file, save_show
+from penpuppet.show.journal import JournalBusy, JournalError, journal_path, read_journal
 from penpuppet.show.recording import NotSaved, Recorder
+from penpuppet.show.recovery import inspect, recover
 
 
 def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -191,7 +187,7 @@ def test_a_failed_final_save_keeps_the_whole_take_in_the_journal(tmp_path, monke
     def full(*_args: object) -> None:
         raise OSError(errno.ENOSPC, "No space left on device")
 
-    monkeypatch.setattr("penpuppet.fileio.os.replace", full)
+    monkeypatch.setattr("penpuppet.fileio.atomic.os.replace", full)
     with pytest.raises(NotSaved, match=r"No space left on device.*penpuppet recover"):
         rec.finish()
     monkeypatch.undo()
@@ -299,14 +295,14 @@ def test_live_record_into_a_folder_or_nowhere_is_refused(tmp_path, capsys, kind)
 def test_a_show_the_loader_would_refuse_is_never_saved(tmp_path: Path) -> None:
     from dataclasses import replace
 
-    from penpuppet.show.files import ShowError
+    from penpuppet.fileio import FormatError
 
     show = load_show("walk")
     path = tmp_path / "walk.json"
     save_show(show, path)
     before = path.read_bytes()
     bad = replace(show, name="")  # a show needs a name
-    with pytest.raises(ShowError, match="as it would be saved"):
+    with pytest.raises(FormatError, match="as it would be saved"):
         save_show(bad, path)
     assert path.read_bytes() == before and len(list(tmp_path.iterdir())) == 1
 
@@ -475,18 +471,18 @@ def test_a_second_recorder_through_a_link_to_the_show_is_refused(tmp_path, capsy
 
 def test_the_show_is_read_only_while_its_journal_is_locked(tmp_path, capsys, monkeypatch) -> None:
     # two recorders raced: one read the show before the other saved it, then saved over it
-    import penpuppet.show.files as files
+    import penpuppet.show.recovery as recovery
 
     out = tmp_path / "x.json"
     seen = []
-    real = files.open_show
+    real = recovery.open_show
 
     def watching(spec):
         pending = inspect(out)
         seen.append(pending is not None and pending.holder is not None)
         return real(spec)
 
-    monkeypatch.setattr(files, "open_show", watching)
+    monkeypatch.setattr(recovery, "open_show", watching)
     args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast", "--record", str(out)]
     assert cli(capsys, *args, "--show", "walk")[0] == 0
     assert cli(capsys, *args, "--show", str(out))[0] == 0
@@ -756,17 +752,17 @@ def test_a_full_stderr_costs_the_status_not_the_take(tmp_path: Path) -> None:
 
 
 def test_recover_to_never_replaces_a_file_that_appears_meanwhile(tmp_path, monkeypatch) -> None:
-    import penpuppet.show.files as files
+    import penpuppet.show.recovery as recovery
 
     path = cut_off(tmp_path)
     target = tmp_path / "new.json"
-    real = files.save_show
+    real = recovery.save_show
 
     def and_someone_writes(show, where, *a, **k):
         real(show, where, *a, **k)
         target.write_text("the user's")  # created while recovery saved
 
-    monkeypatch.setattr(files, "save_show", and_someone_writes)
+    monkeypatch.setattr(recovery, "save_show", and_someone_writes)
     with pytest.raises(JournalError, match="appeared while the show was recovered"):
         recover(path, target)
     assert target.read_text() == "the user's"

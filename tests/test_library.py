@@ -50,7 +50,6 @@ def test_every_bundled_rig_can_be_posed() -> None:
 def test_every_bundled_character_has_a_show_that_plays_and_exports(tmp_path) -> None:
     from penpuppet.export import export_csv, export_gif
     from penpuppet.puppet import open_output
-    from penpuppet.puppet.files import puppets_of
     from penpuppet.rig.files import library_names as rig_names
     from penpuppet.show.files import CHARACTER_SHOWS, load_show
     from penpuppet.stage.play import play
@@ -63,9 +62,8 @@ def test_every_bundled_character_has_a_show_that_plays_and_exports(tmp_path) -> 
         # the show moves every joint it drives: a show, not a still
         poses = [show.composer.pose_at(t).values for t in (0.0, 0.7, 1.9, show.duration)]
         assert max(abs(p - poses[0]).max() for p in poses) > 0.2
-        puppets = puppets_of(show.rig, show.puppet, show.folder)
         for spec in ("sim", "pca9685:sim"):
-            result = play(show, open_output(spec, show.rig, puppets), speed=50.0)
+            result = play(show, open_output(spec, show.rig, show.puppet), speed=50.0)
             assert result.frames > 0 and not result.interrupted
         assert export_csv(show, tmp_path / f"{name}.csv", 10.0) == round(show.duration * 10) + 1
         assert export_gif(show, tmp_path / f"{name}.gif", 2.0, (64, 48)) > 0

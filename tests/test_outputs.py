@@ -13,12 +13,12 @@ from typing import Any
 import numpy as np
 import pytest
 
+from penpuppet.fileio import FormatError
 from penpuppet.puppet import OUTPUTS, default_puppet, descriptor, open_output, puppet_backends
 from penpuppet.puppet.backend import HOBBY_SERVO, BackendDescriptor, Bad
 from penpuppet.puppet.files import puppet_from_dict, puppet_to_dict
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.rig import load_rig
-from penpuppet.rig.model import RigError
 
 
 def test_every_output_is_a_folder_with_one_descriptor() -> None:
@@ -144,17 +144,17 @@ def test_a_new_output_is_a_folder_and_a_line_in_the_table(monkeypatch) -> None:
     data = puppet_to_dict(puppet)
     data["channels"] = data["channels"][:3]
     assert puppet_from_dict(rig, "toy", {**data, "gain": 2}).options == {"gain": 2.0}
-    with pytest.raises(RigError) as e:
+    with pytest.raises(FormatError) as e:
         puppet_from_dict(rig, "toy", {**data, "gain": 20, "frequency_hz": 50})
     assert [(p.where, p.message) for p in e.value.problems] == [
         ("$.gain", "expected 0 to 10"),
         ("$.frequency_hz", "only PCA9685 puppets have one"),
     ]
     pwm = puppet_to_dict(default_puppet(rig, "pca9685"))
-    with pytest.raises(RigError, match=r"\$\.gain: only toy puppets have one"):
+    with pytest.raises(FormatError, match=r"\$\.gain: only toy puppets have one"):
         puppet_from_dict(rig, "pca9685", {**pwm, "gain": 2})
     far = {**data, "channels": [{**data["channels"][0], "address": 8}]}
-    with pytest.raises(RigError, match="from 0 to 7, got 8"):
+    with pytest.raises(FormatError, match="from 0 to 7, got 8"):
         puppet_from_dict(rig, "toy", far)
     # and it plays, through the calibration and the safety layer like any other
     out = open_output("toy:somewhere", rig, {"toy": puppet})

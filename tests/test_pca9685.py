@@ -216,10 +216,10 @@ def test_the_command_line_plays_to_the_simulated_board() -> None:
 def test_a_frequency_without_room_for_the_longest_pulse_is_refused_at_load_and_open(
     tmp_path,
 ) -> None:
+    from penpuppet.fileio import FormatError
     from penpuppet.puppet.errors import OutputError
     from penpuppet.puppet.files import puppet_from_dict, puppet_to_dict, save_puppet
     from penpuppet.puppet.model import Puppet
-    from penpuppet.rig.model import RigError
 
     show = load_show("walk")
     base = default_puppet(show.rig, "pca9685")
@@ -229,7 +229,7 @@ def test_a_frequency_without_room_for_the_longest_pulse_is_refused_at_load_and_o
         (24, "24 Hz is not a servo frequency"),
         (400, r"400 Hz leaves a 2500 us period, too short for the longest pulse \(2400 us\)"),
     ):
-        with pytest.raises(RigError, match=reason) as e:
+        with pytest.raises(FormatError, match=reason) as e:
             puppet_from_dict(show.rig, "pca9685", {**data, "frequency_hz": hz})
         assert e.value.problems[0].where == "$.frequency_hz"
     assert (
@@ -238,7 +238,7 @@ def test_a_frequency_without_room_for_the_longest_pulse_is_refused_at_load_and_o
     )
     # a channel whose pulse is longer than 50 Hz's period is refused even without a frequency
     long = {**data, "channels": [{**data["channels"][0], "maximum": 19800.0}]}
-    with pytest.raises(RigError, match="at most 49 Hz"):
+    with pytest.raises(FormatError, match="at most 49 Hz"):
         puppet_from_dict(show.rig, "pca9685", {**long, "frequency_hz": 50})
     # built in code, past the loader: the back-end refuses at open, before driving anything
     fast = Puppet("pca9685", base.channels, base.rate_hz, {"frequency_hz": 1000.0})

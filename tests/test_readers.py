@@ -437,9 +437,9 @@ def test_a_device_a_fifo_or_a_folder_is_refused_without_reading_it(
 
 
 def test_a_file_beyond_the_size_limit_is_refused(tmp_path: Path, monkeypatch) -> None:
-    from penpuppet import fileio
+    from penpuppet.fileio import read
 
-    monkeypatch.setattr(fileio, "MAX_FILE_BYTES", 1000)
+    monkeypatch.setattr(read, "MAX_FILE_BYTES", 1000)
     path = write(tmp_path / "s.json", WALK.read_text())
     err = refused("check", path, names=path)
     assert "1000" in err

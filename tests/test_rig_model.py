@@ -6,7 +6,8 @@ import math
 
 import pytest
 
-from penpuppet.rig import Joint, Rig, RigError
+from penpuppet.fileio import FormatError
+from penpuppet.rig import Joint, Rig
 
 
 def joints(**points: tuple[float, float]) -> tuple[Joint, ...]:
@@ -14,7 +15,7 @@ def joints(**points: tuple[float, float]) -> tuple[Joint, ...]:
 
 
 def problems_of(**kwargs: object) -> list[str]:
-    with pytest.raises(RigError) as err:
+    with pytest.raises(FormatError) as err:
         Rig(**kwargs)  # type: ignore[arg-type]
     return [str(p) for p in err.value.problems]
 
@@ -105,13 +106,13 @@ def test_no_links_and_bad_effectors() -> None:
 
 def test_limits_must_hold_the_drawn_angle_and_not_sit_on_the_root() -> None:
     rig = Rig("y", Y, Y_LINKS, "b")
-    with pytest.raises(RigError, match=r"the drawn angle 90.0 deg lies outside \[0, 45\]"):
+    with pytest.raises(FormatError, match=r"the drawn angle 90.0 deg lies outside \[0, 45\]"):
         rig.with_limits({"d": (0.0, 45.0)})
-    with pytest.raises(RigError, match="the root has no parent link"):
+    with pytest.raises(FormatError, match="the root has no parent link"):
         rig.with_limits({"b": (-10.0, 10.0)})
-    with pytest.raises(RigError, match="min <= max"):
+    with pytest.raises(FormatError, match="min <= max"):
         rig.with_limits({"d": (100.0, 50.0)})
-    with pytest.raises(RigError, match=r"limits\.zz: not a joint"):
+    with pytest.raises(FormatError, match=r"limits\.zz: not a joint"):
         rig.with_limits({"zz": (0.0, 1.0)})
 
 

@@ -10,14 +10,12 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from penpuppet.fileio import FormatError
+from penpuppet.pen.source import PenSettings
+from penpuppet.puppet.model import Puppet
+from penpuppet.show.codec import dumps_show, show_from_dict
 from penpuppet.show.examples import BUILDERS
-from penpuppet.show.files import (
-    ShowError,
-    dumps_show,
-    load_show,
-    save_show,
-    show_from_dict,
-)
+from penpuppet.show.files import load_show, save_show
 
 LIBRARY = Path(__file__).parent.parent / "host" / "penpuppet" / "show" / "library"
 
@@ -25,6 +23,62 @@ LIBRARY = Path(__file__).parent.parent / "host" / "penpuppet" / "show" / "librar
 @pytest.mark.parametrize("name", sorted(BUILDERS))
 def test_bundled_shows_are_what_the_examples_build(name: str) -> None:
     assert (LIBRARY / f"{name}.json").read_text() == dumps_show(BUILDERS[name]())
+
+
+@pytest.mark.parametrize("name", sorted(BUILDERS))
+def test_a_bundled_show_loaded_saves_its_puppets_as_they_were(name: str) -> None:
+    show = load_show(name)  # its puppets and pen settings read into their types, and back
+    assert all(isinstance(p, Puppet) for p in show.puppet.values()) and show.puppet
+    saved, bundled = (
+        json.loads(dumps_show(show)),
+        json.loads((LIBRARY / f"{name}.json").read_text()),
+    )
+    assert saved["puppet"] == bundled["puppet"] and saved.keys() == bundled.keys()
+
+
+def test_pen_settings_are_read_into_their_type_and_saved_as_they_were() -> None:
+    data = walk()
+    for pen in ({}, {"hover": "tip"}, {"filter": None, "keep_aspect": False},
+                {"filter": {"beta": 5.0}, "area": [0.5, 0.0, 1.0, 0.5]}):  # fmt: skip
+        data["pen"] = pen
+        show = show_from_dict(data)
+        assert isinstance(show.pen, PenSettings)
+        assert json.loads(dumps_show(show))["pen"] == pen
+    assert show.pen.area == (0.5, 0.0, 1.0, 0.5) and show.pen.filter is not None
+    assert show.pen.filter.beta == 5.0 and show.pen.filter.mincutoff == 1.0  # the default
+    del data["pen"]
+    assert show_from_dict(data).pen is None and "pen" not in json.loads(
+        dumps_show(show_from_dict(data))
+    )
+    data["puppet"] = None
+    assert (
+        show_from_dict(data).puppet == {}
+        and json.loads(dumps_show(show_from_dict(data)))["puppet"] is None
+    )
+
+
+def test_a_puppet_that_no_longer_fits_an_edited_rig_is_said_not_driven() -> None:
+    from dataclasses import replace
+
+    from penpuppet.puppet.files import puppet_for
+    from penpuppet.rig import Joint, Rig
+
+    show = load_show("walk")
+    rig = show.rig
+    renamed = Rig(
+        rig.name,
+        tuple(
+            Joint("elbow", j.x, j.y, j.limits_deg) if j.name == "elbow_l" else j for j in rig.joints
+        ),
+        tuple(tuple("elbow" if n == "elbow_l" else n for n in link) for link in rig.links),
+        rig.root,
+    )
+    edited = replace(show, rig=renamed)  # as the app edits the drawing under a loaded show
+    with pytest.raises(
+        FormatError, match=r"\$\.puppet\.pca9685\.channels\[\d+\]\.drive: 'elbow_l' is not a joint"
+    ):
+        puppet_for(edited.rig, "pca9685", edited.puppet)
+    assert puppet_for(show.rig, "pca9685", show.puppet) is show.puppet["pca9685"]
 
 
 @pytest.mark.parametrize("name", sorted(BUILDERS))
@@ -43,7 +97,7 @@ def test_a_show_survives_save_and_load(name: str, tmp_path: Path) -> None:
 
 
 def problems(data: object) -> list[str]:
-    with pytest.raises(ShowError) as err:
+    with pytest.raises(FormatError) as err:
         show_from_dict(data, "bad.json")
     return [str(p) for p in err.value.problems]
 
@@ -164,10 +218,10 @@ def test_version_1_shows_play_as_they_did_and_version_2_says_what_a_layer_holds(
     del data["layers"][0]["hold"]
     assert show_from_dict(data).layers[0].hold == "none"  # version 2's default
     data["layers"][0]["hold"] = "sometimes"
-    with pytest.raises(ShowError, match=r"\$\.layers\[0\]\.hold: expected one of none, first"):
+    with pytest.raises(FormatError, match=r"\$\.layers\[0\]\.hold: expected one of none, first"):
         show_from_dict(data)
     old["layers"][0]["hold"] = "last"
-    with pytest.raises(ShowError, match="a version 1 show has no hold"):
+    with pytest.raises(FormatError, match="a version 1 show has no hold"):
         show_from_dict(old)
 
 

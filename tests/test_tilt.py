@@ -11,11 +11,13 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from penpuppet.fileio import FormatError
 from penpuppet.perform.keys import KeySet, compile_key_set
 from penpuppet.perform.layers import Composer, Layer, LiveInput
 from penpuppet.perform.takes import PenTake, Samples, tilt_amount
 from penpuppet.rig import Pose, load_rig
-from penpuppet.show.files import ShowError, dumps_show, load_show, show_from_dict
+from penpuppet.show.codec import dumps_show, show_from_dict
+from penpuppet.show.files import load_show
 from penpuppet.show.model import Show
 
 RIG = load_rig("child")
@@ -85,7 +87,7 @@ def test_tilt_is_saved_and_checked_in_show_files() -> None:
     del samples["tilt_x"], samples["tilt_y"]  # written without: upright
     assert show_from_dict(data).layers[0].takes[0].samples.tilt_x.max() == 0.0
     samples["tilt_x"] = base64.b64encode(np.full(101, 95.0, "<f4").tobytes()).decode()
-    with pytest.raises(ShowError, match=r"samples\.tilt_x: sample 0 is not a tilt of -90\.\.90"):
+    with pytest.raises(FormatError, match=r"samples\.tilt_x: sample 0 is not a tilt of -90\.\.90"):
         show_from_dict(data)
 
 

@@ -21,7 +21,8 @@ from PIL import Image
 from penpuppet import export
 from penpuppet.cli import main
 from penpuppet.fileio import FileProblem, write_atomic
-from penpuppet.show.files import dumps_show, load_show, save_show
+from penpuppet.show.codec import dumps_show
+from penpuppet.show.files import load_show, save_show
 
 
 def cli(capsys: pytest.CaptureFixture[str], *args: str) -> tuple[int, str, str]:
@@ -90,9 +91,9 @@ def test_a_full_disk_or_read_only_folder_is_one_clear_error_and_nothing_changes(
         raise OSError(code, os.strerror(code))
 
     target_fn = {
-        "replace": "penpuppet.fileio.os.replace",
-        "mkstemp": "penpuppet.fileio.tempfile.mkstemp",
-        "fsync": "penpuppet.fileio.os.fsync",
+        "replace": "penpuppet.fileio.atomic.os.replace",
+        "mkstemp": "penpuppet.fileio.atomic.tempfile.mkstemp",
+        "fsync": "penpuppet.fileio.atomic.os.fsync",
     }[where]
     monkeypatch.setattr(target_fn, fail)
     if where == "mkstemp":  # a PNG export's temporary folder

@@ -216,8 +216,8 @@ def cmd_ik(args: argparse.Namespace) -> int:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from penpuppet.show.files import load_any
     from penpuppet.show.model import Show
+    from penpuppet.show.recovery import load_any
 
     item, pending = load_any(args.file)  # only reads: a journal is reported, not recovered
     if isinstance(item, Show):
@@ -249,7 +249,8 @@ def cmd_recover(args: argparse.Namespace) -> int:
     import os
 
     from penpuppet.show.files import library_names, load_show_file
-    from penpuppet.show.journal import inspect, journal_path, recover
+    from penpuppet.show.journal import journal_path
+    from penpuppet.show.recovery import inspect, recover
 
     if not args.show:
         raise UsageError("recover '': an empty name names no show file")
@@ -285,7 +286,7 @@ def _open_show(spec: str, quiet: bool = False):
     """A show for a command that reads it: as it is on disk; a journal beside it is said in
     one line (``penpuppet recover`` folds it in) and left alone. ``quiet``: this command
     holds the journal itself (it records into the show)."""
-    from penpuppet.show.files import open_show
+    from penpuppet.show.recovery import open_show
 
     opened = open_show(spec)
     if opened.pending is not None and not (quiet and opened.pending.holder is not None):
@@ -317,7 +318,8 @@ def _record_target(args: argparse.Namespace, show_spec: str):
     if out is None:
         return None
     _check_writable(out)
-    from penpuppet.show.journal import Lock, inspect, journal_path, read_journal, recover
+    from penpuppet.show.journal import Lock, journal_path, read_journal
+    from penpuppet.show.recovery import inspect, recover
 
     jpath = journal_path(out)
     if os.path.lexists(jpath) and not os.path.exists(out):
@@ -729,12 +731,10 @@ def _open_output(args: argparse.Namespace, show):
     does not fit it is said with the file (or show) it came from."""
     from penpuppet.puppet import open_output
     from penpuppet.puppet.errors import OutputError
-    from penpuppet.puppet.files import puppets_of
 
     puppet = _puppet_file(args, show.rig)
     try:
-        puppets = puppets_of(show.rig, show.puppet, show.folder)
-        return open_output(args.output, show.rig, puppets, puppet)
+        return open_output(args.output, show.rig, show.puppet, puppet)
     except OutputError as e:
         source = f"the puppet {args.puppet}" if puppet is not None else f"show {args.show}'s puppet"
         raise OutputError(f"--output {args.output} with {source}: {e}") from None
@@ -765,7 +765,8 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     from penpuppet.puppet.files import PUPPET_FORMAT, load_puppet, puppet_for, save_puppet
     from penpuppet.rig import load_rig
     from penpuppet.rig.files import library_names as rig_names
-    from penpuppet.show.files import is_show_file, load_show
+    from penpuppet.show.codec import is_show_file
+    from penpuppet.show.files import load_show
 
     backend = args.output.split(":", 1)[0]
     guided = [d.name for d in descriptors() if d.calibrate is not None]
@@ -786,7 +787,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
     ):
         show = load_show(source)
         rig, rig_ref = show.rig, show.rig.name
-        puppet = puppet_for(rig, backend, show.puppet, show.folder)
+        puppet = puppet_for(rig, backend, show.puppet)
     else:
         rig = load_rig(source)
         rig_ref = source
@@ -836,9 +837,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
     lock = _record_target(args, args.show)
     try:
         show = _open_show(args.show, quiet=True)
-        puppet = _puppet_file(args, show.rig) or puppet_for(
-            show.rig, backend, show.puppet, show.folder
-        )
+        puppet = _puppet_file(args, show.rig) or puppet_for(show.rig, backend, show.puppet)
         start = _append_at(show) if args.start is None else args.start
         print(
             "torque off: move the puppet by hand; Ctrl-C ends the take", file=sys.stderr, flush=True
@@ -1417,15 +1416,14 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     if getattr(args, "tolerance", None) is not None and not args.tolerance > 0:
         parser.error("--tolerance: must be a positive number")
-    from penpuppet.fileio import FileProblem
+    from penpuppet.fileio import FileProblem, FormatError
     from penpuppet.puppet.errors import OutputError
-    from penpuppet.rig.model import RigError
 
     _stop_on_signals()
 
     try:
         return args.func(args)
-    except RigError as e:
+    except FormatError as e:
         where = f"{e.source}: " if e.source else ""
         for problem in e.problems:
             print(f"penpuppet: {where}{problem}", file=sys.stderr)

@@ -35,7 +35,7 @@ def run(
 
     show, path, opened = None, None, None
     if show_spec is not None:
-        from penpuppet.show.files import open_show
+        from penpuppet.show.recovery import open_show
 
         opened = open_show(show_spec)
         show = opened.show

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import queue
 import threading
-from collections.abc import Mapping
 from typing import Any
 
 from penpuppet.pen import source
@@ -18,7 +17,7 @@ from penpuppet.pen.trace import PenSample
 class HidPen:
     def __init__(
         self,
-        settings: Mapping[str, Any] | None,
+        settings: source.PenSettings | None,
         panel_aspect: float,
         path: str | None = None,
         backend: Any = None,

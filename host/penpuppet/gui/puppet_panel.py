@@ -75,7 +75,7 @@ class PuppetPanel(QWidget):
 
     def connect_output(self) -> bool:
         from penpuppet.puppet import OutputError, open_output
-        from penpuppet.puppet.files import puppets_of
+        from penpuppet.puppet.files import puppet_for
 
         self.stop()
         show = self.session.show
@@ -84,7 +84,8 @@ class PuppetPanel(QWidget):
             return False
         spec = self.spec.currentText().strip()
         try:
-            puppets = puppets_of(show.rig, show.puppet, show.folder)
+            # the show's puppets, each checked against the drawing as it is now
+            puppets = {b: puppet_for(show.rig, b, show.puppet) for b in show.puppet}
             self.output = open_output(spec, show.rig, puppets)
         except (OutputError, ValueError, OSError) as e:
             self.output = None

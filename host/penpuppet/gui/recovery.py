@@ -6,7 +6,7 @@ Each open document has an entry in ``$XDG_STATE_HOME/penpuppet/recovery`` (by de
 - ``<id>.json``: a copy of the document, written with ``save_show`` (validated by the loader,
   written atomically) at the start of each recording and after edits (the window debounces it);
 - ``<id>.json.journal``: the journal of the take being recorded, beside that copy, so that
-  ``journal.recover(copy)`` folds the take into it exactly as ``penpuppet recover`` would;
+  ``recovery.recover(copy)`` folds the take into it exactly as ``penpuppet recover`` would;
 - ``<id>.meta.json``: which file the document came from (its save target), its name, when the
   copy was written, and the folder its relative skin images are in;
 - ``<id>.lock``: held (``flock``) by the window that owns the entry for as long as it lives,
@@ -32,15 +32,10 @@ from pathlib import Path
 from typing import Any
 
 from penpuppet.fileio import FileProblem, read_json, write_atomic
-from penpuppet.show.journal import (
-    MAX_VALUE,
-    Journal,
-    Pending,
-    inspect,
-    journal_path,
-    recover,
-)
+from penpuppet.show.journal import MAX_VALUE, journal_path
 from penpuppet.show.model import Show
+from penpuppet.show.recording import Journal
+from penpuppet.show.recovery import Pending, inspect, recover
 
 META_FORMAT = "penpuppet-recovery"
 
@@ -89,7 +84,7 @@ class Entry:
 
     def save(self, show: Show, original: Path | None) -> None:
         """Writes the copy of the document, then its sidecar. Raises FileProblem (or the
-        loader's ShowError) when it cannot; the entry is then as it was."""
+        loader's FormatError) when it cannot; the entry is then as it was."""
         from penpuppet.show.files import save_show
 
         save_show(show, self.copy)
@@ -160,7 +155,7 @@ class Found:
         return text
 
     def restore(self, with_take: bool = True) -> tuple[Show, str | None]:
-        """The document, with the take of its journal folded in (``journal.recover``: checked
+        """The document, with the take of its journal folded in (``recovery.recover``: checked
         by the loader and read back before the journal goes), its skin images where they
         were; and what recovery said, if anything. Raises FileProblem (the entry is kept).
         ``with_take=False``: the copy as it is, the journal left alone."""

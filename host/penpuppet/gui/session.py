@@ -22,7 +22,7 @@ from __future__ import annotations
 import math
 import os
 import re
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 from pathlib import Path
@@ -30,6 +30,8 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from penpuppet.fileio import FormatError, Problem
+from penpuppet.pen.source import PenSettings
 from penpuppet.perform.keys import INTERPOLATORS, KeySet
 from penpuppet.perform.layers import (
     HOLDS,
@@ -42,8 +44,9 @@ from penpuppet.perform.layers import (
 )
 from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Samples, Take
 from penpuppet.perform.timeline import Transport
+from penpuppet.puppet.model import Puppet
 from penpuppet.rig.kinematics import drag, forward
-from penpuppet.rig.model import Joint, Problem, Rig, RigError
+from penpuppet.rig.model import Joint, Rig
 from penpuppet.rig.pose import ANGLES, Pose
 from penpuppet.show.model import Show, Skin
 
@@ -65,7 +68,7 @@ class Drawing:
     def rig(self) -> Rig | None:
         try:
             return self._build()
-        except RigError:
+        except FormatError:
             return None
 
     @cached_property
@@ -74,14 +77,14 @@ class Drawing:
             return (Problem("$.joints", "click the canvas to place a joint"),)
         try:
             self._build()
-        except RigError as e:
+        except FormatError as e:
             return e.problems
         return ()
 
     def _build(self) -> Rig:
         root = self.root if self.root is not None else (self.joints[0].name if self.joints else "")
         if self.root is None and self.joints and self.links:
-            raise RigError([Problem("$.root", "click a joint to make it the root")])
+            raise FormatError([Problem("$.root", "click a joint to make it the root")])
         return Rig(self.name, self.joints, self.links, root)
 
     @classmethod
@@ -99,7 +102,16 @@ class Mark:
 
 
 # what a saved show holds of a State: a pose being edited, or the pins, are not in the file
-DOCUMENT_FIELDS = ("drawing", "key_sets", "layers", "name", "skins", "puppet", "pen")
+DOCUMENT_FIELDS = (
+    "drawing",
+    "key_sets",
+    "layers",
+    "name",
+    "skins",
+    "puppet",
+    "pen",
+    "puppet_files",
+)
 
 
 def _same_document(a: State, b: State | None) -> bool:
@@ -121,13 +133,14 @@ class State:
     pose: Pose | None
     pinned: frozenset[str] = frozenset()
     name: str = "untitled"
-    puppet: dict | None = field(default=None, compare=False)
-    pen: dict | None = field(default=None, compare=False)
+    puppet: Mapping[str, Puppet] = field(default_factory=dict, compare=False)
+    pen: PenSettings | None = field(default=None, compare=False)
     skins: tuple[Skin, ...] = ()
     folder: str | None = field(default=None, compare=False)  # where relative images are
     # the last valid rig: what the keys, layers and skins are expressed in while the drawing
     # is not a rig (a link removed, then put back)
     basis: Rig | None = field(default=None, compare=False)
+    puppet_files: Mapping[str, str] = field(default_factory=dict, compare=False)
 
     @cached_property
     def show(self) -> Show | None:
@@ -143,6 +156,7 @@ class State:
             self.pen,
             self.folder,
             self.skins,
+            self.puppet_files,
         )
 
 
@@ -159,6 +173,7 @@ def state_of(show: Show) -> State:
         show.skins,
         show.folder,
         show.rig,
+        show.puppet_files,
     )
 
 
@@ -525,7 +540,7 @@ class Session:
     def attach_skin(self, joint: str, image: str, size: tuple[int, int]) -> Skin:
         """Puts an image (a .png or .svg, ``size`` its pixels) on the bone ending at
         ``joint``, replacing the one there: centred on the bone, a little longer than it."""
-        from penpuppet.show.files import skin_path_problem
+        from penpuppet.show.codec import skin_path_problem
 
         bone = self.bone_of(joint)
         if bone is None:

@@ -352,9 +352,8 @@ class MainWindow(QMainWindow):
     def open_path(self, path: str, asked: bool = False) -> bool:
         """Opens a show (or a character) file in place of the document, asking first about
         unsaved work (unless ``asked``) and about a recording cut off beside it."""
-        from penpuppet.fileio import FileProblem
-        from penpuppet.rig.model import RigError
-        from penpuppet.show.files import open_show
+        from penpuppet.fileio import FileProblem, FormatError
+        from penpuppet.show.recovery import open_show
 
         if not asked and not self.may_replace():
             return False
@@ -368,24 +367,24 @@ class MainWindow(QMainWindow):
                     return False
             self.load(show, Path(path))
             return True
-        except (RigError, FileProblem, ValueError, OSError) as e:
+        except (FormatError, FileProblem, ValueError, OSError) as e:
             try:
                 from penpuppet.rig.files import load_rig
 
                 rig = load_rig(path)
                 self.load(show_of_rig(rig), None)
                 return True
-            except (RigError, FileProblem, ValueError, OSError):
+            except (FormatError, FileProblem, ValueError, OSError):
                 pass
             QMessageBox.warning(self, "penpuppet", f"cannot open {path}:\n{e}")
             return False
 
     def _offer_journal(self, path: Path, show: Show, pending) -> Show | None:
         """A show with a journal beside it (a recording cut off): Recover folds the take into
-        the show file (``journal.recover``: validated, read back, then the journal goes), Open
+        the show file (``recovery.recover``: validated, read back, then the journal goes), Open
         without it leaves the journal as it is; Cancel opens nothing (None)."""
         from penpuppet.fileio import FileProblem
-        from penpuppet.show.journal import recover
+        from penpuppet.show.recovery import recover
 
         if pending.holder is not None:
             self.say(pending.describe())

@@ -1,15 +1,18 @@
 """Pen sources for ``live``: a trace file, a hid-recorder file, or a tablet, all ending as panel
 samples (``trace.PenSample``: t, x, y, pressure, buttons) through the show's pen settings.
 
-The show's ``pen`` object (all optional): ``filter`` (One Euro ``mincutoff``, ``beta``,
-``dcutoff``, or null for none), ``area``, ``keep_aspect`` and ``hover`` (see ``mapping``).
+The show's ``pen`` object (all optional), read into PenSettings: ``filter`` (One Euro
+``mincutoff``, ``beta``, ``dcutoff``, or null for none), ``area``, ``keep_aspect`` and ``hover``
+(see ``mapping``).
 """
 
 from __future__ import annotations
 
 from collections.abc import Iterable, Iterator, Mapping
+from dataclasses import asdict, dataclass
 from typing import Any
 
+from penpuppet.fileio import Checker, is_number
 from penpuppet.pen.filter import DEFAULTS, PenFilter
 from penpuppet.pen.hid.pen import PenSample as HidSample
 from penpuppet.pen.mapping import PanelMapping
@@ -18,40 +21,87 @@ from penpuppet.pen.trace import PenSample
 BUTTON_BITS = {"tip": 0, "barrel": 1, "barrel2": 2, "eraser": 3}
 
 
-def check_settings(data: Any, where: str = "$.pen") -> list[tuple[str, str]]:
-    """Problems with a show's ``pen`` object: (JSON path, message)."""
-    from penpuppet.rig.files import _is_number
+FULL_AREA = (0.0, 0.0, 1.0, 1.0)
 
-    problems: list[tuple[str, str]] = []
+
+@dataclass(frozen=True)
+class FilterSettings:
+    """The One Euro filter's settings (the show's ``pen.filter``): cutoffs in Hz."""
+
+    mincutoff: float = DEFAULTS["mincutoff"]
+    beta: float = DEFAULTS["beta"]
+    dcutoff: float = DEFAULTS["dcutoff"]
+
+
+@dataclass(frozen=True)
+class PenSettings:
+    """A show's ``pen`` object (``host/docs/formats.md``): how a tablet drives the panel.
+    ``filter`` is None for no filter; ``area``, ``keep_aspect`` and ``hover`` are the panel
+    mapping's (see ``mapping``)."""
+
+    filter: FilterSettings | None = FilterSettings()
+    area: tuple[float, float, float, float] = FULL_AREA
+    keep_aspect: bool = True
+    hover: str = "follow"
+
+
+def settings_from(check: Checker, data: Any, where: str = "$.pen") -> PenSettings | None:
+    """A show's ``pen`` object (None when it has none, or ``data`` is not valid: then every
+    problem is in ``check``, at its JSON path)."""
     if data is None:
-        return problems
+        return None
     if not isinstance(data, dict):
-        return [(where, "expected an object")]
+        check.add(where, "expected an object")
+        return None
+    before = len(check.problems)
     for key in data:
         if key not in ("filter", "area", "keep_aspect", "hover"):
-            problems.append((f"{where}.{key}", "unknown key"))
+            check.add(f"{where}.{key}", "unknown key")
     f = data.get("filter", {})
     if f is not None:
         if not isinstance(f, dict):
-            problems.append((f"{where}.filter", "expected an object or null"))
+            check.add(f"{where}.filter", "expected an object or null")
         else:
             for key, value in f.items():
                 if key not in DEFAULTS:
-                    problems.append((f"{where}.filter.{key}", "unknown key"))
-                elif not _is_number(value, 1e6) or value < 0:
-                    problems.append((f"{where}.filter.{key}", "expected a number, 0 to 1e6"))
+                    check.add(f"{where}.filter.{key}", "unknown key")
+                elif not is_number(value, 1e6) or value < 0:
+                    check.add(f"{where}.filter.{key}", "expected a number, 0 to 1e6")
     try:
-        mapping_from(data, 1.0, 1.0)
+        mapping = _mapping(data, 1.0, 1.0)
     except (ValueError, TypeError) as e:
-        problems.append((where, str(e)))
-    return problems
+        check.add(where, str(e))
+        return None
+    if len(check.problems) > before:
+        return None
+    x0, y0, x1, y1 = (float(v) for v in mapping.area)
+    return PenSettings(
+        None if f is None else FilterSettings(**{k: float(v) for k, v in f.items()}),
+        (x0, y0, x1, y1),
+        mapping.keep_aspect,
+        mapping.hover,
+    )
 
 
-def mapping_from(
-    settings: Mapping[str, Any] | None, tablet_aspect: float, panel_aspect: float
-) -> PanelMapping:
-    s = settings or {}
-    area = tuple(s.get("area", (0.0, 0.0, 1.0, 1.0)))
+def settings_to_dict(settings: PenSettings) -> dict[str, Any]:
+    """A show's ``pen`` object: the settings that are not at their defaults."""
+    out: dict[str, Any] = {}
+    if settings.filter is None:
+        out["filter"] = None
+    elif settings.filter != FilterSettings():
+        given = asdict(settings.filter)
+        out["filter"] = {k: v for k, v in given.items() if v != DEFAULTS[k]}
+    if settings.area != FULL_AREA:
+        out["area"] = list(settings.area)
+    if not settings.keep_aspect:
+        out["keep_aspect"] = False
+    if settings.hover != "follow":
+        out["hover"] = settings.hover
+    return out
+
+
+def _mapping(s: Mapping[str, Any], tablet_aspect: float, panel_aspect: float) -> PanelMapping:
+    area = tuple(s.get("area", FULL_AREA))
     if len(area) != 4:
         raise ValueError("area is [x0, y0, x1, y1]")
     return PanelMapping(
@@ -63,11 +113,18 @@ def mapping_from(
     )
 
 
-def filter_from(settings: Mapping[str, Any] | None) -> PenFilter | None:
-    s = settings or {}
-    if "filter" in s and s["filter"] is None:
+def mapping_from(
+    settings: PenSettings | None, tablet_aspect: float, panel_aspect: float
+) -> PanelMapping:
+    s = settings or PenSettings()
+    return PanelMapping(s.area, s.keep_aspect, s.hover, tablet_aspect, panel_aspect)
+
+
+def filter_from(settings: PenSettings | None) -> PenFilter | None:
+    s = settings or PenSettings()
+    if s.filter is None:
         return None
-    return PenFilter(**{**DEFAULTS, **(s.get("filter") or {})})
+    return PenFilter(s.filter.mincutoff, s.filter.beta, s.filter.dcutoff)
 
 
 def to_panel(

@@ -12,8 +12,7 @@ import math
 import os
 from dataclasses import dataclass
 
-from penpuppet.fileio import FileProblem, parse_json, read_bytes, shown_path
-from penpuppet.rig.files import _is_number, _shown
+from penpuppet.fileio import FileProblem, is_number, parse_json, read_bytes, shown_path, shown_value
 
 
 @dataclass(frozen=True)
@@ -61,19 +60,21 @@ def read_trace(path: str | os.PathLike[str]) -> list[PenSample]:
             ("tilt_y", 0.0, 90.0),
         ):
             v = obj.get(key, default)
-            if not _is_number(v, math.inf):
+            if not is_number(v, math.inf):
                 raise FileProblem(
-                    shown, f"{where}: {key}", f"expected a finite number, got {_shown(v)}"
+                    shown, f"{where}: {key}", f"expected a finite number, got {shown_value(v)}"
                 )
             if not (0.0 if key == "pressure" else -limit) <= v <= limit:
                 lo = 0 if key == "pressure" else -limit
                 raise FileProblem(
-                    shown, f"{where}: {key}", f"expected {lo:g}..{limit:g}, got {_shown(v)}"
+                    shown, f"{where}: {key}", f"expected {lo:g}..{limit:g}, got {shown_value(v)}"
                 )
             values[key] = float(v)
         buttons = obj.get("buttons", 0)
         if isinstance(buttons, bool) or not isinstance(buttons, int) or not 0 <= buttons < 256:
-            raise FileProblem(shown, f"{where}: buttons", f"expected 0..255, got {_shown(buttons)}")
+            raise FileProblem(
+                shown, f"{where}: buttons", f"expected 0..255, got {shown_value(buttons)}"
+            )
         if samples and values["t"] <= samples[-1].t:
             raise FileProblem(shown, f"{where}: t", "times must increase from line to line")
         if samples and values["t"] - samples[0].t > SPAN_LIMIT:

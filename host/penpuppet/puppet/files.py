@@ -15,12 +15,21 @@ from collections.abc import Mapping
 from pathlib import Path
 from typing import Any
 
-from penpuppet.fileio import FileProblem, read_json, shown_path, write_atomic
+from penpuppet.fileio import (
+    Checker,
+    FormatError,
+    Problem,
+    dumps,
+    is_number,
+    name_problem,
+    read_document,
+    shown_path,
+    shown_value,
+    write_atomic,
+)
 from penpuppet.puppet import default_puppet, descriptor, descriptors, puppet_backends
 from penpuppet.puppet.model import Channel, Puppet, limit_problems
 from penpuppet.rig import Rig, load_rig
-from penpuppet.rig.files import _check_header, _is_number, _name_problem, _shown, dumps
-from penpuppet.rig.model import Problem, RigError
 
 PUPPET_FORMAT = "penpuppet-puppet"
 UNITS_LIMIT = 1e9  # any number of a channel's calibration, in size
@@ -54,56 +63,57 @@ def puppet_to_dict(p: Puppet) -> dict[str, Any]:
 
 
 def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Puppet:
-    """A puppet from its JSON object; raises RigError listing every problem with its path."""
-    problems: list[Problem] = []
-
-    def bad(at: str, message: str) -> None:
-        problems.append(Problem(at, message))
+    """A puppet from its JSON object; raises FormatError listing every problem with its path."""
+    check = Checker()
 
     def number(v: Any) -> bool:
-        return _is_number(v, UNITS_LIMIT)
+        return is_number(v, UNITS_LIMIT)
 
     names = puppet_backends()
     if not isinstance(backend, str) or backend not in names:
-        raise RigError([Problem(where, f"unknown back-end {_shown(backend)} ({', '.join(names)})")])
+        raise FormatError(
+            [Problem(where, f"unknown back-end {shown_value(backend)} ({', '.join(names)})")]
+        )
     kind = descriptor(backend)
     if not isinstance(data, dict):
-        raise RigError([Problem(where, "expected an object with rate_hz and channels")])
+        raise FormatError([Problem(where, "expected an object with rate_hz and channels")])
     foreign = [k for k in data if k not in ("rate_hz", "channels", *kind.options)]
     elsewhere = _options_of_others(backend) if foreign else {}
     for k in foreign:
         if k not in elsewhere:
-            bad(f"{where}.{k}", "unknown key")
-    options = kind.check_options(data, where, bad)
+            check.add(f"{where}.{k}", "unknown key")
+    options = kind.check_options(data, where, check.add)
     for k, why in elsewhere.items():
         if data.get(k) is not None:
-            bad(f"{where}.{k}", why)
+            check.add(f"{where}.{k}", why)
     rate = data.get("rate_hz", kind.rate_hz)
     if not (number(rate) and 1 <= rate <= 1000):
-        bad(f"{where}.rate_hz", f"expected 1 to 1000, got {_shown(rate)}")
+        check.add(f"{where}.rate_hz", f"expected 1 to 1000, got {shown_value(rate)}")
     channels: list[Channel] = []
     raw = data.get("channels")
     if not isinstance(raw, list) or not raw:
-        bad(f"{where}.channels", "expected a list of channels")
+        check.add(f"{where}.channels", "expected a list of channels")
         raw = []
     seen: dict[int, int] = {}
     top = kind.addresses[-1]
     for i, c in enumerate(raw):
         at = f"{where}.channels[{i}]"
         if not isinstance(c, dict):
-            bad(at, "expected an object")
+            check.add(at, "expected an object")
             continue
         allowed = {"address", "drive", "direction", *_CHANNEL_NUMBERS}
         for k in c:
             if k not in allowed:
-                bad(f"{at}.{k}", "unknown key")
+                check.add(f"{at}.{k}", "unknown key")
         ok = True
         addr = c.get("address")
         if not (isinstance(addr, int) and not isinstance(addr, bool) and addr in kind.addresses):
-            bad(f"{at}.address", f"expected a whole number from 0 to {top}, got {_shown(addr)}")
+            check.add(
+                f"{at}.address", f"expected a whole number from 0 to {top}, got {shown_value(addr)}"
+            )
             ok = False
         elif addr in seen:
-            bad(
+            check.add(
                 f"{at}.address",
                 f"address {addr} is used twice (first at {where}.channels[{seen[addr]}])",
             )
@@ -111,46 +121,48 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         else:
             seen[addr] = i
         drive = c.get("drive")
-        if (why := _name_problem(drive)) is not None:
-            bad(f"{at}.drive", why)
-            ok = False
-        elif drive not in ("root_x", "root_y") and drive not in rig.index:
-            bad(
-                f"{at}.drive",
-                f"{_shown(drive)} is not a joint of rig {rig.name!r}, root_x or root_y",
-            )
+        if (why := name_problem(drive) or drive_problem(rig, drive)) is not None:
+            check.add(f"{at}.drive", why)
             ok = False
         direction = c.get("direction", 1)
         if direction not in (1, -1) or isinstance(direction, bool):
-            bad(f"{at}.direction", f"expected 1 or -1, got {_shown(direction)}")
+            check.add(f"{at}.direction", f"expected 1 or -1, got {shown_value(direction)}")
             ok = False
         values = {}
         for k in _CHANNEL_NUMBERS:
             v = c.get(k, 0.0 if k == "zero" else None)
             if not number(v):
-                bad(f"{at}.{k}", f"expected a number within {UNITS_LIMIT:g}, got {_shown(v)}")
+                check.add(
+                    f"{at}.{k}", f"expected a number within {UNITS_LIMIT:g}, got {shown_value(v)}"
+                )
                 ok = False
             else:
                 values[k] = float(v)
         if ok:
             if values["units_per_drive"] <= 0:
-                bad(f"{at}.units_per_drive", "must be positive")
+                check.add(f"{at}.units_per_drive", "must be positive")
                 ok = False
             if not values["minimum"] < values["maximum"]:
-                bad(f"{at}", "minimum must be below maximum")
+                check.add(f"{at}", "minimum must be below maximum")
                 ok = False
             elif not values["minimum"] <= values["rest"] <= values["maximum"]:
-                bad(f"{at}.rest", "must lie within minimum..maximum")
+                check.add(f"{at}.rest", "must lie within minimum..maximum")
                 ok = False
             if values["max_speed"] <= 0 or values["max_accel"] <= 0:
-                bad(f"{at}", "max_speed and max_accel must be positive")
+                check.add(f"{at}", "max_speed and max_accel must be positive")
                 ok = False
         if ok:
             channels.append(Channel(addr, drive, direction=direction, **values))
-    kind.check_channels(options, channels, data, where, bad)
-    if problems:
-        raise RigError(problems)
+    kind.check_channels(options, channels, data, where, check.add)
+    check.raise_any()
     return Puppet(backend, tuple(channels), float(rate), options)
+
+
+def drive_problem(rig: Rig, drive: str) -> str | None:
+    """Why a channel cannot drive ``drive`` on ``rig`` (None: it can)."""
+    if drive in ("root_x", "root_y") or drive in rig.index:
+        return None
+    return f"{shown_value(drive)} is not a joint of rig {rig.name!r}, root_x or root_y"
 
 
 def _options_of_others(backend: str) -> dict[str, str]:
@@ -170,21 +182,31 @@ def puppets_of(
             path = os.path.join(folder or ".", data)
             try:
                 puppet, _ = load_puppet(path, rig, limits=False)
-            except RigError as e:
-                raise RigError([Problem(where, f"{data}: {p}") for p in e.problems]) from None
+            except FormatError as e:
+                raise FormatError([Problem(where, f"{data}: {p}") for p in e.problems]) from None
             if puppet.backend != backend:
-                raise RigError([Problem(where, f"{data} is a {puppet.backend} puppet")])
+                raise FormatError([Problem(where, f"{data} is a {puppet.backend} puppet")])
             out[backend] = puppet
         else:
             out[backend] = puppet_from_dict(rig, backend, data, where)
     return out
 
 
-def puppet_for(
-    rig: Rig, backend: str, settings: Mapping[str, Any] | None = None, folder: str | None = None
-) -> Puppet:
-    """The show's puppet for a back-end, or the default one (a channel per joint)."""
-    return puppets_of(rig, settings, folder).get(backend) or default_puppet(rig, backend)
+def puppet_for(rig: Rig, backend: str, puppets: Mapping[str, Puppet] | None = None) -> Puppet:
+    """The show's puppet for a back-end (``puppets``: the show's, by back-end), or the default
+    one (a channel per joint). The show's must drive joints ``rig`` has (the app edits the
+    drawing under a loaded show): a FormatError says which channel does not."""
+    puppet = (puppets or {}).get(backend)
+    if puppet is None:
+        return default_puppet(rig, backend)
+    problems = [
+        Problem(f"$.puppet.{backend}.channels[{i}].drive", why)
+        for i, c in enumerate(puppet.channels)
+        if (why := drive_problem(rig, c.drive)) is not None
+    ]
+    if problems:
+        raise FormatError(problems)
+    return puppet
 
 
 def save_puppet(puppet: Puppet, rig_ref: str, path: str | os.PathLike[str]) -> None:
@@ -206,17 +228,14 @@ def load_puppet(
     attaches them); a show's own puppet is not held to that when the show loads."""
     p = Path(path)
     source = shown_path(p)
-    try:
-        data: Any = read_json(p)
-    except FileProblem as e:
-        raise RigError([Problem(e.where or "", e.message)], e.path) from None
-    problems: list[Problem] = []
-    if not _check_header(data, PUPPET_FORMAT, problems) or problems:
-        raise RigError(problems, source)
+    data: Any = read_document(p)
+    check = Checker()
+    if not check.header(data, PUPPET_FORMAT) or check.problems:
+        raise check.error(source)
     if rig is None:
         ref = data.get("rig")
         if not isinstance(ref, str) or not ref or "\0" in ref or len(ref) > 4096:
-            raise RigError([Problem("$.rig", "expected a rig name or path")], source)
+            raise FormatError([Problem("$.rig", "expected a rig name or path")], source)
         local = p.parent / ref
         try:
             here = ref.endswith(".json") and local.exists()
@@ -224,23 +243,27 @@ def load_puppet(
             here = False
         try:
             rig = load_rig(local if here else ref)
-        except RigError as e:
-            raise RigError(
+        except FormatError as e:
+            raise FormatError(
                 [Problem("$.rig", f"{e.source or ref}: {q}") for q in e.problems], source
             ) from None
     backend = data.get("backend")
     names = puppet_backends()
     if not isinstance(backend, str) or backend not in names:
-        raise RigError(
-            [Problem("$.backend", f"expected one of {', '.join(names)}, got {_shown(backend)}")],
+        raise FormatError(
+            [
+                Problem(
+                    "$.backend", f"expected one of {', '.join(names)}, got {shown_value(backend)}"
+                )
+            ],
             source,
         )
     body = {k: v for k, v in data.items() if k not in ("format", "version", "rig", "backend")}
     try:
         puppet = puppet_from_dict(rig, backend, body)
-    except RigError as e:
-        raise RigError(e.problems, source) from None
+    except FormatError as e:
+        raise FormatError(e.problems, source) from None
     problems = limit_problems(rig, puppet) if limits else []
     if problems:
-        raise RigError(problems, source)
+        raise FormatError(problems, source)
     return puppet, rig

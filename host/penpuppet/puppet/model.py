@@ -28,8 +28,8 @@ from typing import Any
 
 import numpy as np
 
+from penpuppet.fileio import FormatError, Problem
 from penpuppet.rig import Rig
-from penpuppet.rig.model import Problem, RigError
 from penpuppet.rig.pose import ANGLES, Pose
 
 
@@ -130,7 +130,7 @@ def limit_problems(rig: Rig, puppet: Puppet, where: str = "$") -> list[Problem]:
     each at the channel that drives the joint."""
     try:
         attach(rig, puppet)
-    except RigError as e:
+    except FormatError as e:
         problems = []
         for p in e.problems:
             found = re.match(r"\$\.joints\[(\d+)\]", p.where)

@@ -3,7 +3,7 @@
 from penpuppet.rig.files import load_rig, rig_from_dict, rig_to_dict, save_rig
 from penpuppet.rig.ik import IKResult, solve_ik
 from penpuppet.rig.kinematics import Drag, drag, forward, joint_positions, rotate_toward, translate
-from penpuppet.rig.model import Joint, Problem, Rig, RigError
+from penpuppet.rig.model import Joint, Rig
 from penpuppet.rig.pose import Pose, lerp
 
 __all__ = [
@@ -11,9 +11,7 @@ __all__ = [
     "IKResult",
     "Joint",
     "Pose",
-    "Problem",
     "Rig",
-    "RigError",
     "drag",
     "forward",
     "joint_positions",

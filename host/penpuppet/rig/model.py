@@ -19,33 +19,13 @@ from dataclasses import dataclass, field
 from functools import cached_property
 from typing import TYPE_CHECKING
 
+from penpuppet.fileio import FormatError, Problem
+
 if TYPE_CHECKING:
     from penpuppet.rig.pose import Pose
 
 # Links shorter than this (in rig units) cannot carry a direction.
 MIN_LINK_LENGTH = 1e-9
-
-
-@dataclass(frozen=True)
-class Problem:
-    """One thing wrong with a rig or a file, and where: a JSON path such as ``$.links[3]``, a
-    line (``line 4``), or ``""`` for the file as a whole (a missing one, say)."""
-
-    where: str
-    message: str
-
-    def __str__(self) -> str:
-        return f"{self.where}: {self.message}" if self.where else self.message
-
-
-class RigError(ValueError):
-    """A rig that cannot be built; ``problems`` lists every reason found, each with its place."""
-
-    def __init__(self, problems: Iterable[Problem], source: str | None = None) -> None:
-        self.problems = tuple(problems)
-        self.source = source
-        prefix = f"{source}: " if source else ""
-        super().__init__("\n".join(prefix + str(p) for p in self.problems))
 
 
 @dataclass(frozen=True)
@@ -62,7 +42,7 @@ class Joint:
 class Rig:
     """A character: its drawing (joints, links), its root and its end effectors.
 
-    Construction validates everything and raises :class:`RigError` listing every problem. The
+    Construction validates everything and raises :class:`FormatError` listing every problem. The
     derived tree (``parent``, ``order``, ``lengths``...) is indexed like ``joints``.
     ``effectors`` defaults to the leaves of the tree.
     """
@@ -88,7 +68,7 @@ class Rig:
             object.__setattr__(self, "effectors", tuple(self.effectors))
         problems = _check_graph(self)
         if problems:
-            raise RigError(problems)
+            raise FormatError(problems)
         index = {j.name: i for i, j in enumerate(self.joints)}
         parent, order, children = _tree(index, self.links, index[self.root])
         lengths, rest = _rest_geometry(self.joints, parent, order)
@@ -101,7 +81,7 @@ class Rig:
         set_(self, "rest_angles", rest)
         problems, rest = _check_limits(self)
         if problems:
-            raise RigError(problems)
+            raise FormatError(problems)
         set_(self, "rest_angles", rest)
         if self.effectors is None:
             leaves = tuple(
@@ -180,7 +160,7 @@ class Rig:
         """The same rig with some joints' limits replaced (a puppet's calibration, say)."""
         unknown = sorted(set(limits_deg) - set(self.index))
         if unknown:
-            raise RigError(Problem(f"limits.{n}", "not a joint of this rig") for n in unknown)
+            raise FormatError(Problem(f"limits.{n}", "not a joint of this rig") for n in unknown)
         joints = tuple(
             Joint(j.name, j.x, j.y, limits_deg[j.name]) if j.name in limits_deg else j
             for j in self.joints

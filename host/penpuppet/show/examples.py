@@ -17,6 +17,8 @@ from pathlib import Path
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import Layer
 from penpuppet.perform.takes import DirectTake, PenTake, Samples
+from penpuppet.puppet import default_puppet
+from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Pose, joint_positions, load_rig, solve_ik
 from penpuppet.rig.model import Rig
 from penpuppet.show.model import Show
@@ -272,12 +274,9 @@ def build_shadow_play() -> Show:
     return Show("shadow-play", rig, (keys,), (act, walk_in), default_puppets(rig))
 
 
-def default_puppets(rig: Rig) -> dict:
+def default_puppets(rig: Rig) -> dict[str, Puppet]:
     """A puppet for each back-end: Feetech IDs from 1, PWM channels from 0, one per joint."""
-    from penpuppet.puppet import default_puppet
-    from penpuppet.puppet.files import puppet_to_dict
-
-    return {b: puppet_to_dict(default_puppet(rig, b)) for b in ("feetech", "pca9685")}
+    return {b: default_puppet(rig, b) for b in ("feetech", "pca9685")}
 
 
 BUILDERS = {

@@ -2,13 +2,15 @@
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
-from typing import Any
 
+from penpuppet.pen.source import PenSettings
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import Composer, Layer
 from penpuppet.perform.takes import Take
+from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Rig
 
 
@@ -33,11 +35,14 @@ class Show:
     rig: Rig
     key_sets: tuple[KeySet, ...] = ()
     layers: tuple[Layer, ...] = ()
-    puppet: dict[str, Any] | None = None  # output settings; the puppet outputs define them
-    pen: dict[str, Any] | None = None  # pen settings: filter, tablet area, hover (pen.source)
+    puppet: Mapping[str, Puppet] = field(default_factory=dict)  # each back-end's puppet
+    pen: PenSettings | None = None  # how a tablet drives the panel (None: the defaults)
     # where the show was loaded from, for puppet files it names by relative path
     folder: str | None = field(default=None, compare=False, repr=False)
     skins: tuple[Skin, ...] = ()  # images on the bones (the paper's users asked for them)
+    # the back-ends whose puppet is a puppet file's: its path (relative to ``folder``), which
+    # the show file names, and saving names again
+    puppet_files: Mapping[str, str] = field(default_factory=dict)
 
     @cached_property
     def composer(self) -> Composer:

@@ -1,11 +1,24 @@
-"""Recording a take into a show file, journaled while it lasts (see ``journal``)."""
+"""Recording that survives a crash: a take goes into its show file, its samples into a journal
+beside the show as they arrive (the journal's format, lock and reading: ``journal``).
+
+- Every sample is handed to the operating system as it is added, so killing the process
+  (``kill -9``) loses nothing that was added; a background thread syncs the file to the disk
+  every ``SYNC_SECONDS``, so a power cut loses at most ``SYNC_PROMISE`` of the take.
+- The journal is locked before it is touched (``journal.Lock``); a take cut off stays in it
+  for ``penpuppet recover`` (``recovery``).
+"""
 
 from __future__ import annotations
 
+import json
 import math
+import os
+import socket
+import threading
 import time
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -14,15 +27,158 @@ from penpuppet.perform.layers import Layer
 from penpuppet.perform.takes import ChannelSamples, ChannelTake, DirectTake, PenTake, Samples
 from penpuppet.show.files import save_show
 from penpuppet.show.journal import (
+    JOURNAL_FORMAT,
+    JOURNAL_VERSION,
     MAX_START,
     MAX_VALUE,
-    Journal,
     JournalError,
     Lock,
     journal_path,
     layer_header,
 )
 from penpuppet.show.model import Show
+
+SYNC_PROMISE = 0.25  # the longest a sample may wait in the page cache before it is on the disk
+SYNC_SECONDS = 0.2  # how often the thread syncs: room under the promise for a slow fsync
+
+
+class Journal:
+    """Appends samples to a journal file; see the module's docstring for what is promised."""
+
+    def __init__(
+        self,
+        path: Path,
+        header: dict[str, Any],
+        clock: Callable[[], float] = time.monotonic,
+        *,
+        sync_seconds: float = SYNC_SECONDS,
+        show: str | os.PathLike[str] | None = None,
+        lock: Lock | None = None,
+    ) -> None:
+        self.path = Path(path)
+        self._clock = clock
+        self._sync_seconds = sync_seconds
+        self._lock = threading.Lock()
+        self._held = lock if lock is not None else Lock(self.path, show)
+        self._fd = self._held.fd
+        self._dirty = False
+        self._error: OSError | None = None
+        self.synced_at = clock()
+        self.samples = 0
+        head = {
+            "format": JOURNAL_FORMAT,
+            "version": JOURNAL_VERSION,
+            **header,
+            "pid": os.getpid(),
+            "host": socket.gethostname(),
+            "started": time.time(),
+        }
+        try:
+            if not self._held.empty():
+                raise JournalError(
+                    self.path,
+                    None,
+                    "holds a take that was not recovered: run `penpuppet recover "
+                    f"{show or self.path.name.removesuffix('.journal')}` first",
+                )
+            os.ftruncate(self._fd, 0)  # nothing in it to lose: empty, or cut off in its header
+            self._write((json.dumps(head) + "\n").encode())
+            os.fsync(self._fd)
+        except OSError as e:
+            self._held.release(remove=True)
+            raise JournalError(
+                self.path, None, f"cannot start the journal: {e.strerror or e}"
+            ) from None
+        except BaseException:
+            self._held.release(remove=self._held.created)
+            raise
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._syncer, name="journal-sync", daemon=True)
+        self._thread.start()
+
+    @property
+    def error(self) -> OSError | None:
+        """A write or sync that failed (the recording's journal is not whole on disk)."""
+        return self._error
+
+    def _write(self, data: bytes) -> None:
+        view = memoryview(data)
+        while view:
+            n = os.write(self._fd, view)
+            view = view[n:]
+
+    def add(self, t: float, *values: float) -> None:
+        """Writes one sample through to the operating system; raises JournalError if it cannot
+        (a full disk, an I/O error), so that the recording stops loudly."""
+        line = "[" + ",".join(repr(float(v)) for v in (t, *values)) + "]\n"
+        with self._lock:
+            if self._error is not None:
+                raise self._failed(self._error)
+            try:
+                self._write(line.encode())
+            except OSError as e:
+                self._error = e
+                raise self._failed(e) from None
+            self._dirty = True
+            self.samples += 1
+
+    def _failed(self, e: OSError) -> JournalError:
+        return JournalError(
+            self.path,
+            None,
+            f"cannot write the journal ({e.strerror or e}): the recording stopped after "
+            f"{self.samples} samples",
+        )
+
+    def sync(self) -> None:
+        with self._lock:
+            if self._fd < 0 or self._error is not None:
+                return
+            if self._dirty:
+                try:
+                    os.fsync(self._fd)
+                except OSError as e:
+                    self._error = e
+                    return
+                self._dirty = False
+            self.synced_at = self._clock()
+
+    def _syncer(self) -> None:
+        due = time.monotonic() + self._sync_seconds
+        while not self._stop.wait(max(0.0, due - time.monotonic())):
+            self.sync()
+            due = max(due + self._sync_seconds, time.monotonic())  # late: never a burst
+
+    def seal(self) -> None:
+        """Stops the background sync and syncs what was added; the lock is still held (so
+        that no recovery can fold the take in while its recorder saves it)."""
+        if self._fd < 0:
+            return
+        self._stop.set()
+        if self._thread.is_alive():
+            self._thread.join()
+        self.sync()
+
+    def close(self) -> None:
+        """Syncs and closes the journal, keeping it on disk (the lock is released)."""
+        if self._fd < 0:
+            return
+        self.seal()
+        with self._lock:
+            self._held.release()
+            self._fd = -1
+
+    def discard(self) -> None:
+        """Removes the journal (its take is safe elsewhere), then closes it. Raises
+        JournalError when it cannot be removed (the take is safe: say so)."""
+        if self._fd < 0:
+            return
+        self.seal()
+        with self._lock:
+            problem = self._held.release(remove=True)
+            self._fd = -1
+        if problem:
+            raise JournalError(self.path, None, problem)
 
 
 class NotSaved(FileProblem):

@@ -11,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from typing import Any
 
+from penpuppet.fileio import shown_value
 from penpuppet.puppet.backend import Ask, BackendDescriptor, Bad, ChannelDefaults
 from penpuppet.puppet.calibrate import calibrate_by_hand
 from penpuppet.puppet.feetech.backend import FeetechBackend
@@ -18,7 +19,6 @@ from penpuppet.puppet.feetech.bus import FeetechBus
 from penpuppet.puppet.feetech.tables import MODELS, SDK_BAUDS
 from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.ports import parse_serial_spec
-from penpuppet.rig.files import _shown
 
 DEFAULT_MODEL = "sts3215"
 # Feetech STS: 4096 steps a turn, +-90 degrees from the centre.
@@ -57,7 +57,7 @@ def calibrate(spec: str, puppet: Puppet, ask: Ask) -> Puppet:
 def check_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, Any]:
     model = data.get("model") or DEFAULT_MODEL
     if not isinstance(model, str) or model not in MODELS:
-        bad(f"{where}.model", f"expected one of {', '.join(MODELS)}, got {_shown(model)}")
+        bad(f"{where}.model", f"expected one of {', '.join(MODELS)}, got {shown_value(model)}")
     return {"model": model}
 
 

@@ -12,12 +12,12 @@ from __future__ import annotations
 from collections.abc import Mapping, Sequence
 from typing import Any
 
+from penpuppet.fileio import is_number, shown_value
 from penpuppet.puppet.backend import HOBBY_SERVO, Ask, BackendDescriptor, Bad
 from penpuppet.puppet.calibrate import calibrate_by_nudges
 from penpuppet.puppet.model import Channel, Puppet
 from penpuppet.puppet.pca9685.driver import PCA9685Backend, frequency_problem, open_bus
 from penpuppet.puppet.pca9685.registers import DEFAULT_ADDRESS, OSCILLATOR_HZ
-from penpuppet.rig.files import _is_number, _shown
 
 OPTIONS = (("oscillator_hz", 20e6, 30e6), ("frequency_hz", 24.0, 1526.0))  # and their ranges
 
@@ -66,8 +66,8 @@ def check_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, An
     options: dict[str, Any] = {}
     for key, lo, hi in OPTIONS:
         v = data.get(key)
-        if v is not None and not (_is_number(v, hi) and lo <= v <= hi):
-            bad(f"{where}.{key}", f"expected {lo:g} to {hi:g}, got {_shown(v)}")
+        if v is not None and not (is_number(v, hi) and lo <= v <= hi):
+            bad(f"{where}.{key}", f"expected {lo:g} to {hi:g}, got {shown_value(v)}")
         elif v is not None:
             options[key] = float(v)
     return options
