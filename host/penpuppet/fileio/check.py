@@ -45,7 +45,7 @@ class FormatError(ValueError):
         super().__init__("\n".join(prefix + str(p) for p in self.problems))
 
     @classmethod
-    def unread(cls, e: FileProblem) -> FormatError:
+    def from_file_problem(cls, e: FileProblem) -> FormatError:
         """A file that could not be read (missing, not JSON...), as a format's error."""
         return cls([Problem(e.where or "", e.message)], e.path)
 

@@ -99,7 +99,7 @@ def read_document(path: str | os.PathLike[str]) -> Any:
     try:
         return read_json(path)
     except FileProblem as e:
-        raise FormatError.unread(e) from None
+        raise FormatError.from_file_problem(e) from None
 
 
 def parse_json(text: str, shown: str, where: str | None = None) -> Any:
