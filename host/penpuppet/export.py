@@ -114,33 +114,58 @@ def frames(
     progress: Progress | None = None,
     palette: Image.Image | None = None,
     keep: Callable[[int], bool] | None = None,
-) -> Iterator[Image.Image]:
+) -> Frames:
     """The show's frames in order (mapped onto ``palette`` if given; only those ``keep`` takes).
 
     Long exports render on every core: forked workers draw the frames while this process
-    writes them, in order. Not where forking is unsafe (threads running, Qt loaded: the app)."""
-    times = frame_times(show, fps)
-    view = view_frame(show, times)
-    wanted = [k for k in range(len(times)) if keep is None or keep(k)]
-    job = _Job(show, times, view, size, palette)
-    workers = _workers(len(wanted))
-    if workers < 2:
-        made: Iterator[Image.Image] = map(job.image, wanted)
-        pool = None
-    else:
-        pool = _start_pool(job, workers)
-        made = (job.decode(d) for d in pool.imap(_render_in_worker, wanted, chunksize=4))
-    try:
-        for k, img in zip(wanted, made, strict=True):
-            if progress:
-                progress(k + 1, len(times))
-            yield img
-        if progress and wanted and wanted[-1] + 1 < len(times):
-            progress(len(times), len(times))
-    finally:
-        if pool is not None:
-            pool.terminate()
-            pool.join()
+    writes them, in order. Not where forking is unsafe (threads running, Qt loaded: the app).
+    The workers start here, so an exporter makes this before it opens or locks anything (a
+    worker must not hold a copy of a lock), and closes it (``with``) when done."""
+    return Frames(show, fps, size, progress, palette, keep)
+
+
+class Frames:
+    def __init__(self, show, fps, size, progress, palette, keep) -> None:
+        times = frame_times(show, fps)
+        self.progress, self.total = progress, len(times)
+        self.wanted = [k for k in range(len(times)) if keep is None or keep(k)]
+        self.job = _Job(show, times, view_frame(show, times), size, palette)
+        workers = _workers(len(self.wanted))
+        self.pool = _start_pool(self.job, workers) if workers > 1 else None
+        self._running: Iterator[Image.Image] | None = None
+
+    def __iter__(self) -> Iterator[Image.Image]:
+        job = self.job
+        if self.pool is None:
+            made: Iterator[Image.Image] = map(job.image, self.wanted)
+        else:
+            made = (job.decode(d) for d in self.pool.imap(_render_in_worker, self.wanted, 4))
+        try:
+            for k, img in zip(self.wanted, made, strict=True):
+                if self.progress:
+                    self.progress(k + 1, self.total)
+                yield img
+            if self.progress and self.wanted and self.wanted[-1] + 1 < self.total:
+                self.progress(self.total, self.total)
+        finally:
+            self.close()
+
+    def __next__(self) -> Image.Image:
+        if self._running is None:
+            self._running = self.__iter__()
+        return next(self._running)
+
+    def close(self) -> None:
+        if self.pool is not None:
+            self.pool.terminate()
+            self.pool.join()
+            self.pool = None
+
+    def __enter__(self) -> Frames:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
 
 
 class _Job:
@@ -197,17 +222,31 @@ def _start_pool(job: _Job, workers: int):
     global _job
     _job = job
     try:
-        return _mp().get_context("fork").Pool(workers, initializer=_quiet_worker)
+        return (
+            _mp()
+            .get_context("fork")
+            .Pool(workers, initializer=_quiet_worker, initargs=(os.getpid(),))
+        )
     finally:
         _job = None  # the workers have their copy
 
 
-def _quiet_worker() -> None:
-    """A worker leaves Ctrl-C and termination to the exporting process, which stops it."""
+def _quiet_worker(parent: int) -> None:
+    """A worker leaves Ctrl-C and termination to the exporting process, which stops it, and
+    dies with it: a worker outliving a killed export would hold the locks it inherited (the
+    output's folder) and keep the next export from cleaning up after the dead one."""
+    import ctypes  # Linux's prctl, for the few workers a long export starts
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    if os.getppid() != parent:  # the exporter died before the line above
+        os._exit(1)
+
+
+PR_SET_PDEATHSIG = 1  # prctl(2): the signal a process gets when its parent dies
 
 
 def _render_in_worker(k: int) -> bytes:
@@ -226,9 +265,13 @@ def export_gif(
     check_frames(show, fps, count)
     kept, durations = gif_timing(count, fps)
     keep = set(kept)
-    chosen = frames(show, fps, size, progress, gif_palette(show, fps, size), keep.__contains__)
-    first = next(chosen)
-    with atomic_output(path, ".gif", writer="a gif export") as tmp:
+    palette = gif_palette(show, fps, size)
+    with (
+        frames(show, fps, size, progress, palette, keep.__contains__) as made,
+        atomic_output(path, ".gif", writer="a gif export") as tmp,
+    ):
+        chosen = iter(made)
+        first = next(chosen)
         first.save(  # the frames are made as Pillow writes them, not held all at once
             tmp,
             format="GIF",
@@ -343,6 +386,11 @@ def export_png(
     info = PngImagePlugin.PngInfo()
     info.add_text(FRAME_MARK, show.name)
     sweep_stale_temps(out, re.compile(re.escape(FRAMES_TEMP) + TEMP_TAIL))
+    with frames(show, fps, size, progress) as rendered:  # its workers before any lock
+        return _write_pngs(rendered, out, made, info)
+
+
+def _write_pngs(rendered: Frames, out: Path, made: bool, info) -> int:
     done = False
     try:
         temp = Path(tempfile.mkdtemp(prefix=FRAMES_TEMP, dir=out))
@@ -354,7 +402,7 @@ def export_png(
         try:
             fcntl.flock(lock, fcntl.LOCK_EX)  # held until the end: this export is alive
             names = []
-            for k, img in enumerate(frames(show, fps, size, progress)):
+            for k, img in enumerate(rendered):
                 name = f"frame_{k:05d}.png"
                 img.save(temp / name, format="PNG", optimize=True, pnginfo=info)
                 _sync_file(temp / name)
@@ -455,7 +503,10 @@ def export_mp4(
     width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
     check_frames(show, fps, frame_count(show, fps))
     count = 0
-    with atomic_output(path, ".mp4", writer="an mp4 export") as tmp:
+    with (
+        frames(show, fps, (width, height), progress) as rendered,  # its workers before any lock
+        atomic_output(path, ".mp4", writer="an mp4 export") as tmp,
+    ):
         cmd = [
             ffmpeg_path(),
             "-y",
@@ -485,7 +536,7 @@ def export_mp4(
         proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
         try:
             assert proc.stdin is not None
-            for img in frames(show, fps, (width, height), progress):
+            for img in rendered:
                 proc.stdin.write(img.tobytes())
                 count += 1
             proc.stdin.close()
