@@ -328,7 +328,7 @@ def test_frames_from_workers_are_the_frames_drawn_here(monkeypatch: pytest.Monke
     show = load_show("trot")
     palette = export.gif_palette(show, 25.0, (160, 90))
     here = [img.tobytes() for img in export.frames(show, 25.0, (160, 90), None, palette)]
-    monkeypatch.setattr(export, "_workers", lambda frames: 2)
+    monkeypatch.setattr("penpuppet.export.framing._workers", lambda frames: 2)
     seen: list[tuple[int, int]] = []
     pooled = export.frames(show, 25.0, (160, 90), lambda k, n: seen.append((k, n)), palette)
     assert [img.tobytes() for img in pooled] == here

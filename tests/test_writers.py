@@ -97,7 +97,7 @@ def test_a_full_disk_or_read_only_folder_is_one_clear_error_and_nothing_changes(
     }[where]
     monkeypatch.setattr(target_fn, fail)
     if where == "mkstemp":  # a PNG export's temporary folder
-        monkeypatch.setattr("penpuppet.export.tempfile.mkdtemp", fail)
+        monkeypatch.setattr("penpuppet.export.png.tempfile.mkdtemp", fail)
     with pytest.raises(FileProblem, match=os.strerror(code)) as raised:
         WRITERS[kind](tmp_path / f"out.{kind}")
     monkeypatch.undo()

@@ -344,7 +344,7 @@ def test_an_ffmpeg_failure_is_one_line(tmp_path, monkeypatch, capsys, reads) -> 
     fake = tmp_path / "ffmpeg"
     fake.write_text(FFMPEG_FULL_DISK.format(read="cat >/dev/null" if reads else ""))
     fake.chmod(0o755)
-    monkeypatch.setattr(export, "ffmpeg_path", lambda: str(fake))
+    monkeypatch.setattr("penpuppet.export.mp4.ffmpeg_path", lambda: str(fake))
     out = tmp_path / "o.mp4"
     code, _, err = cli(capsys, "export", "walk", "--format", "mp4", "-o", str(out),
                        "--fps", "10", "--size", "64x48")  # fmt: skip

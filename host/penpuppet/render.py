@@ -7,17 +7,23 @@ without a vector back-end.
 from __future__ import annotations
 
 import functools
+import io
 import math
 import os
+import re
+import struct
 import sys
 from collections.abc import Iterable, Mapping
 from typing import Any
+from xml.parsers import expat
 
 from PIL import Image, ImageDraw
 
+from penpuppet.fileio import FileProblem, read_bytes, shown_path, write_atomic
 from penpuppet.rig.kinematics import forward
 from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import Pose
+from penpuppet.show.files import skin_file
 from penpuppet.show.model import Show, Skin
 
 SUPERSAMPLE = 4
@@ -133,8 +139,6 @@ def _place_skin(rig: Rig, xy, skin: Skin, folder: str | None) -> SkinPlacement |
     its image; None for a skin that cannot be drawn. Its centre is at ``offset`` from the
     parent joint (x along the bone), turned with the bone and by ``rotation``, ``scale`` rig
     units per image pixel."""
-    from penpuppet.show.files import skin_file
-
     a, b = (rig.index.get(n) for n in skin.link)
     path = skin_file(folder, skin.image)
     if a is None or b is None or path is None:
@@ -212,8 +216,6 @@ def _warn_once(path: str, problem: str) -> None:
     if path in _warned:
         return
     _warned.add(path)
-    from penpuppet.fileio import shown_path
-
     print(f"penpuppet: warning: {shown_path(path)}: {problem}: drawn without it", file=sys.stderr)
 
 
@@ -230,8 +232,6 @@ def load_skin_image(path: str) -> tuple[Image.Image | None, str | None]:
 
 @functools.lru_cache(maxsize=64)
 def _load_skin(path: str, stamp: tuple[int, int, int]) -> tuple[Image.Image | None, str | None]:
-    from penpuppet.fileio import FileProblem, read_bytes
-
     try:
         raw = read_bytes(path, MAX_SKIN_BYTES)
     except FileProblem as e:
@@ -256,9 +256,6 @@ def _size_problem(w: int, h: int) -> str | None:
 
 
 def _png(raw: bytes) -> tuple[Image.Image | None, str | None]:
-    import io
-    import struct
-
     if len(raw) < 24 or not raw.startswith(b"\x89PNG\r\n\x1a\n") or raw[12:16] != b"IHDR":
         return None, "not a PNG image"
     w, h = struct.unpack(">II", raw[16:24])  # the header's claim, checked before decoding
@@ -291,9 +288,6 @@ def svg_problem(raw: bytes) -> str | None:
     """Why an SVG cannot be a skin, or None: not XML, a DOCTYPE (entities), text or fonts
     (which need a GUI application), a reference to anything outside the file, a <use> of
     something holding a <use> (which can multiply without end), too many elements or levels."""
-    import re
-    from xml.parsers import expat
-
     problems: list[str] = []
     ids_with_use: set[str] = set()
     used: list[str] = []
@@ -383,7 +377,7 @@ def svg_problem(raw: bytes) -> str | None:
 def _svg(raw: bytes) -> tuple[Image.Image | None, str | None]:
     if (why := svg_problem(raw)) is not None:
         return None, why
-    try:
+    try:  # Qt draws SVG skins: optional (the gui extra), loaded only for one
         from PySide6.QtCore import QByteArray, Qt
         from PySide6.QtGui import QImage, QPainter
         from PySide6.QtSvg import QSvgRenderer
@@ -413,8 +407,6 @@ def skin_report(show: Show) -> tuple[list[str], list[str]]:
     ``$.skins[i].image: IMAGE: why``. A broken image is an error (the show still loads, plays
     and exports, without it); a missing one a warning (saving keeps a skin whose image is yet
     to come)."""
-    from penpuppet.show.files import skin_file
-
     errors, warnings = [], []
     for i, skin in enumerate(show.skins):
         where = f"$.skins[{i}].image: {_brief(skin.image)}"
@@ -435,10 +427,6 @@ def _box(centre: tuple[float, float], r: float) -> tuple[float, float, float, fl
 
 def save_png(img: Image.Image, path: str | os.PathLike[str]) -> None:
     """Write a PNG atomically (``fileio.write_atomic``)."""
-    import io
-
-    from penpuppet.fileio import write_atomic
-
     buf = io.BytesIO()
     img.save(buf, format="PNG", optimize=True)
     write_atomic(path, buf.getvalue())

@@ -28,7 +28,7 @@ from __future__ import annotations
 
 import itertools
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -87,8 +87,6 @@ class KeySet:
 
 
 def _replace(ks: KeySet, **changes: object) -> KeySet:
-    from dataclasses import replace
-
     return replace(ks, **changes)  # type: ignore[arg-type]
 
 

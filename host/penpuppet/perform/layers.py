@@ -21,7 +21,7 @@ skipped; if any layer is solo, only solo layers play. Evaluation is a pure funct
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -55,8 +55,6 @@ class Layer:
         return max((t.end for t in self.takes), default=0.0)
 
     def with_take(self, take: Take) -> Layer:
-        from dataclasses import replace
-
         return replace(self, takes=(*self.takes, take))
 
 

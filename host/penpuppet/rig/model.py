@@ -17,12 +17,9 @@ from collections import deque
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
-from typing import TYPE_CHECKING
 
 from penpuppet.fileio import FormatError, Problem
-
-if TYPE_CHECKING:
-    from penpuppet.rig.pose import Pose
+from penpuppet.rig.pose import Pose
 
 # Links shorter than this (in rig units) cannot carry a direction.
 MIN_LINK_LENGTH = 1e-9
@@ -112,8 +109,6 @@ class Rig:
     @cached_property
     def rest(self) -> Pose:
         """The pose of the drawing itself."""
-        from penpuppet.rig.pose import Pose
-
         root = self.joints[self.root_index]
         return Pose.from_parts(root.x, root.y, self.rest_angles)
 

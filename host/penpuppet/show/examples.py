@@ -21,6 +21,7 @@ from penpuppet.puppet import default_puppet
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Pose, joint_positions, load_rig, solve_ik
 from penpuppet.rig.model import Rig
+from penpuppet.show.files import save_show
 from penpuppet.show.model import Show
 
 RATE = 100.0  # samples per second of the synthetic performances
@@ -289,8 +290,6 @@ BUILDERS = {
 
 
 def write_library(folder: Path | None = None) -> None:
-    from penpuppet.show.files import save_show
-
     folder = folder or Path(__file__).with_name("library")
     for name, build in BUILDERS.items():
         save_show(build(), folder / f"{name}.json")

@@ -25,11 +25,11 @@ class TabletError(Exception):
 
 
 def hid_module() -> Any:
-    try:
+    try:  # hidapi's module for this system, loaded only when a tablet is opened
         if sys.platform.startswith("linux"):
             import hidraw as module
         else:
-            import hid as module
+            import hid as module  # elsewhere hidapi's own module
     except ImportError:
         raise TabletError(
             "reading tablets needs hidapi 0.14.0.post4 or later "

@@ -1,0 +1,112 @@
+"""H.264 MP4 through ffmpeg (the video extra's, or the system's), fed frames on a pipe."""
+
+from __future__ import annotations
+
+import os
+import re
+import shutil
+import subprocess
+
+from penpuppet.export.framing import (
+    Progress,
+    check_frames,
+    frame_count,
+    frames,
+)
+from penpuppet.fileio import (
+    FileProblem,
+    atomic_output,
+)
+from penpuppet.show.model import Show
+
+
+def ffmpeg_path() -> str:
+    found = shutil.which("ffmpeg")
+    if found:
+        return found
+    try:
+        import imageio_ffmpeg  # optional (the video extra): only where no system ffmpeg
+    except ImportError:
+        raise RuntimeError(
+            "MP4 export needs ffmpeg: install penpuppet's video extra "
+            "(pip install 'penpuppet[video]') or Debian's ffmpeg package"
+        ) from None
+    return imageio_ffmpeg.get_ffmpeg_exe()
+
+
+def export_mp4(
+    show: Show,
+    path: str | os.PathLike[str],
+    fps: float = 25.0,
+    size: tuple[int, int] = (640, 360),
+    progress: Progress | None = None,
+) -> int:
+    width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
+    check_frames(show, fps, frame_count(show, fps))
+    count = 0
+    with (
+        frames(show, fps, (width, height), progress) as rendered,  # its workers before any lock
+        atomic_output(path, ".mp4", writer="an mp4 export") as tmp,
+    ):
+        cmd = [
+            ffmpeg_path(),
+            "-y",
+            "-loglevel",
+            "error",
+            "-f",
+            "rawvideo",
+            "-pix_fmt",
+            "rgb24",
+            "-s",
+            f"{width}x{height}",
+            "-r",
+            f"{fps:g}",
+            "-i",
+            "-",
+            "-an",
+            "-c:v",
+            "libx264",
+            "-pix_fmt",
+            "yuv420p",
+            "-preset",
+            "veryfast",
+            "-f",
+            "mp4",
+            str(tmp),
+        ]
+        proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
+        try:
+            assert proc.stdin is not None
+            for img in rendered:
+                proc.stdin.write(img.tobytes())
+                count += 1
+            proc.stdin.close()
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            if proc.wait() != 0:
+                raise FileProblem(
+                    path, None, f"ffmpeg failed: {ffmpeg_reason(err) or proc.returncode}"
+                )
+        except BrokenPipeError:
+            err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""
+            proc.wait()
+            why = ffmpeg_reason(err) or "it stopped"
+            raise FileProblem(path, None, f"ffmpeg failed: {why}") from None
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    return count
+
+
+_FFMPEG_SOURCE = re.compile(r"^\[[^\]]* @ 0x[0-9a-f]+\]\s*")  # "[out#0/mp4 @ 0x55d0c1] "
+_FFMPEG_NOISE = ("conversion failed!", "exiting normally")  # a summary, never the reason
+
+
+def ffmpeg_reason(stderr: str) -> str:
+    """The last meaningful line of ffmpeg's standard error, without the "[muxer @ 0x...]"
+    it starts with ("" if there is none): one line, what a message shows."""
+    for line in reversed(stderr.splitlines()):
+        text = _FFMPEG_SOURCE.sub("", line.strip()).strip()
+        if text and not text.lower().startswith(_FFMPEG_NOISE):
+            return text[:300]
+    return ""
