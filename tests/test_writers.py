@@ -227,3 +227,26 @@ def test_an_export_of_an_endless_show_is_refused_before_any_work(tmp_path, capsy
 def test_check_of_an_empty_name_says_so(capsys) -> None:
     code, _, err = cli(capsys, "check", "")
     assert code == 1 and "an empty name names no show or rig" in err and "folder" not in err
+
+
+def test_check_writable_refuses_before_any_work(tmp_path: Path, monkeypatch) -> None:
+    from penpuppet.fileio import check_writable
+
+    check_writable(tmp_path / "new.json")  # a new name in a folder: fine
+    check_writable(tmp_path / "new.json", probe=True)
+    assert list(tmp_path.iterdir()) == []  # the probe leaves nothing behind
+    for path, says in (
+        ("", "an empty path"),
+        (tmp_path / "no" / "x.json", "does not exist"),
+        (tmp_path, "is a folder"),
+    ):
+        with pytest.raises(FileProblem, match=says):
+            check_writable(path)
+
+    def full(*args, **kwargs):
+        raise OSError(errno.ENOSPC, "No space left on device")
+
+    monkeypatch.setattr("tempfile.mkstemp", full)
+    check_writable(tmp_path / "x.json")  # without the probe, the folder is not tried
+    with pytest.raises(FileProblem, match=r"x.json: cannot be written there: No space left"):
+        check_writable(tmp_path / "x.json", probe=True)

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from typing import Any
 
 from penpuppet import __version__
+from penpuppet.fileio import check_writable
 
 
 class UsageError(Exception):
@@ -199,7 +200,7 @@ def cmd_ik(args: argparse.Namespace) -> int:
     if args.png:
         from penpuppet.render import render_pose, save_png
 
-        _check_writable(args.png)
+        check_writable(args.png)
         save_png(render_pose(rig, pose, targets=targets, pinned=pins if targets else ()), args.png)
         print(f"wrote {args.png}", file=sys.stderr)
     if not converged:
@@ -269,7 +270,7 @@ def cmd_recover(args: argparse.Namespace) -> int:
             "where it was, then recover"
         )
     if args.to is not None:
-        _check_writable(args.to)
+        check_writable(args.to)
         same = os.path.exists(args.to) and os.path.samefile(args.to, args.show)
         if os.path.lexists(args.to) and not same:
             raise UsageError(
@@ -317,7 +318,7 @@ def _record_target(args: argparse.Namespace, show_spec: str):
     out = args.record
     if out is None:
         return None
-    _check_writable(out)
+    check_writable(out)
     from penpuppet.show.journal import Lock, journal_path, read_journal
     from penpuppet.show.recovery import inspect, recover
 
@@ -420,7 +421,7 @@ def cmd_export(args: argparse.Namespace) -> int:
         if not os.path.isdir(parent):
             raise UsageError(f"{target}: the folder {parent} does not exist")
     elif target != "-":
-        _check_writable(target)
+        check_writable(target)
     show = _open_show(args.show)
     fps = args.fps or (50.0 if args.format == "csv" else 25.0)
     limit = export.MAX_ROWS if args.format == "csv" else export.MAX_FRAMES
@@ -692,7 +693,7 @@ def cmd_pen_record(args: argparse.Namespace) -> int:
     from penpuppet.pen.hid.device import Tablet, TabletError
     from penpuppet.pen.hid.recording import RecordedDevice, write_recording
 
-    _check_writable(args.output, probe=True)  # before the performance, not after it
+    check_writable(args.output, probe=True)  # before the performance, not after it
     try:
         tablet = Tablet(args.device).open()
     except TabletError as e:
@@ -799,7 +800,7 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         if data is not None and data.get("format") == PUPPET_FORMAT
         else f"{rig.name}-{backend}.puppet.json"
     )
-    _check_writable(out, probe=True)  # before the guided session, not after it
+    check_writable(out, probe=True)  # before the guided session, not after it
 
     from penpuppet.fileio import check_replaceable, output_target
 
@@ -1024,29 +1025,6 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     print(json.dumps(run_bench(args.only, quick=args.quick), indent=2))
     return 0
-
-
-def _check_writable(path: str, probe: bool = False) -> None:
-    """Refuses, before any work, an output that could not be written: an empty name, a
-    missing folder, a folder, a FIFO or a device; with ``probe``, a folder that takes no new
-    file (read-only, no permission, full), tried with a file made and removed (before a long
-    session whose result would otherwise be lost at its end)."""
-    import os
-    import tempfile
-
-    from penpuppet.fileio import output_target
-
-    target = output_target(path)
-    if probe:
-        try:
-            fd, tmp = tempfile.mkstemp(prefix=".penpuppet-probe.", dir=target.parent)
-            try:
-                os.write(fd, b"\0" * 4096)
-            finally:
-                os.close(fd)
-                os.unlink(tmp)
-        except OSError as e:
-            raise UsageError(f"{path}: cannot be written there: {e.strerror or e}") from None
 
 
 # -- parser --------------------------------------------------------------------------------------

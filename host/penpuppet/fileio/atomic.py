@@ -46,6 +46,24 @@ def output_target(path: str | os.PathLike[str]) -> Path:
     return target
 
 
+def check_writable(path: str | os.PathLike[str], probe: bool = False) -> None:
+    """Refuses, before any work, an output that could not be written: an empty name, a
+    missing folder, a folder, a FIFO or a device; with ``probe``, a folder that takes no new
+    file (read-only, no permission, full), tried with a file made and removed (before a long
+    session whose result would otherwise be lost at its end)."""
+    target = output_target(path)
+    if probe:
+        try:
+            fd, tmp = tempfile.mkstemp(prefix=".penpuppet-probe.", dir=target.parent)
+            try:
+                os.write(fd, b"\0" * 4096)
+            finally:
+                os.close(fd)
+                os.unlink(tmp)
+        except OSError as e:
+            raise FileProblem(path, None, f"cannot be written there: {e.strerror or e}") from None
+
+
 JOURNAL_SUFFIX = ".journal"  # a recording's journal: only show/journal.py writes those
 
 _PENPUPPET_FILE = re.compile(  # an object whose own "format" (not a nested one's) comes early
