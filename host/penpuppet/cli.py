@@ -902,53 +902,29 @@ def cmd_sim_link(args: argparse.Namespace) -> int:
     return 0  # not reached
 
 
-BOARDS = {  # avrdude's programmer and baud for each bootloader
-    "uno": ("arduino", 115200),
-    "nano": ("arduino", 115200),  # the Optiboot bootloader of current Nanos
-    "nano-old": ("arduino", 57600),  # the ATmegaBOOT of older Nanos and clones
-}
-
-
 def cmd_flash(args: argparse.Namespace) -> int:
     import shutil
-    import subprocess
 
-    folder = firmware_folder()
-    built = subprocess.run(
-        ["make", "-s", "-C", str(folder), "avr"], capture_output=True, text=True, check=False
-    )
+    from penpuppet.puppet.link import firmware
+
+    firmware_folder()
+    built = firmware.build_avr()
     if built.returncode != 0:
         raise UsageError(
             "building the firmware failed (it needs gcc-avr and avr-libc): "
             f"{built.stderr.strip() or built.stdout}"
         )
-    programmer, baud = BOARDS[args.board]
-    hexfile = folder / "build" / "penpuppet.hex"
-    cmd = [
-        "avrdude",
-        "-p",
-        "atmega328p",
-        "-c",
-        programmer,
-        "-P",
-        args.port,
-        "-b",
-        str(baud),
-        "-D",
-        "-U",
-        f"flash:w:{hexfile}:i",
-    ]
     if args.dry_run:
-        print(" ".join(cmd))
+        print(" ".join(firmware.avrdude_argv(args.port, args.board)))
         return 0
     if shutil.which("avrdude") is None:
         raise UsageError("flashing needs avrdude (Debian package avrdude)")
-    if subprocess.run(cmd, check=False).returncode != 0:
+    if not firmware.flash(args.port, args.board):
         raise UsageError(
             f"avrdude failed on {args.port}: check the port and the board "
             f"(--board {args.board}; an older Nano wants --board nano-old)"
         )
-    print(f"flashed {hexfile.name} to the {args.board} on {args.port}")
+    print(f"flashed {firmware.HEX.name} to the {args.board} on {args.port}")
     return 0
 
 
@@ -1337,7 +1313,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("flash", help="build the firmware and flash an Arduino Uno or Nano")
     p.add_argument("--port", required=True, help="the board's serial port, e.g. /dev/ttyACM0")
-    p.add_argument("--board", choices=tuple(BOARDS), default="uno")
+    p.add_argument("--board", choices=("uno", "nano", "nano-old"), default="uno")
     p.add_argument("--dry-run", action="store_true", help="print the avrdude command only")
     p.set_defaults(func=cmd_flash)
 

@@ -32,6 +32,45 @@ def build(engine: str) -> subprocess.CompletedProcess:
     )
 
 
+BOARDS = {  # avrdude's programmer and baud for each bootloader
+    "uno": ("arduino", 115200),
+    "nano": ("arduino", 115200),  # the Optiboot bootloader of current Nanos
+    "nano-old": ("arduino", 57600),  # the ATmegaBOOT of older Nanos and clones
+}
+HEX = FOLDER / "build" / "penpuppet.hex"  # what ``build_avr`` makes and ``flash`` writes
+
+
+def build_avr() -> subprocess.CompletedProcess:
+    """The firmware for the ATmega328P (``make avr``: needs gcc-avr and avr-libc)."""
+    return subprocess.run(
+        ["make", "-s", "-C", str(FOLDER), "avr"], capture_output=True, text=True, check=False
+    )
+
+
+def avrdude_argv(port: str, board: str) -> list[str]:
+    """The avrdude command that writes ``HEX`` to a board of ``BOARDS`` on ``port``."""
+    programmer, baud = BOARDS[board]
+    return [
+        "avrdude",
+        "-p",
+        "atmega328p",
+        "-c",
+        programmer,
+        "-P",
+        port,
+        "-b",
+        str(baud),
+        "-D",
+        "-U",
+        f"flash:w:{HEX}:i",
+    ]
+
+
+def flash(port: str, board: str) -> bool:
+    """Runs avrdude (it talks to the terminal itself); whether it flashed the board."""
+    return subprocess.run(avrdude_argv(port, board), check=False).returncode == 0
+
+
 def argv(
     engine: str,
     pulses: str | None = None,
