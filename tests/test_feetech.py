@@ -500,3 +500,15 @@ def test_read_back_that_disagrees_with_the_goal_is_reported() -> None:
     assert "stalled, blocked or moved by hand" in " ".join(lines)
     assert backend.disagreeing == {3: (2048, 2389)}
     assert out.status().endswith("servo 3 at 2048 commanded 2389")
+
+
+def test_a_scan_knows_both_families_in_either_byte_order_and_waits_briefly() -> None:
+    from penpuppet.puppet.feetech.scan import model_of, scan_bus
+
+    for model in (STS3215, SCS0009):
+        swapped = ((model.number & 0xFF) << 8) | (model.number >> 8)
+        assert model_of(model.number) is model and model_of(swapped) is model
+    assert model_of(0x1234) is None
+    bus = scan_bus("/dev/null", 500_000, "scs0009")
+    assert bus.model is SCS0009 and bus.baud == 500_000
+    assert bus.retries == 2 and bus.reply_ms == 5.0  # not the SDK's 34 ms an absent ID

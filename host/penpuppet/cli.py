@@ -954,14 +954,11 @@ def cmd_sim(args: argparse.Namespace) -> int:
 def cmd_scan(args: argparse.Namespace) -> int:
     from penpuppet.puppet.errors import OutputError
     from penpuppet.puppet.feetech import parse_spec
-    from penpuppet.puppet.feetech.bus import FeetechBus
     from penpuppet.puppet.feetech.protocol import error_names
-    from penpuppet.puppet.feetech.tables import BY_NUMBER, MODELS
+    from penpuppet.puppet.feetech.scan import model_of, scan_bus
 
     port, baud = parse_spec(args.spec)
-    # 3 tries a servo; the SDK would wait about 34 ms for every absent ID where a servo
-    # answers within a millisecond: 5 ms, longer if replies come late
-    bus = FeetechBus(port, baud, MODELS[args.model], retries=2, reply_ms=5.0)
+    bus = scan_bus(port, baud, args.model)
     bus.open()
     found = 0
     try:
@@ -971,9 +968,7 @@ def cmd_scan(args: argparse.Namespace) -> int:
             if number is None:
                 continue
             found += 1
-            model = BY_NUMBER.get(number)
-            if model is None:  # read in the other family's byte order (STS little, SCS big)
-                model = BY_NUMBER.get(((number & 0xFF) << 8) | (number >> 8))
+            model = model_of(number)
             if model is None:
                 print(f"{ident:>3}  {'unknown':10} (model number {number}: not a family we speak)")
                 continue
