@@ -399,3 +399,33 @@ def test_live_from_a_recording_with_no_pen_sample_says_so(tmp_path) -> None:
     path.write_text(f"D: 0\nR: {hexed}\nN: a tablet\nI: 3 256c 006d\n")
     result = run_cli("live", "--pen", f"hidrec:{path}", "--show", "walk", "--fast")
     assert result.returncode == 1 and "gave no pen sample" in result.stderr
+
+
+def test_the_pen_device_of_a_recording_and_a_recorded_tablet(tmp_path) -> None:
+    from penpuppet.pen.hid.recording import pen_device, record_tablet
+
+    keyboard = RecordedDevice(0, "a keyboard", descriptor=KEYBOARD)
+    pen = RecordedDevice(1, "a tablet", descriptor=standard_pen())
+    assert pen_device([keyboard, pen, pen], "two.hid") is pen
+    with pytest.raises(NoPen, match=r"two\.hid: no recorded device has a pen: "):
+        pen_device([keyboard], "two.hid")
+    reports = [pen_report(2, 1000 * k, 500 * k, 100 * k, tip=True) for k in range(30)]
+    hid = SimHid([sim_tablet(reports)], paced=False)
+    now = iter(range(100))  # each clock reading a second later: 3 s pass after 2 readings
+    recorded = record_tablet(Tablet(backend=hid).open(), 3.0, lambda: float(next(now)))
+    assert (recorded.vendor_id, recorded.product_id) == (0x1234, 0x5678)
+    assert recorded.descriptor == standard_pen() and 1 <= len(recorded.events) < 30
+    assert all(data in reports for _, data in recorded.events)
+
+
+def test_a_pen_source_names_its_kind(tmp_path) -> None:
+    from penpuppet.pen.source import UnknownSource, pen_source
+
+    for spec in ("hid2", "hidrec:", "trace:", ""):
+        with pytest.raises(UnknownSource, match="expected trace:FILE, hidrec:FILE, hid or"):
+            pen_source(spec, None, 1.0)
+    trace = tmp_path / "t.jsonl"
+    trace.write_text('{"t": 0, "x": 0.5, "y": 0.5, "pressure": 1}\n')
+    samples, paced = pen_source(f"trace:{trace}", None, 1.0)
+    assert paced and len(list(samples)) == 1
+    assert pen_source(f"trace:{trace}", None, 1.0, fast=True)[1] is False

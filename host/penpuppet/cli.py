@@ -487,7 +487,7 @@ def _live(args: argparse.Namespace, lock) -> int:
     show.key_set(key_set)  # raises for an unknown name
     start = _append_at(show) if args.start is None else args.start
     ks = show.key_set(key_set)
-    samples, realtime = _pen_source(args, show, ks.cols / ks.rows)
+    samples, realtime = _pen_source(args, show.pen, ks.cols / ks.rows)
     output = _open_output(args, show)
     result = live(
         show,
@@ -527,60 +527,20 @@ def cmd_rigs(args: argparse.Namespace) -> int:
     return 0
 
 
-def _pen_source(args: argparse.Namespace, show, panel_aspect: float):
-    """The samples ``live`` performs from, and whether to pace them by their times."""
-    from penpuppet.pen import source
-    from penpuppet.pen.trace import read_trace
+def _pen_source(args: argparse.Namespace, settings, panel_aspect: float):
+    """``--pen``'s samples (see ``pen.source.pen_source``), its refusals said as the CLI's."""
+    from penpuppet.pen.hid.device import TabletError
+    from penpuppet.pen.source import UnknownSource, pen_source
 
-    kind, _, where = args.pen.partition(":")
-    if kind == "trace" and where:
-        return read_trace(where), not args.fast
-    if kind not in ("hidrec", "hid") or (kind == "hidrec" and not where):
-        raise UsageError(f"--pen {args.pen}: expected trace:FILE, hidrec:FILE, hid or hid:PATH")
-    from penpuppet.pen.hid.decoder import Decoder, NoPen
+    def say(text: str) -> None:
+        print(f"penpuppet: {text}", file=sys.stderr, flush=True)
 
     try:
-        if kind == "hidrec":
-            from penpuppet.pen.hid.recording import read_recording
-
-            device = _pen_device(read_recording(where), where)
-            decoder = Decoder(device.descriptor, device.vendor_id, device.product_id)
-            hid_samples = (
-                s for t, data in device.events if (s := decoder.decode(data, t)) is not None
-            )
-            realtime = not args.fast
-        else:
-            from penpuppet.pen.hid.device import Tablet, TabletError
-
-            def say(text: str) -> None:
-                print(f"penpuppet: {text}", file=sys.stderr, flush=True)
-
-            try:
-                tablet = Tablet(where or None, status=say).open()
-            except TabletError as e:
-                raise UsageError(str(e)) from None
-            decoder = tablet.decoder
-            say(f"reading {tablet.info.get('product_string') or 'the tablet'}; Ctrl-C stops")
-            hid_samples = tablet.samples()
-            realtime = False  # a live tablet paces itself
-    except NoPen as e:
+        return pen_source(args.pen, settings, panel_aspect, args.fast, say)
+    except UnknownSource as e:
+        raise UsageError(f"--pen {e}") from None
+    except TabletError as e:
         raise UsageError(str(e)) from None
-    mapping = source.mapping_from(show.pen, source.tablet_aspect(decoder), panel_aspect)
-    return source.to_panel(hid_samples, mapping, source.filter_from(show.pen)), realtime
-
-
-def _pen_device(devices, where: str):
-    """The recorded device that has a pen (the first, if several do)."""
-    from penpuppet.pen.hid.decoder import Decoder, NoPen
-
-    problems = []
-    for d in devices:
-        try:
-            Decoder(d.descriptor, d.vendor_id, d.product_id)
-            return d
-        except NoPen as e:
-            problems.append(str(e))
-    raise UsageError(f"{where}: no recorded device has a pen: " + "; ".join(problems))
 
 
 def cmd_devices(args: argparse.Namespace) -> int:
@@ -661,7 +621,7 @@ def _table(headings: list[str], rows: list[list[str]]) -> None:
 
 def cmd_pen_decode(args: argparse.Namespace) -> int:
     from penpuppet.pen.hid.decoder import Decoder, NoPen
-    from penpuppet.pen.hid.recording import read_recording
+    from penpuppet.pen.hid.recording import pen_device, read_recording
 
     devices = read_recording(args.file)
     if args.device is not None:
@@ -669,7 +629,7 @@ def cmd_pen_decode(args: argparse.Namespace) -> int:
             raise UsageError(f"{args.file}: --device {args.device}: it holds {len(devices)}")
         device = devices[args.device]
     else:
-        device = _pen_device(devices, args.file)
+        device = pen_device(devices, args.file)
     try:
         decoder = Decoder(device.descriptor, device.vendor_id, device.product_id)
     except NoPen as e:
@@ -688,42 +648,19 @@ def cmd_pen_decode(args: argparse.Namespace) -> int:
 
 
 def cmd_pen_record(args: argparse.Namespace) -> int:
-    import time
-
     from penpuppet.pen.hid.device import Tablet, TabletError
-    from penpuppet.pen.hid.recording import RecordedDevice, write_recording
+    from penpuppet.pen.hid.recording import record_tablet, write_recording
 
     check_writable(args.output, probe=True)  # before the performance, not after it
     try:
         tablet = Tablet(args.device).open()
     except TabletError as e:
         raise UsageError(str(e)) from None
-    info = tablet.info
-    events: list[tuple[float, bytes]] = []
-    t0 = time.monotonic()
-    print(f"recording {info.get('product_string') or 'the tablet'}; Ctrl-C stops", file=sys.stderr)
-    try:
-        for _ in tablet.samples(
-            lambda: args.seconds is None or time.monotonic() - t0 < args.seconds,
-            raw=lambda t, data: events.append((t - t0, data)),
-        ):
-            pass
-    except KeyboardInterrupt:
-        pass
-    finally:
-        tablet.close()
-    device = RecordedDevice(
-        0,
-        info.get("product_string") or "",
-        "",
-        3,
-        info.get("vendor_id", 0),
-        info.get("product_id", 0),
-        bytes(tablet.decoder.descriptor.data),
-        events,
-    )
+    name = tablet.info.get("product_string") or "the tablet"
+    print(f"recording {name}; Ctrl-C stops", file=sys.stderr)
+    device = record_tablet(tablet, args.seconds)
     write_recording(device, args.output)
-    print(f"wrote {args.output} ({len(events)} reports)")
+    print(f"wrote {args.output} ({len(device.events)} reports)")
     return 0
 
 

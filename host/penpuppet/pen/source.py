@@ -8,15 +8,18 @@ The show's ``pen`` object (all optional), read into PenSettings: ``filter`` (One
 
 from __future__ import annotations
 
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from penpuppet.fileio import Checker, is_number
 from penpuppet.pen.filter import DEFAULTS, PenFilter
+from penpuppet.pen.hid.decoder import Decoder
+from penpuppet.pen.hid.device import Tablet
 from penpuppet.pen.hid.pen import PenSample as HidSample
+from penpuppet.pen.hid.recording import pen_device, read_recording
 from penpuppet.pen.mapping import PanelMapping
-from penpuppet.pen.trace import PenSample
+from penpuppet.pen.trace import PenSample, read_trace
 
 BUTTON_BITS = {"tip": 0, "barrel": 1, "barrel2": 2, "eraser": 3}
 
@@ -154,3 +157,42 @@ def tablet_aspect(decoder) -> float:
     for mode in decoder.vendor.values():
         return mode.max_x / mode.max_y
     return 16 / 10
+
+
+class UnknownSource(ValueError):
+    """A pen source named in none of the ways ``pen_source`` reads."""
+
+
+def pen_source(
+    spec: str,
+    settings: PenSettings | None,
+    panel_aspect: float,
+    fast: bool = False,
+    say: Callable[[str], None] = lambda text: None,
+) -> tuple[Iterable[PenSample], bool]:
+    """The samples ``live`` performs from, and whether to pace them by their times.
+
+    ``spec``: trace:FILE (JSON lines), hidrec:FILE (a recording) or hid / hid:PATH (a tablet,
+    which paces itself); ``settings``: the show's pen settings; ``fast``: do not pace a file.
+    Raises UnknownSource, NoPen, or (for a tablet) TabletError."""
+    kind, _, where = spec.partition(":")
+    if kind == "trace" and where:
+        return read_trace(where), not fast
+    if kind not in ("hidrec", "hid") or (kind == "hidrec" and not where):
+        raise UnknownSource(f"{spec}: expected trace:FILE, hidrec:FILE, hid or hid:PATH")
+    if kind == "hidrec":
+        device = pen_device(read_recording(where), where)
+        decoder = Decoder(device.descriptor, device.vendor_id, device.product_id)
+        hid_samples: Iterable[HidSample] = (
+            s for t, data in device.events if (s := decoder.decode(data, t)) is not None
+        )
+        realtime = not fast
+    else:
+        tablet = Tablet(where or None, status=say).open()
+        assert tablet.decoder is not None  # an open tablet has its decoder
+        decoder = tablet.decoder
+        say(f"reading {tablet.info.get('product_string') or 'the tablet'}; Ctrl-C stops")
+        hid_samples = tablet.samples()
+        realtime = False  # a live tablet paces itself
+    mapping = mapping_from(settings, tablet_aspect(decoder), panel_aspect)
+    return to_panel(hid_samples, mapping, filter_from(settings)), realtime

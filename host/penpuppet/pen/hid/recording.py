@@ -11,9 +11,13 @@ from __future__ import annotations
 
 import math
 import os
+import time
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass, field
+from typing import Any
 
 from penpuppet.fileio import FileProblem, read_bytes, shown_path, write_atomic
+from penpuppet.pen.hid.decoder import Decoder, NoPen
 
 
 @dataclass
@@ -139,3 +143,45 @@ def format_recording(device: RecordedDevice) -> str:
 
 def write_recording(device: RecordedDevice, path: str | os.PathLike[str]) -> None:
     write_atomic(path, format_recording(device))
+
+
+def pen_device(devices: Iterable[RecordedDevice], where: str) -> RecordedDevice:
+    """The recorded device that has a pen (the first, if several do)."""
+    problems = []
+    for d in devices:
+        try:
+            Decoder(d.descriptor, d.vendor_id, d.product_id)
+            return d
+        except NoPen as e:
+            problems.append(str(e))
+    raise NoPen(f"{where}: no recorded device has a pen: " + "; ".join(problems))
+
+
+def record_tablet(
+    tablet: Any, seconds: float | None = None, clock: Callable[[], float] = time.monotonic
+) -> RecordedDevice:
+    """An open tablet's reports (a ``device.Tablet``), timed from the start, until ``seconds``
+    have passed or Ctrl-C (which ends the recording, not the program); it is closed after."""
+    info = tablet.info
+    events: list[tuple[float, bytes]] = []
+    t0 = clock()
+    try:
+        for _ in tablet.samples(
+            lambda: seconds is None or clock() - t0 < seconds,
+            raw=lambda t, data: events.append((t - t0, data)),
+        ):
+            pass
+    except KeyboardInterrupt:
+        pass
+    finally:
+        tablet.close()
+    return RecordedDevice(
+        0,
+        info.get("product_string") or "",
+        "",
+        3,
+        info.get("vendor_id", 0),
+        info.get("product_id", 0),
+        bytes(tablet.decoder.descriptor.data),
+        events,
+    )
