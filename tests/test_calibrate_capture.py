@@ -323,3 +323,33 @@ def test_feetech_calibration_by_hand_goes_on_through_dropped_replies() -> None:
     assert bus.reads > 70  # some were lost, and the watching went on
     for ch in result.channels:
         assert (ch.minimum, ch.maximum) == HANDS[ch.address][1:]
+
+
+def test_a_calibration_starts_from_a_puppet_file_a_show_or_a_rig(tmp_path: Path) -> None:
+    from penpuppet.rig import load_rig
+    from penpuppet.rig.files import save_rig
+    from penpuppet.show.puppets import calibration_source
+
+    path = tmp_path / "mine.puppet.json"
+    save_puppet(default_puppet(load_rig("child"), "feetech"), "child", path)
+    found = calibration_source(str(path), "feetech")
+    assert (found.rig.name, found.rig_ref, found.file) == ("child", "child", str(path))
+    assert found.puppet.backend == "feetech"
+    assert calibration_source(str(path), "pca9685").puppet.backend == "feetech"  # its own
+    show = calibration_source("walk", "pca9685")  # a bundled show: its puppet settings
+    assert (show.rig.name, show.rig_ref, show.file) == (
+        "child",
+        "child",
+        "child-pca9685.puppet.json",
+    )
+    assert show.puppet.backend == "pca9685"
+    dog = calibration_source("dog", "feetech")  # a bundled rig: its default puppet
+    assert (dog.rig_ref, dog.file) == ("dog", "dog-feetech.puppet.json")
+    assert dog.puppet == default_puppet(load_rig("dog"), "feetech")
+    save_rig(ARM, tmp_path / "arm.json")
+    arm = calibration_source(str(tmp_path / "arm.json"), "feetech")
+    assert (arm.rig.name, arm.rig_ref, arm.file) == (
+        "arm",
+        str(tmp_path / "arm.json"),
+        "arm-feetech.puppet.json",
+    )

@@ -696,15 +696,10 @@ def _ask(prompt: str) -> str:
 
 
 def cmd_calibrate(args: argparse.Namespace) -> int:
-    import os
-
     from penpuppet.puppet import descriptor, descriptors
     from penpuppet.puppet.calibrate import CalibrationError
-    from penpuppet.puppet.files import PUPPET_FORMAT, load_puppet, puppet_for, save_puppet
-    from penpuppet.rig import load_rig
-    from penpuppet.rig.files import library_names as rig_names
-    from penpuppet.show.codec import is_show_file
-    from penpuppet.show.files import load_show
+    from penpuppet.puppet.files import PUPPET_FORMAT, save_puppet
+    from penpuppet.show.puppets import calibration_source
 
     backend = args.output.split(":", 1)[0]
     guided = [d.name for d in descriptors() if d.calibrate is not None]
@@ -712,31 +707,11 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
         drives = " or ".join(f"{name}:" for name in guided)
         raise UsageError(f"--output {args.output}: calibrate drives {drives} outputs")
     source = args.puppet
-    data = None
-    if os.path.isfile(source):
-        from penpuppet.fileio import read_json
-
-        data = read_json(source)
-    if isinstance(data, dict) and data.get("format") == PUPPET_FORMAT:
-        puppet, rig = load_puppet(source)
-        rig_ref = data["rig"]
-    elif is_show_file(data) or (
-        data is None and not os.path.exists(source) and source not in rig_names()
-    ):
-        show = load_show(source)
-        rig, rig_ref = show.rig, show.rig.name
-        puppet = puppet_for(rig, backend, show.puppet)
-    else:
-        rig = load_rig(source)
-        rig_ref = source
-        puppet = puppet_for(rig, backend, None)
+    found = calibration_source(source, backend)
+    puppet, rig_ref = found.puppet, found.rig_ref
     if puppet.backend != backend:
         raise UsageError(f"{source} is a {puppet.backend} puppet; --output is {args.output}")
-    out = args.out or (
-        source
-        if data is not None and data.get("format") == PUPPET_FORMAT
-        else f"{rig.name}-{backend}.puppet.json"
-    )
+    out = args.out or found.file
     check_writable(out, probe=True)  # before the guided session, not after it
 
     from penpuppet.fileio import check_replaceable, output_target
