@@ -778,3 +778,33 @@ def test_calibrate_over_a_show_is_refused_before_its_questions(tmp_path: Path) -
     )  # fmt: skip
     assert result.returncode == 1 and "is a penpuppet show" in result.stderr
     assert "channel" not in result.stderr.lower()
+
+
+def test_claiming_a_record_target_recovers_its_journal_or_refuses(tmp_path: Path) -> None:
+    from dataclasses import replace
+
+    from penpuppet.show.recording import TargetRefused, append_time, claim_target
+    from penpuppet.show.recovery import open_show
+
+    path = cut_off(tmp_path)
+    opened = open_show(path)
+    assert opened.notice() == opened.pending.describe() and "holds a take cut off" in (
+        opened.notice() or ""
+    )
+    assert open_show("walk").notice() is None
+    other = tmp_path / "other.json"
+    save_show(load_show("walk"), other)
+    with pytest.raises(TargetRefused, match="is not the show performed"):
+        claim_target(str(path), str(other), print)
+    assert journal_path(path).exists()  # refused: the journal is left as it was
+    said: list[str] = []
+    lock = claim_target(str(path), str(path), said.append)
+    try:
+        assert lock.empty() and len(said) == 1 and "120 samples" in said[0]
+        assert open_show(path).notice(recording=True) is None  # this recorder holds it
+    finally:
+        lock.drop()
+    show = load_show(path)
+    assert append_time(show) == show.duration
+    with pytest.raises(ValueError, match="past the latest a take may start"):
+        append_time(show.with_take("limbs", replace(show.layer("limbs").takes[0], start=2e7)))

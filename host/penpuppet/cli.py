@@ -290,75 +290,34 @@ def _open_show(spec: str, quiet: bool = False):
     from penpuppet.show.recovery import open_show
 
     opened = open_show(spec)
-    if opened.pending is not None and not (quiet and opened.pending.holder is not None):
-        print(f"penpuppet: {opened.pending.describe()}", file=sys.stderr)
+    if (notice := opened.notice(recording=quiet)) is not None:
+        print(f"penpuppet: {notice}", file=sys.stderr)
     return opened.show
 
 
 def _append_at(show) -> float:
-    """Where a new take goes by default: at the show's end, if a take may start there."""
-    from penpuppet.show.journal import MAX_START
+    """Where a new take goes by default: at the show's end (see ``append_time``)."""
+    from penpuppet.show.recording import append_time
 
-    if show.duration > MAX_START:
-        raise UsageError(
-            f"show {show.name!r} ends at {show.duration:.0f} s, past the latest a take may "
-            f"start ({MAX_START:.0f} s): give --start"
-        )
-    return show.duration
+    try:
+        return append_time(show)
+    except ValueError as e:
+        raise UsageError(f"{e}: give --start") from None
 
 
 def _record_target(args: argparse.Namespace, show_spec: str):
-    """Makes ``--record OUT`` safe before anything is loaded, and returns the journal's lock
-    (None without --record). The lock is taken first, so that no other recorder can save OUT
-    between this command reading the show and saving it; then an existing OUT that is not the
-    show performed is refused (it would be replaced, and its takes lost), and a take cut off
-    in OUT's journal is recovered into it."""
-    import os
+    """The lock on ``--record OUT``'s journal, OUT made safe to record into (see
+    ``claim_target``); None without --record."""
+    from penpuppet.show.recording import TargetRefused, claim_target
 
-    out = args.record
-    if out is None:
+    if args.record is None:
         return None
-    check_writable(out)
-    from penpuppet.show.journal import Lock, journal_path, read_journal
-    from penpuppet.show.recovery import inspect, recover
-
-    jpath = journal_path(out)
-    if os.path.lexists(jpath) and not os.path.exists(out):
-        pending = inspect(out)
-        if pending is not None and (pending.samples or pending.problem or pending.holder):
-            raise UsageError(
-                f"--record {out}: a journal is there without its show ({pending.describe()})"
-            )
-    lock = Lock(jpath, out)  # refuses, naming the recorder, while another records into OUT
     try:
-        exists = os.path.exists(out)
-        if exists and os.stat(out).st_nlink > 1:  # another name would get another journal
-            raise UsageError(
-                f"--record {out}: the file has {os.stat(out).st_nlink} names (hard links): "
-                "record into a copy of its own, or one name only"
-            )
-        same = exists and os.path.exists(show_spec) and os.path.samefile(out, show_spec)
-        if exists and not same:
-            raise UsageError(
-                f"--record {out}: the file exists and is not the show performed ({show_spec}): "
-                f"its takes would be lost. Perform it with --show {out} to add a take to it, or "
-                "record into a new file"
-            )
-        if not lock.empty() and exists:
-            done = recover(out, lock=lock)
-            if done is not None:
-                print(f"penpuppet: {done.describe(out)}", file=sys.stderr)
-        elif not lock.empty():  # a journal without its show: only one holding nothing goes
-            if read_journal(jpath, lock.fd).samples is not None:
-                raise UsageError(f"--record {out}: a journal is there without its show")
-            os.ftruncate(lock.fd, 0)
-            print(f"penpuppet: {out}: its journal held no sample and is removed", file=sys.stderr)
-        elif not lock.created and os.fstat(lock.fd).st_size:
-            os.ftruncate(lock.fd, 0)  # a header cut off: nothing in it
-    except BaseException:
-        lock.drop()
-        raise
-    return lock
+        return claim_target(
+            args.record, show_spec, lambda text: print(f"penpuppet: {text}", file=sys.stderr)
+        )
+    except TargetRefused as e:
+        raise UsageError(f"--record {e}") from None
 
 
 def cmd_play(args: argparse.Namespace) -> int:

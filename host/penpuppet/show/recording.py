@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from penpuppet.fileio import FileProblem, output_target
+from penpuppet.fileio import FileProblem, check_writable, output_target
 from penpuppet.perform.layers import Layer
 from penpuppet.perform.takes import ChannelSamples, ChannelTake, DirectTake, PenTake, Samples
 from penpuppet.show.files import save_show
@@ -35,8 +35,10 @@ from penpuppet.show.journal import (
     Lock,
     journal_path,
     layer_header,
+    read_journal,
 )
 from penpuppet.show.model import Show
+from penpuppet.show.recovery import inspect, recover
 
 SYNC_PROMISE = 0.25  # the longest a sample may wait in the page cache before it is on the disk
 SYNC_SECONDS = 0.2  # how often the thread syncs: room under the promise for a slow fsync
@@ -339,3 +341,67 @@ class Recorder:
         except JournalError as e:
             self.warning = f"the take is saved; its journal {e.message}"
         return show
+
+
+def append_time(show: Show) -> float:
+    """Where a new take goes by default: at the show's end, if a take may start there."""
+    if show.duration > MAX_START:
+        raise ValueError(
+            f"show {show.name!r} ends at {show.duration:.0f} s, past the latest a take may "
+            f"start ({MAX_START:.0f} s)"
+        )
+    return show.duration
+
+
+class TargetRefused(FileProblem):
+    """A file a take may not be recorded into: its takes, or a journal's, would be lost."""
+
+
+def claim_target(out: str, show_spec: str, say: Callable[[str], None]) -> Lock:
+    """Makes recording into ``out`` safe before anything is loaded, and returns the journal's
+    lock. The lock is taken first, so that no other recorder can save OUT between this
+    command reading the show and saving it; then an existing OUT that is not the show
+    performed (``show_spec``) is refused (it would be replaced, and its takes lost), and a
+    take cut off in OUT's journal is recovered into it (``say`` tells what was done)."""
+    check_writable(out)
+    jpath = journal_path(out)
+    if os.path.lexists(jpath) and not os.path.exists(out):
+        pending = inspect(out)
+        if pending is not None and (pending.samples or pending.problem or pending.holder):
+            raise TargetRefused(
+                out, None, f"a journal is there without its show ({pending.describe()})"
+            )
+    lock = Lock(jpath, out)  # refuses, naming the recorder, while another records into OUT
+    try:
+        exists = os.path.exists(out)
+        if exists and os.stat(out).st_nlink > 1:  # another name would get another journal
+            raise TargetRefused(
+                out,
+                None,
+                f"the file has {os.stat(out).st_nlink} names (hard links): "
+                "record into a copy of its own, or one name only",
+            )
+        same = exists and os.path.exists(show_spec) and os.path.samefile(out, show_spec)
+        if exists and not same:
+            raise TargetRefused(
+                out,
+                None,
+                f"the file exists and is not the show performed ({show_spec}): "
+                f"its takes would be lost. Perform it with --show {out} to add a take to it, or "
+                "record into a new file",
+            )
+        if not lock.empty() and exists:
+            done = recover(out, lock=lock)
+            if done is not None:
+                say(done.describe(out))
+        elif not lock.empty():  # a journal without its show: only one holding nothing goes
+            if read_journal(jpath, lock.fd).samples is not None:
+                raise TargetRefused(out, None, "a journal is there without its show")
+            os.ftruncate(lock.fd, 0)
+            say(f"{out}: its journal held no sample and is removed")
+        elif not lock.created and os.fstat(lock.fd).st_size:
+            os.ftruncate(lock.fd, 0)  # a header cut off: nothing in it
+    except BaseException:
+        lock.drop()
+        raise
+    return lock

@@ -362,6 +362,14 @@ class Opened:
     path: Path | None
     pending: Pending | None = None
 
+    def notice(self, recording: bool = False) -> str | None:
+        """The line that tells of a journal beside the show (None: there is none to tell);
+        ``recording``: the caller holds the journal itself (it records into the show), so
+        that a recorder holding it is no news."""
+        if self.pending is None or (recording and self.pending.holder is not None):
+            return None
+        return self.pending.describe()
+
 
 def open_show(spec: str | os.PathLike[str]) -> Opened:
     """A show from a path, or a bundled show by name, as it is on disk (``files.load_show``).
