@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import json
 import math
 import subprocess
@@ -13,6 +14,7 @@ from PIL import Image
 
 from conftest import run_cli
 from penpuppet import __version__
+from penpuppet.cli import COMMANDS
 from penpuppet.rig import joint_positions, load_rig
 
 
@@ -34,10 +36,12 @@ def test_version_and_help() -> None:
 
 
 def test_help_and_version_load_nothing_heavy() -> None:
+    # flash's --board choices are puppet/link/firmware.BOARDS, and puppet/ brings numpy
+    light = [name.split() for name, c in COMMANDS.items() if name != "flash"]
     probe = (
-        "import sys\n"
+        "import json, sys\n"
         "from penpuppet.cli import main\n"
-        "for argv in (['--help'], ['--version'], ['ik', '--help']):\n"
+        f"for argv in [['--help'], ['--version'], *[[*c, '--help'] for c in {light!r}]]:\n"
         "    try:\n"
         "        main(argv)\n"
         "    except SystemExit:\n"
@@ -47,6 +51,34 @@ def test_help_and_version_load_nothing_heavy() -> None:
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     assert out.stdout.strip().endswith("HEAVY []")
+
+
+def test_a_commands_module_is_imported_only_for_it() -> None:
+    probe = (
+        "import sys\n"
+        "from penpuppet.cli import main\n"
+        "for argv in (['--help'], ['sim', '--help'], ['pen', 'decode', '--help']):\n"
+        "    try:\n"
+        "        main(argv)\n"
+        "    except SystemExit:\n"
+        "        pass\n"
+        "    print('LOADED', sorted(m for m in sys.modules if m.startswith('penpuppet.cli.')))\n"
+    )
+    out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
+    loaded = [line for line in out.stdout.splitlines() if line.startswith("LOADED")]
+    assert loaded == [
+        "LOADED ['penpuppet.cli.args']",
+        "LOADED ['penpuppet.cli.args']",  # a group's help lists its commands, loads none
+        "LOADED ['penpuppet.cli.args', 'penpuppet.cli.pen']",
+    ]
+    helped = run_cli("sim", "--help")
+    assert helped.returncode == 0
+    assert "a bus of Feetech servos" in helped.stdout and "run behind a pty" in helped.stdout
+    for name, command in COMMANDS.items():  # each in the module the table names
+        if command.module is not None:
+            module = importlib.import_module(f"penpuppet.cli.{command.module}")
+            assert hasattr(module, "setup_" + name.replace(" ", "_")), name
+            assert hasattr(module, "cmd_" + name.replace(" ", "_")), name
 
 
 def ik(*args: str) -> dict:

@@ -28,6 +28,44 @@ def test_every_option_of_the_main_commands_says_what_it_does(command: str) -> No
     assert parsers[command].epilog and parsers[command].epilog.startswith("example: penpuppet")
 
 
+def test_an_option_several_commands_take_says_one_thing() -> None:
+    from penpuppet.cli.args import SHOW_HELP
+
+    def every(parser, prefix=""):
+        for name, sub in _options(parser) if parser._subparsers else ():
+            yield f"{prefix}{name}", sub
+            yield from every(sub, f"{prefix}{name} ")
+
+    seen: dict[str, set[str]] = {}
+    for name, parser in every(build_parser()):
+        for action in parser._actions:
+            if action.option_strings[:1] == ["--output"]:  # the puppet's, not -o FILE
+                assert action.metavar == "SPEC", name
+                assert action.help.startswith("the puppet's output: "), name
+            elif action.dest == "show" and name != "recover":  # which takes a show file only
+                assert action.help == SHOW_HELP, name
+            elif action.dest in ("start", "size", "record", "seconds"):
+                seen.setdefault(action.dest, set()).add(action.help)
+    assert {dest: len(helps) for dest, helps in seen.items()} == {
+        "size": 1,
+        "record": 1,
+        "start": 1,
+        "seconds": 1,
+    }
+
+
+def test_the_outputs_the_help_lists_are_the_descriptors() -> None:
+    from penpuppet.cli.args import OUTPUT_SPECS
+    from penpuppet.cli.puppet import GUIDED, READ_BACK
+    from penpuppet.puppet import OUTPUTS, descriptors
+
+    assert list(OUTPUT_SPECS) == list(OUTPUTS)
+    for d in descriptors():
+        assert OUTPUT_SPECS[d.name].startswith(d.usage), d.name
+    assert tuple(d.name for d in descriptors() if d.calibrate is not None) == GUIDED
+    assert tuple(d.name for d in descriptors() if d.readable is not None) == READ_BACK
+
+
 def test_a_gif_named_png_is_refused_and_nothing_written(tmp_path: Path) -> None:
     out = tmp_path / "x.png"
     result = run_cli("export", "walk", "--format", "gif", "-o", str(out))

@@ -1,0 +1,261 @@
+"""What the commands share: the refusal of an argument, argument types, the options several
+commands take (each defined once, here), and what those options resolve to (a show, a start,
+a record target, an output).
+
+Every import of ours waits for the function that needs it: a command's ``--help`` imports this
+module, and nothing heavy (numpy, Pillow) may come with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from penpuppet.puppet.backend import Output
+    from penpuppet.puppet.model import Puppet
+    from penpuppet.rig import Rig
+    from penpuppet.show.journal import Lock
+    from penpuppet.show.model import Show
+
+
+class UsageError(Exception):
+    """A command-line argument that cannot be used; the message says which and why."""
+
+
+class ParserError(UsageError):
+    """A refusal said as argparse says its own: after the usage, with exit code 2."""
+
+
+# -- argument types ------------------------------------------------------------------------------
+
+
+def point(text: str) -> tuple[float, float]:
+    try:
+        x, y = (float(v) for v in text.split(","))
+    except ValueError:
+        raise ValueError(f"expected X,Y, got {text!r}") from None
+    if not (math.isfinite(x) and math.isfinite(y)):
+        raise ValueError(f"expected finite numbers, got {text!r}")
+    return x, y
+
+
+def joint_target(text: str) -> tuple[str, tuple[float, float]]:
+    name, sep, rest = text.partition("=")
+    if not sep or not name:
+        raise argparse.ArgumentTypeError(f"expected JOINT=X,Y, got {text!r}")
+    try:
+        return name, point(rest)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(f"{name}: {e}") from None
+
+
+def seconds(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected seconds, got {text!r}") from None
+    if not (math.isfinite(v) and v >= 0):
+        raise argparse.ArgumentTypeError(f"expected a time of 0 s or later, got {text!r}")
+    return v
+
+
+def take_start(text: str) -> float:
+    """A take's place on the timeline: what the show format can hold."""
+    v = seconds(text)
+    if v > 1e7:
+        raise argparse.ArgumentTypeError(f"a take starts at 10000000 s at the latest, got {text!r}")
+    return v
+
+
+def iteration_count(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, got {text!r}") from None
+    if not 0 <= v <= 1_000_000:
+        raise argparse.ArgumentTypeError(f"expected 0 to 1000000 iterations, got {text!r}")
+    return v
+
+
+def positive(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not (math.isfinite(v) and v > 0):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}")
+    return v
+
+
+def size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected WIDTHxHEIGHT, got {text!r}") from None
+    if not (16 <= w <= 8192 and 16 <= h <= 8192):
+        raise argparse.ArgumentTypeError(f"sizes run from 16 to 8192 pixels, got {text!r}")
+    return w, h
+
+
+# -- shared options ------------------------------------------------------------------------------
+
+SHOW_HELP = (
+    "a show file, a bundled show (walk, long-jump, trot, slither, shadow-play) or a character, "
+    "for its show (child, dog, snake, shadow)"
+)
+OUTPUT_SPECS = {  # each output's usage (puppet.OUTPUTS, in order; here, so --help loads none)
+    "sim": "sim",
+    "pca9685": "pca9685:BUS[:ADDR,...] (pca9685:sim simulated)",
+    "feetech": "feetech:PORT[@BAUD]",
+    "link": "link:PORT[@BAUD]",
+}
+
+
+def add_show(p: argparse.ArgumentParser, name: str = "show", **kwargs: Any) -> None:
+    """The show a command performs or reads: the positional SHOW, or ``name="--show"``."""
+    p.add_argument(name, help=SHOW_HELP, **kwargs)
+
+
+def add_output(
+    p: argparse.ArgumentParser, kinds: tuple[str, ...] = tuple(OUTPUT_SPECS), required: bool = False
+) -> None:
+    """``--output SPEC``: the puppet's output, for every command that drives one. ``kinds``:
+    the back-ends it takes (not every one reads back or calibrates); without ``required``,
+    the simulated puppet by default."""
+    specs = [OUTPUT_SPECS[k] for k in kinds]
+    listed = specs[0] if len(specs) == 1 else ", ".join(specs[:-1]) + " or " + specs[-1]
+    if required:
+        p.add_argument(
+            "--output", required=True, metavar="SPEC", help=f"the puppet's output: {listed}"
+        )
+    else:
+        p.add_argument(
+            "--output",
+            default="sim",
+            metavar="SPEC",
+            help=f"the puppet's output: {listed} (default: sim)",
+        )
+
+
+def add_written(
+    p: argparse.ArgumentParser, help: str, metavar: str = "FILE", default: str | None = None
+) -> None:
+    """``-o/--output``: what a command writes (``help`` says what: a file, a folder, standard
+    output); required unless it has a ``default``."""
+    p.add_argument(
+        "-o", "--output", required=default is None, default=default, metavar=metavar, help=help
+    )
+
+
+def add_puppet(
+    p: argparse.ArgumentParser, use: str = "for the output (default: the show's puppet)"
+) -> None:
+    """``--puppet FILE``: a calibrated puppet file; ``use`` says what the command does with it."""
+    p.add_argument("--puppet", metavar="FILE", help=f"a calibrated puppet file {use}")
+
+
+def add_size(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--size",
+        type=size,
+        default=(640, 360),
+        metavar="WxH",
+        help="picture size in pixels (default: 640x360; MP4 rounds down to even numbers)",
+    )
+
+
+def add_record(p: argparse.ArgumentParser, required: bool = False) -> None:
+    """``--record OUT``: the show file a take is recorded into (see ``record_arg``)."""
+    p.add_argument(
+        "--record",
+        required=required,
+        metavar="OUT",
+        help="record the take and save the show here (a new file, or the show file itself)",
+    )
+
+
+def add_start(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--start",
+        type=take_start,
+        metavar="S",
+        help="where the take starts on the timeline (default: the end, to append)",
+    )
+
+
+def add_seconds(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--seconds",
+        type=positive,
+        metavar="S",
+        help="stop after this long (default: at Ctrl-C)",
+    )
+
+
+# -- what the shared options resolve to ----------------------------------------------------------
+
+
+def say(text: str) -> None:
+    """One line on standard error, as every message of the command starts."""
+    print(f"penpuppet: {text}", file=sys.stderr, flush=True)
+
+
+def show_arg(spec: str, quiet: bool = False) -> Show:
+    """A show for a command that reads it: as it is on disk; a journal beside it is said in
+    one line (``penpuppet recover`` folds it in) and left alone. ``quiet``: this command
+    holds the journal itself (it records into the show)."""
+    from penpuppet.show.recovery import open_show
+
+    opened = open_show(spec)
+    if (notice := opened.notice(recording=quiet)) is not None:
+        print(f"penpuppet: {notice}", file=sys.stderr)
+    return opened.show
+
+
+def append_at(show: Show) -> float:
+    """Where a new take goes without ``--start``: at the show's end (see ``append_time``)."""
+    from penpuppet.show.recording import append_time
+
+    try:
+        return append_time(show)
+    except ValueError as e:
+        raise UsageError(f"{e}: give --start") from None
+
+
+def record_arg(args: argparse.Namespace, show_spec: str) -> Lock | None:
+    """The lock on ``--record OUT``'s journal, OUT made safe to record into before anything
+    is loaded (see ``claim_target``); None without --record."""
+    from penpuppet.show.recording import TargetRefused, claim_target
+
+    if args.record is None:
+        return None
+    try:
+        return claim_target(args.record, show_spec, say)
+    except TargetRefused as e:
+        raise UsageError(f"--record {e}") from None
+
+
+def output_arg(args: argparse.Namespace, show: Show) -> Output:
+    """The output of ``--output``, with the puppet of ``--puppet`` or the show's; a puppet that
+    does not fit it is said with the file (or show) it came from."""
+    from penpuppet.puppet import open_output
+    from penpuppet.puppet.errors import OutputError
+
+    puppet = puppet_arg(args, show.rig)
+    try:
+        return open_output(args.output, show.rig, show.puppet, puppet)
+    except OutputError as e:
+        source = f"the puppet {args.puppet}" if puppet is not None else f"show {args.show}'s puppet"
+        raise OutputError(f"--output {args.output} with {source}: {e}") from None
+
+
+def puppet_arg(args: argparse.Namespace, rig: Rig) -> Puppet | None:
+    """The puppet of ``--puppet`` (None without it), which must fit ``rig``."""
+    if not getattr(args, "puppet", None):
+        return None
+    from penpuppet.puppet.files import load_puppet
+
+    return load_puppet(args.puppet, rig)[0]

@@ -1,0 +1,441 @@
+"""The commands on shows: ``demo``, ``check``, ``recover``, ``play``, ``export``, ``live`` and
+``rigs``, each parser's options beside what the command does.
+
+Handlers import what they use when they run: ``--help`` imports this module, and numpy,
+Pillow and the rest come only with a run.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import TYPE_CHECKING
+
+from penpuppet.cli.args import (
+    UsageError,
+    add_output,
+    add_puppet,
+    add_record,
+    add_show,
+    add_size,
+    add_start,
+    add_written,
+    append_at,
+    output_arg,
+    positive,
+    record_arg,
+    say,
+    seconds,
+    show_arg,
+)
+
+if TYPE_CHECKING:
+    from collections.abc import Iterable
+
+    from penpuppet.pen.source import PenSettings
+    from penpuppet.pen.trace import PenSample
+    from penpuppet.show.journal import Lock
+    from penpuppet.stage.live import LiveResult
+    from penpuppet.stage.play import PlayResult
+
+
+def setup_demo(p: argparse.ArgumentParser) -> None:
+    p.epilog = "example: penpuppet demo -o out --no-play"
+    add_written(
+        p,
+        "where child-ik.png and walk.gif go, made if missing (default: here)",
+        metavar="FOLDER",
+        default=".",
+    )
+    add_size(p)
+    p.add_argument("--no-play", action="store_true", help="only write the pictures")
+    p.set_defaults(func=cmd_demo)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    import os
+
+    from penpuppet.cli.demo import run_demo
+    from penpuppet.export import export_gif, progress_bar
+    from penpuppet.puppet import open_output
+    from penpuppet.show.files import load_show
+    from penpuppet.stage.play import play
+    from penpuppet.stage.status import StatusLine
+
+    if os.path.exists(args.output) and not os.path.isdir(args.output):
+        raise UsageError(f"{args.output}: not a folder")
+    try:
+        os.makedirs(args.output, exist_ok=True)
+    except OSError as e:
+        raise UsageError(f"{args.output}: cannot make the folder: {e.strerror}") from None
+    picture = run_demo(os.path.join(args.output, "child-ik.png"), args.size)
+    print(
+        f"wrote {picture.path} (child posed by IK: residual {picture.residual:.2g}, "
+        f"{picture.iterations} iterations)",
+        flush=True,
+    )
+    show = load_show("walk")
+    gif = os.path.join(args.output, "walk.gif")
+    export_gif(show, gif, 25.0, args.size, progress_bar("walk.gif"))
+    print(f"wrote {gif} (the walk show: {show.duration:g} s)", flush=True)
+    if not args.no_play:
+        play(show, open_output("sim", show.rig), status=StatusLine())
+    return 0
+
+
+def setup_check(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Reads a show or rig and prints what it holds, or every problem with its place (exit "
+        "1). Only reads: a journal beside a show is described, not recovered."
+    )
+    p.epilog = "example: penpuppet check my-show.json"
+    p.add_argument("file", help="a show or rig file, or a bundled one by name")
+    p.set_defaults(func=cmd_check)
+
+
+def cmd_check(args: argparse.Namespace) -> int:
+    from penpuppet.show.model import Show
+    from penpuppet.show.recovery import load_any
+
+    item, pending = load_any(args.file)  # only reads: a journal is reported, not recovered
+    if isinstance(item, Show):
+        takes = sum(len(layer.takes) for layer in item.layers)
+        print(
+            f"{args.file}: show {item.name!r}, rig {item.rig.name!r}, "
+            f"{len(item.key_sets)} key sets, {len(item.layers)} layers, {takes} takes, "
+            f"{item.duration:.2f} s"
+        )
+        if pending is not None:
+            print(f"journal: {pending.describe()}")
+        from penpuppet.render import skin_report  # the exports' own image loader
+
+        errors, warnings = skin_report(item)
+        for line in warnings:
+            print(f"penpuppet: warning: {args.file}: {line}", file=sys.stderr)
+        for line in errors:
+            print(f"penpuppet: {args.file}: {line}", file=sys.stderr)
+        return 1 if errors else 0
+    rig = item
+    print(
+        f"{args.file}: rig {rig.name!r}, {len(rig.joints)} joints, {len(rig.links)} links, "
+        f"root {rig.root}, effectors {', '.join(rig.effector_names) or 'none'}"
+    )
+    return 0
+
+
+def setup_recover(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "A recording keeps its samples in SHOW.journal as it goes. If it was cut off (a "
+        "crash, kill -9, a full disk), this adds the take to the show: the result is checked, "
+        "saved and read back before the journal is removed. Nothing else reads a journal into "
+        "a show; `check` says what this would do."
+    )
+    p.epilog = "example: penpuppet recover my-show.json --to my-show-recovered.json"
+    p.add_argument("show", help="the show file the journal belongs to")
+    p.add_argument(
+        "--to",
+        metavar="FILE",
+        help="save the recovered show here instead (the show and its journal stay as they are)",
+    )
+    p.set_defaults(func=cmd_recover)
+
+
+def cmd_recover(args: argparse.Namespace) -> int:
+    import os
+
+    from penpuppet.fileio import check_writable
+    from penpuppet.show.files import library_names, load_show_file
+    from penpuppet.show.journal import journal_path
+    from penpuppet.show.recovery import inspect, recover
+
+    if not args.show:
+        raise UsageError("recover '': an empty name names no show file")
+    if not os.path.lexists(args.show) and args.show in library_names():
+        raise UsageError(f"{args.show} is a bundled show: recover takes a show file")
+    jpath = journal_path(args.show)
+    if not os.path.lexists(jpath):
+        load_show_file(args.show)  # says what is wrong with the show, if anything
+        print(f"{args.show}: no journal: nothing to recover")
+        return 0
+    if not os.path.exists(args.show):
+        pending = inspect(args.show)
+        what = pending.describe() if pending is not None else str(jpath)
+        raise UsageError(
+            f"{args.show}: no such file, and its journal needs it ({what}): put the show back "
+            "where it was, then recover"
+        )
+    if args.to is not None:
+        check_writable(args.to)
+        same = os.path.exists(args.to) and os.path.samefile(args.to, args.show)
+        if os.path.lexists(args.to) and not same:
+            raise UsageError(
+                f"--to {args.to}: the file exists: recover writes a new file (or the show "
+                "itself), never over another"
+            )
+    done = recover(args.show, args.to)
+    assert done is not None
+    print(done.describe(args.show))
+    return 0
+
+
+def setup_play(p: argparse.ArgumentParser) -> None:
+    p.epilog = "example: penpuppet play trot --output pca9685:1 --loop"
+    add_show(p)
+    p.add_argument(
+        "--from",
+        dest="t_from",
+        type=seconds,
+        default=0.0,
+        metavar="S",
+        help="start here, seconds into the show (default: 0)",
+    )
+    p.add_argument(
+        "--to", dest="t_to", type=seconds, metavar="S", help="stop here (default: the end)"
+    )
+    p.add_argument("--loop", action="store_true", help="loop the range until Ctrl-C")
+    p.add_argument(
+        "--speed",
+        type=positive,
+        default=1.0,
+        metavar="X",
+        help="how fast: 1 is real time, 0.5 half speed (default: 1)",
+    )
+    add_output(p)
+    add_puppet(p)
+    p.set_defaults(func=cmd_play)
+
+
+def cmd_play(args: argparse.Namespace) -> int:
+    from penpuppet.stage.play import play
+    from penpuppet.stage.status import StatusLine
+
+    show = show_arg(args.show)
+    output = output_arg(args, show)
+    result = play(
+        show,
+        output,
+        t_from=args.t_from,
+        t_to=args.t_to,
+        loop=args.loop,
+        speed=args.speed,
+        status=StatusLine(),
+    )
+    return _exit_code(result)
+
+
+def _exit_code(result: PlayResult | LiveResult) -> int:
+    """130 for Ctrl-C; 1 (and one line) if the output was lost and never came back."""
+    if result.interrupted:
+        return 130
+    if result.lost:
+        print(
+            f"penpuppet: the output was lost and did not come back: {result.lost}",
+            file=sys.stderr,
+        )
+        return 1
+    return 0
+
+
+def setup_export(p: argparse.ArgumentParser) -> None:
+    p.epilog = "example: penpuppet export long-jump --format gif -o jump.gif --fps 30"
+    add_show(p)
+    p.add_argument(
+        "--format",
+        required=True,
+        choices=("csv", "gif", "mp4", "png"),
+        help="csv: joint angles a row a frame; gif, mp4: the animation; png: a folder of frames",
+    )
+    add_written(
+        p,
+        "the file to write (a folder of frames for png; - for CSV on standard output)",
+        metavar="PATH",
+    )
+    p.add_argument(
+        "--fps",
+        type=positive,
+        metavar="N",
+        help="frames per second (default: 50 for csv, 25 for pictures)",
+    )
+    add_size(p)
+    p.set_defaults(func=cmd_export)
+
+
+def cmd_export(args: argparse.Namespace) -> int:
+    import os
+
+    from penpuppet import export
+    from penpuppet.fileio import check_writable
+
+    target = args.output
+    if target == "-" and args.format != "csv":
+        raise UsageError(f"-o -: only CSV goes to standard output, not {args.format}")
+    named = os.path.splitext(target)[1].lower().lstrip(".")
+    if named in export.FORMATS and named != args.format:
+        raise UsageError(f"-o {target}: the name says {named} and --format is {args.format}")
+    if args.format == "mp4" and (args.size[0] % 2 or args.size[1] % 2):
+        even = (args.size[0] // 2 * 2, args.size[1] // 2 * 2)
+        print(
+            f"penpuppet: --size {args.size[0]}x{args.size[1]}: MP4 (H.264) needs even sizes: "
+            f"writing {even[0]}x{even[1]}",
+            file=sys.stderr,
+        )
+    if args.format == "png":
+        if not target:
+            raise UsageError("-o '': an empty path names no folder")
+        if target.rstrip("/").endswith(".journal"):
+            raise UsageError(f"{target}: a name ending .journal is a recording's: not a folder")
+        if os.path.exists(target) and not os.path.isdir(target):
+            raise UsageError(f"{target}: PNG frames go into a folder, and this is a file")
+        parent = os.path.dirname(os.path.abspath(target))
+        if not os.path.isdir(parent):
+            raise UsageError(f"{target}: the folder {parent} does not exist")
+    elif target != "-":
+        check_writable(target)
+    show = show_arg(args.show)
+    fps = args.fps or (50.0 if args.format == "csv" else 25.0)
+    limit = export.MAX_ROWS if args.format == "csv" else export.MAX_FRAMES
+    if (count := export.frame_count(show, fps)) > limit:
+        raise UsageError(
+            f"{args.show}: {show.duration:.0f} s at {fps:g} fps is {count} frames, and an "
+            f"export makes at most {limit}: lower --fps"
+        )
+    bar = export.progress_bar(f"{args.format} {os.path.basename(target)}")
+    if args.format == "csv":
+        count = export.export_csv(show, target, fps)
+    elif args.format == "gif":
+        count = export.export_gif(show, target, fps, args.size, bar)
+    elif args.format == "mp4":
+        try:
+            count = export.export_mp4(show, target, fps, args.size, bar)
+        except RuntimeError as e:
+            raise UsageError(str(e)) from None
+    else:
+        count = export.export_png(show, target, fps, args.size, bar)
+    unit = "rows" if args.format == "csv" else "frames"
+    where = "standard output" if target == "-" else target
+    print(
+        f"wrote {where} ({count} {unit} at {fps:g} fps)",
+        file=sys.stderr if target == "-" else sys.stdout,
+    )
+    return 0
+
+
+def setup_live(p: argparse.ArgumentParser) -> None:
+    p.epilog = "example: penpuppet live --pen hid --show walk --output pca9685:1 --record mine.json"
+    p.add_argument(
+        "--pen",
+        required=True,
+        metavar="SOURCE",
+        help="trace:FILE (JSON lines), hidrec:FILE (a recording), hid or hid:PATH",
+    )
+    add_show(p, "--show", required=True)
+    add_record(p)
+    p.add_argument(
+        "--layer",
+        help="the layer to perform into (new if no layer has that name; "
+        "default: the first layer with pen takes)",
+    )
+    p.add_argument("--key-set", help="the key set to map the pen through")
+    add_start(p)
+    add_output(p)
+    p.add_argument(
+        "--fast",
+        action="store_true",
+        help="do not wait for the samples' times (for tests and batch work)",
+    )
+    p.set_defaults(func=cmd_live)
+
+
+def cmd_live(args: argparse.Namespace) -> int:
+    lock = record_arg(args, args.show)
+    try:
+        return _live(args, lock)
+    finally:
+        if lock is not None:
+            lock.drop()  # (the recorder let it go already, unless it never started)
+
+
+def _live(args: argparse.Namespace, lock: Lock | None) -> int:
+    from pathlib import Path
+
+    from penpuppet.perform.layers import Layer
+    from penpuppet.perform.takes import PenTake
+    from penpuppet.stage.live import live
+    from penpuppet.stage.status import StatusLine
+
+    show = show_arg(args.show, quiet=lock is not None)
+    if not show.key_sets:
+        raise UsageError(f"show {show.name!r} has no key set to perform through")
+    names = [layer.name for layer in show.layers]
+    pen_layers = [
+        layer for layer in show.layers if any(isinstance(t, PenTake) for t in layer.takes)
+    ]
+    layer_name = args.layer or (pen_layers[0].name if pen_layers else "live")
+    if layer_name in names:
+        layer = show.layer(layer_name)
+    else:
+        layer = Layer(layer_name, (), frozenset(show.rig.joint_names))
+    key_set = args.key_set
+    if key_set is None:
+        used = [t.key_set for t in layer.takes if isinstance(t, PenTake)]
+        key_set = used[-1] if used else show.key_sets[0].name
+    show.key_set(key_set)  # raises for an unknown name
+    start = append_at(show) if args.start is None else args.start
+    ks = show.key_set(key_set)
+    samples, realtime = _pen_source(args, show.pen, ks.cols / ks.rows)
+    output = output_arg(args, show)
+    result = live(
+        show,
+        samples,
+        output,
+        layer=layer,
+        key_set=key_set,
+        start=start,
+        record_to=Path(args.record) if args.record else None,
+        realtime=realtime,
+        stamped=args.pen.split(":", 1)[0] == "hid",
+        status=StatusLine(),
+        lock=lock,
+    )
+    if result.error is not None:
+        print(f"penpuppet: {result.error}; they are saved in {args.record}", file=sys.stderr)
+        return 1
+    if not result.samples and not result.interrupted:
+        print(f"penpuppet: --pen {args.pen}: gave no pen sample: nothing was performed",
+              file=sys.stderr)  # fmt: skip
+        return 1
+    return _exit_code(result)
+
+
+def _pen_source(
+    args: argparse.Namespace, settings: PenSettings | None, panel_aspect: float
+) -> tuple[Iterable[PenSample], bool]:
+    """``--pen``'s samples (see ``pen.source.pen_source``), its refusals said as the CLI's."""
+    from penpuppet.pen.hid.device import TabletError
+    from penpuppet.pen.source import UnknownSource, pen_source
+
+    try:
+        return pen_source(args.pen, settings, panel_aspect, args.fast, say)
+    except UnknownSource as e:
+        raise UsageError(f"--pen {e}") from None
+    except TabletError as e:
+        raise UsageError(str(e)) from None
+
+
+def setup_rigs(p: argparse.ArgumentParser) -> None:
+    p.set_defaults(func=cmd_rigs)
+
+
+def cmd_rigs(args: argparse.Namespace) -> int:
+    from penpuppet.rig import load_rig
+    from penpuppet.rig.files import library_names
+    from penpuppet.show.files import CHARACTER_SHOWS
+
+    for name in library_names():
+        rig = load_rig(name)
+        show = CHARACTER_SHOWS.get(name)
+        print(
+            f"{name:8} {len(rig.joints):3} joints  root {rig.root:10} "
+            f"show {show or '-':12} effectors {', '.join(rig.effector_names)}"
+        )
+    return 0
