@@ -12,6 +12,7 @@ standard error, and SIGTERM and SIGHUP made to stop as Ctrl-C does.
 
 from __future__ import annotations
 
+# imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
 import importlib
 import sys

@@ -8,6 +8,7 @@ module, and nothing heavy (numpy, Pillow) may come with it.
 
 from __future__ import annotations
 
+# imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
 import math
 import sys

@@ -5,6 +5,7 @@ Handlers import what they use when they run, so that ``--help`` stays fast.
 
 from __future__ import annotations
 
+# imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
 import sys
 from pathlib import Path

@@ -6,6 +6,7 @@ The handler imports the app (Qt) when it runs, so that ``--help`` stays fast.
 
 from __future__ import annotations
 
+# imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
 import sys
 

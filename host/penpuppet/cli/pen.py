@@ -6,6 +6,7 @@ Handlers import what they use when they run, so that ``--help`` stays fast.
 
 from __future__ import annotations
 
+# imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
 import json
 import sys

@@ -7,6 +7,7 @@ Pillow and the rest come only with a run.
 
 from __future__ import annotations
 
+# imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
 import sys
 from typing import TYPE_CHECKING
