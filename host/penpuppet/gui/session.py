@@ -43,7 +43,7 @@ from penpuppet.perform.layers import (
     channels,
 )
 from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Samples, Take
-from penpuppet.perform.timeline import Transport
+from penpuppet.perform.transport import Transport
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig.kinematics import drag, forward
 from penpuppet.rig.model import Joint, Rig

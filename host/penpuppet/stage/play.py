@@ -6,7 +6,7 @@ import contextlib
 import time
 from dataclasses import dataclass
 
-from penpuppet.perform.timeline import Transport
+from penpuppet.perform.transport import Transport
 from penpuppet.puppet.backend import Output
 from penpuppet.puppet.output import realtime_priority
 from penpuppet.show.model import Show

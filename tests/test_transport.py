@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import pytest
 
-from penpuppet.perform.timeline import Transport
+from penpuppet.perform.transport import Transport
 
 
 def test_play_pause_seek() -> None:
