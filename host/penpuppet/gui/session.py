@@ -42,13 +42,14 @@ from penpuppet.perform.layers import (
     channel_index,
     channels,
 )
-from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Samples, Take
+from penpuppet.perform.takes import DirectTake, PenTake, Samples, Take
 from penpuppet.perform.transport import Transport
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig.kinematics import drag, forward
 from penpuppet.rig.model import Joint, Rig
 from penpuppet.rig.pose import ANGLES, Pose
 from penpuppet.show.model import Show, Skin
+from penpuppet.show.remap import remap_key_set, remap_layer, remap_skin
 
 Point = tuple[float, float]
 UNDO_DEPTH = 200
@@ -407,12 +408,9 @@ class Session:
             return replace(s, drawing=drawing, pose=pose, pinned=pinned, basis=new)
         key_sets, layers, skins = s.key_sets, s.layers, s.skins
         if old is not None:
-            key_sets = tuple(
-                replace(ks, keys=tuple(replace(k, pose=remap(old, new, k.pose)) for k in ks.keys))
-                for ks in key_sets
-            )
-            layers = tuple(_remap_layer(old, new, layer) for layer in layers)
-            skins = tuple(k for skin in skins if (k := _remap_skin(new, skin)) is not None)
+            key_sets = tuple(remap_key_set(old, new, ks) for ks in key_sets)
+            layers = tuple(remap_layer(old, new, layer) for layer in layers)
+            skins = tuple(k for skin in skins if (k := remap_skin(new, skin)) is not None)
         return replace(
             s,
             drawing=drawing,
@@ -875,57 +873,3 @@ def _kind(take: Take) -> str:
     if isinstance(take, DirectTake):
         return f"joint {take.joint}"
     return "panel" if isinstance(take, PenTake) else "channels"
-
-
-def _remap_skin(rig: Rig, skin: Skin) -> Skin | None:
-    """A skin on the new rig: as it was on a bone that is still one; turned end for end (so
-    that the image stays where it was) on a bone the new root reversed; else gone."""
-    a, b = skin.link
-    if rig.is_bone(a, b):
-        return skin
-    if not rig.is_bone(b, a):
-        return None
-    length = rig.lengths[rig.index[a]]
-    ox, oy = skin.offset
-    turned = skin.rotation + 180.0 if skin.rotation <= 180.0 else skin.rotation - 180.0
-    return replace(skin, link=(b, a), offset=(length - ox, -oy), rotation=turned)
-
-
-def remap(old: Rig, new: Rig, pose: Pose) -> Pose:
-    """A pose of ``old`` for ``new``: the root's place kept, angles by joint name, the rest at
-    rest."""
-    values = new.rest.values.copy()
-    values[:ANGLES] = pose.values[:ANGLES]
-    for name, i in new.index.items():
-        j = old.index.get(name)
-        if j is not None and old.parent[j] == -1 and new.parent[i] == -1:
-            values[ANGLES + i] = pose.values[ANGLES + j]
-        elif j is not None and old.parent[j] >= 0 and new.parent[i] >= 0:
-            same_parent = old.joints[old.parent[j]].name == new.joints[new.parent[i]].name
-            if same_parent:
-                values[ANGLES + i] = pose.values[ANGLES + j]
-    return Pose(values)
-
-
-def _remap_layer(old: Rig, new: Rig, layer: Layer) -> Layer:
-    names = set(channels(new))
-    takes: list[Take] = []
-    for take in layer.takes:
-        if isinstance(take, DirectTake) and take.joint not in new.index:
-            continue
-        if isinstance(take, ChannelTake):
-            keep = [i for i, c in enumerate(take.channels) if c in names]
-            if not keep:
-                continue
-            if len(keep) < len(take.channels):
-                from penpuppet.perform.takes import ChannelSamples
-
-                s = take.samples
-                take = ChannelTake(
-                    tuple(take.channels[i] for i in keep),
-                    take.start,
-                    ChannelSamples.of(s.t, s.values[:, keep]),
-                )
-        takes.append(take)
-    mask = None if layer.mask is None else frozenset(c for c in layer.mask if c in names)
-    return replace(layer, takes=tuple(takes), mask=mask)
