@@ -15,6 +15,7 @@ import sys
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
+    from penpuppet.perform.placement import Placement
     from penpuppet.puppet.backend import Output
     from penpuppet.puppet.model import Puppet
     from penpuppet.rig import Rig
@@ -187,6 +188,15 @@ def add_start(p: argparse.ArgumentParser) -> None:
     )
 
 
+def add_layer(p: argparse.ArgumentParser, what: str, default: str) -> None:
+    """``--layer NAME``: the layer a take is chosen for (see ``layer_arg``)."""
+    p.add_argument(
+        "--layer",
+        help=f"the layer to {what} (made if no layer has that name; one holding other takes "
+        f"gets a new layer on top; default: {default})",
+    )
+
+
 def add_seconds(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--seconds",
@@ -202,6 +212,29 @@ def add_seconds(p: argparse.ArgumentParser) -> None:
 def say(text: str) -> None:
     """One line on standard error, as every message of the command starts."""
     print(f"penpuppet: {text}", file=sys.stderr, flush=True)
+
+
+def layer_arg(
+    args: argparse.Namespace,
+    show: Show,
+    *,
+    key_set: str | None = None,
+    captured: tuple[str, ...] | None = None,
+) -> Placement:
+    """Where the take goes, by the rule of ``perform.placement``, ``--layer`` the layer chosen: a
+    pen take through ``key_set`` (None: the rule's), or the channels ``captured``. A layer named
+    that holds takes of another kind is said, as the take goes to a new one."""
+    from penpuppet.perform.placement import place
+
+    placed = place(
+        show.rig, show.key_sets, show.layers, args.layer, key_set=key_set, captured=captured
+    )
+    if args.layer is not None and placed.layer.name != args.layer:
+        say(
+            f"layer {args.layer!r} holds takes of another kind: the take goes to a new layer "
+            f"{placed.layer.name!r}"
+        )
+    return placed
 
 
 def show_arg(spec: str, quiet: bool = False) -> Show:

@@ -11,6 +11,7 @@ import sys
 
 from penpuppet.cli.args import (
     UsageError,
+    add_layer,
     add_output,
     add_puppet,
     add_record,
@@ -18,6 +19,7 @@ from penpuppet.cli.args import (
     add_show,
     add_start,
     append_at,
+    layer_arg,
     puppet_arg,
     record_arg,
     show_arg,
@@ -91,7 +93,7 @@ def setup_capture(p: argparse.ArgumentParser) -> None:
     add_show(p)
     add_output(p, READ_BACK, required=True)
     add_record(p, required=True)
-    p.add_argument("--layer", default="captured")
+    add_layer(p, "record into", "the first layer of captured takes only, else a new one, captured")
     add_start(p)
     add_seconds(p)
     add_puppet(p)
@@ -117,6 +119,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
     try:
         show = show_arg(args.show, quiet=True)
         puppet = puppet_arg(args, show.rig) or puppet_for(show.rig, backend, show.puppet)
+        placed = layer_arg(args, show, captured=tuple(c.drive for c in puppet.channels))
         start = append_at(show) if args.start is None else args.start
         print(
             "torque off: move the puppet by hand; Ctrl-C ends the take", file=sys.stderr, flush=True
@@ -126,7 +129,7 @@ def cmd_capture(args: argparse.Namespace) -> int:
             Path(args.record),
             puppet,
             read_back(args.output, puppet),
-            layer=args.layer,
+            layer=placed.layer,
             start=start,
             seconds=args.seconds,
             lock=lock,
@@ -134,11 +137,11 @@ def cmd_capture(args: argparse.Namespace) -> int:
     finally:
         if lock is not None:
             lock.drop()
-    take = result.layer(args.layer).takes[-1]
+    take = result.layer(placed.layer.name).takes[-1]
     assert isinstance(take, ChannelTake)  # what a capture records
     print(
         f"recorded {len(take.samples)} samples ({take.samples.duration:.2f} s) of "
-        f"{len(take.channels)} channels into layer {args.layer!r} of {args.record}"
+        f"{len(take.channels)} channels into layer {placed.layer.name!r} of {args.record}"
     )
     return 0
 

@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 from penpuppet.cli.args import (
     UsageError,
+    add_layer,
     add_output,
     add_puppet,
     add_record,
@@ -22,6 +23,7 @@ from penpuppet.cli.args import (
     add_start,
     add_written,
     append_at,
+    layer_arg,
     output_arg,
     positive,
     record_arg,
@@ -331,12 +333,12 @@ def setup_live(p: argparse.ArgumentParser) -> None:
     )
     add_show(p, "--show", required=True)
     add_record(p)
+    add_layer(p, "perform into", "the first layer of pen takes only, else a new one, swing")
     p.add_argument(
-        "--layer",
-        help="the layer to perform into (new if no layer has that name; "
-        "default: the first layer with pen takes)",
+        "--key-set",
+        help="the key set to map the pen through (default: the one the layer's last pen take "
+        "used, else the first)",
     )
-    p.add_argument("--key-set", help="the key set to map the pen through")
     add_start(p)
     add_output(p)
     p.add_argument(
@@ -359,29 +361,17 @@ def cmd_live(args: argparse.Namespace) -> int:
 def _live(args: argparse.Namespace, lock: Lock | None) -> int:
     from pathlib import Path
 
-    from penpuppet.perform.layers import Layer
-    from penpuppet.perform.takes import PenTake
     from penpuppet.stage.live import live
     from penpuppet.stage.status import StatusLine
 
     show = show_arg(args.show, quiet=lock is not None)
     if not show.key_sets:
         raise UsageError(f"show {show.name!r} has no key set to perform through")
-    names = [layer.name for layer in show.layers]
-    pen_layers = [
-        layer for layer in show.layers if any(isinstance(t, PenTake) for t in layer.takes)
-    ]
-    layer_name = args.layer or (pen_layers[0].name if pen_layers else "live")
-    if layer_name in names:
-        layer = show.layer(layer_name)
-    else:
-        layer = Layer(layer_name, (), frozenset(show.rig.joint_names))
-    key_set = args.key_set
-    if key_set is None:
-        used = [t.key_set for t in layer.takes if isinstance(t, PenTake)]
-        key_set = used[-1] if used else show.key_sets[0].name
-    show.key_set(key_set)  # raises for an unknown name
+    placed = layer_arg(args, show, key_set=args.key_set)
+    layer, key_set = placed.layer, placed.key_set
+    assert key_set is not None  # a pen take's placement names its key set
     start = append_at(show) if args.start is None else args.start
+    show = show.with_layer(layer)  # a layer made, or given its mask, for the take
     ks = show.key_set(key_set)
     samples, realtime = _pen_source(args, show.pen, ks.cols / ks.rows)
     output = output_arg(args, show)

@@ -42,6 +42,7 @@ from penpuppet.perform.layers import (
     channel_index,
     channels,
 )
+from penpuppet.perform.placement import place
 from penpuppet.perform.takes import DirectTake, PenTake, Samples, Take
 from penpuppet.perform.transport import Transport
 from penpuppet.puppet.model import Puppet
@@ -738,7 +739,7 @@ class Session:
         rec = self.recording
         if rec is not None and rec.key_set is None and rec.joint is None and not rec.rows:
             rec.key_set, rec.joint = key_set, joint  # armed: the first input says what it is
-            rec.layer = self._layer_for(key_set, joint)
+            rec.layer = self._place(key_set, joint)
         layer = rec.layer if rec is not None else self.layer_name
         self.live = LiveInput(layer, x, y, pressure, key_set, joint, tilt[0], tilt[1])
         if rec is not None and (rec.joint == joint) and (rec.key_set == key_set):
@@ -757,53 +758,19 @@ class Session:
                 if rec.sink is not None:
                     rec.sink.add(*row)
 
-    def natural_mask(self, key_set: str | None, joint: str | None) -> frozenset[str]:
-        """The channels a take naturally drives: for the panel, those its keys differ in (the
-        limbs that swing); for the root dragged, the root's place; for another joint dragged,
-        the angles along its chain (what IK turns)."""
+    def _place(self, key_set: str | None, joint: str | None) -> str:
+        """Makes the layer a take goes to, or gives it its mask and hold, by the one rule of
+        ``perform.placement``; it becomes the current layer."""
         rig = self.rig
         assert rig is not None
-        if joint == rig.root:
-            return frozenset(("root_x", "root_y"))
-        if joint is not None:
-            chain = rig.path_to_root(rig.index[joint])
-            return frozenset(rig.joints[j].name for j in chain if rig.parent[j] >= 0)
-        poses = np.array([k.pose.values for k in self.key_set.keys])
-        if len(poses) < 2:
-            return frozenset(channels(rig))
-        spread = np.ptp(poses, axis=0) > 1e-9
-        names = channels(rig)
-        return frozenset(names[i] for i in np.nonzero(spread)[0]) or frozenset(names)
-
-    def _layer_for(self, key_set: str | None, joint: str | None) -> str:
-        """The layer a take goes to, as the paper's workflow wants: the current one if it is
-        empty (given its natural mask if it has none) or already holds this kind of take;
-        otherwise a new layer above it, so that dragging the root after a limb performance
-        composes the travel over the swing."""
-        layer = self.layer()
-        mask = self.natural_mask(key_set, joint)
-        kinds = {_kind(t) for t in layer.takes}
-        kind = "panel" if joint is None else f"joint {joint}"
-        # a body dragged along stays where it was taken to after the take (it would slide
-        # back otherwise); other layers play nothing outside their takes
-        travel = joint is not None and joint == self.rig.root
-        if not layer.takes:
-            if layer.mask is None:
-                self.set_layer(layer.name, mask=mask)
-            if travel and layer.hold == "none":
-                self.set_layer(layer.name, hold="last")
-            return layer.name
-        if kinds == {kind}:
-            return layer.name
-        base = "travel" if travel else ("swing" if joint is None else joint)
-        taken = {x.name for x in self.state.layers}
-        name, n = base, 2
-        while name in taken:
-            name, n = f"{base} {n}", n + 1
-        name = self.add_layer(name, mask)
-        if travel:
-            self.set_layer(name, hold="last")
-        return name
+        key_sets = self.state.key_sets
+        if key_set is not None and key_set not in [k.name for k in key_sets]:
+            key_sets = (*key_sets, self.key_set)  # a blank panel (it drives every channel)
+        layers = self.state.layers
+        p = place(rig, key_sets, layers, self.layer_name, key_set=key_set, joint=joint)
+        self.commit(replace(self.state, layers=p.layers(layers)))
+        self.layer_name = p.layer.name
+        return p.layer.name
 
     def lift(self) -> None:
         """The pen left the panel (or the drag ended): the layer plays its takes again."""
@@ -823,16 +790,16 @@ class Session:
         if source not in (None, "panel") and source not in self.show.rig.index:
             raise ValueError(f"no joint {source!r} to record")
         state0, depth, redo = self.state, len(self.undo_stack), list(self.redo_stack)
-        if self.layer_name not in [x.name for x in self.state.layers]:
-            self.add_layer(self.layer_name)  # a character on its own has no layer yet
+        key_set = self.key_set_name if source == "panel" else None
+        joint = source if source not in (None, "panel") else None
+        # armed (no source): the first input places the take
+        layer = self._place(key_set, joint) if source is not None else self.layer_name
         now = self.clock()
         start = self.transport.position(now)
         self.transport = Transport(math.inf)
         self.transport.seek(start, now)
         self.transport.play(now)
-        key_set = self.key_set_name if source == "panel" else None
-        joint = source if source not in (None, "panel") else None
-        self.recording = Recording(self.layer_name, start, key_set, joint, state0, depth, redo)
+        self.recording = Recording(layer, start, key_set, joint, state0, depth, redo)
 
     def stop_recording(self) -> Take | None:
         """Ends the take. It joins its layer, with the layer or mask made for it, as one edit
@@ -867,9 +834,3 @@ class Session:
         if rec.sink is not None:
             rec.sink.finish(self.show)  # the take is in the document: its journal may go
         return take
-
-
-def _kind(take: Take) -> str:
-    if isinstance(take, DirectTake):
-        return f"joint {take.joint}"
-    return "panel" if isinstance(take, PenTake) else "channels"

@@ -1,7 +1,8 @@
 """Capture: the puppet moved by hand, torque off, recorded as a take (hardware -> animation).
 
 Each channel's present position becomes its drive (a joint angle, or the root's x or y) through the
-calibration, sampled at the puppet's rate into a channel take, journaled like any recording.
+calibration, sampled at the puppet's rate into a channel take, journaled like any recording. The
+take goes where ``perform.placement`` puts it (the caller may place it and pass the layer).
 """
 
 from __future__ import annotations
@@ -14,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from penpuppet.perform.layers import Layer
+from penpuppet.perform.placement import place
 from penpuppet.puppet.backend import Readable
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.model import Puppet
@@ -29,7 +31,7 @@ def capture(
     puppet: Puppet,
     bus: Readable,
     *,
-    layer: str = "captured",
+    layer: Layer | None = None,
     start: float | None = None,
     seconds: float | None = None,
     clock: Callable[[], float] = time.monotonic,
@@ -41,17 +43,15 @@ def capture(
     names = tuple(c.drive for c in puppet.channels)
     if len(set(names)) != len(names):
         raise ValueError("capture needs one channel per drive")
-    try:
-        existing = show.layer(layer)
-    except KeyError:
-        existing = Layer(layer, (), frozenset(names))
+    if layer is None:  # no layer chosen: placed by the rule, as the caller would
+        layer = place(show.rig, show.key_sets, show.layers, captured=names).layer
     bus.open()
     bus.check(ids)
     bus.set_torque(ids, False)
     rec = Recorder(
-        show,
+        show.with_layer(layer),
         path,
-        existing,
+        layer,
         start=show.duration if start is None else start,
         channels=names,
         clock=clock,
