@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 from conftest import ManualClock
-from penpuppet.gui.session import Session, empty_state
+from penpuppet.gui.document import empty_state
+from penpuppet.gui.session import Session
 from penpuppet.rig.kinematics import joint_positions
 from penpuppet.show.codec import dumps_show
 from penpuppet.show.files import load_show, load_show_file, save_show
@@ -437,3 +438,18 @@ def test_a_take_goes_to_the_recorder_as_it_is_performed() -> None:
     s.start_recording()
     s.perform(0.5, 0.5)
     assert s.stop_recording() is None and sinks[-1][3].finished == [None]
+
+
+def test_the_editing_model_imports_no_qt() -> None:
+    """The session and the modules under it are the app's Qt-free core (the widgets import
+    them, never the other way round)."""
+    import subprocess
+    import sys
+
+    model = ["session", "performer", "history", "recording", "document", "drawing"]
+    imports = "; ".join(f"import penpuppet.gui.{m}" for m in model)
+    check = "import sys; print([m for m in sys.modules if m.split('.')[0] == 'PySide6'])"
+    out = subprocess.run(
+        [sys.executable, "-c", f"{imports}; {check}"], capture_output=True, text=True, check=True
+    )
+    assert out.stdout.strip() == "[]"

@@ -147,7 +147,7 @@ def test_what_the_show_has_not_is_refused() -> None:
 
 
 def test_the_app_places_its_takes_by_the_rule(monkeypatch: pytest.MonkeyPatch) -> None:
-    import penpuppet.gui.session as session
+    import penpuppet.gui.performer as performer
 
     asked: list[tuple] = []
 
@@ -155,7 +155,7 @@ def test_the_app_places_its_takes_by_the_rule(monkeypatch: pytest.MonkeyPatch) -
         asked.append((args[3], kw))
         return place(*args, **kw)  # type: ignore[arg-type]
 
-    monkeypatch.setattr(session, "place", spy)
+    monkeypatch.setattr(performer, "place", spy)
     clock = ManualClock(100.0)
     show = load_show("walk")
     s = Session.of_show(show, clock)

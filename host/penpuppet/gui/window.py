@@ -34,10 +34,12 @@ from PySide6.QtWidgets import (
 )
 
 from penpuppet.gui.canvas import Canvas
+from penpuppet.gui.document import empty_state, show_of_rig, state_of
 from penpuppet.gui.panel import Panel
 from penpuppet.gui.puppet_panel import PuppetPanel
+from penpuppet.gui.recording import TakeSink
 from penpuppet.gui.recovery import Entry, JournalSink, pending_entries
-from penpuppet.gui.session import Session, TakeSink, empty_state, show_of_rig, state_of
+from penpuppet.gui.session import Session
 from penpuppet.gui.skin_panel import SkinPanel
 from penpuppet.gui.timeline import Timeline
 from penpuppet.perform.keys import INTERPOLATORS

@@ -1,0 +1,107 @@
+"""The editor's document as plain data: a :class:`State` is what a saved show holds (the drawing,
+the key sets, the layers, the skins, the puppet and pen settings) and what is being edited (the
+pose, the pinned effectors). Every edit makes a new state; unchanged parts are the same objects.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from functools import cached_property
+
+from penpuppet.gui.drawing import Drawing
+from penpuppet.pen.source import PenSettings
+from penpuppet.perform.keys import KeySet
+from penpuppet.perform.layers import Layer
+from penpuppet.puppet.model import Puppet
+from penpuppet.rig.model import Rig
+from penpuppet.rig.pose import Pose
+from penpuppet.show.model import Show, Skin
+
+PANEL = (5, 5)  # a new key set's blocks: columns, rows
+
+# what a saved show holds of a State: a pose being edited, or the pins, are not in the file
+DOCUMENT_FIELDS = (
+    "drawing",
+    "key_sets",
+    "layers",
+    "name",
+    "skins",
+    "puppet",
+    "pen",
+    "puppet_files",
+)
+
+
+def same_document(a: State, b: State | None) -> bool:
+    """Whether two states save as the same show (unchanged parts are the same objects)."""
+    if b is None:
+        return False
+    if a is b:
+        return True
+    return all(
+        getattr(a, f) is getattr(b, f) or getattr(a, f) == getattr(b, f) for f in DOCUMENT_FIELDS
+    )
+
+
+@dataclass(frozen=True)
+class State:
+    drawing: Drawing
+    key_sets: tuple[KeySet, ...]
+    layers: tuple[Layer, ...]
+    pose: Pose | None
+    pinned: frozenset[str] = frozenset()
+    name: str = "untitled"
+    puppet: Mapping[str, Puppet] = field(default_factory=dict, compare=False)
+    pen: PenSettings | None = field(default=None, compare=False)
+    skins: tuple[Skin, ...] = ()
+    folder: str | None = field(default=None, compare=False)  # where relative images are
+    # the last valid rig: what the keys, layers and skins are expressed in while the drawing
+    # is not a rig (a link removed, then put back)
+    basis: Rig | None = field(default=None, compare=False)
+    puppet_files: Mapping[str, str] = field(default_factory=dict, compare=False)
+
+    @cached_property
+    def show(self) -> Show | None:
+        rig = self.drawing.rig
+        if rig is None:
+            return None
+        return Show(
+            self.name,
+            rig,
+            self.key_sets,
+            self.layers,
+            self.puppet,
+            self.pen,
+            self.folder,
+            self.skins,
+            self.puppet_files,
+        )
+
+
+def state_of(show: Show) -> State:
+    return State(
+        Drawing.of(show.rig),
+        show.key_sets,
+        show.layers,
+        show.composer.pose_at(0.0),
+        frozenset(),
+        show.name,
+        show.puppet,
+        show.pen,
+        show.skins,
+        show.folder,
+        show.rig,
+        show.puppet_files,
+    )
+
+
+def empty_state(name: str = "untitled") -> State:
+    return State(Drawing(name), (KeySet("keys", *PANEL),), (Layer("limbs"),), None, name=name)
+
+
+def show_of_rig(rig: Rig) -> Show:
+    """A character opened on its own: an empty panel and a first layer, as a new one has, so
+    that free trials on the panel move it before anything is recorded."""
+    empty = empty_state(rig.name)
+    return Show(rig.name, rig, empty.key_sets, empty.layers)

@@ -1,0 +1,199 @@
+"""The document in time: the undo and redo stacks, a drag as one edit, the playhead, and what
+the current state shows. No Qt here.
+
+``modified`` says whether the document differs from the one last opened or saved: every edit
+makes a new state object, and undoing back to the saved one gives that very object again.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from pathlib import Path
+
+from penpuppet.gui.document import PANEL, State, same_document
+from penpuppet.gui.drawing import Mark, marks_of
+from penpuppet.gui.recording import Recorder, Recording
+from penpuppet.perform.keys import KeySet
+from penpuppet.perform.layers import Layer, LiveInput
+from penpuppet.perform.transport import Transport
+from penpuppet.rig.kinematics import forward
+from penpuppet.rig.model import Rig
+from penpuppet.rig.pose import ANGLES, Pose
+from penpuppet.show.model import Show
+
+Point = tuple[float, float]
+UNDO_DEPTH = 200
+
+
+class History:
+    """The document, its undo history, the playhead, and what they show."""
+
+    def __init__(self, state: State, clock: Callable[[], float]) -> None:
+        self.state = state
+        self.undo_stack: list[State] = []
+        self.redo_stack: list[State] = []
+        self.clock = clock
+        self.transport = Transport(self._duration())
+        self.key_set_name = state.key_sets[0].name if state.key_sets else "keys"
+        self.layer_name = state.layers[0].name if state.layers else "limbs"
+        self.recording: Recording | None = None
+        self.live: LiveInput | None = None
+        self.path: Path | None = None
+        self.mode = "pose"  # "draw", "pose" or "perform": what the canvas and the pen do
+        self._drag_from: State | None = None
+        self.listeners: list[Callable[[], None]] = []
+        self.recorder: Recorder | None = None
+        self._saved: State | None = state  # the document as last opened or saved
+
+    @property
+    def modified(self) -> bool:
+        """Whether there is work that is not in the file: an edit since it was opened or
+        saved, or a recording going on."""
+        return self.recording is not None or not same_document(self.state, self._saved)
+
+    # -- history -------------------------------------------------------------------------------
+
+    def commit(self, state: State) -> None:
+        if state == self.state:
+            return
+        self.undo_stack.append(self.state)
+        del self.undo_stack[:-UNDO_DEPTH]
+        self.redo_stack.clear()
+        self._set(state)
+
+    def undo(self) -> bool:
+        """Takes the last edit back (not during a drag or a recording: finish it first)."""
+        if self._drag_from is not None or self.recording is not None or not self.undo_stack:
+            return False
+        self.redo_stack.append(self.state)
+        self._set(self.undo_stack.pop())
+        return True
+
+    def redo(self) -> bool:
+        if self._drag_from is not None or self.recording is not None or not self.redo_stack:
+            return False
+        self.undo_stack.append(self.state)
+        self._set(self.redo_stack.pop())
+        return True
+
+    def _set(self, state: State) -> None:
+        self.state = state
+        if state.key_sets and self.key_set_name not in [k.name for k in state.key_sets]:
+            self.key_set_name = state.key_sets[0].name
+        if state.layers and self.layer_name not in [x.name for x in state.layers]:
+            self.layer_name = state.layers[0].name
+        if self.recording is not None:  # its open-ended timeline runs on
+            for listener in self.listeners:
+                listener()
+            return
+        now = self.clock()
+        t = self.transport.position(now)
+        playing = self.transport.playing
+        self.transport = Transport(self._duration())
+        self.transport.seek(t, now)
+        if playing:
+            self.transport.play(now)
+        for listener in self.listeners:
+            listener()
+
+    def _duration(self) -> float:
+        return max((layer.end for layer in self.state.layers), default=0.0)
+
+    # -- drags: one edit however many moves ----------------------------------------------------
+
+    @property
+    def dragging(self) -> bool:
+        return self._drag_from is not None
+
+    def begin_drag(self) -> None:
+        self._drag_from = self.state
+
+    def end_drag(self) -> None:
+        start, self._drag_from = self._drag_from, None
+        if start is not None and start is not self.state and start == self.state:
+            self.state = start  # a drag that moved nothing: the very same document
+        elif start is not None and start != self.state:
+            self.undo_stack.append(start)
+            del self.undo_stack[:-UNDO_DEPTH]
+            self.redo_stack.clear()
+            self._set(self.state)
+
+    def _drag_update(self, state: State) -> None:
+        if self._drag_from is None:  # a move outside a drag is an edit of its own
+            self.commit(state)
+        else:
+            self.state = state
+            for listener in self.listeners:
+                listener()
+
+    # -- views ---------------------------------------------------------------------------------
+
+    @property
+    def rig(self) -> Rig | None:
+        return self.state.drawing.rig
+
+    @property
+    def show(self) -> Show | None:
+        return self.state.show
+
+    @property
+    def key_set(self) -> KeySet:
+        for ks in self.state.key_sets:
+            if ks.name == self.key_set_name:
+                return ks
+        return KeySet(self.key_set_name, *PANEL)
+
+    @property
+    def pose(self) -> Pose | None:
+        """The pose on the canvas: the one being edited."""
+        rig = self.rig
+        if rig is None:
+            return None
+        pose = self.state.pose
+        if pose is None or pose.values.size != ANGLES + len(rig.joints):
+            return rig.rest
+        return pose
+
+    def positions(self, pose: Pose | None = None) -> dict[str, Point]:
+        """Where every joint is drawn: posed when the rig is valid, as drawn otherwise."""
+        rig = self.rig
+        if rig is None:
+            return {j.name: (j.x, j.y) for j in self.state.drawing.joints}
+        xy = forward(rig, pose or self.pose)
+        return {n: (float(x), float(y)) for n, (x, y) in zip(rig.joint_names, xy, strict=True)}
+
+    def marks(self) -> list[Mark]:
+        """The drawing's problems, each on the joints and links it concerns."""
+        return marks_of(self.state.drawing)
+
+    def time(self) -> float:
+        return self.transport.position(self.clock())
+
+    def shown_pose(self) -> Pose | None:
+        """What the canvas and the puppet show: the pose being edited while drawing or posing;
+        the composed show at the playhead (with the live pen, if any) while performing,
+        playing or recording."""
+        show = self.show
+        if show is None:
+            return None
+        if self.mode != "perform" and not self.transport.playing and not self.recording:
+            return self.pose
+        return show.composer.pose_at(self.time(), self.live)
+
+    def layer(self, name: str | None = None) -> Layer:
+        name = name or self.layer_name
+        for layer in self.state.layers:
+            if layer.name == name:
+                return layer
+        raise KeyError(name)
+
+    # -- the timeline --------------------------------------------------------------------------
+
+    def play(self) -> None:
+        self.transport.play(self.clock())
+
+    def pause(self) -> None:
+        self.transport.pause(self.clock())
+
+    def seek(self, t: float) -> None:
+        self.transport.seek(t, self.clock())
