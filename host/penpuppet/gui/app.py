@@ -3,9 +3,13 @@
 from __future__ import annotations
 
 import os
+import signal
 import sys
 import time
 from pathlib import Path
+
+from penpuppet.fileio import write_atomic
+from penpuppet.show.recovery import open_show
 
 
 def has_display() -> bool:
@@ -26,17 +30,15 @@ def run(
     ``screenshot``, renders the window offscreen to that PNG and exits."""
     if screenshot is not None:
         os.environ["QT_QPA_PLATFORM"] = "offscreen"
-    try:
+    try:  # PySide6 is optional (penpuppet[gui]): imported only when the app runs
         from PySide6.QtWidgets import QApplication
     except ImportError:
         print("penpuppet: the app needs PySide6 (pip install 'penpuppet[gui]')", file=sys.stderr)
         return 1
-    from penpuppet.gui.window import make_window
+    from penpuppet.gui.window import make_window  # Qt: once PySide6 is known to be there
 
     show, path, opened = None, None, None
     if show_spec is not None:
-        from penpuppet.show.recovery import open_show
-
         opened = open_show(show_spec)
         show = opened.show
         if Path(show_spec).exists():
@@ -58,9 +60,7 @@ def run(
     if screenshot is not None:
         app.processEvents()
         image = window.grab().toImage()
-        from PySide6.QtCore import QBuffer, QIODevice
-
-        from penpuppet.fileio import write_atomic
+        from PySide6.QtCore import QBuffer, QIODevice  # (optional, as above)
 
         buffer = QBuffer()
         buffer.open(QIODevice.OpenModeFlag.WriteOnly)
@@ -82,8 +82,6 @@ def exec_until_signalled(app, window) -> int:
     unsaved work (it stays in the recovery folder, offered on the next start) and end the
     process with 130. A Python handler raising in the middle of a Qt slot would only print a
     traceback."""
-    import signal
-
     caught: list[int] = []
 
     def stop(signum: int, frame: object) -> None:

@@ -206,7 +206,7 @@ class Canvas(QWidget):
         Through the loader the exports and ``check`` use: bounded in size, an SVG with no text,
         fonts or other files (Qt's own loader would follow an SVG's external references)."""
         if path not in self._images:
-            from penpuppet.render import load_skin_image
+            from penpuppet.render import load_skin_image  # Pillow: only once a skin is drawn
 
             img, _ = load_skin_image(path)
             if img is None:

@@ -5,13 +5,24 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from PySide6.QtWidgets import QFileDialog, QInputDialog, QMainWindow, QMessageBox
+from PySide6.QtWidgets import (
+    QApplication,
+    QFileDialog,
+    QInputDialog,
+    QMainWindow,
+    QMessageBox,
+    QProgressDialog,
+)
 
+from penpuppet import export
+from penpuppet.fileio import FileProblem, FormatError
 from penpuppet.gui.canvas import Canvas
 from penpuppet.gui.document import empty_state, show_of_rig, state_of
 from penpuppet.gui.puppet_panel import PuppetPanel
 from penpuppet.gui.session import Session
+from penpuppet.rig.files import load_rig, save_rig
 from penpuppet.show.model import Show
+from penpuppet.show.recovery import open_show, recover
 
 
 def user_library() -> Path:
@@ -67,9 +78,6 @@ class FileActions(QMainWindow):
     def open_path(self, path: str, asked: bool = False) -> bool:
         """Opens a show (or a character) file in place of the document, asking first about
         unsaved work (unless ``asked``) and about a recording cut off beside it."""
-        from penpuppet.fileio import FileProblem, FormatError
-        from penpuppet.show.recovery import open_show
-
         if not asked and not self.may_replace():
             return False
         try:
@@ -84,8 +92,6 @@ class FileActions(QMainWindow):
             return True
         except (FormatError, FileProblem, ValueError, OSError) as e:
             try:
-                from penpuppet.rig.files import load_rig
-
                 rig = load_rig(path)
                 self.load(show_of_rig(rig), None)
                 return True
@@ -98,9 +104,6 @@ class FileActions(QMainWindow):
         """A show with a journal beside it (a recording cut off): Recover folds the take into
         the show file (``recovery.recover``: validated, read back, then the journal goes), Open
         without it leaves the journal as it is; Cancel opens nothing (None)."""
-        from penpuppet.fileio import FileProblem
-        from penpuppet.show.recovery import recover
-
         if pending.holder is not None:
             self.say(pending.describe())
             return show
@@ -151,8 +154,6 @@ class FileActions(QMainWindow):
         return bool(path) and self.save_to(Path(path))
 
     def save_to(self, path: Path) -> bool:
-        from penpuppet.fileio import FileProblem
-
         try:
             self.session.save(path)
         except (OSError, ValueError, FileProblem) as e:
@@ -176,10 +177,6 @@ class FileActions(QMainWindow):
     def export_to(self, path: str, size: tuple[int, int] = (640, 360)) -> bool:
         """The show as a GIF, MP4 or CSV (by the name's ending), as ``penpuppet export`` makes
         it, with a progress dialog that can cancel (nothing half-written is left)."""
-        from PySide6.QtWidgets import QApplication, QProgressDialog
-
-        from penpuppet import export
-
         show = self.session.show
         if show is None or not show.duration:
             self.say("nothing to export: record a take first")
@@ -219,8 +216,6 @@ class FileActions(QMainWindow):
         return True
 
     def save_character_as(self) -> bool:
-        from penpuppet.rig.files import save_rig
-
         rig = self.session.rig
         if rig is None:
             self.say("the character is not finished")
@@ -239,8 +234,6 @@ class FileActions(QMainWindow):
         return True
 
     def keep_character(self) -> None:
-        from penpuppet.rig.files import save_rig
-
         rig = self.session.rig
         if rig is None:
             self.say("the character is not finished")

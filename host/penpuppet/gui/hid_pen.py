@@ -11,6 +11,7 @@ import threading
 from typing import Any
 
 from penpuppet.pen import source
+from penpuppet.pen.hid.device import Tablet
 from penpuppet.pen.trace import PenSample
 
 
@@ -22,8 +23,6 @@ class HidPen:
         path: str | None = None,
         backend: Any = None,
     ) -> None:
-        from penpuppet.pen.hid.device import Tablet
-
         self.samples: queue.SimpleQueue[PenSample] = queue.SimpleQueue()
         self.messages: queue.SimpleQueue[str] = queue.SimpleQueue()
         self.tablet = Tablet(path, backend=backend, status=self.messages.put)

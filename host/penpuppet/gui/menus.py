@@ -11,6 +11,10 @@ from penpuppet.gui.document import show_of_rig
 from penpuppet.gui.file_actions import user_library
 from penpuppet.gui.session import Session
 from penpuppet.perform.keys import INTERPOLATORS
+from penpuppet.rig.files import library_names as rigs
+from penpuppet.rig.files import load_rig
+from penpuppet.show.files import library_names as shows
+from penpuppet.show.files import load_show
 
 MODES = (("draw", "Draw"), ("pose", "Pose"), ("perform", "Perform"))
 
@@ -99,9 +103,6 @@ class Menus(QMainWindow):
         edit.addAction(self.redo_action)
 
     def _fill_library(self) -> None:
-        from penpuppet.rig.files import library_names as rigs
-        from penpuppet.show.files import library_names as shows
-
         self.library.clear()
         self.library.addItem("Library…", None)
         for name in shows():
@@ -121,12 +122,8 @@ class Menus(QMainWindow):
         kind, name = item
         try:
             if kind == "show":
-                from penpuppet.show.files import load_show
-
                 self.load(load_show(name), None)
             else:
-                from penpuppet.rig.files import load_rig
-
                 rig = load_rig(name)
                 self.load(show_of_rig(rig), None)
         except Exception as e:  # a user's file may be anything: say so, keep what is open

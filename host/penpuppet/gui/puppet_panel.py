@@ -24,6 +24,8 @@ from PySide6.QtWidgets import (
 )
 
 from penpuppet.gui.session import Session
+from penpuppet.puppet import OutputError, open_output
+from penpuppet.puppet.files import puppet_for
 from penpuppet.rig.pose import Pose
 
 SPECS = ("sim", "pca9685:sim", "feetech:/dev/ttyUSB0", "link:/dev/ttyACM0", "pca9685:1")
@@ -74,9 +76,6 @@ class PuppetPanel(QWidget):
         return self.output is not None
 
     def connect_output(self) -> bool:
-        from penpuppet.puppet import OutputError, open_output
-        from penpuppet.puppet.files import puppet_for
-
         self.stop()
         show = self.session.show
         if show is None:

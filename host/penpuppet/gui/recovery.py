@@ -27,11 +27,12 @@ import os
 import secrets
 import time
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path
 from typing import Any
 
 from penpuppet.fileio import FileProblem, read_json, write_atomic
+from penpuppet.show.files import load_show_file, save_show
 from penpuppet.show.journal import MAX_VALUE, journal_path
 from penpuppet.show.model import Show
 from penpuppet.show.recording import Journal
@@ -85,8 +86,6 @@ class Entry:
     def save(self, show: Show, original: Path | None) -> None:
         """Writes the copy of the document, then its sidecar. Raises FileProblem (or the
         loader's FormatError) when it cannot; the entry is then as it was."""
-        from penpuppet.show.files import save_show
-
         save_show(show, self.copy)
         self.original = original
         meta = {
@@ -159,10 +158,6 @@ class Found:
         by the loader and read back before the journal goes), its skin images where they
         were; and what recovery said, if anything. Raises FileProblem (the entry is kept).
         ``with_take=False``: the copy as it is, the journal left alone."""
-        from dataclasses import replace
-
-        from penpuppet.show.files import load_show_file
-
         said = None
         if with_take and os.path.lexists(journal_path(self.copy)):
             done = recover(self.copy)

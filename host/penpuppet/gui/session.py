@@ -27,6 +27,8 @@ from penpuppet.perform.layers import HOLDS, MODES, Composer, Layer, channel_inde
 from penpuppet.rig.kinematics import drag
 from penpuppet.rig.model import Joint
 from penpuppet.rig.pose import ANGLES, Pose
+from penpuppet.show.codec import skin_path_problem
+from penpuppet.show.files import bundle_skins, save_show, skin_file
 from penpuppet.show.model import Show, Skin
 from penpuppet.show.remap import remap_key_set, remap_layer, remap_skin
 
@@ -177,8 +179,6 @@ class Session(Performer):
     def attach_skin(self, joint: str, image: str, size: tuple[int, int]) -> Skin:
         """Puts an image (a .png or .svg, ``size`` its pixels) on the bone ending at
         ``joint``, replacing the one there: centred on the bone, a little longer than it."""
-        from penpuppet.show.codec import skin_path_problem
-
         bone = self.bone_of(joint)
         if bone is None:
             raise ValueError(f"{joint} is the root: pick a joint at the end of a bone")
@@ -213,16 +213,12 @@ class Session(Performer):
 
     def image_path(self, skin: Skin) -> Path | None:
         """Where a skin's image is (see ``show.files.skin_file``); None if it is not there."""
-        from penpuppet.show.files import skin_file
-
         return skin_file(self.state.folder, skin.image)
 
     def save(self, path: str | os.PathLike[str]) -> Show:
         """Saves the show at ``path``, its skin images bundled beside it (copied into
         ``<name>-images/`` when they are elsewhere); raises ValueError while the character is
         unfinished."""
-        from penpuppet.show.files import bundle_skins, save_show
-
         show = self.show
         if show is None:
             problems = "; ".join(m.message for m in self.marks())

@@ -13,9 +13,11 @@ from __future__ import annotations
 from PySide6.QtCore import QTimer
 from PySide6.QtWidgets import QMainWindow, QMessageBox
 
+from penpuppet.fileio import FileProblem
 from penpuppet.gui.recording import TakeSink
 from penpuppet.gui.recovery import Entry, JournalSink, pending_entries
 from penpuppet.gui.session import Session
+from penpuppet.show.journal import layer_header
 from penpuppet.show.model import Show
 
 AUTOSAVE_MS = 3000  # the recovery copy is written after this long without an edit
@@ -89,8 +91,6 @@ class Unsaved(QMainWindow):
         show = s.show
         if show is None:  # an unfinished drawing: the last valid copy (if any) is kept
             return False
-        from penpuppet.fileio import FileProblem
-
         try:
             entry = self._entry()
             entry.save(show, s.path)
@@ -106,9 +106,6 @@ class Unsaved(QMainWindow):
         """The session's recorder: a copy of the show as the take starts, then its journal
         beside it. When that cannot be (a full disk...), the take is recorded in memory only,
         and that is said."""
-        from penpuppet.fileio import FileProblem
-        from penpuppet.show.journal import layer_header
-
         self.autosave_timer.stop()
         try:
             entry = self._entry()
@@ -133,8 +130,6 @@ class Unsaved(QMainWindow):
         original file the save target), Discard (removes it) or Later (keeps it). Returns
         whether a document was restored; after one, the rest wait (unless ``everything``,
         from the menu, which shows them all; a restore still ends it)."""
-        from penpuppet.fileio import FileProblem
-
         found = pending_entries()  # this window's own entry is locked: not among them
         if not found and everything:
             self.say("nothing to recover")

@@ -28,6 +28,7 @@ from PySide6.QtWidgets import (
 from penpuppet.gui.canvas import Canvas
 from penpuppet.gui.document import empty_state, state_of
 from penpuppet.gui.file_actions import FileActions
+from penpuppet.gui.hid_pen import HidPen
 from penpuppet.gui.menus import Menus
 from penpuppet.gui.panel import Panel
 from penpuppet.gui.puppet_panel import PuppetPanel
@@ -36,6 +37,8 @@ from penpuppet.gui.session import Session
 from penpuppet.gui.skin_panel import SkinPanel
 from penpuppet.gui.timeline import Timeline
 from penpuppet.gui.unsaved import AUTOSAVE_MS, Unsaved
+from penpuppet.pen.hid.decoder import NoPen
+from penpuppet.pen.hid.device import TabletError
 from penpuppet.show.model import Show
 
 FRAME_MS = 16
@@ -177,10 +180,6 @@ class MainWindow(Menus, FileActions, Unsaved):
 
     def toggle_hid(self, on: bool, backend=None) -> bool:
         """The direct HID pen source drives the panel (performing), or stops doing so."""
-        from penpuppet.gui.hid_pen import HidPen
-        from penpuppet.pen.hid.decoder import NoPen
-        from penpuppet.pen.hid.device import TabletError
-
         if self.hid_pen is not None:
             self.hid_pen.stop()
             self.hid_pen = None
