@@ -9,17 +9,14 @@ from PySide6.QtWidgets import (
     QApplication,
     QFileDialog,
     QInputDialog,
-    QMainWindow,
     QMessageBox,
     QProgressDialog,
 )
 
 from penpuppet import export
 from penpuppet.fileio import FileProblem, FormatError
-from penpuppet.gui.canvas import Canvas
 from penpuppet.gui.document import empty_state, show_of_rig, state_of
-from penpuppet.gui.puppet_panel import PuppetPanel
-from penpuppet.gui.session import Session
+from penpuppet.gui.window_parts import WindowParts
 from penpuppet.rig.files import load_rig, save_rig
 from penpuppet.show.model import Show
 from penpuppet.show.recovery import open_show, recover
@@ -31,12 +28,8 @@ def user_library() -> Path:
     return Path(base) / "penpuppet" / "characters"
 
 
-class FileActions(QMainWindow):
+class FileActions(WindowParts):
     """Opening, saving and exporting (part of :class:`~penpuppet.gui.window.MainWindow`)."""
-
-    session: Session
-    canvas: Canvas
-    puppet: PuppetPanel
 
     # -- documents -----------------------------------------------------------------------------
 

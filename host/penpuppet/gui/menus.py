@@ -4,12 +4,11 @@ from __future__ import annotations
 
 from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
-from PySide6.QtWidgets import QComboBox, QLabel, QMainWindow
+from PySide6.QtWidgets import QComboBox, QLabel
 
-from penpuppet.gui.canvas import Canvas
 from penpuppet.gui.document import show_of_rig
 from penpuppet.gui.file_actions import user_library
-from penpuppet.gui.session import Session
+from penpuppet.gui.window_parts import WindowParts
 from penpuppet.perform.keys import INTERPOLATORS
 from penpuppet.rig.files import library_names as rigs
 from penpuppet.rig.files import load_rig
@@ -19,11 +18,8 @@ from penpuppet.show.files import load_show
 MODES = (("draw", "Draw"), ("pose", "Pose"), ("perform", "Perform"))
 
 
-class Menus(QMainWindow):
+class Menus(WindowParts):
     """The main window's toolbar and menus (part of :class:`~penpuppet.gui.window.MainWindow`)."""
-
-    session: Session
-    canvas: Canvas
 
     # -- toolbar -------------------------------------------------------------------------------
 

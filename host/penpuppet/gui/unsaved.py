@@ -10,26 +10,21 @@ modified marker.
 
 from __future__ import annotations
 
-from PySide6.QtCore import QTimer
-from PySide6.QtWidgets import QMainWindow, QMessageBox
+from PySide6.QtWidgets import QMessageBox
 
 from penpuppet.fileio import FileProblem
 from penpuppet.gui.recording import TakeSink
 from penpuppet.gui.recovery import Entry, JournalSink, pending_entries
-from penpuppet.gui.session import Session
+from penpuppet.gui.window_parts import WindowParts
 from penpuppet.show.journal import layer_header
 from penpuppet.show.model import Show
 
 AUTOSAVE_MS = 3000  # the recovery copy is written after this long without an edit
 
 
-class Unsaved(QMainWindow):
+class Unsaved(WindowParts):
     """Asking before work is lost, and the recovery copy (part of
     :class:`~penpuppet.gui.window.MainWindow`)."""
-
-    session: Session
-    recovery: Entry | None
-    autosave_timer: QTimer
 
     # -- unsaved work and recovery -------------------------------------------------------------
 

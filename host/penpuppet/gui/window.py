@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import time
 from pathlib import Path
+from typing import Any
 
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtGui import QKeySequence, QShortcut
@@ -178,7 +179,7 @@ class MainWindow(Menus, FileActions, Unsaved):
         self.session.set_panel_size(cols, rows)
         self.on_changed()
 
-    def toggle_hid(self, on: bool, backend=None) -> bool:
+    def toggle_hid(self, on: bool, backend: Any = None) -> bool:
         """The direct HID pen source drives the panel (performing), or stops doing so."""
         if self.hid_pen is not None:
             self.hid_pen.stop()
