@@ -13,7 +13,6 @@ from PySide6.QtWidgets import (
     QProgressDialog,
 )
 
-from penpuppet import export
 from penpuppet.fileio import FileProblem, FormatError
 from penpuppet.gui.document import empty_state, show_of_rig, state_of
 from penpuppet.gui.window_parts import WindowParts
@@ -170,6 +169,8 @@ class FileActions(WindowParts):
     def export_to(self, path: str, size: tuple[int, int] = (640, 360)) -> bool:
         """The show as a GIF, MP4 or CSV (by the name's ending), as ``penpuppet export`` makes
         it, with a progress dialog that can cancel (nothing half-written is left)."""
+        from penpuppet import export  # Pillow and the encoders: loaded when an export is made
+
         show = self.session.show
         if show is None or not show.duration:
             self.say("nothing to export: record a take first")
