@@ -74,12 +74,13 @@ class FileActions(WindowParts):
             return False
         try:
             opened = open_show(path)
-            show = opened.show
+            show: Show | None = opened.show
             pending = opened.pending
             if pending is not None:
-                show = self._offer_journal(Path(path), show, pending)
+                show = self._offer_journal(Path(path), opened.show, pending)
                 if show is None:
                     return False
+            assert show is not None
             self.load(show, Path(path))
             return True
         except (FormatError, FileProblem, ValueError, OSError) as e:

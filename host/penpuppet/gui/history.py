@@ -159,7 +159,9 @@ class History:
         rig = self.rig
         if rig is None:
             return {j.name: (j.x, j.y) for j in self.state.drawing.joints}
-        xy = forward(rig, pose or self.pose)
+        shown = pose or self.pose
+        assert shown is not None  # (a rig has a pose)
+        xy = forward(rig, shown)
         return {n: (float(x), float(y)) for n, (x, y) in zip(rig.joint_names, xy, strict=True)}
 
     def marks(self) -> list[Mark]:

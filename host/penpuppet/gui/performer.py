@@ -114,6 +114,7 @@ class Performer(History):
         self.transport.pause(now)
         if rec is None:
             return None
+        assert rec.state0 is not None  # start_recording keeps the document as it was
         made = rec.layer in [x.name for x in self.state.layers]
         del self.undo_stack[rec.depth :]  # the layer and mask edits fold into the take's
         if not made or len(rec.rows) < 2 or (rec.key_set is None and rec.joint is None):

@@ -96,7 +96,7 @@ class Session(Performer):
             n += 1
         name = f"j{n}"
         linked = link_from is not None and link_from in taken
-        links = d.links + (((link_from, name),) if linked else ())
+        links = (*d.links, (link_from, name)) if link_from is not None and linked else d.links
         root = d.root if d.root is not None else (name if not d.joints else None)
         self.commit(
             self._with_drawing(
@@ -186,6 +186,7 @@ class Session(Performer):
         if why is not None:
             raise ValueError(why)
         rig = self.rig
+        assert rig is not None  # the joint has a bone
         length = rig.lengths[rig.index[joint]]
         scale = 1.2 * length / max(size[0], 1)
         order = max((k.order for k in self.state.skins), default=-1) + 1
@@ -301,7 +302,7 @@ class Session(Performer):
                 raise ValueError("a layer's weight runs from 0 to 1")
         if "mask" in changes and changes["mask"] is not None:
             rig = self.rig or self.state.basis
-            mask = frozenset(changes["mask"])  # type: ignore[arg-type]
+            mask = frozenset(changes["mask"])  # type: ignore[call-overload]
             if rig is not None:
                 unknown = mask - set(channels(rig))
                 if unknown:

@@ -36,7 +36,8 @@ class Unsaved(WindowParts):
         box.setDefaultButton(next(iter(pressed)))
         box.setEscapeButton(list(pressed)[-1])
         box.exec()
-        return pressed.get(box.clickedButton(), buttons[-1])
+        clicked = box.clickedButton()
+        return next((b for button, b in pressed.items() if button == clicked), buttons[-1])
 
     def may_replace(self) -> bool:
         """Whether the document may be replaced: no unsaved work, or the user saved it or

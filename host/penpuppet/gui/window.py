@@ -40,6 +40,7 @@ from penpuppet.gui.timeline import Timeline
 from penpuppet.gui.unsaved import AUTOSAVE_MS, Unsaved
 from penpuppet.pen.hid.decoder import NoPen
 from penpuppet.pen.hid.device import TabletError
+from penpuppet.perform.layers import Layer
 from penpuppet.show.model import Show
 
 FRAME_MS = 16
@@ -104,10 +105,10 @@ class MainWindow(Menus, FileActions, Unsaved):
             (Qt.Key.Key_F, "perform"),
         ):
             QShortcut(QKeySequence(key), self, lambda m=mode: self.set_mode(m))
-        self._layers_seen = None
+        self._layers_seen: tuple[Layer, ...] | None = None
         self._mode_seen = session.mode
         self._last_send = self._last_status = 0.0
-        self.hid_pen = None  # the direct HID source, when on
+        self.hid_pen: HidPen | None = None  # the direct HID source, when on
         self._hid_last = 0.0
         self.timer = QTimer(self)
         self.timer.setInterval(FRAME_MS)
@@ -202,6 +203,7 @@ class MainWindow(Menus, FileActions, Unsaved):
 
     def _hid_frame(self) -> None:
         pen = self.hid_pen
+        assert pen is not None  # (the frame calls this only then)
         while not pen.messages.empty():  # the reader's news: unplugged, back
             self.say(pen.messages.get_nowait())
         samples = pen.drain()
