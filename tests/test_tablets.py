@@ -304,10 +304,10 @@ def test_unplugging_mid_take_keeps_the_samples_and_reconnects(monkeypatch) -> No
 
 
 def test_panel_samples_follow_the_hover_rule_and_reset_the_filter() -> None:
-    from penpuppet.pen.hid.pen import PenSample
+    from penpuppet.pen.hid.pen import TabletSample
 
     stream = [
-        PenSample(k / 100, 0.5, 0.5, 0.2, tip=k % 4 == 0, in_range=k % 5 != 4) for k in range(20)
+        TabletSample(k / 100, 0.5, 0.5, 0.2, tip=k % 4 == 0, in_range=k % 5 != 4) for k in range(20)
     ]
     follow = list(to_panel(stream, PanelMapping(), None))
     assert len(follow) == sum(1 for s in stream if s.in_range or s.tip)

@@ -36,7 +36,7 @@ if TYPE_CHECKING:
     from collections.abc import Iterable
 
     from penpuppet.pen.source import PenSettings
-    from penpuppet.pen.trace import PenSample
+    from penpuppet.pen.trace import PanelSample
     from penpuppet.show.journal import Lock
     from penpuppet.stage.live import LiveResult
     from penpuppet.stage.play import PlayResult
@@ -400,7 +400,7 @@ def _live(args: argparse.Namespace, lock: Lock | None) -> int:
 
 def _pen_source(
     args: argparse.Namespace, settings: PenSettings | None, panel_aspect: float
-) -> tuple[Iterable[PenSample], bool]:
+) -> tuple[Iterable[PanelSample], bool]:
     """``--pen``'s samples (see ``pen.source.pen_source``), its refusals said as the CLI's."""
     from penpuppet.pen.hid.device import TabletError
     from penpuppet.pen.source import UnknownSource, pen_source

@@ -12,7 +12,7 @@ from typing import Any
 
 from penpuppet.pen import source
 from penpuppet.pen.hid.device import Tablet
-from penpuppet.pen.trace import PenSample
+from penpuppet.pen.trace import PanelSample
 
 
 class HidPen:
@@ -23,7 +23,7 @@ class HidPen:
         path: str | None = None,
         backend: Any = None,
     ) -> None:
-        self.samples: queue.SimpleQueue[PenSample] = queue.SimpleQueue()
+        self.samples: queue.SimpleQueue[PanelSample] = queue.SimpleQueue()
         self.messages: queue.SimpleQueue[str] = queue.SimpleQueue()
         self.tablet = Tablet(path, backend=backend, status=self.messages.put)
         self.settings, self.panel_aspect = settings, panel_aspect
@@ -60,7 +60,7 @@ class HidPen:
             self._thread.join(timeout=1.0)
             self._thread = None
 
-    def drain(self) -> list[PenSample]:
+    def drain(self) -> list[PanelSample]:
         out = []
         while True:
             try:

@@ -1,5 +1,5 @@
 """Pen sources for ``live``: a trace file, a hid-recorder file, or a tablet, all ending as panel
-samples (``trace.PenSample``: t, x, y, pressure, buttons) through the show's pen settings.
+samples (``trace.PanelSample``: t, x, y, pressure, buttons) through the show's pen settings.
 
 The show's ``pen`` object (all optional), read into PenSettings: ``filter`` (One Euro
 ``mincutoff``, ``beta``, ``dcutoff``, or null for none), ``area``, ``keep_aspect`` and ``hover``
@@ -16,10 +16,10 @@ from penpuppet.fileio import Checker, is_number
 from penpuppet.pen.filter import DEFAULTS, PenFilter
 from penpuppet.pen.hid.decoder import Decoder
 from penpuppet.pen.hid.device import Tablet
-from penpuppet.pen.hid.pen import PenSample as HidSample
+from penpuppet.pen.hid.pen import TabletSample
 from penpuppet.pen.hid.recording import pen_device, read_recording
 from penpuppet.pen.mapping import PanelMapping
-from penpuppet.pen.trace import PenSample, read_trace
+from penpuppet.pen.trace import PanelSample, read_trace
 
 BUTTON_BITS = {"tip": 0, "barrel": 1, "barrel2": 2, "eraser": 3}
 
@@ -131,8 +131,8 @@ def filter_from(settings: PenSettings | None) -> PenFilter | None:
 
 
 def to_panel(
-    samples: Iterable[HidSample], mapping: PanelMapping, pen_filter: PenFilter | None
-) -> Iterator[PenSample]:
+    samples: Iterable[TabletSample], mapping: PanelMapping, pen_filter: PenFilter | None
+) -> Iterator[PanelSample]:
     """Tablet samples -> panel samples: only those that drive the panel, mapped and filtered."""
     for s in samples:
         if not mapping.drives(s.in_range, s.tip):
@@ -144,7 +144,7 @@ def to_panel(
         if pen_filter is not None:
             x, y, p = pen_filter(x, y, p, s.t)
         buttons = sum(1 << bit for name, bit in BUTTON_BITS.items() if getattr(s, name))
-        yield PenSample(s.t, x, y, min(1.0, max(0.0, p)), buttons, s.tilt_x, s.tilt_y)
+        yield PanelSample(s.t, x, y, min(1.0, max(0.0, p)), buttons, s.tilt_x, s.tilt_y)
 
 
 def tablet_aspect(decoder) -> float:
@@ -169,7 +169,7 @@ def pen_source(
     panel_aspect: float,
     fast: bool = False,
     say: Callable[[str], None] = lambda text: None,
-) -> tuple[Iterable[PenSample], bool]:
+) -> tuple[Iterable[PanelSample], bool]:
     """The samples ``live`` performs from, and whether to pace them by their times.
 
     ``spec``: trace:FILE (JSON lines), hidrec:FILE (a recording) or hid / hid:PATH (a tablet,
@@ -183,7 +183,7 @@ def pen_source(
     if kind == "hidrec":
         device = pen_device(read_recording(where), where)
         decoder = Decoder(device.descriptor, device.vendor_id, device.product_id)
-        hid_samples: Iterable[HidSample] = (
+        hid_samples: Iterable[TabletSample] = (
             s for t, data in device.events if (s := decoder.decode(data, t)) is not None
         )
         realtime = not fast

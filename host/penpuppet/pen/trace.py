@@ -16,7 +16,7 @@ from penpuppet.fileio import FileProblem, is_number, parse_json, read_bytes, sho
 
 
 @dataclass(frozen=True)
-class PenSample:
+class PanelSample:
     t: float
     x: float
     y: float
@@ -31,11 +31,11 @@ SPAN_LIMIT = 1e7  # seconds from the first sample to the last (a take's own limi
 PANEL_LIMIT = 1e6  # panel coordinates: 0..1 on the panel, anything else is far off it
 
 
-def read_trace(path: str | os.PathLike[str]) -> list[PenSample]:
+def read_trace(path: str | os.PathLike[str]) -> list[PanelSample]:
     """Every sample of a trace file; raises FileProblem naming the line of the first bad one."""
     raw = read_bytes(path)
     shown = shown_path(path)
-    samples: list[PenSample] = []
+    samples: list[PanelSample] = []
     for n, line in enumerate(raw.split(b"\n"), start=1):
         if not line.strip():
             continue
@@ -82,7 +82,7 @@ def read_trace(path: str | os.PathLike[str]) -> list[PenSample]:
                 shown, f"{where}: t", f"more than {SPAN_LIMIT:g} s after the first sample"
             )
         samples.append(
-            PenSample(
+            PanelSample(
                 values["t"],
                 values["x"],
                 values["y"],

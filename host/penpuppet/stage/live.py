@@ -11,7 +11,7 @@ from collections.abc import Iterable
 from dataclasses import dataclass
 from pathlib import Path
 
-from penpuppet.pen.trace import PenSample
+from penpuppet.pen.trace import PanelSample
 from penpuppet.perform.layers import Layer, LiveInput
 from penpuppet.puppet.backend import Output
 from penpuppet.puppet.output import realtime_priority
@@ -32,7 +32,7 @@ class LiveResult:
 
 def live(
     show: Show,
-    samples: Iterable[PenSample],
+    samples: Iterable[PanelSample],
     output: Output,
     *,
     layer: Layer,

@@ -9,7 +9,7 @@ from __future__ import annotations
 from collections import Counter
 
 from penpuppet.pen.hid.descriptor import DescriptorError, parse
-from penpuppet.pen.hid.pen import PenLayout, PenSample, ReportError, pen_layouts
+from penpuppet.pen.hid.pen import PenLayout, ReportError, TabletSample, pen_layouts
 from penpuppet.pen.hid.quirks import Quirks, quirks_for
 
 
@@ -45,7 +45,7 @@ class Decoder:
                 )
             raise NoPen(why)
 
-    def decode(self, report: bytes | bytearray | list[int], t: float = 0.0) -> PenSample | None:
+    def decode(self, report: bytes | bytearray | list[int], t: float = 0.0) -> TabletSample | None:
         data = bytes(report)
         if not data:
             self.problems["empty report"] += 1

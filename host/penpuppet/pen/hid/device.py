@@ -14,7 +14,7 @@ from collections.abc import Callable, Iterator
 from typing import Any
 
 from penpuppet.pen.hid.decoder import Decoder
-from penpuppet.pen.hid.pen import PenSample
+from penpuppet.pen.hid.pen import TabletSample
 
 DIGITIZER_PAGES = {0x0D, 0xFF0D, 0xFF00, 0xFF0A}  # the standard page and the vendors' pen pages
 RECONNECT_S = 0.5
@@ -110,7 +110,7 @@ class Tablet:
         self,
         running: Callable[[], bool] = lambda: True,
         raw: Callable[[float, bytes], None] | None = None,
-    ) -> Iterator[PenSample]:
+    ) -> Iterator[TabletSample]:
         """Samples as they come; an unplugged tablet is waited for and reopened."""
         while running():
             if self.device is None:

@@ -48,7 +48,7 @@ class ReportError(ValueError):
 
 
 @dataclass(frozen=True)
-class PenSample:
+class TabletSample:
     t: float
     x: float
     y: float
@@ -116,7 +116,7 @@ class PenLayout:
             out[role] = v - (sign << 1) if sign and v & sign else v
         return out
 
-    def decode(self, report: bytes | bytearray, t: float = 0.0) -> PenSample:
+    def decode(self, report: bytes | bytearray, t: float = 0.0) -> TabletSample:
         raw = self.raw(report)
         f = self.fields
 
@@ -142,7 +142,7 @@ class PenLayout:
         eraser, barrel2 = on("eraser"), on("barrel2")
         if self.eraser_is_barrel2:  # XP-Pen and Huion report the 2nd button as Eraser
             barrel2, eraser = barrel2 or eraser, False
-        return PenSample(
+        return TabletSample(
             t,
             norm("x"),
             norm("y"),

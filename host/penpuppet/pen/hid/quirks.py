@@ -23,7 +23,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
-from penpuppet.pen.hid.pen import PenSample, ReportError
+from penpuppet.pen.hid.pen import ReportError, TabletSample
 
 WACOM_VID, XPPEN_VID, HUION_VID = 0x056A, 0x28BD, 0x256C
 
@@ -38,7 +38,7 @@ class VendorMode:
     max_y: int
     max_pressure: int
 
-    def decode(self, report: bytes | bytearray, t: float) -> PenSample:
+    def decode(self, report: bytes | bytearray, t: float) -> TabletSample:
         if len(report) < self.length:
             raise ReportError(
                 f"vendor report 0x{report[0]:02x} is {len(report)} bytes, not {self.length}"
@@ -49,7 +49,7 @@ class VendorMode:
         p = int.from_bytes(report[6:8], "little")
         tilt_x = report[10] - 256 if report[10] > 127 else report[10]
         tilt_y = report[11] - 256 if report[11] > 127 else report[11]
-        return PenSample(
+        return TabletSample(
             t,
             min(1.0, x / self.max_x),
             min(1.0, y / self.max_y),
