@@ -89,6 +89,7 @@ def random_rigs(draw: st.DrawFn, max_joints: int = 12, limits: bool = False) -> 
     return rig.with_limits(chosen)
 
 
+ROOT = Path(__file__).resolve().parent.parent  # the repository
 CLI = (sys.executable, "-m", "penpuppet")
 
 

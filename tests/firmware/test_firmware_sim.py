@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli, sim_link
+from conftest import ROOT, run_cli, sim_link
 from penpuppet.puppet import default_puppet
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link import protocol as p
@@ -22,7 +22,7 @@ from penpuppet.puppet.link.driver import LinkBackend, LinkBus
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
 
-FIRMWARE = Path(__file__).resolve().parent.parent / "firmware"
+FIRMWARE = ROOT / "firmware"
 TICK_US = 0.5
 DEADBAND_US = 2.0
 
@@ -89,30 +89,40 @@ def test_pulses_are_within_the_servo_deadband_of_their_targets(simavr) -> None:
     bus.close()
 
 
-def test_the_walk_through_the_simulated_firmware(simavr) -> None:
-    path, pulses = simavr
+@pytest.mark.parametrize("engine", ["simavr", "native"])
+def test_the_walk_held_pulses_within_a_microsecond_of_the_calibrated_mapping(
+    engine: str, tmp_path: Path
+) -> None:
+    """The same firmware on the simulated chip and as a Linux process: after the soft start a
+    held pose pulses within 1 us of the calibration, every pulse in range, none after stop."""
+    pulses = tmp_path / "pulses.jsonl"
     show = load_show("walk")
     puppet = default_puppet(show.rig, "link")
-    out = PuppetOutput(show.rig, puppet, LinkBackend(LinkBus(path), puppet.channels)).start()
-    try:
-        pose = show.composer.pose_at(2.2)
-        want = np.clip(puppet.units_for(show.rig, pose), puppet.minimum, puppet.maximum)
-        end = time.monotonic() + 3.0
-        while time.monotonic() < end:
-            out.send(pose)
-            time.sleep(0.02)
-        assert np.allclose(out.last_command, want, atol=1e-6)
-        last: dict[int, float] = {}
-        for r in read(pulses):
-            last[r["channel"]] = r["width_us"]
-        got = np.array([last[c.address] for c in puppet.channels])
-        # within 1 us of the calibrated mapping (the issue's bound): typically 0.25 us short
-        # (the edges' cycles below a tick), 0.875 us the worst in 11 000 pulses under traffic
-        assert np.abs(got - want).max() <= 1.0
-        widths = [r["width_us"] for r in read(pulses)]
-        assert min(widths) >= 600 - TICK_US and max(widths) <= 2400 + TICK_US
-    finally:
-        out.stop()
+    with sim_link(pulses, engine) as path:
+        out = PuppetOutput(show.rig, puppet, LinkBackend(LinkBus(path), puppet.channels)).start()
+        try:
+            pose = show.composer.pose_at(2.2)
+            want = np.clip(puppet.units_for(show.rig, pose), puppet.minimum, puppet.maximum)
+            end = time.monotonic() + 3.0
+            while time.monotonic() < end:  # the soft start, then the pose held
+                out.send(pose)
+                time.sleep(0.02)
+            assert np.allclose(out.last_command, want, atol=1e-6), "the host has not arrived"
+            last: dict[int, float] = {}
+            for r in read(pulses):
+                last[r["channel"]] = r["width_us"]
+            got = np.array([last[c.address] for c in puppet.channels])
+            # within 1 us of the calibrated mapping (the issue's bound): typically 0.25 us short
+            # on the chip (the edges' cycles below a tick), 0.875 us the worst seen under traffic
+            assert np.abs(got - want).max() <= 1.0
+            widths = [r["width_us"] for r in read(pulses)]
+            assert min(widths) >= 600 - TICK_US and max(widths) <= 2400 + TICK_US
+        finally:
+            out.stop()
+        time.sleep(0.1)  # the last frame's pulses written
+        count = len(read(pulses))
+        time.sleep(0.2)
+        assert len(read(pulses)) == count  # stopped: relaxed, no more pulses
 
 
 def test_the_failsafe_relaxes_a_quiet_link_on_the_chip(simavr) -> None:

@@ -8,7 +8,6 @@ import threading
 import time
 from pathlib import Path
 
-import numpy as np
 import pytest
 
 from conftest import ManualClock, run_cli, sim_link
@@ -38,31 +37,6 @@ def wait_for(check, timeout: float = 5.0) -> bool:
             return True
         time.sleep(0.02)
     return bool(check())
-
-
-def test_a_held_pose_pulses_within_a_microsecond_of_the_calibrated_mapping(firmware) -> None:
-    path, pulses = firmware
-    show = load_show("walk")
-    puppet = default_puppet(show.rig, "link")
-    out = PuppetOutput(show.rig, puppet, LinkBackend(LinkBus(path), puppet.channels)).start()
-    try:
-        pose = show.composer.pose_at(1.3)
-        want = np.clip(puppet.units_for(show.rig, pose), puppet.minimum, puppet.maximum)
-        end = time.monotonic() + 3.0
-        while time.monotonic() < end:  # the soft start, then the pose held
-            out.send(pose)
-            time.sleep(0.02)
-        assert np.allclose(out.last_command, want, atol=1e-6), "the host has not arrived"
-        last = {}
-        for rec in read_pulses(pulses):
-            last[rec["channel"]] = rec["width_us"]
-        got = np.array([last[c.address] for c in puppet.channels])
-        assert np.abs(got - want).max() <= 1.0
-    finally:
-        out.stop()
-    count = len(read_pulses(pulses))
-    time.sleep(0.2)
-    assert len(read_pulses(pulses)) == count  # stopped: relaxed, no more pulses
 
 
 def test_play_walk_on_the_firmware_keeps_every_pulse_in_range(firmware) -> None:

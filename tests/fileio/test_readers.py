@@ -16,9 +16,9 @@ from typing import Any
 import pytest
 from PIL import Image
 
+from conftest import ROOT
 from penpuppet.cli import main
 
-ROOT = Path(__file__).resolve().parent.parent
 WALK = ROOT / "host" / "penpuppet" / "show" / "library" / "walk.json"
 CHILD = ROOT / "host" / "penpuppet" / "rig" / "library" / "child.json"
 HUGE = 10**400  # json.loads gives a Python int; float(HUGE) overflows

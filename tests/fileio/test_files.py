@@ -8,11 +8,12 @@ from pathlib import Path
 
 import pytest
 
+from conftest import ROOT
 from penpuppet.fileio import FormatError, dumps
 from penpuppet.rig import load_rig, rig_from_dict, rig_to_dict, save_rig
 from penpuppet.rig.files import library_names, load_pose, pose_from_dict, pose_to_dict
 
-LIBRARY = Path(__file__).parent.parent / "host" / "penpuppet" / "rig" / "library"
+LIBRARY = ROOT / "host" / "penpuppet" / "rig" / "library"
 
 
 @pytest.mark.parametrize("name", ["child", "dog", "snake", "shadow"])

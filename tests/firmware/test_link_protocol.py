@@ -5,15 +5,15 @@ from __future__ import annotations
 
 import struct
 import subprocess
-from pathlib import Path
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from conftest import ROOT
 from penpuppet.puppet.link import protocol as p
 
-FIRMWARE = Path(__file__).resolve().parent.parent / "firmware"
+FIRMWARE = ROOT / "firmware"
 
 
 def vectors() -> list[tuple[str, str, bytes, dict[str, str]]]:

@@ -8,7 +8,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import run_cli
+from conftest import ROOT, run_cli
 from penpuppet.cli import build_parser, main
 
 
@@ -109,7 +109,7 @@ def test_devices_has_headings_and_json(monkeypatch, capsys) -> None:
 def test_dev_shell_runs_piped_commands_in_the_environment() -> None:
     import subprocess
 
-    root = Path(__file__).resolve().parent.parent
+    root = ROOT
     result = subprocess.run(
         [str(root / "dev"), "shell"],
         input="echo $VIRTUAL_ENV; penpuppet --version\n",

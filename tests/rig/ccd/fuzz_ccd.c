@@ -5,7 +5,7 @@
 // - shaped (even): a tree, numbers in the ranges a rig has, any effectors and pins: the answer
 //   must be finite, inside every limit and no worse than the start, or a bad effector refused
 //   with the angles untouched.
-// Built and run for a fixed number of runs by tests/test_ccd_c.py.
+// Built and run for a fixed number of runs by tests/rig/test_ccd_c.py.
 #include <math.h>   // isfinite
 #include <stddef.h> // size_t
 #include <stdint.h> // uint8_t

@@ -1,11 +1,11 @@
 """The pure C solver (host/penpuppet/rig/ccd.h) without Python, as the firmware core is tested:
-its C tests (tests/ccd/test_ccd.c) built warning-free under AddressSanitizer and UBSan, and its
-libFuzzer target (tests/ccd/fuzz_ccd.c) run for a fixed number of runs.
+its C tests (tests/rig/ccd/test_ccd.c) built warning-free under AddressSanitizer and UBSan, and its
+libFuzzer target (tests/rig/ccd/fuzz_ccd.c) run for a fixed number of runs.
 
 By hand, from the repository (RIG = host/penpuppet/rig, SRC = $RIG/ccd.c $RIG/ccd_sweep.c
 $RIG/ccd_lsq.c); FLAGS = -std=c11 -g -O0 -Wall -Wextra -Werror -fno-sanitize-recover=all -I$RIG:
-    gcc $FLAGS -fsanitize=address,undefined -o test_ccd tests/ccd/test_ccd.c $SRC -lm
-    clang $FLAGS -fsanitize=fuzzer,address,undefined -o fuzz_ccd tests/ccd/fuzz_ccd.c $SRC -lm
+    gcc $FLAGS -fsanitize=address,undefined -o test_ccd tests/rig/ccd/test_ccd.c $SRC -lm
+    clang $FLAGS -fsanitize=fuzzer,address,undefined -o fuzz_ccd tests/rig/ccd/fuzz_ccd.c $SRC -lm
     ./fuzz_ccd -max_len=400 -len_control=0 -max_total_time=60 CORPUS_DIR
 """
 
@@ -18,9 +18,10 @@ from pathlib import Path
 
 import pytest
 
-ROOT = Path(__file__).resolve().parent.parent
+from conftest import ROOT
+
 RIG = ROOT / "host" / "penpuppet" / "rig"
-HERE = ROOT / "tests" / "ccd"
+HERE = ROOT / "tests" / "rig" / "ccd"
 SOLVER = [str(RIG / f"{name}.c") for name in ("ccd", "ccd_sweep", "ccd_lsq")]
 # -O0: a quarter of -O1's build time under the sanitizers; the extension's own build (setup.py)
 # compiles the same files with -O2 -Wall -Wextra -Werror

@@ -11,7 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import ROOT, run_cli
 from penpuppet.puppet import default_puppet
 from penpuppet.puppet.calibrate import CalibrationError, calibrate_by_hand
 from penpuppet.puppet.feetech.bus import FeetechBus
@@ -216,9 +216,7 @@ def test_a_show_can_name_its_puppet_file_and_ik_can_use_its_limits(tmp_path: Pat
         {"oscillator_hz": 25.3e6, "frequency_hz": 60.0},
     )
     save_puppet(narrow, "child", tmp_path / "child.puppet.json")
-    data = json.loads(
-        (Path(__file__).parent.parent / "host/penpuppet/show/library/walk.json").read_text()
-    )
+    data = json.loads((ROOT / "host/penpuppet/show/library/walk.json").read_text())
     data["puppet"] = {"pca9685": "child.puppet.json"}
     (tmp_path / "walk.json").write_text(json.dumps(data))
     from penpuppet.puppet import open_output

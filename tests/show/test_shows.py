@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import ROOT, run_cli
 from penpuppet.fileio import FormatError
 from penpuppet.pen.source import PenSettings
 from penpuppet.puppet.model import Puppet
@@ -17,7 +17,7 @@ from penpuppet.show.codec import dumps_show, show_from_dict
 from penpuppet.show.examples import BUILDERS
 from penpuppet.show.files import load_show, save_show
 
-LIBRARY = Path(__file__).parent.parent / "host" / "penpuppet" / "show" / "library"
+LIBRARY = ROOT / "host" / "penpuppet" / "show" / "library"
 
 
 @pytest.mark.parametrize("name", sorted(BUILDERS))

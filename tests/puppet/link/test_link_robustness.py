@@ -6,15 +6,15 @@ from __future__ import annotations
 
 import shutil
 import subprocess
-from pathlib import Path
 
 import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
+from conftest import ROOT
 from penpuppet.puppet.link import protocol as p
 
-FIRMWARE = Path(__file__).resolve().parent.parent / "firmware"
+FIRMWARE = ROOT / "firmware"
 LOW, HIGH = 1000, 5000  # the tool's channels run 500..2500 us: targets clamp to these half-us
 
 

@@ -2,7 +2,7 @@
 // kinematics against hand-worked positions, bad trees and requests refused untouched, and over
 // seeded random trees: reachable goals reached, limits never left, outputs finite, the error it
 // reports true, never worse than the start, pins that share no link with a move left bit for
-// bit, and the same answer every time. Built and run by tests/test_ccd_c.py; prints a line per
+// bit, and the same answer every time. Built and run by tests/rig/test_ccd_c.py; prints a line per
 // check group and exits 1 on any failure.
 #include <math.h>   // cos, sin, sqrt, isfinite, fabs
 #include <stdio.h>  // printf

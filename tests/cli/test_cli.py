@@ -12,7 +12,7 @@ from pathlib import Path
 import pytest
 from PIL import Image
 
-from conftest import run_cli
+from conftest import ROOT, run_cli
 from penpuppet import __version__
 from penpuppet.cli import COMMANDS
 from penpuppet.rig import joint_positions, load_rig
@@ -126,7 +126,7 @@ def test_ik_starts_from_a_pose_file_and_reads_rig_files(tmp_path: Path) -> None:
     pose.write_text(json.dumps(first["pose"]))
     again = ik("child", "--pose", str(pose))
     assert again["joints"]["hand_l"] == pytest.approx(first["joints"]["hand_l"], abs=1e-9)
-    rig_file = Path(__file__).parent.parent / "host/penpuppet/rig/library/dog.json"
+    rig_file = ROOT / "host/penpuppet/rig/library/dog.json"
     assert ik(str(rig_file))["rig"] == "dog"
 
 
