@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import os
 import time
 
 import numpy as np
@@ -268,17 +267,22 @@ def test_the_walk_moves_the_servos_in_step_within_one_position_step() -> None:
         assert wait_for(lambda: all(emu.servo(i).get("torque_enable") == 0 for i in ids))
 
 
-def test_the_port_vanishing_mid_show_is_reported_once_and_left_lost() -> None:
+def test_the_port_vanishing_mid_show_is_reported_once_and_left_lost(tmp_path) -> None:
     show = load_show("walk")
     puppet = default_puppet(show.rig, "feetech")
     ids = [c.address for c in puppet.channels]
     emu = FeetechEmulator(ids).start()
+    # the adapter's device node, as udev makes one: pulling the adapter out removes it (a pty's
+    # own number may go to another process's pty at once, servos and all, on a shared machine)
+    adapter = tmp_path / "ttyUSB0"
+    adapter.symlink_to(emu.path)
     lines: list[str] = []
-    backend = FeetechBackend(FeetechBus(emu.path), ids, puppet.channels)
+    backend = FeetechBackend(FeetechBus(str(adapter)), ids, puppet.channels)
     out = PuppetOutput(show.rig, puppet, backend, report=lines.append).start()
-    assert wait_for(lambda: out.frames > 10)
+    assert wait_for(lambda: out.frames > 10 and out.lost_since is None)
+    said = len(lines)  # (a loaded machine may starve the emulator past the heartbeat before)
+    adapter.unlink()
     emu.stop()  # the adapter is pulled out
-    os.close(os.open("/dev/null", os.O_RDONLY))
     for _ in range(50):
         if out.lost_since is not None:
             break
@@ -287,8 +291,11 @@ def test_the_port_vanishing_mid_show_is_reported_once_and_left_lost() -> None:
     assert out.lost_since is not None and "LOST" in out.status(), out.status()
     time.sleep(0.6)  # a reconnection is tried, and fails: the port is gone
     out.stop()
-    assert out.lost and "cannot send" in out.lost
-    assert len([x for x in lines if "output lost" in x]) == 1, lines  # said once
+    # a send failing on the dead port, or the heartbeat's silence, whichever the loop met first
+    assert out.lost and ("cannot send" in out.lost or "no servo answers" in out.lost), out.lost
+    after = lines[said:]
+    assert len([x for x in after if "output lost" in x]) == 1, lines  # said once
+    assert not any("reconnected" in x for x in after), lines  # and left lost: the port is gone
 
 
 def test_garbage_on_the_line_leaves_the_show_running() -> None:
