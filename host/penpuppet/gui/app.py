@@ -64,8 +64,8 @@ def run(
 
         buffer = QBuffer()
         buffer.open(QIODevice.OpenModeFlag.WriteOnly)
-        image.save(buffer, "PNG")
-        write_atomic(screenshot, bytes(buffer.data()))
+        image.save(buffer, "PNG")  # type: ignore[call-overload]  # PySide6's stub lacks QIODevice
+        write_atomic(screenshot, bytes(buffer.data().data()))
         if started is not None:
             print(
                 f"first frame after {1000 * (time.perf_counter() - started):.0f} ms",

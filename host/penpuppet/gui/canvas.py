@@ -95,7 +95,7 @@ class Canvas(QWidget):
         return (cx + (p.x() - self.width() / 2) / k, cy - (p.y() - self.height() / 2) / k)
 
     def joint_at(self, p: QPointF, exclude: str | None = None) -> str | None:
-        best, best_d = None, HIT_PX
+        best, best_d = None, float(HIT_PX)
         for name, (x, y) in self._positions().items():
             if name == exclude:
                 continue
@@ -108,7 +108,7 @@ class Canvas(QWidget):
     def link_at(self, p: QPointF) -> tuple[str, str] | None:
         """The link whose line passes within the hit distance of ``p``, nearest first."""
         pos = self._positions()
-        best, best_d = None, HIT_PX
+        best, best_d = None, float(HIT_PX)
         for a, b in self.session.state.drawing.links:
             if a not in pos or b not in pos:
                 continue
@@ -339,8 +339,13 @@ class Canvas(QWidget):
                 s.move_joint(joint, *self.to_rig(p))
         elif s.mode == "pose":
             s.end_drag()
-            clicked = not self._dragging and joint is not None and s.rig is not None
-            if clicked and s.rig.is_effector(joint):
+            rig = s.rig
+            if (
+                not self._dragging
+                and joint is not None
+                and rig is not None
+                and rig.is_effector(joint)
+            ):
                 held = s.toggle_pin(joint)
                 self.message.emit(f"{joint} {'pinned' if held else 'released'}")
         else:

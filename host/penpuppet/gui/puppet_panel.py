@@ -25,7 +25,9 @@ from PySide6.QtWidgets import (
 
 from penpuppet.gui.session import Session
 from penpuppet.puppet import OutputError, open_output
+from penpuppet.puppet.backend import Output
 from penpuppet.puppet.files import puppet_for
+from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import Pose
 
 SPECS = ("sim", "pca9685:sim", "feetech:/dev/ttyUSB0", "link:/dev/ttyACM0", "pca9685:1")
@@ -37,7 +39,8 @@ class PuppetPanel(QWidget):
     def __init__(self, session: Session, spec: str = "sim", parent: QWidget | None = None) -> None:
         super().__init__(parent)
         self.session = session
-        self.output = None
+        self.output: Output | None = None
+        self.rig: Rig | None = None  # the rig the output's channels were mapped on
         self.errors = 0
         self._sent: deque[float] = deque(maxlen=100)
         self._latency: deque[float] = deque(maxlen=100)
@@ -86,6 +89,7 @@ class PuppetPanel(QWidget):
             # the show's puppets, each checked against the drawing as it is now
             puppets = {b: puppet_for(show.rig, b, show.puppet) for b in show.puppet}
             self.output = open_output(spec, show.rig, puppets)
+            self.rig = show.rig
         except (OutputError, ValueError, OSError) as e:
             self.output = None
             self.status.setText(f"cannot connect: {e}")

@@ -19,6 +19,7 @@ from PySide6.QtWidgets import (
 )
 
 from penpuppet.gui.session import Session
+from penpuppet.show.model import Skin
 
 FIELDS = (  # attribute, label, range (the show file's), step, decimals
     ("offset_x", "along the bone", (-1e4, 1e4), 1.0, 3),
@@ -46,7 +47,7 @@ class SkinPanel(QWidget):
         super().__init__(parent)
         self.session = session
         self.joint: str | None = None
-        self._shown = None  # the skin the fields show
+        self._shown: Skin | None = None  # the skin the fields show
         self.title = QLabel("<b>Skin</b>: pick a joint")
         self.attach = QPushButton("Image…")
         self.attach.setToolTip("put a PNG or SVG on the bone that ends at the selected joint")
@@ -87,7 +88,7 @@ class SkinPanel(QWidget):
         s = self.session
         self.joint = joint
         bone = s.bone_of(joint) if joint else None
-        skin = s.skin_of(joint) if bone else None
+        skin = s.skin_of(joint) if bone and joint else None
         self._shown = skin
         self.title.setText(
             f"<b>Skin</b>: {bone[0]} - {bone[1]}" if bone else "<b>Skin</b>: pick a joint"
@@ -137,9 +138,11 @@ class SkinPanel(QWidget):
         return True
 
     def _edit(self, attr: str) -> None:
-        skin = self.session.skin_of(self.joint) if self.joint else None
-        if skin is None:
+        joint = self.joint
+        skin = self.session.skin_of(joint) if joint else None
+        if joint is None or skin is None:
             return
+        change: dict[str, object]
         if attr in ("offset_x", "offset_y"):
             change = {"offset": (self.spins["offset_x"].value(), self.spins["offset_y"].value())}
         elif attr == "order":
@@ -149,10 +152,10 @@ class SkinPanel(QWidget):
         if all(_shown_alike(getattr(skin, k), v, attr) for k, v in change.items()):
             return  # only left the field: what it shows is what the skin has
         try:
-            self.session.set_skin(self.joint, **change)
+            self.session.set_skin(joint, **change)
         except ValueError as e:
             self.message.emit(str(e))
-        self._shown = self.session.skin_of(self.joint)
+        self._shown = self.session.skin_of(joint)
         self.changed.emit()
 
     def _remove(self) -> None:

@@ -9,6 +9,8 @@ layer's joint-angle curves are drawn under it.
 
 from __future__ import annotations
 
+from typing import cast
+
 import numpy as np
 from PySide6.QtCore import QPointF, Qt, Signal
 from PySide6.QtGui import QColor, QPainter, QPen, QPixmap, QPolygonF
@@ -60,6 +62,7 @@ class Curves(QWidget):
             except KeyError:
                 data = {}
             self._cache = (key, data)
+        assert self._cache is not None
         return self._cache[1]
 
     def paintEvent(self, event) -> None:
@@ -257,18 +260,24 @@ class Timeline(QWidget):
         if [layer.name for layer in layers] != self._names:
             self._rebuild(layers)
         for i, layer in enumerate(layers):
-            mask, mode, weight, mute, solo = (self.layers.cellWidget(i, c) for c in range(1, 6))
+            cell = self.layers.cellWidget
+            mask, mode = cast(QLineEdit, cell(i, 1)), cast(QComboBox, cell(i, 2))
+            weight = cast(QDoubleSpinBox, cell(i, 3))
+            mute, solo = (
+                cast(QCheckBox, cell(i, 4)),
+                cast(QCheckBox, cell(i, 5)),
+            )  # as _rebuild made
             text = ", ".join(sorted(layer.mask)) if layer.mask else ""
             if not mask.hasFocus() and mask.text() != text:
                 mask.setText(text)
-            for editor, value, setter in (
-                (mode, layer.mode, mode.setCurrentText),
-                (weight, layer.weight, weight.setValue),
-                (mute, layer.mute, mute.setChecked),
-                (solo, layer.solo, solo.setChecked),
-            ):
-                editor.blockSignals(True)
-                setter(value)
+            editors = (mode, weight, mute, solo)
+            for editor in editors:
+                editor.blockSignals(True)  # showing the value is not an edit
+            mode.setCurrentText(layer.mode)
+            weight.setValue(layer.weight)
+            mute.setChecked(layer.mute)
+            solo.setChecked(layer.solo)
+            for editor in editors:
                 editor.blockSignals(False)
             if layer.name == s.layer_name:
                 self.layers.selectRow(i)

@@ -278,7 +278,8 @@ class MainWindow(Menus, FileActions, Unsaved):
         now = time.monotonic()
         if self.puppet.connected and now - self._last_send >= 0.02:
             show = s.show
-            if show is None or not same_tree(self.puppet.output.rig, show.rig):  # its channels
+            rig = self.puppet.rig
+            if show is None or rig is None or not same_tree(rig, show.rig):  # its channels
                 self.puppet.stop()  # are the old joints': going on would drive the wrong servos
                 self.say("the character changed: the puppet stopped; connect again")
                 return
