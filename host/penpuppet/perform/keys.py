@@ -80,14 +80,10 @@ class KeySet:
         if not (0 <= c < self.cols and 0 <= r < self.rows):
             raise ValueError(f"block {block} is outside the {self.cols}x{self.rows} panel")
         kept = tuple(k for k in self.keys if not (k.block == block and k.pressure == pressure))
-        return _replace(self, keys=(*kept, Key(block, pose, pressure)))
+        return replace(self, keys=(*kept, Key(block, pose, pressure)))
 
     def clear(self, block: tuple[int, int]) -> KeySet:
-        return _replace(self, keys=tuple(k for k in self.keys if k.block != block))
-
-
-def _replace(ks: KeySet, **changes: object) -> KeySet:
-    return replace(ks, **changes)  # type: ignore[arg-type]
+        return replace(self, keys=tuple(k for k in self.keys if k.block != block))
 
 
 class Mapper:
@@ -147,10 +143,10 @@ class LinearXY(Mapper):
                     segments.append((min(i, j), max(i, j), 2))
         self._single = values[0].copy() if not segments else None
         if segments:
-            i, j, axis = (np.array(v) for v in zip(*segments, strict=True))
-            self._a, self._b, self._axis = points[i], points[j], axis
-            self._base = values[i]
-            delta = values[j] - values[i]
+            a, b, axis = (np.array(v) for v in zip(*segments, strict=True))
+            self._a, self._b, self._axis = points[a], points[b], axis
+            self._base = values[a]
+            delta = values[b] - values[a]
             delta[:, angle_channels] = _wrap(delta[:, angle_channels])  # the short way round
             self._delta = delta
             self._ab = self._b - self._a

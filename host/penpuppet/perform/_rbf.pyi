@@ -1,0 +1,59 @@
+"""Types of the CPython binding of the RBF interpolator (``_rbf.c``, over ``rbf.h``).
+
+Every array is a C-contiguous float64 buffer of the length the binding checks; ``out`` arrays
+are written in place. Positional arguments only, as the binding parses them (``Model`` takes
+keywords too).
+"""
+
+import numpy as np
+import numpy.typing as npt
+
+_Floats = npt.NDArray[np.float64]
+
+def fit(
+    n: int,
+    d: int,
+    r: int,
+    k: int,
+    points: _Floats,
+    origin: _Floats,
+    basis: _Floats,
+    features: _Floats,
+    w: _Floats,
+    c: _Floats,
+    /,
+) -> bool:
+    """The weights ``w`` (n x k) and polynomial ``c`` ((1 + r) x k) of n keys in d dimensions;
+    False where the system is not definite (the keys cannot be told apart)."""
+
+def hull(n: int, points: _Floats, out: _Floats, /) -> int:
+    """The convex hull of n points on the plane into ``out`` (4n values): its corner count."""
+
+class Model:
+    """A fitted RBF interpolant over the arrays it keeps (they must outlive it unchanged)."""
+
+    def __init__(
+        self,
+        n: int,
+        d: int,
+        r: int,
+        roots: int,
+        angles: int,
+        points: _Floats,
+        w: _Floats,
+        c: _Floats,
+        origin: _Floats,
+        basis: _Floats,
+        lo: _Floats,
+        hi: _Floats,
+        hull: _Floats,
+        ref: _Floats,
+    ) -> None: ...
+    def pose(self, x: float, y: float, pressure: float, out: _Floats, /) -> int:
+        """The channels at a pen point into ``out`` (roots, then angles): how many angles had
+        no direction (written as NaN)."""
+
+    def features(
+        self, x: float, y: float, pressure: float, out: _Floats, /
+    ) -> tuple[float, float, float]:
+        """The fitted features at a pen point into ``out``: the point used (clamped, projected)."""
