@@ -43,15 +43,15 @@ def measure_link(path: str, pulses: str, quick: bool) -> Figures:
     for ch in range(12):
         bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
     bus.command(lp.failsafe(500, "relax"))
-    before = bus.command(lp.status()).good
+    before = bus.status().good
     frame = lp.frame(0, lp.set_targets([3000 + ch for ch in range(12)]))
     count = 200 if quick else 2000
     t0 = time.perf_counter()
     for _ in range(count):
-        bus.serial.write(frame)
+        bus.serial_port().write(frame)
     received = 0
     while received < count and time.perf_counter() - t0 < 10:
-        received = bus.command(lp.status()).good - before - 1  # less this STATUS
+        received = bus.status().good - before - 1  # less this STATUS
         before += 1
     elapsed = time.perf_counter() - t0
     wire = 115200 / 10 / len(frame)
@@ -59,7 +59,7 @@ def measure_link(path: str, pulses: str, quick: bool) -> Figures:
         "link_pty_frames_lost": count - received,
         "link_pty_rate_ratio": round(received / elapsed / wire, 1),
     }
-    bus.serial.write(frame)  # the last frame; then the link goes quiet
+    bus.serial_port().write(frame)  # the last frame; then the link goes quiet
     t_last = time.perf_counter()
     size, grew_at = os.path.getsize(pulses), t_last
     while time.perf_counter() - grew_at < 0.2 and time.perf_counter() - t_last < 3:
@@ -112,17 +112,18 @@ def bench_firmware_frames(quick: bool = False) -> Figures:
         bus.handshake()
         for ch in range(12):
             bus.command(lp.config_channel(ch, ch + 2, 600, 2400, 0, 1500))
-        before = bus.command(lp.status()).good
+        before = bus.status().good
         with open(profile) as f:
             start = sum(1 for _ in f)  # the lines so far are the set-up's
-        bus.serial.write(b"".join(frames))
-        need, rows = start + count * size, []
+        bus.serial_port().write(b"".join(frames))
+        need = start + count * size
+        rows: list[str] = []
         deadline = time.monotonic() + 60
         while len(rows) < need and time.monotonic() < deadline:
             time.sleep(0.05)
             with open(profile) as f:
                 rows = f.readlines()
-        applied = bus.command(lp.status()).good - before - 1  # less this STATUS
+        applied = bus.status().good - before - 1  # less this STATUS
         bus.close()
     if len(rows) < need:
         return dict.fromkeys(FIRMWARE_FIGURES[2:])
@@ -205,7 +206,7 @@ def bench_firmware_safety(quick: bool = False) -> Figures:
         with open(path) as f:
             return [json.loads(x) for x in f.read().split("\n")[:-1] if x.strip()]
 
-    def session(want: list[int], seconds: float, noise: bool) -> tuple[list[dict], object]:
+    def session(want: list[int], seconds: float, noise: bool) -> tuple[list[dict], lp.StatusReport]:
         pulses = os.path.join(folder, f"pulses-{len(os.listdir(folder))}.jsonl")
         rng = random.Random(12)
         with firmware.running("simavr", pulses) as (path, _):
@@ -221,12 +222,12 @@ def bench_firmware_safety(quick: bool = False) -> Figures:
                 bus.targets(want)
                 if noise:
                     noisy = bytes(rng.getrandbits(8) for _ in range(8))
-                    bus.serial.write(lp.frame(3, lp.status()) + noisy)
+                    bus.serial_port().write(lp.frame(3, lp.status()) + noisy)
                 time.sleep(0.02)
                 got = rows(pulses)
                 if got and got[-1]["t_us"] - got[0]["t_us"] >= seconds * 1e6 + 200_000:
                     break
-            status = bus.command(lp.status())
+            status = bus.status()
             bus.close()
         return got, status
 
@@ -268,7 +269,7 @@ def bench_firmware_safety(quick: bool = False) -> Figures:
         after = None
         for _ in range(300):
             try:
-                after = bus.command(lp.status())
+                after = bus.status()
                 break
             except Exception:  # still behind the flood: ask again
                 time.sleep(0.1)

@@ -45,7 +45,11 @@ class Backend(Protocol):
     can_read: bool  # ``read_present`` can say where the channels are
     present_is_hint: bool  # what it reads is only a hint (used where it lies in range)
     events: list[str]  # lines for the output loop to report (taken from the front)
-    safe_state: Mapping[int, str]  # channels it took out of the run, and why
+
+    @property
+    def safe_state(self) -> Mapping[int, str]:
+        """Channels it took out of the run, and why (the back-end's own to change)."""
+        ...
 
     def open(self) -> None: ...
     def read_present(self) -> np.ndarray | None: ...

@@ -250,8 +250,7 @@ class FeetechBackend:
         try:
             self.bus.write(ident, "torque_enable", 0)
         except OutputError:  # its reply lost: once more, not waiting for one
-            address, _ = self.bus.model.registers["torque_enable"]
-            self.bus.ph.write1ByteTxOnly(self.bus.port, ident, address, 0)
+            self.bus.write_unanswered(ident, "torque_enable", 0)
 
     def telemetry(self) -> dict[int, dict[str, float]]:
         got = self.bus.telemetry(self.ids)

@@ -10,7 +10,8 @@ from __future__ import annotations
 
 import contextlib
 import time
-from collections.abc import Iterable, Iterator, Mapping
+from collections.abc import Callable, Iterable, Iterator, Mapping
+from typing import Protocol
 
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.feetech.protocol import BROADCAST
@@ -23,6 +24,46 @@ from penpuppet.puppet.feetech.tables import (
 )
 
 HEARTBEAT_MS = 10.0  # a servo answers a READ within a millisecond; this long is no answer
+
+
+class SdkPort(Protocol):
+    """What we use of the SDK's ``PortHandler`` (the SDK ships no types)."""
+
+    is_open: bool
+    tx_time_per_byte: float  # ms
+    # an attribute, not a method: ``reply_ms`` and ``_timeout`` put their own in its place
+    setPacketTimeout: Callable[[int], None]
+
+    def openPort(self) -> bool: ...
+    def setBaudRate(self, baudrate: int) -> bool: ...
+    def closePort(self) -> None: ...
+    def setPacketTimeoutMillis(self, msec: float) -> None: ...
+
+
+class SdkPackets(Protocol):
+    """What we use of the SDK's ``PacketHandler``: each call returns its data (bytes as ints),
+    its result code and the status packet's error byte, as the SDK does."""
+
+    def txRxPacket(
+        self, port: SdkPort, txpacket: list[int]
+    ) -> tuple[list[int] | None, int, int]: ...
+    def readTxRx(
+        self, port: SdkPort, scs_id: int, address: int, length: int
+    ) -> tuple[list[int], int, int]: ...
+    def readRx(self, port: SdkPort, scs_id: int, length: int) -> tuple[list[int], int, int]: ...
+    def read1ByteTxRx(self, port: SdkPort, scs_id: int, address: int) -> tuple[int, int, int]: ...
+    def read2ByteTxRx(self, port: SdkPort, scs_id: int, address: int) -> tuple[int, int, int]: ...
+    def write1ByteTxOnly(self, port: SdkPort, scs_id: int, address: int, data: int) -> int: ...
+    def write2ByteTxOnly(self, port: SdkPort, scs_id: int, address: int, data: int) -> int: ...
+    def write1ByteTxRx(
+        self, port: SdkPort, scs_id: int, address: int, data: int
+    ) -> tuple[int, int]: ...
+    def write2ByteTxRx(
+        self, port: SdkPort, scs_id: int, address: int, data: int
+    ) -> tuple[int, int]: ...
+    def syncReadTx(
+        self, port: SdkPort, start_address: int, data_length: int, param: list[int], count: int
+    ) -> int: ...
 
 
 class FeetechBus:
@@ -39,8 +80,8 @@ class FeetechBus:
         self.port_name, self.baud, self.model, self.retries = port, baud, model, retries
         self.reply_ms = reply_ms
         self.late = 0  # replies that came after their wait was over
-        self.port = None
-        self.ph = None
+        self.port: SdkPort | None = None
+        self.ph: SdkPackets | None = None
         self.errors: dict[int, int] = {}  # id -> the error byte of its newest status packet
 
     def open(self) -> None:
@@ -51,9 +92,10 @@ class FeetechBus:
                 "the feetech output needs feetech-servo-sdk 1.x (pip install 'feetech-servo-sdk<2')"
             ) from None
         self.sdk = sdk
-        self.port = sdk.PortHandler(self.port_name)
+        port: SdkPort = sdk.PortHandler(self.port_name)
+        self.port = port
         try:
-            ok = self.port.openPort() and self.port.setBaudRate(self.baud)
+            ok = port.openPort() and port.setBaudRate(self.baud)
         except Exception as e:
             raise OutputError(
                 f"cannot open {self.port_name}: {e}; is the adapter plugged in? "
@@ -63,14 +105,22 @@ class FeetechBus:
             raise OutputError(f"cannot open {self.port_name} at {self.baud} baud")
         self.ph = sdk.PacketHandler(1 if self.model.big_endian else 0)
         if self.reply_ms is not None:
-            port = self.port
-            port.setPacketTimeout = lambda n: port.setPacketTimeoutMillis(
-                self.reply_ms + n * port.tx_time_per_byte
-            )
+
+            def timeout(n: int) -> None:  # reply_ms read at each call: _drain may double it
+                assert self.reply_ms is not None  # it is doubled, never unset
+                port.setPacketTimeoutMillis(self.reply_ms + n * port.tx_time_per_byte)
+
+            port.setPacketTimeout = timeout
 
     def close(self) -> None:
         if self.port is not None and self.port.is_open:
             self.port.closePort()
+
+    def _link(self) -> tuple[SdkPort, SdkPackets]:
+        """The open port and its packet handler."""
+        if self.port is None or self.ph is None:
+            raise OutputError(f"{self.port_name}: the bus is not open")
+        return self.port, self.ph
 
     # -- registers -------------------------------------------------------------------------------
 
@@ -95,7 +145,7 @@ class FeetechBus:
     @contextlib.contextmanager
     def _timeout(self, ms: float) -> Iterator[None]:
         """Replies waited for ``ms`` (plus their bytes' time) instead of the SDK's 34 ms."""
-        port = self.port
+        port, _ = self._link()
         before = port.__dict__.get("setPacketTimeout")
         port.setPacketTimeout = lambda n: port.setPacketTimeoutMillis(
             ms + n * port.tx_time_per_byte
@@ -124,8 +174,9 @@ class FeetechBus:
         if it does not answer at once."""
         self._flush()  # a late reply to an earlier one is not this one (but it counts)
         address, size = self.model.registers["present_position"]
+        port, ph = self._link()
         with self._timeout(HEARTBEAT_MS):
-            data, result, error = self.ph.readTxRx(self.port, ident, address, size)
+            data, result, error = ph.readTxRx(port, ident, address, size)
         if result != self.sdk.COMM_SUCCESS or len(data) != size:
             return None
         self.errors[ident] = error
@@ -136,11 +187,12 @@ class FeetechBus:
         ``ping`` (a PING, then a READ of the model number), but each of the two with its own
         tries: a lost reply to the READ does not make an answering servo absent."""
         sdk = self.sdk
+        port, ph = self._link()
         for attempt in range(self.retries + 1):
             self._drain(attempt)
             packet = [0, 0, ident, 2, sdk.INST_PING, 0]  # the SDK adds the header and checksum
             try:
-                _, result, error = self.ph.txRxPacket(self.port, packet)
+                _, result, error = ph.txRxPacket(port, packet)
             except IndexError:  # the SDK took a late reply for this one
                 continue
             if result == sdk.COMM_SUCCESS:
@@ -152,7 +204,7 @@ class FeetechBus:
         for attempt in range(self.retries + 1):
             self._drain(attempt)
             try:
-                data, result, error = self.ph.readTxRx(self.port, ident, address, size)
+                data, result, error = ph.readTxRx(port, ident, address, size)
             except IndexError:
                 continue
             if result == sdk.COMM_SUCCESS and len(data) == size:
@@ -205,10 +257,11 @@ class FeetechBus:
 
     def read(self, ident: int, name: str) -> int:
         address, size = self.model.registers[name]
-        fn = {1: self.ph.read1ByteTxRx, 2: self.ph.read2ByteTxRx}[size]
+        port, ph = self._link()
+        fn = {1: ph.read1ByteTxRx, 2: ph.read2ByteTxRx}[size]
         for attempt in range(self.retries + 1):
             self._drain(attempt)
-            value, result, error = fn(self.port, ident, address)
+            value, result, error = fn(port, ident, address)
             if result == self.sdk.COMM_SUCCESS or attempt == self.retries:
                 self._check(f"reading {name}", ident, result, error)
                 return value
@@ -216,22 +269,31 @@ class FeetechBus:
 
     def write(self, ident: int, name: str, value: int) -> None:
         address, size = self.model.registers[name]
+        port, ph = self._link()
         if ident == BROADCAST:
-            fn = {1: self.ph.write1ByteTxOnly, 2: self.ph.write2ByteTxOnly}[size]
-            result = fn(self.port, ident, address, value)
+            send = {1: ph.write1ByteTxOnly, 2: ph.write2ByteTxOnly}[size]
+            result = send(port, ident, address, value)
             self._check(f"writing {name}", ident, result, 0)
             return
-        fn = {1: self.ph.write1ByteTxRx, 2: self.ph.write2ByteTxRx}[size]
+        fn = {1: ph.write1ByteTxRx, 2: ph.write2ByteTxRx}[size]
         for attempt in range(self.retries + 1):
             self._drain(attempt)
-            result, error = fn(self.port, ident, address, value)
+            result, error = fn(port, ident, address, value)
             if result == self.sdk.COMM_SUCCESS or attempt == self.retries:
                 self._check(f"writing {name}", ident, result, error)
                 return
 
+    def write_unanswered(self, ident: int, name: str, value: int) -> None:
+        """One write that asks for no reply and checks nothing: the last try of one whose
+        reply was lost."""
+        address, size = self.model.registers[name]
+        port, ph = self._link()
+        {1: ph.write1ByteTxOnly, 2: ph.write2ByteTxOnly}[size](port, ident, address, value)
+
     def sync_write(self, name: str, values: Mapping[int, int]) -> None:
         address, size = self.model.registers[name]
-        group = self.sdk.GroupSyncWrite(self.port, self.ph, address, size)
+        port, ph = self._link()
+        group = self.sdk.GroupSyncWrite(port, ph, address, size)
         for ident, value in values.items():
             data = (
                 [self.sdk.SCS_LOBYTE(value), self.sdk.SCS_HIBYTE(value)] if size == 2 else [value]
@@ -244,7 +306,8 @@ class FeetechBus:
     def sync_write_block(self, address: int, blocks: Mapping[int, bytes]) -> None:
         """One SYNC_WRITE of a block of registers from ``address`` (the same length each)."""
         size = len(next(iter(blocks.values())))
-        group = self.sdk.GroupSyncWrite(self.port, self.ph, address, size)
+        port, ph = self._link()
+        group = self.sdk.GroupSyncWrite(port, ph, address, size)
         for ident, data in blocks.items():
             group.addParam(ident, list(data))
         result = group.txPacket()
@@ -268,10 +331,11 @@ class FeetechBus:
     def _sync_read(self, address: int, size: int, ids: list[int]) -> tuple[int, dict[int, bytes]]:
         """One SYNC_READ, as the SDK's GroupSyncRead does it (its request, then each servo's
         reply in turn), keeping what GroupSyncRead drops: each reply's error byte."""
-        result = self.ph.syncReadTx(self.port, address, size, ids, len(ids))
+        port, ph = self._link()
+        result = ph.syncReadTx(port, address, size, ids, len(ids))
         blocks: dict[int, bytes] = {}
         for ident in ids if result == self.sdk.COMM_SUCCESS else ():
-            data, result, error = self.ph.readRx(self.port, ident, size)
+            data, result, error = ph.readRx(port, ident, size)
             if result != self.sdk.COMM_SUCCESS:
                 break
             if len(data) != size:
@@ -291,17 +355,19 @@ class FeetechBus:
             if result != self.sdk.COMM_SUCCESS:
                 raise OutputError(f"{self.port_name}: telemetry: {self._words(result)}")
         else:
+            port, ph = self._link()
             for ident in ids:
-                data, result, error = self.ph.readTxRx(self.port, ident, 56, 8)
+                data, result, error = ph.readTxRx(port, ident, 56, 8)
                 self._check("reading telemetry", ident, result, error)
                 blocks[ident] = bytes(data)
         return {i: self._decode_telemetry(b) for i, b in blocks.items()}
 
     def status(self, ident: int) -> dict[str, float]:
         """One servo's telemetry (as ``telemetry``), by one READ with retries."""
+        port, ph = self._link()
         for attempt in range(self.retries + 1):
             self._drain(attempt)
-            data, result, error = self.ph.readTxRx(self.port, ident, 56, 8)
+            data, result, error = ph.readTxRx(port, ident, 56, 8)
             if result == self.sdk.COMM_SUCCESS and len(data) == 8:
                 self.errors[ident] = error
                 return self._decode_telemetry(bytes(data))

@@ -15,7 +15,8 @@ and its bootloader runs first. Stopping relaxes every channel.
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
+from typing import Protocol
 
 import numpy as np
 
@@ -35,10 +36,21 @@ HEARTBEAT_S = 0.015  # a STATUS request between targets this often (at most one 
 LOST_S = 0.06  # a request unanswered this long: the firmware is gone (found within 100 ms)
 
 
+class SerialPort(Protocol):
+    """What we use of a pyserial ``Serial`` opened with ``timeout=0`` (pyserial ships no types)."""
+
+    # an attribute, not a method: a test or a scenario may put a tap in its place
+    write: Callable[[bytes], int | None]
+
+    def read(self, size: int) -> bytes: ...  # what has come, at most ``size``; b"" for none
+    def reset_input_buffer(self) -> None: ...
+    def close(self) -> None: ...
+
+
 class LinkBus:
     def __init__(self, port: str, baud: int = DEFAULT_BAUD) -> None:
         self.port, self.baud = port, baud
-        self.serial = None
+        self.serial: SerialPort | None = None
         self.parser = p.Parser()
         self._seq = 0
         self._remembered: tuple[int, bytes] | None = None  # the firmware's resend memory
@@ -62,12 +74,19 @@ class LinkBus:
             finally:
                 self.serial = None
 
+    def serial_port(self) -> SerialPort:
+        """The open port; OutputLost where it was closed (or never opened)."""
+        if self.serial is None:
+            raise OutputLost(f"{self.port}: the port is closed")
+        return self.serial
+
     def _next_seq(self) -> int:
         self._seq = (self._seq + 1) & 0x0F
         return self._seq
 
-    def command(self, payload: bytes) -> object:
+    def command(self, payload: bytes) -> bool | p.Identity | p.StatusReport:
         """Sends a command and returns its reply, resending as PROTOCOL.md says."""
+        serial = self.serial_port()
         seq = self._next_seq()
         if self._remembered == (seq, payload):  # after a wrap it would read as a resend
             seq = self._next_seq()
@@ -75,15 +94,15 @@ class LinkBus:
         # Bytes already waiting predate this command, so none can be its answer: a stale
         # reply with the same sequence number (after a wrap, or to someone else's frame on
         # the wire) must not be taken for it.
-        self.serial.reset_input_buffer()
+        serial.reset_input_buffer()
         self.parser = p.Parser()
         for attempt in range(RETRIES + 1):
             if attempt:
-                self.serial.write(bytes([p.SYNC]) * p.MAX_LEN)  # release a stalled parser
-            self.serial.write(frame)
+                serial.write(bytes([p.SYNC]) * p.MAX_LEN)  # release a stalled parser
+            serial.write(frame)
             deadline = time.monotonic() + REPLY_TIMEOUT_S * (attempt + 1)
             while time.monotonic() < deadline:
-                data = self.serial.read(256)
+                data = serial.read(256)
                 if not data:
                     time.sleep(0.001)
                     continue
@@ -123,8 +142,15 @@ class LinkBus:
         self.identity = identity
         return identity
 
+    def status(self) -> p.StatusReport:
+        """The firmware's STATUS_REPORT, asked for and waited for."""
+        status = self.command(p.status())
+        if not isinstance(status, p.StatusReport):
+            raise OutputError(f"{self.port}: an unexpected answer to STATUS")
+        return status
+
     def targets(self, half_us: Sequence[int]) -> None:
-        self.serial.write(p.frame(0, p.set_targets(half_us)))
+        self.serial_port().write(p.frame(0, p.set_targets(half_us)))
 
 
 class LinkBackend:
@@ -205,7 +231,7 @@ class LinkBackend:
     def _heartbeat(self) -> None:
         """Read the replies that came; a request unanswered for LOST_S means a lost firmware."""
         now = time.monotonic()
-        serial = self.bus.serial
+        serial = self.bus.serial_port()
         data = serial.read(512)
         for reply in self._parser.feed(data) if data else ():
             try:

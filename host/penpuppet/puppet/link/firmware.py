@@ -7,6 +7,7 @@ import subprocess
 from collections.abc import Iterator
 from contextlib import contextmanager
 from pathlib import Path
+from typing import IO
 
 FOLDER = Path(__file__).resolve().parents[4] / "firmware"
 
@@ -23,7 +24,7 @@ def available() -> bool:
     return (FOLDER / "Makefile").exists()
 
 
-def build(engine: str) -> subprocess.CompletedProcess:
+def build(engine: str) -> subprocess.CompletedProcess[str]:
     return subprocess.run(
         ["make", "-s", "-C", str(FOLDER), ENGINES[engine][0]],
         capture_output=True,
@@ -97,10 +98,10 @@ def running(
     engine: str,
     pulses: str | None = None,
     baud: int | None = None,
-    stderr=subprocess.DEVNULL,
+    stderr: int | IO[str] = subprocess.DEVNULL,  # where its stderr goes (subprocess.PIPE: kept)
     profile: str | None = None,
     hang_at_ms: int | None = None,
-) -> Iterator[tuple[str, subprocess.Popen]]:
+) -> Iterator[tuple[str, subprocess.Popen[str]]]:
     """Builds and starts the firmware; yields its pty path and process, and stops it after."""
     built = build(engine)
     if built.returncode != 0:
@@ -111,6 +112,7 @@ def running(
         stderr=stderr,
         text=True,
     )
+    assert proc.stdout is not None  # stdout=PIPE
     try:
         line = proc.stdout.readline().strip()
         if not line.startswith("pty: "):

@@ -171,7 +171,10 @@ class StatusReport:
         return bool(self.flags & FLAG_CONFIGURED)
 
 
-def parse_reply(payload: bytes) -> object:
+Reply = bool | Identity | StatusReport | tuple[str, int]  # ACK, IDENTITY, STATUS_REPORT, ERROR
+
+
+def parse_reply(payload: bytes) -> Reply:
     """ACK -> True, IDENTITY -> Identity, STATUS_REPORT -> StatusReport, ERROR -> ("error", n)."""
     if not payload:
         raise ValueError("an empty reply")
