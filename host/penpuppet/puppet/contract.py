@@ -84,6 +84,12 @@ class ContractChecker:
         self._pos = pos
         self._vel = np.zeros_like(pos)
 
+    @property
+    def position(self) -> np.ndarray:
+        """Where each channel stands: where the last command left it, or where it began (its
+        rest before it began)."""
+        return self.rest.copy() if self._pos is None else self._pos.copy()
+
     def settle(self, k: int, where: float) -> None:
         """Channel ``k`` was moved to ``where`` by the device's own limits and stands there."""
         assert self._pos is not None and self._vel is not None

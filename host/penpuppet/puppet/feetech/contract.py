@@ -15,7 +15,7 @@ from penpuppet.puppet.feetech.tables import MODELS, magnitude
 
 def check_feetech(
     checker: ContractChecker,
-    packets: Sequence,  # protocol.Packet
+    packets: Sequence[p.Packet],
     model_name: str,
     present: Sequence[float] | None = None,
 ) -> None:

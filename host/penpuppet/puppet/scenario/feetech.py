@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import random
 import time
+from dataclasses import dataclass, field
 
 from penpuppet.puppet.contract import ContractChecker
 from penpuppet.puppet.feetech.backend import FeetechBackend
@@ -17,12 +18,20 @@ from penpuppet.puppet.scenario.drive import Clock, Result, drive, start_output
 from penpuppet.rig import Rig
 
 
+@dataclass
+class _Connection:
+    """Where the servos stood when the output last opened, and its first packet in the log."""
+
+    present: list[float] = field(default_factory=list)
+    first: int = 0
+
+
 def run_feetech(
     rng: random.Random, rig: Rig, puppet: Puppet, frames: int, result: Result, at_speed: float
 ) -> None:
     ids = [c.address for c in puppet.channels]
     period = 1.0 / puppet.rate_hz
-    state: dict[str, object] = {}
+    now = _Connection()
     with FeetechEmulator(ids, record=True, time_scale=50.0) as emu:
 
         def hands() -> None:  # servos left anywhere, in range or up to 300 steps out
@@ -33,8 +42,8 @@ def run_feetech(
 
         def start(clock: Clock) -> PuppetOutput:
             hands()
-            state["present"] = [float(emu.present(i)) for i in ids]
-            state["from"] = len(emu.log or [])
+            now.present = [float(emu.present(i)) for i in ids]
+            now.first = len(emu.log or [])
             backend = FeetechBackend(FeetechBus(emu.path), ids, puppet.channels, clock=clock)
             return start_output(rig, puppet, backend, clock, result)
 
@@ -47,9 +56,9 @@ def run_feetech(
                 emu.servo(i).get("torque_enable") for i in ids
             ):
                 time.sleep(0.002)  # the broadcast torque-off on its way
-            packets = list(emu.log or [])[state["from"] :]  # type: ignore[misc]
+            packets = list(emu.log or [])[now.first :]
             checker = ContractChecker.for_puppet(puppet, period, 1.0)
-            check_feetech(checker, packets, "sts3215", state["present"])  # type: ignore[arg-type]
+            check_feetech(checker, packets, "sts3215", now.present)
             result.commands += checker.commands
             result.violations += checker.violations
 

@@ -8,9 +8,11 @@ import os
 import random
 import signal
 import struct
+import subprocess
 import time
 from collections.abc import Iterator
 from contextlib import contextmanager
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -24,7 +26,21 @@ from penpuppet.puppet.scenario.drive import Clock, Result, drive, start_output
 from penpuppet.rig import Rig
 
 QUIET_S = 0.6  # a host stall longer than the firmware's failsafe (500 ms: relax)
-_FIRMWARES: dict[str, object] = {}  # pty -> the firmware's process (subprocess.Popen)
+_FIRMWARES: dict[str, subprocess.Popen[str]] = {}  # pty -> the firmware's process
+
+
+@dataclass
+class _Wire:
+    """What the host wrote, decoded frame by frame against the current connection's checker."""
+
+    written: bytearray = field(default_factory=bytearray)  # not yet decoded
+    frozen: bool = False  # the firmware's process is stopped (SIGSTOP)
+    checker: ContractChecker | None = None  # the current connection's (from its start)
+    parser: lp.Parser = field(default_factory=lp.Parser)
+
+    def checking(self) -> ContractChecker:
+        assert self.checker is not None, "no connection started"
+        return self.checker
 
 
 def run_link(
@@ -42,7 +58,7 @@ def run_link(
     own failsafe relax the servos; the next targets resume them. After either the channels
     stand still where the last targets left them."""
     period = 1.0 / puppet.rate_hz
-    state: dict[str, object] = {"wire": bytearray(), "frozen": False}
+    state = _Wire()
     by_address = {c.address: k for k, c in enumerate(puppet.channels)}
     proc = _FIRMWARES.get(port)
 
@@ -51,20 +67,18 @@ def run_link(
 
         def open(self) -> None:
             super().open()
-            write = self.serial.write
-            wire: bytearray = state["wire"]  # type: ignore[assignment]
+            serial = self.serial_port()
+            write = serial.write
 
             def tapped(data: bytes) -> int | None:
-                wire.extend(data)
+                state.written.extend(data)
                 return write(data)
 
-            self.serial.write = tapped
+            serial.write = tapped
 
     def decode() -> None:
-        checker: ContractChecker = state["checker"]  # type: ignore[assignment]
-        parser: lp.Parser = state["parser"]  # type: ignore[assignment]
-        wire: bytearray = state["wire"]  # type: ignore[assignment]
-        for f in parser.feed(bytes(wire)):
+        checker = state.checking()
+        for f in state.parser.feed(bytes(state.written)):
             if f.command == lp.IDENTIFY:  # a (re)connection: standing where it was left
                 checker.begin(None)
             elif f.command == lp.SET_TARGETS:
@@ -76,31 +90,31 @@ def run_link(
                 checker.command(values)
             elif f.command == lp.CONFIG_CHANNEL and len(f.payload) == 11:
                 _, ch, _pin, lo, hi, speed, _rest = struct.unpack("<BBBHHHH", f.payload)
-                k = by_address.get(ch)
-                if k is None:
+                slot = by_address.get(ch)
+                if slot is None:
                     continue
-                c = puppet.channels[k]
+                c = puppet.channels[slot]
                 if lo < c.minimum - 0.5 or hi > c.maximum + 0.5 or speed > c.max_speed + 0.5:
-                    checker.bad(k, f"configured {lo}..{hi} at {speed}/s beyond the calibration")
-        wire.clear()
+                    checker.bad(slot, f"configured {lo}..{hi} at {speed}/s beyond the calibration")
+        state.written.clear()
 
     def start(clock: Clock) -> PuppetOutput:
         checker = ContractChecker.for_puppet(puppet, period, 0.5)
         checker.begin(checker.rest)  # the link cannot say: a run starts from rest
-        state["checker"], state["parser"] = checker, lp.Parser()
+        state.checker, state.parser = checker, lp.Parser()
         backend = LinkBackend(TappedBus(port), puppet.channels)
         return start_output(rig, puppet, backend, clock, result)
 
     def freeze(on: bool) -> None:
-        if proc is not None and on != state["frozen"]:
-            os.kill(proc.pid, signal.SIGSTOP if on else signal.SIGCONT)  # type: ignore[attr-defined]
-            state["frozen"] = on
+        if proc is not None and on != state.frozen:
+            os.kill(proc.pid, signal.SIGSTOP if on else signal.SIGCONT)
+            state.frozen = on
 
     def gone(away: bool) -> None:
         freeze(away)
 
     def after_tick(out: PuppetOutput) -> None:
-        if state["frozen"]:
+        if state.frozen:
             if out.lost_since is None:
                 time.sleep(period)  # the driver's heartbeat runs on the wall clock
             else:
@@ -110,15 +124,14 @@ def run_link(
     def quiet(out: PuppetOutput) -> float:
         decode()
         time.sleep(QUIET_S)  # no frame: the firmware's failsafe relaxes the servos
-        checker: ContractChecker = state["checker"]  # type: ignore[assignment]
-        checker.begin(None)  # they stand where the last targets left them
+        state.checking().begin(None)  # they stand where the last targets left them
         result.events.append("quiet")
         return QUIET_S
 
     def stopped(out: PuppetOutput) -> None:
         freeze(False)
         decode()
-        checker: ContractChecker = state["checker"]  # type: ignore[assignment]
+        checker = state.checking()
         result.commands += checker.commands
         result.violations += checker.violations
 

@@ -6,6 +6,7 @@ from __future__ import annotations
 import errno
 import math
 import random
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -19,23 +20,36 @@ from penpuppet.puppet.scenario.drive import Clock, Result, drive, start_output
 from penpuppet.rig import Rig
 
 
+class FailingBus(SimBus):
+    """The boards' bus, failing while ``down`` (after ``passing`` more transactions, so an
+    outage may begin in the middle of a frame's writes): an I2C error, then back."""
+
+    down = False
+    passing = 0
+
+    def _chip(self, addr: int) -> SimChip:
+        if self.down and not self.closed:
+            if self.passing <= 0:
+                raise OSError(errno.EIO, "injected: the I2C bus fails")
+            self.passing -= 1
+        return super()._chip(addr)
+
+
+@dataclass
+class _Run:
+    bus: FailingBus | None = None  # the current connection's (from its start)
+    checker: ContractChecker | None = None  # and its checker
+    seen: int = 0  # the bus's writes replayed so far
+    recoveries: int = 0  # the output's reconnections seen
+
+    def current(self) -> tuple[FailingBus, ContractChecker]:
+        assert self.bus is not None and self.checker is not None, "no connection started"
+        return self.bus, self.checker
+
+
 def run_pca9685(
     rng: random.Random, rig: Rig, puppet: Puppet, frames: int, result: Result, at_speed: float
 ) -> None:
-    class FailingBus(SimBus):
-        """The boards' bus, failing while ``down`` (after ``passing`` more transactions, so an
-        outage may begin in the middle of a frame's writes): an I2C error, then back."""
-
-        down = False
-        passing = 0
-
-        def _chip(self, addr: int):  # a SimChip
-            if self.down and not self.closed:
-                if self.passing <= 0:
-                    raise OSError(errno.EIO, "injected: the I2C bus fails")
-                self.passing -= 1
-            return super()._chip(addr)
-
     addresses = [0x40, 0x41]
     chips = SimBus(addresses).chips
     channels = [c.address for c in puppet.channels]
@@ -49,7 +63,7 @@ def run_pca9685(
     shadow = SimBus(addresses)  # the chips as rebuilt from the writes alone
     shadow.chips = {a: _copy_chip(chips[a]) for a in addresses}
     period = 1.0 / puppet.rate_hz
-    state: dict[str, object] = {}
+    state = _Run()
 
     def pulses() -> np.ndarray:
         out = []
@@ -67,12 +81,12 @@ def run_pca9685(
         """The bus's new writes into the shadow; the channels whose pulse registers they set."""
         log = bus.log or []
         written: set[int] = set()
-        for addr, reg, data in log[state.get("seen", 0) :]:
+        for addr, reg, data in log[state.seen :]:
             shadow.write_i2c_block_data(addr, reg, list(data))
             for r in range(reg, reg + len(data)):
                 if LED0_ON_L <= r < LED0_ON_L + 64:
                     written.add(16 * addresses.index(addr) + (r - LED0_ON_L) // 4)
-        state["seen"] = len(log)
+        state.seen = len(log)
         return written
 
     def standing() -> np.ndarray:
@@ -92,12 +106,12 @@ def run_pca9685(
     def start(clock: Clock) -> PuppetOutput:
         bus = FailingBus(addresses, chips=chips)
         bus.log = []
-        state["bus"], state["seen"], state["recoveries"] = bus, 0, 0
+        state.bus, state.seen, state.recoveries = bus, 0, 0
         checker = ContractChecker.for_puppet(puppet, period, 1e6 / (50.0 * 4096.0) * 1.1)
         where = standing()  # a last pulse outside the range says nothing: from rest
         known = np.isfinite(where) & (where >= checker.lo) & (where <= checker.hi)
         checker.begin(np.where(known, where, checker.rest))
-        state["checker"] = checker
+        state.checker = checker
         backend = PCA9685Backend(
             bus,
             addresses,
@@ -109,29 +123,29 @@ def run_pca9685(
         return out
 
     def after_tick(out: PuppetOutput) -> None:
-        checker: ContractChecker = state["checker"]  # type: ignore[assignment]
-        if out.recoveries > state["recoveries"]:  # type: ignore[operator]
+        bus, checker = state.current()
+        if out.recoveries > state.recoveries:
             # reconnected: every output stands still where its board drove it last
-            state["recoveries"] = out.recoveries
+            state.recoveries = out.recoveries
             where = standing()
             known = np.isfinite(where) & (where >= checker.lo) & (where <= checker.hi)
-            checker.begin(np.where(known, where, checker._pos))
-        written = replay(state["bus"])  # type: ignore[arg-type]
+            checker.begin(np.where(known, where, checker.position))
+        written = replay(bus)
         us = pulses()
         # what this tick sent (a board cut off by a bus error holds its pulse: nothing sent)
         on = [k for k in range(len(us)) if math.isfinite(us[k]) and channels[k] in written]
         checker.command(us, on)
 
     def stopped(out: PuppetOutput) -> None:
-        replay(state["bus"])  # type: ignore[arg-type]
-        checker: ContractChecker = state["checker"]  # type: ignore[assignment]
+        bus, checker = state.current()
+        replay(bus)
         if np.isfinite(pulses()).any() and out.lost is None:  # (lost: it cannot be reached)
             result.violations.append(Violation(-1, result.frames, "outputs pulse after STOP"))
         result.commands += checker.commands
         result.violations += checker.violations
 
     def gone(away: bool) -> None:
-        bus: FailingBus = state["bus"]  # type: ignore[assignment]
+        bus, _ = state.current()
         bus.down, bus.passing = away, rng.randint(0, 3)
 
     drive(rng, rig, puppet, frames, result, start, after_tick, stopped, gone, at_speed=at_speed)
