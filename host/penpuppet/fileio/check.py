@@ -9,7 +9,7 @@ import math
 import os
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
-from typing import Any, TypeVar
+from typing import Any, TypeGuard, TypeVar
 
 T = TypeVar("T")
 
@@ -58,7 +58,7 @@ BIG = 1e15  # any other number a file holds, unless its own range is narrower
 NAME_LENGTH = 200  # characters in a name (a joint, a layer, a key set...)
 
 
-def is_number(v: Any, limit: float = BIG) -> bool:
+def is_number(v: Any, limit: float = BIG) -> TypeGuard[float]:
     """A finite JSON number of at most ``limit`` in size. Integers of any length are compared
     exactly (``float()`` of one with hundreds of digits would raise)."""
     if isinstance(v, bool) or not isinstance(v, int | float):
@@ -147,7 +147,7 @@ class Checker:
         if self.problems:
             raise self.error(source)
 
-    def header(self, data: Any, fmt: str, newest: int = 1) -> bool:
+    def header(self, data: Any, fmt: str, newest: int = 1) -> TypeGuard[dict[str, Any]]:
         """A file's ``format`` and ``version``: False when ``data`` is not a ``fmt`` object at
         all (nothing more can be read); a version this penpuppet cannot read is a problem."""
         if not isinstance(data, dict):
@@ -171,28 +171,28 @@ class Checker:
             if k not in allowed:
                 self.add(f"{where}.{short_key(k)}", "unknown key")
 
-    def obj(self, value: Any, where: str, allowed: set[str]) -> bool:
+    def obj(self, value: Any, where: str, allowed: set[str]) -> TypeGuard[dict[str, Any]]:
         if not isinstance(value, dict):
             self.add(where, f"expected an object, got {type_name(value)}")
             return False
         self.unknown_keys(value, allowed, where)
         return True
 
-    def name(self, value: Any, where: str) -> bool:
+    def name(self, value: Any, where: str) -> TypeGuard[str]:
         why = name_problem(value)
         if why is None:
             return True
         self.add(where, why)
         return False
 
-    def number(self, value: Any, where: str, lo: float, hi: float) -> bool:
+    def number(self, value: Any, where: str, lo: float, hi: float) -> TypeGuard[float]:
         why = number_problem(value, lo, hi)
         if why is None:
             return True
         self.add(where, why)
         return False
 
-    def boolean(self, value: Any, where: str) -> bool:
+    def boolean(self, value: Any, where: str) -> TypeGuard[bool]:
         if isinstance(value, bool):
             return True
         self.add(where, f"expected true or false, got {type_name(value)}")

@@ -118,12 +118,12 @@ def parse_json(text: str, shown: str, where: str | None = None) -> Any:
         place = f"line {e.lineno} column {e.colno}" if where is None else f"{where}"
         raise FileProblem(shown, place, f"invalid JSON: {e.msg}") from None
     except RecursionError:
-        place = _place(text, _too_deep(text), where)
-        raise FileProblem(shown, place, "JSON nested too deeply") from None
+        deepest = _place(text, _too_deep(text), where)
+        raise FileProblem(shown, deepest, "JSON nested too deeply") from None
     except ValueError:  # Python refuses integers of more than sys.get_int_max_str_digits()
-        found = re.search(r"[0-9]{1000,}", text)
-        place = _place(text, found.start() if found else None, where)
-        raise FileProblem(shown, place, "a number with thousands of digits") from None
+        digits = re.search(r"[0-9]{1000,}", text)
+        longest = _place(text, digits.start() if digits else None, where)
+        raise FileProblem(shown, longest, "a number with thousands of digits") from None
 
 
 class _DuplicateKey(Exception):
@@ -156,6 +156,7 @@ def _find_duplicate(text: str) -> tuple[int, str, str] | None:
     that key, and the JSON path of the object: a walk over text json has already parsed but
     for its duplicates."""
     decoder = json.JSONDecoder()
+    # json.decoder has it; typeshed's stub leaves it out
     scanstring: Callable[[str, int], tuple[str, int]] = json.decoder.scanstring  # type: ignore[attr-defined]
 
     class Found(Exception):

@@ -13,7 +13,7 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeGuard
 
 from penpuppet.fileio import (
     Checker,
@@ -66,7 +66,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
     """A puppet from its JSON object; raises FormatError listing every problem with its path."""
     check = Checker()
 
-    def number(v: Any) -> bool:
+    def number(v: Any) -> TypeGuard[float]:
         return is_number(v, UNITS_LIMIT)
 
     names = puppet_backends()
@@ -121,8 +121,11 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         else:
             seen[addr] = i
         drive = c.get("drive")
-        if (why := name_problem(drive) or drive_problem(rig, drive)) is not None:
-            check.add(f"{at}.drive", why)
+        problem = name_problem(drive)
+        if problem is None and isinstance(drive, str):  # a name: one of the rig's drives?
+            problem = drive_problem(rig, drive)
+        if problem is not None:
+            check.add(f"{at}.drive", problem)
             ok = False
         direction = c.get("direction", 1)
         if direction not in (1, -1) or isinstance(direction, bool):
@@ -152,6 +155,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
                 check.add(f"{at}", "max_speed and max_accel must be positive")
                 ok = False
         if ok:
+            assert isinstance(addr, int) and isinstance(drive, str)  # as checked above
             channels.append(Channel(addr, drive, direction=direction, **values))
     kind.check_channels(options, channels, data, where, check.add)
     check.raise_any()

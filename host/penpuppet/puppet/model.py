@@ -135,8 +135,8 @@ def limit_problems(rig: Rig, puppet: Puppet, where: str = "$") -> list[Problem]:
         for p in e.problems:
             found = re.match(r"\$\.joints\[(\d+)\]", p.where)
             joint = rig.joints[int(found[1])].name if found else None
-            at = [i for i, c in enumerate(puppet.channels) if c.drive == joint] or [None]
-            here = where if at[0] is None else f"{where}.channels[{at[0]}]"
+            at = next((i for i, c in enumerate(puppet.channels) if c.drive == joint), None)
+            here = where if at is None else f"{where}.channels[{at}]"
             problems.append(
                 Problem(here, f"its minimum..maximum as {joint or 'joint'} limits: {p.message}")
             )

@@ -134,6 +134,7 @@ def rig_from_dict(data: Any, source: str | None = None) -> Rig:
         check.add("$.effectors", "expected a list of joint names")
         effectors = None
     check.raise_any(source)
+    assert isinstance(name, str) and isinstance(root, str)  # checked above
     try:
         return Rig(
             name, tuple(joints), tuple(links), root, None if effectors is None else tuple(effectors)
@@ -189,7 +190,12 @@ def pose_from_dict(rig: Rig, data: Any, source: str | None = None) -> Pose:
     named = data.get("rig")
     given_names = data.get("angles_deg")
     unknown = set(given_names) - set(rig.index) if isinstance(given_names, dict) else set()
-    if isinstance(named, str) and named != rig.name and len(unknown) >= 2:
+    if (
+        isinstance(named, str)
+        and named != rig.name
+        and isinstance(given_names, dict)
+        and len(unknown) >= 2
+    ):
         # a pose of another character: one line, not one a joint
         raise FormatError(
             [

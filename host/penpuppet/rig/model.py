@@ -116,7 +116,9 @@ class Rig:
     def limits(self) -> tuple[tuple[float, float] | None, ...]:
         """Per joint angle limits in radians, or None where a joint turns freely."""
         return tuple(
-            None if j.limits_deg is None else tuple(math.radians(v) for v in j.limits_deg)
+            None
+            if j.limits_deg is None
+            else (math.radians(j.limits_deg[0]), math.radians(j.limits_deg[1]))
             for j in self.joints
         )
 
@@ -300,12 +302,12 @@ def _path(forest: Mapping[str, list[str]], start: str, goal: str) -> list[str]:
     came: dict[str, str | None] = {start: None}
     todo = deque([start])
     while todo:
-        node = todo.popleft()
-        if node == goal:
+        here = todo.popleft()
+        if here == goal:
             break
-        for nxt in forest[node]:
+        for nxt in forest[here]:
             if nxt not in came:
-                came[nxt] = node
+                came[nxt] = here
                 todo.append(nxt)
     path: list[str] = []
     node: str | None = goal
@@ -325,7 +327,8 @@ def _tree(
         adjacent[index[b]].append(index[a])
     parent = [-2] * n
     parent[root] = -1
-    order, children = [root], [[] for _ in range(n)]
+    order = [root]
+    children: list[list[int]] = [[] for _ in range(n)]
     todo = deque([root])
     while todo:
         j = todo.popleft()

@@ -61,6 +61,7 @@ class Pose:
     def __eq__(self, other: object) -> bool:
         return isinstance(other, Pose) and np.array_equal(self.values, other.values)
 
+    # unhashable (its values are a mutable array), as Python spells it; mypy expects a method
     __hash__ = None  # type: ignore[assignment]
 
     def __repr__(self) -> str:

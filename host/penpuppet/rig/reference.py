@@ -64,8 +64,9 @@ def reference_residual(rig: Rig, targets: dict[str, tuple[float, float]], pins: 
     here = joint_positions(rig, rest)
     goals = {**targets, **{p: here[p] for p in pins}}
     free = [j for j in range(len(rig.joints)) if j != rig.index[rig.root]]
-    lo = [rig.limits[j][0] if rig.limits[j] else -np.inf for j in free]  # radians
-    hi = [rig.limits[j][1] if rig.limits[j] else np.inf for j in free]
+    limits = [rig.limits[j] for j in free]  # radians
+    lo = [lim[0] if lim else -np.inf for lim in limits]
+    hi = [lim[1] if lim else np.inf for lim in limits]
     x0 = np.clip(rest.angles[free], lo, hi)
 
     def residuals(x: np.ndarray) -> np.ndarray:

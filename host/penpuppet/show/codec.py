@@ -7,6 +7,7 @@ from __future__ import annotations
 import re
 from collections.abc import Mapping
 from dataclasses import replace
+from functools import partial
 from pathlib import PurePosixPath
 from typing import Any
 
@@ -203,7 +204,7 @@ def _decode_key_set(check: Checker, rig: Rig | None, data: Any, where: str) -> K
         pose_data = k.get("pose")
         if isinstance(pose_data, dict):
             pose_data = {"format": "penpuppet-pose", "version": 1, **pose_data}
-        pose = check.rebased(f"{here}.pose", lambda d=pose_data: pose_from_dict(rig, d))
+        pose = check.rebased(f"{here}.pose", partial(pose_from_dict, rig, pose_data))
         if pose is None:
             ok = False
             continue
@@ -269,11 +270,11 @@ def _decode_layer(
         start = t.get("start", 0.0)
         good = check.number(start, f"{here}.start", 0.0, TIME_LIMIT)
         if kind == "channels":
-            take = decode_channel_take(check, rig, t, here) if good else None
-            if take is None:
+            channel_take = decode_channel_take(check, rig, t, here) if good else None
+            if channel_take is None:
                 ok = False
             else:
-                takes.append(take)
+                takes.append(channel_take)
             continue
         if kind == "pen":
             if (why := name_problem(t.get("key_set"))) is not None:
@@ -330,7 +331,8 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     check = Checker()
     if not check.header(data, SHOW_FORMAT, newest=VERSION):
         raise check.error(source)
-    version = data.get("version") if isinstance(data.get("version"), int) else VERSION
+    given = data.get("version")
+    version = given if isinstance(given, int) else VERSION
     check.unknown_keys(
         data,
         {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen", "skins"},
@@ -346,9 +348,9 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     raw_sets = check.list_of(data.get("key_sets", []), "$.key_sets")
     for i, ks in enumerate(raw_sets):
         check.unique_name(ks, names, "$.key_sets", i, "key set")
-        decoded = _decode_key_set(check, rig, ks, f"$.key_sets[{i}]")
-        if decoded is not None:
-            key_sets.append(decoded)
+        key_set = _decode_key_set(check, rig, ks, f"$.key_sets[{i}]")
+        if key_set is not None:
+            key_sets.append(key_set)
     layers: list[Layer] = []
     layer_names: dict[str, int] = {}
     for i, layer in enumerate(check.list_of(data.get("layers", []), "$.layers")):
@@ -424,6 +426,7 @@ def _decode_skins(check: Checker, rig: Rig | None, raw: Any) -> list[Skin]:
             )
             ok = False
         if ok:
+            assert isinstance(link, list) and isinstance(image, str)  # as checked above
             skins.append(
                 Skin(
                     (link[0], link[1]),
