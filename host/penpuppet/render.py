@@ -14,7 +14,8 @@ import re
 import struct
 import sys
 from collections.abc import Iterable, Mapping
-from typing import Any
+from dataclasses import dataclass
+from typing import NoReturn
 from xml.parsers import expat
 
 from PIL import Image, ImageDraw
@@ -71,7 +72,9 @@ def render_pose(
         return (W / 2 + (x - cx) * scale, H / 2 - (y - cy) * scale)  # y up in the rig
 
     placed = [
-        p for s in sorted(skins, key=lambda s: s.order) if (p := _place_skin(rig, xy, s, folder))
+        found
+        for s in sorted(skins, key=lambda s: s.order)
+        if (found := _place_skin(rig, xy, s, folder))
     ]
     # the region drawn: every shape with its outline, in whole output pixels, within the picture
     reach = radius * 1.8 + thick
@@ -284,6 +287,15 @@ class _Refused(Exception):
     pass
 
 
+@dataclass
+class _Open:
+    """An SVG element open while the parser reads inside it."""
+
+    ident: str | None
+    holds_use: bool  # a <use> is inside it (or it is one)
+    tag: str
+
+
 def svg_problem(raw: bytes) -> str | None:
     """Why an SVG cannot be a skin, or None: not XML, a DOCTYPE (entities), text or fonts
     (which need a GUI application), a reference to anything outside the file, a <use> of
@@ -291,10 +303,10 @@ def svg_problem(raw: bytes) -> str | None:
     problems: list[str] = []
     ids_with_use: set[str] = set()
     used: list[str] = []
-    stack: list[list[Any]] = []  # per open element: [its id, whether it holds a <use>, name]
+    stack: list[_Open] = []
     count = 0
 
-    def refuse(why: str) -> None:
+    def refuse(why: str) -> NoReturn:
         problems.append(why)
         raise _Refused
 
@@ -331,22 +343,22 @@ def svg_problem(raw: bytes) -> str | None:
             check_urls(value, f"<{_brief(tag)} {_brief(attr)}>")
         if tag == "use":
             for entry in stack:
-                entry[1] = True
-        stack.append([ident, tag == "use", tag])
+                entry.holds_use = True
+        stack.append(_Open(ident, tag == "use", tag))
 
     def end(name: str) -> None:
-        ident, has_use, _ = stack.pop()
-        if has_use and ident is not None:
-            ids_with_use.add(ident)
+        closed = stack.pop()
+        if closed.holds_use and closed.ident is not None:
+            ids_with_use.add(closed.ident)
 
     def text(data: str) -> None:
-        if stack and stack[-1][2] == "style":
+        if stack and stack[-1].tag == "style":
             check_urls(data, "<style>")
 
-    def doctype(*_: object) -> None:
+    def doctype(*_: object) -> NoReturn:
         refuse("a DOCTYPE (entities and external subsets are not read)")
 
-    def instruction(target: str, _data: str) -> None:
+    def instruction(target: str, _data: str) -> NoReturn:
         refuse(f"a processing instruction <?{_brief(target)}?>")
 
     parser = expat.ParserCreate(namespace_separator=" ")

@@ -14,6 +14,7 @@ strokes give faster motion and wider strokes wider motion.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -40,7 +41,7 @@ class Samples:
     tilt_y: np.ndarray
 
     @classmethod
-    def from_rows(cls, rows: list[tuple[float, ...]] | np.ndarray) -> Samples:
+    def from_rows(cls, rows: Sequence[Sequence[float]] | np.ndarray) -> Samples:
         """Rows of t, x, y, pressure, buttons (and tilt x, tilt y)."""
         a = np.asarray(rows, dtype=np.float64)
         a = a.reshape(-1, a.shape[-1] if a.size else 5)
@@ -48,7 +49,16 @@ class Samples:
         return cls.of(a[:, 0], a[:, 1], a[:, 2], a[:, 3], a[:, 4], *tilt)
 
     @classmethod
-    def of(cls, t, x, y, pressure, buttons, tilt_x=None, tilt_y=None) -> Samples:
+    def of(
+        cls,
+        t: np.ndarray,
+        x: np.ndarray,
+        y: np.ndarray,
+        pressure: np.ndarray,
+        buttons: np.ndarray,
+        tilt_x: np.ndarray | None = None,
+        tilt_y: np.ndarray | None = None,
+    ) -> Samples:
         def ro(a: np.ndarray) -> np.ndarray:
             a.flags.writeable = False
             return a
@@ -148,7 +158,7 @@ class ChannelSamples:
     values: np.ndarray  # float32, shape (count, channels)
 
     @classmethod
-    def of(cls, t, values) -> ChannelSamples:
+    def of(cls, t: np.ndarray, values: np.ndarray) -> ChannelSamples:
         tt = np.ascontiguousarray(t, dtype=np.float64)
         vv = np.ascontiguousarray(values, dtype=np.float32).reshape(tt.size, -1)
         tt.flags.writeable = vv.flags.writeable = False

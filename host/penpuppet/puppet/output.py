@@ -338,6 +338,7 @@ class PuppetOutput:
             # some outputs and not others, so the last command is not where they all stand
             s = self.safety
             hint = np.isfinite(present) & (present >= s.lo) & (present <= s.hi)
+            assert self.last_command is not None  # set by start(), which every loss follows
             present = np.where(hint, present, self.last_command)
         self.safety.start(present)  # standing still, softly, as at the start
         assert self.lost_since is not None

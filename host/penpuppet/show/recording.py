@@ -24,7 +24,14 @@ import numpy as np
 
 from penpuppet.fileio import FileProblem, check_writable, output_target
 from penpuppet.perform.layers import Layer
-from penpuppet.perform.takes import ChannelSamples, ChannelTake, DirectTake, PenTake, Samples
+from penpuppet.perform.takes import (
+    ChannelSamples,
+    ChannelTake,
+    DirectTake,
+    PenTake,
+    Samples,
+    Take,
+)
 from penpuppet.show.files import save_show
 from penpuppet.show.journal import (
     JOURNAL_FORMAT,
@@ -305,7 +312,7 @@ class Recorder:
         show = self.show
         if self._rows and self.channels is not None:
             rows = np.array(self._rows)
-            take = ChannelTake(
+            take: Take = ChannelTake(
                 self.channels, self.start, ChannelSamples.of(rows[:, 0], rows[:, 1:])
             )
             show = show.with_take(self.layer_name, take)

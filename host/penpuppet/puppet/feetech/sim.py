@@ -176,6 +176,8 @@ class Servo:
 
     def factory_reset(self) -> None:
         keep = self.ident
+        # a new servo's state, in place (the bus holds this object); mypy refuses __init__ on an
+        # instance as unsound in general
         self.__init__(keep, self.model)  # type: ignore[misc]
 
 
