@@ -19,6 +19,7 @@ from penpuppet.perform.placement import place
 from penpuppet.puppet.backend import Readable
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.model import Puppet
+from penpuppet.show.journal import Lock
 from penpuppet.show.model import Show
 from penpuppet.show.recording import Recorder
 
@@ -37,7 +38,7 @@ def capture(
     clock: Callable[[], float] = time.monotonic,
     sleep: Callable[[float], None] = time.sleep,
     running: Callable[[], bool] = lambda: True,
-    lock=None,
+    lock: Lock | None = None,
 ) -> Show:
     ids = [c.address for c in puppet.channels]
     names = tuple(c.drive for c in puppet.channels)

@@ -15,7 +15,7 @@ from penpuppet.pen.trace import PanelSample
 from penpuppet.perform.layers import Layer, LiveInput
 from penpuppet.puppet.backend import Output
 from penpuppet.puppet.output import realtime_priority
-from penpuppet.show.journal import MAX_VALUE, JournalError
+from penpuppet.show.journal import MAX_VALUE, JournalError, Lock
 from penpuppet.show.model import Show
 from penpuppet.show.recording import Recorder
 from penpuppet.stage.status import Clock, Sleep, StatusLine
@@ -44,7 +44,7 @@ def live(
     clock: Clock = time.monotonic,
     sleep: Sleep = time.sleep,
     stamped: bool = False,
-    lock=None,
+    lock: Lock | None = None,
 ) -> LiveResult:
     """Perform ``samples`` into ``layer`` through ``key_set``, the other layers playing along.
 

@@ -7,14 +7,15 @@ import shutil
 import sys
 import time
 from collections.abc import Callable
+from typing import TextIO
 
 Clock = Callable[[], float]
 Sleep = Callable[[float], None]
 
 
 class StatusLine:
-    def __init__(self, stream=None, clock: Clock = time.monotonic) -> None:
-        self.stream = stream or sys.stderr
+    def __init__(self, stream: TextIO | None = None, clock: Clock = time.monotonic) -> None:
+        self.stream: TextIO | None = stream or sys.stderr
         self.live = self.stream.isatty()
         self._clock = clock
         self._last = -1e9
