@@ -65,6 +65,7 @@ def bench_gui(quick: bool = False) -> Figures:
             stderr=subprocess.PIPE,
             text=True,
         )
+        assert proc.stderr is not None  # stderr=PIPE
         for line in proc.stderr:
             if line.startswith("first frame after"):
                 starts.append(time.perf_counter() - t0)

@@ -20,12 +20,13 @@ from penpuppet.pen.hid.device import Tablet
 from penpuppet.pen.hid.sim import SimHid, SimTablet
 from penpuppet.pen.mapping import PanelMapping
 from penpuppet.pen.source import to_panel
-from penpuppet.perform.layers import LiveInput
+from penpuppet.perform.layers import Composer, LiveInput
 from penpuppet.puppet import default_puppet, open_output
 from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.link import firmware
-from penpuppet.puppet.output import realtime_priority
+from penpuppet.puppet.output import PuppetOutput, realtime_priority
 from penpuppet.show.files import load_show
+from penpuppet.show.model import Show
 
 
 @contextlib.contextmanager
@@ -56,7 +57,7 @@ def bench_e2e(quick: bool = False) -> Figures:
     return figures
 
 
-def _pen_to_wire(kind: str, show, composer, stroke: list[bytes]) -> float | None:
+def _pen_to_wire(kind: str, show: Show, composer: Composer, stroke: list[bytes]) -> float | None:
     """The 99th percentile, in microseconds, of a report's arrival to its pose's bytes on the
     port, over every pose the output loop sent."""
     puppet = default_puppet(show.rig, kind)
@@ -72,6 +73,7 @@ def _pen_to_wire(kind: str, show, composer, stroke: list[bytes]) -> float | None
     try:
         with _device(kind, [c.address for c in puppet.channels]) as spec:
             out = open_output(spec, show.rig, None, puppet)
+            assert isinstance(out, PuppetOutput)  # feetech and link: the output loop
             hid = SimHid([SimTablet(b"/dev/hidraw-e2e", 0x1234, 0x5678, standard_pen(), stroke)])
             tablet = Tablet(backend=hid).open()
             arrived: list[float] = []

@@ -9,6 +9,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Sequence
 from contextlib import ExitStack
 
 import numpy as np
@@ -21,9 +22,10 @@ from penpuppet.puppet.feetech.bus import FeetechBus
 from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
+from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.output import PuppetOutput, realtime_priority
 from penpuppet.puppet.safety import Safety
-from penpuppet.rig import load_rig
+from penpuppet.rig import Pose, Rig, load_rig
 
 
 class _NullPort:
@@ -84,13 +86,13 @@ def bench_output(quick: bool = False) -> Figures:
         backend = FeetechBackend(bus, ids)
         backend.open()
         frames = 200 if quick else 2000
-        t0 = time.perf_counter()
+        began = time.perf_counter()
         for k in range(frames):
             backend.write(np.full(len(ids), 1024.0 + k % 2000))
         last = 1024 + (frames - 1) % 2000
-        while emu.goal(ids[-1]) != last and time.perf_counter() - t0 < 30:
+        while emu.goal(ids[-1]) != last and time.perf_counter() - began < 30:
             time.sleep(0.0005)
-        elapsed = time.perf_counter() - t0
+        elapsed = time.perf_counter() - began
         backend.close()
     wire_bytes = 4 + 4 + 3 * len(ids)  # FF FF ID LEN INSTR ADDR L (ID lo hi)x16 CHK
     wire_limit = 1_000_000 / (10 * wire_bytes)  # 8N1: ten bits a byte at 1 Mbps
@@ -112,7 +114,7 @@ class _NullBackend:
     def read_present(self) -> None:
         return None
 
-    def write(self, units) -> None: ...
+    def write(self, units: np.ndarray) -> None: ...
     def stop(self) -> None: ...
     def close(self) -> None: ...
     def telemetry(self) -> dict[int, dict[str, float]]:
@@ -122,7 +124,9 @@ class _NullBackend:
         return ""
 
 
-def _loop_timing(rig, puppet, poses, quick: bool, loaded: bool) -> float:
+def _loop_timing(
+    rig: Rig, puppet: Puppet, poses: Sequence[Pose], quick: bool, loaded: bool
+) -> float:
     """The output loop's p99 lateness at 100 Hz, poses offered every 3 ms; ``loaded``: with a
     busy process on every core beside it (as a test suite or a renderer would be)."""
     hogs = []

@@ -28,6 +28,7 @@ def bench_pipeline(quick: bool = False) -> Figures:
     walk = load_show("walk")
     stride = walk.key_set("stride")
     swing = walk.layer("limbs").takes[0]
+    assert isinstance(swing, PenTake)  # the walk's stride, drawn with the pen
     n = 800
     t = np.arange(n) / 200
     travel = Samples.of(t, 40 * t, 3 * np.sin(t), np.ones(n), np.ones(n))

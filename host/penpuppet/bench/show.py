@@ -77,6 +77,7 @@ def bench_journal(quick: bool = False) -> Figures:
             proc.send_signal(signal.SIGKILL)
             proc.wait()
             contents = read_journal(journal)
+            assert contents.header is not None  # the kill comes long after the header is written
             taken = contents.samples.duration if contents.samples is not None else 0.0
             lost.append(killed_at - contents.header["started"] - taken)
         show = load_show("walk")
