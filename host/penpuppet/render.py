@@ -13,11 +13,12 @@ import os
 import re
 import struct
 import sys
-from collections.abc import Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass
 from typing import NoReturn
 from xml.parsers import expat
 
+import numpy as np
 from PIL import Image, ImageDraw
 
 from penpuppet.fileio import FileProblem, read_bytes, shown_path, write_atomic
@@ -137,7 +138,7 @@ def render_pose(
 SkinPlacement = tuple[float, float, float, float, float, Image.Image]
 
 
-def _place_skin(rig: Rig, xy, skin: Skin, folder: str | None) -> SkinPlacement | None:
+def _place_skin(rig: Rig, xy: np.ndarray, skin: Skin, folder: str | None) -> SkinPlacement | None:
     """Where a skin goes: its centre (rig units), its size (rig units), its turn (degrees) and
     its image; None for a skin that cannot be drawn. Its centre is at ``offset`` from the
     parent joint (x along the bone), turned with the bone and by ``rotation``, ``scale`` rig
@@ -161,7 +162,12 @@ def _place_skin(rig: Rig, xy, skin: Skin, folder: str | None) -> SkinPlacement |
     return (cx, cy, w, h, math.degrees(angle) + skin.rotation, source)
 
 
-def _draw_skin(img: Image.Image, placement: SkinPlacement, px, scale: float) -> None:
+def _draw_skin(
+    img: Image.Image,
+    placement: SkinPlacement,
+    px: Callable[[float, float], tuple[float, float]],
+    scale: float,
+) -> None:
     """A placed skin, in the picture's pixels (``px``, ``scale`` of them per rig unit). A skin
     far off the picture is skipped, and a huge one drawn only where the picture is."""
     cx, cy, w, h, turn, source = placement

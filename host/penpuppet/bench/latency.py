@@ -64,7 +64,8 @@ def _pen_to_wire(kind: str, show: Show, composer: Composer, stroke: list[bytes])
     writes: list[float] = []
     plain_write = serial.Serial.write
 
-    def timed_write(port, data):  # the time each write to a port returned: bytes on the pty
+    # the time each write to a port returned: bytes on the pty
+    def timed_write(port: serial.Serial, data: bytes) -> int | None:
         n = plain_write(port, data)
         writes.append(time.monotonic())
         return n

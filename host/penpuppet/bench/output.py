@@ -38,7 +38,7 @@ class _NullPort:
     def clearPort(self) -> None:
         pass
 
-    def writePort(self, packet) -> int:
+    def writePort(self, packet: list[int]) -> int:
         self.written += len(packet)
         return len(packet)
 

@@ -13,6 +13,8 @@ import os
 import sys
 import threading
 from collections.abc import Callable, Iterator
+from types import ModuleType
+from typing import TYPE_CHECKING
 
 import numpy as np
 from PIL import Image
@@ -24,7 +26,11 @@ from penpuppet.rig.kinematics import forward
 from penpuppet.rig.pose import Pose
 from penpuppet.show.model import Show
 
+if TYPE_CHECKING:  # the annotations only: multiprocessing loads when an export forks
+    from multiprocessing.pool import Pool
+
 Progress = Callable[[int, int], None]
+View = tuple[float, float, float, float]  # xmin, ymin, xmax, ymax in rig units
 
 
 def frame_times(
@@ -46,7 +52,7 @@ def poses(show: Show, times: np.ndarray) -> Iterator[Pose]:
         yield composer.pose_at(float(t))
 
 
-def view_frame(show: Show, times: np.ndarray) -> tuple[float, float, float, float]:
+def view_frame(show: Show, times: np.ndarray) -> View:
     """One view for the whole animation: every joint of every frame, with a margin."""
     xs, ys = [], []
     for pose in poses(show, times):
@@ -74,7 +80,15 @@ def frames(
 
 
 class Frames:
-    def __init__(self, show, fps, size, progress, palette, keep) -> None:
+    def __init__(
+        self,
+        show: Show,
+        fps: float,
+        size: tuple[int, int],
+        progress: Progress | None,
+        palette: Image.Image | None,
+        keep: Callable[[int], bool] | None,
+    ) -> None:
         times = frame_times(show, fps)
         self.progress, self.total = progress, len(times)
         self.wanted = [k for k in range(len(times)) if keep is None or keep(k)]
@@ -120,7 +134,14 @@ class Frames:
 class _Job:
     """What every frame of an export needs: handed to forked workers by inheritance."""
 
-    def __init__(self, show: Show, times: np.ndarray, view, size, palette) -> None:
+    def __init__(
+        self,
+        show: Show,
+        times: np.ndarray,
+        view: View,
+        size: tuple[int, int],
+        palette: Image.Image | None,
+    ) -> None:
         self.show, self.times, self.view, self.size, self.palette = show, times, view, size, palette
 
     def image(self, k: int) -> Image.Image:
@@ -159,13 +180,13 @@ def _workers(frames: int) -> int:
     return max(1, min(4, cores or 1))
 
 
-def _mp():
+def _mp() -> ModuleType:
     import multiprocessing  # only long exports use workers
 
     return multiprocessing
 
 
-def _start_pool(job: _Job, workers: int):
+def _start_pool(job: _Job, workers: int) -> Pool:
     global _job
     _job = job
     try:

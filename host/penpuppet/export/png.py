@@ -76,7 +76,7 @@ def export_png(
         return _write_pngs(rendered, out, made, info)
 
 
-def _write_pngs(rendered: Frames, out: Path, made: bool, info) -> int:
+def _write_pngs(rendered: Frames, out: Path, made: bool, info: PngImagePlugin.PngInfo) -> int:
     done = False
     try:
         temp = Path(tempfile.mkdtemp(prefix=FRAMES_TEMP, dir=out))

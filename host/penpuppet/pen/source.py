@@ -147,7 +147,7 @@ def to_panel(
         yield PanelSample(s.t, x, y, min(1.0, max(0.0, p)), buttons, s.tilt_x, s.tilt_y)
 
 
-def tablet_aspect(decoder) -> float:
+def tablet_aspect(decoder: Decoder) -> float:
     """Width over height of the surface, from the physical (else logical) ranges of X and Y."""
     for layout in decoder.layouts.values():
         fx, fy = layout.fields["x"], layout.fields["y"]

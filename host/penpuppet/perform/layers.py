@@ -89,6 +89,10 @@ class LiveInput:
     tilt_y: float = 0.0
 
 
+# what one layer gives at a time: its channel values, the pressure and tilt behind them, its fade
+_Value = tuple[np.ndarray, float, float, float]
+
+
 class Composer:
     """A show's layers compiled for evaluation: ``pose_at(t)``."""
 
@@ -154,7 +158,7 @@ class Composer:
                 out[angular] += w * _wrap(value[angular] - out[angular])
         return out
 
-    def _layer_value(self, layer: Layer, t: float, below: np.ndarray):
+    def _layer_value(self, layer: Layer, t: float, below: np.ndarray) -> _Value | None:
         take = active_take(layer.takes, t, layer.hold)
         if take is None:
             return None
@@ -176,7 +180,7 @@ class Composer:
             return mapper(x, y, _third(mapper, pressure, tilt)), pressure, tilt, fade
         return self._direct(take.joint, x, y, below), pressure, tilt, fade
 
-    def _live_value(self, live: LiveInput, below: np.ndarray):
+    def _live_value(self, live: LiveInput, below: np.ndarray) -> _Value | None:
         tilt = tilt_amount(live.tilt_x, live.tilt_y)
         if live.joint is not None:
             return self._direct(live.joint, live.x, live.y, below), live.pressure, tilt, 1.0

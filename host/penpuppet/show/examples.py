@@ -11,7 +11,7 @@ written by ``write_library()``; a test checks they are what this module builds.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from penpuppet.perform.keys import KeySet
@@ -151,7 +151,7 @@ def _angles(rig: Rig, degrees: dict[str, float]) -> Pose:
     return Pose.from_parts(rig.rest.x, rig.rest.y, angles)
 
 
-def _swing(seconds: float, cycle: float, a: tuple[float, float], b: tuple[float, float]):
+def _swing(seconds: float, cycle: float, a: tuple[float, float], b: tuple[float, float]) -> Samples:
     """A pen swinging between two panel points, ``cycle`` seconds a swing there and back."""
     rows = []
     for k in range(int(seconds * RATE) + 1):
@@ -161,7 +161,7 @@ def _swing(seconds: float, cycle: float, a: tuple[float, float], b: tuple[float,
     return Samples.from_rows(rows)
 
 
-def _travel(seconds: float, position) -> Samples:
+def _travel(seconds: float, position: Callable[[float], tuple[float, float]]) -> Samples:
     """A direct take of the root along ``position(t) -> (x, y)``."""
     rows = [(k / RATE, *position(k / RATE), 1.0, 1) for k in range(int(seconds * RATE) + 1)]
     return Samples.from_rows(rows)

@@ -11,7 +11,7 @@ calibration value. Stop turns every output full-off (ALL_LED_OFF_H bit 4): the s
 from __future__ import annotations
 
 import time
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from typing import Protocol
 
 import numpy as np
@@ -79,7 +79,9 @@ class PCA9685:
         self.bus, self.address, self.oscillator = bus, address, oscillator
         self.frequency = 0.0
 
-    def configure(self, frequency: float = 50.0, sleep=time.sleep) -> float:
+    def configure(
+        self, frequency: float = 50.0, sleep: Callable[[float], None] = time.sleep
+    ) -> float:
         """Set the PWM frequency by the datasheet sequence; returns the frequency achieved."""
         prescale = prescale_for(frequency, self.oscillator)
         bus, a = self.bus, self.address
