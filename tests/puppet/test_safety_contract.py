@@ -19,6 +19,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from penpuppet.puppet import scenario
+from penpuppet.puppet.contract import ContractChecker
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.safety import Safety
@@ -253,3 +254,14 @@ def test_after_a_stalled_loop_the_channels_move_off_from_standing() -> None:
         out.tick(clock.now)
     assert abs(out.last_command[0] - last[0]) <= out.safety.amax[0] * out.period**2 + 1e-9
     out.stop()
+
+
+def test_the_checker_knows_where_each_channel_stands() -> None:
+    one = np.array([1.0, 1.0])
+    checker = ContractChecker([0, 1], 0 * one, 100 * one, 1000 * one, 1e6 * one, 50 * one, 0.01, 1)
+    assert checker.position.tolist() == [50.0, 50.0]  # not begun: at rest
+    checker.begin(np.array([20.0, 30.0]))
+    checker.command(np.array([25.0, 30.0]))
+    assert checker.position.tolist() == [25.0, 30.0] and not checker.violations
+    checker.position[0] = 99.0  # a copy: the checker's own is untouched
+    assert checker.position.tolist() == [25.0, 30.0]

@@ -218,6 +218,19 @@ def test_scs_is_big_endian_and_has_no_sync_read() -> None:
 # -- our bus and the puppet output ----------------------------------------------------------------
 
 
+def test_a_bus_not_yet_open_says_so_and_an_unanswered_write_lands() -> None:
+    with pytest.raises(OutputError, match="the bus is not open"):
+        FeetechBus("/dev/nonexistent").read_position(1)
+    with FeetechEmulator([1, 2]) as emu:
+        bus = FeetechBus(emu.path)
+        bus.open()
+        bus.set_torque([1, 2], True)
+        bus.write_unanswered(2, "torque_enable", 0)  # a lost reply's last try: none asked for
+        assert wait_for(lambda: emu.servo(2).get("torque_enable") == 0)
+        assert emu.servo(1).get("torque_enable") == 1
+        bus.close()
+
+
 def test_connect_checks_every_servo_and_its_model() -> None:
     with FeetechEmulator(range(1, 7)) as emu:
         backend = FeetechBackend(FeetechBus(emu.path, retries=0), range(1, 9))

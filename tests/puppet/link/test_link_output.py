@@ -12,7 +12,7 @@ import pytest
 
 from conftest import ManualClock, run_cli, sim_link
 from penpuppet.puppet import default_puppet
-from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
 from penpuppet.puppet.output import PuppetOutput
@@ -210,6 +210,20 @@ def fake_firmware(protocol: int | None):
 
     threading.Thread(target=respond, daemon=True).start()
     return os.ttyname(slave), stop, (master, slave)
+
+
+def test_status_is_the_firmware_s_report_and_a_closed_port_is_lost(firmware) -> None:
+    path, _ = firmware
+    bus = LinkBus(path)
+    with pytest.raises(OutputLost, match="the port is closed"):
+        bus.status()  # never opened
+    bus.open()
+    bus.handshake()
+    status = bus.status()
+    assert isinstance(status, p.StatusReport) and status.good >= 1  # the IDENTIFY, at least
+    bus.close()
+    with pytest.raises(OutputLost, match="the port is closed"):
+        bus.targets([3000])
 
 
 def test_a_wrong_protocol_and_a_mute_port_are_explained() -> None:
