@@ -11,7 +11,7 @@ import os
 import sys
 import time
 from collections.abc import Callable, Iterator
-from typing import Any
+from typing import Any, Protocol
 
 from penpuppet.pen.hid.decoder import Decoder
 from penpuppet.pen.hid.pen import TabletSample
@@ -24,7 +24,26 @@ class TabletError(Exception):
     """A tablet that cannot be found or opened; the message says what to do."""
 
 
-def hid_module() -> Any:
+class HidDevice(Protocol):
+    """What we use of an open hidapi device (hidapi ships no types; ``sim.SimDevice`` is one)."""
+
+    def open_path(self, path: bytes) -> None: ...
+    def get_report_descriptor(self) -> list[int]: ...
+    def send_feature_report(self, data: bytes | list[int]) -> int: ...
+    def write(self, data: bytes | list[int]) -> int: ...
+    def read(self, max_length: int, timeout_ms: int = 0) -> list[int]: ...
+    def close(self) -> None: ...
+
+
+class HidBackend(Protocol):
+    """hidapi's module (``hidraw`` or ``hid``), or ``sim.SimHid``: the devices, described by
+    hidapi's own dicts (path, vendor_id, product_id, product_string, usage_page...)."""
+
+    def enumerate(self, vendor_id: int = 0, product_id: int = 0) -> list[dict[str, Any]]: ...
+    def device(self) -> HidDevice: ...
+
+
+def hid_module() -> HidBackend:
     try:  # hidapi's module for this system, loaded only when a tablet is opened
         if sys.platform.startswith("linux"):
             import hidraw as module
@@ -38,7 +57,7 @@ def hid_module() -> Any:
     return module
 
 
-def digitizers(backend: Any) -> list[dict]:
+def digitizers(backend: HidBackend) -> list[dict[str, Any]]:
     return [d for d in backend.enumerate() if d.get("usage_page") in DIGITIZER_PAGES]
 
 
@@ -57,15 +76,15 @@ class Tablet:
     def __init__(
         self,
         path: bytes | str | None = None,
-        backend: Any = None,
+        backend: HidBackend | None = None,
         clock: Callable[[], float] = time.monotonic,
         status: Callable[[str], None] = lambda s: None,
     ) -> None:
         self.backend = backend if backend is not None else hid_module()
         self.want = path.encode() if isinstance(path, str) else path
         self.clock, self.status = clock, status
-        self.device: Any = None
-        self.info: dict = {}
+        self.device: HidDevice | None = None
+        self.info: dict[str, Any] = {}
         self.decoder: Decoder | None = None
         self.reconnects = 0
 
@@ -121,7 +140,7 @@ class Tablet:
                 except TabletError:
                     time.sleep(RECONNECT_S)
                     continue
-            assert self.decoder is not None
+            assert self.device is not None and self.decoder is not None  # open() set both
             try:
                 data = self.device.read(self.decoder.max_report_length, 50)
             except OSError:
