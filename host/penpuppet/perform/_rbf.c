@@ -241,15 +241,19 @@ Model_features(Model *self, PyObject *args)
 }
 
 static PyMethodDef Model_methods[] = {
-    {"pose", (PyCFunction)Model_pose, METH_VARARGS, "pose(x, y, pressure, out) -> weak angles"},
+    {"pose", (PyCFunction)Model_pose, METH_VARARGS,
+     "pose($self, x, y, pressure, out, /)\n--\n\nThe channels into out; returns the weak angles."},
     {"features", (PyCFunction)Model_features, METH_VARARGS,
-     "features(x, y, pressure, out) -> the point used"},
+     "features($self, x, y, pressure, out, /)\n--\n\n"
+     "The features into out; returns the point used."},
     {NULL, NULL, 0, NULL},
 };
 
 static PyTypeObject ModelType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "penpuppet.perform._rbf.Model",
-    .tp_doc = "A fitted RBF interpolant over arrays it keeps.",
+    .tp_doc = "Model(n, d, r, roots, angles, points, w, c, origin, basis, lo, hi, hull, ref)\n"
+              "--\n\n"
+              "A fitted RBF interpolant over arrays it keeps.",
     .tp_basicsize = sizeof(Model),
     .tp_flags = Py_TPFLAGS_DEFAULT,
     .tp_new = PyType_GenericNew,
@@ -262,8 +266,10 @@ static PyTypeObject ModelType = {
 
 static PyMethodDef module_methods[] = {
     {"fit", rbf_fit_py, METH_VARARGS,
-     "fit(n, d, r, k, points, origin, basis, features, w, c) -> False if not definite"},
-    {"hull", rbf_hull_py, METH_VARARGS, "hull(n, points, out) -> corners written to out"},
+     "fit($module, n, d, r, k, points, origin, basis, features, w, c, /)\n--\n\n"
+     "The weights into w and c; False if not definite."},
+    {"hull", rbf_hull_py, METH_VARARGS,
+     "hull($module, n, points, out, /)\n--\n\nThe hull's corners into out; returns their count."},
     {NULL, NULL, 0, NULL},
 };
 

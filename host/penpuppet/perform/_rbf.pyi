@@ -5,6 +5,8 @@ are written in place. Positional arguments only, as the binding parses them (``M
 keywords too).
 """
 
+from typing import final
+
 import numpy as np
 import numpy.typing as npt
 
@@ -29,6 +31,7 @@ def fit(
 def hull(n: int, points: _Floats, out: _Floats, /) -> int:
     """The convex hull of n points on the plane into ``out`` (4n values): its corner count."""
 
+@final
 class Model:
     """A fitted RBF interpolant over the arrays it keeps (they must outlive it unchanged)."""
 

@@ -118,7 +118,7 @@ Solver_init(Solver *S, PyObject *args, PyObject *kwds)
 /* ---------------------------------------------------------------- FK */
 
 PyDoc_STRVAR(forward_doc,
-"forward(angles, root_x, root_y, out)\n--\n\n"
+"forward($self, angles, root_x, root_y, out, /)\n--\n\n"
 "World positions of every joint: out[2j], out[2j+1] for joint j.");
 
 static PyObject *
@@ -144,7 +144,8 @@ Solver_forward(Solver *S, PyObject *args)
 /* ---------------------------------------------------------------- IK */
 
 PyDoc_STRVAR(solve_doc,
-"solve(angles, root_x, root_y, effectors, goals, moved, tolerance, max_iterations)\n--\n\n"
+"solve($self, angles, root_x, root_y, effectors, goals, moved, tolerance, max_iterations, /)\n"
+"--\n\n"
 "Multi-constraint CCD. angles (float64, writable) is the warm start and receives\n"
 "the result. effectors (int32) are joint indices, goals (float64) their goal\n"
 "points as x0, y0, x1, y1, ..., moved (uint8) 1 for a dragged effector and 0 for\n"

@@ -5,6 +5,8 @@ tree's indices and the effectors, float64 for lengths, limits, angles and points
 the flags. Positional arguments only, as the binding parses them.
 """
 
+from typing import final
+
 import numpy as np
 import numpy.typing as npt
 
@@ -12,6 +14,7 @@ _Ints = npt.NDArray[np.intc]
 _Floats = npt.NDArray[np.float64]
 _Flags = npt.NDArray[np.uint8] | npt.NDArray[np.bool_]
 
+@final
 class Solver:
     """FK and CCD for one joint tree of n joints."""
 
