@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 import subprocess
@@ -119,6 +120,24 @@ def run_cli(*args: str, cwd: str | None = None) -> subprocess.CompletedProcess[s
         cwd=cwd,
         check=False,
         timeout=300,
+    )
+
+
+def stubtest(module: str, cwd: Path) -> subprocess.CompletedProcess[str]:
+    """mypy's stubtest on a compiled module and its ``.pyi`` beside it (each name, parameter and
+    class they disagree on; the bindings' docstrings carry their signatures), its cache in
+    ``cwd``. The stub is found through MYPYPATH: an editable install's import hook is no path
+    mypy follows, and stubtest passes a private module (``_ccd``) whose stub it cannot find."""
+    compiled = Path(str(importlib.import_module(module).__file__))
+    assert compiled.with_name(module.rsplit(".", 1)[1] + ".pyi").exists(), "no stub beside it"
+    return subprocess.run(
+        [sys.executable, "-m", "mypy.stubtest", module],
+        cwd=cwd,
+        env={**os.environ, "MYPYPATH": str(ROOT / "host")},
+        capture_output=True,
+        text=True,
+        timeout=300,
+        check=False,
     )
 
 
