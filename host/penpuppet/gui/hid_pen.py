@@ -34,6 +34,7 @@ class HidPen:
         """Opens the tablet (raising TabletError with what is wrong) and starts reading;
         returns the tablet's name."""
         self.tablet.open()
+        assert self.tablet.decoder is not None  # open() sets it
         mapping = source.mapping_from(
             self.settings, source.tablet_aspect(self.tablet.decoder), self.panel_aspect
         )
