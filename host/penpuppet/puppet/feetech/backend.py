@@ -133,7 +133,7 @@ class FeetechBackend:
             if not late or time.monotonic() > deadline:
                 break
         if late:
-            self.stop()  # torque off on every servo at once: one that is silent stops no other
+            self.bus.set_torque(self.ids, False)
             problems = "; ".join(
                 f"servo {self.ids[k]} is at {here[k]:.0f}, outside its range "
                 f"{self.channels[k].minimum:.0f}..{self.channels[k].maximum:.0f}, and did not "
