@@ -62,6 +62,7 @@ def test_the_outputs_the_help_lists_are_the_descriptors() -> None:
     assert list(OUTPUT_SPECS) == list(OUTPUTS)
     for d in descriptors():
         assert OUTPUT_SPECS[d.name].startswith(d.usage), d.name
+        assert OUTPUTS[d.name].package == f"penpuppet.puppet.{d.name}"
     assert tuple(d.name for d in descriptors() if d.calibrate is not None) == GUIDED
     assert tuple(d.name for d in descriptors() if d.readable is not None) == READ_BACK
 

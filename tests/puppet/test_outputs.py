@@ -17,12 +17,14 @@ from penpuppet.fileio import FormatError
 from penpuppet.puppet import OUTPUTS, default_puppet, descriptor, open_output, puppet_backends
 from penpuppet.puppet.backend import HOBBY_SERVO, BackendDescriptor, Bad
 from penpuppet.puppet.files import puppet_from_dict, puppet_to_dict
+from penpuppet.puppet.names import Entry
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.rig import load_rig
 
 
 def test_every_output_is_a_folder_with_one_descriptor() -> None:
-    for name, package in OUTPUTS.items():
+    for name, entry in OUTPUTS.items():
+        package = entry.package
         d = descriptor(name)
         assert isinstance(d, BackendDescriptor) and d.name == name
         assert package == f"penpuppet.puppet.{name}"
@@ -134,7 +136,7 @@ def test_a_new_output_is_a_folder_and_a_line_in_the_table(monkeypatch) -> None:
         check_options=toy_options,
     )
     monkeypatch.setitem(sys.modules, "toy_output", folder)
-    monkeypatch.setitem(OUTPUTS, "toy", "toy_output")  # the one line
+    monkeypatch.setitem(OUTPUTS, "toy", Entry("toy_output", "toy[:GAIN]"))  # the one line
 
     rig = load_rig("child")
     puppet = default_puppet(rig, "toy")

@@ -14,6 +14,8 @@ import math
 import sys
 from typing import TYPE_CHECKING, Any
 
+from penpuppet.puppet.names import OUTPUTS  # the table alone: light, for --help
+
 if TYPE_CHECKING:
     from penpuppet.perform.placement import Placement
     from penpuppet.puppet.backend import Output
@@ -108,12 +110,7 @@ SHOW_HELP = (
     "a show file, a bundled show (walk, long-jump, trot, slither, shadow-play) or a character, "
     "for its show (child, dog, snake, shadow)"
 )
-OUTPUT_SPECS = {  # each output's usage (puppet.OUTPUTS, in order; here, so --help loads none)
-    "sim": "sim",
-    "pca9685": "pca9685:BUS[:ADDR,...] (pca9685:sim simulated)",
-    "feetech": "feetech:PORT[@BAUD]",
-    "link": "link:PORT[@BAUD]",
-}
+OUTPUT_SPECS = {name: entry.usage for name, entry in OUTPUTS.items()}  # the help's list
 
 
 def add_show(p: argparse.ArgumentParser, name: str = "show", **kwargs: Any) -> None:

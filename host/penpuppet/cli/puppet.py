@@ -24,11 +24,12 @@ from penpuppet.cli.args import (
     record_arg,
     show_arg,
 )
+from penpuppet.puppet.names import OUTPUTS  # the table alone: light, for --help
 
 FAMILIES = ("sts3215", "scs0009")  # the Feetech models we speak (puppet/feetech/tables.py)
 # for the help, which loads no output: the outputs whose descriptor calibrates, reads back
-GUIDED = ("pca9685", "feetech")
-READ_BACK = ("feetech",)
+GUIDED = tuple(name for name, entry in OUTPUTS.items() if entry.calibrates)
+READ_BACK = tuple(name for name, entry in OUTPUTS.items() if entry.reads_back)
 
 
 def setup_calibrate(p: argparse.ArgumentParser) -> None:

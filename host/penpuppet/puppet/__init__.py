@@ -8,97 +8,41 @@
 Every output but ``sim`` runs through the puppet's calibration and the safety layer. Each output
 is a folder here whose package exports one ``DESCRIPTOR`` (``puppet/backend.py``); ``OUTPUTS``
 names them, and a folder is imported only when its output is used (as pip's ``commands_dict``).
-Adding an output is adding its folder and its line in ``OUTPUTS``.
+Adding an output is adding its folder and its line in ``OUTPUTS`` (``names.py``). This module is
+light (the table and the errors); the rest (``table.py``) loads when first asked for.
 """
 
 from __future__ import annotations
 
-import importlib
-import math
-from collections.abc import Mapping
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from penpuppet.puppet.backend import BackendDescriptor, Output
 from penpuppet.puppet.errors import OutputError
-from penpuppet.puppet.model import Channel, Puppet
-from penpuppet.puppet.output import PuppetOutput
-from penpuppet.rig import Rig
+from penpuppet.puppet.names import OUTPUTS
 
-OUTPUTS = {  # name -> the package whose DESCRIPTOR it is
-    "sim": "penpuppet.puppet.sim",
-    "pca9685": "penpuppet.puppet.pca9685",
-    "feetech": "penpuppet.puppet.feetech",
-    "link": "penpuppet.puppet.link",
-}
-__all__ = ["OUTPUTS", "OutputError", "default_puppet", "descriptor", "open_output"]
+if TYPE_CHECKING:
+    from penpuppet.puppet.table import (
+        default_puppet,
+        descriptor,
+        descriptors,
+        open_output,
+        puppet_backends,
+    )
 
-
-def descriptor(name: str) -> BackendDescriptor:
-    """The descriptor of the output ``name`` (its package imported now, if not yet)."""
-    if name not in OUTPUTS:
-        raise ValueError(f"unknown output {name!r} ({', '.join(OUTPUTS)})")
-    found: BackendDescriptor = importlib.import_module(OUTPUTS[name]).DESCRIPTOR
-    return found
-
-
-def descriptors() -> list[BackendDescriptor]:
-    """Every output's descriptor, in the table's order."""
-    return [descriptor(name) for name in OUTPUTS]
+__all__ = [
+    "OUTPUTS",
+    "OutputError",
+    "default_puppet",
+    "descriptor",
+    "descriptors",
+    "open_output",
+    "puppet_backends",
+]
+_TABLE = {"default_puppet", "descriptor", "descriptors", "open_output", "puppet_backends"}
 
 
-def puppet_backends() -> list[str]:
-    """The outputs that have puppets (channels and their calibration), in the table's order."""
-    return [d.name for d in descriptors() if d.addresses]
+def __getattr__(name: str) -> Any:
+    if name in _TABLE:
+        from penpuppet.puppet import table  # numpy and the output loop: not for the CLI's help
 
-
-def default_puppet(rig: Rig, backend: str, options: Mapping[str, Any] | None = None) -> Puppet:
-    """One channel per joint of the rig, neutral at its drawn angle, from the output's first
-    address (PWM channels from 0, Feetech IDs from 1), with the output's defaults."""
-    kind = descriptor(backend)
-    assert kind.defaults is not None, f"{backend} has no puppet"
-    chosen = {**kind.default_options, **(options or {})}
-    d = kind.defaults(chosen)
-    channels = []
-    for i, joint in enumerate(rig.joints):
-        zero = math.degrees(rig.rest_angles[i]) if rig.parent[i] >= 0 else 0.0
-        channels.append(
-            Channel(
-                kind.first_address + i,
-                joint.name,
-                d.neutral,
-                d.per_degree,
-                d.minimum,
-                d.maximum,
-                d.speed,
-                d.accel,
-                d.neutral,
-                round(zero, 6),
-            )
-        )
-    return Puppet(backend, tuple(channels), d.rate, chosen)
-
-
-def open_output(
-    spec: str,
-    rig: Rig,
-    puppets: Mapping[str, Puppet] | None = None,
-    puppet: Puppet | None = None,
-) -> Output:
-    """The output a spec names, driving ``puppet`` (a calibrated one), else the show's puppet
-    for it among ``puppets``, else the default one."""
-    name = spec.split(":", 1)[0]
-    if puppet is not None and puppet.backend != name:
-        raise ValueError(f"the puppet is for {puppet.backend}, the output is {spec}")
-    if name not in OUTPUTS:
-        raise ValueError(f"unknown output {spec!r}: this version drives {', '.join(OUTPUTS)}")
-    kind = descriptor(name)
-    if kind.direct is not None:  # poses as they are: no puppet, no calibration
-        return kind.direct(spec, rig)
-    assert kind.open is not None
-    puppet = puppet or (puppets or {}).get(name) or default_puppet(rig, name)
-    backend = kind.open(spec, puppet)
-    try:
-        return PuppetOutput(rig, puppet, backend).start()
-    except BaseException:
-        backend.close()
-        raise
+        return getattr(table, name)
+    raise AttributeError(f"module 'penpuppet.puppet' has no attribute {name!r}")
