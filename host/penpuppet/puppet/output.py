@@ -305,10 +305,7 @@ class PuppetOutput:
 
     def _lose(self, now: float, reason: str) -> None:
         """The device vanished, froze or reset: say so once, leave it as safe as it can be
-        left, and try to reconnect from the next tick on. Lost already (a failed send and the
-        silence the heartbeat finds, one after the other): said once."""
-        if self.lost_since is not None:
-            return
+        left, and try to reconnect from the next tick on."""
         self.lost_since, self.lost_reason = now, reason
         self.losses += 1
         self._retry_at = now + RECONNECT_S
