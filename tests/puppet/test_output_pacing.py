@@ -78,7 +78,10 @@ def test_a_due_tick_waits_for_a_pose_on_its_way_and_goes_when_it_comes() -> None
     out = output(Stamped(), threaded=False)
     out._clock = lambda: now[0]
     assert out._await_input(100.0) == 100.0  # nothing sent yet: on the period
+    for i in range(20):  # a 200 Hz tablet: the next report is never far
+        out.send(RIG.rest, 100.0 - (20 - i) * 0.005)
     out.send(RIG.rest)
+    assert abs(out._interval - 0.005) < 1e-3
     assert out._await_input(100.0) == 100.0  # as fresh as can be: at once
     now[0] = 100.0 + 2 * FRESH  # the last pose is a little old: wait for the next
     arrive = threading.Timer(0.001, lambda: out.send(RIG.rest, now[0]))
@@ -90,6 +93,37 @@ def test_a_due_tick_waits_for_a_pose_on_its_way_and_goes_when_it_comes() -> None
     now[0] = 101.0  # the input stopped long ago: no waiting (a wait would clear the flag)
     out._fresh.set()
     assert out._await_input(101.0) == 101.0 and out._fresh.is_set()
+
+
+def test_input_at_the_puppets_rate_is_not_waited_for_when_it_came_just_before() -> None:
+    """A 50 Hz show to a 50 Hz puppet: a pose that came 1 ms before the tick goes at once (the
+    next is 19 ms away), so the rate stays the puppet's rather than dropping to 2/3 of it."""
+    now = [100.0]
+    out = output(Stamped(), threaded=False)
+    out._clock = lambda: now[0]
+    for i in range(10):
+        out.send(RIG.rest, 100.0 - (10 - i) * 0.02)
+    out.send(RIG.rest, 99.999)
+    assert abs(out._interval - 0.02) < 1e-3
+    assert out._await_input(100.0) == 100.0 and out._fresh.is_set()  # at once, still unsent
+    now[0] = 100.0 + 0.012  # 13 ms old at its due time: the next comes in 7 ms, worth a wait
+    arrive = threading.Timer(0.001, lambda: out.send(RIG.rest, now[0]))
+    arrive.start()
+    assert out._await_input(100.012) == now[0]
+    arrive.join()
+
+
+def test_a_show_at_the_puppets_rate_plays_at_that_rate() -> None:
+    backend = Stamped()
+    out = output(backend).start()
+    start = time.monotonic()
+    for i in range(1, 31):  # a feeder at exactly the puppet's rate, as play is, each pose's
+        time.sleep(max(0.0, start + i * 0.02 - time.monotonic()))  # input 2 ms before it came
+        out.send(RIG.rest, time.monotonic() - 0.002)
+    out.stop()
+    gaps = np.diff(backend.times)
+    # at 2/3 of the rate the 0.6 s would hold about 20 commands; at the rate about 30
+    assert len(backend.times) >= 27, np.round(gaps * 1000, 1)
 
 
 def test_latency_counts_each_pose_once_from_its_input() -> None:

@@ -2,11 +2,15 @@
 
 It runs apart from input and drawing (its own thread), sends whatever pose is newest at each tick,
 and measures its own timing. While poses keep coming (a pen performing), the ticks follow them: a
-tick that finds no pose newer than ``FRESH`` waits up to half a period for the next one and
-goes out as it arrives, so a pose reaches the wire within a fraction of a millisecond of its
-input instead of up to a period later. Ticks are never closer than one period (the safety
-layer's limits are per period), so the rate stays between 2/3 and 1 times the puppet's; with no
-input arriving the loop ticks on its period. Every back-end is paced this way (none needs its
+tick that finds no pose newer than ``FRESH`` waits for the next one and goes out as it arrives,
+so a pose reaches the wire within a fraction of a millisecond of its input instead of up to a
+period later. It waits only when the next pose is due within half a period (by the input's own
+interval, measured as poses come): input as fast as the puppet's rate or faster locks the ticks
+to its arrivals after one longer period, and input that will not come in time never holds a
+tick back (a 50 Hz show playing to a 50 Hz puppet runs at 50 Hz, each pose sent as it comes or
+at most a period old). Ticks are never closer than one period (the safety layer's limits are
+per period), so the rate stays between 2/3 and 1 times the puppet's; with no input arriving
+the loop ticks on its period. Every back-end is paced this way (none needs its
 commands at exact intervals: PCA9685 boards make their own pulses, Feetech servos and the link's
 firmware slew to each goal themselves).
 
@@ -38,6 +42,7 @@ from penpuppet.rig.pose import Pose
 
 FRESH = 0.0005  # s: a pose this new when a tick is due goes out at once
 WAIT_FRACTION = 0.5  # of a period: how long a due tick waits for a pose still coming
+INTERVAL_GAIN = 0.2  # how fast the estimate of the input's interval follows it
 SPIN = 0.001  # s: the last of a wait spent awake, so a busy machine's wake-up is not late
 REALTIME_PRIORITY = 10  # SCHED_FIFO, where permitted: above every ordinary process, low among
 #                         the kernel's own real-time threads
@@ -121,6 +126,7 @@ class PuppetOutput:
         )
         self._latest: Pose | None = None
         self._latest_at = 0.0
+        self._interval = self.period  # the input's time between poses, as it comes
         self.frames = 0
         self.errors = 0
         self.rejected = 0
@@ -208,8 +214,12 @@ class PuppetOutput:
         if not pose.is_finite():
             self.rejected += 1
             return
+        at = self._clock() if now is None else now
+        gap = at - self._latest_at
+        if self._latest is not None and 0.0 < gap < 4 * self.period:
+            self._interval += INTERVAL_GAIN * (gap - self._interval)
         self._latest = pose
-        self._latest_at = self._clock() if now is None else now
+        self._latest_at = at
         self._fresh.set()
 
     # -- the loop --------------------------------------------------------------------------------
@@ -290,15 +300,22 @@ class PuppetOutput:
             time.sleep(0)
 
     def _await_input(self, due: float) -> float:
-        """When poses are coming but none is new, wait a little for the next: the time to tick."""
+        """When poses are coming but none is new, wait a little for the next: the time to tick.
+        A wait that the next pose, by the input's interval, would not end is not begun."""
         now = self._clock()
         if self._latest is None or now - self._latest_at > 2 * self.period:
             return due  # no input coming: tick on the period
         if self._fresh.is_set() and now - self._latest_at <= FRESH:
             return due
+        window = self.period * WAIT_FRACTION
+        if self._latest_at + self._interval - now > window:
+            return due  # the next pose comes too late to wait for: tick with what there is
+        fresh = self._fresh.is_set()
         self._fresh.clear()
-        if self._fresh.wait(self.period * WAIT_FRACTION):
+        if self._fresh.wait(window):
             return self._clock()
+        if fresh:
+            self._fresh.set()  # the unsent pose is still unsent
         return due
 
     # -- a lost output -------------------------------------------------------------------------
