@@ -532,3 +532,32 @@ def test_a_scan_knows_both_families_in_either_byte_order_and_waits_briefly() -> 
     bus = scan_bus("/dev/null", 500_000, "scs0009")
     assert bus.model is SCS0009 and bus.baud == 500_000
     assert bus.retries == 2 and bus.reply_ms == 5.0  # not the SDK's 34 ms an absent ID
+
+
+def test_torque_off_reaches_every_servo_past_a_silent_one() -> None:
+    """The safe state: one servo that stopped answering must not leave the others holding
+    (the emulator's silent servo obeys but never replies, as one with a broken reply line)."""
+    with FeetechEmulator([1, 2, 3]) as emu:
+        bus = FeetechBus(emu.path, retries=0)
+        bus.open()
+        bus.set_torque([1, 2, 3], True)
+        emu.faults.silent.add(2)
+        with pytest.raises(OutputError, match="servo 2") as raised:
+            bus.set_torque([1, 2, 3], False)
+        assert "servo 1" not in str(raised.value) and "servo 3" not in str(raised.value)
+        assert wait_for(lambda: emu.servo(3).get("torque_enable") == 0)
+        assert emu.servo(1).get("torque_enable") == 0
+        with pytest.raises(OutputError, match="servo 2"):
+            bus.set_torque([1, 2, 3], True)  # torque on stops at the first failure
+        bus.close()
+
+
+def test_the_safe_states_broadcast_arrives_though_the_bus_closes_at_once() -> None:
+    with FeetechEmulator([1, 2, 3]) as emu:
+        for _ in range(5):
+            bus = FeetechBus(emu.path, retries=0)
+            bus.open()
+            bus.set_torque([1, 2, 3], True)
+            FeetechBackend(bus, [1, 2, 3]).stop()
+            bus.close()
+            assert wait_for(lambda: all(emu.servo(i).get("torque_enable") == 0 for i in (1, 2, 3)))

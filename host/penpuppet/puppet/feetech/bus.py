@@ -13,7 +13,7 @@ import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from typing import Protocol
 
-from penpuppet.puppet.errors import OutputError
+from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.feetech.protocol import BROADCAST
 from penpuppet.puppet.feetech.tables import (
     BY_NUMBER,
@@ -158,6 +158,13 @@ class FeetechBus:
             else:
                 port.setPacketTimeout = before
 
+    def _drain_output(self) -> None:
+        """Wait until what was written has left (tcdrain): nothing answers a broadcast, so
+        nothing else says it went, and the safe state's broadcast is followed by a close."""
+        ser = getattr(self.port, "ser", None)
+        if ser is not None:
+            ser.flush()
+
     def _flush(self) -> bool:
         """Drop whatever has come in unasked; whether anything had (a late reply)."""
         ser = getattr(self.port, "ser", None)
@@ -274,6 +281,7 @@ class FeetechBus:
             send = {1: ph.write1ByteTxOnly, 2: ph.write2ByteTxOnly}[size]
             result = send(port, ident, address, value)
             self._check(f"writing {name}", ident, result, 0)
+            self._drain_output()  # on the wire before anything else, a close included
             return
         fn = {1: ph.write1ByteTxRx, 2: ph.write2ByteTxRx}[size]
         for attempt in range(self.retries + 1):
@@ -393,8 +401,21 @@ class FeetechBus:
         return {i: magnitude(v) for i, v in self.sync_read("present_position", ids).items()}
 
     def set_torque(self, ids: Iterable[int], on: bool) -> None:
+        """Torque on stops at the first servo that fails (the caller goes to its safe state);
+        torque off is written to every servo, past any that fail, so one silent servo does not
+        leave the rest holding, and the failures are raised together after."""
+        failed: list[str] = []
         for ident in ids:
-            self.write(ident, "torque_enable", int(on))
+            try:
+                self.write(ident, "torque_enable", int(on))
+            except OutputLost:
+                raise
+            except OutputError as e:
+                if on:
+                    raise
+                failed.append(str(e))
+        if failed:
+            raise OutputError("; ".join(failed))
 
     def write_limits(self, ident: int, low: int, high: int) -> None:
         """The angle limits into the servo's EEPROM (unlocked for the write), so it clamps too."""
