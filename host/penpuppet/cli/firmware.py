@@ -7,6 +7,7 @@ from __future__ import annotations
 
 # imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
+import os
 import sys
 from pathlib import Path
 
@@ -102,4 +103,82 @@ def cmd_flash(args: argparse.Namespace) -> int:
             f"(--board {args.board}; an older Nano wants --board nano-old)"
         )
     print(f"flashed {firmware.HEX.name} to the {args.board} on {args.port}")
+    return 0
+
+
+def setup_image(p: argparse.ArgumentParser) -> None:
+    from penpuppet.cli.args import SHOW_HELP, add_puppet, positive
+
+    p.description = (
+        "Makes a show into a show image (firmware/SHOWIMAGE.md) for the controller to play on "
+        "its own: the show's link channels, a tick (20 ms) apart, reduced to linear keys within "
+        "--tolerance. Prints each channel's keys and error, and the image's size; writes it "
+        "with -o. Given an image file instead of a show, checks it and says what it holds."
+    )
+    p.epilog = "example: penpuppet image walk -o walk.ppsi --tolerance 0.5 --loop"
+    p.add_argument(
+        "source",
+        metavar="SHOW",
+        help=f"{SHOW_HELP}; or a show image file, to check it",
+    )
+    p.add_argument("-o", "--output", metavar="FILE", help="write the image here")
+    p.add_argument(
+        "--tolerance",
+        type=positive,
+        default=0.5,
+        metavar="DEG",
+        help="the largest error a tick may have, in degrees (rig units for the root's travel; "
+        "default 0.5)",
+    )
+    p.add_argument("--loop", action="store_true", help="the show loops (default: it plays once)")
+    add_puppet(p, "for the channels' ranges and speeds (default: the show's link puppet)")
+    p.set_defaults(func=cmd_image)
+
+
+def cmd_image(args: argparse.Namespace) -> int:
+    from penpuppet.fileio import read_bytes, write_atomic
+    from penpuppet.standalone.image import (
+        MAGIC,
+        MAX_LENGTH,
+        ImageError,
+        decode,
+        describe,
+        validate,
+    )
+
+    if os.path.isfile(args.source):
+        with open(args.source, "rb") as f:
+            head = f.read(len(MAGIC))
+        if head == MAGIC:
+            data = read_bytes(args.source, limit=MAX_LENGTH)
+            try:
+                image = decode(data)
+            except ImageError as e:
+                raise UsageError(f"{args.source}: {e}") from None
+            if args.output:
+                raise UsageError(f"{args.source} is an image already: -o writes images of shows")
+            print(f"{args.source}: {len(data)} bytes, " + "\n".join(describe(image)))
+            return 0
+    from penpuppet.cli.args import puppet_arg, show_arg
+    from penpuppet.puppet.files import puppet_for
+    from penpuppet.standalone.build import build_image
+
+    if args.output:
+        from penpuppet.fileio import check_writable
+
+        check_writable(args.output)
+    show = show_arg(args.source)
+    puppet = puppet_arg(args, show.rig) or puppet_for(show.rig, "link", show.puppet)
+    if puppet.backend != "link":
+        raise UsageError(
+            f"--puppet {args.puppet} is for {puppet.backend}: an image needs a link puppet"
+        )
+    try:
+        report = build_image(show, puppet, args.tolerance, loop=args.loop)
+    except ImageError as e:
+        raise UsageError(f"{args.source}: {e}") from None
+    print("\n".join(report.lines()))
+    if args.output:
+        write_atomic(args.output, report.data, validate, writer="a show image")
+        print(f"wrote {args.output}")
     return 0
