@@ -75,6 +75,32 @@ def test_it_arrives_without_overshoot_and_starts_softly() -> None:
     assert np.diff([cmds[-1], *back]).min() < -0.25 * 1000.0 * 0.02  # faster than the soft start
 
 
+def test_the_soft_start_ends_for_each_channel_on_its_own_and_never_lasts_a_show() -> None:
+    """One channel arriving goes to full speed while the other is still on its way; a channel
+    chasing a target that moves faster than the soft speed is soft for a bounded time only
+    (its first distance at soft speed, and a second), not for the whole show."""
+    s = Safety(
+        np.array([500.0, 500.0]),
+        np.array([2500.0, 2500.0]),
+        np.array([1000.0, 1000.0]),
+        np.array([5000.0, 5000.0]),
+        np.array([1500.0, 1500.0]),
+        0.02,
+        soft_start=0.25,
+    )
+    s.start(np.array([1500.0, 1000.0]))
+    for _ in range(20):  # channel 0 is there; channel 1 has 1000 to go
+        s.step(np.array([1500.0, 2000.0]))
+    assert s._scale.tolist() == [1.0, 0.25]
+    s.start(np.array([1500.0, 1000.0]))
+    soft_for = 0
+    for k in range(400):  # a sweep from 1500 at 600 units/s, above the soft 250: never caught
+        s.step(np.array([1500.0, min(1500.0 + 600.0 * 0.02 * k, 2400.0)]))
+        soft_for += bool(s.soft)
+    assert not s.soft and s.position[1] == pytest.approx(2400.0)
+    assert abs(soft_for - (500.0 / 250.0 + 1.0) / 0.02) <= 1  # 500 to go softly, and 1 s
+
+
 def test_a_non_finite_target_holds_the_channel() -> None:
     s = Safety(
         np.zeros(2), np.full(2, 100.0), np.full(2, 50.0), np.full(2, 500.0), np.full(2, 50.0), 0.02
@@ -100,3 +126,31 @@ def test_the_puppets_limits_become_the_rigs_ik_limits() -> None:
             assert lim[0] - 1e-9 <= pose.angles[j] <= lim[1] + 1e-9
     units = puppet.units_for(attached, pose)
     assert (units >= puppet.minimum - 1e-6).all() and (units <= puppet.maximum + 1e-6).all()
+
+
+def test_the_walk_through_its_puppet_leaves_the_soft_start() -> None:
+    """The bundled walk's hands swing faster than a quarter of their speed limit: the soft
+    start once ended only when every channel sat on its target at once, so the whole walk
+    played at a quarter speed. It ends within its bound now."""
+    from penpuppet.puppet.files import puppet_for
+    from penpuppet.show.files import load_show
+
+    show = load_show("walk")
+    puppet = puppet_for(show.rig, "link", show.puppet)
+    ch = puppet.channels
+    s = Safety(
+        puppet.minimum,
+        puppet.maximum,
+        np.array([c.max_speed for c in ch]),
+        np.array([c.max_accel for c in ch]),
+        puppet.rest,
+        0.02,
+    )
+    s.start()
+    wanted = [puppet.units_for(show.rig, show.composer.pose_at(k * 0.02)) for k in range(200)]
+    first = np.abs(np.clip(wanted[0], s.lo, s.hi) - s.rest)
+    bound = int(np.max(first / (s.vmax * s.soft_start)) / 0.02 + 1.0 / 0.02) + 1
+    for k, w in enumerate(wanted):
+        s.step(w)
+        if k >= bound:
+            assert not s.soft, k

@@ -9,8 +9,10 @@ every frame), every command that comes out is finite, inside ``[minimum, maximum
 - the speed toward a target is capped so the channel can still brake to a stop on it at
   ``max_accel`` (no overshoot), and the change of speed is capped at ``max_accel * dt``;
 - ``start(present)`` begins from where the device says it is (or the rest position where it cannot
-  say) and runs at ``soft_start`` times the speed limit until every channel has reached its first
-  target: outputs start softly.
+  say), and each channel runs at ``soft_start`` times its speed limit until it has reached its
+  target (within ``ARRIVED`` of its range) or for the time the soft speed takes to cross the
+  distance to its first target, and a second more: outputs start softly, and a channel chasing a
+  show that moves faster than the soft speed is not held to it for the whole show.
 
 ``dt`` is the output loop's nominal period, never the measured one, so a stalled loop cannot make
 one command jump further.
@@ -20,7 +22,9 @@ from __future__ import annotations
 
 import numpy as np
 
-SOFT_START = 0.25  # the fraction of the speed limit a start runs at, until every channel arrives
+SOFT_START = 0.25  # the fraction of the speed limit a start runs at, until a channel arrives
+ARRIVED = 0.002  # of a channel's range: near enough its target for the soft start to end
+SOFT_GRACE = 1.0  # s: a soft start lasts at most its first distance's time at soft speed, and this
 
 
 class Safety:
@@ -47,7 +51,8 @@ class Safety:
         self.soft_start = soft_start
         self.position = self.rest.copy()
         self.velocity = np.zeros_like(self.rest)
-        self._scale = soft_start
+        self._scale = np.full_like(self.rest, soft_start)  # each channel's share of its speed
+        self._soft_steps: np.ndarray | None = None  # steps each may still run soft
 
     def start(self, present: np.ndarray | None = None) -> np.ndarray:
         """Begin from the device's present position (clamped), or from rest where unknown."""
@@ -58,12 +63,13 @@ class Safety:
             pos[known] = p[known]
         self.position = np.clip(pos, self.lo, self.hi)
         self.velocity = np.zeros_like(self.position)
-        self._scale = self.soft_start
+        self._scale = np.full_like(self.position, self.soft_start)
+        self._soft_steps = None
         return self.position.copy()
 
     @property
     def soft(self) -> bool:
-        return self._scale < 1.0
+        return bool(np.any(self._scale < 1.0))
 
     def step(self, target: np.ndarray) -> np.ndarray:
         """The next command toward ``target``, within every limit."""
@@ -73,6 +79,9 @@ class Safety:
         t[bad] = self.position[bad]
         t = np.clip(t, self.lo, self.hi)
         err = t - self.position
+        if self._soft_steps is None and self.soft:  # the first target: how long soft may last
+            soft_speed = self.vmax * self.soft_start
+            self._soft_steps = np.ceil((np.abs(err) / soft_speed + SOFT_GRACE) / dt)
         vmax = self.vmax * self._scale
         a = self.amax
         brake = _braking_speed(np.abs(err), a * dt, dt)
@@ -83,8 +92,10 @@ class Safety:
         new = np.clip(self.position + v * dt, self.lo, self.hi)
         self.velocity = (new - self.position) / dt
         self.position = new
-        if self._scale < 1.0 and np.all(np.abs(t - new) <= 1e-6 * (self.hi - self.lo) + 1e-9):
-            self._scale = 1.0  # every channel has arrived: full speed from now on
+        if self.soft and self._soft_steps is not None:
+            self._soft_steps -= 1
+            done = (np.abs(t - new) <= ARRIVED * (self.hi - self.lo)) | (self._soft_steps <= 0)
+            self._scale[done] = 1.0  # arrived, or soft long enough: full speed from now on
         return new.copy()
 
 
