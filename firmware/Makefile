@@ -9,11 +9,15 @@
 
 CC ?= gcc
 CFLAGS = -std=c11 -O2 -Wall -Wextra -Werror
-CORE = src/core/link.c src/core/controller.c
+CORE = src/core/link.c src/core/controller.c src/core/show.c
 BUILD = build
 
-test: $(BUILD)/test_core $(BUILD)/parse_stream $(BUILD)/apply_stream
+test: $(BUILD)/test_core $(BUILD)/test_show $(BUILD)/parse_stream $(BUILD)/apply_stream
 	$(BUILD)/test_core vectors.txt
+	$(BUILD)/test_show showimage-vectors.txt
+
+$(BUILD)/test_show: test/test_show.c $(CORE) src/core/*.h | $(BUILD)
+	$(CC) $(CFLAGS) -o $@ test/test_show.c $(CORE)
 
 $(BUILD)/test_core: test/test_core.c $(CORE) src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/test_core.c $(CORE)
@@ -37,10 +41,18 @@ AVR_CFLAGS = -mmcu=atmega328p -DF_CPU=16000000UL -Os -std=gnu11 -Wall -Wextra -W
 	-ffunction-sections -fdata-sections -Wl,--gc-sections
 avr: $(BUILD)/penpuppet.hex
 
-AVR = src/avr/main.c src/avr/uart.c src/avr/servo.c src/avr/watchdog.c
-$(BUILD)/penpuppet.elf: $(AVR) $(CORE) src/avr/*.h src/core/*.h | $(BUILD)
-	avr-gcc $(AVR_CFLAGS) -o $@ $(AVR) $(CORE)
+AVR = src/avr/main.c src/avr/uart.c src/avr/servo.c src/avr/watchdog.c src/avr/pins.c \
+	src/avr/show_image.c
+$(BUILD)/penpuppet.elf: $(AVR) $(CORE) src/avr/*.h src/core/*.h $(BUILD)/show_image.inc | $(BUILD)
+	avr-gcc $(AVR_CFLAGS) -I$(BUILD) -o $@ $(AVR) $(CORE)
 	avr-size -C --mcu=atmega328p $@
+
+# SHOW=FILE: the show image linked into flash (penpuppet flash --show makes FILE); none without.
+# Remade each time, replaced only when it changed, so that the ELF follows SHOW.
+SHOW ?=
+$(BUILD)/show_image.inc: FORCE | $(BUILD)
+	@if [ -n "$(SHOW)" ]; then od -An -v -tx1 "$(SHOW)" | sed -e 's/\([0-9a-f][0-9a-f]\)/0x\1,/g'; \
+	fi > $@.new && { cmp -s $@.new $@ && rm $@.new || mv $@.new $@; }
 
 $(BUILD)/penpuppet.hex: $(BUILD)/penpuppet.elf
 	avr-objcopy -O ihex -R .eeprom $< $@
@@ -68,4 +80,6 @@ $(BUILD):
 clean:
 	rm -rf $(BUILD)
 
-.PHONY: test host host-asan fuzz avr simavr clean
+FORCE:
+
+.PHONY: test host host-asan fuzz avr simavr clean FORCE

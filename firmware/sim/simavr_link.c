@@ -16,6 +16,8 @@
 // {"isr": its receive interrupt, "core": its controller_receive_byte call, each without the
 // interrupts nested in them (the interrupt response and vector jump not included), "arrived":
 // the cycle of its stop bit, "done": the cycle that call returned}.
+// --trigger PIN@MS (repeatable) pulls pin PIN (2..19; 14..19 are A0..A5) low for 100 ms from MS
+// simulated milliseconds on, as a button would; the pin is high (its pull-up) before and after.
 // --hang-at MS hangs the main loop at that simulated time (at its next watchdog kick, with
 // interrupts on): a jump to a loop that never returns, interrupts still running, as a wait
 // that never ends would. The watchdog must stop the pulses and reset the chip.
@@ -50,6 +52,14 @@ static FILE *pulses, *profile;
 static uint64_t hang_at; // the cycle to hang the program at (0: never)
 static uint32_t hung_at_pc, rx_isr_at, timer_isr_at, receive_at; // byte addresses in flash
 static uint64_t rise[14];
+#define TRIGGERS 16
+#define PRESS_CYCLES (100ull * 16000ull)
+static struct {
+    avr_irq_t *irq;
+    uint64_t at; // the cycle it goes low
+    int state;   // 0 before, 1 low, 2 released
+} trigger[TRIGGERS];
+static int triggers;
 static volatile sig_atomic_t stopping;
 
 static void
@@ -201,6 +211,15 @@ main(int argc, char **argv)
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--pulses") && i + 1 < argc) pulse_path = argv[++i];
         else if (!strcmp(argv[i], "--profile") && i + 1 < argc) profile_path = argv[++i];
+        else if (!strcmp(argv[i], "--trigger") && i + 1 < argc && triggers < TRIGGERS) {
+            unsigned pin, ms;
+            if (sscanf(argv[++i], "%u@%u", &pin, &ms) != 2 || pin < 2 || pin > 19) {
+                fprintf(stderr, "--trigger PIN@MS: a pin 2..19 and milliseconds\n");
+                return 2;
+            }
+            trigger[triggers].irq = (avr_irq_t *)(uintptr_t)pin; // the IRQ once the MCU exists
+            trigger[triggers++].at = 16000ull * ms;
+        }
         else if (!strcmp(argv[i], "--hang-at") && i + 1 < argc && atol(argv[i + 1]) > 0)
             hang_at = 16000ull * (uint64_t)atol(argv[++i]);
         else if (!strcmp(argv[i], "--baud") && i + 1 < argc && atol(argv[i + 1]) > 0)
@@ -210,12 +229,12 @@ main(int argc, char **argv)
         }
         else if (!elf) elf = argv[i];
         else {
-            fprintf(stderr, "usage: %s FIRMWARE.elf [--pulses FILE] [--profile FILE] [--baud N] [--hang-at MS]\n", argv[0]);
+            fprintf(stderr, "usage: %s FIRMWARE.elf [--pulses FILE] [--profile FILE] [--baud N] [--hang-at MS] [--trigger PIN@MS]\n", argv[0]);
             return 2;
         }
     }
     if (!elf) {
-        fprintf(stderr, "usage: %s FIRMWARE.elf [--pulses FILE] [--profile FILE] [--baud N] [--hang-at MS]\n", argv[0]);
+        fprintf(stderr, "usage: %s FIRMWARE.elf [--pulses FILE] [--profile FILE] [--baud N] [--hang-at MS] [--trigger PIN@MS]\n", argv[0]);
         return 2;
     }
     // simavr talks on stdout; the first line there must be ours: send its chatter to stderr
@@ -279,10 +298,26 @@ main(int argc, char **argv)
         avr_irq_register_notify(avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit), edge,
                                 (void *)(intptr_t)pin);
     }
+    for (int k = 0; k < triggers; k++) {
+        unsigned pin = (unsigned)(uintptr_t)trigger[k].irq;
+        char port = pin < 8 ? 'D' : pin < 14 ? 'B' : 'C';
+        int bit = pin < 8 ? (int)pin : pin < 14 ? (int)pin - 8 : (int)pin - 14;
+        trigger[k].irq = avr_io_getirq(avr, AVR_IOCTL_IOPORT_GETIRQ(port), bit);
+        avr_raise_irq(trigger[k].irq, 1); // its pull-up: high until pressed
+    }
     signal(SIGTERM, on_signal);
     signal(SIGINT, on_signal);
     while (!stopping) {
         wire_step();
+        for (int k = 0; k < triggers; k++) {
+            if (trigger[k].state == 0 && avr->cycle >= trigger[k].at) {
+                avr_raise_irq(trigger[k].irq, 0);
+                trigger[k].state = 1;
+            } else if (trigger[k].state == 1 && avr->cycle >= trigger[k].at + PRESS_CYCLES) {
+                avr_raise_irq(trigger[k].irq, 1);
+                trigger[k].state = 2;
+            }
+        }
         if (profile) profile_step();
         if (hang_at && avr->cycle >= hang_at && avr->sreg[S_I] && avr->flash[avr->pc] == 0xa8 &&
             avr->flash[avr->pc + 1] == 0x95) { // the main loop's next watchdog kick (WDR)

@@ -162,6 +162,10 @@ check_m2h(const char *name, const uint8_t *bytes, int n, const char *m)
         c.watchdog_resets = (uint16_t)meaning(m, "wdt", 0);
         c.failsafe_active = (meaning(m, "flags", 0) & FLAG_FAILSAFE) != 0;
         c.replies_dropped = (uint16_t)meaning(m, "dropped", 0);
+        c.show_status = (uint8_t)meaning(m, "show", 1);
+        c.show_cue = (uint8_t)meaning(m, "cue", 0xFF);
+        c.show_tick = (uint16_t)meaning(m, "show_tick", 0);
+        c.show_flags = (uint8_t)meaning(m, "show_flags", 0);
         uint8_t p = CMD_STATUS;
         send_frame(&c, seq, &p, 1, (uint32_t)meaning(m, "uptime", 0));
     } else if (cmd == REPLY_ERROR) {
@@ -518,8 +522,9 @@ test_replies_and_resends(void)
     queue_full = 0;
     CHECK(c.replies_dropped == 3 && sent_count == 0, "dropped %u", c.replies_dropped);
     send_frame(&c, 2, &st, 1, 0);
-    CHECK(sent_count == 1 && sent_len[0] == 29 && sent[0][24] == 3 && sent[0][25] == 0,
-          "the report carries the count");
+    CHECK(sent_count == 1 && sent_len[0] == 34 && sent[0][24] == 3 && sent[0][25] == 0
+              && sent[0][26] == 1 && sent[0][27] == 0xFF,
+          "the report carries the count, then no image and no cue");
     // a resend after a STATUS with the same seq is still a resend: ACK, not applied twice
     fresh(&c);
     uint8_t fs[4] = {CMD_FAILSAFE, 0xF4, 0x01, FAILSAFE_REST};

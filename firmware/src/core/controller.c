@@ -57,7 +57,7 @@ reply_identity(controller_t *c, uint8_t seq)
 static void
 reply_status(controller_t *c, uint8_t seq)
 {
-    uint8_t p[24] = {REPLY_STATUS};
+    uint8_t p[29] = {REPLY_STATUS};
     put32(p + 1, c->parser.good);
     put32(p + 5, c->parser.bad);
     put32(p + 9, c->parser.resyncs);
@@ -69,7 +69,12 @@ reply_status(controller_t *c, uint8_t seq)
     p[21] = controller_flags(c);
     p[22] = (uint8_t)c->replies_dropped;
     p[23] = (uint8_t)(c->replies_dropped >> 8);
-    reply(c, seq, p, 24);
+    p[24] = c->show_status;
+    p[25] = c->show_cue;
+    p[26] = (uint8_t)c->show_tick;
+    p[27] = (uint8_t)(c->show_tick >> 8);
+    p[28] = c->show_flags;
+    reply(c, seq, p, 29);
 }
 
 /* ---------------------------------------------------------------- commands */
@@ -100,16 +105,14 @@ set_targets(controller_t *c, const uint8_t *a, uint8_t n)
 // softly as any target: a narrowed range never jumps the servo. It keeps its pin too: a pin never
 // changes channel until a reset (the board's edges toggle pins, and a pin handed over mid-frame
 // could be left high).
-static uint8_t
-configure(controller_t *c, const uint8_t *a, uint8_t n)
+uint8_t
+controller_config(controller_t *c, uint8_t which, uint8_t pin, uint16_t min, uint16_t max,
+                  uint16_t speed, uint16_t rest)
 {
-    if (n != 10) return ERR_ARGUMENTS;
-    uint8_t which = a[0], pin = a[1];
     if (which >= CTRL_CHANNELS || pin < CTRL_PIN_LO || pin > CTRL_PIN_HI) return ERR_CHANNEL;
     for (uint8_t i = 0; i < CTRL_CHANNELS; i++)
         if (i != which && c->ch[i].configured && c->ch[i].pin == pin) return ERR_CHANNEL;
     if (c->ch[which].configured && c->ch[which].pin != pin) return ERR_CHANNEL;
-    uint16_t min = u16(a + 2), max = u16(a + 4), speed = u16(a + 6), rest = u16(a + 8);
     if (min < CTRL_MIN_US || min >= max || max > CTRL_MAX_US || rest < min || rest > max)
         return ERR_ARGUMENTS;
     channel_t *ch = &c->ch[which];
@@ -123,6 +126,25 @@ configure(controller_t *c, const uint8_t *a, uint8_t n)
     ch->target = clamp(ch->current, ch->min, ch->max);
     ch->configured = 1;
     return 0;
+}
+
+void
+controller_target(controller_t *c, uint8_t which, uint16_t half_us)
+{
+    if (which >= CTRL_CHANNELS || !c->ch[which].configured) return;
+    channel_t *ch = &c->ch[which];
+    ch->target = clamp(half_us, ch->min, ch->max);
+}
+
+// A live channel keeps its present pulse and moves it into the new range at its (new) speed, as
+// softly as any target: a narrowed range never jumps the servo. It keeps its pin too: a pin never
+// changes channel until a reset (the board's edges toggle pins, and a pin handed over mid-frame
+// could be left high).
+static uint8_t
+configure(controller_t *c, const uint8_t *a, uint8_t n)
+{
+    if (n != 10) return ERR_ARGUMENTS;
+    return controller_config(c, a[0], a[1], u16(a + 2), u16(a + 4), u16(a + 6), u16(a + 8));
 }
 
 static uint8_t
@@ -170,7 +192,10 @@ on_frame(void *ctx, uint8_t seq, const uint8_t *payload, uint8_t len)
     uint8_t n = (uint8_t)(len - 1);
     if (cmd == CMD_TARGETS) { // newest wins: applied at once, never acknowledged
         if (set_targets(c, a, n)) reply_error(c, seq, ERR_ARGUMENTS);
-        else c->last_good_ms = c->now_ms;
+        else {
+            c->last_good_ms = c->now_ms;
+            c->host_seen = 1;
+        }
         return;
     }
     if (cmd == CMD_IDENTIFY || cmd == CMD_STATUS) { // answered afresh every time; not remembered
@@ -182,6 +207,7 @@ on_frame(void *ctx, uint8_t seq, const uint8_t *payload, uint8_t len)
     uint16_t crc = crc_of(payload, len);
     if (seq == c->last_seq && crc == c->last_crc) { // a resend of what was applied: answer again,
         c->last_good_ms = c->now_ms;                 // do not apply twice
+        c->host_seen = 1;
         reply_code(c, seq, REPLY_ACK);
         return;
     }
@@ -193,6 +219,7 @@ on_frame(void *ctx, uint8_t seq, const uint8_t *payload, uint8_t len)
     c->last_seq = seq;
     c->last_crc = crc;
     c->last_good_ms = c->now_ms;
+    c->host_seen = 1;
     reply_code(c, seq, REPLY_ACK);
 }
 
@@ -222,6 +249,11 @@ controller_init(controller_t *c, uint8_t mcu, uint32_t build_id, uint16_t watchd
     c->last_crc = 0;
     c->mcu = mcu;
     c->build_id = build_id;
+    c->host_seen = c->standalone = 0;
+    c->show_status = 1; // SHOW_NONE: no image until a board loads one
+    c->show_cue = 0xFF; // SHOW_NO_CUE
+    c->show_flags = 0;
+    c->show_tick = 0;
     c->send = send;
     c->send_ctx = send_ctx;
 }
@@ -254,7 +286,7 @@ controller_frame(controller_t *c, uint32_t now_ms)
     // signed: a board may time a frame a little before the bytes it has just taken (the Linux
     // build frames at the boundary that passed): that is no time without frames
     int32_t quiet = (int32_t)(now_ms - c->last_good_ms);
-    if (c->failsafe_timeout_ms && !c->failsafe_active && any_configured(c)
+    if (c->failsafe_timeout_ms && !c->failsafe_active && !c->standalone && any_configured(c)
         && quiet >= (int32_t)c->failsafe_timeout_ms) {
         c->failsafe_active = 1;
         c->failsafes++;

@@ -13,7 +13,7 @@
 #define CTRL_PIN_LO 2    // pins 0 and 1 are the UART
 #define CTRL_PIN_HI 13
 #define FW_MAJOR 0
-#define FW_MINOR 2
+#define FW_MINOR 3
 
 enum { CMD_IDENTIFY = 1, CMD_CONFIG = 2, CMD_TARGETS = 3, CMD_HOLD = 4, CMD_RELAX = 5,
        CMD_STATUS = 6, CMD_FAILSAFE = 7 };
@@ -48,6 +48,10 @@ typedef struct {
     uint16_t last_crc; // and the CRC of its payload: a resend is the same seq and payload
     uint8_t mcu;
     uint32_t build_id;
+    uint8_t host_seen;  // a host's command came (show.c: it has the channels while present)
+    uint8_t standalone; // the show drives the channels this frame: no failsafe
+    uint8_t show_status, show_cue, show_flags; // standalone playback, for STATUS (show.h)
+    uint16_t show_tick;
     ctrl_send_fn send;
     void *send_ctx;
 } controller_t;
@@ -71,5 +75,12 @@ void controller_frame(controller_t *c, uint32_t now_ms);
 // The pulse channel ch gives this frame, in half-microseconds; 0 for none.
 uint16_t controller_pulse(const controller_t *c, uint8_t ch);
 uint8_t controller_flags(const controller_t *c);
+// A channel configured as CONFIG_CHANNEL does it (0, or ERR_CHANNEL / ERR_ARGUMENTS); values in
+// microseconds. For the show a board plays on its own.
+uint8_t controller_config(controller_t *c, uint8_t ch, uint8_t pin, uint16_t min_us,
+                          uint16_t max_us, uint16_t speed, uint16_t rest_us);
+// A configured channel's target (half-microseconds), clamped into its range, as SET_TARGETS
+// sets it; nothing for a channel not configured.
+void controller_target(controller_t *c, uint8_t ch, uint16_t half_us);
 
 #endif

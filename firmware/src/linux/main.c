@@ -1,6 +1,8 @@
 // The whole firmware as a Linux process: the portable core behind a pseudo-terminal, with a
 // 20 ms frame clock, for fast tests and rehearsals. Prints "pty: PATH" first; with --pulses FILE
-// it writes every pulse as a JSON line {"t_us", "channel", "width_us"}.
+// it writes every pulse as a JSON line {"t_us", "channel", "width_us"}; with --image FILE it
+// plays that show image as the chip plays the one in its flash; --trigger PIN@MS pulls a
+// trigger pin low for 100 ms from MS milliseconds on (repeatable).
 #define _GNU_SOURCE
 #include <errno.h>   // errno, EINTR
 #include <fcntl.h>   // open, fcntl, O_RDWR, O_NOCTTY, O_NONBLOCK
@@ -14,11 +16,22 @@
 #include <unistd.h>  // read, write, close
 
 #include "../core/controller.h" // controller_t and its interface
+#include "../core/show.h"       // show_player_t, show_load, show_frame
 
 #define MCU_HOST 2
 #define BUILD_ID 0x686f7374u // "host"
 
 static volatile sig_atomic_t stopping;
+static uint8_t image[65536];
+
+static uint8_t
+read_image(uint16_t at)
+{
+    return image[at];
+}
+
+#define TRIGGERS 16
+#define PRESS_MS 100
 
 static void
 on_signal(int sig)
@@ -67,13 +80,37 @@ flush_tx(int fd)
 int
 main(int argc, char **argv)
 {
-    const char *pulses_path = NULL;
+    const char *pulses_path = NULL, *image_path = NULL;
+    unsigned trigger_pin[TRIGGERS], trigger_ms[TRIGGERS], triggers = 0;
     for (int i = 1; i < argc; i++) {
+        unsigned pin, ms;
         if (!strcmp(argv[i], "--pulses") && i + 1 < argc) pulses_path = argv[++i];
-        else {
-            fprintf(stderr, "usage: %s [--pulses FILE]\n", argv[0]);
+        else if (!strcmp(argv[i], "--image") && i + 1 < argc) image_path = argv[++i];
+        else if (!strcmp(argv[i], "--trigger") && i + 1 < argc && triggers < TRIGGERS
+                 && sscanf(argv[i + 1], "%u@%u", &pin, &ms) == 2 && pin >= 2 && pin < 20) {
+            trigger_pin[triggers] = pin;
+            trigger_ms[triggers++] = ms;
+            i++;
+        } else {
+            fprintf(stderr, "usage: %s [--pulses FILE] [--image FILE] [--trigger PIN@MS]...\n",
+                    argv[0]);
             return 2;
         }
+    }
+    uint16_t image_size = 0;
+    if (image_path) {
+        FILE *f = fopen(image_path, "rb");
+        if (!f) {
+            perror(image_path);
+            return 1;
+        }
+        size_t n = fread(image, 1, sizeof image, f);
+        fclose(f);
+        if (n >= sizeof image) {
+            fprintf(stderr, "%s: more than 65535 bytes: not a show image\n", image_path);
+            return 1;
+        }
+        image_size = (uint16_t)n;
     }
     int master = posix_openpt(O_RDWR | O_NOCTTY);
     if (master < 0 || grantpt(master) || unlockpt(master)) {
@@ -102,6 +139,8 @@ main(int argc, char **argv)
 
     controller_t c;
     controller_init(&c, MCU_HOST, BUILD_ID, 0, send_frame, NULL);
+    show_player_t show;
+    show_load(&show, &c, read_image, image_size);
     uint64_t start = now_us(), next = start + CTRL_FRAME_MS * 1000u;
     uint8_t buf[256];
     while (!stopping) {
@@ -116,7 +155,14 @@ main(int argc, char **argv)
         }
         if (tx_len) flush_tx(master);
         if (t >= next) { // a frame boundary: targets take effect here, never mid-pulse
-            controller_frame(&c, (uint32_t)((next - start) / 1000u));
+            uint32_t ms = (uint32_t)((next - start) / 1000u);
+            uint32_t low = 0;
+            for (unsigned k = 0; k < triggers; k++)
+                if (ms >= trigger_ms[k] && ms < trigger_ms[k] + PRESS_MS)
+                    low |= 1UL << trigger_pin[k];
+            controller_set_time(&c, ms);
+            show_frame(&show, &c, low);
+            controller_frame(&c, ms);
             if (pulses) {
                 for (uint8_t ch = 0; ch < CTRL_CHANNELS; ch++) {
                     uint16_t half_us = controller_pulse(&c, ch);

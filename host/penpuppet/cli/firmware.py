@@ -30,7 +30,90 @@ def setup_sim_link(p: argparse.ArgumentParser) -> None:
         help="simavr: hang the firmware's main loop after MS simulated milliseconds, "
         "interrupts still running (the watchdog must stop the pulses and reset it)",
     )
+    add_show_image(p, "play on its own from power-up, as one flashed with it does")
+    p.add_argument(
+        "--trigger",
+        action="append",
+        default=[],
+        type=trigger,
+        metavar="PIN@MS",
+        help="pull trigger pin PIN (2..19; 14..19 are A0..A5) low for 100 ms at MS "
+        "milliseconds, as a button would (repeatable)",
+    )
     p.set_defaults(func=cmd_sim_link)
+
+
+def trigger(text: str) -> tuple[int, int]:
+    pin, at, ms = text.partition("@")
+    try:
+        pair = (int(pin), int(ms))
+    except ValueError:
+        pair = (0, -1)
+    if not at or not 2 <= pair[0] <= 19 or pair[1] < 0:
+        raise argparse.ArgumentTypeError(f"expected PIN@MS, a pin 2..19 and milliseconds: {text!r}")
+    return pair
+
+
+def add_show_image(p: argparse.ArgumentParser, what: str) -> None:
+    """``--show`` (a show image file, or a show made into one), ``--loop``, ``--tolerance``."""
+    from penpuppet.cli.args import add_puppet, positive
+
+    p.add_argument(
+        "--show",
+        metavar="SHOW",
+        help=f"a show image (penpuppet image) or a show made into one, to {what}",
+    )
+    p.add_argument("--loop", action="store_true", help="with --show SHOW: the show loops")
+    p.add_argument(
+        "--tolerance",
+        type=positive,
+        default=0.5,
+        metavar="DEG",
+        help="with --show SHOW: the largest error a tick may have, in degrees (default 0.5)",
+    )
+    add_puppet(p, "with --show SHOW: the channels' ranges and speeds (default: the show's)")
+
+
+def read_image(path: str) -> bytes | None:
+    """The bytes of the show image file ``path``, checked; None if ``path`` is not one."""
+    from penpuppet.fileio import read_bytes
+    from penpuppet.standalone.image import MAGIC, MAX_LENGTH, ImageError, decode
+
+    if not os.path.isfile(path):
+        return None
+    with open(path, "rb") as f:
+        if f.read(len(MAGIC)) != MAGIC:
+            return None
+    data = read_bytes(path, limit=MAX_LENGTH)
+    try:
+        decode(data)
+    except ImageError as e:
+        raise UsageError(f"{path}: {e}") from None
+    return data
+
+
+def show_image(args: argparse.Namespace, source: str) -> tuple[bytes, list[str]]:
+    """The image of ``source``: an image file as it is, or a show made into one (with the
+    lines that say how)."""
+    data = read_image(source)
+    if data is not None:
+        return data, []
+    from penpuppet.cli.args import puppet_arg, show_arg
+    from penpuppet.puppet.files import puppet_for
+    from penpuppet.standalone.build import build_image
+    from penpuppet.standalone.image import ImageError
+
+    show = show_arg(source)
+    puppet = puppet_arg(args, show.rig) or puppet_for(show.rig, "link", show.puppet)
+    if puppet.backend != "link":
+        raise UsageError(
+            f"--puppet {args.puppet} is for {puppet.backend}: an image needs a link puppet"
+        )
+    try:
+        report = build_image(show, puppet, args.tolerance, loop=args.loop)
+    except ImageError as e:
+        raise UsageError(f"{source}: {e}") from None
+    return report.data, report.lines()
 
 
 def firmware_folder() -> Path:
@@ -45,8 +128,6 @@ def firmware_folder() -> Path:
 
 
 def cmd_sim_link(args: argparse.Namespace) -> int:
-    import os
-
     from penpuppet.puppet.link import firmware
 
     firmware_folder()
@@ -65,10 +146,51 @@ def cmd_sim_link(args: argparse.Namespace) -> int:
         raise UsageError(
             "--hang-at needs the simavr engine (it hangs the simulated chip) and a time above 0"
         )
-    argv = firmware.argv(args.engine, args.pulses, hang_at_ms=args.hang_at)
-    sys.stdout.flush()
-    os.execv(argv[0], argv)
-    return 0  # not reached
+    if not args.show:
+        argv = firmware.argv(
+            args.engine, args.pulses, hang_at_ms=args.hang_at, triggers=args.trigger
+        )
+        sys.stdout.flush()
+        os.execv(argv[0], argv)
+    return sim_link_with_show(args)
+
+
+def sim_link_with_show(args: argparse.Namespace) -> int:
+    """The firmware with a show image: the simavr engine's ELF built with it in its flash (in
+    a folder of its own, removed after), the native engine given the file."""
+    import subprocess
+    import tempfile
+
+    from penpuppet.puppet.link import firmware
+
+    data, lines = show_image(args, args.show)
+    for line in lines[:1]:
+        print(f"penpuppet: {args.show}: {line}", file=sys.stderr)
+    with tempfile.TemporaryDirectory(prefix="penpuppet-sim-") as folder:
+        image = Path(folder) / "show.ppsi"
+        image.write_bytes(data)
+        elf = None
+        if args.engine == "simavr":
+            built = firmware.build_avr(Path(folder), image)
+            if built.returncode != 0:
+                raise UsageError(f"building the firmware failed: {built.stderr.strip()}")
+            elf = Path(folder) / "penpuppet.elf"
+        argv = firmware.argv(
+            args.engine,
+            args.pulses,
+            hang_at_ms=args.hang_at,
+            elf=elf,
+            image=image if elf is None else None,
+            triggers=args.trigger,
+        )
+        sys.stdout.flush()
+        proc = subprocess.Popen(argv)
+        try:
+            return proc.wait()
+        except KeyboardInterrupt:
+            proc.terminate()
+            proc.wait(timeout=10)
+            return 0
 
 
 def setup_flash(p: argparse.ArgumentParser) -> None:
@@ -77,33 +199,64 @@ def setup_flash(p: argparse.ArgumentParser) -> None:
     p.add_argument("--port", required=True, help="the board's serial port, e.g. /dev/ttyACM0")
     p.add_argument("--board", choices=tuple(BOARDS), default="uno")
     p.add_argument("--dry-run", action="store_true", help="print the avrdude command only")
+    add_show_image(p, "play on its own, from power-up and its trigger pins")
     p.set_defaults(func=cmd_flash)
 
 
 def cmd_flash(args: argparse.Namespace) -> int:
     import shutil
 
+    from penpuppet.fileio import write_atomic
     from penpuppet.puppet.link import firmware
+    from penpuppet.standalone.image import validate
 
     firmware_folder()
-    built = firmware.build_avr()
+    build, show = firmware.FOLDER / "build", None
+    if args.show:  # a build of its own, beside the plain one (the hex stays for avrdude)
+        data, lines = show_image(args, args.show)
+        for line in lines[:1]:
+            print(line)
+        build = firmware.FOLDER / "build" / "with-show"
+        build.mkdir(parents=True, exist_ok=True)
+        show = build / "show.ppsi"
+        write_atomic(show, data, validate, writer="a show image")
+    room = firmware.FLASH_BYTES[args.board]
+    if show is not None:  # the firmware alone, and the image beside it: refused before a build
+        plain = firmware.build_avr()
+        if plain.returncode == 0:
+            alone = firmware.flash_size(firmware.FOLDER / "build" / "penpuppet.elf")
+            too_big(args, alone + len(data), room)
+    built = firmware.build_avr(build if show else None, show)
     if built.returncode != 0:
         raise UsageError(
             "building the firmware failed (it needs gcc-avr and avr-libc): "
             f"{built.stderr.strip() or built.stdout}"
         )
+    elf, hex_file = build / "penpuppet.elf", build / "penpuppet.hex"
+    used = firmware.flash_size(elf)
+    too_big(args, used, room)
+    print(f"{used} of {room} bytes of flash ({room - used} free)")
     if args.dry_run:
-        print(" ".join(firmware.avrdude_argv(args.port, args.board)))
+        print(" ".join(firmware.avrdude_argv(args.port, args.board, hex_file)))
         return 0
     if shutil.which("avrdude") is None:
         raise UsageError("flashing needs avrdude (Debian package avrdude)")
-    if not firmware.flash(args.port, args.board):
+    if not firmware.flash(args.port, args.board, hex_file):
         raise UsageError(
             f"avrdude failed on {args.port}: check the port and the board "
             f"(--board {args.board}; an older Nano wants --board nano-old)"
         )
-    print(f"flashed {firmware.HEX.name} to the {args.board} on {args.port}")
+    print(f"flashed {hex_file.name} to the {args.board} on {args.port}")
     return 0
+
+
+def too_big(args: argparse.Namespace, used: int, room: int) -> None:
+    if used > room:
+        raise UsageError(
+            f"the firmware with {args.show} takes {used} bytes of flash: the {args.board} "
+            f"has {room}, {used - room} bytes too few (a shorter show, a larger "
+            "--tolerance, or fewer channels in a puppet file)"
+        )
 
 
 def setup_image(p: argparse.ArgumentParser) -> None:
@@ -136,49 +289,22 @@ def setup_image(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_image(args: argparse.Namespace) -> int:
-    from penpuppet.fileio import read_bytes, write_atomic
-    from penpuppet.standalone.image import (
-        MAGIC,
-        MAX_LENGTH,
-        ImageError,
-        decode,
-        describe,
-        validate,
-    )
+    from penpuppet.fileio import write_atomic
+    from penpuppet.standalone.image import decode, describe, validate
 
-    if os.path.isfile(args.source):
-        with open(args.source, "rb") as f:
-            head = f.read(len(MAGIC))
-        if head == MAGIC:
-            data = read_bytes(args.source, limit=MAX_LENGTH)
-            try:
-                image = decode(data)
-            except ImageError as e:
-                raise UsageError(f"{args.source}: {e}") from None
-            if args.output:
-                raise UsageError(f"{args.source} is an image already: -o writes images of shows")
-            print(f"{args.source}: {len(data)} bytes, " + "\n".join(describe(image)))
-            return 0
-    from penpuppet.cli.args import puppet_arg, show_arg
-    from penpuppet.puppet.files import puppet_for
-    from penpuppet.standalone.build import build_image
-
+    data = read_image(args.source)
+    if data is not None:
+        if args.output:
+            raise UsageError(f"{args.source} is an image already: -o writes images of shows")
+        print(f"{args.source}: {len(data)} bytes, " + "\n".join(describe(decode(data))))
+        return 0
     if args.output:
         from penpuppet.fileio import check_writable
 
         check_writable(args.output)
-    show = show_arg(args.source)
-    puppet = puppet_arg(args, show.rig) or puppet_for(show.rig, "link", show.puppet)
-    if puppet.backend != "link":
-        raise UsageError(
-            f"--puppet {args.puppet} is for {puppet.backend}: an image needs a link puppet"
-        )
-    try:
-        report = build_image(show, puppet, args.tolerance, loop=args.loop)
-    except ImageError as e:
-        raise UsageError(f"{args.source}: {e}") from None
-    print("\n".join(report.lines()))
+    data, lines = show_image(args, args.source)
+    print("\n".join(lines))
     if args.output:
-        write_atomic(args.output, report.data, validate, writer="a show image")
+        write_atomic(args.output, data, validate, writer="a show image")
         print(f"wrote {args.output}")
     return 0

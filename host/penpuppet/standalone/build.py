@@ -1,5 +1,6 @@
-"""A show made into a show image: its link puppet's channels sampled a tick apart, each reduced
-to linear keys within a tolerance, and the error measured as the player will play it.
+"""A show made into a show image: its link puppet's channels sampled a tick apart as the host's
+safety layer commands them, each reduced to linear keys within a tolerance, and the error
+measured as the player will play it.
 
 The tolerance is in the drive's units (degrees for a joint, rig units for the root's travel),
 turned into each channel's half-microseconds by its calibration. The keys are reduced with one
@@ -17,6 +18,7 @@ import numpy as np
 
 from penpuppet.perform.reduce import reduce_linear
 from penpuppet.puppet.model import Puppet
+from penpuppet.puppet.safety import Safety
 from penpuppet.show.model import Show
 from penpuppet.standalone.image import (
     MAX_CHANNELS,
@@ -67,15 +69,34 @@ class Report:
         return out
 
 
-def channel_pulses(show: Show, puppet: Puppet) -> np.ndarray:
+def channel_pulses(show: Show, puppet: Puppet, loop: bool = False) -> np.ndarray:
     """The show's pulses in microseconds, a row a tick from 0 to its end, a column a channel,
-    within each channel's range (as the output's safety layer clamps them)."""
+    as the host's own playback commands them: through the safety layer at the tick's period
+    (each channel within its range, speed and acceleration), from the show's first pose (the
+    firmware's own slew brings the servos there from rest at power-up). Looping, as from its
+    second lap on: a lap that begins where the last one ended, the way back to the start
+    within the limits, so that lap follows lap as the host's looped playback does."""
     ticks = round(show.duration * 1000 / TICK_MS)
-    times = np.arange(ticks + 1) * (TICK_MS / 1000)
     index = puppet.drive_index(show.rig)
     composer = show.composer
-    rows = [puppet.units_for(show.rig, composer.pose_at(float(t)), index) for t in times]
-    return np.clip(np.array(rows), puppet.minimum, puppet.maximum)
+    lap = [
+        puppet.units_for(show.rig, composer.pose_at(k * TICK_MS / 1000), index)
+        for k in range(ticks + 1)
+    ]
+    wanted = lap if not loop else [lap[g % ticks] for g in range(2 * ticks + 1)]
+    ch = puppet.channels
+    safety = Safety(
+        np.array([c.minimum for c in ch]),
+        np.array([c.maximum for c in ch]),
+        np.array([c.max_speed for c in ch]),
+        np.array([c.max_accel for c in ch]),
+        np.array([c.rest for c in ch]),
+        TICK_MS / 1000,
+        soft_start=1.0,
+    )
+    rows = [safety.start(wanted[0])]
+    rows += [safety.step(w) for w in wanted[1:]]
+    return np.array(rows[-(ticks + 1) :])
 
 
 def build_image(
@@ -95,8 +116,7 @@ def build_image(
             f"the puppet drives channel {top}: the firmware has channels 0 to {MAX_CHANNELS - 1}"
             " (a puppet file can map fewer joints)"
         )
-    us = channel_pulses(show, puppet)
-    ticks = len(us) - 1
+    ticks = round(show.duration * 1000 / TICK_MS)
     if ticks < 1:
         raise ImageError(f"the show lasts {show.duration:.3f} s: at least one tick ({TICK_MS} ms)")
     if ticks > MAX_DURATION:
@@ -104,6 +124,7 @@ def build_image(
             f"the show lasts {show.duration:.0f} s: an image holds at most "
             f"{MAX_DURATION * TICK_MS / 1000:.0f} s"
         )
+    us = channel_pulses(show, puppet, loop)
     t = np.arange(ticks + 1, dtype=np.float64)
     configs, keys, reports = [], [], []
     order = sorted(range(len(puppet.channels)), key=lambda k: puppet.channels[k].address)

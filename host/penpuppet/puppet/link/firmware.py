@@ -4,7 +4,7 @@ process, or that process under ASan and UBSan. For `penpuppet sim link`, the ben
 from __future__ import annotations
 
 import subprocess
-from collections.abc import Iterator
+from collections.abc import Iterator, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import IO
@@ -41,15 +41,34 @@ BOARDS = {  # avrdude's programmer and baud for each bootloader
 HEX = FOLDER / "build" / "penpuppet.hex"  # what ``build_avr`` makes and ``flash`` writes
 
 
-def build_avr() -> subprocess.CompletedProcess:
-    """The firmware for the ATmega328P (``make avr``: needs gcc-avr and avr-libc)."""
-    return subprocess.run(
-        ["make", "-s", "-C", str(FOLDER), "avr"], capture_output=True, text=True, check=False
-    )
+# the flash a sketch may fill: 32 KB less the bootloader (Optiboot 512 B, ATmegaBOOT 2 KB)
+FLASH_BYTES = {"uno": 32_256, "nano": 32_256, "nano-old": 30_720}
 
 
-def avrdude_argv(port: str, board: str) -> list[str]:
-    """The avrdude command that writes ``HEX`` to a board of ``BOARDS`` on ``port``."""
+def build_avr(
+    build: Path | None = None, show: Path | None = None
+) -> subprocess.CompletedProcess[str]:
+    """The firmware for the ATmega328P (``make avr``: needs gcc-avr and avr-libc), in
+    ``firmware/build`` or in ``build``, with the show image file ``show`` in its flash."""
+    cmd = ["make", "-s", "-C", str(FOLDER), "avr"]
+    if build is not None:
+        cmd.append(f"BUILD={build}")
+    if show is not None:
+        cmd.append(f"SHOW={show}")
+    return subprocess.run(cmd, capture_output=True, text=True, check=False)
+
+
+def flash_size(elf: Path) -> int:
+    """The bytes an ELF puts in flash (text and data), as avr-size counts them."""
+    out = subprocess.run(
+        ["avr-size", "-A", str(elf)], capture_output=True, text=True, check=True
+    ).stdout
+    sizes = dict(line.split()[:2] for line in out.splitlines() if line.startswith("."))
+    return int(sizes.get(".text", 0)) + int(sizes.get(".data", 0))
+
+
+def avrdude_argv(port: str, board: str, hex_file: Path = HEX) -> list[str]:
+    """The avrdude command that writes ``hex_file`` to a board of ``BOARDS`` on ``port``."""
     programmer, baud = BOARDS[board]
     return [
         "avrdude",
@@ -63,13 +82,13 @@ def avrdude_argv(port: str, board: str) -> list[str]:
         str(baud),
         "-D",
         "-U",
-        f"flash:w:{HEX}:i",
+        f"flash:w:{hex_file}:i",
     ]
 
 
-def flash(port: str, board: str) -> bool:
+def flash(port: str, board: str, hex_file: Path = HEX) -> bool:
     """Runs avrdude (it talks to the terminal itself); whether it flashed the board."""
-    return subprocess.run(avrdude_argv(port, board), check=False).returncode == 0
+    return subprocess.run(avrdude_argv(port, board, hex_file), check=False).returncode == 0
 
 
 def argv(
@@ -78,10 +97,21 @@ def argv(
     baud: int | None = None,
     profile: str | None = None,
     hang_at_ms: int | None = None,
+    elf: Path | None = None,
+    image: Path | None = None,
+    triggers: Sequence[tuple[int, int]] = (),
 ) -> list[str]:
     """The command line. simavr only: ``baud`` paces its wire model, ``profile`` writes the
-    cycles each received byte costs, ``hang_at_ms`` hangs the program (for the watchdog)."""
+    cycles each received byte costs, ``hang_at_ms`` hangs the program (for the watchdog),
+    ``elf`` runs another build (one with a show image in its flash). native only: ``image``,
+    a show image file to play. Both: ``triggers``, (pin, ms) pulled low for 100 ms at ms."""
     cmd = [str(FOLDER / part) for part in ENGINES[engine][1]]
+    if elf is not None:
+        cmd[1] = str(elf)
+    if image is not None:
+        cmd += ["--image", str(image)]
+    for pin, ms in triggers:
+        cmd += ["--trigger", f"{pin}@{ms}"]
     if pulses:
         cmd += ["--pulses", pulses]
     if baud is not None:

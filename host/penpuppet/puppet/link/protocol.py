@@ -165,6 +165,11 @@ class StatusReport:
     uptime_ms: int
     flags: int
     replies_dropped: int = 0  # firmware 0.2 on; an older firmware's report ends before it
+    # firmware 0.3 on (None before): standalone playback (SHOWIMAGE.md)
+    show: int | None = None  # the image's status: 0 playable, 1 none, 2.. the rule it breaks
+    cue: int | None = None  # the cue playing, 255 none
+    show_tick: int = 0  # where it is, in 20 ms ticks of the show
+    show_flags: int = 0  # bit 0 a cue plays, bit 1 paused (a host has the channels), bit 2 held
 
     @property
     def configured(self) -> bool:
@@ -185,6 +190,8 @@ def parse_reply(payload: bytes) -> Reply:
         if code == IDENTITY:
             return Identity(*struct.unpack("<BBBBBI", rest))
         if code == STATUS_REPORT:  # fields may be appended: the ones known are read
+            if len(rest) >= 28:
+                return StatusReport(*struct.unpack_from("<IIIHHIBHBBHB", rest))
             if len(rest) >= 23:
                 return StatusReport(*struct.unpack_from("<IIIHHIBH", rest))
             return StatusReport(*struct.unpack("<IIIHHIB", rest))

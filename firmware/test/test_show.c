@@ -1,0 +1,352 @@
+// Host tests of standalone playback (SHOWIMAGE.md): every vector of showimage-vectors.txt, then
+// the behaviour: the power-up cue, loops, the idle cue, debounced triggers, a host taking over
+// and leaving, and an image that breaks a rule playing nothing.
+#include <stdio.h>  // FILE, fopen, fgets, printf
+#include <stdlib.h> // strtoul
+#include <string.h> // strncmp, strchr, strstr, memcpy
+
+#include "../src/core/controller.h" // controller_t and its interface
+#include "../src/core/crc16.h"      // crc16_update
+#include "../src/core/show.h"       // show_player_t and its interface
+
+static int failures, checks;
+
+#define CHECK(cond, ...)                                                                      \
+    do {                                                                                       \
+        checks++;                                                                              \
+        if (!(cond)) {                                                                         \
+            failures++;                                                                        \
+            printf("FAIL %s:%d: ", __FILE__, __LINE__);                                        \
+            printf(__VA_ARGS__);                                                               \
+            printf("\n");                                                                      \
+        }                                                                                      \
+    } while (0)
+
+static uint8_t image[4096];
+
+static uint8_t
+read_ram(uint16_t at)
+{
+    return at < sizeof image ? image[at] : 0;
+}
+
+static uint8_t
+ignore(void *ctx, const uint8_t *frame, uint8_t len)
+{
+    (void)ctx;
+    (void)frame;
+    (void)len;
+    return 1;
+}
+
+static uint16_t
+hex_bytes(const char *text, uint8_t *out)
+{
+    uint16_t n = 0;
+    while (*text && *text != '|') {
+        char *end;
+        unsigned long v = strtoul(text, &end, 16);
+        if (end == text) {
+            text++;
+            continue;
+        }
+        out[n++] = (uint8_t)v;
+        text = end;
+    }
+    return n;
+}
+
+static const struct {
+    const char *rule;
+    uint8_t status;
+} RULES[] = {
+    {"magic", SHOW_MAGIC},     {"version", SHOW_VERSION_}, {"length", SHOW_HEADER},
+    {"crc", SHOW_CRC},         {"dt", SHOW_STREAM},        {"range", SHOW_STREAM},
+    {"duration", SHOW_STREAM}, {"flags", SHOW_CUES},       {"trigger", SHOW_CUES},
+};
+
+// pulses@T=a,b,...: each channel's pulse at tick T of the show
+static void
+check_pulses(show_player_t *p, const char *name, const char *meaning)
+{
+    const char *at = meaning;
+    while ((at = strstr(at, "pulses@"))) {
+        char *end;
+        uint16_t tick = (uint16_t)strtoul(at + 7, &end, 10);
+        const char *v = end + 1;
+        show_seek(p, tick);
+        for (uint8_t e = 0; e < p->channels; e++) {
+            unsigned long want = strtoul(v, &end, 10);
+            uint16_t got = show_pulse(p, e);
+            CHECK(got == want, "%s: channel entry %u at tick %u: %u, not %lu", name, e, tick, got,
+                  want);
+            v = end + 1;
+        }
+        at = end;
+    }
+}
+
+static void
+run_vectors(const char *path)
+{
+    FILE *f = fopen(path, "r");
+    CHECK(f != NULL, "cannot open %s", path);
+    if (!f) return;
+    static char line[16384];
+    int count = 0;
+    while (fgets(line, sizeof line, f)) {
+        if (line[0] == '#' || line[0] == '\n') continue;
+        char name[64], kind[16];
+        if (sscanf(line, "%63s %15s", name, kind) != 2) continue;
+        const char *bytes = strstr(line, kind) + strlen(kind);
+        const char *meaning = strchr(line, '|');
+        uint16_t n = hex_bytes(bytes, image);
+        controller_t c;
+        controller_init(&c, 2, 0, 0, ignore, NULL);
+        show_player_t p;
+        uint8_t status = show_load(&p, &c, read_ram, n);
+        count++;
+        if (!strcmp(kind, "accept")) {
+            CHECK(status == SHOW_OK, "%s: status %u", name, status);
+            CHECK(p.channels == strtoul(strstr(meaning, "channels=") + 9, NULL, 10), "%s", name);
+            CHECK(p.duration == strtoul(strstr(meaning, "duration=") + 9, NULL, 10), "%s", name);
+            check_pulses(&p, name, meaning);
+        } else {
+            const char *rule = strstr(meaning, "rule=") + 5;
+            uint8_t want = 0xFF;
+            for (size_t i = 0; i < sizeof RULES / sizeof RULES[0]; i++)
+                if (!strncmp(rule, RULES[i].rule, strlen(RULES[i].rule))) want = RULES[i].status;
+            CHECK(status == want, "%s: status %u, not %u", name, status, want);
+            CHECK(p.cue == SHOW_NO_CUE && c.show_status == status, "%s: it plays nothing", name);
+            for (uint8_t ch = 0; ch < CTRL_CHANNELS; ch++)
+                CHECK(!c.ch[ch].configured, "%s: channel %u configured", name, ch);
+        }
+    }
+    fclose(f);
+    CHECK(count >= 10, "%d vectors", count);
+    printf("%d show image vectors\n", count);
+}
+
+/* ---------------------------------------------------------------- images made here */
+
+static uint16_t len;
+
+static void
+put(uint8_t b)
+{
+    image[len++] = b;
+}
+
+static void
+put16(uint16_t v)
+{
+    put((uint8_t)v);
+    put((uint8_t)(v >> 8));
+}
+
+// One channel (0 on pin 2, 500..2500 us, speed `speed`), keys every `dt` ticks alternating
+// 1000 and 2000 us, over `duration` ticks; cues as given (name, start, end, flags, pin).
+typedef struct {
+    const char *name;
+    uint16_t start, end;
+    uint8_t flags, pin;
+} cue_t;
+
+static void
+make(uint16_t speed, uint16_t duration, uint8_t dt, const cue_t *cues, uint8_t m)
+{
+    len = 0;
+    put('P'), put('P'), put('S'), put('I'), put(1), put(1), put(20), put(m);
+    put16(0), put16(duration);
+    uint16_t stream_at = (uint16_t)(12 + 14 + 14 * m);
+    put(0), put(2), put16(500), put16(2500), put16(speed), put16(1500), put16(stream_at);
+    uint16_t size_at = len;
+    put16(0);
+    for (uint8_t i = 0; i < m; i++) {
+        uint8_t k = 0;
+        for (; cues[i].name[k]; k++) put((uint8_t)cues[i].name[k]);
+        for (; k < 8; k++) put(0);
+        put16(cues[i].start), put16(cues[i].end), put(cues[i].flags), put(cues[i].pin);
+    }
+    put16(2000);
+    uint16_t tick = 0;
+    int up = 1;
+    while (tick < duration) {
+        uint8_t step = (uint8_t)(duration - tick < dt ? duration - tick : dt);
+        put(step);
+        int16_t d = up ? 2000 : -2000; // 1000 us either way, in half-us: two bytes
+        uint16_t u = (uint16_t)d & 0x7FFF;
+        put((uint8_t)(0x80 | (u >> 8)));
+        put((uint8_t)u);
+        up = !up;
+        tick = (uint16_t)(tick + step);
+    }
+    uint16_t size = (uint16_t)(len - stream_at);
+    image[size_at] = (uint8_t)size, image[size_at + 1] = (uint8_t)(size >> 8);
+    uint16_t total = (uint16_t)(len + 2);
+    image[8] = (uint8_t)total, image[9] = (uint8_t)(total >> 8);
+    uint16_t crc = CRC16_INIT;
+    for (uint16_t i = 0; i < len; i++) crc = crc16_update(crc, image[i]);
+    put((uint8_t)(crc >> 8)), put((uint8_t)crc);
+}
+
+static void
+frame(show_player_t *p, controller_t *c, uint32_t *now, uint32_t pins_low)
+{
+    c->now_ms = *now;
+    show_frame(p, c, pins_low);
+    controller_frame(c, *now);
+    *now += 20;
+}
+
+static void
+send(controller_t *c, uint8_t seq, const uint8_t *payload, uint8_t n, uint32_t now)
+{
+    uint8_t f[LINK_MAX_LEN];
+    uint8_t l = link_encode(seq, payload, n, f);
+    controller_receive(c, f, l, now);
+}
+
+static void
+test_power_up_loop(void)
+{
+    cue_t cues[] = {{"show", 0, 100, 1 | 2, 0}};
+    make(0, 100, 50, cues, 1);
+    controller_t c;
+    controller_init(&c, 2, 0, 0, ignore, NULL);
+    show_player_t p;
+    CHECK(show_load(&p, &c, read_ram, len) == SHOW_OK, "loads");
+    CHECK(c.ch[0].configured && c.ch[0].pin == 2 && c.ch[0].current == 3000, "configured");
+    uint32_t now = 0;
+    uint16_t seen[250];
+    for (int i = 0; i < 250; i++) {
+        frame(&p, &c, &now, 0);
+        seen[i] = controller_pulse(&c, 0);
+    }
+    // keys: 0 -> 2000, 50 -> 4000, 100 -> 2000 half-us; a lap is 100 ticks
+    CHECK(seen[0] == 2000 && seen[25] == 3000 && seen[50] == 4000 && seen[75] == 3000,
+          "the first lap: %u %u %u %u", seen[0], seen[25], seen[50], seen[75]);
+    CHECK(seen[100] == 2000 && seen[150] == 4000 && seen[199] == 2040, "the second lap: %u %u %u",
+          seen[100], seen[150], seen[199]);
+    CHECK(c.failsafes == 0 && !c.relaxed, "no failsafe while the show plays (%u)", c.failsafes);
+    CHECK(c.show_flags == 1 && c.show_cue == 0, "STATUS says it plays");
+}
+
+static void
+test_end_idle_and_hold(void)
+{
+    cue_t cues[] = {{"once", 0, 50, 2, 0}, {"idle", 50, 100, 4, 0}};
+    make(0, 100, 50, cues, 2);
+    controller_t c;
+    controller_init(&c, 2, 0, 0, ignore, NULL);
+    show_player_t p;
+    show_load(&p, &c, read_ram, len);
+    uint32_t now = 0;
+    for (int i = 0; i <= 50; i++) frame(&p, &c, &now, 0);
+    CHECK(controller_pulse(&c, 0) == 4000, "the cue's end: %u", controller_pulse(&c, 0));
+    frame(&p, &c, &now, 0);
+    CHECK(p.cue == 1 && controller_pulse(&c, 0) == 4000, "then the idle cue from its start");
+    for (int i = 0; i < 25; i++) frame(&p, &c, &now, 0);
+    CHECK(controller_pulse(&c, 0) == 3000, "idle plays: %u", controller_pulse(&c, 0));
+    cue_t alone[] = {{"once", 0, 50, 2, 0}};
+    make(0, 100, 50, alone, 1);
+    show_load(&p, &c, read_ram, len);
+    for (int i = 0; i < 80; i++) frame(&p, &c, &now, 0);
+    CHECK(p.held && controller_pulse(&c, 0) == 4000 && c.show_flags == 5,
+          "no idle: the last pulse held (%u, flags %u)", controller_pulse(&c, 0), c.show_flags);
+}
+
+static void
+test_triggers_are_debounced(void)
+{
+    cue_t cues[] = {{"a", 0, 50, 0, 0}, {"b", 50, 100, 0, 14}};
+    make(0, 100, 50, cues, 2);
+    controller_t c;
+    controller_init(&c, 2, 0, 0, ignore, NULL);
+    show_player_t p;
+    show_load(&p, &c, read_ram, len);
+    CHECK(p.cue == SHOW_NO_CUE && p.triggers == (1UL << 14), "nothing at power-up");
+    uint32_t now = 0;
+    frame(&p, &c, &now, 1UL << 14); // one frame low: a bounce
+    frame(&p, &c, &now, 0);
+    frame(&p, &c, &now, 1UL << 14);
+    frame(&p, &c, &now, 0);
+    CHECK(p.cue == SHOW_NO_CUE, "a bounce starts nothing");
+    frame(&p, &c, &now, 1UL << 14);
+    frame(&p, &c, &now, 1UL << 14);
+    CHECK(p.cue == 1, "low at two frames: its cue (%u)", p.cue);
+    frame(&p, &c, &now, (1UL << 14) | (1UL << 3)); // held down, and a pin with no cue
+    for (int i = 0; i < 30; i++) frame(&p, &c, &now, 1UL << 14);
+    CHECK(p.cue == 1 && p.tick == 50 + 32, "held down: not started again (tick %u)", p.tick);
+    frame(&p, &c, &now, 0);
+    frame(&p, &c, &now, 0);
+    frame(&p, &c, &now, 1UL << 14);
+    frame(&p, &c, &now, 1UL << 14);
+    CHECK(p.cue == 1 && p.tick == 51, "pressed again: from its start (tick %u)", p.tick);
+}
+
+static void
+test_a_host_takes_over_and_leaves(void)
+{
+    cue_t cues[] = {{"show", 0, 100, 1 | 2, 0}};
+    make(500, 100, 50, cues, 1); // 500 us/s: 20 half-us a frame
+    controller_t c;
+    controller_init(&c, 2, 0, 0, ignore, NULL);
+    show_player_t p;
+    show_load(&p, &c, read_ram, len);
+    uint32_t now = 0;
+    for (int i = 0; i < 10; i++) frame(&p, &c, &now, 0);
+    uint16_t tick = p.tick;
+    uint8_t t[4] = {CMD_TARGETS, 1, 0xF0, 0x0A}; // 1400 us
+    for (int i = 0; i < 20; i++) {
+        send(&c, 1, t, 4, now);
+        frame(&p, &c, &now, 0);
+    }
+    CHECK(p.paused && p.tick == tick && c.ch[0].target == 2800 && c.show_flags == 3,
+          "the host's targets win; the show waits (tick %u, target %u)", p.tick, c.ch[0].target);
+    uint8_t relax = CMD_RELAX;
+    send(&c, 2, &relax, 1, now);
+    int frames = 0;
+    while (p.paused && frames < 100) {
+        frame(&p, &c, &now, 0);
+        frames++;
+    }
+    CHECK(frames == 25 || frames == 26, "the show resumes 500 ms after the host's last command "
+                                        "(%d frames)", frames);
+    uint16_t before = controller_pulse(&c, 0);
+    frame(&p, &c, &now, 0);
+    uint16_t after = controller_pulse(&c, 0);
+    CHECK(!c.relaxed && before != 0 && (after > before ? after - before : before - after) <= 20,
+          "softly, at the channel's speed (%u -> %u)", before, after);
+    CHECK(c.failsafes == 0 || c.failsafes == 1, "failsafes %u", c.failsafes);
+}
+
+static void
+test_a_broken_image_plays_nothing(void)
+{
+    cue_t cues[] = {{"show", 0, 100, 1 | 2, 0}};
+    make(0, 100, 50, cues, 1);
+    image[20] ^= 1;
+    controller_t c;
+    controller_init(&c, 2, 0, 0, ignore, NULL);
+    show_player_t p;
+    CHECK(show_load(&p, &c, read_ram, len) == SHOW_CRC, "the CRC");
+    uint32_t now = 0;
+    for (int i = 0; i < 10; i++) frame(&p, &c, &now, 0);
+    CHECK(!c.ch[0].configured && controller_pulse(&c, 0) == 0 && c.show_status == SHOW_CRC,
+          "nothing pulses, STATUS says why");
+    CHECK(show_load(&p, &c, read_ram, 0) == SHOW_NONE, "no image");
+}
+
+int
+main(int argc, char **argv)
+{
+    run_vectors(argc > 1 ? argv[1] : "showimage-vectors.txt");
+    test_power_up_loop();
+    test_end_idle_and_hold();
+    test_triggers_are_debounced();
+    test_a_host_takes_over_and_leaves();
+    test_a_broken_image_plays_nothing();
+    printf("%d checks: %d passed, %d failed\n", checks, checks - failures, failures);
+    return failures ? 1 : 0;
+}
