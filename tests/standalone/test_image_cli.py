@@ -38,7 +38,7 @@ def test_bad_input_is_one_line_and_nothing_is_left(tmp_path: Path) -> None:
     broken = tmp_path / "broken.ppsi"
     broken.write_bytes(bytes(data))
     cases = [
-        (("image", str(broken)), "broken.ppsi: byte 893: CRC"),
+        (("image", str(broken)), f"broken.ppsi: byte {len(data) - 2}: CRC"),
         (("image", "trot"), "channels 0 to 11"),
         (("image", "nosuch"), "no bundled show"),
         (("image", "walk", "-o", str(tmp_path / "no" / "x.ppsi")), "does not exist"),
