@@ -42,7 +42,7 @@ AVR_CFLAGS = -mmcu=atmega328p -DF_CPU=16000000UL -Os -std=gnu11 -Wall -Wextra -W
 avr: $(BUILD)/penpuppet.hex
 
 AVR = src/avr/main.c src/avr/uart.c src/avr/servo.c src/avr/watchdog.c src/avr/pins.c \
-	src/avr/show_image.c
+	src/avr/show_image.c src/avr/eeprom.c
 $(BUILD)/penpuppet.elf: $(AVR) $(CORE) src/avr/*.h src/core/*.h $(BUILD)/show_image.inc | $(BUILD)
 	avr-gcc $(AVR_CFLAGS) -I$(BUILD) -o $@ $(AVR) $(CORE)
 	avr-size -C --mcu=atmega328p $@

@@ -18,6 +18,8 @@
 // the cycle of its stop bit, "done": the cycle that call returned}.
 // --trigger PIN@MS (repeatable) pulls pin PIN (2..19; 14..19 are A0..A5) low for 100 ms from MS
 // simulated milliseconds on, as a button would; the pin is high (its pull-up) before and after.
+// --eeprom FILE: the chip's 1 KB EEPROM read from FILE at start (erased if it is missing) and
+// written back at exit, as a chip keeps it across resets and power cycles.
 // --hang-at MS hangs the main loop at that simulated time (at its next watchdog kick, with
 // interrupts on): a jump to a loop that never returns, interrupts still running, as a wait
 // that never ends would. The watchdog must stop the pulses and reset the chip.
@@ -36,6 +38,7 @@
 #include <sim_avr.h>    // avr_t, avr_run
 #include <sim_elf.h>    // elf_read_firmware
 #include <avr_uart.h>   // AVR_IOCTL_UART_GETIRQ, UART_IRQ_*
+#include <avr_eeprom.h> // AVR_IOCTL_EEPROM_GET, AVR_IOCTL_EEPROM_SET
 
 static avr_t *avr;
 static int master = -1;
@@ -207,10 +210,11 @@ edge(struct avr_irq_t *irq, uint32_t value, void *param)
 int
 main(int argc, char **argv)
 {
-    const char *elf = NULL, *pulse_path = NULL, *profile_path = NULL;
+    const char *elf = NULL, *pulse_path = NULL, *profile_path = NULL, *eeprom_path = NULL;
     for (int i = 1; i < argc; i++) {
         if (!strcmp(argv[i], "--pulses") && i + 1 < argc) pulse_path = argv[++i];
         else if (!strcmp(argv[i], "--profile") && i + 1 < argc) profile_path = argv[++i];
+        else if (!strcmp(argv[i], "--eeprom") && i + 1 < argc) eeprom_path = argv[++i];
         else if (!strcmp(argv[i], "--trigger") && i + 1 < argc && triggers < TRIGGERS) {
             unsigned pin, ms;
             if (sscanf(argv[++i], "%u@%u", &pin, &ms) != 2 || pin < 2 || pin > 19) {
@@ -229,12 +233,12 @@ main(int argc, char **argv)
         }
         else if (!elf) elf = argv[i];
         else {
-            fprintf(stderr, "usage: %s FIRMWARE.elf [--pulses FILE] [--profile FILE] [--baud N] [--hang-at MS] [--trigger PIN@MS]\n", argv[0]);
+            fprintf(stderr, "usage: %s FIRMWARE.elf [--pulses FILE] [--profile FILE] [--baud N] [--hang-at MS] [--trigger PIN@MS] [--eeprom FILE]\n", argv[0]);
             return 2;
         }
     }
     if (!elf) {
-        fprintf(stderr, "usage: %s FIRMWARE.elf [--pulses FILE] [--profile FILE] [--baud N] [--hang-at MS] [--trigger PIN@MS]\n", argv[0]);
+        fprintf(stderr, "usage: %s FIRMWARE.elf [--pulses FILE] [--profile FILE] [--baud N] [--hang-at MS] [--trigger PIN@MS] [--eeprom FILE]\n", argv[0]);
         return 2;
     }
     // simavr talks on stdout; the first line there must be ours: send its chatter to stderr
@@ -252,6 +256,18 @@ main(int argc, char **argv)
     avr->frequency = 16000000;
     avr->log = 0;
     avr_load_firmware(avr, &fw);
+    static uint8_t eeprom[1024];
+    memset(eeprom, 0xFF, sizeof eeprom); // erased, as a new chip's
+    if (eeprom_path) {
+        FILE *f = fopen(eeprom_path, "rb");
+        if (f) {
+            size_t got = fread(eeprom, 1, sizeof eeprom, f);
+            (void)got; // a short file: the rest stays erased
+            fclose(f);
+        }
+        avr_eeprom_desc_t ee = {.ee = eeprom, .offset = 0, .size = sizeof eeprom};
+        avr_ioctl(avr, AVR_IOCTL_EEPROM_SET, &ee);
+    }
     if (pulse_path && !(pulses = fopen(pulse_path, "w"))) {
         perror(pulse_path);
         return 1;
@@ -334,6 +350,15 @@ main(int argc, char **argv)
     }
     if (pulses) fclose(pulses);
     if (profile) fclose(profile);
+    if (eeprom_path) { // kept for the next run, as the chip keeps it
+        avr_eeprom_desc_t ee = {.ee = NULL, .offset = 0, .size = sizeof eeprom};
+        avr_ioctl(avr, AVR_IOCTL_EEPROM_GET, &ee);
+        FILE *f = fopen(eeprom_path, "wb");
+        if (!f || (ee.ee && fwrite(ee.ee, 1, sizeof eeprom, f) != sizeof eeprom)) {
+            perror(eeprom_path);
+        }
+        if (f) fclose(f);
+    }
     fprintf(stderr, "uart: %llu bytes received, %llu overruns\n", (unsigned long long)received,
             (unsigned long long)overruns);
     _exit(0);

@@ -338,6 +338,144 @@ test_a_broken_image_plays_nothing(void)
     CHECK(show_load(&p, &c, read_ram, 0) == SHOW_NONE, "no image");
 }
 
+/* ---------------------------------------------------------------- the EEPROM upload */
+
+static uint8_t eeprom[1024];
+static int eeprom_queued; // bytes written but "still going in"
+static uint8_t flash_copy[4096];
+static uint16_t flash_len;
+
+static uint8_t
+ee_read(uint16_t at)
+{
+    return at < sizeof eeprom ? eeprom[at] : 0xFF;
+}
+
+static uint8_t
+ee_write(uint16_t at, uint8_t b)
+{
+    eeprom[at] = b;
+    eeprom_queued++;
+    return 1;
+}
+
+static uint8_t
+ee_busy(void)
+{
+    return eeprom_queued > 0;
+}
+
+static uint8_t
+flash_read(uint16_t at)
+{
+    return flash_copy[at];
+}
+
+static const show_store_t STORE = {ee_read, ee_write, ee_busy, sizeof eeprom};
+
+static uint8_t replies[16][LINK_MAX_LEN];
+static int reply_count;
+
+static uint8_t
+keep(void *ctx, const uint8_t *f, uint8_t n)
+{
+    (void)ctx;
+    if (reply_count < 16) memcpy(replies[reply_count], f, n);
+    reply_count++;
+    return 1;
+}
+
+// The reply code (REPLY_ACK, or the ERROR's code) to a command sent now
+static int
+command(controller_t *c, uint8_t seq, const uint8_t *payload, uint8_t n)
+{
+    reply_count = 0;
+    send(c, seq, payload, n, c->now_ms);
+    if (reply_count != 1) return -1;
+    return replies[0][2] == REPLY_ERROR ? replies[0][3] : replies[0][2];
+}
+
+static void
+upload(controller_t *c, const uint8_t *data, uint16_t n, int chunk)
+{
+    uint8_t seq = 1;
+    for (uint16_t at = 0; at < n; at = (uint16_t)(at + chunk)) {
+        uint8_t p[64] = {CMD_IMAGE_WRITE, (uint8_t)at, (uint8_t)(at >> 8)};
+        uint8_t k = (uint8_t)(n - at < chunk ? n - at : chunk);
+        memcpy(p + 3, data + at, k);
+        eeprom_queued = 1; // the last chunk's bytes still going in
+        int r = command(c, (uint8_t)(seq++ & 15), p, (uint8_t)(3 + k));
+        CHECK(r == ERR_BUSY, "a write while the last is going in: busy (%d)", r);
+        eeprom_queued = 0; // gone in
+        r = command(c, (uint8_t)(seq++ & 15), p, (uint8_t)(3 + k));
+        CHECK(r == REPLY_ACK, "written at %u: %d", at, r);
+        eeprom_queued = 0;
+    }
+}
+
+static void
+test_an_image_uploaded_into_eeprom_plays_and_survives_a_reset(void)
+{
+    cue_t flash_cues[] = {{"flash", 0, 100, 1 | 2, 0}};
+    make(0, 100, 50, flash_cues, 1);
+    memcpy(flash_copy, image, len);
+    flash_len = len;
+    cue_t cues[] = {{"eeprom", 0, 100, 1 | 2, 0}};
+    make(0, 100, 25, cues, 1); // another show: keys every 25 ticks
+    memset(eeprom, 0xFF, sizeof eeprom);
+    eeprom_queued = 0;
+    controller_t c;
+    controller_init(&c, 2, 0, 0, keep, NULL);
+    show_player_t p;
+    CHECK(show_boot(&p, &c, &STORE, flash_read, flash_len) == SHOW_OK && !p.from_store,
+          "no image in the EEPROM: the flash's");
+    upload(&c, image, len, 40);
+    uint8_t commit[3] = {CMD_IMAGE_COMMIT, (uint8_t)len, (uint8_t)(len >> 8)};
+    CHECK(command(&c, 5, commit, 3) == REPLY_ACK && p.from_store && p.cue == 0,
+          "committed: it plays (status %u)", c.show_status);
+    uint32_t now = c.now_ms;
+    for (int i = 0; i < 26; i++) frame(&p, &c, &now, 0);
+    // reset: a new controller and player over the same EEPROM
+    controller_t c2;
+    controller_init(&c2, 2, 0, 0, keep, NULL);
+    show_player_t p2;
+    CHECK(show_boot(&p2, &c2, &STORE, flash_read, flash_len) == SHOW_OK && p2.from_store,
+          "after a reset: the EEPROM's image");
+    now = 0;
+    uint16_t seen[60];
+    for (int i = 0; i < 60; i++) {
+        frame(&p2, &c2, &now, 0);
+        seen[i] = controller_pulse(&c2, 0);
+    }
+    CHECK(seen[25] == 4000 && seen[50] == 2000, "the uploaded show plays: %u %u", seen[25],
+          seen[50]);
+    // a broken upload: refused, nothing plays, STATUS says why
+    uint8_t bad[64];
+    memcpy(bad, image, 64);
+    bad[30] ^= 1;
+    upload(&c2, bad, 64, 32);
+    CHECK(p2.status == SHOW_NONE && p2.cue == SHOW_NO_CUE, "written over: it stopped");
+    CHECK(command(&c2, 6, commit, 3) == ERR_IMAGE && c2.show_status == SHOW_CRC,
+          "a damaged image is refused (status %u)", c2.show_status);
+    uint8_t clear = CMD_IMAGE_CLEAR;
+    eeprom_queued = 1;
+    CHECK(command(&c2, 7, &clear, 1) == ERR_BUSY, "clear waits for the writes");
+    eeprom_queued = 0;
+    CHECK(command(&c2, 8, &clear, 1) == REPLY_ACK && !p2.from_store && p2.status == SHOW_OK,
+          "cleared: the flash's image again");
+    uint8_t past[5] = {CMD_IMAGE_WRITE, 0xFF, 0x03, 1, 2}; // bytes 1023 and 1024
+    CHECK(command(&c2, 9, past, 5) == ERR_ARGUMENTS, "a write past the EEPROM");
+    eeprom_queued = 0;
+    uint8_t too_long[3] = {CMD_IMAGE_COMMIT, 0x01, 0x04};
+    CHECK(command(&c2, 10, too_long, 3) == ERR_ARGUMENTS, "a commit longer than the EEPROM");
+    controller_t c3;
+    controller_init(&c3, 2, 0, 0, keep, NULL);
+    show_player_t p3;
+    uint8_t unknown = CMD_IMAGE_CLEAR;
+    CHECK(command(&c3, 1, &unknown, 1) == ERR_UNKNOWN, "no EEPROM: an unknown command");
+    (void)p3;
+}
+
 int
 main(int argc, char **argv)
 {
@@ -347,6 +485,7 @@ main(int argc, char **argv)
     test_triggers_are_debounced();
     test_a_host_takes_over_and_leaves();
     test_a_broken_image_plays_nothing();
+    test_an_image_uploaded_into_eeprom_plays_and_survives_a_reset();
     printf("%d checks: %d passed, %d failed\n", checks, checks - failures, failures);
     return failures ? 1 : 0;
 }

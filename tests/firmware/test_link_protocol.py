@@ -44,6 +44,9 @@ BUILDERS = {
     7: lambda f: p.failsafe(
         num(f["timeout"]), {0: "hold", 1: "rest", 2: "relax"}[num(f["action"])]
     ),
+    8: lambda f: p.image_write(num(f["offset"]), bytes.fromhex(f["data"])),
+    9: lambda f: p.image_commit(num(f["length"])),
+    10: lambda f: p.image_clear(),
 }
 
 

@@ -166,8 +166,10 @@ apply(controller_t *c, uint8_t cmd, const uint8_t *a, uint8_t n)
         c->failsafe_timeout_ms = u16(a);
         c->failsafe_action = a[2];
         return 0;
-    default:
-        return ERR_UNKNOWN;
+    default: {
+        uint8_t r = c->extra ? c->extra(c->extra_ctx, cmd, a, n) : CTRL_NOT_MINE;
+        return r == CTRL_NOT_MINE ? ERR_UNKNOWN : r;
+    }
     }
 }
 
@@ -256,6 +258,8 @@ controller_init(controller_t *c, uint8_t mcu, uint32_t build_id, uint16_t watchd
     c->show_tick = 0;
     c->send = send;
     c->send_ctx = send_ctx;
+    c->extra = 0;
+    c->extra_ctx = 0;
 }
 
 void

@@ -18,7 +18,9 @@
 enum { CMD_IDENTIFY = 1, CMD_CONFIG = 2, CMD_TARGETS = 3, CMD_HOLD = 4, CMD_RELAX = 5,
        CMD_STATUS = 6, CMD_FAILSAFE = 7 };
 enum { REPLY_ACK = 0x80, REPLY_IDENTITY = 0x81, REPLY_STATUS = 0x86, REPLY_ERROR = 0x8F };
-enum { ERR_UNKNOWN = 1, ERR_ARGUMENTS = 2, ERR_CHANNEL = 3 };
+enum { ERR_UNKNOWN = 1, ERR_ARGUMENTS = 2, ERR_CHANNEL = 3, ERR_BUSY = 4, ERR_IMAGE = 5 };
+enum { CMD_IMAGE_WRITE = 8, CMD_IMAGE_COMMIT = 9, CMD_IMAGE_CLEAR = 10 };
+#define CTRL_NOT_MINE 0xFF // what an extra command handler returns for a command it does not know
 enum { FAILSAFE_HOLD = 0, FAILSAFE_REST = 1, FAILSAFE_RELAX = 2 };
 enum { FLAG_CONFIGURED = 1, FLAG_FAILSAFE = 2, FLAG_RELAXED = 4 };
 
@@ -30,6 +32,10 @@ typedef struct {
     uint8_t rem;             // the slew's carried remainder, in 1/25 half-microseconds
     uint16_t target, current;
 } channel_t;
+
+// Commands a board adds (standalone playback's image upload, show.c): 0 applied (ACK), an ERR_*
+// code, or CTRL_NOT_MINE for a command it does not know (ERR_UNKNOWN).
+typedef uint8_t (*ctrl_extra_fn)(void *ctx, uint8_t cmd, const uint8_t *args, uint8_t n);
 
 // Called with each reply frame to send; returns 1 if the whole frame was queued, 0 if it was
 // dropped (no room): it must never wait.
@@ -54,6 +60,8 @@ typedef struct {
     uint16_t show_tick;
     ctrl_send_fn send;
     void *send_ctx;
+    ctrl_extra_fn extra; // none: 0 (controller_init leaves it so)
+    void *extra_ctx;
 } controller_t;
 
 void controller_init(controller_t *c, uint8_t mcu, uint32_t build_id, uint16_t watchdog_resets,

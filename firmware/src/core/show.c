@@ -213,16 +213,20 @@ advance(show_player_t *p, uint8_t e)
     }
 }
 
+static void report(const show_player_t *p, controller_t *c);
+
 void
 show_start(show_player_t *p, uint8_t cue)
 {
     p->held = 0;
     if (p->status != SHOW_OK || cue >= p->cues) {
         p->cue = SHOW_NO_CUE;
+        if (p->c) report(p, p->c);
         return;
     }
     p->cue = cue;
     show_seek(p, rd16(p, (uint16_t)(cue_at(p, cue) + 8)));
+    if (p->c) report(p, p->c); // STATUS says so at once, not a frame later
 }
 
 void
@@ -248,6 +252,8 @@ show_load(show_player_t *p, controller_t *c, show_read_fn read, uint16_t size)
 {
     p->read = read;
     p->size = size;
+    p->c = c;
+    p->tick = 0;
     p->channels = p->cues = 0;
     p->cue = SHOW_NO_CUE;
     p->held = p->paused = 0;
@@ -261,12 +267,92 @@ show_load(show_player_t *p, controller_t *c, show_read_fn read, uint16_t size)
     }
     for (uint8_t e = 0; e < p->channels; e++) {
         uint16_t at = (uint16_t)(HEADER + ENTRY * e);
-        controller_config(c, p->read(at), p->read((uint16_t)(at + 1)), rd16(p, (uint16_t)(at + 2)),
-                          rd16(p, (uint16_t)(at + 4)), rd16(p, (uint16_t)(at + 6)),
-                          rd16(p, (uint16_t)(at + 8)));
+        if (controller_config(c, p->read(at), p->read((uint16_t)(at + 1)),
+                              rd16(p, (uint16_t)(at + 2)), rd16(p, (uint16_t)(at + 4)),
+                              rd16(p, (uint16_t)(at + 6)), rd16(p, (uint16_t)(at + 8)))) {
+            // a pin already pulsing another channel (it never changes channel until a reset)
+            p->status = c->show_status = SHOW_CHANNELS;
+            p->channels = p->cues = 0;
+            p->triggers = 0;
+            return p->status;
+        }
     }
     show_start(p, find_cue(p, 2, 0));
     return p->status;
+}
+
+/* ---------------------------------------------------------------- the EEPROM's image */
+
+static uint8_t
+store_has_image(const show_store_t *s)
+{
+    return s && s->size >= HEADER + 2 && s->read(0) == 'P' && s->read(1) == 'P'
+           && s->read(2) == 'S' && s->read(3) == 'I';
+}
+
+static uint8_t
+load_from(show_player_t *p)
+{
+    const show_store_t *s = p->store;
+    p->from_store = store_has_image(s);
+    if (!p->from_store) return show_load(p, p->c, p->flash, p->flash_size);
+    uint16_t length = (uint16_t)(s->read(8) | (s->read(9) << 8));
+    // a length past the EEPROM: refused by the header rule, as an image too short to read is
+    return show_load(p, p->c, s->read, length <= s->size ? length : (uint16_t)(HEADER + 1));
+}
+
+// IMAGE_WRITE, IMAGE_COMMIT, IMAGE_CLEAR (PROTOCOL.md): the upload of an image into the EEPROM
+static uint8_t
+show_command(void *ctx, uint8_t cmd, const uint8_t *a, uint8_t n)
+{
+    show_player_t *p = ctx;
+    const show_store_t *s = p->store;
+    if (cmd != CMD_IMAGE_WRITE && cmd != CMD_IMAGE_COMMIT && cmd != CMD_IMAGE_CLEAR)
+        return CTRL_NOT_MINE;
+    if (cmd == CMD_IMAGE_WRITE) {
+        if (n < 3) return ERR_ARGUMENTS;
+        uint16_t at = (uint16_t)(a[0] | (a[1] << 8));
+        if ((uint32_t)at + (uint32_t)(n - 2) > s->size) return ERR_ARGUMENTS;
+        if (s->busy()) return ERR_BUSY;
+        if (p->from_store) { // the image being played is being written over: it stops
+            p->status = p->c->show_status = SHOW_NONE;
+            p->cue = SHOW_NO_CUE;
+            p->channels = p->cues = 0;
+            p->triggers = 0;
+        }
+        for (uint8_t i = 2; i < n; i++)
+            if (!s->write((uint16_t)(at + i - 2), a[i])) return ERR_BUSY; // never: it holds 64
+        return 0;
+    }
+    if (s->busy()) return ERR_BUSY;
+    if (cmd == CMD_IMAGE_CLEAR) {
+        if (n) return ERR_ARGUMENTS;
+        s->write(0, 0xFF); // no magic: the flash's image (or none) from now on
+        p->store = 0;      // (the write is still going in)
+        load_from(p);
+        p->store = s;
+        return 0;
+    }
+    if (n != 2) return ERR_ARGUMENTS;
+    uint16_t length = (uint16_t)(a[0] | (a[1] << 8));
+    if (length > s->size) return ERR_ARGUMENTS;
+    p->from_store = 1;
+    return show_load(p, p->c, s->read, length) == SHOW_OK ? 0 : ERR_IMAGE;
+}
+
+uint8_t
+show_boot(show_player_t *p, controller_t *c, const show_store_t *store, show_read_fn flash,
+          uint16_t flash_size)
+{
+    p->c = c;
+    p->store = store;
+    p->flash = flash;
+    p->flash_size = flash_size;
+    if (store) {
+        c->extra = show_command;
+        c->extra_ctx = p;
+    }
+    return load_from(p);
 }
 
 uint8_t

@@ -32,6 +32,15 @@ enum {
 // Reads byte `at` of the image: from flash, EEPROM or RAM, as the board keeps it
 typedef uint8_t (*show_read_fn)(uint16_t at);
 
+// The EEPROM an image may be uploaded into (SHOWIMAGE.md, "Upload"): reads at once, writes
+// queued (an EEPROM byte takes 3.4 ms on the chip: the main loop never waits for it).
+typedef struct {
+    show_read_fn read;
+    uint8_t (*write)(uint16_t at, uint8_t b); // queue one byte's write; 0 if the queue is full
+    uint8_t (*busy)(void);                     // writes still queued or going in
+    uint16_t size;                             // its bytes (1024 on the ATmega328P)
+} show_store_t;
+
 typedef struct {
     uint16_t at, end; // the next key's first byte, and the stream's end
     uint16_t a, b;    // the segment being played: from tick a to tick b
@@ -41,6 +50,11 @@ typedef struct {
 typedef struct {
     show_read_fn read;
     uint16_t size;
+    controller_t *c;            // the controller it plays into
+    const show_store_t *store;  // the EEPROM, or 0 for none
+    show_read_fn flash;         // the image linked into flash, and its size (0: none)
+    uint16_t flash_size;
+    uint8_t from_store;         // the image playing is the EEPROM's
     uint8_t status;   // SHOW_OK or the rule broken
     uint8_t channels; // entries in the channel table
     uint8_t cues;
@@ -59,6 +73,10 @@ typedef struct {
 // Checks the image and, if it is good, configures its channels in the controller (as
 // CONFIG_CHANNEL would) and starts its power-up cue. Returns the status.
 uint8_t show_load(show_player_t *p, controller_t *c, show_read_fn read, uint16_t size);
+// At boot: the EEPROM's image if it holds one (its first bytes the magic), else the flash's;
+// and the upload commands (IMAGE_WRITE, IMAGE_COMMIT, IMAGE_CLEAR) given to the controller.
+uint8_t show_boot(show_player_t *p, controller_t *c, const show_store_t *store, show_read_fn flash,
+                  uint16_t flash_size);
 // Starts cue i from its first tick (SHOW_NO_CUE stops playing).
 void show_start(show_player_t *p, uint8_t cue);
 // Once a 20 ms frame, before controller_frame: the trigger pins (bit n set: pin n reads low),

@@ -1,8 +1,10 @@
 // The whole firmware as a Linux process: the portable core behind a pseudo-terminal, with a
 // 20 ms frame clock, for fast tests and rehearsals. Prints "pty: PATH" first; with --pulses FILE
 // it writes every pulse as a JSON line {"t_us", "channel", "width_us"}; with --image FILE it
-// plays that show image as the chip plays the one in its flash; --trigger PIN@MS pulls a
-// trigger pin low for 100 ms from MS milliseconds on (repeatable).
+// plays that show image as the chip plays the one in its flash; --eeprom FILE keeps the 1 KB
+// EEPROM an image may be uploaded into in FILE (made if missing), across runs as the chip keeps
+// it across resets; --trigger PIN@MS pulls a trigger pin low for 100 ms from MS milliseconds on
+// (repeatable).
 #define _GNU_SOURCE
 #include <errno.h>   // errno, EINTR
 #include <fcntl.h>   // open, fcntl, O_RDWR, O_NOCTTY, O_NONBLOCK
@@ -32,6 +34,33 @@ read_image(uint16_t at)
 
 #define TRIGGERS 16
 #define PRESS_MS 100
+
+// The EEPROM, in a file: every byte written goes to the file at once (never busy)
+#define EEPROM_SIZE 1024
+static uint8_t eeprom[EEPROM_SIZE];
+static int eeprom_fd = -1;
+
+static uint8_t
+ee_read(uint16_t at)
+{
+    return at < EEPROM_SIZE ? eeprom[at] : 0xFF;
+}
+
+static uint8_t
+ee_write(uint16_t at, uint8_t b)
+{
+    if (at >= EEPROM_SIZE) return 0;
+    eeprom[at] = b;
+    return pwrite(eeprom_fd, &b, 1, at) == 1;
+}
+
+static uint8_t
+ee_busy(void)
+{
+    return 0;
+}
+
+static const show_store_t EEPROM_STORE = {ee_read, ee_write, ee_busy, EEPROM_SIZE};
 
 static void
 on_signal(int sig)
@@ -80,19 +109,20 @@ flush_tx(int fd)
 int
 main(int argc, char **argv)
 {
-    const char *pulses_path = NULL, *image_path = NULL;
+    const char *pulses_path = NULL, *image_path = NULL, *eeprom_path = NULL;
     unsigned trigger_pin[TRIGGERS], trigger_ms[TRIGGERS], triggers = 0;
     for (int i = 1; i < argc; i++) {
         unsigned pin, ms;
         if (!strcmp(argv[i], "--pulses") && i + 1 < argc) pulses_path = argv[++i];
         else if (!strcmp(argv[i], "--image") && i + 1 < argc) image_path = argv[++i];
+        else if (!strcmp(argv[i], "--eeprom") && i + 1 < argc) eeprom_path = argv[++i];
         else if (!strcmp(argv[i], "--trigger") && i + 1 < argc && triggers < TRIGGERS
                  && sscanf(argv[i + 1], "%u@%u", &pin, &ms) == 2 && pin >= 2 && pin < 20) {
             trigger_pin[triggers] = pin;
             trigger_ms[triggers++] = ms;
             i++;
         } else {
-            fprintf(stderr, "usage: %s [--pulses FILE] [--image FILE] [--trigger PIN@MS]...\n",
+            fprintf(stderr, "usage: %s [--pulses FILE] [--image FILE] [--eeprom FILE] [--trigger PIN@MS]...\n",
                     argv[0]);
             return 2;
         }
@@ -111,6 +141,22 @@ main(int argc, char **argv)
             return 1;
         }
         image_size = (uint16_t)n;
+    }
+    memset(eeprom, 0xFF, sizeof eeprom); // an erased EEPROM, as a new chip's
+    if (eeprom_path) {
+        eeprom_fd = open(eeprom_path, O_RDWR | O_CREAT, 0644);
+        if (eeprom_fd < 0) {
+            perror(eeprom_path);
+            return 1;
+        }
+        ssize_t n = pread(eeprom_fd, eeprom, sizeof eeprom, 0);
+        if (n < (ssize_t)sizeof eeprom) { // new (or short): the rest erased, on disk too
+            if (n < 0) n = 0;
+            if (pwrite(eeprom_fd, eeprom + n, sizeof eeprom - (size_t)n, n) < 0) {
+                perror(eeprom_path);
+                return 1;
+            }
+        }
     }
     int master = posix_openpt(O_RDWR | O_NOCTTY);
     if (master < 0 || grantpt(master) || unlockpt(master)) {
@@ -140,7 +186,7 @@ main(int argc, char **argv)
     controller_t c;
     controller_init(&c, MCU_HOST, BUILD_ID, 0, send_frame, NULL);
     show_player_t show;
-    show_load(&show, &c, read_image, image_size);
+    show_boot(&show, &c, eeprom_path ? &EEPROM_STORE : NULL, read_image, image_size);
     uint64_t start = now_us(), next = start + CTRL_FRAME_MS * 1000u;
     uint8_t buf[256];
     while (!stopping) {

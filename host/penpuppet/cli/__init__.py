@@ -54,6 +54,7 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     "sim link": Command("firmware", "penpuppet's firmware, run behind a pty"),
     "flash": Command("firmware", "build the firmware and flash an Arduino Uno or Nano"),
     "image": Command("firmware", "make a show into a show image the controller plays alone"),
+    "upload": Command("firmware", "upload a short show image into the firmware's EEPROM"),
     "scan": Command("puppet", "list the servos on a bus: feetech:PORT[@BAUD]"),
     "bench": Command("bench", "measure speed; prints one JSON object of figures"),
 }

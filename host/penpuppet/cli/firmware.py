@@ -40,6 +40,12 @@ def setup_sim_link(p: argparse.ArgumentParser) -> None:
         help="pull trigger pin PIN (2..19; 14..19 are A0..A5) low for 100 ms at MS "
         "milliseconds, as a button would (repeatable)",
     )
+    p.add_argument(
+        "--eeprom",
+        metavar="FILE",
+        help="keep the chip's 1 KB EEPROM (an uploaded image: penpuppet upload) in FILE, from "
+        "run to run as a chip keeps it across resets",
+    )
     p.set_defaults(func=cmd_sim_link)
 
 
@@ -55,23 +61,33 @@ def trigger(text: str) -> tuple[int, int]:
 
 
 def add_show_image(p: argparse.ArgumentParser, what: str) -> None:
-    """``--show`` (a show image file, or a show made into one), ``--loop``, ``--tolerance``."""
-    from penpuppet.cli.args import add_puppet, positive
+    """``--show`` (a show image file, or a show made into one) and the options that make it."""
+    from penpuppet.cli.args import SHOW_HELP
 
     p.add_argument(
         "--show",
+        dest="show_image",
         metavar="SHOW",
-        help=f"a show image (penpuppet image) or a show made into one, to {what}",
+        help=f"{SHOW_HELP}, made into a show image; or a show image file (penpuppet image): "
+        f"to {what}",
     )
-    p.add_argument("--loop", action="store_true", help="with --show SHOW: the show loops")
+    add_image_options(p, "with --show SHOW: ")
+
+
+def add_image_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
+    """``--loop``, ``--tolerance`` and ``--puppet``: how a show is made into an image."""
+    from penpuppet.cli.args import add_puppet, positive
+
+    p.add_argument("--loop", action="store_true", help=f"{prefix}the show loops")
     p.add_argument(
         "--tolerance",
         type=positive,
         default=0.5,
         metavar="DEG",
-        help="with --show SHOW: the largest error a tick may have, in degrees (default 0.5)",
+        help=f"{prefix}the largest error a tick may have, in degrees (rig units for the "
+        "root's travel; default 0.5)",
     )
-    add_puppet(p, "with --show SHOW: the channels' ranges and speeds (default: the show's)")
+    add_puppet(p, f"{prefix}for the channels' ranges and speeds (default: the show's link puppet)")
 
 
 def read_image(path: str) -> bytes | None:
@@ -146,9 +162,13 @@ def cmd_sim_link(args: argparse.Namespace) -> int:
         raise UsageError(
             "--hang-at needs the simavr engine (it hangs the simulated chip) and a time above 0"
         )
-    if not args.show:
+    if not args.show_image:
         argv = firmware.argv(
-            args.engine, args.pulses, hang_at_ms=args.hang_at, triggers=args.trigger
+            args.engine,
+            args.pulses,
+            hang_at_ms=args.hang_at,
+            triggers=args.trigger,
+            eeprom=args.eeprom,
         )
         sys.stdout.flush()
         os.execv(argv[0], argv)
@@ -163,9 +183,9 @@ def sim_link_with_show(args: argparse.Namespace) -> int:
 
     from penpuppet.puppet.link import firmware
 
-    data, lines = show_image(args, args.show)
+    data, lines = show_image(args, args.show_image)
     for line in lines[:1]:
-        print(f"penpuppet: {args.show}: {line}", file=sys.stderr)
+        print(f"penpuppet: {args.show_image}: {line}", file=sys.stderr)
     with tempfile.TemporaryDirectory(prefix="penpuppet-sim-") as folder:
         image = Path(folder) / "show.ppsi"
         image.write_bytes(data)
@@ -182,6 +202,7 @@ def sim_link_with_show(args: argparse.Namespace) -> int:
             elf=elf,
             image=image if elf is None else None,
             triggers=args.trigger,
+            eeprom=args.eeprom,
         )
         sys.stdout.flush()
         proc = subprocess.Popen(argv)
@@ -212,8 +233,8 @@ def cmd_flash(args: argparse.Namespace) -> int:
 
     firmware_folder()
     build, show = firmware.FOLDER / "build", None
-    if args.show:  # a build of its own, beside the plain one (the hex stays for avrdude)
-        data, lines = show_image(args, args.show)
+    if args.show_image:  # a build of its own, beside the plain one (the hex stays for avrdude)
+        data, lines = show_image(args, args.show_image)
         for line in lines[:1]:
             print(line)
         build = firmware.FOLDER / "build" / "with-show"
@@ -253,14 +274,14 @@ def cmd_flash(args: argparse.Namespace) -> int:
 def too_big(args: argparse.Namespace, used: int, room: int) -> None:
     if used > room:
         raise UsageError(
-            f"the firmware with {args.show} takes {used} bytes of flash: the {args.board} "
+            f"the firmware with {args.show_image} takes {used} bytes of flash: the {args.board} "
             f"has {room}, {used - room} bytes too few (a shorter show, a larger "
             "--tolerance, or fewer channels in a puppet file)"
         )
 
 
 def setup_image(p: argparse.ArgumentParser) -> None:
-    from penpuppet.cli.args import SHOW_HELP, add_puppet, positive
+    from penpuppet.cli.args import SHOW_HELP
 
     p.description = (
         "Makes a show into a show image (firmware/SHOWIMAGE.md) for the controller to play on "
@@ -275,16 +296,7 @@ def setup_image(p: argparse.ArgumentParser) -> None:
         help=f"{SHOW_HELP}; or a show image file, to check it",
     )
     p.add_argument("-o", "--output", metavar="FILE", help="write the image here")
-    p.add_argument(
-        "--tolerance",
-        type=positive,
-        default=0.5,
-        metavar="DEG",
-        help="the largest error a tick may have, in degrees (rig units for the root's travel; "
-        "default 0.5)",
-    )
-    p.add_argument("--loop", action="store_true", help="the show loops (default: it plays once)")
-    add_puppet(p, "for the channels' ranges and speeds (default: the show's link puppet)")
+    add_image_options(p)
     p.set_defaults(func=cmd_image)
 
 
@@ -307,4 +319,56 @@ def cmd_image(args: argparse.Namespace) -> int:
     if args.output:
         write_atomic(args.output, data, validate, writer="a show image")
         print(f"wrote {args.output}")
+    return 0
+
+
+def setup_upload(p: argparse.ArgumentParser) -> None:
+    from penpuppet.cli.args import SHOW_HELP, add_output
+
+    p.description = (
+        "Uploads a show image into the firmware's EEPROM over the link (firmware 0.3 on): a "
+        "short show, such as an idle loop, that the controller keeps across resets and plays "
+        "on its own from power-up, with no rebuild and no avrdude. The EEPROM holds 1 KB; a "
+        "longer show goes into flash with penpuppet flash --show. --clear erases it."
+    )
+    p.epilog = "example: penpuppet upload idle.json --output link:/dev/ttyACM0 --loop"
+    p.add_argument("source", metavar="SHOW", nargs="?", help=f"{SHOW_HELP}; or a show image")
+    add_output(p, ("link",), required=True)
+    p.add_argument("--clear", action="store_true", help="erase the EEPROM's image instead")
+    add_image_options(p)
+    p.set_defaults(func=cmd_upload)
+
+
+def cmd_upload(args: argparse.Namespace) -> int:
+    from penpuppet.puppet.link import parse_spec
+    from penpuppet.puppet.link import protocol as lp
+    from penpuppet.puppet.link.driver import LinkBus
+
+    if args.clear == bool(args.source):
+        raise UsageError("give a show to upload, or --clear (not both)")
+    if not args.output.startswith("link:"):
+        raise UsageError(f"--output {args.output}: an image goes to the firmware: link:PORT")
+    data = b""
+    if args.source:
+        data, lines = show_image(args, args.source)
+        for line in lines[:1]:
+            print(line)
+        if len(data) > lp.EEPROM_BYTES:
+            raise UsageError(
+                f"{args.source}: the image is {len(data)} bytes; the EEPROM holds "
+                f"{lp.EEPROM_BYTES} (a larger --tolerance, a shorter show, or flash --show)"
+            )
+    port, baud = parse_spec(args.output)
+    bus = LinkBus(port, baud)
+    bus.open()
+    try:
+        bus.handshake()
+        status = bus.clear_image() if args.clear else bus.upload_image(data)
+    finally:
+        bus.close()
+    said = lp.SHOW_STATUS.get(status.show or 0, "?")
+    if args.clear:
+        print(f"cleared: the firmware has {said} (its flash's, if any)")
+    else:
+        print(f"uploaded {len(data)} bytes: the firmware has {said}, cue {status.cue}")
     return 0

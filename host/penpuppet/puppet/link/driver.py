@@ -26,7 +26,30 @@ from penpuppet.puppet.model import Channel
 
 DEFAULT_BAUD = 115200
 # the commands the firmware remembers for resends (PROTOCOL.md, "What is remembered")
-REMEMBERED = {bytes([p.CONFIG_CHANNEL]), bytes([p.HOLD]), bytes([p.RELAX]), bytes([p.FAILSAFE])}
+REMEMBERED = {
+    bytes([c])
+    for c in (
+        p.CONFIG_CHANNEL,
+        p.HOLD,
+        p.RELAX,
+        p.FAILSAFE,
+        p.IMAGE_WRITE,
+        p.IMAGE_COMMIT,
+        p.IMAGE_CLEAR,
+    )
+}
+BUSY_WAIT_S = 0.02  # between tries of an IMAGE_WRITE the EEPROM is not ready for
+BUSY_TRIES = 100  # an EEPROM byte takes 3.4 ms: 56 of them 0.2 s, tried for 2 s
+
+
+class Refused(OutputError):
+    """The firmware answered ERROR ``code`` (PROTOCOL.md) to a command."""
+
+    def __init__(self, message: str, code: int) -> None:
+        super().__init__(message)
+        self.code = code
+
+
 REPLY_TIMEOUT_S = 0.05
 RETRIES = 3
 RECONNECT_S = 0.5
@@ -110,9 +133,10 @@ class LinkBus:
                     if reply.seq == seq:
                         answer = p.parse_reply(reply.payload)
                         if isinstance(answer, tuple):
-                            raise OutputError(
+                            raise Refused(
                                 f"{self.port}: the firmware refused command "
-                                f"0x{payload[0]:02x} (error {answer[1]})"
+                                f"0x{payload[0]:02x} (error {answer[1]})",
+                                answer[1],
                             )
                         if payload[:1] in REMEMBERED:
                             self._remembered = (seq, payload)
@@ -141,6 +165,44 @@ class LinkBus:
             )
         self.identity = identity
         return identity
+
+    def upload_image(self, image: bytes) -> p.StatusReport:
+        """A show image into the firmware's EEPROM (firmware 0.3 on), written a command at a
+        time (each tried again while the EEPROM is busy), committed, and the status after."""
+        identity = self.identity or self.handshake()
+        if (identity.fw_major, identity.fw_minor) < (0, 3):
+            raise OutputError(
+                f"{self.port}: firmware {identity.fw_major}.{identity.fw_minor} takes no "
+                "image (0.3 on does: penpuppet flash)"
+            )
+        if len(image) > p.EEPROM_BYTES:
+            raise OutputError(f"the image is {len(image)} bytes: the EEPROM holds {p.EEPROM_BYTES}")
+        for at in range(0, len(image), p.MAX_IMAGE_WRITE):
+            self._until_ready(p.image_write(at, image[at : at + p.MAX_IMAGE_WRITE]))
+        try:
+            self._until_ready(p.image_commit(len(image)))
+        except Refused as e:
+            if e.code != p.ERR_IMAGE:
+                raise
+            why = p.SHOW_STATUS.get(self.status().show or 0, "an image it refused")
+            raise OutputError(f"{self.port}: the firmware refused the image: {why}") from None
+        return self.status()
+
+    def clear_image(self) -> p.StatusReport:
+        """The EEPROM's image erased (the flash's plays again, if there is one)."""
+        self._until_ready(p.image_clear())
+        return self.status()
+
+    def _until_ready(self, payload: bytes) -> None:
+        for _ in range(BUSY_TRIES):
+            try:
+                self.command(payload)
+                return
+            except Refused as e:
+                if e.code != p.ERR_BUSY:
+                    raise
+                time.sleep(BUSY_WAIT_S)
+        raise OutputError(f"{self.port}: the firmware's EEPROM stayed busy")
 
     def status(self) -> p.StatusReport:
         """The firmware's STATUS_REPORT, asked for and waited for."""

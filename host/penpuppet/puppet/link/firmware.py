@@ -100,11 +100,13 @@ def argv(
     elf: Path | None = None,
     image: Path | None = None,
     triggers: Sequence[tuple[int, int]] = (),
+    eeprom: str | None = None,
 ) -> list[str]:
     """The command line. simavr only: ``baud`` paces its wire model, ``profile`` writes the
     cycles each received byte costs, ``hang_at_ms`` hangs the program (for the watchdog),
     ``elf`` runs another build (one with a show image in its flash). native only: ``image``,
-    a show image file to play. Both: ``triggers``, (pin, ms) pulled low for 100 ms at ms."""
+    a show image file to play. Both: ``triggers``, (pin, ms) pulled low for 100 ms at ms, and
+    ``eeprom``, the file that keeps the chip's EEPROM from run to run."""
     cmd = [str(FOLDER / part) for part in ENGINES[engine][1]]
     if elf is not None:
         cmd[1] = str(elf)
@@ -112,6 +114,8 @@ def argv(
         cmd += ["--image", str(image)]
     for pin, ms in triggers:
         cmd += ["--trigger", f"{pin}@{ms}"]
+    if eeprom is not None:
+        cmd += ["--eeprom", eeprom]
     if pulses:
         cmd += ["--pulses", pulses]
     if baud is not None:

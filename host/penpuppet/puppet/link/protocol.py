@@ -17,6 +17,21 @@ MAX_PAYLOAD = MAX_LEN - MIN_LEN
 PROTOCOL_VERSION = 1
 
 IDENTIFY, CONFIG_CHANNEL, SET_TARGETS, HOLD, RELAX, STATUS, FAILSAFE = range(1, 8)
+IMAGE_WRITE, IMAGE_COMMIT, IMAGE_CLEAR = 8, 9, 10  # firmware 0.3 on: a show image into EEPROM
+ERR_UNKNOWN, ERR_ARGUMENTS, ERR_CHANNEL, ERR_BUSY, ERR_IMAGE = 1, 2, 3, 4, 5
+EEPROM_BYTES = 1024
+MAX_IMAGE_WRITE = MAX_PAYLOAD - 3  # a command byte and an offset before the bytes
+SHOW_STATUS = {  # STATUS_REPORT's ``show``: the image's status (SHOWIMAGE.md)
+    0: "an image that plays",
+    1: "no image",
+    2: "not a show image",
+    3: "an image of a version it does not read",
+    4: "an image whose header breaks a rule",
+    5: "an image whose CRC does not match",
+    6: "an image whose channel table breaks a rule",
+    7: "an image whose key stream breaks a rule",
+    8: "an image whose cue table breaks a rule",
+}
 ACK, IDENTITY, STATUS_REPORT, ERROR = 0x80, 0x81, 0x86, 0x8F
 NAMES = {
     IDENTIFY: "IDENTIFY",
@@ -26,6 +41,9 @@ NAMES = {
     RELAX: "RELAX",
     STATUS: "STATUS",
     FAILSAFE: "FAILSAFE",
+    IMAGE_WRITE: "IMAGE_WRITE",
+    IMAGE_COMMIT: "IMAGE_COMMIT",
+    IMAGE_CLEAR: "IMAGE_CLEAR",
     ACK: "ACK",
     IDENTITY: "IDENTITY",
     STATUS_REPORT: "STATUS_REPORT",
@@ -137,6 +155,20 @@ def status() -> bytes:
 
 def failsafe(timeout_ms: int, action: str) -> bytes:
     return struct.pack("<BHB", FAILSAFE, timeout_ms, FAILSAFE_ACTIONS[action])
+
+
+def image_write(offset: int, data: bytes) -> bytes:
+    if not 1 <= len(data) <= MAX_IMAGE_WRITE:
+        raise ValueError(f"an IMAGE_WRITE carries 1 to {MAX_IMAGE_WRITE} bytes, not {len(data)}")
+    return struct.pack("<BH", IMAGE_WRITE, offset) + bytes(data)
+
+
+def image_commit(length: int) -> bytes:
+    return struct.pack("<BH", IMAGE_COMMIT, length)
+
+
+def image_clear() -> bytes:
+    return bytes([IMAGE_CLEAR])
 
 
 # -- replies -------------------------------------------------------------------------------------
