@@ -116,3 +116,39 @@ def test_what_does_not_fit_the_eeprom_is_refused_before_the_port(tmp_path: Path)
     assert "Traceback" not in got.stderr
     got = run_cli("upload", "--output", "link:/dev/nonexistent")
     assert got.returncode == 1 and "or --clear" in got.stderr
+
+
+def test_an_upload_cut_short_leaves_no_image_at_boot(tmp_path: Path) -> None:
+    """The magic goes last: a host killed mid-upload leaves an EEPROM with no image."""
+    from penpuppet.puppet.link import protocol as p
+
+    image = tmp_path / "walk.ppsi"
+    assert run_cli("image", "walk", "-o", str(image), "--tolerance", "3").returncode == 0
+    data = image.read_bytes()
+    eeprom = tmp_path / "ee.bin"
+    with firmware_with(eeprom, tmp_path / "a.jsonl", "native") as path:
+        up = run_cli("upload", str(image), "--output", f"link:{path}")
+        assert up.returncode == 0, up.stderr
+        bus = LinkBus(path)
+        bus.open()
+        bus.handshake()
+        sent: list[bytes] = []
+        real = bus.command
+
+        def cut(payload: bytes):  # the host dies before its last two writes
+            sent.append(payload)
+            if payload[0] == p.IMAGE_WRITE and len(sent) >= 8:
+                raise KeyboardInterrupt
+            return real(payload)
+
+        bus.command = cut  # type: ignore[method-assign]
+        with pytest.raises(KeyboardInterrupt):
+            bus.upload_image(data)
+        bus.close()
+    with firmware_with(eeprom, tmp_path / "b.jsonl", "native") as path:
+        bus = LinkBus(path)
+        bus.open()
+        bus.handshake()
+        assert bus.status().show == 1  # no image: not a half-written one
+        bus.close()
+    assert eeprom.read_bytes()[:4] == b"\xff" * 4

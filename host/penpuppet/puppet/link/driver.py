@@ -177,8 +177,12 @@ class LinkBus:
             )
         if len(image) > p.EEPROM_BYTES:
             raise OutputError(f"the image is {len(image)} bytes: the EEPROM holds {p.EEPROM_BYTES}")
+        # the magic last: an upload cut short (the host killed, the cable pulled) leaves no
+        # image at boot (the flash's plays), never a half-written one
+        blank = b"\xff" * 4 + image[4:]
         for at in range(0, len(image), p.MAX_IMAGE_WRITE):
-            self._until_ready(p.image_write(at, image[at : at + p.MAX_IMAGE_WRITE]))
+            self._until_ready(p.image_write(at, blank[at : at + p.MAX_IMAGE_WRITE]))
+        self._until_ready(p.image_write(0, image[:4]))
         try:
             self._until_ready(p.image_commit(len(image)))
         except Refused as e:
