@@ -12,9 +12,13 @@ CFLAGS = -std=c11 -O2 -Wall -Wextra -Werror
 CORE = src/core/link.c src/core/controller.c src/core/show.c
 BUILD = build
 
-test: $(BUILD)/test_core $(BUILD)/test_show $(BUILD)/parse_stream $(BUILD)/apply_stream
+test: $(BUILD)/test_core $(BUILD)/test_show $(BUILD)/parse_stream $(BUILD)/apply_stream \
+	$(BUILD)/image_status
 	$(BUILD)/test_core vectors.txt
 	$(BUILD)/test_show showimage-vectors.txt
+
+$(BUILD)/image_status: test/image_status.c $(CORE) src/core/*.h | $(BUILD)
+	$(CC) $(CFLAGS) -o $@ test/image_status.c $(CORE)
 
 $(BUILD)/test_show: test/test_show.c $(CORE) src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/test_show.c $(CORE)

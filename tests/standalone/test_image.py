@@ -8,7 +8,7 @@ import dataclasses
 
 import numpy as np
 import pytest
-from hypothesis import given
+from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from conftest import ROOT
@@ -181,3 +181,73 @@ def test_a_puppet_beyond_the_firmwares_channels_is_refused() -> None:
     show = load_show("trot")
     with pytest.raises(ImageError, match="channels 0 to 11"):
         build_image(show, puppet_for(show.rig, "link", show.puppet))
+
+
+# -- the C reader held to this one -----------------------------------------------------------
+
+C_READER = ROOT / "firmware" / "build" / "image_status"
+
+
+def c_status_for(error: ImageError) -> set[int]:
+    """The C player's statuses (show.h) that name the rule a Python error names."""
+    text = str(error)
+    if text.startswith("byte 0: not a show image"):
+        return {2}
+    if text.startswith("byte 4: version"):
+        return {3}
+    if ": CRC 0x" in text:
+        return {5}
+    if text.startswith(("channel entry",)):
+        return {6, 7}  # an entry's own stream is checked with it
+    if text.startswith("channel ") or "after the streams" in text:
+        return {7}
+    if text.startswith("cue entry"):
+        return {8}
+    return {4}  # the header: its size, counts, tick, length, duration, tables
+
+
+def c_reader(data: bytes, ticks: list[int]) -> tuple[int, dict[int, list[int]]]:
+    import subprocess
+
+    out = subprocess.run(
+        [str(C_READER), *map(str, ticks)], input=data, capture_output=True, check=True
+    ).stdout.decode()
+    lines = out.splitlines()
+    status = int(lines[0].split()[1])
+    pulses = {int(w[1]): [int(x) for x in w[2:]] for w in (x.split() for x in lines[1:])}
+    return status, pulses
+
+
+@pytest.fixture(scope="module")
+def built_c_reader() -> None:
+    import subprocess
+
+    subprocess.run(
+        ["make", "-s", "-C", str(ROOT / "firmware"), "test"], check=True, capture_output=True
+    )
+
+
+@settings(max_examples=150, deadline=None)
+@given(images(), st.lists(st.tuples(st.integers(0, 4000), st.integers(0, 255)), max_size=4))
+def test_the_c_reader_agrees_on_any_bytes(built_c_reader, image: ShowImage, damage) -> None:
+    """Good images and damaged ones (any bytes changed, the CRC made right again or not): the
+    C player accepts exactly what this reader accepts, and plays the same pulses."""
+    from penpuppet.puppet.link.protocol import crc16
+
+    data = bytearray(encode(image))
+    for at, value in damage:
+        data[at % len(data)] = value
+    if damage and damage[0][1] % 2:  # half the time the CRC is right: the rules must catch it
+        crc = crc16(bytes(data[:-2]))
+        data[-2:] = bytes([crc >> 8, crc & 0xFF])
+    try:
+        ours = decode(bytes(data))
+    except ImageError as e:
+        status, _ = c_reader(bytes(data), [])
+        assert status in c_status_for(e), (str(e), status)
+        return
+    ticks = sorted({0, ours.duration, ours.duration // 2, ours.duration // 3})
+    status, pulses = c_reader(bytes(data), ticks)
+    assert status == 0
+    for t in ticks:
+        assert pulses[t] == ours.pulses(t), t
