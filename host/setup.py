@@ -1,6 +1,7 @@
 """Builds the C cores: the kinematics (penpuppet/rig/: the pure solver ccd*.c and its CPython
-binding _ccd.c) and the RBF interpolator (penpuppet/perform/: rbf.c and its binding _rbf.c);
-everything else is in pyproject."""
+binding _ccd.c), the RBF interpolator (penpuppet/perform/: rbf.c and its binding _rbf.c) and the
+renderer's shapes (penpuppet/render/: raster.c and its binding _raster.c); everything else is in
+pyproject."""
 
 from setuptools import Extension, setup
 
@@ -23,6 +24,12 @@ setup(
                 *("-O3", "-fno-math-errno", "-ffp-contract=fast"),
                 *("-Wall", "-Wextra", "-Werror", "-std=c11"),
             ],
+        ),
+        Extension(
+            "penpuppet.render._raster",
+            sources=["penpuppet/render/_raster.c", "penpuppet/render/raster.c"],
+            depends=["penpuppet/render/raster.h"],
+            extra_compile_args=["-O2", "-Wall", "-Wextra", "-Werror", "-std=c11"],
         ),
     ]
 )

@@ -131,7 +131,15 @@ def stubtest(module: str, cwd: Path) -> subprocess.CompletedProcess[str]:
     compiled = Path(str(importlib.import_module(module).__file__))
     assert compiled.with_name(module.rsplit(".", 1)[1] + ".pyi").exists(), "no stub beside it"
     return subprocess.run(
-        [sys.executable, "-m", "mypy.stubtest", module],
+        # the project's mypy settings: its third-party modules that have no types
+        [
+            sys.executable,
+            "-m",
+            "mypy.stubtest",
+            module,
+            "--mypy-config-file",
+            str(ROOT / "host" / "pyproject.toml"),
+        ],
         cwd=cwd,
         env={**os.environ, "MYPYPATH": str(ROOT / "host")},
         capture_output=True,

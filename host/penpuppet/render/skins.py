@@ -1,7 +1,6 @@
-"""Pictures of a posed character (Pillow), for the headless demo and exports.
-
-Drawn 4x larger and averaged down (each pixel's share of the shapes), which gives smooth edges
-without a vector back-end.
+"""Skins: the images on the bones. One bounded loader for the renderer, the exports, the app's
+canvas and ``check`` (PNG through Pillow, its size checked before a pixel is decoded; SVG
+through Qt, with no text, no fonts and no other files), and where a skin goes on a posed rig.
 """
 
 from __future__ import annotations
@@ -13,132 +12,23 @@ import os
 import re
 import struct
 import sys
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable
 from dataclasses import dataclass
 from typing import NoReturn
 from xml.parsers import expat
 
 import numpy as np
-from PIL import Image, ImageDraw
+from PIL import Image
 
-from penpuppet.fileio import FileProblem, read_bytes, shown_path, write_atomic
-from penpuppet.rig.kinematics import forward
+from penpuppet.fileio import FileProblem, read_bytes, shown_path
 from penpuppet.rig.model import Rig
-from penpuppet.rig.pose import Pose
 from penpuppet.show.files import skin_file
 from penpuppet.show.model import Show, Skin
-
-SUPERSAMPLE = 4
-INK = (40, 44, 52)
-JOINT_FILL = (255, 255, 255)
-ROOT_FILL = (40, 110, 230)  # the paper draws the root blue
-EFFECTOR_FILL = (250, 160, 40)
-PIN = (120, 120, 130)
-TARGET = (220, 40, 60)
-
-
-def render_pose(
-    rig: Rig,
-    pose: Pose,
-    size: tuple[int, int] = (640, 640),
-    *,
-    targets: Mapping[str, tuple[float, float]] | None = None,
-    pinned: Iterable[str] = (),
-    frame: tuple[float, float, float, float] | None = None,
-    skins: Iterable[Skin] = (),
-    folder: str | None = None,
-) -> Image.Image:
-    """The character as an RGB image. ``frame`` (xmin, ymin, xmax, ymax in rig units) fixes the
-    view, as an animation needs; by default it fits the pose and its targets. ``skins`` are
-    drawn under the bones, their images read from ``folder`` (as the app draws them).
-
-    Only the region the character covers is drawn (SUPERSAMPLE times larger, then averaged
-    down: each pixel's share of the shapes, exactly), and pasted onto the white picture."""
-    xy = forward(rig, pose)
-    targets = dict(targets or {})
-    if frame is None:
-        xs = [*xy[:, 0].tolist(), *(t[0] for t in targets.values())]
-        ys = [*xy[:, 1].tolist(), *(t[1] for t in targets.values())]
-        frame = (min(xs), min(ys), max(xs), max(ys))
-    width, height = size
-    x0, y0, x1, y1 = frame
-    span_x, span_y = max(x1 - x0, 1e-9), max(y1 - y0, 1e-9)
-    scale = 0.85 * min(width / span_x, height / span_y) * SUPERSAMPLE
-    cx, cy = (x0 + x1) / 2, (y0 + y1) / 2
-    W, H = width * SUPERSAMPLE, height * SUPERSAMPLE
-    thick = max(2, round(rig.mean_link_length * scale * 0.12))
-    radius = thick * 0.9
-
-    def at(x: float, y: float) -> tuple[float, float]:
-        return (W / 2 + (x - cx) * scale, H / 2 - (y - cy) * scale)  # y up in the rig
-
-    placed = [
-        found
-        for s in sorted(skins, key=lambda s: s.order)
-        if (found := _place_skin(rig, xy, s, folder))
-    ]
-    # the region drawn: every shape with its outline, in whole output pixels, within the picture
-    reach = radius * 1.8 + thick
-    spots = [at(float(x), float(y)) for x, y in xy] + [at(gx, gy) for gx, gy in targets.values()]
-    boxes = [(x - reach, y - reach, x + reach, y + reach) for x, y in spots]
-    for skin_x, skin_y, w, h, _, _ in placed:
-        sx, sy = at(skin_x, skin_y)
-        r = math.hypot(w * scale, h * scale) / 2 + 2
-        boxes.append((sx - r, sy - r, sx + r, sy + r))
-    finite = [b for b in boxes if all(math.isfinite(v) for v in b)]
-    picture = Image.new("RGB", (width, height), (255, 255, 255))
-    if not finite:
-        return picture
-    ss = SUPERSAMPLE
-    left = max(0, min(width, math.floor(min(b[0] for b in finite) / ss)))
-    top = max(0, min(height, math.floor(min(b[1] for b in finite) / ss)))
-    right = max(left, min(width, math.ceil(max(b[2] for b in finite) / ss)))
-    bottom = max(top, min(height, math.ceil(max(b[3] for b in finite) / ss)))
-    if right == left or bottom == top:
-        return picture  # nothing of it in the picture
-    ox, oy = left * ss, top * ss
-
-    def px(x: float, y: float) -> tuple[float, float]:
-        u, v = at(x, y)
-        return (u - ox, v - oy)
-
-    img = Image.new("RGB", ((right - left) * ss, (bottom - top) * ss), (255, 255, 255))
-    for placement in placed:
-        _draw_skin(img, placement, px, scale)
-    draw = ImageDraw.Draw(img)
-    pts = [px(float(x), float(y)) for x, y in xy]
-    for j, p in enumerate(rig.parent):
-        if p >= 0:
-            draw.line([pts[p], pts[j]], fill=INK, width=thick)
-            for q in (pts[p], pts[j]):  # round caps
-                draw.ellipse(_box(q, thick / 2), fill=INK)
-    pinned = set(pinned)
-    for j, name in enumerate(rig.joint_names):
-        if j == rig.root_index:
-            fill = ROOT_FILL
-        elif rig.is_effector(name):
-            fill = EFFECTOR_FILL
-        else:
-            fill = JOINT_FILL
-        draw.ellipse(_box(pts[j], radius), fill=fill, outline=INK, width=max(1, thick // 4))
-        if name in pinned:
-            r = radius * 1.6
-            x, y = pts[j]
-            draw.rectangle((x - r, y - r, x + r, y + r), outline=PIN, width=max(1, thick // 4))
-    for gx, gy in targets.values():
-        x, y = px(gx, gy)
-        r = radius * 1.8
-        w = max(1, thick // 3)
-        draw.line([(x - r, y - r), (x + r, y + r)], fill=TARGET, width=w)
-        draw.line([(x - r, y + r), (x + r, y - r)], fill=TARGET, width=w)
-    picture.paste(img.reduce(ss), (left, top))
-    return picture
-
 
 SkinPlacement = tuple[float, float, float, float, float, Image.Image]
 
 
-def _place_skin(rig: Rig, xy: np.ndarray, skin: Skin, folder: str | None) -> SkinPlacement | None:
+def place_skin(rig: Rig, xy: np.ndarray, skin: Skin, folder: str | None) -> SkinPlacement | None:
     """Where a skin goes: its centre (rig units), its size (rig units), its turn (degrees) and
     its image; None for a skin that cannot be drawn. Its centre is at ``offset`` from the
     parent joint (x along the bone), turned with the bone and by ``rotation``, ``scale`` rig
@@ -162,7 +52,7 @@ def _place_skin(rig: Rig, xy: np.ndarray, skin: Skin, folder: str | None) -> Ski
     return (cx, cy, w, h, math.degrees(angle) + skin.rotation, source)
 
 
-def _draw_skin(
+def draw_skin(
     img: Image.Image,
     placement: SkinPlacement,
     px: Callable[[float, float], tuple[float, float]],
@@ -195,7 +85,7 @@ def _draw_skin(
     img.paste(turned, (round(x - turned.width / 2), round(y - turned.height / 2)), turned)
 
 
-# -- skin images: one bounded loader for the renderer, the exports and `check` -------------------
+# -- skin images ---------------------------------------------------------------------------------
 
 MAX_SKIN_BYTES = 64 * 1024 * 1024
 MAX_SKIN_SIDE = 8192  # pixels, either way
@@ -436,15 +326,3 @@ def skin_report(show: Show) -> tuple[list[str], list[str]]:
         if image is None:
             errors.append(f"{where}: {problem}")
     return errors, warnings
-
-
-def _box(centre: tuple[float, float], r: float) -> tuple[float, float, float, float]:
-    x, y = centre
-    return (x - r, y - r, x + r, y + r)
-
-
-def save_png(img: Image.Image, path: str | os.PathLike[str]) -> None:
-    """Write a PNG atomically (``fileio.write_atomic``)."""
-    buf = io.BytesIO()
-    img.save(buf, format="PNG", optimize=True)
-    write_atomic(path, buf.getvalue())
