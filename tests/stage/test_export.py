@@ -70,19 +70,109 @@ def test_gif_and_png_frames(tmp_path: Path) -> None:
     assert names[0] == "frame_00000.png" and len(names) == 17
 
 
-def test_mp4(tmp_path: Path) -> None:
+def _ffmpeg() -> str:
     from penpuppet.export import ffmpeg_path
 
     try:
-        ffmpeg_path()
+        return ffmpeg_path()
     except RuntimeError:
         pytest.skip("no ffmpeg here")
+
+
+def test_mp4_plays_every_frame_at_the_show_rate_as_drawn(tmp_path: Path) -> None:
+    import subprocess
+
+    from penpuppet.export import frames
+
+    ffmpeg = _ffmpeg()
     out = tmp_path / "walk.mp4"
     result = run_cli("export", "walk", "--format", "mp4", "-o", str(out), "--size", "321x181")
     assert result.returncode == 0, result.stderr
-    head = out.read_bytes()[:12]
-    assert head[4:8] == b"ftyp"
+    assert out.read_bytes()[4:8] == b"ftyp"
     assert "101 frames" in result.stdout
+    info = subprocess.run([ffmpeg, "-i", str(out)], capture_output=True, text=True, check=False)
+    info = info.stderr  # ffmpeg with no output says what it read, and fails
+    assert "320x180" in info and "25 fps" in info and "h264" in info and "yuv420p" in info
+    # read back: every frame there, each the frame drawn (to within the encoder's loss)
+    decoded = subprocess.run(
+        [ffmpeg, "-loglevel", "error", "-i", str(out), "-f", "rawvideo", "-pix_fmt", "rgb24", "-"],
+        capture_output=True,
+        check=True,
+    ).stdout
+    assert len(decoded) == 101 * 320 * 180 * 3
+    played = np.frombuffer(decoded, np.uint8).reshape(101, 180, 320, 3).astype(int)
+    drawn = [np.asarray(img).astype(int) for img in frames(load_show("walk"), 25.0, (320, 180))]
+    for k in (0, 50, 100):
+        assert np.abs(played[k] - drawn[k]).mean() < 2.0
+    assert np.abs(played[50] - drawn[60]).mean() > 2 * np.abs(played[50] - drawn[50]).mean()
+
+
+RAW_RGB_IN = ("-f", "rawvideo", "-pix_fmt", "rgb24", "-s", "160x90", "-i", "-")
+
+
+def test_mp4_frames_are_converted_to_yuv_as_ffmpeg_converts_them() -> None:
+    import subprocess
+
+    from penpuppet.export import frames
+
+    ffmpeg = _ffmpeg()
+    show = load_show("shadow-play")
+    rgb = list(frames(show, 25.0, (160, 90)).raw())
+    yuv = list(frames(show, 25.0, (160, 90), yuv=True).raw())
+    for k in (0, 1, 80, 160):  # each of them on a picture kept from the frames before it
+        theirs = subprocess.run(
+            [
+                ffmpeg,
+                "-loglevel",
+                "error",
+                *RAW_RGB_IN,
+                *("-f", "rawvideo", "-pix_fmt", "yuv420p", "-"),
+            ],
+            input=rgb[k],
+            capture_output=True,
+            check=True,
+        ).stdout
+        ours = np.frombuffer(yuv[k], np.uint8).astype(int)
+        diff = np.abs(ours - np.frombuffer(theirs, np.uint8).astype(int))
+        luma, chroma = diff[: 160 * 90], diff[160 * 90 :]
+        assert len(ours) == 160 * 90 * 3 // 2 and luma.max() <= 1
+        # ffmpeg's chroma filter reaches a little past the 2x2 block: a few levels at edges
+        assert chroma.max() <= 10 and chroma.mean() < 0.1, (chroma.max(), chroma.mean())
+    with pytest.raises(ValueError, match="encoder"):
+        next(frames(show, 25.0, (160, 90), yuv=True))
+
+
+def test_a_gif_holds_the_frames_drawn_and_only_what_changed(tmp_path: Path) -> None:
+    from penpuppet.export import export_gif, frames, gif_palette
+
+    show = load_show("trot")
+    out = tmp_path / "trot.gif"
+    assert export_gif(show, out, 25.0, (160, 90)) == 101
+    drawn = list(frames(show, 25.0, (160, 90), None, gif_palette(show)))
+    with Image.open(out) as gif:
+        assert gif.n_frames == 101 and gif.info["loop"] == 0
+        for k in range(101):
+            gif.seek(k)
+            extent = gif.dispose_extent  # where this frame's data goes
+            assert gif.info["duration"] == 40
+            assert np.array_equal(
+                np.asarray(gif.convert("RGB")), np.asarray(drawn[k].convert("RGB"))
+            )
+            # the first frame whole, each after it only the part that changed
+            assert (extent == (0, 0, 160, 90)) == (k == 0)
+
+
+def test_a_gif_frame_longer_than_a_gif_delay_holds_is_written_in_parts(tmp_path: Path) -> None:
+    from penpuppet.export import export_gif
+
+    out = tmp_path / "slow.gif"
+    assert export_gif(load_show("walk"), out, 0.001, (48, 32)) == 1  # one frame, of 1000 s
+    with Image.open(out) as gif:
+        durations = []
+        for k in range(gif.n_frames):
+            gif.seek(k)
+            durations.append(gif.info["duration"])
+    assert durations == [655_350, 1_000_000 - 655_350]  # a GIF's delay is 16 bits of cs
 
 
 def test_export_refuses_bad_arguments(tmp_path: Path) -> None:
@@ -322,25 +412,28 @@ def test_a_gif_lasts_as_long_as_the_show_at_any_fps(tmp_path: Path, fps: float) 
     assert min(durations) >= 20
 
 
-def test_frames_from_workers_are_the_frames_drawn_here(monkeypatch: pytest.MonkeyPatch) -> None:
+@pytest.mark.parametrize("paletted", [False, True])
+def test_frames_drawn_on_one_kept_picture_are_the_frames_drawn_afresh(paletted: bool) -> None:
     import penpuppet.export as export
 
     show = load_show("trot")
-    palette = export.gif_palette(show, 25.0, (160, 90))
-    here = [img.tobytes() for img in export.frames(show, 25.0, (160, 90), None, palette)]
-    monkeypatch.setattr("penpuppet.export.framing._workers", lambda frames: 2)
+    palette = export.gif_palette(show) if paletted else None
     seen: list[tuple[int, int]] = []
-    pooled = export.frames(show, 25.0, (160, 90), lambda k, n: seen.append((k, n)), palette)
-    assert [img.tobytes() for img in pooled] == here
-    assert len(here) == 101 and seen == [(k + 1, 101) for k in range(101)]
+    kept = [
+        img.tobytes()
+        for img in export.frames(show, 25.0, (160, 90), lambda k, n: seen.append((k, n)), palette)
+    ]
+    assert len(kept) == 101 and seen == [(k + 1, 101) for k in range(101)]
+    for k in (0, 1, 37, 100):  # each on a picture of its own, with nothing drawn before
+        assert export.frames(show, 25.0, (160, 90), None, palette).frame(k) == kept[k]
     # a subset, as a GIF at a low fps keeps, and the progress still reaches the end
     seen.clear()
-    kept = list(
+    some = list(
         export.frames(
-            show, 25.0, (160, 90), lambda k, n: seen.append((k, n)), None, lambda k: k % 10 == 0
+            show, 25.0, (160, 90), lambda k, n: seen.append((k, n)), palette, lambda k: k % 10 == 0
         )
     )
-    assert len(kept) == 11 and seen[-1] == (101, 101)
+    assert [img.tobytes() for img in some] == kept[::10] and seen[-1] == (101, 101)
 
 
 def test_exports_use_one_palette_for_every_frame(tmp_path: Path) -> None:

@@ -44,10 +44,8 @@ def export_mp4(
     width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
     check_frames(show, fps, frame_count(show, fps))
     count = 0
-    with (
-        frames(show, fps, (width, height), progress) as rendered,  # its workers before any lock
-        atomic_output(path, ".mp4", writer="an mp4 export") as tmp,
-    ):
+    rendered = frames(show, fps, (width, height), progress, yuv=True)
+    with atomic_output(path, ".mp4", writer="an mp4 export") as tmp:
         cmd = [
             ffmpeg_path(),
             "-y",
@@ -56,7 +54,7 @@ def export_mp4(
             "-f",
             "rawvideo",
             "-pix_fmt",
-            "rgb24",
+            "yuv420p",  # converted from RGB as we draw: ffmpeg's own pass cost a third
             "-s",
             f"{width}x{height}",
             "-r",
@@ -77,8 +75,8 @@ def export_mp4(
         proc = subprocess.Popen(cmd, stdin=subprocess.PIPE, stderr=subprocess.PIPE)
         try:
             assert proc.stdin is not None
-            for img in rendered:
-                proc.stdin.write(img.tobytes())
+            for data in rendered.raw():
+                proc.stdin.write(data)
                 count += 1
             proc.stdin.close()
             err = proc.stderr.read().decode(errors="replace") if proc.stderr else ""

@@ -72,8 +72,7 @@ def export_png(
     info = PngImagePlugin.PngInfo()
     info.add_text(FRAME_MARK, show.name)
     sweep_stale_temps(out, re.compile(re.escape(FRAMES_TEMP) + TEMP_TAIL))
-    with frames(show, fps, size, progress) as rendered:  # its workers before any lock
-        return _write_pngs(rendered, out, made, info)
+    return _write_pngs(frames(show, fps, size, progress), out, made, info)
 
 
 def _write_pngs(rendered: Frames, out: Path, made: bool, info: PngImagePlugin.PngInfo) -> int:

@@ -1,7 +1,7 @@
 /* Antialiased shapes laid onto a picture: see raster.h. */
 #include "raster.h" // raster_picture, raster_box, the shapes
 
-#include <math.h> // floor, ceil, sqrt, fabs, isfinite
+#include <math.h> // floor, ceil, sqrt, fabs, fmin, fmax, isfinite
 
 /* ---- the pixels a shape can touch ---------------------------------------------------------- */
 
@@ -24,6 +24,17 @@ share(double inside)
 {
     double s = inside + 0.5;
     return s <= 0.0 ? 0.0f : s >= 1.0 ? 1.0f : (float)s;
+}
+
+/* share(r - sqrt(d2)) for a squared distance d2, with no root where the pixel is wholly in or
+ * out (most of a shape's box) */
+static float
+share_at(double r, double d2)
+{
+    const double out = r + 0.5, in = r - 0.5;
+    if (d2 >= out * out) return 0.0f;
+    if (in > 0.0 && d2 <= in * in) return 1.0f;
+    return share(r - sqrt(d2));
 }
 
 static void
@@ -54,7 +65,7 @@ raster_capsule(raster_picture *pic, double px, double py, double qx, double qy, 
             double t = length2 > 1e-12 ? (dx * ux + dy * uy) / length2 : 0.0;
             t = t < 0.0 ? 0.0 : t > 1.0 ? 1.0 : t; /* the segment's nearest point */
             const double ex = dx - t * ux, ey = dy - t * uy;
-            const float cover = share(r - sqrt(ex * ex + ey * ey));
+            const float cover = share_at(r, ex * ex + ey * ey);
             if (cover > 0.0f) lay(pic, x, y, cover, colour);
         }
     }
@@ -66,13 +77,16 @@ raster_disc(raster_picture *pic, double x, double y, double r, double ring,
             const float outline[3], const float fill[3], raster_box *box)
 {
     if (!isfinite(r) || !isfinite(ring) || r < 0) return 0;
+    if (ring < 0) ring = 0;
     if (!reach(pic, x - r, y - r, x + r, y + r, box)) return 0;
     for (int j = box->top; j < box->bottom; j++) {
         const double dy = j + 0.5 - y;
         for (int i = box->left; i < box->right; i++) {
-            const double dx = i + 0.5 - x, dist = sqrt(dx * dx + dy * dy);
-            const float outer = share(r - dist), inner = share(r - ring - dist);
-            if (outer > 0.0f) lay(pic, i, j, outer, outline);
+            const double dx = i + 0.5 - x, d2 = dx * dx + dy * dy;
+            const float outer = share_at(r, d2);
+            if (outer <= 0.0f) continue; /* and so the fill within it */
+            lay(pic, i, j, outer, outline);
+            const float inner = share_at(r - ring, d2);
             if (inner > 0.0f) lay(pic, i, j, inner, fill);
         }
     }
