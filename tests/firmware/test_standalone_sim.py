@@ -301,8 +301,9 @@ def test_the_firmware_with_the_walk_fits_the_uno_and_flash_says_so(tmp_path: Pat
 
     made = run_cli("flash", "--port", "/dev/null", "--show", "walk", "--dry-run")
     assert made.returncode == 0, made.stderr
-    assert "of 32256 bytes of flash" in made.stdout
+    assert "of 32256 bytes of flash" in made.stderr  # standard output: the command alone
     hex_file = ROOT / "firmware" / "build" / "with-show" / "penpuppet.hex"
+    assert made.stdout.split()[0] == "avrdude" and len(made.stdout.splitlines()) == 1
     assert str(hex_file) in made.stdout and hex_file.exists()
     # too big: an image near the format's limit does not fit beside the firmware
     keys = tuple(range(0, 8_001))  # 3 bytes a key: 24 KB, where 21 KB are free

@@ -236,7 +236,7 @@ def cmd_flash(args: argparse.Namespace) -> int:
     if args.show_image:  # a build of its own, beside the plain one (the hex stays for avrdude)
         data, lines = show_image(args, args.show_image)
         for line in lines[:1]:
-            print(line)
+            print(f"penpuppet: {args.show_image}: {line}", file=sys.stderr)
         build = firmware.FOLDER / "build" / "with-show"
         build.mkdir(parents=True, exist_ok=True)
         show = build / "show.ppsi"
@@ -256,7 +256,7 @@ def cmd_flash(args: argparse.Namespace) -> int:
     elf, hex_file = build / "penpuppet.elf", build / "penpuppet.hex"
     used = firmware.flash_size(elf)
     too_big(args, used, room)
-    print(f"{used} of {room} bytes of flash ({room - used} free)")
+    print(f"penpuppet: {used} of {room} bytes of flash ({room - used} free)", file=sys.stderr)
     if args.dry_run:
         print(" ".join(firmware.avrdude_argv(args.port, args.board, hex_file)))
         return 0
