@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import os
 import signal
+import socket
 import sys
 import time
 from pathlib import Path
@@ -12,11 +13,62 @@ from penpuppet.fileio import write_atomic
 from penpuppet.show.recovery import open_show
 
 
-def has_display() -> bool:
+def display_problem() -> str | None:
+    """Why Qt cannot open a window here (None: it can). On Linux the X server or Wayland
+    compositor named by the environment is probed first: Qt aborts the process (exit 134) when
+    the one it picks does not answer, with nothing a caller could catch."""
     platform = os.environ.get("QT_QPA_PLATFORM", "")
     if platform and not platform.startswith(("xcb", "wayland")):
-        return True  # offscreen, vnc, eglfs...: Qt draws without a desktop
-    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+        return None  # offscreen, vnc, eglfs...: Qt draws without a desktop
+    if not sys.platform.startswith(("linux", "freebsd", "openbsd", "netbsd")):
+        return None  # macOS, Windows: the desktop is always there
+    x, wayland = os.environ.get("DISPLAY", ""), os.environ.get("WAYLAND_DISPLAY", "")
+    if not platform.startswith("wayland") and x and x_answers(x):
+        return None
+    if not platform.startswith("xcb") and wayland and wayland_answers(wayland):
+        if not platform:
+            os.environ["QT_QPA_PLATFORM"] = "wayland"  # Qt might try the silent X server first
+        return None
+    named = [
+        f"{k} {v} does not answer" for k, v in (("DISPLAY", x), ("WAYLAND_DISPLAY", wayland)) if v
+    ]
+    return "no display" + (f" ({'; '.join(named)})" if named else "")
+
+
+def x_answers(display: str, timeout: float = 0.5) -> bool:
+    """Whether the X server of ``display`` (``[host]:N[.S]``, or XQuartz's ``/path:N``) takes
+    a connection: its local socket, or TCP port 6000+N on another host."""
+    host, _, rest = display.rpartition(":")
+    number = rest.split(".", 1)[0]
+    if not number.isdigit():
+        return False
+    if host.startswith("/"):
+        return _connects(socket.AF_UNIX, host, timeout)
+    if host in ("", "unix") or host.endswith("/unix"):
+        path = f"/tmp/.X11-unix/X{number}"
+        return _connects(socket.AF_UNIX, "\0" + path, timeout) or _connects(
+            socket.AF_UNIX, path, timeout
+        )
+    return _connects(socket.AF_INET, (host, 6000 + int(number)), timeout)
+
+
+def wayland_answers(name: str, timeout: float = 0.5) -> bool:
+    """Whether the Wayland compositor's socket (a path, or a name in $XDG_RUNTIME_DIR) takes a
+    connection."""
+    path = (
+        name if name.startswith("/") else os.path.join(os.environ.get("XDG_RUNTIME_DIR", ""), name)
+    )
+    return _connects(socket.AF_UNIX, path, timeout)
+
+
+def _connects(family: int, address: str | tuple[str, int], timeout: float) -> bool:
+    try:
+        with socket.socket(family, socket.SOCK_STREAM) as s:
+            s.settimeout(timeout)
+            s.connect(address)
+    except (OSError, ValueError):
+        return False
+    return True
 
 
 def run(
