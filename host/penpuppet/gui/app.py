@@ -108,7 +108,7 @@ def run(
                 window.load(recovered, path)
         window.offer_recovery()  # what a crash left in the recovery folder
     if output:
-        window.puppet.connect_output()  # the puppet mirrors the show from the start
+        window.puppet.connect_output(wait_in_draw=True)  # the puppet mirrors the show
     if screenshot is not None:
         app.processEvents()
         image = window.grab().toImage()

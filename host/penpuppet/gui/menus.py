@@ -4,10 +4,11 @@ from __future__ import annotations
 
 from PySide6.QtCore import Qt
 from PySide6.QtGui import QAction, QActionGroup, QKeySequence
-from PySide6.QtWidgets import QComboBox, QLabel
+from PySide6.QtWidgets import QComboBox, QHBoxLayout, QSizePolicy, QWidget
 
 from penpuppet.gui.document import show_of_rig
 from penpuppet.gui.file_actions import user_library
+from penpuppet.gui.help import KEYS, HelpWindow, tip
 from penpuppet.gui.window_parts import WindowParts
 from penpuppet.perform.keys import INTERPOLATORS
 from penpuppet.rig.files import library_names as rigs
@@ -25,65 +26,86 @@ class Menus(WindowParts):
 
     def _build_toolbar(self) -> None:
         bar = self.addToolBar("main")
+        bar.setObjectName("main")
         bar.setMovable(False)
+        bar.setFloatable(False)
+        self.toolbar = bar
+        std = QKeySequence.StandardKey
 
-        def action(text: str, slot, shortcut=None, tip: str = "") -> QAction:
+        def action(text: str, slot, key=None, what: str = "", on_bar: bool = True) -> QAction:
             a = QAction(text, self)
-            if shortcut is not None:
-                a.setShortcut(shortcut)
-            a.setToolTip(tip or text)
+            if key is not None:
+                a.setShortcut(key)
+            a.setToolTip(tip(what, key))
             a.triggered.connect(slot)
-            bar.addAction(a)
+            if on_bar:
+                bar.addAction(a)
             return a
 
-        action("New", self.new_character, QKeySequence.StandardKey.New, "draw a new character")
-        action("Open…", self.open_dialog, QKeySequence.StandardKey.Open)
-        action("Save", self.save, QKeySequence.StandardKey.Save)
-        action("Save as…", self.save_as, QKeySequence.StandardKey.SaveAs)
+        self.file_actions = [
+            action("New", self.new_character, std.New, "draw a new character"),
+            action("Open…", self.open_dialog, std.Open, "open a show or a character file"),
+            action("Save", self.save, std.Save, "save the show (its skins beside it)"),
+            action("Save as…", self.save_as, std.SaveAs, "save under another name", False),
+        ]
         self.library = QComboBox()
-        self.library.setToolTip("the character library: bundled characters and shows, and yours")
+        self.library.setToolTip("open a bundled character or show, or one of yours")
+        self.library.setSizeAdjustPolicy(
+            QComboBox.SizeAdjustPolicy.AdjustToMinimumContentsLengthWithIcon
+        )
+        self.library.setMinimumContentsLength(9)
         self._fill_library()
         self.library.activated.connect(self._on_library)
         bar.addWidget(self.library)
-        action("Keep character", self.keep_character, tip="add this character to your library")
         bar.addSeparator()
-        self.undo_action = action("Undo", self.undo, QKeySequence.StandardKey.Undo)
-        self.redo_action = action("Redo", self.redo, QKeySequence.StandardKey.Redo)
+        self.undo_action = action("Undo", self.undo, std.Undo, "take back the last edit")
+        self.redo_action = action("Redo", self.redo, std.Redo, "do the undone edit again")
         bar.addSeparator()
         group = QActionGroup(self)
         self.mode_actions: dict[str, QAction] = {}
         for mode, text in MODES:
-            a = QAction(text, self)
+            key, what = KEYS[mode]
+            a = action(text, lambda _=False, m=mode: self.set_mode(m), key, what.split(": ")[1])
             a.setCheckable(True)
-            a.triggered.connect(lambda _=False, m=mode: self.set_mode(m))
             group.addAction(a)
-            bar.addAction(a)
             self.mode_actions[mode] = a
         self.root_action = action(
-            "Set root", self.root_tool, tip="click a joint to make it the root"
+            "Set root", self.root_tool, what="then click the joint that is to be the root"
         )
-        action("Rest pose", self.rest_pose, tip="back to the pose as drawn")
-        action("Fit", self.canvas.fit, tip="frame the character")
+        action("Rest pose", self.rest_pose, what="back to the pose as drawn")
+        self.fit_action = action("Fit", self.canvas.fit, KEYS["fit"][0], "frame the character")
         bar.addSeparator()
-        bar.addWidget(QLabel(" interpolator "))
         self.interpolator = QComboBox()
         self.interpolator.addItems(INTERPOLATORS)
         self.interpolator.setCurrentText(self.session.key_set.interpolator)
+        self.interpolator.setToolTip("how the panel blends the bound poses between blocks")
         self.interpolator.currentTextChanged.connect(self._on_interpolator)
         bar.addWidget(self.interpolator)
-        action("Panel size…", self.panel_size, tip="columns and rows of the control panel")
+        self.panel_action = action(
+            "Panel size…", self.panel_size, what="the panel's columns and rows", on_bar=False
+        )
         self.hid_action = action(
-            "HID tablet", self.toggle_hid, tip="read the tablet directly (hidapi) for the panel"
+            "Read the tablet directly",
+            self.toggle_hid,
+            what="the pen drives the panel through hidapi, not the desktop",
+            on_bar=False,
         )
         self.hid_action.setCheckable(True)
+        gap = QWidget()
+        gap.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Preferred)
+        bar.addWidget(gap)
+        holder = QWidget()  # STOP always in view, whichever tab is open; a margin around it
+        box = QHBoxLayout(holder)
+        box.setContentsMargins(8, 2, 6, 2)
+        box.addWidget(self.puppet.stop_button)
+        bar.addWidget(holder)
 
     def _build_menus(self) -> None:
         menu = self.menuBar().addMenu("&File")
+        new, open_, save, save_as = self.file_actions
+        for a in (new, open_, save, save_as):
+            menu.addAction(a)
         for text, slot in (
-            ("New character", self.new_character),
-            ("Open…", self.open_dialog),
-            ("Save", self.save),
-            ("Save as…", self.save_as),
             ("Save character as…", self.save_character_as),
             ("Export…", self.export_dialog),
             ("Keep character in my library…", self.keep_character),
@@ -97,6 +119,26 @@ class Menus(WindowParts):
         edit = self.menuBar().addMenu("&Edit")
         edit.addAction(self.undo_action)
         edit.addAction(self.redo_action)
+        edit.addSeparator()
+        edit.addAction(self.panel_action)
+        edit.addAction(self.hid_action)
+        view = self.menuBar().addMenu("&View")
+        for a in self.mode_actions.values():
+            view.addAction(a)
+        view.addSeparator()
+        view.addAction(self.fit_action)
+        view.addAction(self.root_action)
+        self.view_menu = view
+        help_menu = self.menuBar().addMenu("&Help")
+        help_menu.addAction("The walk in five steps", lambda: self.show_help("steps"))
+        help_menu.addAction("Keys", lambda: self.show_help("keys"))
+        self.help_menu = help_menu
+
+    def show_help(self, page: str) -> None:
+        """Help beside the window (not modal: the steps can be followed while it is open)."""
+        if self.help is None:
+            self.help = HelpWindow(self)
+        self.help.show_page(page)
 
     def _fill_library(self) -> None:
         self.library.clear()

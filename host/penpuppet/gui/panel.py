@@ -1,8 +1,8 @@
 """The control panel: a grid of blocks, each holding a pose (paper Fig. 7 and 8).
 
-Colours as in the paper: the block under the pen is pink, blocks holding bound poses are blue,
-and the candidate blocks around the pink one (its neighbours still free) are black. The pen's
-point is drawn as a dot.
+Colours as in the paper, as accents: the block under the pen is pink, blocks holding bound poses
+are edged blue, and the candidate blocks around the pink one (its neighbours still free) are
+edged black. The pen's point is drawn as a dot.
 
 Posing (draw and pose modes): click a block to bind the pose being edited to it (rebinding
 replaces it), right-click to clear it, double-click to take its pose back for editing; hovering
@@ -16,14 +16,18 @@ from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPen, QTabletEvent
 from PySide6.QtWidgets import QWidget
 
+from penpuppet.gui import palette
 from penpuppet.gui.session import Session
 
-PINK = QColor(255, 150, 190)
-BLUE = QColor(90, 140, 235)
-BLACK = QColor(30, 30, 34)
-FREE = QColor(236, 238, 242)
-GRID = QColor(200, 204, 212)
-PEN = QColor(220, 40, 60)
+# the paper's colours as accents (see ``palette``): pink fills the one block under the pen, blue
+# and black are the edges of bound and candidate blocks over a tint
+PINK = QColor(palette.PINK)
+BLUE = QColor(palette.BLUE)
+BOUND = QColor(palette.BLUE_TINT)
+BLACK = QColor(palette.BLACK)
+FREE = QColor(palette.FREE)
+GRID = QColor(palette.LINE)
+PEN = QColor(palette.PEN_DOT)
 
 
 class Panel(QWidget):
@@ -75,16 +79,17 @@ class Panel(QWidget):
         for c in range(ks.cols):
             for r in range(ks.rows):
                 block = (c, r)
+                edge = QPen(GRID, 1)
                 if block == current:
                     fill = PINK
                 elif block in bound:
-                    fill = BLUE
+                    fill, edge = BOUND, QPen(BLUE, 2)
                 elif block in candidates:
-                    fill = BLACK
+                    fill, edge = FREE, QPen(BLACK, 2)
                 else:
                     fill = FREE
                 rect = self.block_rect(block).adjusted(3, 3, -3, -3)
-                painter.setPen(QPen(GRID, 1))
+                painter.setPen(edge)
                 painter.setBrush(fill)
                 painter.drawRoundedRect(rect, 6, 6)
                 if block in bound and block == current:  # pink, but still a key: a blue ring

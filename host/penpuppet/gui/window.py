@@ -18,17 +18,22 @@ from typing import Any
 from PySide6.QtCore import Qt, QTimer
 from PySide6.QtGui import QKeySequence, QShortcut
 from PySide6.QtWidgets import (
+    QApplication,
+    QFrame,
     QInputDialog,
     QLabel,
+    QScrollArea,
     QSplitter,
     QTabWidget,
     QVBoxLayout,
     QWidget,
 )
 
+from penpuppet.gui import palette
 from penpuppet.gui.canvas import Canvas
 from penpuppet.gui.document import empty_state, state_of
 from penpuppet.gui.file_actions import FileActions
+from penpuppet.gui.help import KEYS
 from penpuppet.gui.hid_pen import HidPen
 from penpuppet.gui.menus import Menus
 from penpuppet.gui.panel import Panel
@@ -38,12 +43,14 @@ from penpuppet.gui.session import Session
 from penpuppet.gui.skin_panel import SkinPanel
 from penpuppet.gui.timeline import Timeline
 from penpuppet.gui.unsaved import AUTOSAVE_MS, Unsaved
+from penpuppet.gui.window_parts import FocusReturn
 from penpuppet.pen.hid.decoder import NoPen
 from penpuppet.pen.hid.device import TabletError
 from penpuppet.perform.layers import Layer
 from penpuppet.show.model import Show
 
 FRAME_MS = 16
+MINIMUM = (1024, 640)  # the smallest window at which nothing overlaps (tests/gui)
 
 
 class MainWindow(Menus, FileActions, Unsaved):
@@ -56,26 +63,43 @@ class MainWindow(Menus, FileActions, Unsaved):
         self.timeline = Timeline(session)
         self.puppet = PuppetPanel(session, output)
         self.skin = SkinPanel(session)
-        right = QWidget()
-        column = QVBoxLayout(right)
-        column.setContentsMargins(4, 4, 4, 4)
-        column.addWidget(QLabel("<b>Control panel</b>"))
-        column.addWidget(self.panel, 3)
+        self.setStyleSheet(palette.sheet())
+        self.setMinimumSize(*MINIMUM)
+        panel_box = QWidget()
+        column = QVBoxLayout(panel_box)
+        column.setContentsMargins(6, 4, 4, 0)
+        column.setSpacing(2)
+        title = QLabel("Control panel")
+        title.setObjectName("hint")
+        column.addWidget(title)
+        column.addWidget(self.panel, 1)
         self.tabs = QTabWidget()
-        self.tabs.addTab(self.puppet, "Puppet")
-        self.tabs.addTab(self.skin, "Skin")
-        column.addWidget(self.tabs, 2)
+        self.tabs.setDocumentMode(True)
+        self.tabs.addTab(scrolled(self.puppet, whole=True), "Puppet")
+        self.tabs.addTab(scrolled(self.skin), "Skin")
+        self.right = QSplitter(Qt.Orientation.Vertical)  # panel over tabs: no overlap
+        self.right.setChildrenCollapsible(False)
+        self.right.addWidget(panel_box)
+        self.right.addWidget(self.tabs)
+        self.right.setStretchFactor(0, 3)
+        self.right.setStretchFactor(1, 1)
         split = QSplitter(Qt.Orientation.Horizontal)
+        split.setChildrenCollapsible(False)
         split.addWidget(self.canvas)
-        split.addWidget(right)
+        split.addWidget(self.right)
         split.setStretchFactor(0, 3)
         split.setStretchFactor(1, 1)
+        self.canvas.setMinimumSize(320, 240)
         vertical = QSplitter(Qt.Orientation.Vertical)
+        vertical.setChildrenCollapsible(False)
         vertical.addWidget(split)
         vertical.addWidget(self.timeline)
         vertical.setStretchFactor(0, 4)
         vertical.setStretchFactor(1, 1)
         self.setCentralWidget(vertical)
+        self.splits = (split, vertical)
+        self._placed = False  # the splitters get their first sizes when the window shows
+        self.help = None
         self._build_toolbar()
         self._build_menus()
         for w in (self.canvas, self.panel, self.timeline, self.puppet, self.skin):
@@ -94,17 +118,17 @@ class MainWindow(Menus, FileActions, Unsaved):
         self.autosave_timer.setSingleShot(True)
         self.autosave_timer.setInterval(AUTOSAVE_MS)
         self.autosave_timer.timeout.connect(self.autosave)
-        QShortcut(QKeySequence(Qt.Key.Key_Escape), self, self.puppet.stop).setContext(
-            Qt.ShortcutContext.ApplicationShortcut
-        )
-        QShortcut(QKeySequence(Qt.Key.Key_Space), self, self.play_pause)  # the usual keys
-        QShortcut(QKeySequence(Qt.Key.Key_R), self, self.timeline.record.click)
-        for key, mode in (
-            (Qt.Key.Key_D, "draw"),
-            (Qt.Key.Key_P, "pose"),
-            (Qt.Key.Key_F, "perform"),
-        ):
-            QShortcut(QKeySequence(key), self, lambda m=mode: self.set_mode(m))
+        self.stop_key = QShortcut(QKeySequence(KEYS["stop"][0]), self, self.puppet.stop)
+        self.stop_key.setContext(Qt.ShortcutContext.ApplicationShortcut)
+        self.stop_key.setEnabled(False)  # with nothing connected Esc is the focused widget's
+        self.puppet.armed.connect(self.stop_key.setEnabled)
+        self.puppet.character_changed()
+        QShortcut(QKeySequence(KEYS["play"][0]), self, self.play_pause)
+        QShortcut(QKeySequence(KEYS["record"][0]), self, self.timeline.record.click)
+        self.focus_return = FocusReturn(self.canvas)
+        app = QApplication.instance()
+        assert isinstance(app, QApplication)  # a window needs one
+        app.focusChanged.connect(self.focus_return.focus_changed)
         self._layers_seen: tuple[Layer, ...] | None = None
         self._mode_seen = session.mode
         self._last_send = self._last_status = 0.0
@@ -116,7 +140,7 @@ class MainWindow(Menus, FileActions, Unsaved):
         self.timer.start()
         self.set_mode(session.mode)
         self.on_changed()
-        self.say("draw, pose, bind poses to blocks, then perform: press Record to keep it")
+        self.say("draw, pose, bind poses to blocks, then perform (Help: the walk in five steps)")
 
     # -- edits ---------------------------------------------------------------------------------
 
@@ -248,6 +272,7 @@ class MainWindow(Menus, FileActions, Unsaved):
             self.canvas.selected = None  # undone, or removed
         if self.skin.joint is not None and self.skin.joint not in names:
             self.skin.show_joint(None)
+        self.puppet.character_changed()  # a waiting Connect goes through, its status
         self.undo_action.setEnabled(bool(s.undo_stack))
         self.redo_action.setEnabled(bool(s.redo_stack))
         if self.interpolator.currentText() != s.key_set.interpolator:
@@ -289,6 +314,26 @@ class MainWindow(Menus, FileActions, Unsaved):
                 self._last_status = now
                 self.puppet.refresh()
 
+    def showEvent(self, event) -> None:
+        super().showEvent(event)
+        if not self._placed:
+            self._placed = True
+            self.place_splitters()
+
+    def place_splitters(self) -> None:
+        """Sizes for the window's size: the canvas gets what the panel, the tabs and the
+        timeline leave, each of which has at least what it needs (at 1024x640, just that)."""
+        split, vertical = self.splits
+        height = vertical.height()
+        timeline = max(self.timeline.minimumSizeHint().height(), int(0.3 * height))
+        vertical.setSizes([height - timeline, timeline])
+        width = split.width()
+        right = min(460, max(self.right.minimumSizeHint().width(), 300, int(0.24 * width)))
+        split.setSizes([width - right, right])
+        column = height - timeline
+        tabs = max(self.tabs.minimumSizeHint().height(), int(0.32 * column))
+        self.right.setSizes([column - tabs, tabs])
+
     def closeEvent(self, event) -> None:
         """Closing asks about unsaved work (Cancel keeps the window open); closed by a signal,
         it asks nothing: the recovery copy is written and kept for the next start."""
@@ -324,6 +369,19 @@ class MainWindow(Menus, FileActions, Unsaved):
         if self.session.recording is not None:  # started without the button
             self.session.stop_recording()
             self.on_changed()
+
+
+def scrolled(page: QWidget, whole: bool = False) -> QScrollArea:
+    """A tab's page that scrolls when the tab is shorter than the page: never squeezed.
+    ``whole``: the tab is never shorter than the page's minimum (it never scrolls)."""
+    area = QScrollArea()
+    if whole:
+        area.setMinimumHeight(page.minimumSizeHint().height())
+    area.setWidget(page)
+    area.setWidgetResizable(True)
+    area.setFrameShape(QFrame.Shape.NoFrame)
+    area.setHorizontalScrollBarPolicy(Qt.ScrollBarPolicy.ScrollBarAlwaysOff)
+    return area
 
 
 def same_tree(a, b) -> bool:

@@ -10,10 +10,12 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from PySide6.QtCore import QTimer
-from PySide6.QtWidgets import QComboBox, QMainWindow
+from PySide6.QtCore import QEvent, QObject, Qt, QTimer
+from PySide6.QtGui import QAction
+from PySide6.QtWidgets import QAbstractSpinBox, QComboBox, QLineEdit, QMainWindow, QToolBar, QWidget
 
 from penpuppet.gui.canvas import Canvas
+from penpuppet.gui.help import HelpWindow
 from penpuppet.gui.puppet_panel import PuppetPanel
 from penpuppet.gui.recovery import Entry
 from penpuppet.gui.session import Session
@@ -25,6 +27,17 @@ class WindowParts(QMainWindow):
     canvas: Canvas
     puppet: PuppetPanel
     library: QComboBox
+    toolbar: QToolBar
+    file_actions: list[QAction]
+    mode_actions: dict[str, QAction]
+    undo_action: QAction
+    redo_action: QAction
+    root_action: QAction
+    fit_action: QAction
+    panel_action: QAction
+    hid_action: QAction
+    interpolator: QComboBox
+    help: HelpWindow | None  # made when Help is first asked for
     recovery: Entry | None  # this document's recovery entry, made when needed
     autosave_timer: QTimer
     _stale_journal: bool  # a take's journal kept because its copy failed to save
@@ -62,3 +75,45 @@ class WindowParts(QMainWindow):
         def offer_recovery(self, everything: bool = False) -> bool: ...
         def _forget_recovery(self) -> None: ...
         def _update_title(self) -> None: ...
+
+
+class FocusReturn(QObject):
+    """Gives the window's keys back after typing: Enter or Esc in a text field (a line edit,
+    a spin box, an editable list) ends the edit as usual and then puts the focus on
+    ``home`` (the canvas), where D, P, Space and the rest work again. Installed on each text
+    field as it first takes the focus, so no other event passes through Python."""
+
+    def __init__(self, home: QWidget) -> None:
+        super().__init__(home)
+        self.home = home
+        self._watched: set[int] = set()
+
+    def focus_changed(self, old: QWidget | None, new: QWidget | None) -> None:
+        if new is None or id(new) in self._watched or not is_text_field(new):
+            return
+        if new.window() is not self.home.window():
+            return  # a dialog's field: Enter there is the dialog's
+        key = id(new)
+        self._watched.add(key)
+        new.installEventFilter(self)
+        new.destroyed.connect(lambda _=None: self._watched.discard(key))
+
+    def eventFilter(self, watched: QObject, event: QEvent) -> bool:
+        if event.type() == QEvent.Type.KeyPress and event.key() in (  # type: ignore[attr-defined]
+            Qt.Key.Key_Return,
+            Qt.Key.Key_Enter,
+            Qt.Key.Key_Escape,
+        ):
+            QTimer.singleShot(0, self._go_home)  # after the field has taken the key
+        return False
+
+    def _go_home(self) -> None:
+        if self.home.isVisible():
+            self.home.setFocus(Qt.FocusReason.ShortcutFocusReason)
+
+
+def is_text_field(w: QWidget) -> bool:
+    """Whether typing letters into ``w`` types them (so that they are not shortcuts there)."""
+    if isinstance(w, QLineEdit):
+        return not w.isReadOnly()
+    return isinstance(w, QAbstractSpinBox) or (isinstance(w, QComboBox) and w.isEditable())

@@ -1,0 +1,51 @@
+"""The app's colours, in one place, as ``#rrggbb`` strings (Qt-free: any part may read them).
+
+A calm design: neutral greys for the frame and for hints, a semantic red for errors and for
+STOP only, and the paper's colours (pink: the block under the pen, blue: a bound block and
+the root, black: the candidate blocks) kept as accents and outlines rather than floods.
+``sheet`` is the application's style sheet built from them.
+"""
+
+from __future__ import annotations
+
+# -- text ----------------------------------------------------------------------------------------
+TEXT = "#2b2f36"  # ordinary text
+HINT = "#5f6673"  # hints and help: neutral, never red
+ERROR = "#c62828"  # something is wrong: the only red text
+OK = "#2e7d32"  # connected, saved
+
+# -- surfaces ------------------------------------------------------------------------------------
+PAPER = "#ffffff"  # the canvas and the panel's ground
+FRAME = "#f4f5f7"  # the window around them
+LINE = "#d5d9e0"  # separators, block edges
+
+# -- the paper's colours (Fig. 7, 8) --------------------------------------------------------------
+PINK = "#ff96be"  # the current block: under the pen
+BLUE = "#3b6fd8"  # a bound block's edge, the root
+BLUE_TINT = "#dde7fb"  # a bound block's fill: blue as a tint, not a flood
+BLACK = "#1e1e22"  # a candidate block's edge
+FREE = "#eef0f3"  # a free block
+PEN_DOT = "#d81b60"  # the pen's point on the panel
+
+# -- STOP ----------------------------------------------------------------------------------------
+STOP = "#c62828"
+STOP_PRESSED = "#8e1c1c"
+STOP_OFF = "#e8d6d6"  # disabled: nothing to stop
+STOP_OFF_TEXT = "#9a8a8a"
+
+
+def sheet() -> str:
+    """The application's style sheet: the frame, hints, tooltips and STOP."""
+    return f"""
+QMainWindow, QDialog {{ background: {FRAME}; }}
+QStatusBar {{ color: {HINT}; }}
+QToolTip {{ color: {TEXT}; background: {PAPER}; border: 1px solid {LINE}; padding: 3px; }}
+QToolBar {{ border: none; border-bottom: 1px solid {LINE}; spacing: 2px; }}
+QLabel#hint {{ color: {HINT}; }}
+QLabel#error {{ color: {ERROR}; }}
+QPushButton#stop {{
+    background: {STOP}; color: white; border: none; border-radius: 6px; padding: 4px 12px;
+}}
+QPushButton#stop:pressed {{ background: {STOP_PRESSED}; }}
+QPushButton#stop:disabled {{ background: {STOP_OFF}; color: {STOP_OFF_TEXT}; }}
+"""
