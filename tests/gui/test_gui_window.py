@@ -190,6 +190,12 @@ def test_stop_is_disabled_with_a_reason_and_esc_stops_while_connected(qtbot) -> 
     assert not p.connected and out.stopped and "stopped" in said(p)
     assert not p.stop_button.isEnabled() and not w.stop_key.isEnabled()
     assert "nothing is connected" in p.stop_button.toolTip()
+    assert palette.ERROR not in p.status.styleSheet()  # a stop asked for is no error
+    p.spec.setCurrentText("link:/dev/nonexistent")
+    assert not p.connect_output() and "cannot connect" in said(p)
+    assert palette.ERROR in p.status.styleSheet()  # an error: the one red
+    p.spec.setCurrentText("sim")
+    assert p.connect_output() and palette.ERROR not in p.status.styleSheet()
     w.close()
 
 

@@ -57,6 +57,7 @@ class PuppetPanel(QWidget):
         self._sent: deque[float] = deque(maxlen=100)
         self._latency: deque[float] = deque(maxlen=100)
         self._text = ""
+        self._error = False
         self.spec = QComboBox()
         self.spec.setEditable(True)
         self.spec.addItems(SPECS)
@@ -113,7 +114,7 @@ class PuppetPanel(QWidget):
             self.rig = show.rig
         except (OutputError, ValueError, OSError) as e:
             self.output = None
-            self._set_status(f"cannot connect: {e}")
+            self._set_status(f"cannot connect: {e}", error=True)
             self.message.emit(f"{spec}: {e}")
             self._arm()
             return False
@@ -180,7 +181,7 @@ class PuppetPanel(QWidget):
         except Exception as e:  # the output reports it; the puppet is already safe
             self.errors += 1
             self.stop()
-            self._set_status(f"stopped: {e}")
+            self._set_status(f"stopped: {e}", error=True)
             self.message.emit(f"the puppet output stopped: {e}")
             return
         now = time.perf_counter()
@@ -205,12 +206,17 @@ class PuppetPanel(QWidget):
         rate = (len(sent) - 1) / (sent[-1] - sent[0]) if len(sent) > 1 and sent[-1] > sent[0] else 0
         lat = sorted(self._latency)
         p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else 0.0
+        status = self.output.status()
         self._set_status(
-            f"{self.output.status()}; app {rate:3.0f} poses/s, "
-            f"send p99 {p99:5.2f} ms, {self.errors} errors"
+            f"{status}; app {rate:3.0f} poses/s, send p99 {p99:5.2f} ms, {self.errors} errors",
+            error="LOST" in status or "error:" in status,
         )
 
-    def _set_status(self, text: str) -> None:
+    def _set_status(self, text: str, error: bool = False) -> None:
+        """The status; ``error``: in the one colour for errors (else the ordinary text's)."""
+        if error != self._error:
+            self._error = error
+            self.status.setStyleSheet(f"color: {palette.ERROR if error else palette.TEXT};")
         if text != self._text:
             self._text = text
             self._show_status()
