@@ -4,6 +4,7 @@ panel's colours; and, in fresh processes, the headless fallback with its argumen
 
 from __future__ import annotations
 
+import math
 import os
 import socket
 import subprocess
@@ -424,3 +425,88 @@ def test_headless_with_a_bad_show_or_output_says_so_in_one_line(tmp_path: Path) 
     assert wrong.returncode == 1 and len(wrong.stderr.splitlines()) == 1
     assert "bad:x" in wrong.stderr
     assert not out.exists()  # nothing written
+
+
+def test_the_help_steps_build_the_paper_walk_with_the_mouse_and_keys(qtbot) -> None:
+    """Help's five steps, done as they read: no mask typed, no layer made by hand."""
+    from test_gui import click, drag, mouse, pen, screen_of  # the pointer and pen
+
+    w = opened(qtbot)
+    active(qtbot, w)
+    s, canvas, panel = w.session, w.canvas, w.panel
+    canvas.setFocus()
+    # 1. draw: hip, chest, head; the hip again, a knee and a foot; again for the other leg
+    c = canvas.rect().center()
+    at = {
+        "hip": QPointF(c.x(), c.y()),
+        "chest": QPointF(c.x(), c.y() - 90),
+        "head": QPointF(c.x(), c.y() - 140),
+        "knee_l": QPointF(c.x() - 30, c.y() + 70),
+        "foot_l": QPointF(c.x() - 40, c.y() + 140),
+        "knee_r": QPointF(c.x() + 30, c.y() + 70),
+        "foot_r": QPointF(c.x() + 40, c.y() + 140),
+    }
+    for name in ("hip", "chest", "head"):
+        click(canvas, at[name])
+    for leg in ("l", "r"):
+        click(canvas, at["hip"])
+        click(canvas, at[f"knee_{leg}"])
+        click(canvas, at[f"foot_{leg}"])
+    rig = s.rig
+    assert rig is not None and len(rig.joints) == 7 and len(rig.links) == 6
+    hip, foot_l, foot_r = rig.root, "j4", "j6"
+    assert hip == "j0" and set(rig.effector_names) >= {foot_l, foot_r}
+    # 2. and 3. pose a step each way, each bound to a block
+    qtbot.keyClick(canvas, Qt.Key.Key_P)
+    ks = s.key_set
+    left, right = (0, ks.rows // 2), (ks.cols - 1, ks.rows // 2)
+    for pinned, moved, dx, block in ((foot_r, foot_l, -50, left), (foot_l, foot_r, 50, right)):
+        w.rest_pose()
+        click(canvas, screen_of(w, pinned))
+        start = screen_of(w, moved)
+        drag(canvas, [start + QPointF(dx * f / 4, -20 * f / 4) for f in range(5)])
+        click(canvas, screen_of(w, pinned))  # unpinned again
+        click(panel, panel.block_centre(block))
+    assert {k.block for k in s.key_set.keys} == {left, right}
+    # 4. record the legs: strokes across the panel
+    canvas.setFocus()
+    qtbot.keyClick(canvas, Qt.Key.Key_R)
+    a, b = panel.block_centre(left), panel.block_centre(right)
+    pen(panel, "press", a, 0.6)
+    for i in range(60):
+        f = 0.5 - 0.5 * math.cos(i / 5)
+        pen(panel, "move", a + (b - a) * f, 0.7)
+        qtbot.wait(8)
+    pen(panel, "release", a, 0.0)
+    canvas.setFocus()
+    qtbot.keyClick(canvas, Qt.Key.Key_R)
+    assert s.recording is None
+    legs = [layer for layer in s.state.layers if layer.takes]
+    assert len(legs) == 1
+    # 5. the slider back, record the root dragged across while the legs play
+    w.timeline.slider.sliderMoved.emit(0)
+    qtbot.keyClick(canvas, Qt.Key.Key_R)
+    start = screen_of(w, hip)
+    path = [start + QPointF(5 * i, 0) for i in range(50)]
+    mouse(canvas, "press", path[0])
+    for p in path[1:]:
+        mouse(canvas, "move", p)
+        qtbot.wait(8)
+    mouse(canvas, "release", path[-1])
+    qtbot.keyClick(canvas, Qt.Key.Key_R)
+    layers = [layer for layer in s.state.layers if layer.takes]
+    assert len(layers) == 2  # a layer of its own, made by the take
+    # Space plays the walk: the character travels and its legs swing
+    w.timeline.slider.sliderMoved.emit(0)
+    qtbot.keyClick(canvas, Qt.Key.Key_Space)
+    xs, feet = [], []
+    for _ in range(25):
+        qtbot.wait(15)
+        w.frame()
+        pose = s.shown_pose()
+        xs.append(pose.x)
+        feet.append(s.positions(pose)[foot_l][0] - s.positions(pose)[hip][0])
+    qtbot.keyClick(canvas, Qt.Key.Key_Space)
+    assert xs[-1] > xs[0] + 5  # travels
+    assert max(feet) - min(feet) > 2  # the legs swing as it goes
+    w.close()

@@ -30,8 +30,8 @@ PEN_DOT = "#d81b60"  # the pen's point on the panel
 # -- STOP ----------------------------------------------------------------------------------------
 STOP = "#c62828"
 STOP_PRESSED = "#8e1c1c"
-STOP_OFF = "#e8d6d6"  # disabled: nothing to stop
-STOP_OFF_TEXT = "#9a8a8a"
+STOP_OFF = "#eceef1"  # disabled: nothing to stop, so no red flood
+STOP_OFF_TEXT = "#b58f8f"
 
 
 def sheet() -> str:
@@ -47,5 +47,7 @@ QPushButton#stop {{
     background: {STOP}; color: white; border: none; border-radius: 6px; padding: 4px 12px;
 }}
 QPushButton#stop:pressed {{ background: {STOP_PRESSED}; }}
-QPushButton#stop:disabled {{ background: {STOP_OFF}; color: {STOP_OFF_TEXT}; }}
+QPushButton#stop:disabled {{
+    background: {STOP_OFF}; color: {STOP_OFF_TEXT}; border: 1px solid {LINE};
+}}
 """
