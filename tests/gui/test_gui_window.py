@@ -510,3 +510,11 @@ def test_the_help_steps_build_the_paper_walk_with_the_mouse_and_keys(qtbot) -> N
     assert xs[-1] > xs[0] + 5  # travels
     assert max(feet) - min(feet) > 2  # the legs swing as it goes
     w.close()
+
+
+def test_a_window_smaller_than_the_minimum_is_refused_in_one_line(tmp_path: Path) -> None:
+    png = tmp_path / "small.png"
+    result = run_headless("walk", "--window", "800x600", "--screenshot", str(png), display=None)
+    assert result.returncode == 1 and len(result.stderr.splitlines()) == 1
+    assert "--window 800x600" in result.stderr and "1024x640" in result.stderr
+    assert not png.exists()

@@ -24,7 +24,13 @@ def setup_gui(p: argparse.ArgumentParser) -> None:
     add_show(p, nargs="?")
     add_output(p)
     p.add_argument("--screenshot", metavar="PNG", help="render the window offscreen and exit")
-    p.add_argument("--window", type=size, default=(1280, 800), metavar="WxH", help="window size")
+    p.add_argument(
+        "--window",
+        type=size,
+        default=(1280, 800),
+        metavar="WxH",
+        help="window size, at least 1024x640 (default: 1280x800)",
+    )
     p.add_argument(
         "--demo-folder",
         default="out",
@@ -40,7 +46,13 @@ def cmd_gui(args: argparse.Namespace) -> int:
 
     started = time.perf_counter()
     from penpuppet.gui.app import display_problem, run
+    from penpuppet.gui.palette import WINDOW_MIN as smallest
 
+    if args.window[0] < smallest[0] or args.window[1] < smallest[1]:
+        raise UsageError(
+            f"--window {args.window[0]}x{args.window[1]}: the window is at least "
+            f"{smallest[0]}x{smallest[1]} (nothing fits in less)"
+        )
     if args.screenshot is None and (problem := display_problem()) is not None:
         return headless(args, problem)
     if args.screenshot is not None:

@@ -1,4 +1,5 @@
-"""The app's colours, in one place, as ``#rrggbb`` strings (Qt-free: any part may read them).
+"""The app's colours, in one place, as ``#rrggbb`` strings, and its smallest window (Qt-free:
+any part may read them, the command line too).
 
 A calm design: neutral greys for the frame and for hints, a semantic red for errors and for
 STOP only, and the paper's colours (pink: the block under the pen, blue: a bound block and
@@ -7,6 +8,8 @@ the root, black: the candidate blocks) kept as accents and outlines rather than 
 """
 
 from __future__ import annotations
+
+WINDOW_MIN = (1024, 640)  # the smallest window at which nothing overlaps (tests/gui)
 
 # -- text ----------------------------------------------------------------------------------------
 TEXT = "#2b2f36"  # ordinary text

@@ -50,7 +50,7 @@ from penpuppet.perform.layers import Layer
 from penpuppet.show.model import Show
 
 FRAME_MS = 16
-MINIMUM = (1024, 640)  # the smallest window at which nothing overlaps (tests/gui)
+MINIMUM = palette.WINDOW_MIN
 
 
 class MainWindow(Menus, FileActions, Unsaved):
