@@ -4,9 +4,10 @@ panel and the puppet on the right, time control at the bottom.
 The window owns no animation logic: it turns events into session edits and redraws. A frame
 timer (60 Hz) moves the playhead, redraws what moves, and sends the shown pose to the puppet.
 
-Its parts: ``menus`` (the toolbar, the menus, the library), ``file_actions`` (open, save, export
-and their dialogs) and ``unsaved`` (asking before work is lost, the recovery copy); this module
-holds the window itself, its edits and its frame.
+Its parts: ``menus`` (the toolbar with STOP at its end, the menus, the library), ``help`` (the
+keys and the Help window), ``palette`` (the colours and the smallest window), ``file_actions``
+(open, save, export and their dialogs) and ``unsaved`` (asking before work is lost, the recovery
+copy); this module holds the window itself, its layout, its edits and its frame.
 """
 
 from __future__ import annotations
