@@ -78,7 +78,7 @@ class PuppetPanel(QWidget):
         self.status.setWordWrap(False)
         self.status.setAlignment(Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignTop)
         lines = QFontMetrics(self.status.font()).lineSpacing()
-        self.status.setMinimumHeight(4 * lines)  # room for the longest status: no jumping
+        self.status.setMinimumHeight(3 * lines)  # a steady height: the panel does not jump
         self.status.setMinimumWidth(40)
         self.status.setStyleSheet(f"color: {palette.TEXT};")
         row = QHBoxLayout()
