@@ -219,15 +219,38 @@ def setup_sim_feetech(p: argparse.ArgumentParser) -> None:
         metavar="SPEC",
         help="drop=P,corrupt=P,garbage=P,silent=ID+ID,error=ID:BITS,seed=N",
     )
+    p.add_argument(
+        "--hand",
+        metavar="FILE",
+        help="move the servos as a hand would, as FILE says (JSON lines: moves in steps or "
+        "degrees over seconds, waits for a read or for the torque to go off, lines to say; "
+        "host/docs/formats.md), printing hand: lines; - takes the steps from standard input "
+        "as they are typed",
+    )
     p.set_defaults(func=cmd_sim_feetech)
 
 
 def cmd_sim_feetech(args: argparse.Namespace) -> int:
     import signal
 
+    from penpuppet.puppet.feetech.hand import Hand, console, read_script
     from penpuppet.puppet.feetech.sim import Faults, FeetechEmulator, parse_ids
+    from penpuppet.puppet.feetech.tables import MODELS
 
-    emulator = FeetechEmulator(parse_ids(args.ids), args.model, Faults.parse(args.faults))
+    ids = parse_ids(args.ids)
+    faults = Faults.parse(args.faults)
+    hand = None
+    if args.hand is not None:  # read whole before the bus appears: a bad line starts nothing
+        steps = [] if args.hand == "-" else read_script(args.hand, ids, MODELS[args.model])
+        hand = Hand(
+            steps,
+            more=args.hand == "-",
+            say=lambda line: print(line, flush=True),
+            warn=lambda line: print(line, file=sys.stderr, flush=True),
+        )
+        if args.hand == "-":
+            console(hand, ids, MODELS[args.model])
+    emulator = FeetechEmulator(ids, args.model, faults, hand=hand)
     print(f"pty: {emulator.path}", flush=True)
     print(
         f"emulating {len(emulator.servos)} {args.model} servos (IDs {args.ids}) at "

@@ -2,7 +2,8 @@
 
 ``protocol.py`` is the wire, ``tables.py`` the control tables, ``bus.py`` the bus through the
 official SDK, ``backend.py`` the puppet back-end on it, ``sim.py`` the emulated bus
-(``penpuppet sim feetech``) and ``contract.py`` the safety contract read off its wire. A puppet
+(``penpuppet sim feetech``), ``hand.py`` the scripted hand that moves its servos (``--hand``)
+and ``contract.py`` the safety contract read off its wire. A puppet
 names its servos' ``model``; channel addresses are servo IDs.
 """
 

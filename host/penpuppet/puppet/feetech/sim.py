@@ -14,6 +14,9 @@ one, ``garbage=P`` sends stray bytes before one, ``silent=ID[+ID...]`` makes ser
 hold but cannot move), ``seed=N`` fixes the randomness. ``time_scale`` runs the servos' motion
 faster than the clock (for tests); ``record=True`` keeps every instruction packet received in
 ``log`` (what was really sent, for checking it).
+
+A hand (``hand``, ``penpuppet sim feetech --hand FILE``: ``hand.py``) moves servos as a script
+says: a horn whose torque is off follows it, one whose torque is on holds and reads the load.
 """
 
 from __future__ import annotations
@@ -26,11 +29,12 @@ import termios
 import threading
 import time
 import tty
-from collections.abc import Iterable
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
+from typing import Protocol
 
 from penpuppet.puppet.feetech import protocol as p
-from penpuppet.puppet.feetech.tables import EEPROM_END, MODELS, Model, magnitude
+from penpuppet.puppet.feetech.tables import EEPROM_END, MODELS, Model, magnitude, sign_magnitude
 
 
 @dataclass
@@ -91,6 +95,12 @@ class Servo:
         self._set("present_temperature", 31)
         self.position = float(m.centre)
         self.speed = 0.0
+        self.hand_speed = 0.0  # steps a second a hand turns the horn at (torque off)
+        self.load = 0  # -1000..1000: a hand pushing against the torque (per mille, signed)
+        # replies that held the present position, each to a request read after the one
+        # before was sent (a hand holding still until it is read waits on these: hand.py)
+        self.position_reads = 0
+        self.position_replied = -1  # the batch of requests the last one answered
         self._set("goal_position", m.centre)
         self._sync_present()
         self.pending: tuple[int, bytes] | None = None  # a REG_WRITE waiting for ACTION
@@ -111,6 +121,7 @@ class Servo:
         self._set("present_position", magnitude(round(self.position)))
         raw_speed = magnitude(round(abs(self.speed)))
         self._set("present_speed", raw_speed | (0x8000 if self.speed < 0 else 0))  # sign bit 15
+        self._set("present_load", sign_magnitude(self.load, 10))
         self.regs[self.model.address("moving")] = 1 if abs(self.speed) > 0.5 else 0
 
     def write(self, address: int, data: bytes) -> None:
@@ -139,9 +150,9 @@ class Servo:
         return bytes(self.regs[address : address + length])
 
     def step(self, dt: float) -> None:
-        """Move toward the goal for ``dt`` seconds (nothing with the torque off)."""
+        """Move toward the goal for ``dt`` seconds (with the torque off, only a hand moves it)."""
         if not self.regs[self.model.address("torque_enable")]:
-            self.speed = 0.0
+            self.speed = self.hand_speed
             self._sync_present()
             return
         goal = float(magnitude(self.get("goal_position")))
@@ -168,17 +179,44 @@ class Servo:
             self.speed = want
         self._sync_present()
 
-    def move_by_hand(self, position: float) -> None:
-        """Someone turns the horn (only possible with the torque off)."""
-        if not self.regs[self.model.address("torque_enable")]:
-            self.position = float(min(max(position, 0), self.model.resolution - 1))
+    @property
+    def torque(self) -> bool:
+        return bool(self.regs[self.model.address("torque_enable")])
+
+    def move_by_hand(self, position: float, speed: float = 0.0) -> bool:
+        """Someone turns the horn toward ``position`` at ``speed`` steps a second; whether it
+        gave. With the torque on it holds, and its load reads the push (full torque, signed as
+        the push)."""
+        if self.torque:
+            self.load = (
+                0 if position == self.position else 1000 if position > self.position else -1000
+            )
             self._sync_present()
+            return position == self.position  # a hand where the horn is has nothing to push
+        self.position = float(min(max(position, 0), self.model.resolution - 1))
+        self.hand_speed, self.load = speed, 0
+        self.speed = speed
+        self._sync_present()
+        return True
+
+    def let_go(self) -> None:
+        """The hand stops turning or pushing: the horn rests where it is."""
+        self.hand_speed, self.load = 0.0, 0
+        if not self.torque:
+            self.speed = 0.0
+        self._sync_present()
 
     def factory_reset(self) -> None:
         keep = self.ident
         # a new servo's state, in place (the bus holds this object); mypy refuses __init__ on an
         # instance as unsound in general
         self.__init__(keep, self.model)  # type: ignore[misc]
+
+
+class Mover(Protocol):
+    """What moves the servos from outside, as time goes on (a hand: ``hand.Hand``)."""
+
+    def tick(self, now: float, servos: Mapping[int, Servo]) -> None: ...
 
 
 class FeetechEmulator:
@@ -192,6 +230,7 @@ class FeetechEmulator:
         step_s: float = 0.002,
         time_scale: float = 1.0,
         record: bool = False,
+        hand: Mover | None = None,
     ) -> None:
         if model not in MODELS:
             raise ValueError(f"unknown model {model!r} ({', '.join(MODELS)})")
@@ -201,6 +240,8 @@ class FeetechEmulator:
         self._rngs: dict[int, random.Random] = {}  # one stream a servo (see _rng)
         self.step_s = step_s
         self.time_scale = time_scale
+        self.hand = hand
+        self.elapsed = 0.0  # seconds the servos have lived (scaled as their motion)
         self.log: list[p.Packet] | None = [] if record else None
         self.parser = p.Parser()
         self.master, self.slave = os.openpty()
@@ -210,6 +251,7 @@ class FeetechEmulator:
         termios.tcsetattr(self.slave, termios.TCSANOW, attrs)
         self.path = os.ttyname(self.slave)
         self.received = 0
+        self._batch = 0  # reads from the pty so far: which requests came after which replies
         self.replies = 0
         self._stop = threading.Event()
         self._thread: threading.Thread | None = None
@@ -242,9 +284,13 @@ class FeetechEmulator:
             ready, _, _ = select.select([self.master], [], [], self.step_s)
             now = time.monotonic()
             with self._lock:
+                dt = (now - last) * self.time_scale
+                self.elapsed += dt
+                if self.hand is not None:  # first the hand, then what the servos do about it
+                    self.hand.tick(self.elapsed, self.servos)
                 for servo in self.servos.values():
                     if servo.ident not in self.faults.stuck:
-                        servo.step((now - last) * self.time_scale)
+                        servo.step(dt)
             last = now
             if ready:
                 try:
@@ -252,6 +298,7 @@ class FeetechEmulator:
                 except OSError:
                     continue
                 self.received += len(data)
+                self._batch += 1
                 for packet in self.parser.feed(data):
                     with self._lock:
                         if self.log is not None:
@@ -262,15 +309,17 @@ class FeetechEmulator:
 
     def _reply(
         self, servo: Servo, params: bytes = b"", *, ping: bool = False, read: bool = False
-    ) -> None:
+    ) -> bool:
+        """Answer the host (as the servo's status return level and the faults let it);
+        whether a reply went out."""
         if servo.ident in self.faults.silent:
-            return
+            return False
         level = servo.get("status_return_level")
         if (level == 0 and not ping) or (level == 1 and not (ping or read)):
-            return
+            return False
         rng = self._rng(servo.ident)
         if rng.random() < self.faults.drop:
-            return
+            return False
         error = self.faults.errors.get(servo.ident, 0)
         out = bytearray(p.packet(servo.ident, error, params))
         if rng.random() < self.faults.corrupt:
@@ -283,6 +332,20 @@ class FeetechEmulator:
             time.sleep(delay)
         os.write(self.master, bytes(out))
         self.replies += 1
+        return True
+
+    def _answer_read(self, servo: Servo, address: int, size: int) -> None:
+        """A READ's (or one servo's part of a SYNC_READ's) reply. One that holds the present
+        position counts as read if its request came in after the last such reply went out:
+        a host that gave up waiting drops a late reply and asks again, and all the requests
+        it sent meanwhile count once (the one it will take)."""
+        at = self.model.address("present_position")
+        if self._reply(servo, servo.read(address, size), read=True) and (
+            address <= at and at + 2 <= address + size
+        ):
+            if self._batch > servo.position_replied:
+                servo.position_reads += 1
+            servo.position_replied = self._batch
 
     def _rng(self, ident: int) -> random.Random:
         """Each servo's faults from a stream of its own: with a seed, what happens to a servo's
@@ -320,14 +383,14 @@ class FeetechEmulator:
             for ident in params[2:]:
                 servo = self._by_id(ident)
                 if servo:
-                    self._reply(servo, servo.read(address, size), read=True)
+                    self._answer_read(servo, address, size)
             return
         for servo in self._targets(pk.ident):
             if code == p.PING:
                 if not broadcast or len(self.servos) == 1:
                     self._reply(servo, ping=True)
             elif code == p.READ and len(params) == 2 and not broadcast:
-                self._reply(servo, servo.read(params[0], params[1]), read=True)
+                self._answer_read(servo, params[0], params[1])
             elif code == p.WRITE and params:
                 servo.write(params[0], params[1:])
                 if not broadcast:
@@ -355,9 +418,13 @@ class FeetechEmulator:
             raise KeyError(f"no servo {ident} on the emulated bus")
         return servo
 
-    def move_by_hand(self, ident: int, position: float) -> None:
+    def move_by_hand(self, ident: int, position: float) -> bool:
+        """Servo ``ident`` turned to ``position`` at once, and let go; whether it gave."""
         with self._lock:
-            self.servo(ident).move_by_hand(position)
+            servo = self.servo(ident)
+            gave = servo.move_by_hand(position)
+            servo.let_go()
+            return gave
 
     def goal(self, ident: int) -> int:
         with self._lock:

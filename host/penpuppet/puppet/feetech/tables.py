@@ -46,6 +46,11 @@ class Model:
     registers: dict[str, tuple[int, int]] = field(default_factory=dict)
     sync_read: bool = True
     max_speed: float = 3400.0  # steps per second at goal speed 0 (as fast as it goes)
+    span_deg: float = 360.0  # the degrees its ``resolution`` steps cover
+
+    @property
+    def steps_per_degree(self) -> float:
+        return self.resolution / self.span_deg
 
     def address(self, name: str) -> int:
         return self.registers[name][0]
@@ -80,7 +85,15 @@ STS3215 = Model(
     },
 )
 SCS0009 = Model(
-    "scs0009", 1284, True, 1024, 48, {**COMMON, "lock": (48, 1)}, sync_read=False, max_speed=1000.0
+    "scs0009",
+    1284,
+    True,
+    1024,
+    48,
+    {**COMMON, "lock": (48, 1)},
+    sync_read=False,
+    max_speed=1000.0,
+    span_deg=300.0,
 )
 MODELS = {m.name: m for m in (STS3215, SCS0009)}
 BY_NUMBER = {m.number: m for m in MODELS.values()}
