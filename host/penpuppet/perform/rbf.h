@@ -13,13 +13,32 @@
 
 #include <stddef.h> // size_t
 
-/* doubles of work space rbf_fit needs for n keys, m polynomial terms and k features */
+/* The fit is two steps, so that a key set whose values change on the same points reuses the
+ * first: rbf_factor depends on the points only (the reflections, B12 and the Cholesky factor),
+ * rbf_solve on the factor and the features. */
+
+/* doubles the factor of n keys with m polynomial terms keeps */
+size_t rbf_factor_size(int n, int m);
+
+/* doubles of scratch rbf_factor and rbf_solve need (for k features) */
+size_t rbf_scratch_size(int n, int m, int k);
+
+/* doubles of work space rbf_fit needs: a factor and its scratch */
 size_t rbf_fit_work(int n, int m, int k);
 
-/* Fits n keys at points (n x d) with features (n x k). The polynomial is 1 and the r coordinates
- * (p - origin) . basis[:, j] (basis is d x r), so m = 1 + r. Writes the kernel weights w (n x k)
- * and the polynomial's coefficients c (m x k). Returns 0, or -1 when the system is not definite
- * (keys that coincide, or a basis that does not span them): the caller solves it another way. */
+/* Factors the system of n keys at points (n x d, d 2 or 3). The polynomial is 1 and the r
+ * coordinates (p - origin) . basis[:, j] (basis is d x r), so m = 1 + r (at most 4). Returns 0,
+ * or -1 when the system is not definite (keys that coincide, or a basis that does not span
+ * them): the caller solves it another way. */
+int rbf_factor(int n, int d, const double *points, int r, const double *origin, const double *basis,
+               double *factor, double *scratch);
+
+/* The kernel weights w (n x k) and the polynomial's coefficients c (m x k) of features (n x k)
+ * from a factor of the keys' system. */
+void rbf_solve(int n, int r, const double *factor, int k, const double *features, double *scratch,
+               double *w, double *c);
+
+/* Both steps, the factor kept at the start of work. Returns 0 or -1 as rbf_factor does. */
 int rbf_fit(int n, int d, const double *points, int r, const double *origin, const double *basis,
             int k, const double *features, double *work, double *w, double *c);
 
