@@ -1,9 +1,12 @@
 /* The CPython binding of rbf.c: buffers in, buffers out; the numbers are rbf.c's. */
 #define PY_SSIZE_T_CLEAN
 #include <Python.h> // the CPython API
+#include <structmember.h> // PyMemberDef, T_INT, T_PYSSIZET
+
+#include <limits.h> // INT_MAX
 
 #include <math.h>   // atan2, floor
-#include <string.h> // memset
+#include <string.h> // memcpy, memcmp, memset
 
 #include "rbf.h" // rbf_fit, rbf_hull, rbf_eval, rbf_model
 
@@ -106,17 +109,54 @@ rbf_hull_py(PyObject *self, PyObject *args)
     return PyLong_FromLong(corners);
 }
 
+/* ---- Factor: the part of a fit that depends on the points only ------------------------------ */
+
+typedef struct {
+    PyObject_HEAD
+    int n, d, r;
+    Py_ssize_t size; /* doubles held */
+    double *points;  /* n x d, then origin (d), basis (d x r), the factor */
+    double *origin, *basis, *data;
+} Factor;
+
+static void
+Factor_dealloc(Factor *self)
+{
+    PyMem_Free(self->points);
+    Py_TYPE(self)->tp_free((PyObject *)self);
+}
+
+static PyMemberDef Factor_members[] = {
+    {"n", T_INT, offsetof(Factor, n), READONLY, "keys"},
+    {"size", T_PYSSIZET, offsetof(Factor, size), READONLY, "doubles held"},
+    {NULL, 0, 0, 0, NULL},
+};
+
+static PyTypeObject FactorType = {
+    PyVarObject_HEAD_INIT(NULL, 0).tp_name = "penpuppet.perform._rbf.Factor",
+    .tp_doc = "The factorised system of a set of key points, shared by the fits on those points.",
+    .tp_basicsize = sizeof(Factor),
+    .tp_flags = Py_TPFLAGS_DEFAULT,
+    .tp_dealloc = (destructor)Factor_dealloc,
+    .tp_members = Factor_members,
+};
+
 /* ---- Model: a fitted interpolant ----------------------------------------------------------- */
 
-enum { POINTS, W, C, ORIGIN, BASIS, LO, HI, HULL, REF, HELD };
+enum { POINTS, W, C, ORIGIN, BASIS, LO, HI, HULL, REF, RAW_POINTS, RAW_VALUES, HELD };
 
 typedef struct {
     PyObject_HEAD
     rbf_model model;
+    int ready;
     int roots;   /* channels taken as they are (root translation); the rest are angles */
     int angles;  /* angle channels, fitted as cos then sin */
-    Py_buffer held[HELD];
-    int holding; /* buffers taken so far */
+    int raw_n;   /* the keys as given (before coincident ones merge), for angles with no direction */
+    const double *raw_points, *raw_values, *ref;
+    Py_buffer held[HELD]; /* Model(...): the caller's arrays */
+    int holding;          /* buffers taken so far */
+    double *owned;        /* fit_keys: one block for every array */
+    PyObject *factor;     /* fit_keys: the Factor the fit used */
     double at[3];
     double *features;
 } Model;
@@ -125,7 +165,9 @@ static void
 Model_dealloc(Model *self)
 {
     release(self->held, self->holding);
-    PyMem_Free(self->features);
+    if (self->owned == NULL) PyMem_Free(self->features); /* in the owned block otherwise */
+    PyMem_Free(self->owned);
+    Py_XDECREF(self->factor);
     Py_TYPE(self)->tp_free((PyObject *)self);
 }
 
@@ -133,28 +175,41 @@ static int
 Model_init(Model *self, PyObject *args, PyObject *kwds)
 {
     static char *kwlist[] = {"n",     "d",  "r",  "roots", "angles", "points", "w",
-                             "c",     "origin", "basis", "lo", "hi", "hull", "ref", NULL};
+                             "c",     "origin", "basis", "lo", "hi", "hull", "ref",
+                             "raw_points", "raw_values", NULL};
     int n, d, r, roots, angles;
     PyObject *o[HELD];
-    if (self->holding) {
+    if (self->ready || self->holding) {
         PyErr_SetString(PyExc_TypeError, "Model is initialised once");
         return -1;
     }
-    if (!PyArg_ParseTupleAndKeywords(args, kwds, "iiiiiOOOOOOOOO", kwlist, &n, &d, &r, &roots,
+    if (!PyArg_ParseTupleAndKeywords(args, kwds, "iiiiiOOOOOOOOOOO", kwlist, &n, &d, &r, &roots,
                                      &angles, &o[POINTS], &o[W], &o[C], &o[ORIGIN], &o[BASIS],
-                                     &o[LO], &o[HI], &o[HULL], &o[REF]))
+                                     &o[LO], &o[HI], &o[HULL], &o[REF], &o[RAW_POINTS],
+                                     &o[RAW_VALUES]))
         return -1;
     const int k = roots + 2 * angles;
     if (check_shape(n, d, r, k) < 0 || roots < 0 || angles < 0) return -1;
     Py_ssize_t hull_len = PyObject_Length(o[HULL]);
-    if (hull_len < 0 || hull_len % 2) {
+    Py_ssize_t raw_len = PyObject_Length(o[RAW_POINTS]);
+    if (hull_len < 0 || hull_len % 2 || raw_len < 0) {
         PyErr_SetString(PyExc_ValueError, "hull: expected pairs of float64 values");
+        return -1;
+    }
+    /* raw_points is (raw_n, d) or flat */
+    Py_buffer probe;
+    if (PyObject_GetBuffer(o[RAW_POINTS], &probe, PyBUF_C_CONTIGUOUS) < 0) return -1;
+    const Py_ssize_t raw_n = probe.len / (Py_ssize_t)sizeof(double) / d;
+    PyBuffer_Release(&probe);
+    if (raw_n < 1) {
+        PyErr_SetString(PyExc_ValueError, "raw_points: no keys");
         return -1;
     }
     const Py_ssize_t counts[HELD] = {(Py_ssize_t)n * d, (Py_ssize_t)n * k,
                                      (Py_ssize_t)(1 + r) * k, d, (Py_ssize_t)d * r, d, d,
-                                     hull_len, angles};
-    const char *what[HELD] = {"points", "w", "c", "origin", "basis", "lo", "hi", "hull", "ref"};
+                                     hull_len, angles, raw_n * d, raw_n * (roots + angles)};
+    const char *what[HELD] = {"points", "w", "c", "origin", "basis", "lo", "hi", "hull", "ref",
+                              "raw_points", "raw_values"};
     for (int i = 0; i < HELD; i++) {
         if (get_doubles(o[i], &self->held[i], 0, counts[i], what[i]) < 0) return -1;
         self->holding = i + 1;
@@ -166,6 +221,10 @@ Model_init(Model *self, PyObject *args, PyObject *kwds)
     }
     self->roots = roots;
     self->angles = angles;
+    self->raw_n = (int)raw_n;
+    self->raw_points = self->held[RAW_POINTS].buf;
+    self->raw_values = self->held[RAW_VALUES].buf;
+    self->ref = self->held[REF].buf;
     self->model = (rbf_model){
         .n = n,
         .d = d,
@@ -181,41 +240,45 @@ Model_init(Model *self, PyObject *args, PyObject *kwds)
         .hull_n = (int)(hull_len / 2),
         .hull = self->held[HULL].buf,
     };
+    self->ready = 1;
     return 0;
 }
 
-static int
-evaluate(Model *self, PyObject *args, Py_buffer *out, Py_ssize_t count)
-{
-    double p[3];
-    PyObject *o_out;
-    if (self->holding != HELD) {
-        PyErr_SetString(PyExc_TypeError, "Model is not initialised");
-        return -1;
-    }
-    if (!PyArg_ParseTuple(args, "dddO", &p[0], &p[1], &p[2], &o_out)) return -1;
-    if (get_doubles(o_out, out, 1, count, "out") < 0) return -1;
-    rbf_eval(&self->model, p, self->at, self->features);
-    return 0;
-}
-
-/* pose(x, y, pressure, out) -> channels with no direction: root values, then each angle as
- * atan2 of its fitted sine and cosine, within half a turn of ref; an angle whose cosine and sine
- * both vanish (keys pulling opposite ways) is written as NaN and counted. */
+/* pose(x, y, pressure, out) -> weak: root values, then each angle as atan2 of its fitted sine
+ * and cosine, within half a turn of ref. An angle whose cosine and sine both vanish (keys
+ * pulling opposite ways: no direction) is the nearest key's, and counted. */
 static PyObject *
 Model_pose(Model *self, PyObject *args)
 {
+    double p[3];
+    PyObject *o_out;
     Py_buffer out;
-    const int roots = self->roots, na = self->angles;
-    if (evaluate(self, args, &out, roots + na) < 0) return NULL;
+    if (!self->ready) {
+        PyErr_SetString(PyExc_TypeError, "Model is not initialised");
+        return NULL;
+    }
+    const int roots = self->roots, na = self->angles, d = self->model.d;
+    if (!PyArg_ParseTuple(args, "dddO", &p[0], &p[1], &p[2], &o_out)) return NULL;
+    if (get_doubles(o_out, &out, 1, roots + na, "out") < 0) return NULL;
+    rbf_eval(&self->model, p, self->at, self->features);
     double *o = out.buf;
-    const double *f = self->features, *ref = self->held[REF].buf;
+    const double *f = self->features, *ref = self->ref;
     for (int i = 0; i < roots; i++) o[i] = f[i];
     long weak = 0;
+    int nearest = -1;
     for (int i = 0; i < na; i++) {
         const double c = f[roots + i], s = f[roots + na + i];
         if (c * c + s * s < 1e-12) {
-            o[roots + i] = NAN;
+            if (nearest < 0) { /* the key nearest to the point used, the first of equals */
+                double best = INFINITY;
+                for (int j = 0; j < self->raw_n; j++) {
+                    const double *q = self->raw_points + (size_t)j * d;
+                    double dist = 0.0;
+                    for (int a = 0; a < d; a++) dist += (q[a] - self->at[a]) * (q[a] - self->at[a]);
+                    if (dist < best) best = dist, nearest = j;
+                }
+            }
+            o[roots + i] = self->raw_values[(size_t)nearest * (roots + na) + roots + i];
             weak++;
             continue;
         }
@@ -227,31 +290,32 @@ Model_pose(Model *self, PyObject *args)
     return PyLong_FromLong(weak);
 }
 
-/* features(x, y, pressure, out) -> (x, y, pressure) of the point used (clamped, projected);
- * out gets the fitted features there. */
 static PyObject *
-Model_features(Model *self, PyObject *args)
+Model_get_factor(Model *self, void *closure)
 {
-    Py_buffer out;
-    if (evaluate(self, args, &out, self->model.k) < 0) return NULL;
-    memcpy(out.buf, self->features, sizeof(double) * self->model.k);
-    PyBuffer_Release(&out);
-    const double z = self->model.d > 2 ? self->at[2] : 0.0;
-    return Py_BuildValue("ddd", self->at[0], self->at[1], z);
+    (void)closure;
+    if (self->factor == NULL) Py_RETURN_NONE;
+    Py_INCREF(self->factor);
+    return self->factor;
 }
 
 static PyMethodDef Model_methods[] = {
     {"pose", (PyCFunction)Model_pose, METH_VARARGS,
-     "pose($self, x, y, pressure, out, /)\n--\n\nThe channels into out; returns the weak angles."},
-    {"features", (PyCFunction)Model_features, METH_VARARGS,
-     "features($self, x, y, pressure, out, /)\n--\n\n"
-     "The features into out; returns the point used."},
+     "pose($self, x, y, pressure, out, /)\n--\n\n"
+     "The channels into out; returns how many angles had no direction."},
     {NULL, NULL, 0, NULL},
+};
+
+static PyGetSetDef Model_getset[] = {
+    {"factor", (getter)Model_get_factor, NULL, "The Factor a fit_keys model was fitted on, or None.",
+     NULL},
+    {NULL, NULL, NULL, NULL, NULL},
 };
 
 static PyTypeObject ModelType = {
     PyVarObject_HEAD_INIT(NULL, 0).tp_name = "penpuppet.perform._rbf.Model",
-    .tp_doc = "Model(n, d, r, roots, angles, points, w, c, origin, basis, lo, hi, hull, ref)\n"
+    .tp_doc = "Model(n, d, r, roots, angles, points, w, c, origin, basis, lo, hi, hull, ref, "
+              "raw_points, raw_values)\n"
               "--\n\n"
               "A fitted RBF interpolant over arrays it keeps.",
     .tp_basicsize = sizeof(Model),
@@ -260,7 +324,214 @@ static PyTypeObject ModelType = {
     .tp_init = (initproc)Model_init,
     .tp_dealloc = (destructor)Model_dealloc,
     .tp_methods = Model_methods,
+    .tp_getset = Model_getset,
 };
+
+/* ---- fit_keys(keys, cols, rows, d, roots, factors) -> Model | None -------------------------- */
+
+/* The common fit in one call, from the Key objects themselves: keys at distinct blocks of the
+ * panel, spread over it (a hull of three corners or more). The points are the blocks' centres,
+ * the features each pose's root values then the cosines and sines of its angles, the polynomial
+ * over the panel's own axes. A Factor in factors with the same points is used again. None for
+ * anything else (the caller fits those its own way). */
+
+static PyObject *s_block, *s_pose, *s_values;
+
+/* points (n x 2) and values (n x size) from the keys; 1 when not the common case */
+static int
+gather(PyObject *keys, int n, int cols, int rows, int size, double *points, double *values)
+{
+    const Py_ssize_t cells = (Py_ssize_t)cols * rows;
+    unsigned char *seen = PyMem_Calloc((size_t)cells / 8 + 1, 1);
+    if (seen == NULL) {
+        PyErr_NoMemory();
+        return -1;
+    }
+    int status = 0;
+    for (int i = 0; i < n && status == 0; i++) {
+        PyObject *key = PyTuple_GET_ITEM(keys, i);
+        PyObject *block = PyObject_GetAttr(key, s_block);
+        PyObject *pose = block ? PyObject_GetAttr(key, s_pose) : NULL;
+        PyObject *vals = pose ? PyObject_GetAttr(pose, s_values) : NULL;
+        if (vals == NULL) {
+            status = -1;
+        } else if (!PyTuple_Check(block) || PyTuple_GET_SIZE(block) != 2) {
+            status = 1;
+        } else {
+            const long c = PyLong_AsLong(PyTuple_GET_ITEM(block, 0));
+            const long r = PyLong_AsLong(PyTuple_GET_ITEM(block, 1));
+            Py_buffer view;
+            if (PyErr_Occurred()) {
+                status = -1;
+            } else if (c < 0 || c >= cols || r < 0 || r >= rows) {
+                status = 1;
+            } else if (get_doubles(vals, &view, 0, size, "a key's pose") < 0) {
+                status = -1;
+            } else {
+                memcpy(values + (size_t)i * size, view.buf, sizeof(double) * size);
+                PyBuffer_Release(&view);
+                const Py_ssize_t cell = (Py_ssize_t)r * cols + c;
+                if (seen[cell / 8] & (1u << (cell % 8))) status = 1; /* a block twice */
+                seen[cell / 8] |= (unsigned char)(1u << (cell % 8));
+                points[2 * (size_t)i] = ((double)c + 0.5) / cols;
+                points[2 * (size_t)i + 1] = ((double)r + 0.5) / rows;
+            }
+        }
+        Py_XDECREF(vals);
+        Py_XDECREF(pose);
+        Py_XDECREF(block);
+    }
+    PyMem_Free(seen);
+    return status;
+}
+
+/* a Factor of these points for r polynomial terms past 1, from factors or new; NULL with no
+ * error set when the system is not definite */
+static Factor *
+factor_for(PyObject *factors, int n, int d, int r, const double *points, const double *origin,
+           const double *basis, double *scratch)
+{
+    const Py_ssize_t count = PyList_GET_SIZE(factors);
+    for (Py_ssize_t i = 0; i < count; i++) {
+        Factor *f = (Factor *)PyList_GET_ITEM(factors, i);
+        if (Py_TYPE(f) == &FactorType && f->n == n && f->d == d && f->r == r
+            && memcmp(f->points, points, sizeof(double) * n * d) == 0) {
+            Py_INCREF(f);
+            return f;
+        }
+    }
+    const int m = 1 + r;
+    const size_t size = (size_t)n * d + d + (size_t)d * r + rbf_factor_size(n, m);
+    Factor *f = PyObject_New(Factor, &FactorType);
+    if (f == NULL) return NULL;
+    f->points = PyMem_Malloc(sizeof(double) * size);
+    if (f->points == NULL) {
+        f->points = NULL;
+        Py_DECREF(f);
+        PyErr_NoMemory();
+        return NULL;
+    }
+    f->n = n, f->d = d, f->r = r, f->size = (Py_ssize_t)size;
+    f->origin = f->points + (size_t)n * d;
+    f->basis = f->origin + d;
+    f->data = f->basis + (size_t)d * r;
+    memcpy(f->points, points, sizeof(double) * n * d);
+    memcpy(f->origin, origin, sizeof(double) * d);
+    memcpy(f->basis, basis, sizeof(double) * d * r);
+    int status;
+    Py_BEGIN_ALLOW_THREADS
+    status = rbf_factor(n, d, f->points, r, f->origin, f->basis, f->data, scratch);
+    Py_END_ALLOW_THREADS
+    if (status < 0) {
+        Py_DECREF(f);
+        return NULL;
+    }
+    return f;
+}
+
+static PyObject *
+fit_keys_py(PyObject *self, PyObject *args)
+{
+    (void)self;
+    PyObject *keys, *factors;
+    int cols, rows, d, roots;
+    if (!PyArg_ParseTuple(args, "O!iiiiO!", &PyTuple_Type, &keys, &cols, &rows, &d, &roots,
+                          &PyList_Type, &factors))
+        return NULL;
+    const Py_ssize_t count = PyTuple_GET_SIZE(keys);
+    if (d != 2 || count < 3 || count > INT_MAX / 4 || cols < 1 || rows < 1 || roots < 0)
+        Py_RETURN_NONE;
+    const int n = (int)count, r = 2, m = 1 + r;
+    /* the channel count from the first key; every other key must match it */
+    PyObject *pose = PyObject_GetAttr(PyTuple_GET_ITEM(keys, 0), s_pose);
+    PyObject *vals = pose ? PyObject_GetAttr(pose, s_values) : NULL;
+    Py_XDECREF(pose);
+    if (vals == NULL) return NULL;
+    const Py_ssize_t channels = PyObject_Length(vals);
+    Py_DECREF(vals);
+    if (channels < 0) return NULL;
+    if (channels <= roots) Py_RETURN_NONE;
+    const int size = (int)channels, angles = size - roots, k = roots + 2 * angles;
+
+    /* the model's block: the keys' points and values, w, c, the hull, lo, hi, the features at a
+     * point; then scratch the fit needs only while it runs */
+    const size_t held = (size_t)n * d + (size_t)n * size + (size_t)n * k + (size_t)m * k
+                        + 4 * (size_t)n + 2 * (size_t)d + k;
+    double *block = PyMem_Malloc(sizeof(double) * held);
+    double *scratch = PyMem_Malloc(sizeof(double) * ((size_t)n * k + rbf_scratch_size(n, m, k))
+                                   + sizeof(int) * (size_t)n);
+    if (block == NULL || scratch == NULL) {
+        PyMem_Free(block);
+        PyMem_Free(scratch);
+        return PyErr_NoMemory();
+    }
+    double *points = block, *values = points + (size_t)n * d, *w = values + (size_t)n * size;
+    double *c = w + (size_t)n * k, *hull = c + (size_t)m * k, *lo = hull + 4 * (size_t)n;
+    double *hi = lo + d, *at_features = hi + d;
+    double *features = scratch, *fit_scratch = features + (size_t)n * k;
+    int *order = (int *)(fit_scratch + rbf_scratch_size(n, m, k));
+
+    PyObject *result = NULL;
+    Factor *factor = NULL;
+    const int gathered = gather(keys, n, cols, rows, size, points, values);
+    if (gathered != 0) goto done;
+    const int corners = rbf_hull(n, points, order, hull);
+    if (corners < 3) goto done; /* on a line: the caller finds their span */
+    double origin[2] = {0.0, 0.0};
+    const double basis[4] = {1.0, 0.0, 0.0, 1.0};
+    for (int a = 0; a < d; a++) lo[a] = hi[a] = points[a];
+    for (int i = 0; i < n; i++)
+        for (int a = 0; a < d; a++) {
+            const double x = points[(size_t)i * d + a];
+            origin[a] += x;
+            if (x < lo[a]) lo[a] = x;
+            if (x > hi[a]) hi[a] = x;
+        }
+    for (int a = 0; a < d; a++) origin[a] /= n;
+    rbf_features(n, roots, angles, values, features);
+    factor = factor_for(factors, n, d, r, points, origin, basis, fit_scratch);
+    if (factor == NULL) goto done; /* an error, or not definite: the caller's dense solve */
+    Py_BEGIN_ALLOW_THREADS
+    rbf_solve(n, r, factor->data, k, features, fit_scratch, w, c);
+    Py_END_ALLOW_THREADS
+    Model *model = PyObject_New(Model, &ModelType);
+    if (model == NULL) goto done;
+    memset((char *)model + sizeof(PyObject), 0, sizeof(Model) - sizeof(PyObject));
+    model->roots = roots;
+    model->angles = angles;
+    model->raw_n = n;
+    model->raw_points = points;
+    model->raw_values = values;
+    model->ref = values + roots; /* the first key's angles */
+    model->owned = block;
+    model->factor = (PyObject *)factor;
+    Py_INCREF(factor);
+    model->features = at_features;
+    model->model = (rbf_model){
+        .n = n,
+        .d = d,
+        .r = r,
+        .k = k,
+        .points = factor->points,
+        .w = w,
+        .c = c,
+        .origin = factor->origin,
+        .basis = factor->basis,
+        .lo = lo,
+        .hi = hi,
+        .hull_n = corners,
+        .hull = hull,
+    };
+    model->ready = 1;
+    block = NULL; /* the model's now */
+    result = (PyObject *)model;
+done:
+    Py_XDECREF(factor);
+    PyMem_Free(block);
+    PyMem_Free(scratch);
+    if (result == NULL && !PyErr_Occurred()) Py_RETURN_NONE;
+    return result;
+}
 
 /* ---- the module ---------------------------------------------------------------------------- */
 
@@ -270,6 +541,9 @@ static PyMethodDef module_methods[] = {
      "The weights into w and c; False if not definite."},
     {"hull", rbf_hull_py, METH_VARARGS,
      "hull($module, n, points, out, /)\n--\n\nThe hull's corners into out; returns their count."},
+    {"fit_keys", fit_keys_py, METH_VARARGS,
+     "fit_keys($module, keys, cols, rows, d, roots, factors, /)\n--\n\n"
+     "The fitted Model of keys at distinct blocks spread over the panel, or None."},
     {NULL, NULL, 0, NULL},
 };
 
@@ -281,12 +555,15 @@ static struct PyModuleDef rbf_module = {
 PyMODINIT_FUNC
 PyInit__rbf(void)
 {
-    if (PyType_Ready(&ModelType) < 0) return NULL;
+    if (PyType_Ready(&ModelType) < 0 || PyType_Ready(&FactorType) < 0) return NULL;
+    s_block = PyUnicode_InternFromString("block");
+    s_pose = PyUnicode_InternFromString("pose");
+    s_values = PyUnicode_InternFromString("values");
+    if (s_block == NULL || s_pose == NULL || s_values == NULL) return NULL;
     PyObject *m = PyModule_Create(&rbf_module);
     if (m == NULL) return NULL;
-    Py_INCREF(&ModelType);
-    if (PyModule_AddObject(m, "Model", (PyObject *)&ModelType) < 0) {
-        Py_DECREF(&ModelType);
+    if (PyModule_AddObjectRef(m, "Model", (PyObject *)&ModelType) < 0
+        || PyModule_AddObjectRef(m, "Factor", (PyObject *)&FactorType) < 0) {
         Py_DECREF(m);
         return NULL;
     }

@@ -189,82 +189,106 @@ class RBF(Mapper):
 
     The fit and the evaluation are C (``rbf.c``): the system is solved by the null-space method
     (Householder reflections, then Cholesky), the interpolant evaluated in one pass over the keys.
+    Keys at distinct blocks spread over the panel, the common case, are fitted in one call from
+    the keys themselves; the factor of their system depends on the points only and is kept for
+    the next fit on the same points (a pose bound again where one was, a show recompiled).
     """
 
     def __init__(self, key_set: KeySet, angle_channels: np.ndarray) -> None:
         super().__init__(key_set, angle_channels)
-        keys = key_set.keys
+        self._n_angles = len(angle_channels)  # the angles are every channel after the root's
         dim = 2 if key_set.axes == "xy" else 3
-        count = len(keys)
-        raw_points = np.empty((count, dim))
-        blocks = itertools.chain.from_iterable(k.block for k in keys)
-        raw_points[:, :2] = np.fromiter(blocks, np.float64, 2 * count).reshape(count, 2)
-        raw_points[:, :2] += 0.5
-        raw_points[:, :2] /= (key_set.cols, key_set.rows)  # the blocks' centres
-        if dim == 3:
-            raw_points[:, 2] = [k.pressure for k in keys]
-        values = np.concatenate([k.pose.values for k in keys]).reshape(count, -1)
-        na = len(angle_channels)  # the angles are every channel after the root's
-        self._ref = values[0, ANGLES:].copy()
-        features = np.empty((count, ANGLES + 2 * na))
-        features[:, :ANGLES] = values[:, :ANGLES]
-        np.cos(values[:, ANGLES:], out=features[:, ANGLES : ANGLES + na])
-        np.sin(values[:, ANGLES:], out=features[:, ANGLES + na :])
-        points = raw_points
-        if dim == 3 or len({k.block for k in keys}) < len(
-            keys
-        ):  # (on the panel, a block is a point)
-            points, features = _merge_coincident(raw_points, features)
-        n, k = features.shape
-        self._n_angles = na
-        self._keys_values = values
-        self._raw_points = raw_points
-        # the polynomial lives in the affine span of the keys (a point, a line or the plane)
-        origin = points.sum(axis=0) / n
-        hull = np.empty(0)
-        basis = np.eye(2)
-        if dim == 2 and n >= 3:
-            corners = np.empty(4 * n)
-            hull = corners[: 2 * _rbf.hull(n, points, corners)].copy()
-        if len(hull) < 6:  # not spread over the plane: find the span they do have
-            hull = np.empty(0)
-            basis = _span(points - origin) if n > 1 else np.zeros((dim, 0))
-        rank = basis.shape[1]
-        w = np.empty((n, k))
-        c = np.empty((1 + rank, k))
-        if not _rbf.fit(n, dim, rank, k, points, origin, basis, features, w, c):
-            w, c = _solve_dense(points, origin, basis, features)
-        # on the panel's plane the pen is kept inside the keys' convex hull (projected onto
-        # its nearest edge when outside), where the interpolant is scipy's exactly; with a
-        # third axis, or keys on a line, inside their bounding box
-        self._model = _rbf.Model(
-            n,
-            dim,
-            rank,
-            ANGLES,
-            self._n_angles,
-            points,
-            w,
-            c,
-            origin,
-            basis,
-            points.min(axis=0),
-            points.max(axis=0),
-            hull,
-            self._ref,
-        )
+        model = _rbf.fit_keys(key_set.keys, key_set.cols, key_set.rows, dim, ANGLES, _FACTORS)
+        if model is None:
+            model = _fit_general(key_set, dim, self._n_angles)
+        else:
+            _remember(model.factor)
+        self._model = model
 
     def __call__(self, x: float, y: float, pressure: float = 0.0) -> np.ndarray:
         out = np.empty(ANGLES + self._n_angles)
-        if self._model.pose(x, y, pressure, out):  # keys pull in opposite directions: no direction
-            features = np.empty(ANGLES + 2 * self._n_angles)
-            at = np.array(
-                self._model.features(x, y, pressure, features)[: self._raw_points.shape[1]]
-            )
-            weak = np.isnan(out)
-            nearest = int(np.argmin(((self._raw_points - at) ** 2).sum(axis=1)))
-            out[weak] = self._keys_values[nearest][weak]
+        self._model.pose(x, y, pressure, out)  # an angle with no direction: the nearest key's
         return out
+
+
+# the factors of recent fits, newest first, kept while they hold fewer doubles than this
+_FACTORS: list[_rbf.Factor] = []
+_FACTOR_DOUBLES = 1 << 22
+
+
+def _remember(factor: _rbf.Factor | None) -> None:
+    if factor is None:
+        return
+    if _FACTORS and _FACTORS[0] is factor:
+        return
+    kept = [factor, *(f for f in _FACTORS if f is not factor)]
+    held = 0
+    for i, f in enumerate(kept):
+        held += f.size
+        if held > _FACTOR_DOUBLES and i > 0:
+            del kept[i:]
+            break
+    _FACTORS[:] = kept[:8]
+
+
+def _fit_general(key_set: KeySet, dim: int, na: int) -> _rbf.Model:
+    """Any key set: keys that share a point merge, keys on a line or at one point get the
+    polynomial of their own span, a third axis keeps the pen in the keys' bounding box."""
+    keys = key_set.keys
+    count = len(keys)
+    raw_points = np.empty((count, dim))
+    blocks = itertools.chain.from_iterable(k.block for k in keys)
+    raw_points[:, :2] = np.fromiter(blocks, np.float64, 2 * count).reshape(count, 2)
+    raw_points[:, :2] += 0.5
+    raw_points[:, :2] /= (key_set.cols, key_set.rows)  # the blocks' centres
+    if dim == 3:
+        raw_points[:, 2] = [k.pressure for k in keys]
+    values = np.concatenate([k.pose.values for k in keys]).reshape(count, -1)
+    ref = values[0, ANGLES:].copy()
+    features = np.empty((count, ANGLES + 2 * na))
+    features[:, :ANGLES] = values[:, :ANGLES]
+    np.cos(values[:, ANGLES:], out=features[:, ANGLES : ANGLES + na])
+    np.sin(values[:, ANGLES:], out=features[:, ANGLES + na :])
+    points = raw_points
+    if dim == 3 or len({k.block for k in keys}) < len(keys):  # (on the panel, a block is a point)
+        points, features = _merge_coincident(raw_points, features)
+    n, k = features.shape
+    # the polynomial lives in the affine span of the keys (a point, a line or the plane)
+    origin = points.sum(axis=0) / n
+    hull = np.empty(0)
+    basis = np.eye(2)
+    if dim == 2 and n >= 3:
+        corners = np.empty(4 * n)
+        hull = corners[: 2 * _rbf.hull(n, points, corners)].copy()
+    if len(hull) < 6:  # not spread over the plane: find the span they do have
+        hull = np.empty(0)
+        basis = _span(points - origin) if n > 1 else np.zeros((dim, 0))
+    rank = basis.shape[1]
+    w = np.empty((n, k))
+    c = np.empty((1 + rank, k))
+    if not _rbf.fit(n, dim, rank, k, points, origin, basis, features, w, c):
+        w, c = _solve_dense(points, origin, basis, features)
+    # on the panel's plane the pen is kept inside the keys' convex hull (projected onto its
+    # nearest edge when outside), where the interpolant is scipy's exactly; with a third axis,
+    # or keys on a line, inside their bounding box
+    return _rbf.Model(
+        n,
+        dim,
+        rank,
+        ANGLES,
+        na,
+        points,
+        w,
+        c,
+        origin,
+        basis,
+        points.min(axis=0),
+        points.max(axis=0),
+        hull,
+        ref,
+        raw_points,
+        values,
+    )
 
 
 def _span(centred: np.ndarray) -> np.ndarray:

@@ -1,7 +1,7 @@
 /* Spatial keyframing's radial basis functions: the fit, the hull, the evaluation (see rbf.h). */
 #include "rbf.h"
 
-#include <math.h>   // sqrt, fabs, copysign
+#include <math.h>   // sqrt, fabs, copysign, sin, cos
 #include <stdlib.h> // qsort
 #include <string.h> // memcpy
 
@@ -450,6 +450,93 @@ rbf_fit(int n, int d, const double *points, int r, const double *origin, const d
     if (rbf_factor(n, d, points, r, origin, basis, work, scratch) < 0) return -1;
     rbf_solve(n, r, work, k, features, scratch, w, c);
     return 0;
+}
+
+/* ---- the features -------------------------------------------------------------------------- */
+
+typedef long long v4i __attribute__((vector_size(32)));
+
+INLINE v4i
+bits4(v4 x)
+{
+    v4i b;
+    memcpy(&b, &x, sizeof b);
+    return b;
+}
+
+INLINE v4
+doubles4(v4i b)
+{
+    v4 x;
+    memcpy(&x, &b, sizeof x);
+    return x;
+}
+
+/* sine and cosine of four values below 1e6 in size, to about an ulp: x = q pi/2 + t with
+ * |t| <= pi/4 (Cody and Waite's reduction with fdlibm's split of pi/2, whose first part times
+ * q < 2^20 is exact), fdlibm's kernel polynomials for t, then q mod 4 swaps and signs them. */
+INLINE void
+sincos4(v4 x, v4 *sine, v4 *cosine)
+{
+    const double shift = 6755399441055744.0; /* 1.5 * 2^52: adding it rounds to an integer */
+    const v4 big = x * 0.63661977236758134308 + shift;
+    const v4 q = big - shift;
+    const v4 t = (x - q * 1.57079632673412561417e+00) - q * 6.07710050650619224932e-11;
+    const v4 z = t * t;
+    const v4 sp = -1.66666666666666324348e-01
+                  + z * (8.33333333332248946124e-03
+                         + z * (-1.98412698298579493134e-04
+                                + z * (2.75573137070700676789e-06
+                                       + z * (-2.50507602534068634195e-08
+                                              + z * 1.58969099521155010221e-10))));
+    const v4 cp = 4.16666666666666019037e-02
+                  + z * (-1.38888888888741095749e-03
+                         + z * (2.48015872894767294178e-05
+                                + z * (-2.75573143513906633035e-07
+                                       + z * (2.08757232129817482790e-09
+                                              + z * -1.13596475577881948265e-11))));
+    const v4i st = bits4(t + t * z * sp), ct = bits4((1.0 - 0.5 * z) + z * z * cp);
+    const v4i quadrant = bits4(big) & 3; /* the low bits of q (two's complement below 0) */
+    const v4i odd = (quadrant & 1) != 0, sign = (v4i){0, 0, 0, 0} + (long long)(1ULL << 63);
+    const v4i s = (odd & ct) | (~odd & st), c = (odd & st) | (~odd & ct);
+    *sine = doubles4(s ^ (((quadrant & 2) != 0) & sign));
+    *cosine = doubles4(c ^ ((((quadrant + 1) & 2) != 0) & sign));
+}
+
+VECTOR_CLONES void
+rbf_features(int n, int roots, int angles, const double *values, double *features)
+{
+    const int size = roots + angles, k = roots + 2 * angles;
+    for (int i = 0; i < n; i++) {
+        const double *v = values + (size_t)i * size + roots;
+        double *f = features + (size_t)i * k;
+        double *cosines = f + roots, *sines = f + roots + angles;
+        for (int j = 0; j < roots; j++) f[j] = v[j - roots];
+        for (int j = 0; j < angles; j += 4) {
+            const int len = angles - j < 4 ? angles - j : 4;
+            double x[4] = {0.0, 0.0, 0.0, 0.0};
+            int near = 1;
+            for (int t = 0; t < len; t++) {
+                x[t] = v[j + t];
+                near &= fabs(x[t]) < 1e6;
+            }
+            if (!near) { /* far turns (or NaN): the library's own reduction */
+                for (int t = 0; t < len; t++) {
+                    sines[j + t] = sin(x[t]);
+                    cosines[j + t] = cos(x[t]);
+                }
+                continue;
+            }
+            v4 s4, c4;
+            sincos4(load4(x), &s4, &c4);
+            if (len == 4) {
+                store4(sines + j, s4);
+                store4(cosines + j, c4);
+            } else {
+                for (int t = 0; t < len; t++) sines[j + t] = s4[t], cosines[j + t] = c4[t];
+            }
+        }
+    }
 }
 
 /* ---- the hull ------------------------------------------------------------------------------ */

@@ -42,6 +42,10 @@ void rbf_solve(int n, int r, const double *factor, int k, const double *features
 int rbf_fit(int n, int d, const double *points, int r, const double *origin, const double *basis,
             int k, const double *features, double *work, double *w, double *c);
 
+/* The features of n keys from their channel values (n x (roots + angles)): each row's roots as
+ * they are, then the cosines of its angles, then their sines (n x (roots + 2 angles)). */
+void rbf_features(int n, int roots, int angles, const double *values, double *features);
+
 /* The corners of the convex hull of n 2D points (n x 2), anticlockwise from the lowest-leftmost,
  * collinear points dropped (Andrew's monotone chain). Writes them to hull (room for 2n rows of 2)
  * and returns their count. order is work space for n ints. */
