@@ -312,3 +312,115 @@ def test_rbf_c_hull_matches_the_monotone_chain(blocks) -> None:
 
     expected = half(ordered)[:-1] + half(ordered[::-1])[:-1]
     assert [tuple(p) for p in corners.tolist()] == expected
+
+
+def _scipy_pose(ks: KeySet, at: np.ndarray) -> np.ndarray:
+    """scipy's interpolant of the key set's features at points, back to channels (roots, then
+    each angle as the direction of its fitted cosine and sine)."""
+    scipy_interpolate = pytest.importorskip("scipy.interpolate")
+    v = np.array([k.pose.values for k in ks.keys])
+    points = np.array([ks.centre(k.block) for k in ks.keys])
+    features = np.concatenate((v[:, :2], np.cos(v[:, 2:]), np.sin(v[:, 2:])), axis=1)
+    f = scipy_interpolate.RBFInterpolator(points, features, kernel="linear", degree=1)(at)
+    na = v.shape[1] - 2
+    return np.concatenate((f[:, :2], np.arctan2(f[:, 2 + na :], f[:, 2 : 2 + na])), axis=1)
+
+
+def _assert_scipys_answer(ks: KeySet, seed: int) -> None:
+    m = compile_key_set(ks)
+    points = np.array([ks.centre(k.block) for k in ks.keys])
+    pairs = np.random.default_rng(seed).integers(0, len(points), size=(30, 2))
+    at = (points[pairs[:, 0]] + points[pairs[:, 1]]) / 2  # inside the keys' hull
+    for p, theirs in zip(at, _scipy_pose(ks, at), strict=True):
+        ours = m(*p)
+        assert ours[:2] == pytest.approx(theirs[:2], abs=1e-9)
+        turn = np.remainder(ours[2:] - theirs[2:] + np.pi, 2 * np.pi) - np.pi
+        assert np.abs(turn).max() < 1e-9
+
+
+def _random_keys(count: int, cols: int, rows: int, seed: int, scale: float = 1.0) -> KeySet:
+    rng = np.random.default_rng(seed)
+    cells = rng.permutation(cols * rows)[:count]
+    ks = KeySet("k", cols, rows, interpolator="rbf")
+    for cell in cells:
+        values = RIG.rest.values + rng.normal(0.0, scale, RIG.rest.values.size)
+        ks = ks.bind((int(cell % cols), int(cell // cols)), Pose(values))
+    return ks
+
+
+def test_rbf_keeps_the_factor_of_its_points_and_a_changed_point_drops_it() -> None:
+    ks = _random_keys(20, 6, 5, seed=1)
+    first = compile_key_set(ks)._model.factor
+    assert first is not None and first.n == 20
+    # a pose bound again at a block that has one: the same points, new values
+    block = ks.keys[7].block
+    again = ks.bind(block, pose(3.0, -2.0, 120.0))
+    assert compile_key_set(again)._model.factor is first
+    _assert_scipys_answer(again, seed=2)
+    # one key moved to a free block: the points change, so does the factor
+    free = next((c, r) for c in range(6) for r in range(5) if ks.key_at((c, r)) is None)
+    moved = ks.clear(block).bind(free, ks.keys[7].pose)
+    assert compile_key_set(moved)._model.factor is not first
+    _assert_scipys_answer(moved, seed=3)
+    # the same blocks bound in another order are other points to the factor: scipy's answer too
+    shuffled = KeySet("k", 6, 5, tuple(reversed(again.keys)), "rbf")
+    _assert_scipys_answer(shuffled, seed=4)
+
+
+@pytest.mark.parametrize("scale", [0.4, 3.0, 40.0, 3e6])
+def test_rbf_fit_from_the_keys_is_the_general_fit(scale: float) -> None:
+    from penpuppet.perform import _rbf
+    from penpuppet.perform.keys import _fit_general
+
+    ks = _random_keys(30, 7, 6, seed=5, scale=scale)  # angles of many turns, some past 1e6 rad
+    fast = _rbf.fit_keys(ks.keys, ks.cols, ks.rows, 2, 2, [])
+    assert fast is not None
+    general = _fit_general(ks, 2, N)
+    assert general.factor is None
+    a, b = np.empty(2 + N), np.empty(2 + N)
+    for x, y in np.random.default_rng(6).uniform(-0.2, 1.2, size=(100, 2)):
+        fast.pose(x, y, 0.0, a)
+        general.pose(x, y, 0.0, b)
+        turn = np.remainder(a[2:] - b[2:] + np.pi, 2 * np.pi) - np.pi
+        assert np.abs(a[:2] - b[:2]).max() < 1e-9 * max(1.0, scale) and np.abs(turn).max() < 1e-9
+
+
+def test_rbf_fit_from_the_keys_leaves_the_uncommon_key_sets_to_the_general_fit() -> None:
+    from penpuppet.perform import _rbf
+    from penpuppet.perform.keys import Key
+
+    ks = _random_keys(6, 3, 3, seed=7)
+    assert _rbf.fit_keys(ks.keys, 3, 3, 2, 2, []) is not None
+    assert _rbf.fit_keys(ks.keys, 3, 3, 3, 2, []) is None  # a third axis
+    assert _rbf.fit_keys(ks.keys[:2], 3, 3, 2, 2, []) is None  # too few to span the panel
+    line = tuple(Key((c, 1), pose(deg=10.0 * c)) for c in range(3))
+    assert _rbf.fit_keys(line, 3, 3, 2, 2, []) is None  # on a line
+    twice = (*ks.keys, Key(ks.keys[0].block, pose(), 1.0))
+    assert _rbf.fit_keys(twice, 3, 3, 2, 2, []) is None  # two keys at one block
+    outside = (*ks.keys, Key((5, 0), pose()))
+    assert _rbf.fit_keys(outside, 3, 3, 2, 2, []) is None  # a block off the panel
+    with pytest.raises(ValueError, match="a key's pose"):
+        _rbf.fit_keys((*ks.keys, Key((2, 2), Pose(np.zeros(5)))), 3, 3, 2, 2, [])
+
+
+def test_rbf_angle_with_no_direction_is_the_nearest_keys() -> None:
+    # opposite angles at the corners of a square: at its centre the fitted cosine and sine of
+    # elbow_l both vanish, so the angle is the nearest key's (the first of four at one distance)
+    ks = KeySet("k", 3, 3, interpolator="rbf")
+    for block, deg in (((0, 0), 0.0), ((2, 0), 180.0), ((0, 2), 180.0), ((2, 2), 0.0)):
+        ks = ks.bind(block, pose(deg=deg))
+    m = compile_key_set(ks)
+    assert m._model.factor is not None  # the fit from the keys
+    assert angle(m(0.5, 0.5)) == pytest.approx(0.0, abs=1e-9)
+    # off the centre a direction again: the nearer keys' way
+    assert angle(m(0.3, 0.3)) == pytest.approx(0.0, abs=1e-9)
+    assert abs(angle(m(0.7, 0.3))) == pytest.approx(180.0, abs=1e-9)
+
+
+@pytest.mark.parametrize("kind", ["linear-xy", "rbf"])
+def test_a_key_set_of_two_rigs_is_refused(kind: str) -> None:
+    other = Pose(np.zeros(5))  # a pose of a smaller rig
+    spread = KeySet("k", 3, 3, interpolator=kind).bind((0, 0), pose()).bind((2, 0), pose())
+    for ks in (spread.bind((1, 2), other), spread.bind((1, 0), other)):  # spread, on a line
+        with pytest.raises(ValueError, match="key set 'k' mixes poses of different rigs"):
+            compile_key_set(ks)

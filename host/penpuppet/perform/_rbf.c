@@ -4,11 +4,12 @@
 #include <structmember.h> // PyMemberDef, T_INT, T_PYSSIZET
 
 #include <limits.h> // INT_MAX
+#include <stdlib.h> // qsort
 
 #include <math.h>   // atan2, floor
 #include <string.h> // memcpy, memcmp, memset
 
-#include "rbf.h" // rbf_fit, rbf_hull, rbf_eval, rbf_model
+#include "rbf.h" // rbf_fit, rbf_factor, rbf_solve, rbf_features, rbf_hull, rbf_eval, rbf_model
 
 /* ---- buffers ------------------------------------------------------------------------------- */
 
@@ -337,16 +338,58 @@ static PyTypeObject ModelType = {
 
 static PyObject *s_block, *s_pose, *s_values;
 
-/* points (n x 2) and values (n x size) from the keys; 1 when not the common case */
 static int
-gather(PyObject *keys, int n, int cols, int rows, int size, double *points, double *values)
+by_cell(const void *a, const void *b)
 {
-    const Py_ssize_t cells = (Py_ssize_t)cols * rows;
-    unsigned char *seen = PyMem_Calloc((size_t)cells / 8 + 1, 1);
-    if (seen == NULL) {
+    const long long p = *(const long long *)a, q = *(const long long *)b;
+    return (p > q) - (p < q);
+}
+
+/* order: the keys by column, then row, of their blocks (so their points by x, then y); 1 when
+ * two keys share a block. cell[i] is key i's column * rows + row. */
+static int
+order_by_block(int n, const long long *cell, long long cells, int *order)
+{
+    if (cells <= 16 * (long long)n + 4096) { /* a panel of ordinary size: one bucket a block */
+        int *bucket = PyMem_Malloc(sizeof(int) * (size_t)cells);
+        if (bucket == NULL) {
+            PyErr_NoMemory();
+            return -1;
+        }
+        for (long long b = 0; b < cells; b++) bucket[b] = -1;
+        int status = 0;
+        for (int i = 0; i < n; i++) {
+            if (bucket[cell[i]] >= 0) status = 1;
+            bucket[cell[i]] = i;
+        }
+        int t = 0;
+        for (long long b = 0; b < cells && status == 0; b++)
+            if (bucket[b] >= 0) order[t++] = bucket[b];
+        PyMem_Free(bucket);
+        return status;
+    }
+    long long *packed = PyMem_Malloc(sizeof(long long) * (size_t)n);
+    if (packed == NULL) {
         PyErr_NoMemory();
         return -1;
     }
+    for (int i = 0; i < n; i++) packed[i] = cell[i] * (1LL << 31) + i;
+    qsort(packed, (size_t)n, sizeof(long long), by_cell);
+    int status = 0;
+    for (int t = 0; t < n; t++) {
+        order[t] = (int)(packed[t] % (1LL << 31));
+        if (t > 0 && packed[t] / (1LL << 31) == packed[t - 1] / (1LL << 31)) status = 1;
+    }
+    PyMem_Free(packed);
+    return status;
+}
+
+/* points (n x 2), values (n x size) and blocks' cells from the keys, in their order; 1 when not
+ * the common case (a block off the panel) */
+static int
+gather(PyObject *keys, int n, int cols, int rows, int size, double *points, double *values,
+       long long *cell)
+{
     int status = 0;
     for (int i = 0; i < n && status == 0; i++) {
         PyObject *key = PyTuple_GET_ITEM(keys, i);
@@ -370,9 +413,7 @@ gather(PyObject *keys, int n, int cols, int rows, int size, double *points, doub
             } else {
                 memcpy(values + (size_t)i * size, view.buf, sizeof(double) * size);
                 PyBuffer_Release(&view);
-                const Py_ssize_t cell = (Py_ssize_t)r * cols + c;
-                if (seen[cell / 8] & (1u << (cell % 8))) status = 1; /* a block twice */
-                seen[cell / 8] |= (unsigned char)(1u << (cell % 8));
+                cell[i] = (long long)c * rows + r;
                 points[2 * (size_t)i] = ((double)c + 0.5) / cols;
                 points[2 * (size_t)i + 1] = ((double)r + 0.5) / rows;
             }
@@ -381,7 +422,6 @@ gather(PyObject *keys, int n, int cols, int rows, int size, double *points, doub
         Py_XDECREF(pose);
         Py_XDECREF(block);
     }
-    PyMem_Free(seen);
     return status;
 }
 
@@ -453,13 +493,16 @@ fit_keys_py(PyObject *self, PyObject *args)
     if (channels <= roots) Py_RETURN_NONE;
     const int size = (int)channels, angles = size - roots, k = roots + 2 * angles;
 
-    /* the model's block: the keys' points and values, w, c, the hull, lo, hi, the features at a
-     * point; then scratch the fit needs only while it runs */
+    /* the model's block: the keys' points and values (in their order, for the nearest key),
+     * w, c, the hull, lo, hi, the features at a point; then scratch the fit needs only while it
+     * runs: the points and values by block, the features, the fit's own, the cells and order */
     const size_t held = (size_t)n * d + (size_t)n * size + (size_t)n * k + (size_t)m * k
                         + 4 * (size_t)n + 2 * (size_t)d + k;
+    const size_t fit_scratch_size = rbf_scratch_size(n, m, k);
     double *block = PyMem_Malloc(sizeof(double) * held);
-    double *scratch = PyMem_Malloc(sizeof(double) * ((size_t)n * k + rbf_scratch_size(n, m, k))
-                                   + sizeof(int) * (size_t)n);
+    double *scratch = PyMem_Malloc(
+        sizeof(double) * ((size_t)n * d + (size_t)n * size + (size_t)n * k + fit_scratch_size)
+        + sizeof(long long) * (size_t)n + sizeof(int) * (size_t)n);
     if (block == NULL || scratch == NULL) {
         PyMem_Free(block);
         PyMem_Free(scratch);
@@ -468,28 +511,37 @@ fit_keys_py(PyObject *self, PyObject *args)
     double *points = block, *values = points + (size_t)n * d, *w = values + (size_t)n * size;
     double *c = w + (size_t)n * k, *hull = c + (size_t)m * k, *lo = hull + 4 * (size_t)n;
     double *hi = lo + d, *at_features = hi + d;
-    double *features = scratch, *fit_scratch = features + (size_t)n * k;
-    int *order = (int *)(fit_scratch + rbf_scratch_size(n, m, k));
+    double *sorted_points = scratch, *sorted_values = sorted_points + (size_t)n * d;
+    double *features = sorted_values + (size_t)n * size;
+    double *fit_scratch = features + (size_t)n * k;
+    long long *cell = (long long *)(fit_scratch + fit_scratch_size);
+    int *order = (int *)(cell + n);
 
     PyObject *result = NULL;
     Factor *factor = NULL;
-    const int gathered = gather(keys, n, cols, rows, size, points, values);
-    if (gathered != 0) goto done;
-    const int corners = rbf_hull(n, points, order, hull);
+    if (gather(keys, n, cols, rows, size, points, values, cell) != 0) goto done;
+    if (order_by_block(n, cell, (long long)cols * rows, order) != 0) goto done; /* or shared */
+    /* fitted by block, whatever order they were bound in: the same points, the same factor */
+    for (int t = 0; t < n; t++) {
+        memcpy(sorted_points + (size_t)t * d, points + (size_t)order[t] * d, sizeof(double) * d);
+        memcpy(sorted_values + (size_t)t * size, values + (size_t)order[t] * size,
+               sizeof(double) * size);
+    }
+    const int corners = rbf_hull_sorted(n, sorted_points, NULL, hull);
     if (corners < 3) goto done; /* on a line: the caller finds their span */
     double origin[2] = {0.0, 0.0};
     const double basis[4] = {1.0, 0.0, 0.0, 1.0};
-    for (int a = 0; a < d; a++) lo[a] = hi[a] = points[a];
+    for (int a = 0; a < d; a++) lo[a] = hi[a] = sorted_points[a];
     for (int i = 0; i < n; i++)
         for (int a = 0; a < d; a++) {
-            const double x = points[(size_t)i * d + a];
+            const double x = sorted_points[(size_t)i * d + a];
             origin[a] += x;
             if (x < lo[a]) lo[a] = x;
             if (x > hi[a]) hi[a] = x;
         }
     for (int a = 0; a < d; a++) origin[a] /= n;
-    rbf_features(n, roots, angles, values, features);
-    factor = factor_for(factors, n, d, r, points, origin, basis, fit_scratch);
+    rbf_features(n, roots, angles, sorted_values, features);
+    factor = factor_for(factors, n, d, r, sorted_points, origin, basis, fit_scratch);
     if (factor == NULL) goto done; /* an error, or not definite: the caller's dense solve */
     Py_BEGIN_ALLOW_THREADS
     rbf_solve(n, r, factor->data, k, features, fit_scratch, w, c);

@@ -104,19 +104,22 @@ def compile_key_set(key_set: KeySet) -> Mapper:
     """The mapper of a key set; raises ValueError for a key set that cannot map anything."""
     if not key_set.keys:
         raise ValueError(f"key set {key_set.name!r} has no keys")
-    size = key_set.keys[0].pose.values.size
-    if len({k.pose.values.size for k in key_set.keys}) > 1:
-        raise ValueError(f"key set {key_set.name!r} mixes poses of different rigs")
-    angles = np.arange(ANGLES, size)
+    angles = np.arange(ANGLES, key_set.keys[0].pose.values.size)
+    if key_set.interpolator == "rbf":
+        return RBF(key_set, angles)  # (which checks the poses' sizes as it reads them)
+    _check_one_rig(key_set)
     if key_set.interpolator == "linear-xy":
         if key_set.axes != "xy":
             raise ValueError("a third axis (pressure or tilt) needs the rbf interpolator")
         return LinearXY(key_set, angles)
-    if key_set.interpolator == "rbf":
-        return RBF(key_set, angles)
     raise ValueError(
         f"unknown interpolator {key_set.interpolator!r} (use {', '.join(INTERPOLATORS)})"
     )
+
+
+def _check_one_rig(key_set: KeySet) -> None:
+    if len({k.pose.values.size for k in key_set.keys}) > 1:
+        raise ValueError(f"key set {key_set.name!r} mixes poses of different rigs")
 
 
 def _wrap(a: np.ndarray) -> np.ndarray:
@@ -198,8 +201,13 @@ class RBF(Mapper):
         super().__init__(key_set, angle_channels)
         self._n_angles = len(angle_channels)  # the angles are every channel after the root's
         dim = 2 if key_set.axes == "xy" else 3
-        model = _rbf.fit_keys(key_set.keys, key_set.cols, key_set.rows, dim, ANGLES, _FACTORS)
+        try:
+            model = _rbf.fit_keys(key_set.keys, key_set.cols, key_set.rows, dim, ANGLES, _FACTORS)
+        except ValueError:  # a pose of another size than the first
+            _check_one_rig(key_set)
+            raise
         if model is None:
+            _check_one_rig(key_set)
             model = _fit_general(key_set, dim, self._n_angles)
         else:
             _remember(model.factor)

@@ -559,17 +559,14 @@ turn(const double *o, const double *a, const double *b)
 }
 
 int
-rbf_hull(int n, const double *points, int *order, double *hull)
+rbf_hull_sorted(int n, const double *points, const int *order, double *hull)
 {
-    for (int i = 0; i < n; i++) order[i] = i;
-    hull_points = points;
-    qsort(order, n, sizeof(int), by_x_then_y);
-    hull_points = NULL;
     int h = 0;
     for (int pass = 0; pass < 2; pass++) {
         const int start = h;
         for (int t = 0; t < n; t++) {
-            const double *q = points + 2 * order[pass ? n - 1 - t : t];
+            const int i = pass ? n - 1 - t : t;
+            const double *q = points + 2 * (order ? order[i] : i);
             while (h - start >= 2 && !(turn(hull + 2 * (h - 2), hull + 2 * (h - 1), q) > 1e-15))
                 h--;
             hull[2 * h] = q[0];
@@ -579,6 +576,16 @@ rbf_hull(int n, const double *points, int *order, double *hull)
         h--; /* each half's last point starts the other */
     }
     return h;
+}
+
+int
+rbf_hull(int n, const double *points, int *order, double *hull)
+{
+    for (int i = 0; i < n; i++) order[i] = i;
+    hull_points = points;
+    qsort(order, n, sizeof(int), by_x_then_y);
+    hull_points = NULL;
+    return rbf_hull_sorted(n, points, order, hull);
 }
 
 /* ---- the evaluation ------------------------------------------------------------------------ */

@@ -51,6 +51,9 @@ void rbf_features(int n, int roots, int angles, const double *values, double *fe
  * and returns their count. order is work space for n ints. */
 int rbf_hull(int n, const double *points, int *order, double *hull);
 
+/* The same for points already in that order (order NULL) or taken in the given order. */
+int rbf_hull_sorted(int n, const double *points, const int *order, double *hull);
+
 /* A fitted interpolant, ready to evaluate. Arrays are the caller's and outlive the model. */
 typedef struct {
     int n, d, r, k;        /* keys, dimensions (2 or 3), polynomial terms past 1, features */
