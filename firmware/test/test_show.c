@@ -476,6 +476,72 @@ test_an_image_uploaded_into_eeprom_plays_and_survives_a_reset(void)
     (void)p3;
 }
 
+// One channel on `pin` (channel `ch`), a power-up loop: for images on other pins than the last
+static void
+make_on(uint8_t ch, uint8_t pin)
+{
+    cue_t cues[] = {{"show", 0, 100, 1 | 2, 0}};
+    make(0, 100, 50, cues, 1);
+    image[12] = ch;
+    image[13] = pin;
+    uint16_t crc = CRC16_INIT;
+    for (uint16_t i = 0; i < len - 2; i++) crc = crc16_update(crc, image[i]);
+    image[len - 2] = (uint8_t)(crc >> 8), image[len - 1] = (uint8_t)crc;
+}
+
+static void
+test_a_new_image_replaces_the_last_on_other_pins(void)
+{
+    memset(eeprom, 0xFF, sizeof eeprom);
+    eeprom_queued = 0;
+    controller_t c;
+    controller_init(&c, 2, 0, 0, keep, NULL);
+    show_player_t p;
+    show_boot(&p, &c, &STORE, flash_read, 0);
+    for (uint8_t ch = 0; ch < CTRL_CHANNELS; ch++) // a host's puppet on every channel
+        controller_config(&c, ch, (uint8_t)(ch + 2), 500, 2500, 0, 1500);
+    make_on(5, 9);
+    upload(&c, image, len, 56);
+    uint8_t commit[3] = {CMD_IMAGE_COMMIT, (uint8_t)len, (uint8_t)(len >> 8)};
+    CHECK(command(&c, 5, commit, 3) == REPLY_ACK, "channel 5 on pin 9 (status %u)", c.show_status);
+    make_on(0, 9); // the same pin on another channel: as a new board would take it
+    upload(&c, image, len, 56);
+    CHECK(command(&c, 6, commit, 3) == REPLY_ACK && c.ch[0].pin == 9,
+          "the next image on other pins (status %u)", c.show_status);
+    uint8_t pulsing = 0;
+    for (uint8_t ch = 0; ch < CTRL_CHANNELS; ch++) pulsing += c.ch[ch].configured;
+    CHECK(pulsing == 1, "only the new image's channel pulses (%u)", pulsing);
+    // a write past the image playing leaves it playing; one over it stops it
+    uint8_t far[4] = {CMD_IMAGE_WRITE, 0xE8, 0x03, 7}; // byte 1000
+    CHECK(command(&c, 7, far, 4) == REPLY_ACK && p.status == SHOW_OK && p.cue == 0,
+          "a write past the image: it plays on");
+    eeprom_queued = 0;
+    // a refused commit: nothing plays now, STATUS says so, and nothing at the next boot
+    image[len - 1] ^= 1;
+    upload(&c, image, len, 56);
+    CHECK(command(&c, 8, commit, 3) == ERR_IMAGE, "refused");
+    CHECK(c.show_cue == SHOW_NO_CUE && c.show_flags == 0 && c.show_status == SHOW_CRC,
+          "STATUS: no cue, nothing plays (cue %u, flags %u)", c.show_cue, c.show_flags);
+    CHECK(eeprom[0] == 0xFF, "erased: it does not play at the next boot");
+    eeprom_queued = 0;
+    controller_t c2;
+    controller_init(&c2, 2, 0, 0, keep, NULL);
+    show_player_t p2;
+    CHECK(show_boot(&p2, &c2, &STORE, flash_read, 0) == SHOW_NONE, "the next boot: no image");
+}
+
+static void
+test_the_idle_cue_plays_at_boot_without_a_power_up_one(void)
+{
+    cue_t cues[] = {{"wave", 0, 50, 0, 14}, {"idle", 50, 100, 1 | 4, 0}};
+    make(0, 100, 50, cues, 2);
+    controller_t c;
+    controller_init(&c, 2, 0, 0, ignore, NULL);
+    show_player_t p;
+    show_load(&p, &c, read_ram, len);
+    CHECK(p.cue == 1 && c.show_cue == 1 && c.show_flags == 1, "idle plays (cue %u)", p.cue);
+}
+
 int
 main(int argc, char **argv)
 {
@@ -486,6 +552,8 @@ main(int argc, char **argv)
     test_a_host_takes_over_and_leaves();
     test_a_broken_image_plays_nothing();
     test_an_image_uploaded_into_eeprom_plays_and_survives_a_reset();
+    test_a_new_image_replaces_the_last_on_other_pins();
+    test_the_idle_cue_plays_at_boot_without_a_power_up_one();
     printf("%d checks: %d passed, %d failed\n", checks, checks - failures, failures);
     return failures ? 1 : 0;
 }

@@ -129,6 +129,12 @@ controller_config(controller_t *c, uint8_t which, uint8_t pin, uint16_t min, uin
 }
 
 void
+controller_release(controller_t *c)
+{
+    for (uint8_t i = 0; i < CTRL_CHANNELS; i++) c->ch[i].configured = 0;
+}
+
+void
 controller_target(controller_t *c, uint8_t which, uint16_t half_us)
 {
     if (which >= CTRL_CHANNELS || !c->ch[which].configured) return;

@@ -87,6 +87,9 @@ uint8_t controller_flags(const controller_t *c);
 // microseconds. For the show a board plays on its own.
 uint8_t controller_config(controller_t *c, uint8_t ch, uint8_t pin, uint16_t min_us,
                           uint16_t max_us, uint16_t speed, uint16_t rest_us);
+// Every channel unconfigured (no pulses; a pin may go to another channel after): a new show
+// image replacing the one that configured them.
+void controller_release(controller_t *c);
 // A configured channel's target (half-microseconds), clamped into its range, as SET_TARGETS
 // sets it; nothing for a channel not configured.
 void controller_target(controller_t *c, uint8_t ch, uint16_t half_us);

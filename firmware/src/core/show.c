@@ -15,6 +15,8 @@
 #define SMALL
 #endif
 
+static void report(const show_player_t *p, controller_t *c);
+
 static SMALL uint16_t
 rd16(const show_player_t *p, uint16_t at)
 {
@@ -213,8 +215,6 @@ advance(show_player_t *p, uint8_t e)
     }
 }
 
-static void report(const show_player_t *p, controller_t *c);
-
 void
 show_start(show_player_t *p, uint8_t cue)
 {
@@ -263,6 +263,7 @@ show_load(show_player_t *p, controller_t *c, show_read_fn read, uint16_t size)
     if (p->status != SHOW_OK) {
         p->channels = p->cues = 0;
         p->triggers = 0;
+        report(p, c);
         return p->status;
     }
     for (uint8_t e = 0; e < p->channels; e++) {
@@ -274,10 +275,12 @@ show_load(show_player_t *p, controller_t *c, show_read_fn read, uint16_t size)
             p->status = c->show_status = SHOW_CHANNELS;
             p->channels = p->cues = 0;
             p->triggers = 0;
+            report(p, c);
             return p->status;
         }
     }
-    show_start(p, find_cue(p, 2, 0));
+    uint8_t first = find_cue(p, 2, 0); // the power-up cue, else the idle one
+    show_start(p, first != SHOW_NO_CUE ? first : find_cue(p, 4, 0));
     return p->status;
 }
 
@@ -314,11 +317,13 @@ show_command(void *ctx, uint8_t cmd, const uint8_t *a, uint8_t n)
         uint16_t at = (uint16_t)(a[0] | (a[1] << 8));
         if ((uint32_t)at + (uint32_t)(n - 2) > s->size) return ERR_ARGUMENTS;
         if (s->busy()) return ERR_BUSY;
-        if (p->from_store) { // the image being played is being written over: it stops
-            p->status = p->c->show_status = SHOW_NONE;
+        if (p->from_store && at < p->size) { // the image playing is written over: it stops
+            p->status = SHOW_NONE;
             p->cue = SHOW_NO_CUE;
+            p->held = p->paused = 0;
             p->channels = p->cues = 0;
             p->triggers = 0;
+            report(p, p->c);
         }
         for (uint8_t i = 2; i < n; i++)
             if (!s->write((uint16_t)(at + i - 2), a[i])) return ERR_BUSY; // never: it holds 64
@@ -327,8 +332,9 @@ show_command(void *ctx, uint8_t cmd, const uint8_t *a, uint8_t n)
     if (s->busy()) return ERR_BUSY;
     if (cmd == CMD_IMAGE_CLEAR) {
         if (n) return ERR_ARGUMENTS;
-        s->write(0, 0xFF); // no magic: the flash's image (or none) from now on
-        p->store = 0;      // (the write is still going in)
+        s->write(0, 0xFF);        // no magic: the flash's image (or none) from now on
+        p->store = 0;             // (the write is still going in)
+        controller_release(p->c); // the old image's channels: free for the new one's
         load_from(p);
         p->store = s;
         return 0;
@@ -337,7 +343,10 @@ show_command(void *ctx, uint8_t cmd, const uint8_t *a, uint8_t n)
     uint16_t length = (uint16_t)(a[0] | (a[1] << 8));
     if (length > s->size) return ERR_ARGUMENTS;
     p->from_store = 1;
-    return show_load(p, p->c, s->read, length) == SHOW_OK ? 0 : ERR_IMAGE;
+    controller_release(p->c); // the old image's channels (or a host's): free for the new one's
+    if (show_load(p, p->c, s->read, length) == SHOW_OK) return 0;
+    s->write(0, 0xFF); // refused: erased, so that it does not play at the next boot either
+    return ERR_IMAGE;
 }
 
 uint8_t
