@@ -17,7 +17,8 @@ from penpuppet.puppet.safety import SOFT_START
 
 ACCEL_UNIT = 100.0  # steps/s^2 per unit of the acceleration register
 HEARTBEAT_S = 0.015  # a servo asked where it is this often (at most once a frame)
-LOST_S = 0.06  # no servo answering this long: the bus is lost (found within 100 ms)
+LOST_S = 0.08  # no servo answering this long: the bus is lost (found within 100 ms: a heartbeat
+#                each 15 ms; 80 ms leaves a busy host room, a real bus answers in 1 ms)
 
 
 class FeetechBackend:
