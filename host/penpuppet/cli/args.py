@@ -273,11 +273,13 @@ def output_arg(args: argparse.Namespace, show: Show) -> Output:
     """The output of ``--output``, with the puppet of ``--puppet`` or the show's; a puppet that
     does not fit it is said with the file (or show) it came from."""
     from penpuppet.puppet import open_output
-    from penpuppet.puppet.errors import OutputError
+    from penpuppet.puppet.errors import DeviceError, OutputError
 
     puppet = puppet_arg(args, show.rig)
     try:
         return open_output(args.output, show.rig, show.puppet, puppet)
+    except DeviceError:
+        raise  # the device's own problem, naming it: the puppet has no part in it
     except OutputError as e:
         source = f"the puppet {args.puppet}" if puppet is not None else f"show {args.show}'s puppet"
         raise OutputError(f"--output {args.output} with {source}: {e}") from None

@@ -7,3 +7,8 @@ class OutputError(Exception):
 
 class OutputLost(OutputError):
     """The device vanished, froze or reset mid-run: the output loop reconnects when it can."""
+
+
+class DeviceError(OutputError):
+    """The output's device cannot be opened (missing, no permission, busy, not one): the
+    message names the device and says what to do; the puppet has no part in it."""

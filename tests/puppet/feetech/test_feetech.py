@@ -244,7 +244,7 @@ def test_connect_checks_every_servo_and_its_model() -> None:
         ),
     ):
         FeetechBackend(FeetechBus(emu.path, retries=0), [1]).open()
-    with pytest.raises(OutputError, match="cannot open /dev/nonexistent"):
+    with pytest.raises(OutputError, match="no serial port /dev/nonexistent"):
         FeetechBus("/dev/nonexistent").open()
     assert parse_spec("feetech:/dev/ttyUSB0@115200") == ("/dev/ttyUSB0", 115200)
     with pytest.raises(ValueError, match="one of"):
@@ -355,7 +355,7 @@ def test_sim_scan_and_play_from_the_command_line() -> None:
         proc.terminate()
         proc.wait(timeout=5)
     missing = run_cli("play", "walk", "--output", "feetech:/dev/nonexistent")
-    assert missing.returncode == 1 and "cannot open /dev/nonexistent" in missing.stderr
+    assert missing.returncode == 1 and "no serial port /dev/nonexistent" in missing.stderr
     assert "Traceback" not in missing.stderr
 
 

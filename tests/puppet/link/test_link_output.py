@@ -242,7 +242,7 @@ def test_a_wrong_protocol_and_a_mute_port_are_explained() -> None:
             for fd in fds:
                 os.close(fd)
     assert (
-        "cannot open /dev/nonexistent"
+        "no serial port /dev/nonexistent"
         in run_cli("play", "walk", "--output", "link:/dev/nonexistent").stderr
     )
     assert run_cli("sim", "link", "--engine", "fpga").returncode == 2

@@ -7,12 +7,12 @@ On Linux the ``hidraw`` module of the hidapi package is used, so the system curs
 
 from __future__ import annotations
 
-import os
 import sys
 import time
 from collections.abc import Callable, Iterator
 from typing import Any, Protocol
 
+from penpuppet.fileio.devices import HIDRAW, open_problem
 from penpuppet.pen.hid.decoder import Decoder
 from penpuppet.pen.hid.pen import TabletSample
 
@@ -61,15 +61,17 @@ def digitizers(backend: HidBackend) -> list[dict[str, Any]]:
     return [d for d in backend.enumerate() if d.get("usage_page") in DIGITIZER_PAGES]
 
 
-def _explain(path: bytes | str, error: Exception) -> str:
+def _explain(path: bytes | str, error: Exception, known: dict[str, Any] | None) -> str:
+    """Why the tablet at ``path`` did not open (hidapi says only "open failed"); ``known``:
+    hidapi's description of that path where it lists one (a HID device, maybe not a pen)."""
     p = path.decode() if isinstance(path, bytes) else str(path)
-    if p.startswith("/dev/") and os.path.exists(p) and not os.access(p, os.R_OK | os.W_OK):
-        return (
-            f"no permission for {p}: copy hardware/99-penpuppet.rules to /etc/udev/rules.d/, "
-            "reload udev (sudo udevadm control --reload-rules && sudo udevadm trigger) and "
-            "plug the tablet in again"
-        )
-    return f"cannot open {p}: {error}"
+    if known is not None and known.get("usage_page") not in DIGITIZER_PAGES:
+        what = known.get("product_string") or "a HID device"
+        ids = f"{known.get('vendor_id', 0):04x}:{known.get('product_id', 0):04x}"
+        return f"{p} is {what} ({ids}), not a pen tablet (penpuppet devices lists the tablets)"
+    if not p.startswith("/"):  # hidapi's own kind of path (a USB bus address): no file to see
+        return f"cannot open the tablet {p}: {error}"
+    return open_problem(p, HIDRAW, error)
 
 
 class Tablet:
@@ -89,11 +91,14 @@ class Tablet:
         self.reconnects = 0
 
     def open(self) -> Tablet:
-        found = digitizers(self.backend)
+        listed = self.backend.enumerate()
+        found = [d for d in listed if d.get("usage_page") in DIGITIZER_PAGES]
+        known: dict[str, Any] | None = None
         if self.want is not None:
-            found = [d for d in found if d["path"] == self.want] or [
-                {"path": self.want, "vendor_id": 0, "product_id": 0, "product_string": ""}
-            ]
+            found = [d for d in found if d["path"] == self.want]
+            if not found:  # not listed as a pen (a collection of it may be): tried as given
+                known = next((d for d in listed if d["path"] == self.want), None)
+                found = [{"path": self.want, "vendor_id": 0, "product_id": 0, "product_string": ""}]
         elif self.info:  # reconnecting: the same model
             found = [
                 d
@@ -109,7 +114,7 @@ class Tablet:
             device.open_path(info["path"])
             descriptor = bytes(device.get_report_descriptor())
         except OSError as e:
-            raise TabletError(_explain(info["path"], e)) from None
+            raise TabletError(_explain(info["path"], e, known)) from None
         decoder = Decoder(descriptor, info.get("vendor_id", 0), info.get("product_id", 0))
         for report in decoder.quirks.feature_init:
             device.send_feature_report(report)

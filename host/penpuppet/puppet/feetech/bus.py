@@ -11,9 +11,10 @@ from __future__ import annotations
 import contextlib
 import time
 from collections.abc import Callable, Iterable, Iterator, Mapping
-from typing import Protocol
+from typing import Any, Protocol
 
-from penpuppet.puppet.errors import OutputError, OutputLost
+from penpuppet.fileio.devices import SERIAL, open_problem
+from penpuppet.puppet.errors import DeviceError, OutputError, OutputLost
 from penpuppet.puppet.feetech.protocol import BROADCAST
 from penpuppet.puppet.feetech.tables import (
     BY_NUMBER,
@@ -22,6 +23,7 @@ from penpuppet.puppet.feetech.tables import (
     from_sign_magnitude,
     magnitude,
 )
+from penpuppet.puppet.ports import exclusive
 
 HEARTBEAT_MS = 10.0  # a servo answers a READ within a millisecond; this long is no answer
 
@@ -30,6 +32,7 @@ class SdkPort(Protocol):
     """What we use of the SDK's ``PortHandler`` (the SDK ships no types)."""
 
     is_open: bool
+    ser: Any  # the pyserial ``Serial`` it opened
     tx_time_per_byte: float  # ms
     # an attribute, not a method: ``reply_ms`` and ``_timeout`` put their own in its place
     setPacketTimeout: Callable[[int], None]
@@ -93,16 +96,17 @@ class FeetechBus:
             ) from None
         self.sdk = sdk
         port: SdkPort = sdk.PortHandler(self.port_name)
-        self.port = port
-        try:
+        try:  # (setBaudRate opens the port again, at that rate)
             ok = port.openPort() and port.setBaudRate(self.baud)
-        except Exception as e:
-            raise OutputError(
-                f"cannot open {self.port_name}: {e}; is the adapter plugged in? "
-                "(ls /dev/serial/by-id lists the USB serial adapters)"
-            ) from None
+        except Exception as e:  # the SDK's pyserial error, the path in each of its layers
+            raise DeviceError(f"feetech: {open_problem(self.port_name, SERIAL, e)}") from None
         if not ok:
-            raise OutputError(f"cannot open {self.port_name} at {self.baud} baud")
+            raise DeviceError(f"feetech: cannot open {self.port_name} at {self.baud} baud")
+        self.port = port
+        held = exclusive(port.ser, self.port_name)
+        if held:
+            port.closePort()
+            raise DeviceError(f"feetech: {held}")
         self.ph = sdk.PacketHandler(1 if self.model.big_endian else 0)
         if self.reply_ms is not None:
 

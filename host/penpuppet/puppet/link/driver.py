@@ -20,9 +20,11 @@ from typing import Protocol
 
 import numpy as np
 
-from penpuppet.puppet.errors import OutputError, OutputLost
+from penpuppet.fileio.devices import SERIAL, open_problem
+from penpuppet.puppet.errors import DeviceError, OutputError, OutputLost
 from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.model import Channel
+from penpuppet.puppet.ports import exclusive
 
 DEFAULT_BAUD = 115200
 # the commands the firmware remembers for resends (PROTOCOL.md, "What is remembered")
@@ -85,9 +87,14 @@ class LinkBus:
         except ImportError:
             raise OutputError("the link output needs pyserial (pip install pyserial)") from None
         try:
-            self.serial = serial.Serial(self.port, self.baud, timeout=0)
-        except (serial.SerialException, OSError) as e:
-            raise OutputError(f"cannot open {self.port}: {e}") from None
+            opened = serial.Serial(self.port, self.baud, timeout=0)
+        except (serial.SerialException, OSError, ValueError) as e:  # pyserial: path twice or more
+            raise DeviceError(f"link: {open_problem(self.port, SERIAL, e)}") from None
+        held = exclusive(opened, self.port)
+        if held:
+            opened.close()
+            raise DeviceError(f"link: {held}")
+        self.serial = opened
         self.parser = p.Parser()
 
     def close(self) -> None:

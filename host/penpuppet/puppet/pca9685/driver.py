@@ -16,7 +16,8 @@ from typing import Protocol
 
 import numpy as np
 
-from penpuppet.puppet.errors import OutputError
+from penpuppet.fileio.devices import I2C, open_problem
+from penpuppet.puppet.errors import DeviceError, OutputError
 from penpuppet.puppet.pca9685.registers import (
     AI,
     ALL_LED_OFF_H,
@@ -257,12 +258,5 @@ def open_bus(bus: str) -> SMBusLike:
 
     try:
         return ReopeningSMBus(int(bus))
-    except FileNotFoundError:
-        raise OutputError(
-            f"no I2C bus /dev/i2c-{bus}: enable I2C (raspi-config) or pick another bus number"
-        ) from None
-    except PermissionError:
-        raise OutputError(
-            f"no permission for /dev/i2c-{bus}: add yourself to the i2c group "
-            "(sudo adduser $USER i2c, then log in again)"
-        ) from None
+    except OSError as e:  # smbus2 opens the node itself: its error is the system's
+        raise DeviceError(f"pca9685: {open_problem(f'/dev/i2c-{bus}', I2C, e)}") from None
