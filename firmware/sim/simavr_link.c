@@ -29,13 +29,14 @@
 #include <errno.h>  // errno, EINTR
 #include <signal.h> // signal
 #include <stdint.h> // uint64_t
-#include <stdio.h>  // printf, fprintf
+#include <stdarg.h> // va_list
+#include <stdio.h>  // printf, fprintf, vfprintf
 #include <stdlib.h> // exit
 #include <string.h> // strcmp
 #include <unistd.h> // dup, dup2
 
 #include <avr_ioport.h> // AVR_IOCTL_IOPORT_GETIRQ
-#include <sim_avr.h>    // avr_t, avr_run
+#include <sim_avr.h>    // avr_t, avr_run, avr_global_logger_set
 #include <sim_elf.h>    // elf_read_firmware
 #include <avr_uart.h>   // AVR_IOCTL_UART_GETIRQ, UART_IRQ_*
 #include <avr_eeprom.h> // AVR_IOCTL_EEPROM_GET, AVR_IOCTL_EEPROM_SET
@@ -207,6 +208,17 @@ edge(struct avr_irq_t *irq, uint32_t value, void *param)
     }
 }
 
+// simavr's own chatter ("Loaded 5670 .text at address 0x0", said before there is a chip) is
+// not for the user: its errors and warnings go to stderr, marked as simavr's, the rest nowhere;
+// the chip's own messages as its log level says (as simavr's logger does)
+static void
+quiet_logger(avr_t *avr_, const int level, const char *format, va_list ap)
+{
+    if (avr_ ? level > avr_->log : level > LOG_WARNING) return;
+    fputs("simavr: ", stderr);
+    vfprintf(stderr, format, ap);
+}
+
 int
 main(int argc, char **argv)
 {
@@ -245,6 +257,7 @@ main(int argc, char **argv)
     fflush(stdout);
     int out = dup(1);
     dup2(2, 1);
+    avr_global_logger_set(quiet_logger);
     elf_firmware_t fw = {0};
     if (elf_read_firmware(elf, &fw)) {
         fprintf(stderr, "cannot read %s\n", elf);

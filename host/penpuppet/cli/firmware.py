@@ -170,6 +170,7 @@ def cmd_sim_link(args: argparse.Namespace) -> int:
             triggers=args.trigger,
             eeprom=args.eeprom,
         )
+        _say_what_runs(args)
         sys.stdout.flush()
         os.execv(argv[0], argv)
     return sim_link_with_show(args)
@@ -204,6 +205,7 @@ def sim_link_with_show(args: argparse.Namespace) -> int:
             triggers=args.trigger,
             eeprom=args.eeprom,
         )
+        _say_what_runs(args)
         sys.stdout.flush()
         proc = subprocess.Popen(argv)
         try:
@@ -212,6 +214,14 @@ def sim_link_with_show(args: argparse.Namespace) -> int:
             proc.terminate()
             proc.wait(timeout=10)
             return 0
+
+
+def _say_what_runs(args: argparse.Namespace) -> None:
+    """One line on stderr, as ``sim feetech`` says what it emulates."""
+    from penpuppet.puppet.link import firmware
+
+    said = firmware.describe(args.engine, args.pulses, args.hang_at, args.show)
+    print(f"{said}; Ctrl-C stops", file=sys.stderr, flush=True)
 
 
 def setup_flash(p: argparse.ArgumentParser) -> None:

@@ -10,6 +10,7 @@ from pathlib import Path
 from typing import IO
 
 FOLDER = Path(__file__).resolve().parents[4] / "firmware"
+CHANNELS = 12  # the firmware's (CTRL_CHANNELS, firmware/src/core/controller.h)
 
 # engine -> (make target, command line before the options)
 ENGINES = {
@@ -125,6 +126,27 @@ def argv(
     if hang_at_ms is not None:
         cmd += ["--hang-at", str(hang_at_ms)]
     return cmd
+
+
+def describe(
+    engine: str, pulses: str | None = None, hang_at_ms: int | None = None, show: str | None = None
+) -> str:
+    """What ``argv`` runs, in a line for the user (as ``sim feetech`` says what it emulates)."""
+    program = Path(argv(engine)[-1]).relative_to(FOLDER.parent)
+    where = {
+        "simavr": f"on a simulated ATmega328P at 16 MHz (simavr, {program})",
+        "native": f"built for this machine ({program})",
+        "asan": f"built for this machine with ASan and UBSan ({program})",
+    }[engine]
+    pins = ", on pins D2 to D13" if engine == "simavr" else ""
+    line = f"running the penpuppet firmware {where}: {CHANNELS} channels{pins}"
+    if show:
+        line += f"; it plays {show} from its flash"
+    if pulses:
+        line += f"; every pulse to {pulses}"
+    if hang_at_ms is not None:
+        line += f"; its main loop hangs at {hang_at_ms} ms"
+    return line
 
 
 @contextmanager
