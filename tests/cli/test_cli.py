@@ -212,7 +212,7 @@ def test_demo_writes_its_pictures_and_says_where(tmp_path: Path) -> None:
 def test_demo_plays_the_walk_to_the_simulated_puppet(tmp_path: Path) -> None:
     result = run_cli("demo", "-o", str(tmp_path), "--size", "64x64")
     assert result.returncode == 0, result.stderr
-    assert "walk: played to 4.00 s, 201 frames" in result.stderr
+    assert "walk: played to 4.00 s; sim 201 frames at" in result.stderr
 
 
 def test_bench_prints_one_json_object_of_figures() -> None:

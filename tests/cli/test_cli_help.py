@@ -137,7 +137,7 @@ def test_the_status_line_fits_an_80_column_terminal_and_shows_no_minus_zero(monk
 
     from penpuppet.puppet.sim.output import SimOutput
     from penpuppet.rig import load_rig
-    from penpuppet.stage.status import StatusLine
+    from penpuppet.stage.status import StatusLine, live_line
 
     class Terminal(io.StringIO):
         def isatty(self) -> bool:
@@ -151,5 +151,8 @@ def test_the_status_line_fits_an_80_column_terminal_and_shows_no_minus_zero(monk
     rig = load_rig("child")
     out = SimOutput(rig)
     pose = rig.rest
-    out.send(type(pose).from_parts(-0.01, -0.04, pose.angles))
-    assert "-0.0" not in out.status() and "root=(0.0,0.0)" in out.status()
+    angles = pose.angles.copy()
+    angles[rig.index["hand_l"]] = -0.0001  # -0.0 in degrees, rounded
+    out.send(type(pose).from_parts(-0.01, -0.04, angles))
+    shown = live_line("walk 0.00/3.00 s", out.figures(), line.width)
+    assert "hand_l +0°" in shown and "-0" not in shown and len(shown) <= 79

@@ -21,6 +21,7 @@ from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
+from penpuppet.stage.status import describe
 
 FIRMWARE = ROOT / "firmware"
 TICK_US = 0.5
@@ -183,9 +184,9 @@ def test_a_hung_main_loop_is_reset_by_the_watchdog_and_configured_again(tmp_path
                 time.sleep(0.02)
                 found = re.search(r"hanging the program at (\d+) ms", log.read_text())
                 hung_ms = float(found[1]) if found else float("inf")
-            assert at_target_after_restart(), (backend.restarts, out.status())
+            assert at_target_after_restart(), (backend.restarts, describe(out.figures()))
             assert backend.last_status.watchdog_resets == 1  # counted across the reset
-            assert "1 watchdog resets" in out.status()
+            assert "1 watchdog resets" in describe(out.figures())
         finally:
             out.stop()
     channel = puppet.channels[0].address

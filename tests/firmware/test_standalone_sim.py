@@ -104,8 +104,11 @@ class Quiet:
     def telemetry(self) -> dict:
         return {}
 
-    def note(self) -> str:
-        return ""
+    def faults(self) -> list[str]:
+        return []
+
+    def readings(self) -> list[str]:
+        return []
 
 
 def host_playback(show, puppet, laps: int) -> np.ndarray:  # type: ignore[no-untyped-def]

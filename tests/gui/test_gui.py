@@ -7,6 +7,7 @@ from __future__ import annotations
 import json
 import math
 import os
+import re
 import subprocess
 import time
 
@@ -273,7 +274,7 @@ def test_the_puppet_mirror_connects_follows_and_stops_on_escape(qtbot) -> None:
         qtbot.wait(25)
         w.frame()
     out = w.puppet.output
-    assert out.frames > 0 and "sim:" in w.puppet.status.text()
+    assert out.frames > 0 and re.match(r"sim \d+ frames \d+ Hz p99", w.puppet.status.text())
     qtbot.keyClick(w, Qt.Key.Key_Escape)
     assert not w.puppet.connected and out.stopped and "stopped" in w.puppet.status.text()
     w.puppet.spec.setCurrentText("link:/dev/nonexistent")

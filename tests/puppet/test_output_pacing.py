@@ -40,8 +40,11 @@ class Stamped:
     def telemetry(self) -> dict[int, dict[str, float]]:
         return {}
 
-    def note(self) -> str:
-        return ""
+    def faults(self) -> list[str]:
+        return []
+
+    def readings(self) -> list[str]:
+        return []
 
 
 def output(backend: Stamped, rate: float = 50.0, threaded: bool = True) -> PuppetOutput:

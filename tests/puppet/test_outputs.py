@@ -66,7 +66,7 @@ def test_every_back_end_says_its_telemetry_events_and_safe_state() -> None:
     ):
         assert isinstance(backend.present_is_hint, bool)
         assert backend.events == [] and dict(backend.safe_state) == {}
-        assert backend.note() == ""
+        assert backend.faults() == [] and backend.readings() == []
     assert PCA9685Backend(SimBus(), [0x40], [0]).telemetry() == {}
     assert LinkBackend(LinkBus("/dev/null"), channels).telemetry() == {}
 
@@ -102,8 +102,11 @@ class ToyBackend:
     def telemetry(self) -> dict[int, dict[str, float]]:
         return {0: {"frames": float(len(self.sent))}}
 
-    def note(self) -> str:
-        return f"{len(self.sent)} frames kept"
+    def faults(self) -> list[str]:
+        return []
+
+    def readings(self) -> list[str]:
+        return [f"{len(self.sent)} frames kept"]
 
 
 def toy_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, Any]:

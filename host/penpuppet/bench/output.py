@@ -120,8 +120,11 @@ class _NullBackend:
     def telemetry(self) -> dict[int, dict[str, float]]:
         return {}
 
-    def note(self) -> str:
-        return ""
+    def faults(self) -> list[str]:
+        return []
+
+    def readings(self) -> list[str]:
+        return []
 
 
 def _loop_timing(

@@ -39,6 +39,7 @@ from penpuppet.puppet.backend import Output
 from penpuppet.puppet.files import puppet_for
 from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import Pose
+from penpuppet.stage.status import describe
 
 SPECS = ("sim", "pca9685:sim", "feetech:/dev/ttyUSB0", "link:/dev/ttyACM0", "pca9685:1")
 
@@ -206,10 +207,11 @@ class PuppetPanel(QWidget):
         rate = (len(sent) - 1) / (sent[-1] - sent[0]) if len(sent) > 1 and sent[-1] > sent[0] else 0
         lat = sorted(self._latency)
         p99 = lat[min(len(lat) - 1, int(0.99 * len(lat)))] * 1e3 if lat else 0.0
-        status = self.output.status()
+        figures = self.output.figures()
         self._set_status(
-            f"{status}; app {rate:3.0f} poses/s, send p99 {p99:5.2f} ms, {self.errors} errors",
-            error="LOST" in status or "error:" in status,
+            f"{describe(figures)}; app {rate:3.0f} poses/s, send p99 {p99:5.2f} ms, "
+            f"{self.errors} errors",
+            error=any(f.startswith(("lost:", "error:")) for f in figures.faults),
         )
 
     def _set_status(self, text: str, error: bool = False) -> None:

@@ -1,7 +1,8 @@
 """What every output is to the code around it: small protocols, one per role, and the descriptor
 each output's folder exports.
 
-- ``Output``: what ``play``, ``live`` and the app drive (poses in, a status line out);
+- ``Output``: what ``play``, ``live`` and the app drive (poses in, its figures out: a
+  ``figures.Figures``, the same for every output);
 - ``Backend``: one device family behind the output loop (device units in, a safe state at stop);
 - ``Readable``: a device whose positions can be read back with its torque off, for
   ``calibrate`` and ``capture``;
@@ -18,6 +19,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from penpuppet.puppet.figures import Figures
 from penpuppet.puppet.model import Channel, Puppet
 from penpuppet.rig import Rig
 from penpuppet.rig.pose import Pose
@@ -32,7 +34,10 @@ class Output(Protocol):
     lost: str | None  # set at stop: the output was lost and had not come back
 
     def send(self, pose: Pose, now: float | None = None) -> None: ...
-    def status(self) -> str: ...
+    def figures(self) -> Figures:
+        """Its figures, as every output gives them (``stage/status.py`` makes the lines)."""
+        ...
+
     def latency_p99_ms(self) -> float | None: ...  # input to the wire; None: no wire
     def stop(self) -> None: ...
     def close(self) -> None: ...
@@ -60,8 +65,13 @@ class Backend(Protocol):
         """What the device reports, by channel address (empty where it reports nothing)."""
         ...
 
-    def note(self) -> str:
-        """A line for the output's status about that telemetry ("" for none)."""
+    def faults(self) -> list[str]:
+        """What is wrong with the device now or went wrong in this run, a short phrase each
+        (a servo's error bits, the firmware's bad frames); [] for nothing."""
+        ...
+
+    def readings(self) -> list[str]:
+        """The device's own figures worth showing ("hottest 31 C"); [] for none."""
         ...
 
 

@@ -35,6 +35,7 @@ import numpy as np
 
 from penpuppet.puppet.backend import Backend
 from penpuppet.puppet.errors import OutputError, OutputLost
+from penpuppet.puppet.figures import Figures, Value, shown_order, values_of
 from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import Rig
@@ -79,7 +80,13 @@ def realtime_priority() -> Iterator[bool]:
 
 
 def _to_stderr(line: str) -> None:
-    print(f"penpuppet: {line}", file=sys.stderr, flush=True)
+    """One line on stderr; on a terminal over the live status line (cleared first, and drawn
+    again at its next update), never glued to its end."""
+    try:
+        start = "\r\x1b[K" if sys.stderr.isatty() else ""
+    except ValueError:  # stderr closed
+        return
+    print(f"{start}penpuppet: {line}", file=sys.stderr, flush=True)
 
 
 RECONNECT_S = 0.5  # between attempts to reopen a lost output
@@ -392,29 +399,36 @@ class PuppetOutput:
             return None
         return float(np.percentile(np.array(self._latency) * 1000.0, 99))
 
-    def status(self) -> str:
+    def figures(self) -> Figures:
+        """Its figures (``puppet/figures.py``): the frames, their rate and timing, the channels
+        as last commanded (in degrees), the back-end's readings, and every fault."""
         state = "stopped" if self.stopped else ("soft start" if self.safety.soft else "running")
-        if self.lost_since is not None:
-            state = f"LOST ({self.lost_reason})" + (", stopped" if self.stopped else "")
-        elif self.recoveries:
-            state += f", recovered {self.recoveries}x"
+        faults = []
         if self.error:
-            state = f"error: {self.error}"
-        rate = 1.0 / np.mean(self._periods) if self._periods else 0.0
-        extra = ""
+            faults.append(f"error: {self.error}")
+        if self.lost_since is not None:
+            faults.append(f"lost: {self.lost_reason}")
+        if self.recoveries:
+            faults.append(f"recovered {self.recoveries}x")
+        if self.rejected:
+            faults.append(f"{self.rejected} poses refused (not finite)")
         if self.telemetry_missed:
-            extra += f", telemetry missed {self.telemetry_missed}x"
-        note = self.backend.note()  # a back-end that describes its own telemetry
-        if note:
-            extra += f", {note}"
-        elif self.telemetry:  # bus servos: temperature and voltage
-            values = self.telemetry.values()
-            extra += (
-                f", hottest {max(v['temperature'] for v in values):.0f} C, "
-                f"lowest {min(v['voltage'] for v in values):.1f} V"
-            )
-        return (
-            f"{self.backend.name}: {state}, {self.frames} frames {rate:5.1f} Hz "
-            f"(p99 period error {self.period_error_p99_ms():.2f} ms), "
-            f"{len(self.puppet.channels)} channels{extra}"
+            faults.append(f"telemetry missed {self.telemetry_missed}x")
+        faults += self.backend.faults()
+        values: tuple[Value, ...] = ()
+        if self.last_command is not None:
+            ch = self.puppet.channels
+            drives = [c.drive for c in ch]
+            shown = [c.to_drive(u) for c, u in zip(ch, self.last_command.tolist(), strict=True)]
+            values = values_of(drives, shown, shown_order(self.rig, drives))
+        return Figures(
+            name=self.backend.name,
+            state=state,
+            frames=self.frames,
+            rate_hz=1.0 / float(np.mean(self._periods)) if self._periods else 0.0,
+            period_error_p99_ms=self.period_error_p99_ms(),
+            channels=len(self.puppet.channels),
+            values=values,
+            readings=tuple(self.backend.readings()),
+            faults=tuple(faults),
         )

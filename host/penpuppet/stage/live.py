@@ -18,7 +18,7 @@ from penpuppet.puppet.output import realtime_priority
 from penpuppet.show.journal import MAX_VALUE, JournalError, Lock
 from penpuppet.show.model import Show
 from penpuppet.show.recording import Recorder
-from penpuppet.stage.status import Clock, Sleep, StatusLine
+from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
 
 
 @dataclass(frozen=True)
@@ -103,17 +103,17 @@ def live(
             if stamped:
                 latencies.append(clock() - s.t)
             if status and status.due():
-                rec = f" recording {len(recorder)}" if recorder is not None else ""
                 span = arrivals[-1] - arrivals[0] if len(arrivals) > 1 else 0.0
                 rate = (len(arrivals) - 1) / span if span > 0 else 0.0
+                pen = [f"pen {rate:.0f} Hz"]
                 wire = output.latency_p99_ms()  # report to the bytes written, where there are
-                lat = f" latency {1000 * max(latencies):.1f} ms" if latencies else ""
                 if stamped and wire is not None:
-                    lat = f" report to wire p99 {wire:.1f} ms"
-                status.update(
-                    f"live {start + rel:7.2f} s  pen ({s.x:.3f},{s.y:.3f}) "
-                    f"p={s.pressure:.2f} {rate:.0f} Hz{lat}{rec}  {output.status()}"
-                )
+                    pen.append(f"to wire p99 {wire:.1f} ms")
+                elif latencies:
+                    pen.append(f"latency {1000 * max(latencies):.1f} ms")
+                rec = f" rec {len(recorder)}" if recorder is not None else ""
+                head = f"live {start + rel:.2f} s{rec}"
+                status.update(live_line(head, output.figures(), status.width, pen))
     except KeyboardInterrupt:
         interrupted = True
     finally:
@@ -126,5 +126,5 @@ def live(
                 print(f"penpuppet: {record_to}: {recorder.warning}", file=sys.stderr)
     if status:
         what = f", recorded {recorded} samples to {record_to}" if recorder is not None else ""
-        status.done(f"live: {done} samples{what}; {output.status()}")
+        status.done(final_lines(f"live: {done} samples{what}", output.figures(), status.width))
     return LiveResult(done, recorded, interrupted, error, output.lost)

@@ -10,7 +10,7 @@ from penpuppet.perform.transport import Transport
 from penpuppet.puppet.backend import Output
 from penpuppet.puppet.output import realtime_priority
 from penpuppet.show.model import Show
-from penpuppet.stage.status import Clock, Sleep, StatusLine
+from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
 
 
 @dataclass(frozen=True)
@@ -57,9 +57,9 @@ def play(
                 output.send(composer.pose_at(t), now)
                 frames += 1
                 if status and status.due():
-                    status.update(
-                        f"{show.name} {t:7.2f}/{end:.2f} s  x{speed:g}  {output.status()}"
-                    )
+                    at = f"{t:{len(f'{end:.2f}')}.2f}/{end:.2f} s"  # as wide all along
+                    head = f"{show.name} {at}" + (f" x{speed:g}" if speed != 1.0 else "")
+                    status.update(live_line(head, output.figures(), status.width))
                 if transport.finished(now) or (
                     max_seconds is not None and now - start >= max_seconds
                 ):
@@ -74,9 +74,7 @@ def play(
             interrupted = True
         finally:
             output.stop()
-    if status:
-        status.done(
-            f"{show.name}: {f'stopped at {t:.2f} s' if interrupted else f'played to {t:.2f} s'}, "
-            f"{frames} frames; {output.status()}"
-        )
+    if status:  # the output's frames only: they are what reached the puppet
+        head = f"{show.name}: {'stopped at' if interrupted else 'played to'} {t:.2f} s"
+        status.done(final_lines(head, output.figures(), status.width))
     return PlayResult(frames, t, interrupted, output.lost)

@@ -23,6 +23,7 @@ from penpuppet.puppet.feetech.sim import Faults, FeetechEmulator, parse_ids
 from penpuppet.puppet.feetech.tables import SCS0009, STS3215, from_sign_magnitude, sign_magnitude
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
+from penpuppet.stage.status import describe
 
 sdk = pytest.importorskip("scservo_sdk")
 
@@ -301,7 +302,9 @@ def test_the_port_vanishing_mid_show_is_reported_once_and_left_lost(tmp_path) ->
             break
         out.send(show.composer.pose_at(1.0))
         time.sleep(0.02)
-    assert out.lost_since is not None and "LOST" in out.status(), out.status()
+    assert out.lost_since is not None and "lost: " in describe(out.figures()), describe(
+        out.figures()
+    )
     time.sleep(0.6)  # a reconnection is tried, and fails: the port is gone
     out.stop()
     # a send failing on the dead port, or the heartbeat's silence, whichever the loop met first
@@ -322,7 +325,7 @@ def test_garbage_on_the_line_leaves_the_show_running() -> None:
         for k in range(30):
             out.send(show.composer.pose_at(k / 30))
             time.sleep(0.01)
-        assert not out.stopped, out.status()
+        assert not out.stopped, describe(out.figures())
         assert (out.last_command >= puppet.minimum).all() and (
             out.last_command <= puppet.maximum
         ).all()
@@ -350,7 +353,7 @@ def test_sim_scan_and_play_from_the_command_line() -> None:
         assert all(x[1] == "sts3215" and x[2] == "2048" for x in lines)
         played = run_cli("play", "walk", "--output", f"feetech:{path}", "--speed", "8")
         assert played.returncode == 0, played.stderr
-        assert "feetech: stopped" in played.stderr
+        assert "; feetech " in played.stderr and "12 channels" in played.stderr, played.stderr
     finally:
         proc.terminate()
         proc.wait(timeout=5)
@@ -381,7 +384,7 @@ def test_telemetry_reads_position_load_voltage_and_temperature() -> None:
         for k in range(10):
             clock.now = k * out.period
             out.tick(clock.now)
-        assert "hottest 31 C, lowest 12.0 V" in out.status()
+        assert "hottest 31 C, lowest 12.0 V" in describe(out.figures())
         out.stop()
 
 
@@ -409,7 +412,7 @@ def test_dropped_replies_mid_show_leave_it_running() -> None:
             assert (cmd >= puppet.minimum).all() and (cmd <= puppet.maximum).all()
         assert not out.stopped and out.losses == 0, out.reported
         assert out.telemetry_missed >= 8  # a sync read of 12 servos rarely survives
-        assert f"telemetry missed {out.telemetry_missed}x" in out.status()
+        assert f"telemetry missed {out.telemetry_missed}x" in describe(out.figures())
         emu.faults.drop = 0.0
         want = np.clip(np.rint(out.last_command), 0, 4095).astype(int).tolist()
         assert wait_for(lambda: [emu.goal(i) for i in ids] == want)  # goals still arrive
@@ -519,7 +522,7 @@ def test_read_back_that_disagrees_with_the_goal_is_reported() -> None:
     assert [x for x in lines if x.startswith("feetech: servo 3 is at 2048, commanded")], lines
     assert "stalled, blocked or moved by hand" in " ".join(lines)
     assert backend.disagreeing == {3: (2048, 2389)}
-    assert out.status().endswith("servo 3 at 2048 commanded 2389")
+    assert describe(out.figures()).endswith("servo 3 at 2048 commanded 2389")
 
 
 def test_a_scan_knows_both_families_in_either_byte_order_and_waits_briefly() -> None:

@@ -19,6 +19,7 @@ from penpuppet.puppet.feetech.bus import FeetechBus
 from penpuppet.puppet.feetech.sim import Faults, FeetechEmulator
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
+from penpuppet.stage.status import describe
 
 sdk = pytest.importorskip("scservo_sdk")
 
@@ -90,7 +91,7 @@ def test_overheat_puts_that_servo_in_its_safe_state_said_once_the_others_play_on
         assert "servo 5 reports voltage" in five[0] and "safe state" not in five[0]
         assert wait_for(lambda: emu.servo(3).get("torque_enable") == 0)
         assert all(emu.servo(i).get("torque_enable") == 1 for i in ids if i != 3)
-        status = out.status()
+        status = describe(out.figures())
         assert "servo 3: overheat, overload (safe state)" in status, status
         assert "servo 5: voltage" in status, status
         # servo 3 gets no more goals; the others keep following the walk
@@ -166,16 +167,16 @@ def test_a_silent_bus_is_a_lost_output_found_within_100_ms_then_reconnected(rate
             play_frames(out, show, clock, 1)
             if out.lost_since is not None:
                 break
-        assert out.lost_since is not None, out.status()
+        assert out.lost_since is not None, describe(out.figures())
         assert out.lost_since - heard_at <= 0.1 + 1e-9  # within 100 ms at the output rate
-        assert "no servo answers" in (out.lost_reason or "") and "LOST" in out.status()
+        assert "no servo answers" in (out.lost_reason or "") and "lost: " in describe(out.figures())
         # reconnection attempts while it stays silent: it stays lost, said once
         play_frames(out, show, clock, round(1.2 * rate))  # 1.2 s: two attempts
         assert out.lost_since is not None and out.recoveries == 0
         emu.faults.silent = set()  # the power is back
         goals = {i: emu.goal(i) for i in ids}
         play_frames(out, show, clock, round(0.6 * rate))
-        assert out.recoveries == 1 and out.lost_since is None, out.status()
+        assert out.recoveries == 1 and out.lost_since is None, describe(out.figures())
         assert len([x for x in lines if "output lost" in x]) == 1, lines
         assert len([x for x in lines if "reconnected after" in x]) == 1, lines
         assert wait_for(lambda: sum(emu.goal(i) != goals[i] for i in ids) >= 6)  # playing
@@ -200,7 +201,7 @@ def test_a_bus_that_never_comes_back_or_whose_pty_closes_fails_the_run() -> None
     play_frames(out, show, clock, 5)
     emu.stop()  # the emulator's pty closes: the adapter is pulled out
     play_frames(out, show, clock, 1)
-    assert out.lost_since == clock.now, out.status()  # found on the first frame after
+    assert out.lost_since == clock.now, describe(out.figures())  # found on the first frame after
     play_frames(out, show, clock, 30)  # a reconnection is tried, and fails
     out.stop()
     assert out.lost is not None and len([x for x in lines if "output lost" in x]) == 1

@@ -17,6 +17,7 @@ from penpuppet.puppet.link import protocol as p
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.show.files import load_show
+from penpuppet.stage.status import describe
 
 
 @pytest.fixture
@@ -152,7 +153,7 @@ def frozen_then_thawed(path: str, proc: int, signal) -> None:
     try:
         # the firmware is frozen: lost after its heartbeat goes unanswered (60 ms on the
         # wall clock; a generous bound in frames here, the bench measures the milliseconds)
-        assert ticks(50) < 50, out.status()
+        assert ticks(50) < 50, describe(out.figures())
         assert "no answer from the firmware" in lines[-1] and "reconnecting" in lines[-1]
     finally:
         os.kill(proc, signal.SIGCONT)

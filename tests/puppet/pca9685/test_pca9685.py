@@ -15,6 +15,7 @@ from penpuppet.puppet.pca9685.driver import PCA9685, PCA9685Backend
 from penpuppet.puppet.pca9685.registers import AI, LED0_ON_L, MODE1, PRE_SCALE, prescale_for
 from penpuppet.puppet.pca9685.sim import SimBus
 from penpuppet.show.files import load_show
+from penpuppet.stage.status import describe
 
 COUNT_US = 1e6 / (50.03 * 4096)  # one count at 50 Hz
 
@@ -180,7 +181,7 @@ def test_a_bus_error_mid_show_loses_the_output_then_it_comes_back_softly() -> No
     clock.now += out.period
     out.send(pose, clock.now)
     out.tick(clock.now)
-    assert out.lost_since is not None and "injected bus error" in out.status()
+    assert out.lost_since is not None and "injected bus error" in describe(out.figures())
     assert lines == ["pca9685: output lost: [Errno 5] injected bus error; reconnecting"]
     assert all(chip.pulse_us(n) == 0.0 for n in range(16))  # limp while lost
     bus.closed = False  # (the simulated bus: the same chips, reachable again)
@@ -191,7 +192,7 @@ def test_a_bus_error_mid_show_loses_the_output_then_it_comes_back_softly() -> No
         out.tick(clock.now)
         ticks += 1
     assert 20 <= ticks <= 30 and out.recoveries == 1 and "reconnected" in lines[-1]
-    assert "recovered 1x" in out.status()
+    assert "recovered 1x" in describe(out.figures())
     # the first pulses again: from where the last command left the servos, standing still
     got = np.array([chip.pulse_us(c.address) for c in puppet.channels])
     assert got == pytest.approx(before, abs=2 * COUNT_US)
@@ -202,7 +203,7 @@ def test_a_bus_error_mid_show_loses_the_output_then_it_comes_back_softly() -> No
 def test_the_command_line_plays_to_the_simulated_board() -> None:
     result = run_cli("play", "walk", "--output", "pca9685:sim", "--speed", "8")
     assert result.returncode == 0, result.stderr
-    assert "pca9685: stopped" in result.stderr and "12 channels" in result.stderr
+    assert "; pca9685 " in result.stderr and "12 channels, no faults" in result.stderr
     missing = run_cli("play", "walk", "--output", "pca9685:97")
     assert missing.returncode == 1 and "no I2C bus /dev/i2c-97" in missing.stderr
     assert "Traceback" not in missing.stderr

@@ -75,6 +75,7 @@ class FeetechBackend:
         self.goals: np.ndarray | None = None  # the last goals sent
         self.events: list[str] = []  # one line each, for the output loop to report
         self.disagreeing: dict[int, tuple[int, int]] = {}  # id -> (present, goal)
+        self.last_telemetry: dict[int, dict[str, float]] = {}  # id -> what it reported last
 
     # -- the servo's own limits ------------------------------------------------------------------
 
@@ -255,6 +256,7 @@ class FeetechBackend:
 
     def telemetry(self) -> dict[int, dict[str, float]]:
         got = self.bus.telemetry(self.ids)
+        self.last_telemetry = got
         self._heard = self.clock()
         self._check_errors()
         if self.goals is not None:
@@ -278,7 +280,7 @@ class FeetechBackend:
             elif self.disagreeing.pop(ident, None) is not None:
                 self.events.append(f"servo {ident} follows again ({present})")
 
-    def note(self) -> str:
+    def faults(self) -> list[str]:
         """The servos reporting errors (by name) or in their safe state, and those whose
         read-back disagrees with their goal."""
         parts = []
@@ -291,7 +293,17 @@ class FeetechBackend:
         parts += [
             f"servo {i} at {p} commanded {g}" for i, (p, g) in sorted(self.disagreeing.items())
         ]
-        return ", ".join(parts)
+        return parts
+
+    def readings(self) -> list[str]:
+        """The hottest servo and the lowest supply, from the last telemetry read."""
+        got = self.last_telemetry.values()
+        if not got:
+            return []
+        return [
+            f"hottest {max(v['temperature'] for v in got):.0f} C",
+            f"lowest {min(v['voltage'] for v in got):.1f} V",
+        ]
 
     def stop(self) -> None:
         self.bus.write(BROADCAST, "torque_enable", 0)

@@ -245,6 +245,7 @@ class LinkBackend:
         self.reconnects = 0
         self.restarts = 0  # the firmware came back unconfigured and was configured again
         self.last_status: p.StatusReport | None = None
+        self.first_status: p.StatusReport | None = None  # this run's first
         self._opened = 0
         self._waiting_since: float | None = None
         self._asked_at = 0.0
@@ -329,6 +330,8 @@ class LinkBackend:
 
     def _status(self, status: p.StatusReport) -> None:
         last, self.last_status = self.last_status, status
+        if self.first_status is None:
+            self.first_status = status  # this run's counters start here
         went_back = last is not None and status.uptime_ms < last.uptime_ms
         if not status.configured or went_back:
             self.restarts += 1
@@ -353,16 +356,26 @@ class LinkBackend:
             }
         }
 
-    def note(self) -> str:
-        """A line for the output's status: what the firmware reported last."""
-        s = self.last_status
-        if s is None:
-            return ""
-        return (
-            f"firmware: {s.bad} bad frames, {s.failsafes} failsafes, "
-            f"{s.watchdog_resets} watchdog resets, restarted {self.restarts}x, "
-            f"reconnected {self.reconnects}x"
+    def faults(self) -> list[str]:
+        """What the firmware counted going wrong since this run's first status (what it
+        counted in an earlier run is not this run's; a counter that went back, after a reset,
+        counts from nought), and its restarts."""
+        s, first = self.last_status, self.first_status
+        if s is None or first is None:
+            return []
+        counted = (
+            (s.bad, first.bad, "bad frames"),
+            (s.failsafes, first.failsafes, "failsafes"),
+            (s.watchdog_resets, first.watchdog_resets, "watchdog resets"),
         )
+        parts = [f"{n - (was if n >= was else 0)} {what}" for n, was, what in counted]
+        parts = [p for p in parts if not p.startswith("0 ")]
+        if self.restarts:
+            parts.append(f"firmware restarted {self.restarts}x")
+        return parts
+
+    def readings(self) -> list[str]:
+        return []  # the firmware counts what went wrong (faults), it measures nothing
 
     def stop(self) -> None:
         if self.bus.serial is not None:

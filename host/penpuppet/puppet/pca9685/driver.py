@@ -237,8 +237,11 @@ class PCA9685Backend:
     def telemetry(self) -> dict[int, dict[str, float]]:
         return {}  # the boards only drive: nothing to report
 
-    def note(self) -> str:
-        return ""
+    def faults(self) -> list[str]:
+        return []  # a board cannot tell: its errors are the bus's, and they lose the output
+
+    def readings(self) -> list[str]:
+        return []
 
 
 def open_bus(bus: str) -> SMBusLike:

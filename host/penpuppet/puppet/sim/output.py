@@ -7,6 +7,13 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from penpuppet.puppet.figures import (
+    Figures,
+    Value,
+    period_error_p99_ms,
+    shown_order,
+    values_of,
+)
 from penpuppet.rig import Rig
 from penpuppet.rig.pose import Pose
 
@@ -38,17 +45,24 @@ class SimOutput:
         t = self._times[-50:]
         return (len(t) - 1) / (t[-1] - t[0]) if len(t) > 1 and t[-1] > t[0] else 0.0
 
-    def status(self) -> str:
-        if self.last is None:
-            return "sim: waiting"
-        a = np.degrees(self.last.angles)
-        shown = " ".join(
-            f"{name}={round(a[self.rig.index[name]], 1) + 0.0:+6.1f}"
-            for name in self.rig.effector_names[:4]
+    def figures(self) -> Figures:
+        """As every output's (``puppet/figures.py``): the poses taken as its frames, their rate
+        and how far their intervals stray from it, and the joints as the last pose has them."""
+        t = np.diff(self._times[-200:])
+        values: tuple[Value, ...] = ()
+        if self.last is not None:
+            drives = [j.name for j in self.rig.joints]
+            shown = np.degrees(self.last.angles).tolist()
+            values = values_of(drives, shown, shown_order(self.rig, drives))
+        return Figures(
+            name="sim",
+            state="stopped" if self.stopped else ("running" if self.frames else "waiting"),
+            frames=self.frames,
+            rate_hz=self.rate_hz,
+            period_error_p99_ms=period_error_p99_ms(t, float(np.mean(t))) if len(t) else 0.0,
+            channels=len(self.rig.joints),
+            values=values,
         )
-        x, y = round(self.last.x, 1) + 0.0, round(self.last.y, 1) + 0.0  # + 0.0: never "-0.0"
-        root = f"root=({x:.1f},{y:.1f})"
-        return f"sim: {self.frames} frames {self.rate_hz:5.1f} Hz  {root} {shown}"
 
     def latency_p99_ms(self) -> float | None:
         return None  # no wire: a pose is taken as it is sent
