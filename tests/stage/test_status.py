@@ -203,6 +203,8 @@ def test_a_fault_shows_before_anything_else_even_cut_short() -> None:
     long = figures(faults=("lost: /dev/serial/by-id/usb-1a86_USB_Serial-if00-port0: no servo "
                            "answers (silent for 87 ms: power, a wire, the adapter?)",))  # fmt: skip
     assert all(len(x) <= 59 for x in final_lines("walk: played to 3.00 s", long, 60))
+    logged = final_lines("walk: played to 3.00 s", long, None)  # a log: whole, to grep
+    assert len(logged) == 1 and "usb-1a86_USB_Serial-if00-port0: no servo answers" in logged[0]
     end = final_lines("walk: played to 3.00 s", lost, 80)
     assert all(len(x) <= 79 for x in end) and "no faults" not in " ".join(end)
     assert " ".join(x.strip() for x in end).endswith(

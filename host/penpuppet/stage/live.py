@@ -126,5 +126,6 @@ def live(
                 print(f"penpuppet: {record_to}: {recorder.warning}", file=sys.stderr)
     if status:
         what = f", recorded {recorded} samples to {record_to}" if recorder is not None else ""
-        status.done(final_lines(f"live: {done} samples{what}", output.figures(), status.width))
+        end = final_lines(f"live: {done} samples{what}", output.figures(), status.end_width)
+        status.done(end)
     return LiveResult(done, recorded, interrupted, error, output.lost)

@@ -76,5 +76,5 @@ def play(
             output.stop()
     if status:  # the output's frames only: they are what reached the puppet
         head = f"{show.name}: {'stopped at' if interrupted else 'played to'} {t:.2f} s"
-        status.done(final_lines(head, output.figures(), status.width))
+        status.done(final_lines(head, output.figures(), status.end_width))
     return PlayResult(frames, t, interrupted, output.lost)

@@ -5,7 +5,8 @@ Both say the same things the same way whatever the output (its ``Figures``): the
 that went to it, their rate, the 99th percentile of their period error, a few channels in
 degrees (rig units for the root's place), the device's own readings, and every fault. The live
 line fits the terminal's width (80 columns where it is not known); what does not fit is left
-off from the end, faults last. The end lines wrap at that width instead: nothing is left off.
+off from the end, faults last. The end lines wrap at a terminal's width instead: nothing is
+left off (in a log the end is one line, to be read whole).
 """
 
 from __future__ import annotations
@@ -79,7 +80,7 @@ def live_line(head: str, r: Figures, width: int = WIDTH, extra: Sequence[str] = 
     return line
 
 
-def final_lines(head: str, r: Figures, width: int = WIDTH) -> list[str]:
+def final_lines(head: str, r: Figures, width: int | None = WIDTH) -> list[str]:
     """``head`` (what the loop did) and everything the output reports, wrapped at ``width``
     between its parts (inside one only where it is longer than a line): ``walk: played to
     3.00 s; pca9685 150 frames at 49.9 Hz, p99 period error 0.41 ms, 12 channels, no
@@ -91,6 +92,8 @@ def final_lines(head: str, r: Figures, width: int = WIDTH) -> list[str]:
         *r.readings,
         *(r.faults or ("no faults",)),
     ]
+    if width is None:  # not a terminal: one line, to be read whole (grep, a log)
+        return [", ".join(parts)]
     room = width - 1
     lines = wrap(parts[0], room, "")
     for part in parts[1:]:
@@ -133,6 +136,11 @@ class StatusLine:
         self._width = width
         self._clock = clock
         self._last = -1e9
+
+    @property
+    def end_width(self) -> int | None:
+        """The width the end lines wrap at: a terminal's; None (not wrapped) in a log."""
+        return self.width if self.live else None
 
     @property
     def width(self) -> int:
