@@ -121,9 +121,8 @@ def wrap(text: str, width: int, indent: str) -> list[str]:
 
 def describe(r: Figures) -> str:
     """The figures as one line with no width to fit (the app's puppet panel breaks it)."""
-    values = " ".join(shown(v) for v in r.values)
-    rest = [*r.readings, *(r.faults or ("no faults",))]
-    return f"{timing(r)}, {r.channels} channels, {values}, {', '.join(rest)}"
+    parts = [f"{r.channels} channels", *(shown(v) for v in r.values), *r.readings]
+    return ", ".join([timing(r), *parts, *(r.faults or ("no faults",))])
 
 
 class StatusLine:
