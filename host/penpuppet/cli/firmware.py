@@ -220,7 +220,7 @@ def _say_what_runs(args: argparse.Namespace) -> None:
     """One line on stderr, as ``sim feetech`` says what it emulates."""
     from penpuppet.puppet.link import firmware
 
-    said = firmware.describe(args.engine, args.pulses, args.hang_at, args.show)
+    said = firmware.describe(args.engine, args.pulses, args.hang_at, args.show_image)
     print(f"{said}; Ctrl-C stops", file=sys.stderr, flush=True)
 
 
