@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import termios
 import time
+from collections import deque
 from collections.abc import Callable, Iterable, Mapping, Sequence
 
 import numpy as np
@@ -17,6 +18,7 @@ from penpuppet.puppet.safety import SOFT_START
 
 ACCEL_UNIT = 100.0  # steps/s^2 per unit of the acceleration register
 HEARTBEAT_S = 0.015  # a servo asked where it is this often (at most once a frame)
+FOLLOW_S = 0.1  # a servo's read-back is compared with its goals of this long (it follows them)
 LOST_S = 0.08  # no servo answering this long: the bus is lost (found within 100 ms: a heartbeat
 #                each 15 ms; 80 ms leaves a busy host room, a real bus answers in 1 ms)
 
@@ -30,7 +32,8 @@ class FeetechBackend:
     register the calibrated speed (so a goal can never be chased faster), and a servo found
     outside its range at the start is brought to the range's nearest edge at the soft-start
     speed before anything else moves; one that does not get there refuses the start. Read-back
-    further than ``margin`` steps from the goal (stalled, blocked, moved by hand) is reported.
+    further than ``margin`` steps from every goal of the last ``FOLLOW_S`` (stalled, blocked,
+    moved by hand) is reported: a servo following a moving goal is that long behind it.
 
     Every frame after the goals one servo (each in turn) is asked for its position: the bus
     answering nobody for ``LOST_S`` is a lost output. The error byte of every status packet is
@@ -73,6 +76,7 @@ class FeetechBackend:
             self._hi = np.floor([c.maximum for c in self.channels])
         self.margin = bus.model.resolution / 50 if margin is None else margin
         self.goals: np.ndarray | None = None  # the last goals sent
+        self._recent: deque[tuple[float, np.ndarray]] = deque()  # (when, goals) of FOLLOW_S
         self.events: list[str] = []  # one line each, for the output loop to report
         self.disagreeing: dict[int, tuple[int, int]] = {}  # id -> (present, goal)
         self.last_telemetry: dict[int, dict[str, float]] = {}  # id -> what it reported last
@@ -192,6 +196,9 @@ class FeetechBackend:
                 if i in self.safe_state:
                     goals[k] = self.goals[k]  # what it was last sent
         self.goals = goals
+        self._recent.append((self.clock(), goals.copy()))
+        while self._recent and self._recent[0][0] < self._recent[-1][0] - FOLLOW_S:
+            self._recent.popleft()
         self._heartbeat()
         self._check_errors()
 
@@ -264,13 +271,16 @@ class FeetechBackend:
         return got
 
     def _compare(self, got: Mapping[int, Mapping[str, float]]) -> None:
-        """Report servos whose read-back is further than the margin from their goal."""
+        """Report servos whose read-back is further than the margin from all their goals of
+        the last FOLLOW_S (one still on its way to the newest is following, not stalled)."""
         assert self.goals is not None
-        for ident, goal in zip(self.ids, self.goals.tolist(), strict=True):
+        recent = np.array([g for _, g in self._recent]) if self._recent else self.goals[None]
+        low, high = recent.min(axis=0), recent.max(axis=0)
+        for k, (ident, goal) in enumerate(zip(self.ids, self.goals.tolist(), strict=True)):
             if ident not in got or ident in self.safe_state:
                 continue
             present = int(got[ident]["position"])
-            if abs(present - goal) > self.margin:
+            if present < low[k] - self.margin or present > high[k] + self.margin:
                 if ident not in self.disagreeing:
                     self.events.append(
                         f"servo {ident} is at {present}, commanded {goal:.0f}: "
