@@ -56,6 +56,7 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     "image": Command("firmware", "make a show into a show image the controller plays alone"),
     "upload": Command("firmware", "upload a short show image into the firmware's EEPROM"),
     "scan": Command("puppet", "list the servos on a bus: feetech:PORT[@BAUD]"),
+    "doctor": Command("doctor", "check the set-up (devices, groups, tools) and say what to fix"),
     "bench": Command("bench", "measure speed; prints one JSON object of figures"),
 }
 

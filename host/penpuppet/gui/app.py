@@ -7,6 +7,7 @@ import signal
 import socket
 import sys
 import time
+from collections.abc import Mapping
 from pathlib import Path
 
 from penpuppet.fileio import write_atomic
@@ -33,6 +34,15 @@ def display_problem() -> str | None:
         f"{k} {v} does not answer" for k, v in (("DISPLAY", x), ("WAYLAND_DISPLAY", wayland)) if v
     ]
     return "no display" + (f" ({'; '.join(named)})" if named else "")
+
+
+def has_display(env: Mapping[str, str] = os.environ) -> bool:
+    """Whether the environment ``env`` names somewhere for Qt to draw (not whether it answers:
+    ``display_problem`` probes this process's)."""
+    platform = env.get("QT_QPA_PLATFORM", "")
+    if platform and not platform.startswith(("xcb", "wayland")):
+        return True  # offscreen, vnc, eglfs...: Qt draws without a desktop
+    return bool(env.get("DISPLAY") or env.get("WAYLAND_DISPLAY"))
 
 
 def x_answers(display: str, timeout: float = 0.5) -> bool:
