@@ -66,10 +66,11 @@ def test_a_commands_module_is_imported_only_for_it() -> None:
     )
     out = subprocess.run([sys.executable, "-c", probe], capture_output=True, text=True, check=True)
     loaded = [line for line in out.stdout.splitlines() if line.startswith("LOADED")]
+    shared = "'penpuppet.cli.args', 'penpuppet.cli.completion'"  # options, and their completers
     assert loaded == [
-        "LOADED ['penpuppet.cli.args']",
-        "LOADED ['penpuppet.cli.args']",  # a group's help lists its commands, loads none
-        "LOADED ['penpuppet.cli.args', 'penpuppet.cli.pen']",
+        f"LOADED [{shared}]",
+        f"LOADED [{shared}]",  # a group's help lists its commands, loads none
+        f"LOADED [{shared}, 'penpuppet.cli.pen']",
     ]
     helped = run_cli("sim", "--help")
     assert helped.returncode == 0

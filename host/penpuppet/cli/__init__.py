@@ -15,6 +15,7 @@ from __future__ import annotations
 # imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
 import importlib
+import os
 import sys
 from collections.abc import Collection, Sequence
 from dataclasses import dataclass
@@ -58,6 +59,7 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     "scan": Command("puppet", "list the servos on a bus: feetech:PORT[@BAUD]"),
     "doctor": Command("doctor", "check the set-up (devices, groups, tools) and say what to fix"),
     "bench": Command("bench", "measure speed; prints one JSON object of figures"),
+    "completion": Command("completion", "print the shell completion script: bash or zsh"),
 }
 
 
@@ -107,6 +109,10 @@ def _stop_on_signals() -> None:
 
 def main(argv: Sequence[str] | None = None) -> int:
     argv = sys.argv[1:] if argv is None else list(argv)
+    if "_ARGCOMPLETE" in os.environ:  # a TAB, in a shell that sourced `penpuppet completion`
+        from penpuppet.cli.completion import complete
+
+        complete(lambda words: build_parser(named(words)))  # prints the completions, exits
     parser = build_parser(named(argv))
     args = parser.parse_args(argv)
     if args.command is None:

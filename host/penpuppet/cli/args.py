@@ -14,6 +14,7 @@ import math
 import sys
 from typing import TYPE_CHECKING, Any
 
+from penpuppet.cli.completion import completes, outputs, shows
 from penpuppet.puppet.names import OUTPUTS  # the table alone: light, for --help
 
 if TYPE_CHECKING:
@@ -115,7 +116,7 @@ OUTPUT_SPECS = {name: entry.usage for name, entry in OUTPUTS.items()}  # the hel
 
 def add_show(p: argparse.ArgumentParser, name: str = "show", **kwargs: Any) -> None:
     """The show a command performs or reads: the positional SHOW, or ``name="--show"``."""
-    p.add_argument(name, help=SHOW_HELP, **kwargs)
+    completes(p.add_argument(name, help=SHOW_HELP, **kwargs), shows)
 
 
 def add_output(
@@ -127,16 +128,17 @@ def add_output(
     specs = [OUTPUT_SPECS[k] for k in kinds]
     listed = specs[0] if len(specs) == 1 else ", ".join(specs[:-1]) + " or " + specs[-1]
     if required:
-        p.add_argument(
+        action = p.add_argument(
             "--output", required=True, metavar="SPEC", help=f"the puppet's output: {listed}"
         )
     else:
-        p.add_argument(
+        action = p.add_argument(
             "--output",
             default="sim",
             metavar="SPEC",
             help=f"the puppet's output: {listed} (default: sim)",
         )
+    completes(action, outputs)
 
 
 def add_written(

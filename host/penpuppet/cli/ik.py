@@ -12,6 +12,7 @@ import sys
 from typing import Any
 
 from penpuppet.cli.args import ParserError, UsageError, add_puppet, iteration_count, joint_target
+from penpuppet.cli.completion import completes, rigs
 
 IK_NOT_REACHED = 3  # the exit code of an ik whose goal is out of reach (the pose is still printed)
 
@@ -23,7 +24,8 @@ def setup_ik(p: argparse.ArgumentParser) -> None:
         "a goal is not reached: the pose printed is then the nearest the solver found."
     )
     p.epilog = "example: penpuppet ik child --target hand_r=40,0 --png child.png"
-    p.add_argument("rig", help="a rig file, or a bundled rig by name (see `penpuppet rigs`)")
+    rig = p.add_argument("rig", help="a rig file, or a bundled rig by name (see `penpuppet rigs`)")
+    completes(rig, rigs)
     p.add_argument(
         "--target",
         type=joint_target,

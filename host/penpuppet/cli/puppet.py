@@ -24,6 +24,7 @@ from penpuppet.cli.args import (
     record_arg,
     show_arg,
 )
+from penpuppet.cli.completion import completes, shows_and_rigs
 from penpuppet.puppet.names import OUTPUTS  # the table alone: light, for --help
 
 FAMILIES = ("sts3215", "scs0009")  # the Feetech models we speak (puppet/feetech/tables.py)
@@ -33,7 +34,8 @@ READ_BACK = tuple(name for name, entry in OUTPUTS.items() if entry.reads_back)
 
 
 def setup_calibrate(p: argparse.ArgumentParser) -> None:
-    p.add_argument("puppet", help="a puppet file, a show, or a rig (bundled name or file)")
+    what = p.add_argument("puppet", help="a puppet file, a show, or a rig (bundled name or file)")
+    completes(what, shows_and_rigs)
     add_output(p, GUIDED, required=True)
     p.add_argument(
         "-o",

@@ -31,6 +31,7 @@ from penpuppet.cli.args import (
     seconds,
     show_arg,
 )
+from penpuppet.cli.completion import completes, pens, shows_and_rigs
 
 if TYPE_CHECKING:
     from collections.abc import Iterable
@@ -92,7 +93,9 @@ def setup_check(p: argparse.ArgumentParser) -> None:
         "1). Only reads: a journal beside a show is described, not recovered."
     )
     p.epilog = "example: penpuppet check my-show.json"
-    p.add_argument("file", help="a show or rig file, or a bundled one by name")
+    completes(
+        p.add_argument("file", help="a show or rig file, or a bundled one by name"), shows_and_rigs
+    )
     p.set_defaults(func=cmd_check)
 
 
@@ -325,12 +328,13 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 def setup_live(p: argparse.ArgumentParser) -> None:
     p.epilog = "example: penpuppet live --pen hid --show walk --output pca9685:1 --record mine.json"
-    p.add_argument(
+    pen = p.add_argument(
         "--pen",
         required=True,
         metavar="SOURCE",
         help="trace:FILE (JSON lines), hidrec:FILE (a recording), hid or hid:PATH",
     )
+    completes(pen, pens)
     add_show(p, "--show", required=True)
     add_record(p)
     add_layer(p, "perform into", "the first layer of pen takes only, else a new one, swing")
