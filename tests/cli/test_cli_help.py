@@ -3,13 +3,15 @@ and lists a script can read (issue 15)."""
 
 from __future__ import annotations
 
+import argparse
 import json
+import shlex
 from pathlib import Path
 
 import pytest
 
 from conftest import ROOT, run_cli
-from penpuppet.cli import build_parser, main
+from penpuppet.cli import COMMANDS, build_parser, main, named
 
 
 def _options(parser) -> list:
@@ -17,15 +19,46 @@ def _options(parser) -> list:
     return list(sub.choices.items())
 
 
-@pytest.mark.parametrize("command", ["play", "export", "live", "demo", "gui", "check", "ik"])
-def test_every_option_of_the_main_commands_says_what_it_does(command: str) -> None:
-    parsers = dict(_options(build_parser()))
-    for action in parsers[command]._actions:
-        if action.dest == "help":
+def _tree(parser: argparse.ArgumentParser, name: str = "penpuppet"):
+    """Every parser of the command line, the top one, the groups and each command, by name."""
+    yield name, parser
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for word, sub in action.choices.items():
+                yield from _tree(sub, f"{name} {word}")
+
+
+TREE = dict(_tree(build_parser()))
+
+
+def test_the_tree_has_every_command() -> None:
+    assert {name.removeprefix("penpuppet ") for name in TREE} - {"penpuppet"} == set(COMMANDS)
+
+
+@pytest.mark.parametrize("name", list(TREE))
+def test_each_command_has_a_description_an_example_and_help_for_each_option(name: str) -> None:
+    parser = TREE[name]
+    assert parser.description, f"{name}: no description"
+    assert parser.epilog and parser.epilog.startswith("example: "), f"{name}: no example line"
+    assert name in parser.epilog, f"{name}: the example is of another command"
+    for action in parser._actions:
+        if action.dest == "help" or isinstance(action, argparse._SubParsersAction):
             continue
-        assert action.help, f"{command} {action.option_strings or action.dest} has no help"
-        assert action.help != "==SUPPRESS==", f"{command} {action.option_strings} is hidden"
-    assert parsers[command].epilog and parsers[command].epilog.startswith("example: penpuppet")
+        what = "/".join(action.option_strings) or action.dest
+        assert action.help, f"{name} {what} has no help"
+        assert action.help != argparse.SUPPRESS, f"{name} {what} is hidden"
+    shown = parser.format_help()
+    assert " ".join(parser.description.split()) in " ".join(shown.split())
+    assert shown.rstrip().endswith("\n\n" + parser.epilog)  # the last line, whole
+
+
+@pytest.mark.parametrize("name", list(TREE))
+def test_each_example_line_is_a_command_line_that_parses(name: str) -> None:
+    example = TREE[name].epilog.removeprefix("example: ")
+    line = example[example.index("penpuppet ") :].rstrip(')"')
+    words = shlex.split(line)[1:]
+    args = build_parser(named(words)).parse_args(words)
+    assert args.func is not None
 
 
 def test_an_option_several_commands_take_says_one_thing() -> None:

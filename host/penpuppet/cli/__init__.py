@@ -21,7 +21,7 @@ from collections.abc import Collection, Sequence
 from dataclasses import dataclass
 
 from penpuppet import __version__
-from penpuppet.cli.args import ParserError, UsageError
+from penpuppet.cli.args import HelpFormatter, ParserError, UsageError
 
 
 @dataclass(frozen=True)
@@ -29,6 +29,9 @@ class Command:
     module: str | None  # None: a group, of the commands named "GROUP NAME" below it
     summary: str
     metavar: str = "ACTION"  # a group's usage: what it calls the command under it
+    # a group's --help (a command's own are set beside its options, by its setup_NAME)
+    description: str | None = None
+    example: str | None = None
 
 
 COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
@@ -43,14 +46,27 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     "play": Command("show", "play a show in real time to an output"),
     "export": Command("show", "export a show: joint angles as CSV, or the animation"),
     "devices": Command("pen", "list pen tablets and serial ports"),
-    "pen": Command(None, "pen data: decode recordings, record a tablet"),
+    "pen": Command(
+        None,
+        "pen data: decode recordings, record a tablet",
+        description="Pen data without the app: decode a hid-recorder file into pen samples, "
+        "or record a tablet into one.",
+        example="example: penpuppet pen decode tablet.hid",
+    ),
     "pen decode": Command("pen", "print the samples of a hid-recorder file as JSON lines"),
     "pen record": Command("pen", "record a tablet to a hid-recorder file"),
     "live": Command("show", "perform a show from a pen source, optionally recording"),
     "rigs": Command("show", "list the bundled characters"),
     "calibrate": Command("puppet", "calibrate a puppet channel by channel, guided"),
     "capture": Command("puppet", "record the puppet moved by hand as a take"),
-    "sim": Command(None, "emulate a device on a pseudo-terminal (prints pty: PATH)", "DEVICE"),
+    "sim": Command(
+        None,
+        "emulate a device on a pseudo-terminal (prints pty: PATH)",
+        "DEVICE",
+        description="Rehearse without hardware: each emulates a device behind a "
+        "pseudo-terminal, prints pty: PATH, and runs until Ctrl-C; point --output at the path.",
+        example="example: penpuppet sim feetech --ids 1-12",
+    ),
     "sim feetech": Command("puppet", "a bus of Feetech servos"),
     "sim link": Command("firmware", "penpuppet's firmware, run behind a pty"),
     "flash": Command("firmware", "build the firmware and flash an Arduino Uno or Nano"),
@@ -68,14 +84,18 @@ def build_parser(load: Collection[str] = COMMANDS) -> argparse.ArgumentParser:
     loads the one it runs); the others are there with their summaries only."""
     parser = argparse.ArgumentParser(
         prog="penpuppet",
-        description="Perform a 2D character with a pen and mirror it onto a real puppet.",
+        description="Perform a 2D character with a pen and mirror it onto a real puppet. "
+        "`penpuppet COMMAND --help` says what a command does, its options and an example.",
+        epilog="example: penpuppet play walk --output sim",
+        formatter_class=HelpFormatter,
     )
     parser.add_argument("--version", action="version", version=f"penpuppet {__version__}")
     groups = {"": parser.add_subparsers(dest="command", metavar="COMMAND")}
     for name, command in COMMANDS.items():
         group, _, word = name.rpartition(" ")
-        p = groups[group].add_parser(word, help=command.summary)
+        p = groups[group].add_parser(word, help=command.summary, formatter_class=HelpFormatter)
         if command.module is None:
+            p.description, p.epilog = command.description, command.example
             groups[name] = p.add_subparsers(
                 dest=f"{name}_command", metavar=command.metavar, required=True
             )

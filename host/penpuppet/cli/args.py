@@ -34,6 +34,16 @@ class ParserError(UsageError):
     """A refusal said as argparse says its own: after the usage, with exit code 2."""
 
 
+class HelpFormatter(argparse.HelpFormatter):
+    """argparse's, but the example line (an epilog ``example: ...``) is never wrapped: it is
+    for copying into a shell."""
+
+    def _fill_text(self, text: str, width: int, indent: str) -> str:
+        if text.startswith("example: "):
+            return indent + text
+        return super()._fill_text(text, width, indent)
+
+
 # -- argument types ------------------------------------------------------------------------------
 
 

@@ -11,6 +11,12 @@ import json
 
 
 def setup_bench(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Measures speed (IK, key interpolation, the pipeline, exports, the outputs, the "
+        "firmware, the app) against peers where there are some, and prints one JSON object "
+        "of figures. Speed targets live here, never in the tests."
+    )
+    p.epilog = "example: penpuppet bench --only ik --quick"
     p.add_argument(
         "--only",
         metavar="PREFIX",

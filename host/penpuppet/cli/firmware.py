@@ -15,6 +15,12 @@ from penpuppet.cli.args import UsageError
 
 
 def setup_sim_link(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Runs penpuppet's own firmware behind a pseudo-terminal: the AVR build on a simulated "
+        "ATmega328P (simavr), or the same code built for this machine. It prints pty: PATH; "
+        "drive it with --output link:PATH. Ctrl-C stops."
+    )
+    p.epilog = "example: penpuppet sim link --pulses pulses.jsonl"
     p.add_argument(
         "--engine",
         choices=("simavr", "native"),
@@ -227,8 +233,20 @@ def _say_what_runs(args: argparse.Namespace) -> None:
 def setup_flash(p: argparse.ArgumentParser) -> None:
     from penpuppet.puppet.link.firmware import BOARDS  # (it loads puppet/, and numpy with it)
 
+    p.description = (
+        "Builds the firmware for the ATmega328P (gcc-avr, avr-libc) and writes it to an "
+        "Arduino Uno or Nano through its bootloader with avrdude, over the board's USB serial "
+        "port. `penpuppet doctor` says whether the tools are there."
+    )
+    p.epilog = "example: penpuppet flash --port /dev/ttyACM0 --board uno"
     p.add_argument("--port", required=True, help="the board's serial port, e.g. /dev/ttyACM0")
-    p.add_argument("--board", choices=tuple(BOARDS), default="uno")
+    p.add_argument(
+        "--board",
+        choices=tuple(BOARDS),
+        default="uno",
+        help="uno; nano (the current Optiboot bootloader); nano-old (older Nanos and clones) "
+        "(default: uno)",
+    )
     p.add_argument("--dry-run", action="store_true", help="print the avrdude command only")
     add_show_image(p, "play on its own, from power-up and its trigger pins")
     p.set_defaults(func=cmd_flash)

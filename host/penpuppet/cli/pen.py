@@ -16,6 +16,12 @@ from penpuppet.cli.args import UsageError, add_seconds, add_written
 
 
 def setup_devices(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Lists the pen tablets hidapi sees, with whether this user may open each, and the "
+        "serial ports (Feetech adapters, Arduino boards). `penpuppet doctor` says what to fix "
+        "when one is missing or cannot be opened."
+    )
+    p.epilog = "example: penpuppet devices --json"
     p.add_argument("--json", action="store_true", help="one JSON object, for scripts")
     p.set_defaults(func=cmd_devices)
 
@@ -97,8 +103,19 @@ def _table(headings: list[str], rows: list[list[str]]) -> None:
 
 
 def setup_pen_decode(p: argparse.ArgumentParser) -> None:
-    p.add_argument("file")
-    p.add_argument("--device", type=int, help="which recorded device (default: the pen)")
+    p.description = (
+        "Prints the pen samples of a hid-recorder file (hid-tools' format, as `pen record` "
+        "writes it) as JSON lines, one a sample. A file of several devices (a tablet is "
+        "often several) is read for the one whose descriptor has a pen."
+    )
+    p.epilog = "example: penpuppet pen decode tablet.hid --device 1"
+    p.add_argument("file", help="a hid-recorder file")
+    p.add_argument(
+        "--device",
+        type=int,
+        metavar="N",
+        help="the recorded device to decode, as the file numbers them (D: N) (default: the pen)",
+    )
     p.set_defaults(func=cmd_pen_decode)
 
 
@@ -131,6 +148,11 @@ def cmd_pen_decode(args: argparse.Namespace) -> int:
 
 
 def setup_pen_record(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Records a tablet's reports, with its report descriptor, to a hid-recorder file that "
+        "`pen decode` and `live --pen hidrec:FILE` read back. Ctrl-C (or --seconds) stops."
+    )
+    p.epilog = "example: penpuppet pen record -o tablet.hid --seconds 10"
     add_written(p, "the hid-recorder file to write")
     p.add_argument("--device", metavar="PATH", help="the hidraw path (default: the first tablet)")
     add_seconds(p)

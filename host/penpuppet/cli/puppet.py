@@ -34,6 +34,14 @@ READ_BACK = tuple(name for name, entry in OUTPUTS.items() if entry.reads_back)
 
 
 def setup_calibrate(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Guided calibration, one channel at a time, on the real output. Servos that report "
+        "where they are (Feetech): torque off, hold the joint at its centre, press Enter, "
+        "move it through its range, press Enter (the range goes into the servo's limits "
+        "too). PWM servos (PCA9685): nudge each channel to its centre and to each end. "
+        "Writes the calibrated puppet file."
+    )
+    p.epilog = "example: penpuppet calibrate dog --output feetech:/dev/ttyUSB0 -o dog.puppet.json"
     what = p.add_argument("puppet", help="a puppet file, a show, or a rig (bundled name or file)")
     completes(what, shows_and_rigs)
     add_output(p, GUIDED, required=True)
@@ -93,6 +101,12 @@ def cmd_calibrate(args: argparse.Namespace) -> int:
 
 
 def setup_capture(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Records the puppet moved by hand as a take: the servos' torque goes off, their "
+        "positions are read back through the calibration and journaled as they come, and "
+        "the take is saved into the show when Ctrl-C (or --seconds) ends it."
+    )
+    p.epilog = "example: penpuppet capture walk --output feetech:/dev/ttyUSB0 --record mine.json"
     add_show(p)
     add_output(p, READ_BACK, required=True)
     add_record(p, required=True)
@@ -159,7 +173,16 @@ def _servo_ids(text: str) -> list[int]:
 
 
 def setup_scan(p: argparse.ArgumentParser) -> None:
-    p.add_argument("spec", metavar="feetech:PORT[@BAUD]")
+    p.description = (
+        "Pings each ID on a Feetech bus and lists the servos that answer: model, position, "
+        "voltage, temperature and the errors they report. Exit 1 when none answers."
+    )
+    p.epilog = "example: penpuppet scan feetech:/dev/ttyUSB0 --ids 1-12"
+    p.add_argument(
+        "spec",
+        metavar="feetech:PORT[@BAUD]",
+        help="the bus: its serial port, at 1000000 baud unless @BAUD says otherwise",
+    )
     p.add_argument(
         "--model",
         default="sts3215",
@@ -213,9 +236,19 @@ def cmd_scan(args: argparse.Namespace) -> int:
 
 
 def setup_sim_feetech(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Emulates a bus of Feetech servos (their control tables, packets and replies, and "
+        "faults on demand) behind a pseudo-terminal: it prints pty: PATH; drive it with "
+        "--output feetech:PATH. Ctrl-C stops."
+    )
+    p.epilog = "example: penpuppet sim feetech --ids 1-6 --faults drop=0.01,seed=1"
     p.add_argument("--ids", default="1-12", help="servo IDs, like 1-12 or 1,3,5 (default 1-12)")
-    p.add_argument("--model", default="sts3215", choices=FAMILIES)
-    p.add_argument("--baud", type=int, default=1_000_000)
+    p.add_argument(
+        "--model", default="sts3215", choices=FAMILIES, help="the servos' family (default: sts3215)"
+    )
+    p.add_argument(
+        "--baud", type=int, default=1_000_000, help="the bus's baud rate (default: 1000000)"
+    )
     p.add_argument(
         "--faults",
         metavar="SPEC",

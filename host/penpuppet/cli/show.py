@@ -44,6 +44,11 @@ if TYPE_CHECKING:
 
 
 def setup_demo(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "The headless demo: poses the bundled child by IK and draws it to child-ik.png, "
+        "renders the walk show to walk.gif (both in -o FOLDER), then plays the walk in real "
+        "time to the simulated puppet with a status line of what it receives (Ctrl-C stops)."
+    )
     p.epilog = "example: penpuppet demo -o out --no-play"
     add_written(
         p,
@@ -185,6 +190,12 @@ def cmd_recover(args: argparse.Namespace) -> int:
 
 
 def setup_play(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Plays a show in real time to the puppet's output, through the puppet's calibration "
+        "and the safety layer, with a status line of what the output receives. The end, "
+        "Ctrl-C or SIGTERM stops it in the safe state (exit 130 for Ctrl-C); exit 1 if the "
+        "output was lost and never came back."
+    )
     p.epilog = "example: penpuppet play trot --output pca9685:1 --loop"
     add_show(p)
     p.add_argument(
@@ -243,6 +254,11 @@ def _exit_code(result: PlayResult | LiveResult) -> int:
 
 
 def setup_export(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Writes a show's joint angles a frame as CSV (identical on every run), or its "
+        "animation as a GIF, an MP4 (through ffmpeg) or a folder of PNG frames. The show is "
+        "only read; what is written is written whole or not at all."
+    )
     p.epilog = "example: penpuppet export long-jump --format gif -o jump.gif --fps 30"
     add_show(p)
     p.add_argument(
@@ -327,6 +343,12 @@ def cmd_export(args: argparse.Namespace) -> int:
 
 
 def setup_live(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Performs a show from a pen source, headless: each pen sample, mapped onto the "
+        "control panel, poses the character through a key set and drives the output in real "
+        "time. With --record the take is journaled as it comes (nothing is lost to a crash) "
+        "and saved into the show when the pen source ends or Ctrl-C stops it."
+    )
     p.epilog = "example: penpuppet live --pen hid --show walk --output pca9685:1 --record mine.json"
     pen = p.add_argument(
         "--pen",
@@ -418,6 +440,11 @@ def _pen_source(
 
 
 def setup_rigs(p: argparse.ArgumentParser) -> None:
+    p.description = (
+        "Lists the bundled characters: the joints of each, its root, the show its name opens "
+        "and its end effectors (the joints IK moves)."
+    )
+    p.epilog = "example: penpuppet rigs"
     p.set_defaults(func=cmd_rigs)
 
 
