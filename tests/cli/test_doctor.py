@@ -187,6 +187,8 @@ def test_a_raspberry_pi_with_i2c_off_says_how_to_turn_it_on(tmp_path: Path) -> N
     assert i2c.status == "fail" and i2c.fix.startswith("sudo modprobe i2c-dev")  # on, no node yet
     _file(tmp_path, "/dev/i2c-1", "", 0o660)
     assert _by_name(machine)["i2c bus"].status == "ok"
+    config.write_text("")  # turned on another way (an overlay): the bus there is what counts
+    assert _by_name(machine)["i2c bus"].status == "ok"
 
 
 def test_no_display_and_no_tablet(tmp_path: Path) -> None:

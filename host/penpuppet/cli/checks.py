@@ -216,29 +216,28 @@ def _pi_i2c(m: Machine) -> tuple[str, bool] | None:
 
 def i2c_bus(m: Machine) -> Check:
     buses = m.glob("/dev/i2c-*")
-    pi = _raspberry_pi(m)
-    if pi:
-        config = _pi_i2c(m)
-        if config is not None and not config[1]:
+    if buses:
+        shut, groups = _access(m, buses)
+        if shut:
             return Check(
-                "i2c bus",
-                FAIL,
-                f"a Raspberry Pi with I2C off ({config[0]})",
-                "sudo raspi-config nonint do_i2c 0 && sudo reboot",
+                "i2c bus", FAIL, f"{', '.join(shut)}: no permission", _adduser(m, groups[shut[0]])
             )
-    if not buses:
+        return Check("i2c bus", OK, f"{', '.join(buses)}: each opens")
+    pi = _raspberry_pi(m)
+    config = _pi_i2c(m) if pi else None
+    if config is not None and not config[1]:
         return Check(
             "i2c bus",
-            FAIL if pi else WARN,
-            "no /dev/i2c-* (a PCA9685 board needs one)",
-            "sudo modprobe i2c-dev   (and add i2c-dev to /etc/modules to keep it)",
+            FAIL,
+            f"a Raspberry Pi with I2C off ({config[0]})",
+            "sudo raspi-config nonint do_i2c 0 && sudo reboot",
         )
-    shut, groups = _access(m, buses)
-    if shut:
-        return Check(
-            "i2c bus", FAIL, f"{', '.join(shut)}: no permission", _adduser(m, groups[shut[0]])
-        )
-    return Check("i2c bus", OK, f"{', '.join(buses)}: each opens")
+    return Check(
+        "i2c bus",
+        FAIL if pi else WARN,  # a Pi's PCA9685 is what it is there for
+        "no /dev/i2c-* (a PCA9685 board needs one)",
+        "sudo modprobe i2c-dev   (and add i2c-dev to /etc/modules to keep it)",
+    )
 
 
 def avrdude(m: Machine) -> Check:
