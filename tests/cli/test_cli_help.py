@@ -75,7 +75,11 @@ def test_an_option_several_commands_take_says_one_thing() -> None:
             if action.option_strings[:1] == ["--output"]:  # the puppet's, not -o FILE
                 assert action.metavar == "SPEC", name
                 assert action.help.startswith("the puppet's output: "), name
-            elif action.dest == "show" and name != "recover":  # which takes a show file only
+            elif action.dest == "show" and name == "recover":
+                continue  # which takes a show file only
+            elif action.dest == "show" and action.help.startswith("a show image "):
+                continue  # the firmware's --show (sim link, flash): an image, or a show made one
+            elif action.dest == "show":
                 assert action.help == SHOW_HELP, name
             elif action.dest in ("start", "size", "record", "seconds"):
                 seen.setdefault(action.dest, set()).add(action.help)
