@@ -445,3 +445,28 @@ def test_exports_use_one_palette_for_every_frame(tmp_path: Path) -> None:
             gif.seek(k)
             palettes.add(bytes(gif.getpalette() or []))  # none: the file's global table
     assert len(palettes - {b""}) == 1
+
+
+def test_export_no_skeleton_draws_the_skins_alone(tmp_path: Path) -> None:
+    import dataclasses
+
+    from penpuppet.show.files import save_show
+    from penpuppet.show.model import Skin
+
+    Image.new("RGB", (40, 12), (255, 0, 0)).save(tmp_path / "arm.png")
+    show = load_show("walk")
+    length = show.rig.lengths[show.rig.index["hand_l"]]
+    skin = Skin(("elbow_l", "hand_l"), "arm.png", (length / 2, 0.0), 0.0, length / 40, 0)
+    save_show(dataclasses.replace(show, skins=(skin,), folder=str(tmp_path)), tmp_path / "s.json")
+    ink = np.array([40, 44, 52])
+    for flag, bones in (([], True), (["--no-skeleton"], False)):
+        out = tmp_path / f"frames{len(flag)}"
+        result = run_cli(
+            "export", str(tmp_path / "s.json"), "--format", "png", "-o", str(out),
+            "--fps", "2", "--size", "200x150", *flag,
+        )  # fmt: skip
+        assert result.returncode == 0, result.stderr
+        px = np.asarray(Image.open(out / "frame_00000.png").convert("RGB")).astype(int)
+        red = ((px[:, :, 0] > 200) & (px[:, :, 1] < 80) & (px[:, :, 2] < 80)).sum()
+        dark = (np.abs(px - ink).max(axis=2) < 20).sum()
+        assert red > 5 and (dark > 50) == bones, (flag, dark)

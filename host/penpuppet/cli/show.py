@@ -279,6 +279,12 @@ def setup_export(p: argparse.ArgumentParser) -> None:
         help="frames per second (default: 50 for csv, 25 for pictures)",
     )
     add_size(p)
+    p.add_argument(
+        "--no-skeleton",
+        dest="skeleton",
+        action="store_false",
+        help="gif, mp4, png: draw the skins alone, without the bones and joints over them",
+    )
     p.set_defaults(func=cmd_export)
 
 
@@ -325,14 +331,14 @@ def cmd_export(args: argparse.Namespace) -> int:
     if args.format == "csv":
         count = export.export_csv(show, target, fps)
     elif args.format == "gif":
-        count = export.export_gif(show, target, fps, args.size, bar)
+        count = export.export_gif(show, target, fps, args.size, bar, args.skeleton)
     elif args.format == "mp4":
         try:
-            count = export.export_mp4(show, target, fps, args.size, bar)
+            count = export.export_mp4(show, target, fps, args.size, bar, args.skeleton)
         except RuntimeError as e:
             raise UsageError(str(e)) from None
     else:
-        count = export.export_png(show, target, fps, args.size, bar)
+        count = export.export_png(show, target, fps, args.size, bar, args.skeleton)
     unit = "rows" if args.format == "csv" else "frames"
     where = "standard output" if target == "-" else target
     print(

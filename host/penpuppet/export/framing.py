@@ -67,12 +67,13 @@ def frames(
     keep: Callable[[int], bool] | None = None,
     *,
     yuv: bool = False,
+    skeleton: bool = True,
 ) -> Frames:
     """The show's frames in order, made as they are taken (mapped onto ``palette`` if given;
     only those ``keep`` takes; with ``yuv``, for an H.264 encoder: planar YUV 4:2:0 bytes from
-    ``raw`` only)."""
+    ``raw`` only; with ``skeleton`` False, the skins alone)."""
     mode = "YUV420" if yuv else "RGB" if palette is None else "P"
-    return Frames(show, fps, size, progress, palette, keep, mode)
+    return Frames(show, fps, size, progress, palette, keep, mode, skeleton)
 
 
 Box = tuple[int, int, int, int]  # left, top, right, bottom in pixels
@@ -94,8 +95,10 @@ class Frames:
         palette: Image.Image | None,
         keep: Callable[[int], bool] | None,
         mode: str = "RGB",
+        skeleton: bool = True,
     ) -> None:
         self.show, self.size, self.progress, self.palette = show, size, progress, palette
+        self.skeleton = skeleton
         self.mode = mode
         if mode == "YUV420" and (size[0] % 2 or size[1] % 2):
             raise ValueError(f"YUV 4:2:0 frames need an even size, not {size[0]}x{size[1]}")
@@ -136,7 +139,9 @@ class Frames:
             from penpuppet.render import Painter  # Pillow and the C shapes: picture exports
 
             show = self.show
-            painter = self._painter = Painter(show.rig, self.size, show.skins, show.folder)
+            painter = self._painter = Painter(
+                show.rig, self.size, show.skins, show.folder, self.skeleton
+            )
         painter.draw(self.show.composer.pose_at(float(self.times[k])), self.view)
         if self.mode == "YUV420":
             return self._yuv(painter.planes, painter.changed)

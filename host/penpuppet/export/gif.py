@@ -31,13 +31,14 @@ def export_gif(
     fps: float = 25.0,
     size: tuple[int, int] = (640, 360),
     progress: Progress | None = None,
+    skeleton: bool = True,
 ) -> int:
     count = frame_count(show, fps)
     check_frames(show, fps, count)
     kept, durations = gif_timing(count, fps)
     keep = set(kept)
     palette = gif_palette(show)
-    made = frames(show, fps, size, progress, palette, keep.__contains__)
+    made = frames(show, fps, size, progress, palette, keep.__contains__, skeleton=skeleton)
     with atomic_output(path, ".gif", writer="a gif export") as tmp, open(tmp, "wb") as out:
         _write_gif(out, made, durations, palette)
     return count

@@ -40,11 +40,12 @@ def export_mp4(
     fps: float = 25.0,
     size: tuple[int, int] = (640, 360),
     progress: Progress | None = None,
+    skeleton: bool = True,
 ) -> int:
     width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
     check_frames(show, fps, frame_count(show, fps))
     count = 0
-    rendered = frames(show, fps, (width, height), progress, yuv=True)
+    rendered = frames(show, fps, (width, height), progress, yuv=True, skeleton=skeleton)
     with atomic_output(path, ".mp4", writer="an mp4 export") as tmp:
         cmd = [
             ffmpeg_path(),

@@ -52,6 +52,7 @@ def export_png(
     fps: float = 25.0,
     size: tuple[int, int] = (640, 360),
     progress: Progress | None = None,
+    skeleton: bool = True,
 ) -> int:
     """Frames ``frame_NNNNN.png`` into ``folder`` (made if missing), the set whole or not at
     all: every frame is rendered and synced into a fresh temporary folder inside ``folder``
@@ -72,7 +73,7 @@ def export_png(
     info = PngImagePlugin.PngInfo()
     info.add_text(FRAME_MARK, show.name)
     sweep_stale_temps(out, re.compile(re.escape(FRAMES_TEMP) + TEMP_TAIL))
-    return _write_pngs(frames(show, fps, size, progress), out, made, info)
+    return _write_pngs(frames(show, fps, size, progress, skeleton=skeleton), out, made, info)
 
 
 def _write_pngs(rendered: Frames, out: Path, made: bool, info: PngImagePlugin.PngInfo) -> int:

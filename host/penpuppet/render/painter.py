@@ -53,11 +53,13 @@ def render_pose(
     frame: View | None = None,
     skins: Iterable[Skin] = (),
     folder: str | None = None,
+    skeleton: bool = True,
 ) -> Image.Image:
     """The character as an RGB image. ``frame`` (xmin, ymin, xmax, ymax in rig units) fixes the
     view, as an animation needs; by default it fits the pose and its targets. ``skins`` are
-    drawn under the bones, their images read from ``folder`` (as the app draws them)."""
-    painter = Painter(rig, size, skins, folder)
+    drawn under the bones, their images read from ``folder`` (as the app draws them);
+    ``skeleton`` False leaves the bones and joints out (the skins alone)."""
+    painter = Painter(rig, size, skins, folder, skeleton)
     painter.draw(pose, frame, targets, pinned)
     return Image.fromarray(painter.rgb())  # a copy (Pillow keeps RGB its own way)
 
@@ -71,8 +73,14 @@ class Painter:
     the same as the picture before."""
 
     def __init__(
-        self, rig: Rig, size: tuple[int, int], skins: Iterable[Skin] = (), folder: str | None = None
+        self,
+        rig: Rig,
+        size: tuple[int, int],
+        skins: Iterable[Skin] = (),
+        folder: str | None = None,
+        skeleton: bool = True,  # False: the skins alone, no bones or joints
     ) -> None:
+        self.skeleton = skeleton
         self.rig, self.folder = rig, folder
         self.skins = sorted(skins, key=lambda s: s.order)
         self.width, self.height = size
@@ -81,7 +89,7 @@ class Painter:
         self.changed: Box | None = None
         self._bytes = np.full((self.height, self.width, 3), 255, np.uint8)
         self._stale: Box | None = None  # where ``_bytes`` is behind ``planes``
-        self._bones = [(p, j) for j, p in enumerate(rig.parent) if p >= 0]
+        self._bones = [(p, j) for j, p in enumerate(rig.parent) if p >= 0 and skeleton]
         self._fills = [
             ROOT_FILL
             if j == rig.root_index
@@ -128,7 +136,7 @@ class Painter:
         for p, j in self._bones:
             (a, b), (c, d) = pts[p], pts[j]
             boxes.append(_raster.capsule(planes, a, b, c, d, thick / 2, INK))
-        for (x, y), fill in zip(pts, self._fills, strict=True):
+        for (x, y), fill in zip(pts if self.skeleton else (), self._fills, strict=False):
             boxes.append(_raster.disc(planes, x, y, radius, ring, INK, fill))
         if pinned:
             wanted = set(pinned)
