@@ -6,17 +6,18 @@ pose, the pinned effectors). Every edit makes a new state; unchanged parts are t
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from functools import cached_property
 
 from penpuppet.gui.drawing import Drawing
 from penpuppet.pen.source import PenSettings
 from penpuppet.perform.keys import KeySet
-from penpuppet.perform.layers import Layer
+from penpuppet.perform.layers import ROOT_CHANNELS, Layer
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import Pose
 from penpuppet.show.model import Show, Skin
+from penpuppet.show.remap import rename_in_layer, rename_in_puppet, rename_in_rig, rename_in_skin
 
 PANEL = (5, 5)  # a new key set's blocks: columns, rows
 
@@ -105,3 +106,52 @@ def show_of_rig(rig: Rig) -> Show:
     that free trials on the panel move it before anything is recorded."""
     empty = empty_state(rig.name)
     return Show(rig.name, rig, empty.key_sets, empty.layers)
+
+
+def name_problem(state: State, old: str, new: str) -> str | None:
+    """Why joint ``old`` cannot be called ``new``; None when it can."""
+    names = {j.name for j in state.drawing.joints}
+    if old not in names:
+        return f"there is no joint {old!r}"
+    if not new or new != new.strip():
+        return "a joint's name is not empty and has no spaces at its ends"
+    if "," in new:
+        return "a joint's name has no comma (masks list names with commas)"
+    if new in ROOT_CHANNELS:
+        return f"{new!r} is the root's channel: pick another name"
+    if new != old and new in names:
+        return f"there is a joint {new!r} already"
+    return None
+
+
+def renamed(state: State, old: str, new: str) -> State:
+    """The document with joint ``old`` called ``new`` everywhere it is named: the drawing (its
+    links and root), the layers' masks and takes, the skins, the puppets' channels and the
+    pinned effectors. Key poses go by joint position and stay as they are. A puppet read from a
+    puppet file is kept in the show from now on (the file names the old joint)."""
+    d = state.drawing
+    drawing = replace(
+        d,
+        joints=tuple(replace(j, name=new) if j.name == old else j for j in d.joints),
+        links=tuple(tuple(new if n == old else n for n in link) for link in d.links),  # type: ignore[misc]
+        root=new if d.root == old else d.root,
+    )
+    puppets = {b: rename_in_puppet(p, old, new) for b, p in state.puppet.items()}
+    files = {
+        b: f
+        for b, f in state.puppet_files.items()
+        if b not in puppets or puppets[b] == state.puppet[b]
+    }
+    basis = state.basis
+    if basis is not None and old in basis.index and new not in basis.index:
+        basis = rename_in_rig(basis, old, new)
+    return replace(
+        state,
+        drawing=drawing,
+        layers=tuple(rename_in_layer(x, old, new) for x in state.layers),
+        skins=tuple(rename_in_skin(k, old, new) for k in state.skins),
+        puppet=puppets,
+        puppet_files=files,
+        pinned=frozenset(new if p == old else p for p in state.pinned),
+        basis=basis,
+    )

@@ -18,7 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
-from penpuppet.gui.document import State, state_of
+from penpuppet.gui.document import State, name_problem, renamed, state_of
 from penpuppet.gui.drawing import Drawing
 from penpuppet.gui.history import Point
 from penpuppet.gui.performer import Performer
@@ -134,6 +134,15 @@ class Session(Performer):
         links = tuple(x for x in d.links if frozenset(x) != frozenset(link))
         self.commit(self._with_drawing(replace(d, links=links)))
 
+    def rename_joint(self, old: str, new: str) -> None:
+        """Calls joint ``old`` ``new`` everywhere the document names it (see
+        ``document.renamed``), as one edit; raises ValueError with the reason for a bad name."""
+        why = name_problem(self.state, old, new)
+        if why is not None:
+            raise ValueError(why)
+        if new != old:
+            self.commit(renamed(self.state, old, new))
+
     def set_root(self, name: str) -> None:
         d = self.state.drawing
         self.commit(self._with_drawing(replace(d, root=name)))
@@ -178,7 +187,9 @@ class Session(Performer):
 
     def attach_skin(self, joint: str, image: str, size: tuple[int, int]) -> Skin:
         """Puts an image (a .png or .svg, ``size`` its pixels) on the bone ending at
-        ``joint``, replacing the one there: centred on the bone, a little longer than it."""
+        ``joint``, replacing the one there: centred on the bone, its long side along it and a
+        little longer than the bone (an upright image is turned so that its top is at the
+        parent joint: a leg drawn standing hangs from the hip)."""
         bone = self.bone_of(joint)
         if bone is None:
             raise ValueError(f"{joint} is the root: pick a joint at the end of a bone")
@@ -188,9 +199,10 @@ class Session(Performer):
         rig = self.rig
         assert rig is not None  # the joint has a bone
         length = rig.lengths[rig.index[joint]]
-        scale = 1.2 * length / max(size[0], 1)
+        upright = size[1] > size[0]
+        scale = 1.2 * length / max(size[0], size[1], 1)
         order = max((k.order for k in self.state.skins), default=-1) + 1
-        skin = Skin(bone, image, (length / 2, 0.0), 0.0, scale, order)
+        skin = Skin(bone, image, (length / 2, 0.0), 90.0 if upright else 0.0, scale, order)
         others = tuple(k for k in self.state.skins if k.link != bone)
         self.commit(replace(self.state, skins=(*others, skin)))
         return skin
@@ -205,7 +217,7 @@ class Session(Performer):
                 raise ValueError(f"a skin's {key} runs from {lo:g} to {hi:g}")
         new = replace(skin, **changes)  # type: ignore[arg-type]
         skins = tuple(new if k is skin else k for k in self.state.skins)
-        self.commit(replace(self.state, skins=skins))
+        self._drag_update(replace(self.state, skins=skins))  # a handle's drag: one edit
 
     def remove_skin(self, joint: str) -> None:
         skin = self.skin_of(joint)

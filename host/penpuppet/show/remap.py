@@ -3,7 +3,8 @@
 The app calls these when the character's drawing changes (a joint added or removed, a link moved,
 another root): what still has a joint of its name, and the same parent, keeps its values; the rest
 goes back to rest, or is dropped (a direct take of a joint that is gone, a channel no longer in
-the rig, a skin on a link that is no bone).
+the rig, a skin on a link that is no bone). A joint renamed keeps everything, under its new
+name (``rename_in_*``).
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from dataclasses import replace
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import Layer, channels
 from penpuppet.perform.takes import ChannelSamples, ChannelTake, DirectTake, Take
+from penpuppet.puppet.model import Puppet
 from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import ANGLES, Pose
 from penpuppet.show.model import Skin
@@ -76,3 +78,44 @@ def remap_skin(rig: Rig, skin: Skin) -> Skin | None:
     ox, oy = skin.offset
     turned = skin.rotation + 180.0 if skin.rotation <= 180.0 else skin.rotation - 180.0
     return replace(skin, link=(b, a), offset=(length - ox, -oy), rotation=turned)
+
+
+# -- a joint renamed: every place a show names it ------------------------------------------------
+
+
+def rename_in_rig(rig: Rig, old: str, new: str) -> Rig:
+    """The same rig with joint ``old`` called ``new`` (its links, root and effectors too)."""
+
+    def n(name: str) -> str:
+        return new if name == old else name
+
+    joints = tuple(replace(j, name=new) if j.name == old else j for j in rig.joints)
+    links = tuple((n(a), n(b)) for a, b in rig.links)
+    effectors = None if rig.effectors is None else tuple(n(e) for e in rig.effectors)
+    return Rig(rig.name, joints, links, n(rig.root), effectors)
+
+
+def rename_in_layer(layer: Layer, old: str, new: str) -> Layer:
+    """A layer whose mask, direct takes and channel takes name ``new`` where they named
+    ``old`` (a pen take names a key set, whose poses go by joint position: unchanged)."""
+    takes: list[Take] = []
+    for take in layer.takes:
+        if isinstance(take, DirectTake) and take.joint == old:
+            take = DirectTake(new, take.start, take.samples)
+        elif isinstance(take, ChannelTake) and old in take.channels:
+            named = tuple(new if c == old else c for c in take.channels)
+            take = ChannelTake(named, take.start, take.samples)
+        takes.append(take)
+    mask = None if layer.mask is None else frozenset(new if c == old else c for c in layer.mask)
+    return replace(layer, takes=tuple(takes), mask=mask)
+
+
+def rename_in_skin(skin: Skin, old: str, new: str) -> Skin:
+    a, b = skin.link
+    return replace(skin, link=(new if a == old else a, new if b == old else b))
+
+
+def rename_in_puppet(puppet: Puppet, old: str, new: str) -> Puppet:
+    """A puppet whose channels driven by joint ``old`` are driven by ``new``."""
+    channels = tuple(replace(c, drive=new) if c.drive == old else c for c in puppet.channels)
+    return replace(puppet, channels=channels)
