@@ -1,7 +1,9 @@
 """The authoring canvas: the character drawn, posed and dragged with a pen or a mouse.
 
 What a press does depends on the session's mode:
-- draw: on empty canvas, a new joint (linked to the selected joint); on a joint, select it;
+- draw: on empty canvas, a new joint; linked to the selected joint when one is selected (a
+  dashed rubber band from it to the pointer shows the link the click makes) and then selected,
+  so clicks make a chain; with nothing selected (Esc), a joint on its own. On a joint, select it;
   dragged from a joint onto another, a link; dragged from a joint into empty canvas, the joint
   moves. The root tool makes the next joint clicked the root. Delete or a right-click removes
   the selected joint; a right-click on a link removes the link.
@@ -9,6 +11,12 @@ What a press does depends on the session's mode:
   any other joint turns its link); click an end effector to pin or release it.
 - perform: drag a joint to perform it directly (recorded when recording): drag the blue root
   to make the character travel over the limbs already recorded.
+In every mode but perform, double-clicking a joint names it, and the selected joint's skin has
+handles: the centre square moves it, a corner scales it, the knob turns it (each drag one edit).
+
+The camera (``view``) moves only when asked: Fit frames the character and everywhere the show
+takes it, the wheel zooms about the pointer, the middle button or Space-drag pans (a Space
+tapped without a drag is still play and pause).
 """
 
 from __future__ import annotations
@@ -16,27 +24,29 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from PySide6.QtCore import QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QColor, QFont, QImage, QMouseEvent, QPainter, QPen, QTabletEvent
+from PySide6.QtCore import QEvent, QPointF, Qt, Signal
+from PySide6.QtGui import QImage, QKeyEvent, QMouseEvent, QTabletEvent, QWheelEvent
 from PySide6.QtWidgets import QWidget
 
+from penpuppet.gui.canvas_paint import paint
+from penpuppet.gui.name_editor import NameEditor
 from penpuppet.gui.session import Session
+from penpuppet.gui.skin_handles import DRAGS, SkinBox, skin_box
+from penpuppet.gui.view import EMPTY_BOX, View, box_around
 from penpuppet.rig.kinematics import forward
+from penpuppet.rig.pose import Pose
+from penpuppet.show.model import Skin
 
-INK = QColor(40, 44, 52)
-ROOT = QColor(40, 110, 230)  # the paper draws the root blue
-EFFECTOR = QColor(250, 160, 40)
-PIN = QColor(120, 120, 130)
-PROBLEM = QColor(220, 40, 60)
-SELECTED = QColor(40, 180, 120)
-GHOST = QColor(40, 110, 230, 70)
 HIT_PX = 12  # how near a press must be to a joint to take it
+HANDLE_PX = 8  # and to a skin's handle
+WHEEL_STEP = 1.25  # zoom per notch of the wheel
 
 
 class Canvas(QWidget):
     changed = Signal()  # an edit was made here
     selection = Signal(str)  # a joint was picked
     message = Signal(str)  # a line for the status bar
+    play_pause = Signal()  # Space tapped over the canvas (held and dragged, it pans)
 
     def __init__(self, session: Session, parent: QWidget | None = None) -> None:
         super().__init__(parent)
@@ -47,56 +57,63 @@ class Canvas(QWidget):
         self.setAttribute(Qt.WidgetAttribute.WA_OpaquePaintEvent)
         self.root_tool = False
         self.selected: str | None = None
-        self.preview = None  # a key's pose shown while the pen hovers over its block
+        self.hover: str | None = None  # the joint under the pointer
+        self.preview: Pose | None = None  # a key's pose shown while the pen hovers over its block
+        self.skeleton = True  # bones and joints drawn over the skins (View menu)
+        self.renaming: str | None = None  # the joint whose name is being edited
+        self.view = View(self.width(), self.height())
         self._images: dict[str, QImage] = {}  # skin images by path, loaded once
+        self.scaled_images: dict[tuple[str, int, int], QImage] = {}  # and at the zoom
         self._press: tuple[str | None, QPointF] | None = None
         self._dragging = False
         self._band: QPointF | None = None  # draw mode: the pointer while dragging a joint
-        self._view: tuple[float, float, float] = (0.0, 0.0, 1.0)  # centre x, y, pixels per unit
-        self._box: tuple[float, float, float, float] | None = None
+        self._pointer: QPointF | None = None  # the pointer over the canvas, no button down
+        self._pan: QPointF | None = None  # a pan going on: where the pointer was
+        self._space = False  # Space held down over the canvas
+        self._space_panned = False  # and the view panned with it
+        self._skin_drag: tuple[str, str, Skin, SkinBox, tuple[float, float]] | None = None
+        self._editor: NameEditor | None = None
         self.fit()
 
-    # -- view ----------------------------------------------------------------------------------
+    # -- the camera ----------------------------------------------------------------------------
 
     def fit(self) -> None:
-        """Frames the character: as drawn and posed, and when performing everywhere the show
-        takes it."""
+        """Frames the character: as drawn and posed, and everywhere the show takes it."""
         s = self.session
-        pts = list(s.positions(s.pose).values()) if s.state.drawing.joints else []
+        pts = list(self.positions().values()) if s.state.drawing.joints else []
         show = s.show
-        if show is not None and show.duration > 0 and s.mode == "perform":
-            for t in np.linspace(0.0, show.duration, 40):
-                pts += [tuple(p) for p in forward(show.rig, show.composer.pose_at(float(t)))]
-        if not pts:
-            self._box = (-50.0, -50.0, 50.0, 50.0)
-        else:
-            xs, ys = [p[0] for p in pts], [p[1] for p in pts]
-            pad = max(10.0, 0.1 * max(max(xs) - min(xs), max(ys) - min(ys)))
-            self._box = (min(xs) - pad, min(ys) - pad, max(xs) + pad, max(ys) + pad)
-        self._update_view()
+        if show is not None:
+            pts += list(s.positions(s.pose).values())
+            if show.duration > 0:
+                for t in np.linspace(0.0, show.duration, 40):
+                    pose = show.composer.pose_at(float(t))
+                    pts += [(float(x), float(y)) for x, y in forward(show.rig, pose)]
+        self.view.fit(box_around(pts) if pts else EMPTY_BOX)
         self.update()
 
-    def _update_view(self) -> None:
-        x0, y0, x1, y1 = self._box or (-50.0, -50.0, 50.0, 50.0)
-        w, h = max(self.width(), 1), max(self.height(), 1)
-        scale = min(w / max(x1 - x0, 1e-6), h / max(y1 - y0, 1e-6))
-        self._view = ((x0 + x1) / 2, (y0 + y1) / 2, scale)
-
     def resizeEvent(self, event) -> None:
-        self._update_view()
+        self.view.resize(self.width(), self.height())
         super().resizeEvent(event)
 
     def to_screen(self, x: float, y: float) -> QPointF:
-        cx, cy, k = self._view
-        return QPointF(self.width() / 2 + (x - cx) * k, self.height() / 2 - (y - cy) * k)
+        return QPointF(*self.view.to_screen(x, y))
 
     def to_rig(self, p: QPointF) -> tuple[float, float]:
-        cx, cy, k = self._view
-        return (cx + (p.x() - self.width() / 2) / k, cy - (p.y() - self.height() / 2) / k)
+        return self.view.to_rig(p.x(), p.y())
+
+    def wheelEvent(self, e: QWheelEvent) -> None:
+        steps = e.angleDelta().y() / 120 or e.pixelDelta().y() / 40
+        if steps:
+            p = e.position()
+            self.view.zoom_at(p.x(), p.y(), WHEEL_STEP**steps)
+            self.update()
+        e.accept()
+
+    # -- what is where -------------------------------------------------------------------------
 
     def joint_at(self, p: QPointF, exclude: str | None = None) -> str | None:
         best, best_d = None, float(HIT_PX)
-        for name, (x, y) in self._positions().items():
+        for name, (x, y) in self.positions().items():
             if name == exclude:
                 continue
             q = self.to_screen(x, y)
@@ -107,7 +124,7 @@ class Canvas(QWidget):
 
     def link_at(self, p: QPointF) -> tuple[str, str] | None:
         """The link whose line passes within the hit distance of ``p``, nearest first."""
-        pos = self._positions()
+        pos = self.positions()
         best, best_d = None, float(HIT_PX)
         for a, b in self.session.state.drawing.links:
             if a not in pos or b not in pos:
@@ -121,85 +138,62 @@ class Canvas(QWidget):
                 best, best_d = (a, b), d
         return best
 
-    def _positions(self) -> dict[str, tuple[float, float]]:
+    def positions(self) -> dict[str, tuple[float, float]]:
         s = self.session
         pose = self.preview if self.preview is not None else s.shown_pose()
         return s.positions(pose) if s.rig is not None else s.positions()
 
+    def skeleton_shown(self) -> bool:
+        """Bones and joints are drawn unless hidden over skins (never while drawing)."""
+        s = self.session
+        return self.skeleton or s.mode == "draw" or not s.state.skins
+
+    def band(self) -> tuple[str | None, QPointF | None]:
+        """Draw mode: the link being dragged, or the one the next click makes."""
+        if self.session.mode != "draw":
+            return None, None
+        if self._band is not None and self._press is not None:
+            return self._press[0], self._band
+        if self._press is None and self.hover is None and not self.root_tool:
+            return self.selected, self._pointer
+        return None, None
+
+    def selected_skin(self) -> tuple[Skin, QImage] | None:
+        """The selected joint's skin and its image, when it has handles (not performing)."""
+        s = self.session
+        if self.selected is None or s.mode == "perform" or s.rig is None:
+            return None
+        skin = s.skin_of(self.selected)
+        path = s.image_path(skin) if skin is not None else None
+        if skin is None or path is None:
+            return None
+        image = self.image(str(path))
+        return None if image.isNull() else (skin, image)
+
+    def handle_at(self, p: QPointF) -> tuple[str, SkinBox] | None:
+        """The selected skin's handle at ``p`` ("scale", "turn" or "move") and its box."""
+        found = self.selected_skin()
+        if found is None:
+            return None
+        skin, image = found
+        box = skin_box(self.positions(), skin, (image.width(), image.height()), self.view.scale)
+        if box is None:
+            return None
+        spots = [("scale", c) for c in box.corners] + [("turn", box.knob), ("move", box.centre)]
+        for kind, at in spots:
+            q = self.to_screen(*at)
+            if math.hypot(q.x() - p.x(), q.y() - p.y()) <= HANDLE_PX:
+                return kind, box
+        return None
+
     # -- drawing -------------------------------------------------------------------------------
 
     def paintEvent(self, event) -> None:
-        s = self.session
-        painter = QPainter(self)
-        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
-        painter.fillRect(self.rect(), Qt.GlobalColor.white)
-        pos = self._positions()
-        d = s.state.drawing
-        rig = s.rig
-        unit = max(2.0, min(14.0, self._view[2] * (rig.mean_link_length if rig else 20.0) * 0.1))
-        marks = s.marks() if rig is None else []
-        bad_links = {frozenset(link) for m in marks for link in m.links}
-        bad_joints = {j for m in marks for j in m.joints}
-        if s.state.skins and rig is not None and self.preview is None:
-            self._draw_skins(painter, pos)
-        for a, b in d.links:
-            if a not in pos or b not in pos:
-                continue
-            colour = PROBLEM if frozenset((a, b)) in bad_links else INK
-            if self.preview is not None:
-                colour = GHOST  # a key's pose, previewed: not the one being edited
-            painter.setPen(QPen(colour, unit, Qt.PenStyle.SolidLine, Qt.PenCapStyle.RoundCap))
-            painter.drawLine(self.to_screen(*pos[a]), self.to_screen(*pos[b]))
-        pinned = s.state.pinned
-        radius = unit * 0.9
-        for j in d.joints:
-            if j.name not in pos:
-                continue
-            c = self.to_screen(*pos[j.name])
-            if (rig is not None and j.name == rig.root) or (rig is None and j.name == d.root):
-                fill = ROOT
-            elif rig is not None and rig.is_effector(j.name):
-                fill = EFFECTOR
-            else:
-                fill = QColor(Qt.GlobalColor.white)
-            outline = PROBLEM if j.name in bad_joints else INK
-            if j.name == self.selected and s.mode == "draw":
-                outline = SELECTED
-            painter.setPen(QPen(outline, max(1.5, unit / 4)))
-            painter.setBrush(fill)
-            painter.drawEllipse(c, radius, radius)
-            if j.name in pinned:
-                r = radius * 1.7
-                painter.setBrush(Qt.BrushStyle.NoBrush)
-                painter.setPen(QPen(PIN, max(1.5, unit / 4)))
-                painter.drawRect(QRectF(c.x() - r, c.y() - r, 2 * r, 2 * r))
-        if self._band is not None and self._press is not None and self._press[0] in pos:
-            start = self.to_screen(*pos[self._press[0]])  # draw mode: where the drag goes
-            painter.setPen(QPen(SELECTED, max(1.5, unit / 3), Qt.PenStyle.DashLine))
-            painter.setBrush(Qt.BrushStyle.NoBrush)
-            painter.drawLine(start, self._band)
-            painter.drawEllipse(self._band, radius, radius)
-        if marks:
-            self._draw_marks(painter, pos, marks)
-        painter.end()
-
-    def _draw_marks(self, painter: QPainter, pos, marks) -> None:
-        painter.setFont(QFont(self.font().family(), 10))
-        y = 22
-        for m in marks:
-            anchor = next((pos[j] for j in m.joints if j in pos), None)
-            text = m.message
-            if anchor is not None:
-                p = self.to_screen(*anchor)
-                painter.setPen(PROBLEM)
-                painter.drawText(QPointF(p.x() + 12, p.y() - 12), text)
-            else:
-                painter.setPen(PROBLEM)
-                painter.drawText(QPointF(12, y), text)
-                y += 18
+        paint(self, self)
 
     def forget_images(self) -> None:
         self._images.clear()
+        self.scaled_images.clear()
 
     def image(self, path: str) -> QImage:
         """A skin's image (PNG, or SVG at its own size), loaded once; null if unreadable.
@@ -217,42 +211,58 @@ class Canvas(QWidget):
                 q = QImage(
                     data, rgba.width, rgba.height, 4 * rgba.width, QImage.Format.Format_RGBA8888
                 )
-                self._images[path] = q.copy()  # its own pixels: `data` goes away
+                # its own pixels (`data` goes away), premultiplied: what the painter blends
+                self._images[path] = q.convertToFormat(QImage.Format.Format_ARGB32_Premultiplied)
         return self._images[path]
-
-    def _draw_skins(self, painter: QPainter, pos) -> None:
-        """Each image in its bone's frame: origin at the parent joint, x along the bone."""
-        painter.setRenderHint(QPainter.RenderHint.SmoothPixmapTransform)
-        k = self._view[2]
-        for skin in sorted(self.session.state.skins, key=lambda x: x.order):
-            a, b = skin.link
-            path = self.session.image_path(skin)
-            image = self.image(str(path)) if path is not None else None
-            if a not in pos or b not in pos or image is None or image.isNull():
-                continue
-            (ax, ay), (bx, by) = pos[a], pos[b]
-            painter.save()
-            painter.translate(self.to_screen(ax, ay))
-            painter.rotate(-math.degrees(math.atan2(by - ay, bx - ax)))  # y is down on screen
-            painter.translate(skin.offset[0] * k, -skin.offset[1] * k)
-            painter.rotate(-skin.rotation)
-            painter.scale(k * skin.scale, k * skin.scale)
-            painter.drawImage(QPointF(-image.width() / 2, -image.height() / 2), image)
-            painter.restore()
 
     # -- input ---------------------------------------------------------------------------------
 
     def mousePressEvent(self, e: QMouseEvent) -> None:
+        if self._editor is not None:
+            self.finish_rename(keep=True)
         self.setFocus()
-        self._press_at(e.position(), e.button())
+        button = e.button()
+        if button == Qt.MouseButton.MiddleButton or (
+            button == Qt.MouseButton.LeftButton and self._space
+        ):
+            self._pan = e.position()
+            self._space_panned = self._space_panned or self._space
+            self.setCursor(Qt.CursorShape.ClosedHandCursor)
+            return
+        self._press_at(e.position(), button)
 
     def mouseMoveEvent(self, e: QMouseEvent) -> None:
-        if e.buttons() & Qt.MouseButton.LeftButton:
-            self._move_to(e.position(), 1.0)
+        p = e.position()
+        if self._pan is not None:
+            self.view.pan(p.x() - self._pan.x(), p.y() - self._pan.y())
+            self._pan = p
+            self.update()
+        elif e.buttons() & Qt.MouseButton.LeftButton:
+            self._move_to(p, 1.0)
+        else:
+            self._hover_at(p)
 
     def mouseReleaseEvent(self, e: QMouseEvent) -> None:
-        if e.button() == Qt.MouseButton.LeftButton:
+        if self._pan is not None:
+            self._pan = None
+            if self._space:
+                self.setCursor(Qt.CursorShape.OpenHandCursor)
+            else:
+                self.unsetCursor()
+        elif e.button() == Qt.MouseButton.LeftButton:
             self._release_at(e.position())
+
+    def mouseDoubleClickEvent(self, e: QMouseEvent) -> None:
+        self.mousePressEvent(e)  # as a second press, as before
+        joint = self.joint_at(e.position())
+        left = e.button() == Qt.MouseButton.LeftButton and not self._space
+        if left and joint is not None and self.session.mode != "perform":
+            self.start_rename(joint)
+
+    def leaveEvent(self, event) -> None:
+        self._pointer, self.hover = None, None
+        self.update()
+        super().leaveEvent(event)
 
     def tabletEvent(self, e: QTabletEvent) -> None:
         t = e.type()
@@ -260,9 +270,18 @@ class Canvas(QWidget):
             self._press_at(e.position(), Qt.MouseButton.LeftButton)
         elif t == QTabletEvent.Type.TabletMove and e.pressure() > 0:
             self._move_to(e.position(), e.pressure(), (e.xTilt(), e.yTilt()))
+        elif t == QTabletEvent.Type.TabletMove:
+            self._hover_at(e.position())
         elif t == QTabletEvent.Type.TabletRelease:
             self._release_at(e.position())
         e.accept()  # no synthesized mouse events after it
+
+    def _hover_at(self, p: QPointF) -> None:
+        joint = self.joint_at(p)
+        band = self.session.mode == "draw" and self.selected is not None
+        if joint != self.hover or band:
+            self.update()
+        self._pointer, self.hover = p, joint
 
     def _press_at(self, p: QPointF, button) -> None:
         s = self.session
@@ -280,37 +299,65 @@ class Canvas(QWidget):
             return
         if button != Qt.MouseButton.LeftButton:
             return
+        handle = self.handle_at(p) if s.mode != "perform" else None
+        found = self.selected_skin()
+        if handle is not None and found is not None and self.selected is not None:
+            s.begin_drag()  # one edit however long the drag
+            self._skin_drag = (handle[0], self.selected, found[0], handle[1], self.to_rig(p))
+            return
         self._press = (joint, p)
         self._dragging = False
         if s.mode == "draw":
-            if self.root_tool and joint is not None:
-                s.set_root(joint)
-                self.root_tool = False
-                self.message.emit(f"{joint} is the root")
-                self.changed.emit()
-                self._press = None
-            elif joint is None:
-                self.selected = s.add_joint(*self.to_rig(p), link_from=self.selected)
-                self._press = None
-                self.changed.emit()
-            else:
-                self.selected = joint
-                self.selection.emit(joint)
-                self.update()
+            self._press_to_draw(joint, p)
         elif joint is not None:
             self.selected = joint  # the joint the skin controls work on, too
             self.selection.emit(joint)
             if s.mode == "pose":
                 s.begin_drag()  # one edit however long the drag (performing edits nothing)
+        else:
+            self.selected = None
+            self.update()
+
+    def _press_to_draw(self, joint: str | None, p: QPointF) -> None:
+        s = self.session
+        if self.root_tool and joint is not None:
+            s.set_root(joint)
+            self.root_tool = False
+            self.message.emit(f"{joint} is the root")
+            self.changed.emit()
+            self._press = None
+        elif joint is None:
+            names = {j.name for j in s.state.drawing.joints}
+            chained = self.selected is not None and self.selected in names
+            new = s.add_joint(*self.to_rig(p), link_from=self.selected if chained else None)
+            first = len(s.state.drawing.joints) == 1
+            self.selected = new if chained or first else None  # a lone joint ends no chain
+            self.hover = new
+            if self.selected is not None:
+                self.selection.emit(new)
+            self._press = None
+            self.changed.emit()
+        else:
+            self.selected = joint
+            self.selection.emit(joint)
+            self.update()
 
     def _move_to(self, p: QPointF, pressure: float, tilt=(0.0, 0.0)) -> None:
+        s = self.session
+        if self._skin_drag is not None:
+            kind, bone_end, skin, box, start = self._skin_drag
+            try:
+                s.set_skin(bone_end, **DRAGS[kind](skin, box, start, self.to_rig(p)))
+            except (KeyError, ValueError) as e:  # out of the file's range: said, not raised
+                self.message.emit(str(e))
+            self.update()
+            return
         if self._press is None:
             return
-        joint, start = self._press
-        if not self._dragging and math.hypot(p.x() - start.x(), p.y() - start.y()) < 3:
+        joint, start_at = self._press
+        if not self._dragging and math.hypot(p.x() - start_at.x(), p.y() - start_at.y()) < 3:
             return
         self._dragging = True
-        s = self.session
         if joint is None:
             return
         point = self.to_rig(p)
@@ -323,10 +370,16 @@ class Canvas(QWidget):
         self.update()
 
     def _release_at(self, p: QPointF) -> None:
+        s = self.session
+        if self._skin_drag is not None:
+            self._skin_drag = None
+            s.end_drag()
+            self.changed.emit()
+            self.update()
+            return
         if self._press is None:
             return
         joint, _ = self._press
-        s = self.session
         self._press = None
         if s.mode == "draw":
             self._band = None
@@ -354,8 +407,38 @@ class Canvas(QWidget):
         self.changed.emit()
         self.update()
 
+    # -- keys ----------------------------------------------------------------------------------
+
+    def event(self, e: QEvent) -> bool:
+        if e.type() == QEvent.Type.ShortcutOverride and isinstance(e, QKeyEvent):
+            if e.key() == Qt.Key.Key_Space and self._editor is None:
+                e.accept()  # held, it pans; tapped, it plays (on release: see keyReleaseEvent)
+                return True
+            if e.key() == Qt.Key.Key_Escape:
+                self.escape()  # and the window's Esc (STOP) still goes on: not accepted
+        return super().event(e)
+
+    def escape(self) -> None:
+        """Esc over the canvas: a name being edited is left as it was; else the root tool is
+        put down, or the selection dropped (the next click places a joint on its own)."""
+        if self._editor is not None:
+            self.finish_rename(keep=False)
+        elif self.root_tool:
+            self.root_tool = False
+        else:
+            self.selected = None
+        self.update()
+
     def keyPressEvent(self, e) -> None:
         s = self.session
+        if e.key() == Qt.Key.Key_Space:
+            if not e.isAutoRepeat():
+                self._space, self._space_panned = True, False
+                self.setCursor(Qt.CursorShape.OpenHandCursor)
+            return
+        if e.key() == Qt.Key.Key_Escape:
+            self.escape()
+            return
         delete = e.key() in (Qt.Key.Key_Delete, Qt.Key.Key_Backspace)
         if delete and s.mode == "draw" and self.selected is not None:
             s.remove_joint(self.selected)
@@ -364,3 +447,50 @@ class Canvas(QWidget):
             self.update()
             return
         super().keyPressEvent(e)
+
+    def keyReleaseEvent(self, e) -> None:
+        if e.key() == Qt.Key.Key_Space and not e.isAutoRepeat():
+            panned = self._space_panned
+            self._space = self._space_panned = False
+            if self._pan is None:
+                self.unsetCursor()
+            if not panned:
+                self.play_pause.emit()
+            return
+        super().keyReleaseEvent(e)
+
+    # -- names ---------------------------------------------------------------------------------
+
+    def start_rename(self, joint: str) -> None:
+        """An editor for the joint's name, beside it (see ``name_editor``)."""
+        if self._editor is not None:
+            self.finish_rename(keep=True)
+        pos = self.positions().get(joint)
+        at = self.to_screen(*pos) if pos is not None else QPointF(20, 20)
+        self._editor = NameEditor(self, joint, at, lambda keep: self.finish_rename(keep))
+        self.renaming = joint
+        self.update()
+
+    def finish_rename(self, keep: bool) -> bool:
+        """Ends the name editor; with ``keep``, renames the joint (one undoable edit).
+        Whether the joint was renamed."""
+        editor, old = self._editor, self.renaming
+        if editor is None or old is None:
+            return False
+        self._editor, self.renaming = None, None
+        new = editor.close_editor()
+        self.setFocus()
+        done = False
+        if keep and new != old:
+            try:
+                self.session.rename_joint(old, new)
+            except ValueError as e:
+                self.message.emit(f"{old} keeps its name: {e}")
+            else:
+                done = True
+                self.selected = new if self.selected == old else self.selected
+                self.hover = new if self.hover == old else self.hover
+                self.message.emit(f"{old} is now {new}")
+                self.changed.emit()
+        self.update()
+        return done

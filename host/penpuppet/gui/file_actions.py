@@ -180,6 +180,7 @@ class FileActions(WindowParts):
         if kind not in ("gif", "mp4", "csv"):
             self.say(f"{path}: export makes .gif, .mp4 or .csv files")
             return False
+        skeleton = self.canvas.skeleton  # as the View menu shows it: the skins alone, or not
         dialog = QProgressDialog(f"Exporting {Path(path).name}…", "Cancel", 0, 100, self)
         dialog.setMinimumDuration(300)
 
@@ -196,9 +197,9 @@ class FileActions(WindowParts):
             if kind == "csv":
                 count = export.export_csv(show, path)
             elif kind == "gif":
-                count = export.export_gif(show, path, 25.0, size, progress)
+                count = export.export_gif(show, path, 25.0, size, progress, skeleton)
             else:
-                count = export.export_mp4(show, path, 25.0, size, progress)
+                count = export.export_mp4(show, path, 25.0, size, progress, skeleton)
         except Cancelled:
             self.say("export cancelled")
             return False

@@ -73,7 +73,10 @@ class Menus(WindowParts):
             "Set root", self.root_tool, what="then click the joint that is to be the root"
         )
         action("Rest pose", self.rest_pose, what="back to the pose as drawn")
-        self.fit_action = action("Fit", self.canvas.fit, KEYS["fit"][0], "frame the character")
+        self.fit_action = action(
+            "Fit", self.canvas.fit, KEYS["fit"][0], "frame the character and its travel"
+        )
+        self.fit_action.setShortcuts([self.fit_action.shortcut(), Qt.Key.Key_Home])  # Home too
         bar.addSeparator()
         self.interpolator = QComboBox()
         self.interpolator.addItems(INTERPOLATORS)
@@ -128,6 +131,13 @@ class Menus(WindowParts):
         view.addSeparator()
         view.addAction(self.fit_action)
         view.addAction(self.root_action)
+        self.skeleton_action = view.addAction("Bones and joints over the skins")
+        self.skeleton_action.setCheckable(True)
+        self.skeleton_action.setChecked(True)
+        self.skeleton_action.setToolTip(
+            "off: the skins alone, on the canvas and in exports (drawing always shows the bones)"
+        )
+        self.skeleton_action.toggled.connect(self._on_skeleton)
         self.view_menu = view
         help_menu = self.menuBar().addMenu("&Help")
         help_menu.addAction("The walk in five steps", lambda: self.show_help("steps"))
@@ -139,6 +149,10 @@ class Menus(WindowParts):
         if self.help is None:
             self.help = HelpWindow(self)
         self.help.show_page(page)
+
+    def _on_skeleton(self, shown: bool) -> None:
+        self.canvas.skeleton = shown
+        self.canvas.update()
 
     def _fill_library(self) -> None:
         self.library.clear()

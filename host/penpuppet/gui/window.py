@@ -108,6 +108,7 @@ class MainWindow(Menus, FileActions, Unsaved):
         for w in (self.canvas, self.panel, self.timeline, self.skin):
             w.changed.connect(self.on_changed)
         self.canvas.selection.connect(self.skin.show_joint)
+        self.canvas.play_pause.connect(self.play_pause)  # Space tapped over the canvas
         self.panel.hovered.connect(self.on_hover)
         session.listeners.append(self._on_state)
         session.recorder = self._start_journal
@@ -157,15 +158,12 @@ class MainWindow(Menus, FileActions, Unsaved):
         s = self.session
         if s.recording is not None and mode != "perform":
             self.timeline.record.setChecked(False)
-        refit = (self._mode_seen == "perform") != (mode == "perform")  # the view: the motion
-        s.mode = self._mode_seen = mode
+        s.mode = self._mode_seen = mode  # the view stays: only Fit moves it
         if mode != "perform":
             s.pause()
             s.lift()
         self.mode_actions[mode].setChecked(True)
         self.canvas.root_tool = False
-        if refit:
-            self.canvas.fit()
         self.on_changed()
 
     def play_pause(self) -> None:
@@ -263,11 +261,8 @@ class MainWindow(Menus, FileActions, Unsaved):
         s = self.session
         self._on_state()
         if s.mode != self._mode_seen:  # the timeline's play and record switch to perform
-            refit = (s.mode == "perform") != (self._mode_seen == "perform")
             self._mode_seen = s.mode
             self.mode_actions[s.mode].setChecked(True)
-            if refit:
-                self.canvas.fit()
         names = {j.name for j in s.state.drawing.joints}
         if self.canvas.selected is not None and self.canvas.selected not in names:
             self.canvas.selected = None  # undone, or removed
