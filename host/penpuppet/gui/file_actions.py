@@ -55,7 +55,8 @@ class FileActions(WindowParts):
         self.canvas.fit()
         self.set_mode("draw")
         self.say(
-            "click to place joints (each linked to the selected one); drag joint to joint to link"
+            "click to place joints (each linked to the selected one; Esc: one on its own); "
+            "drag joint to joint to link"
         )
 
     def open_dialog(self) -> None:

@@ -1,11 +1,10 @@
 """Skinning (the paper's users asked for it): an image on the bone that ends at the selected
-joint, with its offset, rotation, scale and draw order. Images are PNG or SVG; saving the show
-copies them beside it and names them by relative paths."""
+joint, with its offset, rotation, scale and draw order (the canvas's handles edit the same).
+Images are PNG or SVG; saving the show copies them beside it and names them by relative paths."""
 
 from __future__ import annotations
 
 from PySide6.QtCore import Signal
-from PySide6.QtGui import QImage
 from PySide6.QtWidgets import (
     QDoubleSpinBox,
     QFileDialog,
@@ -74,6 +73,13 @@ class SkinPanel(QWidget):
         box.addWidget(self.title)
         box.addLayout(row)
         box.addLayout(form)
+        handles = QLabel(
+            "On the canvas: drag the square to move it, a corner to scale it, the round knob "
+            "to turn it."
+        )
+        handles.setWordWrap(True)
+        handles.setStyleSheet("color: #6e737d")  # a hint, not a warning
+        box.addWidget(handles)
         self.attach.clicked.connect(self.choose_image)
         self.remove.clicked.connect(self._remove)
         self.show_joint(None)
@@ -123,12 +129,15 @@ class SkinPanel(QWidget):
     def attach_image(self, path: str) -> bool:
         if self.joint is None:
             return False
-        image = QImage(path)
-        if image.isNull():
-            self.message.emit(f"cannot read {path} as an image")
+        from penpuppet.render import load_skin_image  # Pillow: only once a skin is chosen
+
+        # the loader the canvas and the exports use (Qt's would follow an SVG's references)
+        image, problem = load_skin_image(path)
+        if image is None:
+            self.message.emit(f"cannot read {path} as an image: {problem or 'unreadable'}")
             return False
         try:
-            self.session.attach_skin(self.joint, path, (image.width(), image.height()))
+            self.session.attach_skin(self.joint, path, image.size)
         except ValueError as e:
             self.message.emit(str(e))
             return False
