@@ -411,15 +411,8 @@ def test_a_skins_handles_move_turn_and_scale_it_each_drag_one_edit(qtbot, tmp_pa
     pose = s.pose
     centre = at(canvas.to_screen(*box().centre))
     drag(qtbot, canvas, [centre, centre + QPoint(10, 5), centre + QPoint(30, 20)])
-    moved = box().centre
-    assert (
-        at(canvas.to_screen(*moved)) == centre + QPoint(30, 20)
-        or math.dist(
-            (canvas.to_screen(*moved).x(), canvas.to_screen(*moved).y()),
-            (centre.x() + 30, centre.y() + 20),
-        )
-        < 1.5
-    )
+    moved = canvas.to_screen(*box().centre)
+    assert (moved.x(), moved.y()) == pytest.approx((centre.x() + 30, centre.y() + 20), abs=1.5)
     assert s.pose == pose and len(s.undo_stack) == depth + 1  # the skin moved, not the arm
     scale = s.skin_of("elbow_l").scale
     corner = at(canvas.to_screen(*box().corners[1]))
