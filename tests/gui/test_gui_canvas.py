@@ -14,8 +14,8 @@ os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
 pytest.importorskip("PySide6")
 pytest.importorskip("pytestqt")
 
-from PySide6.QtCore import QPoint, QPointF, Qt
-from PySide6.QtGui import QColor, QWheelEvent
+from PySide6.QtCore import QEvent, QPoint, QPointF, Qt
+from PySide6.QtGui import QColor, QInputDevice, QPointingDevice, QTabletEvent, QWheelEvent
 from PySide6.QtWidgets import QApplication
 
 from penpuppet.gui.canvas_paint import HINT, INK, PROBLEM, SELECTED, draw_hint
@@ -318,6 +318,41 @@ def test_a_rename_carries_through_masks_takes_skins_and_puppets_and_undoes(qtbot
     w.undo()
     assert s.rig.joint_names == before.drawing.rig.joint_names
     assert s.layer("limbs").mask == before.layers[0].mask
+    w.close()
+
+
+def tap(widget, p: QPointF) -> None:
+    """A pen's tap: down and up at ``p``."""
+    pen = QPointingDevice(
+        "test pen",
+        8,
+        QInputDevice.DeviceType.Stylus,
+        QPointingDevice.PointerType.Pen,
+        QInputDevice.Capability.Position | QInputDevice.Capability.Pressure,
+        1,
+        2,
+    )
+    for kind, pressure in ((QEvent.Type.TabletPress, 0.5), (QEvent.Type.TabletRelease, 0.0)):
+        held = LEFT if kind == QEvent.Type.TabletPress else Qt.MouseButton.NoButton
+        event = QTabletEvent(
+            kind, pen, p, widget.mapToGlobal(p), pressure, 0.0, 0.0, 0.0, 0.0, 0.0,
+            Qt.KeyboardModifier.NoModifier, LEFT, held,
+        )  # fmt: skip
+        QApplication.sendEvent(widget, event)
+
+
+def test_two_pen_taps_on_a_joint_name_it_as_a_double_click_does(qtbot) -> None:
+    w = open_window(qtbot, load_show("walk"))
+    s, canvas = w.session, w.canvas
+    w.set_mode("draw")
+    knee = QPointF(joint_on_screen(w, "knee_r"))
+    tap(canvas, knee)
+    assert canvas.renaming is None and canvas.selected == "knee_r"  # one tap selects
+    tap(canvas, knee)
+    assert canvas.renaming == "knee_r"
+    qtbot.keyClicks(canvas._editor, "knee right")
+    tap(canvas, QPointF(5, 5))  # the pen elsewhere: the name is kept (and a joint placed there)
+    assert canvas.renaming is None and "knee right" in [j.name for j in s.state.drawing.joints]
     w.close()
 
 

@@ -1,34 +1,33 @@
 """The authoring canvas: the character drawn, posed and dragged with a pen or a mouse.
 
 What a press does depends on the session's mode:
-- draw: on empty canvas, a new joint; linked to the selected joint when one is selected (a
-  dashed rubber band from it to the pointer shows the link the click makes) and then selected,
-  so clicks make a chain; with nothing selected (Esc), a joint on its own. On a joint, select it;
-  dragged from a joint onto another, a link; dragged from a joint into empty canvas, the joint
-  moves. The root tool makes the next joint clicked the root. Delete or a right-click removes
-  the selected joint; a right-click on a link removes the link.
+- draw: on empty canvas, a new joint, linked to the selected joint (a dashed rubber band shows
+  that link before the click) and then selected, so clicks make a chain; with nothing selected
+  (Esc) a joint on its own (the first joint starts a chain). On a joint, select it; dragged onto
+  another joint, a link; into empty canvas, the joint moves. The root tool makes the next joint
+  clicked the root. Delete or a right-click removes the joint; a right-click on a link, the link.
 - pose: drag a joint (the root translates, an end effector solves IK with the pinned ones held,
   any other joint turns its link); click an end effector to pin or release it.
 - perform: drag a joint to perform it directly (recorded when recording): drag the blue root
   to make the character travel over the limbs already recorded.
-In every mode but perform, double-clicking a joint names it, and the selected joint's skin has
-handles: the centre square moves it, a corner scales it, the knob turns it (each drag one edit).
-
+But in perform, a double-click (or two pen taps) on a joint names it, and the selected joint's
+skin has handles: the square moves it, a corner scales it, the knob turns it (a drag one edit).
 The camera (``view``) moves only when asked: Fit frames the character and everywhere the show
-takes it, the wheel zooms about the pointer, the middle button or Space-drag pans (a Space
+takes it, the wheel zooms about the pointer, the middle button or Space-drag pans (Space
 tapped without a drag is still play and pause).
 """
 
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from PySide6.QtCore import QEvent, QPointF, Qt, Signal
 from PySide6.QtGui import QImage, QKeyEvent, QMouseEvent, QTabletEvent, QWheelEvent
-from PySide6.QtWidgets import QWidget
+from PySide6.QtWidgets import QApplication, QWidget
 
-from penpuppet.gui.canvas_paint import paint
+from penpuppet.gui.canvas_paint import load_image, paint
 from penpuppet.gui.name_editor import NameEditor
 from penpuppet.gui.session import Session
 from penpuppet.gui.skin_handles import DRAGS, SkinBox, skin_box
@@ -73,6 +72,7 @@ class Canvas(QWidget):
         self._space_panned = False  # and the view panned with it
         self._skin_drag: tuple[str, str, Skin, SkinBox, tuple[float, float]] | None = None
         self._editor: NameEditor | None = None
+        self._last_tap: tuple[str, float] | None = None  # the pen's last tap on a joint
         self.fit()
 
     # -- the camera ----------------------------------------------------------------------------
@@ -196,23 +196,9 @@ class Canvas(QWidget):
         self.scaled_images.clear()
 
     def image(self, path: str) -> QImage:
-        """A skin's image (PNG, or SVG at its own size), loaded once; null if unreadable.
-        Through the loader the exports and ``check`` use: bounded in size, an SVG with no text,
-        fonts or other files (Qt's own loader would follow an SVG's external references)."""
+        """A skin's image, loaded once (see ``canvas_paint.load_image``); null if unreadable."""
         if path not in self._images:
-            from penpuppet.render import load_skin_image  # Pillow: only once a skin is drawn
-
-            img, _ = load_skin_image(path)
-            if img is None:
-                self._images[path] = QImage()
-            else:
-                rgba = img.convert("RGBA")
-                data = rgba.tobytes()
-                q = QImage(
-                    data, rgba.width, rgba.height, 4 * rgba.width, QImage.Format.Format_RGBA8888
-                )
-                # its own pixels (`data` goes away), premultiplied: what the painter blends
-                self._images[path] = q.convertToFormat(QImage.Format.Format_ARGB32_Premultiplied)
+            self._images[path] = load_image(path)
         return self._images[path]
 
     # -- input ---------------------------------------------------------------------------------
@@ -267,14 +253,30 @@ class Canvas(QWidget):
     def tabletEvent(self, e: QTabletEvent) -> None:
         t = e.type()
         if t == QTabletEvent.Type.TabletPress:
+            if self._editor is not None:
+                self.finish_rename(keep=True)
+            self.setFocus()
             self._press_at(e.position(), Qt.MouseButton.LeftButton)
         elif t == QTabletEvent.Type.TabletMove and e.pressure() > 0:
             self._move_to(e.position(), e.pressure(), (e.xTilt(), e.yTilt()))
         elif t == QTabletEvent.Type.TabletMove:
             self._hover_at(e.position())
         elif t == QTabletEvent.Type.TabletRelease:
+            tapped = self._press[0] if self._press is not None and not self._dragging else None
             self._release_at(e.position())
+            self._pen_tap(tapped)
         e.accept()  # no synthesized mouse events after it
+
+    def _pen_tap(self, joint: str | None) -> None:
+        """A pen has no double-click: two taps on a joint within the double-click time name
+        it, as a double-click does."""
+        now = time.monotonic()
+        last, self._last_tap = self._last_tap, (joint, now) if joint is not None else None
+        quick = last is not None and now - last[1] <= QApplication.doubleClickInterval() / 1000
+        if joint is not None and quick and last is not None and last[0] == joint:
+            self._last_tap = None
+            if self.session.mode != "perform":
+                self.start_rename(joint)
 
     def _hover_at(self, p: QPointF) -> None:
         joint = self.joint_at(p)

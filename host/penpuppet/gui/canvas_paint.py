@@ -233,6 +233,22 @@ def draw_hint(canvas: Canvas) -> str:
 # -- skins ---------------------------------------------------------------------------------------
 
 
+def load_image(path: str) -> QImage:
+    """A skin's image (PNG, or SVG at its own size); null if unreadable. Through the loader
+    the exports and ``check`` use: bounded in size, an SVG with no text, fonts or other files
+    (Qt's own loader would follow an SVG's external references)."""
+    from penpuppet.render import load_skin_image  # Pillow: only once a skin is drawn
+
+    img, _ = load_skin_image(path)
+    if img is None:
+        return QImage()
+    rgba = img.convert("RGBA")
+    data = rgba.tobytes()
+    q = QImage(data, rgba.width, rgba.height, 4 * rgba.width, QImage.Format.Format_RGBA8888)
+    # its own pixels (`data` goes away), premultiplied: what the painter blends
+    return q.convertToFormat(QImage.Format.Format_ARGB32_Premultiplied)
+
+
 def _skins(canvas: Canvas, painter: QPainter, pos) -> None:
     """Each image in its bone's frame: origin at the parent joint, x along the bone; scaled
     smoothly (an image drawn much smaller than it is goes through a pre-scaled copy, averaged
