@@ -18,7 +18,7 @@ from PySide6.QtCore import QEvent, QPoint, QPointF, Qt
 from PySide6.QtGui import QColor, QInputDevice, QPointingDevice, QTabletEvent, QWheelEvent
 from PySide6.QtWidgets import QApplication
 
-from penpuppet.gui.canvas_paint import HINT, INK, PROBLEM, SELECTED, draw_hint
+from penpuppet.gui.canvas_paint import HINT, INK, PROBLEM, SELECTED, caption, draw_hint
 from penpuppet.gui.window import MainWindow, make_window
 from penpuppet.show.files import load_show
 
@@ -353,6 +353,31 @@ def test_two_pen_taps_on_a_joint_name_it_as_a_double_click_does(qtbot) -> None:
     qtbot.keyClicks(canvas._editor, "knee right")
     tap(canvas, QPointF(5, 5))  # the pen elsewhere: the name is kept (and a joint placed there)
     assert canvas.renaming is None and "knee right" in [j.name for j in s.state.drawing.joints]
+    w.close()
+
+
+def test_the_canvas_says_which_pose_it_shows(qtbot) -> None:
+    w = open_window(qtbot, load_show("walk"))
+    s, canvas = w.session, w.canvas
+    w.set_mode("pose")
+    s.seek(1.5)
+    assert s.shown_pose() == s.pose and "being edited" in caption(canvas)
+    w.timeline.play.click()
+    assert "the show at" in caption(canvas)
+    w.timeline._on_pause()
+    w.set_mode("perform")
+    s.seek(1.5)
+    assert (
+        s.shown_pose() == s.show.composer.pose_at(1.5) and caption(canvas) == "the show at 1.50 s"
+    )
+    image = canvas.grab().toImage()
+    words = [
+        (x, y)
+        for x in range(10, 160)
+        for y in range(4, 22)
+        if near(image.pixelColor(x, y), HINT, 40)
+    ]
+    assert len(words) > 30  # written at the top left
     w.close()
 
 

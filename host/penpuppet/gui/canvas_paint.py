@@ -93,6 +93,7 @@ def paint(canvas: Canvas, device: QPaintDevice) -> None:
     if marks and d.joints:
         _marks(canvas, painter, pos, marks)
     _hint(canvas, painter)
+    _caption(canvas, painter)
     painter.end()
 
 
@@ -213,6 +214,27 @@ def _hint(canvas: Canvas, painter: QPainter) -> None:
         Qt.AlignmentFlag.AlignLeft | Qt.AlignmentFlag.AlignVCenter,
         text,
     )
+
+
+def caption(canvas: Canvas) -> str:
+    """Which pose the canvas shows: the one being edited, a block's previewed, or the show's
+    at the playhead."""
+    s = canvas.session
+    if s.rig is None or s.mode == "draw":
+        return ""
+    if canvas.preview is not None:
+        return "a block's pose (the pointer is over it)"
+    if s.mode != "perform" and not s.transport.playing and s.recording is None:
+        return "the pose being edited: bind it to a block"
+    return f"the show at {s.time():.2f} s"
+
+
+def _caption(canvas: Canvas, painter: QPainter) -> None:
+    text = caption(canvas)
+    if text:
+        painter.setFont(QFont(canvas.font().family(), 9))
+        painter.setPen(HINT)
+        painter.drawText(QPointF(10, 18), text)
 
 
 def draw_hint(canvas: Canvas) -> str:
