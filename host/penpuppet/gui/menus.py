@@ -76,7 +76,7 @@ class Menus(WindowParts):
         self.fit_action = action(
             "Fit", self.canvas.fit, KEYS["fit"][0], "frame the character and its travel"
         )
-        self.fit_action.setShortcuts([self.fit_action.shortcut(), Qt.Key.Key_Home])  # Home too
+        self.fit_action.setShortcuts([self.fit_action.shortcut(), QKeySequence(Qt.Key.Key_Home)])
         bar.addSeparator()
         self.interpolator = QComboBox()
         self.interpolator.addItems(INTERPOLATORS)
