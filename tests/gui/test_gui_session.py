@@ -329,7 +329,42 @@ def test_samples_are_recorded_at_their_own_time() -> None:
     for k in range(3):
         s.perform(0.2 + 0.2 * k, 0.5, at=100.2 + 0.1 * k)
     take = s.stop_recording()
-    assert take.samples.t.tolist() == pytest.approx([0.2, 0.3, 0.4])
+    assert take.samples.t.tolist() == pytest.approx([0.0, 0.1, 0.2])  # from the first one
+
+
+def test_record_arms_and_the_take_starts_at_the_first_stroke() -> None:
+    clock = ManualClock(100.0)
+    s = Session.of_show(load_show("walk"), clock)
+    s.mode = "perform"
+    s.seek(1.5)
+    s.start_recording()
+    clock.sleep(2.0)  # reaching for the pen
+    s.perform(0.3, 0.5, buttons=0)  # hovering: shown, not recorded, the clock still waits
+    assert s.recording.armed and s.time() == 1.5 and s.take_time() is None
+    clock.sleep(0.5)
+    s.perform(0.3, 0.5)  # the first stroke: the take's time 0
+    assert not s.recording.armed and s.take_time() == 0.0 and s.time() == 1.5
+    for k in range(1, 11):
+        clock.sleep(0.05)
+        s.perform(0.3 + 0.04 * k, 0.5)
+    assert s.take_time() == pytest.approx(0.5)
+    performed = s.shown_pose().values.copy()
+    s.lift()  # the pen leaves: the last performed pose stays until the take ends
+    clock.sleep(1.0)
+    assert np.allclose(s.shown_pose().angles, performed[2:])  # (the travel layer plays on)
+    take = s.stop_recording()
+    assert take.start == 1.5 and take.samples.t[0] == 0.0
+    assert take.samples.duration == pytest.approx(0.5)
+    # a drag of the root is a stroke too, and it says the layer it goes to
+    s.seek(0.0)
+    s.start_recording()
+    clock.sleep(1.0)
+    s.perform(0.4, 0.5, buttons=0)  # a hover over the panel does not make a panel take
+    assert s.recording.armed and s.recording.key_set is None
+    s.perform(3.0, 0.0, joint="neck")
+    # the current layer (limbs) holds panel takes: the root's take goes to a new layer on top
+    assert s.recording.joint == "neck" and s.recording.layer == "travel 2"
+    assert s.layer_name == "travel 2" and s.take_time() == 0.0
 
 
 def test_a_new_root_keeps_the_skins_where_they_were() -> None:

@@ -4,6 +4,11 @@ The app only translates pointer events: the pen over the panel gives ``perform(x
 joint dragged on the canvas ``perform(x, y, joint=...)``, and while recording each sample goes
 into the take (and to the recorder's sink, see ``recording``). Where the take goes (its layer,
 mask and hold) is the rule of ``perform.placement``; the whole recording is one edit.
+
+Record arms: the take's clock starts at the first stroke (the pen touching the panel, or a joint
+dragged), so that the time spent reaching for the pen is not a flat start of the take; its first
+sample is at the take's own time 0, at the playhead where Record was pressed. Between the pen
+lifting and the recording's end the last performed pose stays on the canvas.
 """
 
 from __future__ import annotations
@@ -40,14 +45,20 @@ class Performer(History):
         timeline's time of the clock instant ``at`` (a sample's own stamp; default now)."""
         key_set = None if joint is not None else self.key_set_name
         rec = self.recording
-        if rec is not None and rec.key_set is None and rec.joint is None and not rec.rows:
-            rec.key_set, rec.joint = key_set, joint  # armed: the first input says what it is
-            rec.layer = self._place(key_set, joint)
+        stroke = joint is not None or bool(buttons & 1)  # touching, not hovering
+        now = self.clock() if at is None else at
+        if rec is not None and rec.armed and stroke:
+            if rec.key_set is None and rec.joint is None:
+                rec.key_set, rec.joint = key_set, joint  # the first stroke says what it is
+                rec.layer = self._place(key_set, joint)
+            if (rec.joint, rec.key_set) == (joint, key_set):
+                self.transport.seek(rec.start, now)  # the take's clock starts now
+                self.transport.play(now)
+                rec.armed = False
         layer = rec.layer if rec is not None else self.layer_name
         self.live = LiveInput(layer, x, y, pressure, key_set, joint, tilt[0], tilt[1])
-        if rec is not None and (rec.joint == joint) and (rec.key_set == key_set):
-            now = self.clock() if at is None else at
-            t = self.transport.position(now) - rec.start
+        if rec is not None and not rec.armed and (rec.joint, rec.key_set) == (joint, key_set):
+            t = max(0.0, self.transport.position(now) - rec.start)
             if not rec.rows or t > rec.rows[-1][0]:
                 row = (t, x, y, pressure, buttons, tilt[0], tilt[1])
                 if not rec.rows and self.recorder is not None and self.show is not None:
@@ -76,14 +87,23 @@ class Performer(History):
         return p.layer.name
 
     def lift(self) -> None:
-        """The pen left the panel (or the drag ended): the layer plays its takes again."""
-        self.live = None
+        """The pen left the panel (or the drag ended): the layer plays its takes again. While
+        a take is being recorded, its last pose stays (the take is not in its layer yet)."""
+        if self.recording is None or not self.recording.rows:
+            self.live = None
+
+    def take_time(self) -> float | None:
+        """How long the take being recorded runs so far; None while armed or not recording."""
+        rec = self.recording
+        if rec is None or rec.armed:
+            return None
+        return max(0.0, self.time() - rec.start)
 
     def start_recording(self, source: str | None = None) -> None:
-        """Records into the current layer from the playhead: the pen over the panel
+        """Arms a recording into the current layer at the playhead: the pen over the panel
         (``"panel"``), a drag of the joint ``source`` on the canvas, or (None) whichever the
-        first input is. Earlier layers play meanwhile; the timeline runs on past the end, so a
-        take can append."""
+        first stroke is. The playhead waits there until that stroke, then runs: earlier layers
+        play meanwhile, and the timeline runs on past the end, so a take can append."""
         if self.show is None:
             raise ValueError(
                 "the character is not finished: " + "; ".join(m.message for m in self.marks())
@@ -100,8 +120,7 @@ class Performer(History):
         now = self.clock()
         start = self.transport.position(now)
         self.transport = Transport(math.inf)
-        self.transport.seek(start, now)
-        self.transport.play(now)
+        self.transport.seek(start, now)  # armed: it plays from the first stroke
         self.recording = Recording(layer, start, key_set, joint, state0, depth, redo)
 
     def stop_recording(self) -> Take | None:

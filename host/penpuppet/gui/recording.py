@@ -36,7 +36,8 @@ Recorder = Callable[[Show, Layer, dict[str, Any]], "TakeSink | None"]
 @dataclass
 class Recording:
     """A take being recorded: its layer, what it drives, where it starts, its samples so far,
-    and the document and undo depth from before it (the whole recording is one edit)."""
+    and the document and undo depth from before it (the whole recording is one edit).
+    ``armed``: nothing performed yet; the take's clock starts at the first stroke."""
 
     layer: str
     start: float
@@ -47,3 +48,4 @@ class Recording:
     redo: list[State] = field(default_factory=list)
     rows: list[tuple[float, ...]] = field(default_factory=list)
     sink: TakeSink | None = None
+    armed: bool = True

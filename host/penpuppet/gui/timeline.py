@@ -124,7 +124,7 @@ class Timeline(QWidget):
         self.slider = QSlider(Qt.Orientation.Horizontal)
         self.slider.setRange(0, STEPS)
         self.time_label = QLabel("0.00 s")
-        self.time_label.setMinimumWidth(110)
+        self.time_label.setMinimumWidth(160)
         self.layers = QTableWidget(0, 6)
         self.layers.setHorizontalHeaderLabels(["layer", "mask", "mode", "weight", "mute", "solo"])
         self.layers.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
@@ -156,6 +156,7 @@ class Timeline(QWidget):
         self._scale = 1.0  # seconds the slider spans
         self._names: list[str] | None = None  # the layers the table lists
         self._filling = False
+        self._said_layer = False  # the layer being recorded into was told
         self.record.toggled.connect(self._on_record)
         self.play.clicked.connect(self._on_play)
         self.pause.clicked.connect(self._on_pause)
@@ -183,8 +184,10 @@ class Timeline(QWidget):
                 self.message.emit(str(e))
                 self.record.setChecked(False)
                 return
+            self._said_layer = False
             self.message.emit(
-                f"recording layer {s.layer_name!r}: perform on the panel, or drag a joint"
+                "armed: the take starts with the first stroke on the panel or the first joint "
+                "dragged (R ends it)"
             )
         elif not on and s.recording is not None:
             take = s.stop_recording()
@@ -331,8 +334,17 @@ class Timeline(QWidget):
             self.slider.blockSignals(True)
             self.slider.setValue(round(min(t / self._scale, 1.0) * STEPS))
             self.slider.blockSignals(False)
-        state = "● REC " if s.recording else ("▶ " if s.transport.playing else "")
-        self.time_label.setText(f"{state}{t:5.2f} / {duration:.2f} s")
+        rec, take = s.recording, s.take_time()
+        if rec is not None and take is None:
+            self.time_label.setText(f"● armed at {t:.2f} s")
+        elif rec is not None and take is not None:
+            self.time_label.setText(f"● REC {rec.layer}  {take:.2f} s")
+            if not self._said_layer:  # the first stroke placed the take: say where
+                self._said_layer = True
+                self.message.emit(f"recording into layer {rec.layer!r} from {rec.start:.2f} s")
+        else:
+            state = "▶ " if s.transport.playing else ""
+            self.time_label.setText(f"{state}{t:5.2f} / {duration:.2f} s")
         if self.record.isChecked() != (s.recording is not None):
             self.record.blockSignals(True)
             self.record.setChecked(s.recording is not None)

@@ -1,0 +1,103 @@
+"""The timeline, the control panel and recording in the app, offscreen, driven by synthesized
+pointer and tablet events as a user would: Record arms and the take starts at the first stroke,
+the panel shows what it holds and follows a take, takes are clips on their layers' rows."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+import pytest
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+pytest.importorskip("PySide6")
+pytest.importorskip("pytestqt")
+
+from PySide6.QtCore import QPointF, Qt
+from test_gui import mouse, pen, screen_of
+
+from penpuppet.gui.window import MainWindow, make_window
+from penpuppet.show.files import load_show
+
+
+@pytest.fixture(autouse=True)
+def no_questions(monkeypatch, tmp_path):
+    """No modal box: unsaved work is given up when a window closes; the recovery folder is
+    the test's own."""
+    monkeypatch.setattr(MainWindow, "ask", lambda self, title, text, buttons: "Discard")
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+
+
+@pytest.fixture
+def walk(qtbot):
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    qtbot.waitExposed(w)
+    yield w
+    w.close()
+
+
+def status(w: MainWindow) -> str:
+    return w.statusBar().currentMessage()
+
+
+def test_record_arms_and_the_take_starts_at_the_first_stroke_on_the_panel(walk, qtbot) -> None:
+    w, s, panel = walk, walk.session, walk.panel
+    w.timeline.slider.sliderMoved.emit(0)
+    w.timeline.record.click()
+    assert s.recording is not None and s.recording.armed
+    assert "armed" in status(w) and w.timeline.time_label.text().startswith("● armed at 0.00")
+    qtbot.wait(120)  # reaching for the pen: the playhead waits
+    w.frame()
+    assert s.time() == 0.0
+    a, b = QPointF(20, panel.height() / 2), QPointF(panel.width() - 20, panel.height() / 2)
+    mouse(panel, "move", a, Qt.MouseButton.NoButton)  # a hover is shown, not recorded
+    assert s.recording.armed and s.live is not None
+    assert pen(panel, "press", a, 0.8)
+    assert not s.recording.armed
+    for i in range(1, 13):
+        pen(panel, "move", a + (b - a) * (i / 12), 0.8)
+        qtbot.wait(10)
+    pen(panel, "release", b, 0.0)
+    w.frame()
+    label = w.timeline.time_label.text()
+    take = s.take_time()
+    assert take is not None and label.startswith(f"● REC {s.recording.layer} ")
+    assert f"/ {s.show.duration:.2f}" not in label  # the take's own time, not the show's
+    assert status(w) == f"recording into layer {s.recording.layer!r} from 0.00 s"
+    held = s.shown_pose().angles
+    qtbot.wait(150)  # the pen is up: the last performed pose stays until the take ends
+    w.frame()
+    assert np.allclose(s.shown_pose().angles, held)  # (the travel layer plays on)
+    w.timeline.record.click()
+    recorded = s.layer(s.layer_name).takes[-1]
+    assert recorded.start == 0.0 and recorded.samples.t[0] == 0.0
+    assert recorded.samples.duration == pytest.approx(take, abs=0.2)
+
+
+def test_recording_a_root_drag_says_the_layer_it_goes_to(walk, qtbot) -> None:
+    w, s = walk, walk.session
+    w.timeline.layers.selectRow(0)  # limbs: panel takes; the root's take needs its own layer
+    assert s.layer_name == "limbs"
+    w.set_mode("perform")
+    w.timeline.slider.sliderMoved.emit(0)
+    w.timeline.record.click()
+    root = screen_of(w, "neck")
+    mouse(w.canvas, "press", root)
+    for i in range(1, 20):
+        mouse(w.canvas, "move", root + QPointF(5 * i, 0))
+        qtbot.wait(5)
+    w.frame()
+    layer = s.recording.layer
+    assert layer != "limbs" and layer == s.layer_name
+    assert status(w) == f"recording into layer {layer!r} from 0.00 s"
+    assert w.timeline.time_label.text().startswith(f"● REC {layer} ")
+    x = s.shown_pose().x
+    mouse(w.canvas, "release", root + QPointF(95, 0))
+    qtbot.wait(50)
+    w.frame()
+    assert s.shown_pose().x == pytest.approx(x)  # no snap back when the drag ends
+    w.timeline.record.click()
+    assert s.layer(layer).takes and np.isfinite(s.show.duration)
