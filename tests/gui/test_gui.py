@@ -325,6 +325,7 @@ def test_bench_measures_the_app(tmp_path) -> None:
     assert result.returncode == 0, result.stderr
     figures = json.loads(result.stdout)
     assert figures["gui_frame_ms"] > 0 and figures["gui_start_ms"] > 0
+    assert figures["gui_hover_pose_ms"] > 0
 
 
 def test_the_direct_hid_pen_source_drives_the_panel(qtbot) -> None:

@@ -14,8 +14,10 @@ pytest.importorskip("PySide6")
 pytest.importorskip("pytestqt")
 
 from PySide6.QtCore import QPointF, Qt
-from test_gui import mouse, pen, screen_of
+from test_gui import RIGHT, click, mouse, pen, screen_of
 
+from penpuppet.gui.panel import PEN, PINK
+from penpuppet.gui.timeline import STEPS
 from penpuppet.gui.window import MainWindow, make_window
 from penpuppet.show.files import load_show
 
@@ -101,3 +103,79 @@ def test_recording_a_root_drag_says_the_layer_it_goes_to(walk, qtbot) -> None:
     assert s.shown_pose().x == pytest.approx(x)  # no snap back when the drag ends
     w.timeline.record.click()
     assert s.layer(layer).takes and np.isfinite(s.show.duration)
+
+
+def red_pixels(widget) -> int:
+    """How much of the pen's dot colour a widget shows."""
+    image = widget.grab().toImage()
+    return sum(
+        1
+        for y in range(0, image.height())
+        for x in range(0, image.width())
+        if image.pixelColor(x, y).name() == PEN.name()
+    )
+
+
+def test_each_bound_block_shows_a_thumbnail_of_its_pose_redrawn_when_it_changes(walk) -> None:
+    w, s, panel = walk, walk.session, walk.panel
+    w.set_mode("pose")
+    panel.repaint()
+    keys = s.key_set.keys
+    assert set(panel._thumbs) == {k.block for k in keys}
+    first = {block: entry[3] for block, entry in panel._thumbs.items()}
+    panel.repaint()  # drawn once: a repaint reuses them
+    assert all(panel._thumbs[b][3] is first[b] for b in first)
+    a, b = (first[k.block].toImage() for k in keys[:2])
+    assert a != b  # two poses, two drawings
+    ink = sum(
+        1 for y in range(a.height()) for x in range(a.width()) if a.pixelColor(x, y).alpha() > 0
+    )
+    assert ink > 50  # the bones are drawn
+    # a pose bound over the first key: its block is drawn again, the other one is not
+    s.drag_joint("hand_r", (30.0, 40.0))
+    click(panel, panel.block_centre(keys[0].block))
+    panel.repaint()
+    assert panel._thumbs[keys[0].block][3] is not first[keys[0].block]
+    assert panel._thumbs[keys[1].block][3] is first[keys[1].block]
+    # right-click clears a block: its thumbnail goes
+    click(panel, panel.block_centre(keys[1].block), RIGHT)
+    panel.repaint()
+    assert keys[1].block not in panel._thumbs
+
+
+def test_the_pen_dot_and_the_pink_block_follow_the_take_while_scrubbing(walk, qtbot) -> None:
+    w, s, panel = walk, walk.session, walk.panel
+    take = s.layer("limbs").takes[0]
+    ks = s.key_set
+    seen = set()
+    for value in range(0, STEPS, STEPS // 20):
+        w.timeline.slider.sliderMoved.emit(value)  # scrubbing
+        t = s.time()
+        x, y, pressure, buttons = take.samples.at(t - take.start)
+        shown = panel.shown_pen()
+        assert shown == pytest.approx((x, y, pressure if buttons & 1 else 0.0))
+        seen.add(ks.block_at(x, y))
+    assert len(seen) >= 2  # the pink block moves with the take
+    image = panel.grab().toImage()
+    corner = panel.block_rect(ks.block_at(*panel.shown_pen()[:2])).topLeft() + QPointF(10, 10)
+    assert image.pixelColor(corner.toPoint()).name() == PINK.name()
+    # while it plays, the frame moves the dot
+    w.timeline.slider.sliderMoved.emit(0)
+    w.timeline.play.click()
+    before = panel.shown_pen()
+    qtbot.wait(300)
+    w.frame()
+    assert panel.shown_pen() != before
+    w.timeline._on_pause()
+
+
+def test_the_dot_is_as_large_as_the_pen_presses(walk) -> None:
+    panel = walk.panel
+    walk.set_mode("perform")
+    at = QPointF(panel.width() * 0.3, panel.height() * 0.3)
+    pen(panel, "press", at, 0.1)
+    light = red_pixels(panel)
+    pen(panel, "move", at, 1.0)
+    hard = red_pixels(panel)
+    pen(panel, "release", at, 0.0)
+    assert hard > 2 * light > 0

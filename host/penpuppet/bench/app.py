@@ -25,13 +25,17 @@ def bench_cli(quick: bool = False) -> Figures:
 
 def bench_gui(quick: bool = False) -> Figures:
     """The app offscreen. ``gui_frame_ms``: the median time to redraw the whole window at
-    1280x800 on the bundled walk while it plays (each frame at a new time). ``gui_start_ms``:
-    from starting ``penpuppet gui walk --screenshot`` to its first frame, a fresh process."""
+    1280x800 on the bundled walk while it plays (each frame at a new time). ``gui_hover_pose_ms``:
+    the pointer moved over the control panel onto another block, to the canvas and the panel
+    redrawn with that block's pose previewed (posing). ``gui_start_ms``: from starting
+    ``penpuppet gui walk --screenshot`` to its first frame, a fresh process."""
     os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
     try:  # optional (the gui extra)
+        from PySide6.QtCore import QEvent, QPointF, Qt
+        from PySide6.QtGui import QMouseEvent
         from PySide6.QtWidgets import QApplication
     except ImportError:
-        return {"gui_frame_ms": None, "gui_start_ms": None}
+        return {"gui_frame_ms": None, "gui_hover_pose_ms": None, "gui_start_ms": None}
     from penpuppet.gui.window import make_window  # needs PySide6, imported just above
 
     app = QApplication.instance() or QApplication([])
@@ -47,6 +51,31 @@ def bench_gui(quick: bool = False) -> Figures:
         t0 = time.perf_counter()
         window.repaint()
         times.append(time.perf_counter() - t0)
+    window.set_mode("pose")
+    panel, canvas = window.panel, window.canvas
+    blocks = [k.block for k in window.session.key_set.keys]
+    free = next(
+        (c, r)
+        for r in range(window.session.key_set.rows)
+        for c in range(window.session.key_set.cols)
+        if (c, r) not in blocks
+    )
+    hovers = []
+    for i in range(count):
+        at: QPointF = panel.block_centre(blocks[i % len(blocks)] if i % 2 else free)
+        move = QMouseEvent(
+            QEvent.Type.MouseMove,
+            at,
+            panel.mapToGlobal(at),
+            Qt.MouseButton.NoButton,
+            Qt.MouseButton.NoButton,
+            Qt.KeyboardModifier.NoModifier,
+        )
+        t0 = time.perf_counter()
+        QApplication.sendEvent(panel, move)
+        canvas.repaint()
+        panel.repaint()
+        hovers.append(time.perf_counter() - t0)
     window.close()
     starts = []
     folder = tempfile.mkdtemp()
@@ -73,5 +102,6 @@ def bench_gui(quick: bool = False) -> Figures:
         proc.wait()
     return {
         "gui_frame_ms": round(1000 * float(np.median(times)), 2),
+        "gui_hover_pose_ms": round(1000 * float(np.median(hovers)), 2),
         "gui_start_ms": round(1000 * min(starts), 1) if starts else None,
     }

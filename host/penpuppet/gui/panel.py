@@ -1,8 +1,10 @@
 """The control panel: a grid of blocks, each holding a pose (paper Fig. 7 and 8).
 
-Colours as in the paper, as accents: the block under the pen is pink, blocks holding bound poses
-are edged blue, and the candidate blocks around the pink one (its neighbours still free) are
-edged black. The pen's point is drawn as a dot.
+Colours as in the paper, as outlines and accents: the block under the pen is pink, blocks holding
+bound poses are blue and show a small drawing of their pose, and the candidate blocks around the
+pink one (its neighbours still free) are outlined black. The pen's point is drawn as a dot, as
+large as it presses. While the show plays or is scrubbed, the dot and the pink block follow the
+take that plays (see ``Session.played_pen``), so a take can be read off the panel.
 
 Posing (draw and pose modes): click a block to bind the pose being edited to it (rebinding
 replaces it), right-click to clear it, double-click to take its pose back for editing; hovering
@@ -13,11 +15,14 @@ over a bound block previews its pose on the canvas. Performing: press and move o
 from __future__ import annotations
 
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
-from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPen, QTabletEvent
+from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPen, QPixmap, QTabletEvent
 from PySide6.QtWidgets import QWidget
 
 from penpuppet.gui import palette
 from penpuppet.gui.session import Session
+from penpuppet.perform.keys import Key
+from penpuppet.rig.kinematics import forward
+from penpuppet.rig.model import Rig
 
 # the paper's colours as accents (see ``palette``): pink fills the one block under the pen, blue
 # and black are the edges of bound and candidate blocks over a tint
@@ -28,6 +33,34 @@ BLACK = QColor(palette.BLACK)
 FREE = QColor(palette.FREE)
 GRID = QColor(palette.LINE)
 PEN = QColor(palette.PEN_DOT)
+FIGURE = QColor(palette.TEXT)  # a thumbnail's bones
+
+
+def thumbnail(rig: Rig, key: Key, width: int, height: int, ratio: float) -> QPixmap:
+    """A key's pose drawn small: its bones, framed to fit the block (the root's place aside,
+    so that every block shows its shape at the same size of figure)."""
+    picture = QPixmap(max(1, round(width * ratio)), max(1, round(height * ratio)))
+    picture.setDevicePixelRatio(ratio)
+    picture.fill(Qt.GlobalColor.transparent)
+    xy = forward(rig, key.pose)
+    lo, hi = xy.min(axis=0), xy.max(axis=0)
+    span = max(float(hi[0] - lo[0]), float(hi[1] - lo[1]), 1e-6)
+    k = 0.8 * min(width, height) / span
+    cx, cy = (lo + hi) / 2
+
+    def at(i: int) -> QPointF:
+        return QPointF(width / 2 + (xy[i, 0] - cx) * k, height / 2 - (xy[i, 1] - cy) * k)
+
+    painter = QPainter(picture)
+    painter.setRenderHint(QPainter.RenderHint.Antialiasing)
+    pen = QPen(FIGURE, max(1.5, min(width, height) / 28))
+    pen.setCapStyle(Qt.PenCapStyle.RoundCap)
+    painter.setPen(pen)
+    for i, parent in enumerate(rig.parent):
+        if parent >= 0:
+            painter.drawLine(at(parent), at(i))
+    painter.end()
+    return picture
 
 
 class Panel(QWidget):
@@ -45,6 +78,9 @@ class Panel(QWidget):
         self._down = False
         self._hover_block: tuple[int, int] | None = None
         self._bound: tuple[tuple[int, int], int] | None = None  # the last bind, for a double-click
+        self.pressure = 1.0  # the pen's, for the dot
+        # each bound block's thumbnail, with the rig, key and size it was drawn for
+        self._thumbs: dict[tuple[int, int], tuple[Rig, Key, tuple[int, int, float], QPixmap]] = {}
 
     def to_panel(self, p: QPointF) -> tuple[float, float]:
         return (
@@ -60,13 +96,38 @@ class Panel(QWidget):
     def block_centre(self, block: tuple[int, int]) -> QPointF:
         return self.block_rect(block).center()
 
+    def shown_pen(self) -> tuple[float, float, float] | None:
+        """The dot: the pen over the panel; else, while performing (playing, scrubbing), the
+        pen of the take that plays at the playhead."""
+        if self.pen_at is not None:  # hovering: the smallest dot
+            return (*self.pen_at, self.pressure if self._down else 0.0)
+        s = self.session
+        if s.mode == "perform" and s.live is None:
+            return s.played_pen()
+        return None
+
+    def _thumbnail(self, key: Key, rect: QRectF) -> QPixmap | None:
+        rig = self.session.rig
+        if rig is None or key.pose.values.size != 2 + len(rig.joints):
+            return None
+        size = (round(rect.width()), round(rect.height()), self.devicePixelRatioF())
+        old = self._thumbs.get(key.block)
+        if old is None or old[0] is not rig or old[1] is not key or old[2] != size:
+            old = (rig, key, size, thumbnail(rig, key, size[0], size[1], size[2]))
+            self._thumbs[key.block] = old
+        return old[3]
+
     def paintEvent(self, event) -> None:
         ks = self.session.key_set
         painter = QPainter(self)
         painter.setRenderHint(QPainter.RenderHint.Antialiasing)
         painter.fillRect(self.rect(), Qt.GlobalColor.white)
-        bound = {k.block for k in ks.keys}
-        current = ks.block_at(*self.pen_at) if self.pen_at is not None else None
+        # one key per block: the one at no pressure where a block has several (``xyp``)
+        keys = {k.block: k for k in sorted(ks.keys, key=lambda k: -k.pressure)}
+        for gone in set(self._thumbs) - set(keys):
+            del self._thumbs[gone]
+        pen = self.shown_pen()
+        current = ks.block_at(pen[0], pen[1]) if pen is not None else None
         candidates: set[tuple[int, int]] = set()
         if current is not None:
             c, r = current
@@ -75,32 +136,30 @@ class Panel(QWidget):
                 for dc in (-1, 0, 1)
                 for dr in (-1, 0, 1)
                 if (dc or dr) and 0 <= c + dc < ks.cols and 0 <= r + dr < ks.rows
-            } - bound
+            } - set(keys)
         for c in range(ks.cols):
             for r in range(ks.rows):
                 block = (c, r)
-                edge = QPen(GRID, 1)
-                if block == current:
-                    fill = PINK
-                elif block in bound:
-                    fill, edge = BOUND, QPen(BLUE, 2)
-                elif block in candidates:
-                    fill, edge = FREE, QPen(BLACK, 2)
-                else:
-                    fill = FREE
                 rect = self.block_rect(block).adjusted(3, 3, -3, -3)
-                painter.setPen(edge)
+                fill = PINK if block == current else BOUND if block in keys else FREE
+                outline = QPen(GRID, 1)
+                if block in keys:
+                    outline = QPen(BLUE, 2)
+                elif block in candidates:
+                    outline = QPen(BLACK, 2)
+                painter.setPen(outline)
                 painter.setBrush(fill)
                 painter.drawRoundedRect(rect, 6, 6)
-                if block in bound and block == current:  # pink, but still a key: a blue ring
-                    painter.setPen(QPen(BLUE, 3))
-                    painter.setBrush(Qt.BrushStyle.NoBrush)
-                    painter.drawRoundedRect(rect.adjusted(2, 2, -2, -2), 5, 5)
-        if self.pen_at is not None:
-            x, y = self.pen_at
+                if block in keys:
+                    picture = self._thumbnail(keys[block], rect)
+                    if picture is not None:
+                        painter.drawPixmap(rect.topLeft(), picture)
+        if pen is not None:
+            x, y, pressure = pen
+            radius = 3.0 + 7.0 * min(max(pressure, 0.0), 1.0)
             painter.setPen(QPen(Qt.GlobalColor.white, 2))
             painter.setBrush(PEN)
-            painter.drawEllipse(QPointF(x * self.width(), y * self.height()), 6, 6)
+            painter.drawEllipse(QPointF(x * self.width(), y * self.height()), radius, radius)
         painter.end()
 
     # -- input ---------------------------------------------------------------------------------
@@ -150,7 +209,7 @@ class Panel(QWidget):
     def _press(self, p: QPointF, button, pressure: float, tilt) -> None:
         s = self.session
         x, y = self.to_panel(p)
-        self.pen_at = (x, y)
+        self.pen_at, self.pressure = (x, y), pressure
         block = s.key_set.block_at(x, y)
         if s.mode == "perform":
             self._down = True
@@ -169,7 +228,7 @@ class Panel(QWidget):
     def _move(self, p: QPointF, pressure: float, tilt) -> None:
         s = self.session
         x, y = self.to_panel(p)
-        self.pen_at = (x, y)
+        self.pen_at, self.pressure = (x, y), pressure
         if s.mode == "perform":  # the character follows the pen, touching or hovering
             s.perform(x, y, pressure, 1 if self._down else 0, tilt)
             self.changed.emit()

@@ -19,7 +19,7 @@ from typing import Any
 
 from penpuppet.gui.history import History
 from penpuppet.gui.recording import Recording
-from penpuppet.perform.layers import LiveInput
+from penpuppet.perform.layers import LiveInput, active_take
 from penpuppet.perform.placement import place
 from penpuppet.perform.takes import DirectTake, PenTake, Samples, Take
 from penpuppet.perform.transport import Transport
@@ -91,6 +91,26 @@ class Performer(History):
         a take is being recorded, its last pose stays (the take is not in its layer yet)."""
         if self.recording is None or not self.recording.rows:
             self.live = None
+
+    def played_pen(self) -> tuple[float, float, float] | None:
+        """Where the pen was on the current key set's panel at the playhead, in the take
+        that plays there (x, y in 0..1, pressure): the current layer's if it plays a take of
+        that panel, else the first layer's that does (the pressure 0 where the pen hovered).
+        None when no such take plays."""
+        show = self.show
+        if show is None:
+            return None
+        t = self.time()
+        layers = sorted(show.layers, key=lambda x: x.name != self.layer_name)
+        soloing = any(x.solo for x in layers)
+        for layer in layers:
+            if layer.mute or (soloing and not layer.solo):
+                continue
+            take = active_take(layer.takes, t, layer.hold)
+            if isinstance(take, PenTake) and take.key_set == self.key_set_name:
+                x, y, pressure, buttons = take.samples.at(t - take.start)
+                return x, y, pressure if buttons & 1 else 0.0
+        return None
 
     def take_time(self) -> float | None:
         """How long the take being recorded runs so far; None while armed or not recording."""

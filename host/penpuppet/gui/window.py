@@ -295,6 +295,7 @@ class MainWindow(Menus, FileActions, Unsaved):
             s.pause()
         if moving:
             self.canvas.update()
+            self.panel.update()  # the pen's dot follows the take
             self.timeline.tick()
         now = time.monotonic()
         if self.puppet.connected and now - self._last_send >= 0.02:
