@@ -481,10 +481,102 @@ def test_the_editing_model_imports_no_qt() -> None:
     import subprocess
     import sys
 
-    model = ["session", "performer", "history", "recording", "document", "drawing"]
+    model = ["session", "arrange", "performer", "history", "recording", "document", "drawing"]
     imports = "; ".join(f"import penpuppet.gui.{m}" for m in model)
     check = "import sys; print([m for m in sys.modules if m.split('.')[0] == 'PySide6'])"
     out = subprocess.run(
         [sys.executable, "-c", f"{imports}; {check}"], capture_output=True, text=True, check=True
     )
     assert out.stdout.strip() == "[]"
+
+
+def test_takes_are_clips_moved_trimmed_and_removed_each_one_undoable() -> None:
+    clock = ManualClock(100.0)
+    s = Session.of_show(load_show("walk"), clock)
+    take = s.take(("limbs", 0))
+    d = take.samples.duration
+    s.begin_drag()  # a move dragged with the mouse: one edit
+    for k in range(1, 6):
+        s.move_take(("limbs", 0), take.start + 0.1 * k)
+    s.end_drag()
+    moved = s.take(("limbs", 0))
+    assert moved.start == pytest.approx(take.start + 0.5) and moved.samples is take.samples
+    assert s.show.duration == pytest.approx(max(moved.end, s.take(("travel", 0)).end))
+    s.move_take(("limbs", 0), -3.0)  # not before the start
+    assert s.take(("limbs", 0)).start == 0.0
+    s.undo()
+    s.undo()
+    assert s.take(("limbs", 0)) is take
+    # trim the beginning: what is left plays as it did, from where it was
+    s.trim_take(("limbs", 0), start=take.start + 0.5)
+    cut = s.take(("limbs", 0))
+    assert cut.start == pytest.approx(take.start + 0.5)
+    assert cut.samples.duration == pytest.approx(d - 0.5)
+    for u in (0.0, 0.3, 1.0, d - 0.6):
+        assert cut.samples.at(u)[:3] == pytest.approx(take.samples.at(u + 0.5)[:3], abs=1e-5)
+    # trim the end; a trim never turns it inside out
+    s.trim_take(("limbs", 0), end=take.start + 1.5)
+    assert s.take(("limbs", 0)).end == pytest.approx(take.start + 1.5)
+    s.trim_take(("limbs", 0), end=-10.0)
+    assert s.take(("limbs", 0)).samples.duration == pytest.approx(0.05)
+    s.undo()
+    s.undo()
+    s.undo()
+    assert s.take(("limbs", 0)) is take
+    s.remove_take(("limbs", 0))
+    assert not s.layer("limbs").takes
+    s.undo()
+    assert s.layer("limbs").takes == (take,)
+    with pytest.raises(KeyError):
+        s.remove_take(("limbs", 3))
+
+
+def test_layers_are_renamed_reordered_and_duplicated_each_one_undoable() -> None:
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
+    before = s.show.composer.pose_at(1.0).values
+    s.layer_name = "limbs"
+    s.rename_layer("limbs", "legs")
+    assert [x.name for x in s.state.layers] == ["legs", "travel"] and s.layer_name == "legs"
+    with pytest.raises(ValueError, match="already"):
+        s.rename_layer("legs", "travel")
+    with pytest.raises(ValueError, match="name"):
+        s.rename_layer("legs", "  ")
+    assert s.move_layer("travel", -1) and [x.name for x in s.state.layers] == ["travel", "legs"]
+    assert not s.move_layer("travel", -1)
+    copy = s.duplicate_layer("legs")
+    assert copy == "legs copy" and s.layer_name == copy
+    assert [x.name for x in s.state.layers] == ["travel", "legs", "legs copy"]
+    assert (
+        s.layer(copy).takes == s.layer("legs").takes and s.layer(copy).mask == s.layer("legs").mask
+    )
+    assert s.duplicate_layer("legs") == "legs copy 2"
+    assert np.allclose(s.show.composer.pose_at(1.0).values, before)  # the same motion
+    for _ in range(4):
+        s.undo()
+    assert [x.name for x in s.state.layers] == ["limbs", "travel"]
+
+
+def test_playback_loops_over_a_range_at_a_speed_and_undo_leaves_them() -> None:
+    clock = ManualClock(100.0)
+    s = Session.of_show(load_show("walk"), clock)
+    s.mode = "perform"
+    s.set_speed(0.5)
+    s.set_loop((1.0, 2.0))
+    s.seek(1.0)
+    s.play()
+    clock.sleep(1.0)
+    assert s.time() == pytest.approx(1.5)  # half speed
+    clock.sleep(1.5)
+    assert s.time() == pytest.approx(1.25)  # round the loop
+    s.move_take(("limbs", 0), 0.1)  # an edit keeps how it plays
+    assert s.transport.loop == (1.0, 2.0) and s.transport.speed == 0.5
+    s.undo()
+    assert s.transport.loop == (1.0, 2.0) and s.speed == 0.5
+    with pytest.raises(ValueError, match="speed"):
+        s.set_speed(0.0)
+    with pytest.raises(ValueError, match="earlier"):
+        s.set_loop((2.0, 1.0))
+    s.set_loop((3.0, 99.0))  # past the end of the show: cut to it
+    assert s.transport.loop == (3.0, s.show.duration)
+    s.set_loop(None)
+    assert s.transport.loop is None

@@ -16,8 +16,10 @@ pytest.importorskip("pytestqt")
 from PySide6.QtCore import QPointF, Qt
 from test_gui import RIGHT, click, mouse, pen, screen_of
 
+from penpuppet.gui.clips import ClipRow
+from penpuppet.gui.curves import ALL
 from penpuppet.gui.panel import PEN, PINK
-from penpuppet.gui.timeline import STEPS
+from penpuppet.gui.timeline import STEPS, TAKES
 from penpuppet.gui.window import MainWindow, make_window
 from penpuppet.show.files import load_show
 
@@ -179,3 +181,122 @@ def test_the_dot_is_as_large_as_the_pen_presses(walk) -> None:
     hard = red_pixels(panel)
     pen(panel, "release", at, 0.0)
     assert hard > 2 * light > 0
+
+
+def lane_of(w: MainWindow, layer: str):
+    row = [w.session.state.layers[i].name for i in range(len(w.session.state.layers))].index(layer)
+    return w.timeline.layers.cellWidget(row, TAKES)
+
+
+def test_each_take_is_a_clip_on_its_layers_row_moved_trimmed_and_deleted(walk, qtbot) -> None:
+    w, s = walk, walk.session
+    lane = lane_of(w, "limbs")
+    assert isinstance(lane, ClipRow) and lane.isVisible()
+    ((clip, rect),) = lane.clip_rects()
+    take = s.take(clip)
+    assert rect.left() == pytest.approx(lane.to_x(take.start))
+    assert rect.right() == pytest.approx(lane.to_x(take.end))
+    middle = rect.center()
+    mouse(lane, "press", middle)
+    assert w.timeline.selected == ("limbs", 0) and s.layer_name == "limbs"
+    shift = lane.to_x(0.5) - lane.to_x(0.0)
+    for k in range(1, 6):
+        mouse(lane, "move", middle + QPointF(shift * k / 5, 0))
+    mouse(lane, "release", middle + QPointF(shift, 0))
+    assert s.take(clip).start == pytest.approx(take.start + 0.5, abs=0.02)
+    assert "moved" in status(w)
+    w.undo()  # the drag was one edit
+    assert s.take(clip) is take
+    # the right edge trims the end
+    ((_, rect),) = lane.clip_rects()
+    edge = QPointF(rect.right() - 2, rect.center().y())
+    cut = QPointF(lane.to_x(take.end - 1.0), edge.y())
+    mouse(lane, "press", edge)
+    mouse(lane, "move", (edge + cut) / 2)
+    mouse(lane, "move", cut)
+    mouse(lane, "release", cut)
+    assert s.take(clip).end == pytest.approx(take.end - 1.0, abs=0.02)
+    assert s.take(clip).start == take.start
+    w.undo()
+    assert s.take(clip) is take
+    # Delete removes the selected clip; undo brings it back
+    mouse(lane, "press", middle)
+    mouse(lane, "release", middle)
+    qtbot.keyClick(lane, Qt.Key.Key_Delete)
+    assert not s.layer("limbs").takes and w.timeline.selected is None
+    assert lane.clip_rects() == []
+    w.undo()
+    assert s.layer("limbs").takes == (take,)
+
+
+def test_a_drag_on_an_empty_row_marks_the_loop_and_speed_is_chosen(walk, qtbot) -> None:
+    w, s, tl = walk, walk.session, walk.timeline
+    s.remove_take(("travel", 0))  # an empty row to mark the loop on
+    w.on_changed()
+    lane = lane_of(w, "travel")
+    y = lane.height() / 2
+    a, b = QPointF(lane.to_x(1.0), y), QPointF(lane.to_x(2.0), y)
+    mouse(lane, "press", a)
+    mouse(lane, "move", (a + b) / 2)
+    mouse(lane, "release", b)
+    assert s.loop == pytest.approx((1.0, 2.0), abs=0.02) and tl.loop.isChecked()
+    tl.speed.setCurrentText("2x")
+    assert s.transport.speed == 2.0 and s.transport.loop == s.loop
+    tl.loop.setChecked(False)
+    assert s.loop is None and s.transport.loop is None
+    # Loop with the clip selected loops over it
+    ((clip, rect),) = lane_of(w, "limbs").clip_rects()
+    mouse(lane_of(w, "limbs"), "press", rect.center())
+    mouse(lane_of(w, "limbs"), "release", rect.center())
+    tl.loop.setChecked(True)
+    take = s.take(clip)
+    assert s.loop == (take.start, take.end)
+    # a click on an empty row moves the playhead there
+    mouse(lane, "press", QPointF(lane.to_x(1.5), y))
+    mouse(lane, "release", QPointF(lane.to_x(1.5), y))
+    assert s.time() == pytest.approx(1.5, abs=0.02)
+
+
+def test_layers_are_renamed_reordered_and_duplicated_from_the_table(walk) -> None:
+    w, s, tl = walk, walk.session, walk.timeline
+    names = lambda: [x.name for x in s.state.layers]  # noqa: E731
+    item = tl.layers.item(0, 0)
+    assert item.flags() & Qt.ItemFlag.ItemIsEditable  # double-click edits it
+    item.setText("legs")
+    assert names() == ["legs", "travel"] and "'legs' now" in status(w)
+    tl.layers.item(1, 0).setText("legs")  # taken: said, and the name stays
+    assert names() == ["legs", "travel"] and "already" in status(w)
+    assert tl.layers.item(1, 0).text() == "travel"
+    tl.layers.selectRow(1)
+    tl.layer_up.click()
+    assert names() == ["travel", "legs"] and tl.layers.item(0, 0).text() == "travel"
+    tl.layers.selectRow(1)
+    tl.duplicate_layer.click()
+    assert names() == ["travel", "legs", "legs copy"] and s.layer_name == "legs copy"
+    assert tl.layers.rowCount() == 3 and lane_of(w, "legs copy").clip_rects()
+    # every row is whole on screen (the table has room for them or scrolls)
+    table = tl.layers
+    for row in range(2):
+        assert table.visualRect(table.model().index(row, 0)).bottom() <= table.viewport().height()
+    w.undo()
+    w.undo()
+    w.undo()
+    assert names() == ["limbs", "travel"]
+
+
+def test_the_curves_have_a_legend_and_a_channel_picker(walk) -> None:
+    tl = walk.timeline
+    tl.layers.selectRow(0)
+    picks = [tl.channel.itemText(i) for i in range(tl.channel.count())]
+    limbs = walk.session.layer("limbs").mask
+    assert picks[0] == ALL and set(picks[1:]) == set(limbs)
+    data = tl.curves.curves()
+    assert {name for name, _, _ in tl.curves.shown(data)} == set(limbs)
+    tl.channel.setCurrentText("knee_l")
+    assert [name for name, _, _ in tl.curves.shown(data)] == ["knee_l"]
+    colour = next(c for n, _, c in tl.curves.shown(data))
+    image = tl.curves.grab().toImage()
+    legend = [image.pixelColor(x, y).name() for x in range(0, 20) for y in range(0, 20)]
+    assert colour.name() in legend  # the legend's swatch, in the line's colour
+    tl.layers.selectRow(1)  # another layer: its own channels
+    assert tl.channel.findText("root_x") > 0 and tl.curves.channel == ALL

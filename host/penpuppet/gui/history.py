@@ -7,6 +7,7 @@ makes a new state object, and undoing back to the saved one gives that very obje
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 from pathlib import Path
 
@@ -33,6 +34,8 @@ class History:
         self.undo_stack: list[State] = []
         self.redo_stack: list[State] = []
         self.clock = clock
+        self.speed = 1.0  # playback's, and its loop range: how the show plays, not the show
+        self.loop: tuple[float, float] | None = None
         self.transport = Transport(self._duration())
         self.key_set_name = state.key_sets[0].name if state.key_sets else "keys"
         self.layer_name = state.layers[0].name if state.layers else "limbs"
@@ -86,13 +89,48 @@ class History:
             for listener in self.listeners:
                 listener()
             return
+        self._new_transport()
+        for listener in self.listeners:
+            listener()
+
+    def _new_transport(self) -> None:
+        """The transport for the document as it is, the playhead where it was (a loop that
+        reaches past the end of the show is cut to it; one left with nothing is dropped)."""
         now = self.clock()
         t = self.transport.position(now)
         playing = self.transport.playing
-        self.transport = Transport(self._duration())
+        duration = self._duration()
+        loop = self.loop
+        if loop is not None and min(loop[1], duration) <= loop[0]:
+            loop = None
+        elif loop is not None:
+            loop = (loop[0], min(loop[1], duration))
+        self.transport = Transport(duration, self.speed, loop)
         self.transport.seek(t, now)
         if playing:
             self.transport.play(now)
+
+    def set_speed(self, speed: float) -> None:
+        """How fast the show plays (above 0). Like the loop, not an edit of the show: it is
+        not saved, and undo leaves it."""
+        if not (math.isfinite(speed) and speed > 0):
+            raise ValueError("playback speed must be above 0")
+        self.speed = float(speed)
+        self._playback_changed()
+
+    def set_loop(self, span: tuple[float, float] | None) -> None:
+        """The range that playback loops over (start, end in seconds), or None for none."""
+        if span is not None:
+            a, b = float(span[0]), float(span[1])
+            if not 0 <= a < b:
+                raise ValueError(f"a loop runs from an earlier time to a later one, got {a}..{b}")
+            span = (a, b)
+        self.loop = span
+        self._playback_changed()
+
+    def _playback_changed(self) -> None:
+        if self.recording is None:  # a take is recorded in real time, without a loop
+            self._new_transport()
         for listener in self.listeners:
             listener()
 

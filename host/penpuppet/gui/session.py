@@ -5,7 +5,8 @@ the layers, the pose being edited and the pinned effectors) and the undo and red
 earlier states (``history``). Every edit makes a new state; a drag is one edit however many moves
 it has. The drawing may be invalid while it is being drawn (see ``drawing``), and the show exists
 again once it is valid. Changing the drawing keeps the keys and takes, matched to the new
-character by joint name (``show.remap``). Performing and recording are in ``performer``.
+character by joint name (``show.remap``). Performing and recording are in ``performer``,
+the takes and layers arranged on the timeline in ``arrange``.
 """
 
 from __future__ import annotations
@@ -18,10 +19,10 @@ from pathlib import Path
 
 import numpy as np
 
+from penpuppet.gui.arrange import Arranger
 from penpuppet.gui.document import State, name_problem, renamed, state_of
 from penpuppet.gui.drawing import Drawing
 from penpuppet.gui.history import Point
-from penpuppet.gui.performer import Performer
 from penpuppet.perform.keys import INTERPOLATORS, KeySet
 from penpuppet.perform.layers import HOLDS, MODES, Composer, Layer, channel_index, channels
 from penpuppet.rig.kinematics import drag
@@ -33,7 +34,7 @@ from penpuppet.show.model import Show, Skin
 from penpuppet.show.remap import remap_key_set, remap_layer, remap_skin
 
 
-class Session(Performer):
+class Session(Arranger):
     """The document, its undo history, the playhead, the performance in progress, and every
     edit."""
 

@@ -1,25 +1,29 @@
-"""Time control at the bottom: record, play, pause, the slider, the layers and their curves.
+"""Time control at the bottom: record, play, pause, the slider, loop and speed, the layers with
+their takes as clips, and the selected layer's curves.
 
 The slider advances while playing or recording; dragging it scrubs (the composed show plays at
 the slider, so the right moment can be found). Recording starts at the slider: dragged back,
 the new take is composed with what is there (earlier layers play meanwhile); left at the end,
-it appends. The layer list sets each layer's mask, mode, weight, mute and solo; the selected
-layer's joint-angle curves are drawn under it.
+it appends. Loop plays the marked range over and over (marked by dragging on an empty part of a
+layer's row; the selected clip, or the whole show, when none is marked), at the speed chosen.
+The layer table sets each layer's name (double-click it), mask, mode, weight, mute and solo, and
+shows its takes as clips (see ``clips``); the buttons beside it add, remove, duplicate and
+reorder layers. The selected layer's curves are drawn under it (see ``curves``).
 """
 
 from __future__ import annotations
 
 from typing import cast
 
-import numpy as np
-from PySide6.QtCore import QPointF, Qt, Signal
-from PySide6.QtGui import QColor, QPainter, QPen, QPixmap, QPolygonF
+from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
     QAbstractItemView,
     QCheckBox,
     QComboBox,
     QDoubleSpinBox,
+    QGridLayout,
     QHBoxLayout,
+    QHeaderView,
     QLabel,
     QLineEdit,
     QPushButton,
@@ -30,84 +34,18 @@ from PySide6.QtWidgets import (
     QWidget,
 )
 
+from penpuppet.gui.arrange import Clip
+from penpuppet.gui.clips import ClipRow
+from penpuppet.gui.curves import ALL, Curves
 from penpuppet.gui.session import Session
-from penpuppet.perform.layers import MODES
+from penpuppet.perform.layers import MODES, channels
 
 STEPS = 10000  # slider resolution
-COLOURS = [QColor(c) for c in ("#3a6ee8", "#e8743a", "#2fa36b", "#c2417f", "#8a63d2", "#c9a227")]
-
-
-class Curves(QWidget):
-    """The selected layer's channels over the show, one line each, with the playhead."""
-
-    def __init__(self, session: Session, parent: QWidget | None = None) -> None:
-        super().__init__(parent)
-        self.session = session
-        self.setMinimumHeight(70)
-        self._cache: tuple[tuple, dict] | None = None
-        self._picture: tuple[tuple, QPixmap] | None = None
-
-    def curves(self) -> dict[str, np.ndarray]:
-        s = self.session
-        st = s.state  # what the curves depend on (not the pose being edited, say)
-        key = (st.drawing.rig, st.key_sets, st.layers, s.layer_name)
-        old = self._cache[0] if self._cache is not None else None
-        if (
-            old is None
-            or any(a is not b for a, b in zip(old[:3], key[:3], strict=True))
-            or (old[3] != key[3])
-        ):
-            try:
-                data = s.curves(s.layer_name)
-            except KeyError:
-                data = {}
-            self._cache = (key, data)
-        assert self._cache is not None
-        return self._cache[1]
-
-    def paintEvent(self, event) -> None:
-        """The curves come from a picture drawn once per change of the data or the size; each
-        frame adds only the playhead."""
-        data = self.curves()
-        key = (id(data), self.width(), self.height(), self.devicePixelRatioF())
-        if self._picture is None or self._picture[0] != key:
-            self._picture = (key, self._draw(data))
-        painter = QPainter(self)
-        painter.drawPixmap(0, 0, self._picture[1])
-        if data:
-            span = max(float(data["t"][-1]), 1e-6)
-            x = self.width() * min(self.session.time(), span) / span
-            painter.setPen(QPen(QColor(220, 40, 60), 1))
-            painter.drawLine(QPointF(x, 0), QPointF(x, self.height()))
-        painter.end()
-
-    def _draw(self, data: dict) -> QPixmap:
-        ratio = self.devicePixelRatioF()
-        picture = QPixmap(round(self.width() * ratio), round(self.height() * ratio))
-        picture.setDevicePixelRatio(ratio)
-        painter = QPainter(picture)
-        painter.setRenderHint(QPainter.RenderHint.Antialiasing)
-        painter.fillRect(self.rect(), QColor(248, 249, 251))
-        w, h = self.width(), self.height()
-        if data:
-            t = data["t"]
-            span = max(float(t[-1]), 1e-6)
-            for i, v in enumerate(v for k, v in data.items() if k != "t"):
-                lo, hi = float(np.min(v)), float(np.max(v))
-                rng = max(hi - lo, 1e-6)
-                pts = QPolygonF(
-                    [
-                        QPointF(w * float(x) / span, h - 4 - (h - 8) * (float(y) - lo) / rng)
-                        for x, y in zip(t, v, strict=True)
-                    ]
-                )
-                painter.setPen(QPen(COLOURS[i % len(COLOURS)], 1.5))
-                painter.drawPolyline(pts)
-        else:
-            painter.setPen(QColor(140, 140, 150))
-            painter.drawText(self.rect(), Qt.AlignmentFlag.AlignCenter, "no take in this layer yet")
-        painter.end()
-        return picture
+SPEEDS = ("0.25x", "0.5x", "1x", "1.5x", "2x")
+ROW = 30  # a layer row's height
+ROWS_SHOWN = 2  # rows the table keeps room for, however small the window (it scrolls)
+COLUMNS = ["layer", "mask", "mode", "weight", "mute", "solo", "takes"]
+TAKES = 6  # the clips' column
 
 
 class Timeline(QWidget):
@@ -121,54 +59,102 @@ class Timeline(QWidget):
         self.record.setCheckable(True)
         self.play = QPushButton("▶ Play")
         self.pause = QPushButton("❚❚ Pause")
+        self.loop = QCheckBox("Loop")
+        self.speed = QComboBox()
+        self.speed.addItems(SPEEDS)
+        self.speed.setCurrentText("1x")
         self.slider = QSlider(Qt.Orientation.Horizontal)
         self.slider.setRange(0, STEPS)
         self.time_label = QLabel("0.00 s")
         self.time_label.setMinimumWidth(160)
-        self.layers = QTableWidget(0, 6)
-        self.layers.setHorizontalHeaderLabels(["layer", "mask", "mode", "weight", "mute", "solo"])
+        self.layers = QTableWidget(0, len(COLUMNS))
+        self.layers.setHorizontalHeaderLabels(COLUMNS)
         self.layers.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
         self.layers.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
+        self.layers.setEditTriggers(QAbstractItemView.EditTrigger.DoubleClicked)
         self.layers.verticalHeader().setVisible(False)
-        self.layers.verticalHeader().setDefaultSectionSize(30)
-        self.layers.setMaximumHeight(130)
+        self.layers.verticalHeader().setDefaultSectionSize(ROW)
+        header = self.layers.horizontalHeader()
+        self.layers.setMinimumHeight(header.sizeHint().height() + ROWS_SHOWN * ROW + 4)
+        self.layers.setMaximumHeight(header.sizeHint().height() + 5 * ROW + 4)
         self.add_layer = QPushButton("+ Layer")
         self.remove_layer = QPushButton("- Layer")
-        self.remove_layer.setToolTip("remove the selected layer and its takes (undo: back)")
+        self.duplicate_layer = QPushButton("Duplicate")
+        self.layer_up = QPushButton("Up")
+        self.layer_down = QPushButton("Down")
+        self.channel = QComboBox()
+        self.channel.setToolTip("the channel the curves below show")
         self.curves = Curves(session)
         row = QHBoxLayout()
         for w in (self.record, self.play, self.pause):
             row.addWidget(w)
         row.addWidget(self.slider, 1)
         row.addWidget(self.time_label)
+        row.addWidget(self.loop)
+        row.addWidget(self.speed)
         layers_row = QHBoxLayout()
         layers_row.addWidget(self.layers, 1)
-        buttons = QVBoxLayout()
-        buttons.addWidget(self.add_layer)
-        buttons.addWidget(self.remove_layer)
-        buttons.addStretch(1)
+        buttons = QGridLayout()
+        buttons.addWidget(self.add_layer, 0, 0)
+        buttons.addWidget(self.remove_layer, 0, 1)
+        buttons.addWidget(self.duplicate_layer, 1, 0)
+        ups = QHBoxLayout()
+        ups.addWidget(self.layer_up)
+        ups.addWidget(self.layer_down)
+        buttons.addLayout(ups, 1, 1)
+        buttons.addWidget(QLabel("curves:"), 2, 0)
+        buttons.addWidget(self.channel, 2, 1)
+        buttons.setRowStretch(3, 1)
         layers_row.addLayout(buttons)
         box = QVBoxLayout(self)
         box.setContentsMargins(6, 2, 6, 6)
         box.addLayout(row)
         box.addLayout(layers_row)
         box.addWidget(self.curves)
-        self._scale = 1.0  # seconds the slider spans
+        self._scale = 1.0  # seconds the slider and the clip rows span
+        self._held: float | None = None  # the span held while a clip is dragged
+        self.selected: Clip | None = None  # the clip selected on the rows
         self._names: list[str] | None = None  # the layers the table lists
         self._filling = False
         self._said_layer = False  # the layer being recorded into was told
         self.record.toggled.connect(self._on_record)
         self.play.clicked.connect(self._on_play)
         self.pause.clicked.connect(self._on_pause)
+        self.loop.toggled.connect(self._on_loop)
+        self.speed.currentTextChanged.connect(self._on_speed)
         self.record.setToolTip("record from the slider: perform on the panel, or drag a joint (R)")
         self.play.setToolTip("play from the slider (Space)")
         self.pause.setToolTip("pause (Space); a recording ends")
+        self.loop.setToolTip(
+            "play the loop range over and over: drag on an empty part of a layer's row to mark "
+            "it (else the selected clip, or the whole show)"
+        )
+        self.speed.setToolTip("playback speed (a take is recorded in real time)")
+        self.add_layer.setToolTip("a new layer on top")
+        self.remove_layer.setToolTip("remove the selected layer and its takes (undo: back)")
+        self.duplicate_layer.setToolTip("a copy of the selected layer, its takes too")
+        self.layer_up.setToolTip("move the selected layer earlier (under the others)")
+        self.layer_down.setToolTip("move the selected layer later (over the others)")
         self.slider.sliderMoved.connect(self._on_scrub)
         self.slider.sliderPressed.connect(lambda: self._on_scrub(self.slider.value()))
         self.layers.itemSelectionChanged.connect(self._on_select)
+        self.layers.itemChanged.connect(self._on_rename)
         self.add_layer.clicked.connect(self._on_add_layer)
         self.remove_layer.clicked.connect(self._on_remove_layer)
+        self.duplicate_layer.clicked.connect(self._on_duplicate)
+        self.layer_up.clicked.connect(lambda: self._on_move_layer(-1))
+        self.layer_down.clicked.connect(lambda: self._on_move_layer(1))
+        self.channel.currentTextChanged.connect(self._on_channel)
         self.refresh()
+
+    # -- the clip rows -------------------------------------------------------------------------
+
+    def span(self) -> float:
+        """The seconds the clip rows span (as the slider does), held still during a drag."""
+        return self._held if self._held is not None else self._scale
+
+    def hold_span(self, on: bool) -> None:
+        self._held = self._scale if on else None
 
     # -- transport -----------------------------------------------------------------------------
 
@@ -202,8 +188,32 @@ class Timeline(QWidget):
         s = self.session
         s.mode = "perform"
         if s.transport.position(s.clock()) >= s.transport.end:
-            s.seek(0.0)
+            s.seek(s.transport.loop[0] if s.transport.loop else 0.0)
         s.play()
+        self.changed.emit()
+
+    def _on_loop(self, on: bool) -> None:
+        s = self.session
+        if not on:
+            s.set_loop(None)
+        elif s.loop is None:
+            span = None
+            if self.selected is not None:
+                take = s.take(self.selected)
+                span = (take.start, take.end)
+            elif s.show is not None and s.show.duration > 0:
+                span = (0.0, s.show.duration)
+            if span is None or not span[0] < span[1]:
+                self.message.emit("nothing to loop yet: record a take first")
+                self.loop.setChecked(False)
+                return
+            s.set_loop(span)
+            self.message.emit(f"loop {span[0]:.2f} to {span[1]:.2f} s")
+        self.changed.emit()
+
+    def _on_speed(self, text: str) -> None:
+        self.session.set_speed(float(text.rstrip("x")))
+        self.message.emit(f"playing at {text} speed")
         self.changed.emit()
 
     def _on_pause(self) -> None:
@@ -228,7 +238,45 @@ class Timeline(QWidget):
             item = self.layers.item(rows[0].row(), 0)
             if item is not None:
                 self.session.layer_name = item.text()
+                self._filling = True
+                self._fill_channels()  # the new layer's channels
+                self._filling = False
                 self.changed.emit()
+
+    def _on_rename(self, item: QTableWidgetItem) -> None:
+        if self._filling or item.column() != 0 or self._names is None:
+            return
+        old, new = self._names[item.row()], item.text().strip()
+        if new == old:
+            return
+        try:
+            self.session.rename_layer(old, new)  # (the table is rebuilt: the item goes)
+        except ValueError as e:
+            self.message.emit(str(e))
+            self._filling = True
+            item.setText(old)
+            self._filling = False
+            return
+        self.message.emit(f"layer {old!r} is {new!r} now")
+        self.changed.emit()
+
+    def _on_duplicate(self) -> None:
+        s = self.session
+        if s.recording is None and s.layer_name in [x.name for x in s.state.layers]:
+            name = s.duplicate_layer(s.layer_name)
+            self.message.emit(f"layer {name!r}: a copy, its takes too (mute one to compare)")
+            self.changed.emit()
+
+    def _on_move_layer(self, by: int) -> None:
+        s = self.session
+        names = [x.name for x in s.state.layers]
+        if s.recording is None and s.layer_name in names and s.move_layer(s.layer_name, by):
+            self.changed.emit()
+
+    def _on_channel(self, text: str) -> None:
+        if not self._filling and text:
+            self.curves.channel = text
+            self.curves.update()
 
     def _on_add_layer(self) -> None:
         name = self.session.add_layer()
@@ -284,8 +332,30 @@ class Timeline(QWidget):
                 editor.blockSignals(False)
             if layer.name == s.layer_name:
                 self.layers.selectRow(i)
+        self._fill_channels()
+        if self.selected is not None:
+            try:
+                s.take(self.selected)
+            except KeyError:
+                self.selected = None  # undone, or removed
         self._filling = False
         self.tick()
+
+    def _fill_channels(self) -> None:
+        """The curves' channel picker: every channel the selected layer drives."""
+        s = self.session
+        rig = s.rig or s.state.basis
+        try:
+            mask = s.layer().mask
+        except KeyError:
+            mask = None
+        names = [ALL] + [c for c in channels(rig) if mask is None or c in mask] if rig else [ALL]
+        if [self.channel.itemText(i) for i in range(self.channel.count())] != names:
+            self.channel.clear()
+            self.channel.addItems(names)
+        if self.curves.channel not in names:
+            self.curves.channel = ALL
+        self.channel.setCurrentText(self.curves.channel)
 
     def _rebuild(self, layers) -> None:
         for row in range(self.layers.rowCount()):  # the old editors go now, not at idle
@@ -298,8 +368,12 @@ class Timeline(QWidget):
         self._names = [layer.name for layer in layers]
         for i, layer in enumerate(layers):
             item = QTableWidgetItem(layer.name)
-            item.setFlags(item.flags() & ~Qt.ItemFlag.ItemIsEditable)
+            item.setToolTip("double-click to rename")
             self.layers.setItem(i, 0, item)
+            lane = ClipRow(self.session, layer.name, self)
+            lane.changed.connect(self._on_lane)
+            lane.message.connect(self.message)
+            self.layers.setCellWidget(i, TAKES, lane)
             mask = QLineEdit()
             mask.setPlaceholderText("every channel")
             mask.editingFinished.connect(
@@ -323,6 +397,18 @@ class Timeline(QWidget):
                 box.toggled.connect(lambda on, n=layer.name, a=attr: self._edit(n, **{a: on}))
                 self.layers.setCellWidget(i, col, box)
         self.layers.resizeColumnsToContents()
+        header = self.layers.horizontalHeader()
+        header.setSectionResizeMode(TAKES, QHeaderView.ResizeMode.Stretch)
+
+    def _on_lane(self) -> None:
+        """A clip row was used: its layer is the current one."""
+        s = self.session
+        if s.layer_name in (self._names or []):
+            self._filling = True
+            self.layers.selectRow((self._names or []).index(s.layer_name))
+            self._fill_channels()
+            self._filling = False
+        self.changed.emit()
 
     def tick(self) -> None:
         """Follows the playhead (called by the window's frame timer)."""
@@ -345,6 +431,14 @@ class Timeline(QWidget):
         else:
             state = "▶ " if s.transport.playing else ""
             self.time_label.setText(f"{state}{t:5.2f} / {duration:.2f} s")
+        if self.loop.isChecked() != (s.loop is not None):
+            self.loop.blockSignals(True)
+            self.loop.setChecked(s.loop is not None)
+            self.loop.blockSignals(False)
+        for row in range(self.layers.rowCount()):
+            lane = self.layers.cellWidget(row, TAKES)
+            if lane is not None:
+                lane.update()
         if self.record.isChecked() != (s.recording is not None):
             self.record.blockSignals(True)
             self.record.setChecked(s.recording is not None)

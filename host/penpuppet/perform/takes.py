@@ -10,12 +10,14 @@ strokes give faster motion and wider strokes wider motion.
   root (the whole body travels) or an end effector (solved by IK against the layers below).
 - A channel take (``ChannelTake``) records channel values themselves (joint angles in radians,
   root x/y in rig units), as capturing a puppet moved by hand does (hardware -> animation).
+
+``trim`` cuts a take down to a part of it (the app's clip trimming).
 """
 
 from __future__ import annotations
 
 from collections.abc import Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -202,3 +204,38 @@ class ChannelTake:
 
 
 Take = PenTake | DirectTake | ChannelTake
+
+
+def trim(take: Take, a: float, b: float) -> Take:
+    """The part of ``take`` from ``a`` to ``b`` seconds of its own time, as a take of its own
+    that starts where that part was on the timeline (``take.start + a``): the samples between,
+    and the path at ``a`` and ``b`` (between samples, as playback finds it)."""
+    a, b = max(0.0, a), min(b, take.samples.duration)
+    if not a < b:
+        raise ValueError(f"a trimmed take runs from an earlier time to a later one, got {a}..{b}")
+    ts = take.samples.t
+    inside = (ts > a) & (ts < b)
+    t = np.concatenate(([a], ts[inside], [b])) - a
+    samples: Samples | ChannelSamples
+    if isinstance(take, ChannelTake):
+        cs = take.samples
+        ends = [cs.at(a)], [cs.at(b)]
+        samples = ChannelSamples.of(t, np.concatenate((ends[0], cs.values[inside], ends[1])))
+    else:
+        ps = take.samples
+        first, last = ps.at(a), ps.at(b)
+        (ax, ay), (bx, by) = ps.tilt_at(a), ps.tilt_at(b)
+
+        def col(name: str, at_a: float, at_b: float) -> np.ndarray:
+            return np.concatenate(([at_a], getattr(ps, name)[inside], [at_b]))
+
+        samples = Samples.of(
+            t,
+            col("x", first[0], last[0]),
+            col("y", first[1], last[1]),
+            col("pressure", first[2], last[2]),
+            col("buttons", first[3], last[3]),
+            col("tilt_x", ax, bx),
+            col("tilt_y", ay, by),
+        )
+    return replace(take, start=take.start + a, samples=samples)  # type: ignore[arg-type]
