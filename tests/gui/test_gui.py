@@ -23,6 +23,7 @@ from PySide6.QtGui import QInputDevice, QMouseEvent, QPointingDevice, QTabletEve
 from PySide6.QtWidgets import QApplication, QLineEdit
 
 from conftest import CLI, run_cli
+from penpuppet.gui.panel import Panel
 from penpuppet.gui.window import MainWindow, make_window
 from penpuppet.show.codec import dumps_show
 from penpuppet.show.files import load_show, load_show_file
@@ -107,9 +108,10 @@ def screen_of(window: MainWindow, joint: str) -> QPointF:
 
 @pytest.fixture(autouse=True)
 def no_questions(monkeypatch, tmp_path):
-    """No modal box in these tests: unsaved work is given up when a window closes; and the
-    recovery folder is the test's own."""
+    """No modal box in these tests: unsaved work is given up when a window closes, an edit of
+    the keys that changes takes goes ahead; and the recovery folder is the test's own."""
     monkeypatch.setattr(MainWindow, "ask", lambda self, title, text, buttons: "Discard")
+    monkeypatch.setattr(Panel, "confirm", lambda self, title, text, yes: True)
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
 
 

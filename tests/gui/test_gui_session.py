@@ -580,3 +580,15 @@ def test_playback_loops_over_a_range_at_a_speed_and_undo_leaves_them() -> None:
     assert s.transport.loop == (3.0, s.show.duration)
     s.set_loop(None)
     assert s.transport.loop is None
+
+
+def test_the_takes_an_edit_of_the_keys_changes_are_known_before_it_is_made() -> None:
+    s = Session.of_show(load_show("walk"), ManualClock(100.0))
+    ks = s.key_set
+    block = ks.keys[0].block
+    assert s.takes_changed_by(ks) == []  # the same keys: nothing changes
+    assert s.takes_changed_by(ks.clear(block)) == [("limbs", 0)]  # not the travel's drag
+    assert s.takes_changed_by(ks.clear(block).clear(ks.keys[1].block)) == [("limbs", 0)]
+    assert s.takes_changed_by(s.resized(ks.cols, ks.rows)) == []
+    assert s.takes_changed_by(s.resized(1, 1)) == [("limbs", 0)]
+    assert s.takes_changed_by(ks.bind((0, 0), ks.keys[0].pose)) == []  # off the take's path

@@ -14,11 +14,12 @@ pytest.importorskip("PySide6")
 pytest.importorskip("pytestqt")
 
 from PySide6.QtCore import QPointF, Qt
+from PySide6.QtWidgets import QInputDialog
 from test_gui import RIGHT, click, mouse, pen, screen_of
 
 from penpuppet.gui.clips import ClipRow
 from penpuppet.gui.curves import ALL
-from penpuppet.gui.panel import PEN, PINK
+from penpuppet.gui.panel import PEN, PINK, Panel
 from penpuppet.gui.timeline import STEPS, TAKES
 from penpuppet.gui.window import MainWindow, make_window
 from penpuppet.show.files import load_show
@@ -29,6 +30,7 @@ def no_questions(monkeypatch, tmp_path):
     """No modal box: unsaved work is given up when a window closes; the recovery folder is
     the test's own."""
     monkeypatch.setattr(MainWindow, "ask", lambda self, title, text, buttons: "Discard")
+    monkeypatch.setattr(Panel, "confirm", lambda self, title, text, yes: True)
     monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
 
 
@@ -300,3 +302,55 @@ def test_the_curves_have_a_legend_and_a_channel_picker(walk) -> None:
     assert colour.name() in legend  # the legend's swatch, in the line's colour
     tl.layers.selectRow(1)  # another layer: its own channels
     assert tl.channel.findText("root_x") > 0 and tl.curves.channel == ALL
+
+
+def test_an_edit_of_the_keys_names_the_takes_it_changes_before_and_after(walk, monkeypatch) -> None:
+    w, s, panel = walk, walk.session, walk.panel
+    w.set_mode("pose")
+    key = s.key_set.keys[0]
+    played = [s.show.composer.pose_at(t).values for t in (0.5, 1.5)]
+    asked: list[tuple[str, str, str]] = []
+    answer = [False]
+
+    def confirm(self, title, text, yes):
+        asked.append((title, text, yes))
+        return answer[0]
+
+    monkeypatch.setattr(Panel, "confirm", confirm)
+    click(panel, panel.block_centre(key.block), RIGHT)  # clear: asked first, by name
+    ((title, text, yes),) = asked
+    assert title == "Clear the block" and yes == "Clear"
+    assert "'limbs' take 1 (0.00 to 4.00 s)" in text and "'travel'" not in text
+    assert s.key_set.key_at(key.block) is key and status(w) == "nothing changed"  # cancelled
+    answer[0] = True
+    click(panel, panel.block_centre(key.block), RIGHT)
+    assert s.key_set.key_at(key.block) is None
+    assert "changed 'limbs' take 1" in status(w) and "Undo restores" in status(w)
+    w.undo()  # the take plays as it did
+    assert s.key_set.key_at(key.block) is not None
+    for t, values in zip((0.5, 1.5), played, strict=True):
+        assert np.allclose(s.show.composer.pose_at(t).values, values)
+    # a free block bound: said after (nothing is lost, nothing asked)
+    asked.clear()
+    a, b = (k.block for k in s.key_set.keys)
+    between = ((a[0] + b[0]) // 2, a[1])  # on the take's path, between its two keys
+    assert s.key_set.key_at(between) is None
+    click(panel, panel.block_centre(between))
+    assert not asked and "changed 'limbs' take 1" in status(w)
+    w.undo()
+    # a smaller panel drops keys: asked, by name, through the Panel size dialog
+    monkeypatch.setattr(QInputDialog, "getText", lambda *a, **k: ("1x1", True))
+    w.panel_size()
+    assert asked and asked[-1][0] == "Resize the panel" and "'limbs' take 1" in asked[-1][1]
+    assert (s.key_set.cols, s.key_set.rows) == (1, 1)
+    w.undo()
+    assert np.allclose(s.show.composer.pose_at(0.5).values, played[0])
+    # a larger panel moves the keys' places on it: that changes the takes too
+    monkeypatch.setattr(QInputDialog, "getText", lambda *a, **k: ("6x6", True))
+    count = len(asked)
+    w.panel_size()
+    assert len(asked) == count + 1 and "changed 'limbs' take 1" in status(w)
+    w.undo()
+    # an edit that changes no take says nothing of takes (the take never goes near it)
+    click(panel, panel.block_centre((0, 0)))
+    assert status(w) == "pose bound to block (0, 0)"

@@ -16,11 +16,11 @@ from __future__ import annotations
 
 from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QMouseEvent, QPainter, QPen, QPixmap, QTabletEvent
-from PySide6.QtWidgets import QWidget
+from PySide6.QtWidgets import QMessageBox, QWidget
 
 from penpuppet.gui import palette
 from penpuppet.gui.session import Session
-from penpuppet.perform.keys import Key
+from penpuppet.perform.keys import Key, KeySet
 from penpuppet.rig.kinematics import forward
 from penpuppet.rig.model import Rig
 
@@ -63,6 +63,16 @@ def thumbnail(rig: Rig, key: Key, width: int, height: int, ratio: float) -> QPix
     return picture
 
 
+def takes_text(session: Session, clips: list[tuple[str, int]]) -> str:
+    """The takes an edit changes, named as the timeline shows them."""
+    names = []
+    for layer, i in clips[:4]:
+        take = session.take((layer, i))
+        names.append(f"{layer!r} take {i + 1} ({take.start:.2f} to {take.end:.2f} s)")
+    more = f" and {len(clips) - 4} more" if len(clips) > 4 else ""
+    return ", ".join(names) + more
+
+
 class Panel(QWidget):
     changed = Signal()
     hovered = Signal(object)  # the pose of the bound block under the pen, or None
@@ -81,6 +91,34 @@ class Panel(QWidget):
         self.pressure = 1.0  # the pen's, for the dot
         # each bound block's thumbnail, with the rig, key and size it was drawn for
         self._thumbs: dict[tuple[int, int], tuple[Rig, Key, tuple[int, int, float], QPixmap]] = {}
+
+    def confirm(self, title: str, text: str, yes: str) -> bool:
+        """Asks before an edit of the keys that changes recorded takes."""
+        box = QMessageBox(QMessageBox.Icon.Question, title, text, parent=self)
+        go = box.addButton(yes, QMessageBox.ButtonRole.AcceptRole)
+        box.addButton(QMessageBox.StandardButton.Cancel)
+        box.exec()
+        return box.clickedButton() is go
+
+    def ask_key_edit(self, ks: KeySet, title: str, yes: str) -> list[tuple[str, int]] | None:
+        """Before an edit that drops keys (the current key set becoming ``ks``): the takes it
+        changes, asked about by name when there are any; None when the answer is no."""
+        clips = self.session.takes_changed_by(ks)
+        if clips and not self.confirm(
+            title,
+            f"This changes how recorded takes play: {takes_text(self.session, clips)}.\n\n"
+            "Undo brings them back.",
+            yes,
+        ):
+            self.message.emit("nothing changed")
+            return None
+        return clips
+
+    def said(self, text: str, clips: list[tuple[str, int]]) -> None:
+        """What an edit of the keys did, and the takes it changed (after it: by name)."""
+        if clips:
+            text += f": changed {takes_text(self.session, clips)} (Undo restores them)"
+        self.message.emit(text)
 
     def to_panel(self, p: QPointF) -> tuple[float, float]:
         return (
@@ -215,11 +253,18 @@ class Panel(QWidget):
             self._down = True
             s.perform(x, y, pressure, 1, tilt)
         elif button == Qt.MouseButton.RightButton:
-            s.clear(block)
-            self.message.emit(f"block {block} cleared")
-        elif s.bind(block):
+            if s.key_set.key_at(block) is None:
+                self.message.emit(f"block {block} holds no pose")
+            else:
+                clips = self.ask_key_edit(s.key_set.clear(block), "Clear the block", "Clear")
+                if clips is not None:
+                    s.clear(block)
+                    self.said(f"block {block} cleared", clips)
+        elif s.pose is not None:
+            clips = s.takes_changed_by(s.key_set.bind(block, s.pose))
+            s.bind(block)
             self._bound = (block, len(s.undo_stack))
-            self.message.emit(f"pose bound to block {block}")
+            self.said(f"pose bound to block {block}", clips)
         else:
             self.message.emit("draw a character first: its pose is what a block holds")
         self.changed.emit()

@@ -24,7 +24,15 @@ from penpuppet.gui.document import State, name_problem, renamed, state_of
 from penpuppet.gui.drawing import Drawing
 from penpuppet.gui.history import Point
 from penpuppet.perform.keys import INTERPOLATORS, KeySet
-from penpuppet.perform.layers import HOLDS, MODES, Composer, Layer, channel_index, channels
+from penpuppet.perform.layers import (
+    HOLDS,
+    MODES,
+    Composer,
+    Layer,
+    channel_index,
+    channels,
+    takes_changed_by,
+)
 from penpuppet.rig.kinematics import drag
 from penpuppet.rig.model import Joint
 from penpuppet.rig.pose import ANGLES, Pose
@@ -278,15 +286,25 @@ class Session(Arranger):
         self.commit(replace(self.state, pose=pose))
         return True
 
+    def takes_changed_by(self, ks: KeySet) -> list[tuple[str, int]]:
+        """The takes (as clips: layer, place) that would play differently if the current key
+        set became ``ks``: an edit of the keys changes recorded takes, so the app says which,
+        before and after."""
+        return takes_changed_by(self.state.layers, self.key_set, ks)
+
     def set_interpolator(self, name: str) -> None:
         if name not in INTERPOLATORS:
             raise ValueError(f"unknown interpolator {name!r}: one of {', '.join(INTERPOLATORS)}")
         self.commit(self._with_key_set(replace(self.key_set, interpolator=name)))
 
-    def set_panel_size(self, cols: int, rows: int) -> None:
+    def resized(self, cols: int, rows: int) -> KeySet:
+        """The current key set on a panel of another size: the keys outside it are dropped."""
         ks = self.key_set
         keys = tuple(k for k in ks.keys if k.block[0] < cols and k.block[1] < rows)
-        self.commit(self._with_key_set(replace(ks, cols=cols, rows=rows, keys=keys)))
+        return replace(ks, cols=cols, rows=rows, keys=keys)
+
+    def set_panel_size(self, cols: int, rows: int) -> None:
+        self.commit(self._with_key_set(self.resized(cols, rows)))
 
     # -- layers --------------------------------------------------------------------------------
 

@@ -13,6 +13,7 @@ copy); this module holds the window itself, its layout, its edits and its frame.
 from __future__ import annotations
 
 import time
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -47,6 +48,7 @@ from penpuppet.gui.unsaved import AUTOSAVE_MS, Unsaved
 from penpuppet.gui.window_parts import FocusReturn
 from penpuppet.pen.hid.decoder import NoPen
 from penpuppet.pen.hid.device import TabletError
+from penpuppet.perform.keys import INTERPOLATORS
 from penpuppet.perform.layers import Layer
 from penpuppet.show.model import Show
 
@@ -183,7 +185,10 @@ class MainWindow(Menus, FileActions, Unsaved):
 
     def _on_interpolator(self, name: str) -> None:
         if name != self.session.key_set.interpolator:
+            ks = replace(self.session.key_set, interpolator=name)
+            clips = self.session.takes_changed_by(ks) if name in INTERPOLATORS else []
             self.session.set_interpolator(name)
+            self.panel.said(f"the keys are interpolated by {name}", clips)
             self.on_changed()
 
     def panel_size(self) -> None:
@@ -200,7 +205,13 @@ class MainWindow(Menus, FileActions, Unsaved):
         except ValueError:
             self.say(f"expected columns x rows from 1 to 12, got {text!r}")
             return
+        clips = self.panel.ask_key_edit(
+            self.session.resized(cols, rows), "Resize the panel", "Resize"
+        )  # a smaller panel drops the keys outside it: the takes they play change
+        if clips is None:
+            return
         self.session.set_panel_size(cols, rows)
+        self.panel.said(f"the panel is {cols}x{rows}", clips)
         self.on_changed()
 
     def toggle_hid(self, on: bool, backend: Any = None) -> bool:

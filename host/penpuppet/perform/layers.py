@@ -253,6 +253,39 @@ def take_fade(layer: Layer, take: Take, t: float, show_end: float) -> float:
     return max(0.0, fade)
 
 
+def takes_changed_by(layers: Sequence[Layer], old: KeySet, new: KeySet) -> list[tuple[str, int]]:
+    """The pen takes (each as its layer's name and its place there) that play differently
+    when key set ``old`` becomes ``new``: evaluated at every sample, as playback maps them (a
+    take whose panel has no keys left plays nothing: changed too)."""
+
+    def mapper(ks: KeySet) -> Mapper | None:
+        try:
+            return compile_key_set(ks)
+        except ValueError:
+            return None
+
+    before, after = mapper(old), mapper(new)
+    changed = []
+    for layer in layers:
+        for i, take in enumerate(layer.takes):
+            if not isinstance(take, PenTake) or take.key_set != old.name:
+                continue
+            if before is None or after is None:
+                if before is not after:
+                    changed.append((layer.name, i))
+                continue
+            s = take.samples
+            for k in range(len(s)):
+                tilt = tilt_amount(float(s.tilt_x[k]), float(s.tilt_y[k]))
+                x, y, p = float(s.x[k]), float(s.y[k]), float(s.pressure[k])
+                a = before(x, y, _third(before, p, tilt))
+                b = after(x, y, _third(after, p, tilt))
+                if a.shape != b.shape or not np.allclose(a, b, rtol=0.0, atol=1e-9):
+                    changed.append((layer.name, i))
+                    break
+    return changed
+
+
 def layer_masks(rig: Rig, layers: Sequence[Layer]) -> Mapping[str, frozenset[str]]:
     return {layer.name: layer.mask or frozenset(channels(rig)) for layer in layers}
 
@@ -271,4 +304,5 @@ __all__ = [
     "active_take",
     "channel_index",
     "channels",
+    "takes_changed_by",
 ]
