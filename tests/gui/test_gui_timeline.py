@@ -354,3 +354,23 @@ def test_an_edit_of_the_keys_names_the_takes_it_changes_before_and_after(walk, m
     # an edit that changes no take says nothing of takes (the take never goes near it)
     click(panel, panel.block_centre((0, 0)))
     assert status(w) == "pose bound to block (0, 0)"
+
+
+def test_pose_mode_says_the_canvas_shows_the_pose_being_edited(walk) -> None:
+    w, s = walk, walk.session
+    w.timeline.slider.sliderMoved.emit(STEPS // 2)  # the show at 2 s, performing
+    assert not w.pose_cue.isVisible()
+    w.set_mode("pose")
+    assert w.pose_cue.isVisible()
+    assert (
+        w.pose_cue.text()
+        == "Editing a pose, not the show at 2.00 s: Perform or Play shows the show"
+    )
+    assert not np.allclose(s.shown_pose().values, s.show.composer.pose_at(2.0).values)
+    cue = w.pose_cue.geometry()
+    assert w.canvas.rect().contains(cue)  # on the canvas, whole
+    w.timeline.play.click()  # the show plays: the canvas shows it, and the cue goes
+    assert not w.pose_cue.isVisible()
+    w.timeline._on_pause()
+    w.set_mode("draw")
+    assert w.pose_cue.isVisible() and w.pose_cue.text().startswith("Drawing the character")

@@ -33,6 +33,7 @@ from PySide6.QtWidgets import (
 
 from penpuppet.gui import palette
 from penpuppet.gui.canvas import Canvas
+from penpuppet.gui.cues import PoseCue
 from penpuppet.gui.document import empty_state, state_of
 from penpuppet.gui.file_actions import FileActions
 from penpuppet.gui.help import KEYS
@@ -66,6 +67,7 @@ class MainWindow(Menus, FileActions, Unsaved):
         self.timeline = Timeline(session)
         self.puppet = PuppetPanel(session, output)
         self.skin = SkinPanel(session)
+        self.pose_cue = PoseCue(session, self.canvas)  # which pose the canvas shows
         self.setStyleSheet(palette.sheet())
         self.setMinimumSize(*MINIMUM)
         panel_box = QWidget()
@@ -289,6 +291,7 @@ class MainWindow(Menus, FileActions, Unsaved):
         self.canvas.update()
         self.panel.update()
         self.timeline.tick()
+        self.pose_cue.refresh()
         if self.skin.joint is not None:
             self.skin.refresh()
 
