@@ -592,3 +592,23 @@ def test_the_takes_an_edit_of_the_keys_changes_are_known_before_it_is_made() -> 
     assert s.takes_changed_by(s.resized(ks.cols, ks.rows)) == []
     assert s.takes_changed_by(s.resized(1, 1)) == [("limbs", 0)]
     assert s.takes_changed_by(ks.bind((0, 0), ks.keys[0].pose)) == []  # off the take's path
+
+
+def test_each_layer_is_performed_with_its_key_set_and_the_panel_follows_it() -> None:
+    clock = ManualClock(100.0)
+    s = Session.of_show(load_show("walk"), clock)
+    assert s.key_set_of("limbs") == "stride" and s.key_set_of("travel") is None
+    s.add_layer("arms")
+    assert s.key_set_name == "stride"  # a new layer takes the panel as it is
+    name = s.add_key_set()
+    assert name == "keys 2" and s.key_set_name == name and s.key_set_of("arms") == name
+    s.layer_name = "limbs"
+    assert s.key_set_name == "stride"
+    s.layer_name = "travel"  # no pen takes, nothing chosen: the panel stays
+    assert s.key_set_name == "stride"
+    s.layer_name = "arms"
+    assert s.key_set_name == "keys 2"
+    with pytest.raises(ValueError, match="no key set"):
+        s.choose_key_set("nosuch")
+    s.undo()  # the key set goes: the panel shows one that is there
+    assert s.key_set_name == "stride" and s.key_set_of("arms") is None

@@ -20,7 +20,7 @@ from test_gui import RIGHT, click, mouse, pen, screen_of
 from penpuppet.gui.clips import ClipRow
 from penpuppet.gui.curves import ALL
 from penpuppet.gui.panel import PEN, PINK, Panel
-from penpuppet.gui.timeline import STEPS, TAKES
+from penpuppet.gui.timeline import PANEL, STEPS, TAKES
 from penpuppet.gui.window import MainWindow, make_window
 from penpuppet.show.files import load_show
 
@@ -374,3 +374,47 @@ def test_pose_mode_says_the_canvas_shows_the_pose_being_edited(walk) -> None:
     w.timeline._on_pause()
     w.set_mode("draw")
     assert w.pose_cue.isVisible() and w.pose_cue.text().startswith("Drawing the character")
+
+
+def test_several_key_sets_each_layer_performed_with_its_own(walk, qtbot) -> None:
+    w, s, tl, panel = walk, walk.session, walk.timeline, walk.panel
+    tl.add_layer.click()
+    row = tl.layers.rowCount() - 1
+    layer = s.layer_name
+    box = tl.layers.cellWidget(row, PANEL)
+    assert box.currentText() == "stride"  # a new layer takes the panel as it is
+    box.setCurrentText("new panel...")
+    box.activated.emit(box.currentIndex())
+    assert [k.name for k in s.state.key_sets] == ["stride", "keys 2"]
+    assert s.key_set_name == "keys 2" and not s.key_set.keys
+    panel.repaint()
+    assert panel._thumbs == {}  # the panel shows the new, empty key set
+    w.set_mode("pose")
+    s.drag_joint("hand_r", (20.0, 30.0))
+    click(panel, panel.block_centre((0, 0)))
+    s.reset_pose()
+    click(panel, panel.block_centre((2, 0)))
+    assert len(s.key_set.keys) == 2 and s.key_set.name == "keys 2"
+    assert len(s.state.key_sets[0].keys) == 2  # stride is as it was
+    tl.layers.selectRow(0)  # limbs: the panel shows stride again
+    assert s.key_set_name == "stride"
+    assert tl.layers.cellWidget(row, PANEL).currentText() == "keys 2"
+    tl.layers.selectRow(row)
+    assert s.key_set_name == "keys 2"
+    # a take recorded in that layer plays through its key set
+    w.timeline.slider.sliderMoved.emit(0)
+    w.timeline.record.click()
+    a, b = panel.block_centre((0, 0)), panel.block_centre((2, 0))
+    pen(panel, "press", a, 0.8)
+    for i in range(1, 10):
+        pen(panel, "move", a + (b - a) * (i / 9), 0.8)
+        qtbot.wait(5)
+    pen(panel, "release", b, 0.0)
+    w.timeline.record.click()
+    assert s.layer(layer).takes[-1].key_set == "keys 2"
+    # undo the take, the keys and poses, the key set: the panel column follows
+    for _ in range(6):
+        w.undo()
+    assert [k.name for k in s.state.key_sets] == ["stride"] and s.key_set_name == "stride"
+    box = tl.layers.cellWidget(row, PANEL)
+    assert [box.itemText(i) for i in range(box.count())] == ["stride", "new panel..."]

@@ -92,6 +92,8 @@ class Arranger(Performer):
         if new != name and new in [x.name for x in self.state.layers]:
             raise ValueError(f"there is a layer {new!r} already")
         self._with_layer(replace(self.layer(name), name=new), name)
+        if name in self.layer_key_sets:
+            self.layer_key_sets[new] = self.layer_key_sets.pop(name)
         if self.layer_name == name:
             self.layer_name = new
 
@@ -118,5 +120,7 @@ class Arranger(Performer):
         layers = list(self.state.layers)
         layers.insert(layers.index(layer) + 1, replace(layer, name=copy, solo=False))
         self.commit(replace(self.state, layers=tuple(layers)))
+        if name in self.layer_key_sets:
+            self.layer_key_sets[copy] = self.layer_key_sets[name]
         self.layer_name = copy
         return copy

@@ -16,6 +16,7 @@ from penpuppet.gui.drawing import Mark, marks_of
 from penpuppet.gui.recording import Recorder, Recording
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import Layer, LiveInput
+from penpuppet.perform.takes import PenTake
 from penpuppet.perform.transport import Transport
 from penpuppet.rig.kinematics import forward
 from penpuppet.rig.model import Rig
@@ -37,9 +38,12 @@ class History:
         self.speed = 1.0  # playback's, and its loop range: how the show plays, not the show
         self.loop: tuple[float, float] | None = None
         self.transport = Transport(self._duration())
-        self.key_set_name = state.key_sets[0].name if state.key_sets else "keys"
-        self.layer_name = state.layers[0].name if state.layers else "limbs"
         self.recording: Recording | None = None
+        self.key_set_name = state.key_sets[0].name if state.key_sets else "keys"
+        # the key set chosen for a layer (how the panel is used is not saved: a layer's pen
+        # takes say which key set they play through)
+        self.layer_key_sets: dict[str, str] = {}
+        self.layer_name = state.layers[0].name if state.layers else "limbs"
         self.live: LiveInput | None = None
         self.path: Path | None = None
         self.mode = "pose"  # "draw", "pose" or "perform": what the canvas and the pen do
@@ -53,6 +57,32 @@ class History:
         """Whether there is work that is not in the file: an edit since it was opened or
         saved, or a recording going on."""
         return self.recording is not None or not same_document(self.state, self._saved)
+
+    @property
+    def layer_name(self) -> str:
+        """The current layer: what the timeline's edits and a recording go to. The panel
+        follows it, showing the key set it uses (see ``key_set_of``)."""
+        return self._layer_name
+
+    @layer_name.setter
+    def layer_name(self, name: str) -> None:
+        self._layer_name = name
+        ks = self.key_set_of(name)
+        if ks is not None and self.recording is None:  # a take keeps its panel
+            self.key_set_name = ks
+
+    def key_set_of(self, layer: str) -> str | None:
+        """The key set a layer is performed with: the one chosen for it, else the one its
+        last pen take plays through; None for neither (it takes the panel as it is)."""
+        names = [k.name for k in self.state.key_sets]
+        chosen = self.layer_key_sets.get(layer)
+        if chosen in names:
+            return chosen
+        for x in self.state.layers:
+            if x.name == layer:
+                used = [t.key_set for t in x.takes if isinstance(t, PenTake)]
+                return next((k for k in reversed(used) if k in names), None)
+        return None
 
     # -- history -------------------------------------------------------------------------------
 

@@ -60,6 +60,7 @@ class Session(Arranger):
         self.recording = None
         self.live = None
         self._drag_from = None
+        self.layer_key_sets.clear()
         self.path = path
         self._saved = None if modified else state
         self._set(state)
@@ -285,6 +286,28 @@ class Session(Arranger):
             return False
         self.commit(replace(self.state, pose=pose))
         return True
+
+    def choose_key_set(self, name: str) -> None:
+        """Performs the current layer with key set ``name``: the panel shows it, and binds
+        and records through it."""
+        if name not in [k.name for k in self.state.key_sets]:
+            raise ValueError(f"no key set {name!r}")
+        self.layer_key_sets[self.layer_name] = name
+        self.key_set_name = name
+        for listener in self.listeners:
+            listener()
+
+    def add_key_set(self) -> str:
+        """A new, empty key set (a panel of the current one's size), chosen for the current
+        layer."""
+        taken = {k.name for k in self.state.key_sets}
+        n = len(taken) + 1
+        while f"keys {n}" in taken:
+            n += 1
+        ks = self.key_set
+        self.commit(self._with_key_set(KeySet(f"keys {n}", ks.cols, ks.rows)))
+        self.choose_key_set(f"keys {n}")
+        return f"keys {n}"
 
     def takes_changed_by(self, ks: KeySet) -> list[tuple[str, int]]:
         """The takes (as clips: layer, place) that would play differently if the current key

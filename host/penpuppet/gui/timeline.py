@@ -44,8 +44,10 @@ STEPS = 10000  # slider resolution
 SPEEDS = ("0.25x", "0.5x", "1x", "1.5x", "2x")
 ROW = 30  # a layer row's height
 ROWS_SHOWN = 2  # rows the table keeps room for, however small the window (it scrolls)
-COLUMNS = ["layer", "mask", "mode", "weight", "mute", "solo", "takes"]
-TAKES = 6  # the clips' column
+COLUMNS = ["layer", "mask", "mode", "weight", "mute", "solo", "panel", "takes"]
+PANEL = 6  # the key set a layer is performed with
+TAKES = 7  # the clips' column
+NEW_PANEL = "new panel..."
 
 
 class Timeline(QWidget):
@@ -117,6 +119,7 @@ class Timeline(QWidget):
         self._names: list[str] | None = None  # the layers the table lists
         self._filling = False
         self._said_layer = False  # the layer being recorded into was told
+        self._key_sets_seen = session.state.key_sets
         self.record.toggled.connect(self._on_record)
         self.play.clicked.connect(self._on_play)
         self.pause.clicked.connect(self._on_pause)
@@ -273,6 +276,30 @@ class Timeline(QWidget):
         if s.recording is None and s.layer_name in names and s.move_layer(s.layer_name, by):
             self.changed.emit()
 
+    def _on_panel(self, layer: str, box: QComboBox) -> None:
+        s = self.session
+        if s.recording is not None:
+            self.message.emit("end the recording first")
+            self.refresh()
+            return
+        s.layer_name = layer
+        if box.currentText() == NEW_PANEL:
+            name = s.add_key_set()
+            self.message.emit(
+                f"key set {name!r} for layer {layer!r}: pose, then click blocks to bind"
+            )
+        else:
+            try:
+                s.choose_key_set(box.currentText())
+            except ValueError as e:  # (undone since the list was filled)
+                self.message.emit(str(e))
+            else:
+                self.message.emit(
+                    f"layer {layer!r} is performed with key set {box.currentText()!r}"
+                )
+        self.refresh()
+        self.changed.emit()
+
     def _on_channel(self, text: str) -> None:
         if not self._filling and text:
             self.curves.channel = text
@@ -321,13 +348,22 @@ class Timeline(QWidget):
             text = ", ".join(sorted(layer.mask)) if layer.mask else ""
             if not mask.hasFocus() and mask.text() != text:
                 mask.setText(text)
-            editors = (mode, weight, mute, solo)
+            panel = cast(QComboBox, cell(i, PANEL))
+            names = [k.name for k in s.state.key_sets] + [NEW_PANEL]
+            if [panel.itemText(j) for j in range(panel.count())] != names:
+                panel.blockSignals(True)
+                panel.clear()
+                panel.addItems(names)
+                panel.blockSignals(False)
+            used = s.key_set_name if layer.name == s.layer_name else s.key_set_of(layer.name)
+            editors = (mode, weight, mute, solo, panel)
             for editor in editors:
                 editor.blockSignals(True)  # showing the value is not an edit
             mode.setCurrentText(layer.mode)
             weight.setValue(layer.weight)
             mute.setChecked(layer.mute)
             solo.setChecked(layer.solo)
+            panel.setCurrentText(used or s.key_set_name)
             for editor in editors:
                 editor.blockSignals(False)
             if layer.name == s.layer_name:
@@ -370,6 +406,10 @@ class Timeline(QWidget):
             item = QTableWidgetItem(layer.name)
             item.setToolTip("double-click to rename")
             self.layers.setItem(i, 0, item)
+            panel = QComboBox()
+            panel.setToolTip("the key set this layer is performed with (the panel shows it)")
+            panel.activated.connect(lambda _, n=layer.name, w=panel: self._on_panel(n, w))
+            self.layers.setCellWidget(i, PANEL, panel)
             lane = ClipRow(self.session, layer.name, self)
             lane.changed.connect(self._on_lane)
             lane.message.connect(self.message)
@@ -411,8 +451,12 @@ class Timeline(QWidget):
         self.changed.emit()
 
     def tick(self) -> None:
-        """Follows the playhead (called by the window's frame timer)."""
+        """Follows the playhead (called by the window's frame timer), and the key sets."""
         s = self.session
+        if s.state.key_sets is not self._key_sets_seen:  # made, or undone: the panel column
+            self._key_sets_seen = s.state.key_sets
+            self.refresh()
+            return
         t = s.time()
         duration = s.show.duration if s.show is not None else 0.0
         self._scale = max(duration, t, 1.0) * (1.1 if s.recording else 1.0)
