@@ -418,3 +418,24 @@ def test_several_key_sets_each_layer_performed_with_its_own(walk, qtbot) -> None
     assert [k.name for k in s.state.key_sets] == ["stride"] and s.key_set_name == "stride"
     box = tl.layers.cellWidget(row, PANEL)
     assert [box.itemText(i) for i in range(box.count())] == ["stride", "new panel..."]
+
+
+def test_a_take_being_recorded_grows_on_its_layers_row(walk, qtbot) -> None:
+    w, s, panel = walk, walk.session, walk.panel
+    w.timeline.slider.sliderMoved.emit(0)
+    w.timeline.record.click()
+    lane = lane_of(w, s.layer_name)
+    a = QPointF(20, panel.height() / 2)
+    pen(panel, "press", a, 0.8)
+    for i in range(1, 15):
+        pen(panel, "move", a + QPointF(10 * i, 0), 0.8)
+        qtbot.wait(10)
+    w.frame()
+    image = lane.grab().toImage()
+    grown = lane.to_x(s.take_time())
+    assert grown > 4
+    y = lane.height() // 2
+    assert image.pixelColor(round(grown / 2), 3).name() == "#dc283c"  # the red edge
+    assert image.pixelColor(round(grown / 2), y) != image.pixelColor(round(grown) + 20, y)
+    pen(panel, "release", a, 0.0)
+    w.timeline.record.click()

@@ -2,7 +2,8 @@
 for what it drives. Click a clip to select it, drag it to move it, drag either edge to trim it,
 Delete (or Backspace) removes it; each is one edit, undone by Undo. On the empty row: a click
 moves the playhead there, a drag marks the loop range (played when Loop is on). The loop range
-is shaded and the playhead is a line, as on the slider above.
+is shaded and the playhead is a line, as on the slider above; a take being recorded grows on
+its row as it is performed.
 """
 
 from __future__ import annotations
@@ -22,6 +23,7 @@ CLIP_EDGE = QColor(90, 140, 235)
 SELECTED = QColor(40, 60, 110)
 LOOP = QColor(255, 150, 190, 70)
 TICK = QColor(226, 229, 235)
+RECORDING = QColor(220, 40, 60)
 
 
 class Rows(Protocol):
@@ -109,6 +111,14 @@ class ClipRow(QWidget):
                 Qt.AlignmentFlag.AlignVCenter | Qt.AlignmentFlag.AlignLeft,
                 describe(take),
             )
+        rec = s.recording
+        if rec is not None and not rec.armed and rec.layer == self.layer:  # the take so far
+            rect = QRectF(
+                self.to_x(rec.start), 3, self.to_x(s.time()) - self.to_x(rec.start), h - 6
+            )
+            painter.setPen(QPen(RECORDING, 2))
+            painter.setBrush(RECORDING.lighter(185))
+            painter.drawRoundedRect(rect, 4, 4)
         x = self.to_x(s.time())
         painter.setPen(QPen(QColor(220, 40, 60), 1))
         painter.drawLine(QPointF(x, 0), QPointF(x, h))
