@@ -343,6 +343,7 @@ def test_candidate_and_bound_blocks_are_outlined_not_flooded(qtbot) -> None:
     beside = (centre + QPointF(0, panel.block_rect(bound).height() / 3)).toPoint()  # not the dot
     assert QColor(image.pixel(beside)) == QColor(palette.PINK)  # the current block
     panel.pen_at = None
+    w.set_mode("pose")  # (performing, the pink block follows the take at the playhead)
     image = panel.grab().toImage()
     assert QColor(image.pixel(beside)) == QColor(palette.BLUE_TINT)  # bound: a tint
     w.close()
