@@ -362,10 +362,7 @@ def test_pose_mode_says_the_canvas_shows_the_pose_being_edited(walk) -> None:
     assert not w.pose_cue.isVisible()
     w.set_mode("pose")
     assert w.pose_cue.isVisible()
-    assert (
-        w.pose_cue.text()
-        == "Editing a pose, not the show at 2.00 s: Perform or Play shows the show"
-    )
+    assert w.pose_cue.text() == "Editing a pose, not the show at 2.00 s"
     assert not np.allclose(s.shown_pose().values, s.show.composer.pose_at(2.0).values)
     cue = w.pose_cue.geometry()
     assert w.canvas.rect().contains(cue)  # on the canvas, whole

@@ -22,19 +22,20 @@ def cue_text(session: Session) -> str | None:
         return None
     at = f"{s.time():.2f} s"
     if s.mode == "pose":
-        return f"Editing a pose, not the show at {at}: Perform or Play shows the show"
+        return f"Editing a pose, not the show at {at}"
     return f"Drawing the character, not the show at {at}"
 
 
 class PoseCue(QLabel):
-    """A small label at the top of the canvas, over it (the canvas draws nothing there that
-    the cue would hide for long: it is one line)."""
+    """A small label in the canvas's top left corner, over it (one short line: a fitted
+    character stands in the middle)."""
 
     def __init__(self, session: Session, canvas: QWidget) -> None:
         super().__init__(canvas)
         self.session = session
         self.setStyleSheet(STYLE)
         self.setAttribute(Qt.WidgetAttribute.WA_TransparentForMouseEvents)
+        self.setToolTip("Perform or Play shows the show at the playhead")
         self.refresh()
 
     def refresh(self) -> None:
@@ -45,8 +46,6 @@ class PoseCue(QLabel):
         if text != self.text():
             self.setText(text)
             self.adjustSize()
-        parent = self.parentWidget()
-        if parent is not None:
-            self.move(max(4, (parent.width() - self.width()) // 2), 8)
+        self.move(8, 8)  # the corner: a fitted character stands in the middle
         self.show()
         self.raise_()
