@@ -321,3 +321,48 @@ def test_the_firmware_with_the_walk_fits_the_uno_and_flash_says_so(tmp_path: Pat
     refused = run_cli("flash", "--port", "/dev/null", "--show", str(path), "--dry-run")
     assert refused.returncode == 1 and "bytes too few" in refused.stderr, refused.stderr
     assert "Traceback" not in refused.stderr
+
+
+def test_a_killed_sim_link_leaves_no_firmware_and_no_folder_behind(tmp_path: Path) -> None:
+    import os
+    import signal
+
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "penpuppet", "sim", "link", "--engine", "native", "--show", "walk"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    line = proc.stdout.readline()
+    assert line.startswith("pty: "), line
+    children = [int(p) for p in os.listdir("/proc") if p.isdigit() and _parent(int(p)) == proc.pid]
+    folders = [_image_folder(c) for c in children]
+    assert children and all(f is not None for f in folders)
+    deadline = time.monotonic() + 10
+    while any(Path(f).exists() for f in folders) and time.monotonic() < deadline:
+        time.sleep(0.05)  # removed once the firmware has read its image
+    assert not any(Path(f).exists() for f in folders)
+    os.kill(proc.pid, signal.SIGKILL)
+    proc.wait(timeout=10)
+    deadline = time.monotonic() + 10
+    while any(Path(f"/proc/{c}").exists() for c in children) and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert not any(Path(f"/proc/{c}").exists() for c in children)  # it died with its parent
+
+
+def _parent(pid: int) -> int | None:
+    try:
+        return int(Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[1])
+    except (OSError, IndexError, ValueError):
+        return None
+
+
+def _image_folder(pid: int) -> str | None:
+    try:
+        argv = Path(f"/proc/{pid}/cmdline").read_bytes().split(b"\0")
+    except OSError:
+        return None
+    for i, a in enumerate(argv):
+        if a == b"--image":
+            return str(Path(argv[i + 1].decode()).parent)
+    return None

@@ -52,3 +52,16 @@ def test_bad_input_is_one_line_and_nothing_is_left(tmp_path: Path) -> None:
     bad = run_cli("image", "walk", "--tolerance", "0")
     assert bad.returncode == 2 and "positive" in bad.stderr
     assert sorted(p.name for p in tmp_path.iterdir()) == ["broken.ppsi", "walk.ppsi"]
+
+
+def test_a_ppsi_file_is_read_as_an_image_whatever_it_holds(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.ppsi"
+    bad.write_bytes(b"PPSJ" + bytes(20))
+    got = run_cli("image", str(bad))
+    assert got.returncode == 1 and "not a show image" in got.stderr, got.stderr
+    image = tmp_path / "walk.ppsi"
+    assert run_cli("image", "walk", "-o", str(image)).returncode == 0
+    said = run_cli("image", str(image))
+    assert "12 channels, 4.00 s, 1 cue" in said.stdout
+    refused = run_cli("upload", str(image), "--loop", "--output", "link:/dev/nonexistent")
+    assert refused.returncode == 1 and "is a show image already: --loop makes" in refused.stderr

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 # imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
+import contextlib
 import os
 import sys
 from pathlib import Path
@@ -104,8 +105,8 @@ def read_image(path: str) -> bytes | None:
     if not os.path.isfile(path):
         return None
     with open(path, "rb") as f:
-        if f.read(len(MAGIC)) != MAGIC:
-            return None
+        if f.read(len(MAGIC)) != MAGIC and not path.endswith(".ppsi"):
+            return None  # a show (a .ppsi file is read as an image, whatever it holds)
     data = read_bytes(path, limit=MAX_LENGTH)
     try:
         decode(data)
@@ -119,6 +120,15 @@ def show_image(args: argparse.Namespace, source: str) -> tuple[bytes, list[str]]
     lines that say how)."""
     data = read_image(source)
     if data is not None:
+        made = [o for o, v in (("--loop", args.loop), ("--puppet", args.puppet)) if v]
+        if getattr(args, "tolerance", 0.5) != 0.5:
+            made.append("--tolerance")
+        if made:
+            raise UsageError(
+                f"{source} is a show image already: {', '.join(made)} "
+                + ("makes" if len(made) == 1 else "make")
+                + " a show into one"
+            )
         return data, []
     from penpuppet.cli.args import puppet_arg, show_arg
     from penpuppet.puppet.files import puppet_for
@@ -184,7 +194,9 @@ def cmd_sim_link(args: argparse.Namespace) -> int:
 
 def sim_link_with_show(args: argparse.Namespace) -> int:
     """The firmware with a show image: the simavr engine's ELF built with it in its flash (in
-    a folder of its own, removed after), the native engine given the file."""
+    a folder of its own, removed once the firmware has started), the native engine given the
+    file."""
+    import shutil
     import subprocess
     import tempfile
 
@@ -213,13 +225,31 @@ def sim_link_with_show(args: argparse.Namespace) -> int:
         )
         _say_what_runs(args)
         sys.stdout.flush()
-        proc = subprocess.Popen(argv)
+        proc = subprocess.Popen(argv, stdout=subprocess.PIPE, text=True, preexec_fn=_die_with_us)
         try:
+            assert proc.stdout is not None  # stdout=PIPE
+            first = proc.stdout.readline()  # "pty: PATH": the firmware has read its image
+            sys.stdout.write(first)
+            sys.stdout.flush()
+            shutil.rmtree(folder, ignore_errors=True)  # nothing left behind, even by a kill -9
+            for line in proc.stdout:
+                sys.stdout.write(line)
+                sys.stdout.flush()
             return proc.wait()
         except KeyboardInterrupt:
             proc.terminate()
             proc.wait(timeout=10)
             return 0
+
+
+def _die_with_us() -> None:
+    """In the child, before it runs: a SIGTERM when its parent dies (Linux), so that a killed
+    ``sim link --show`` takes its firmware with it."""
+    import ctypes
+    import signal
+
+    with contextlib.suppress(OSError, AttributeError):
+        ctypes.CDLL(None, use_errno=True).prctl(1, signal.SIGTERM)  # PR_SET_PDEATHSIG
 
 
 def _say_what_runs(args: argparse.Namespace) -> None:
@@ -301,10 +331,14 @@ def cmd_flash(args: argparse.Namespace) -> int:
 
 def too_big(args: argparse.Namespace, used: int, room: int) -> None:
     if used > room:
+        advice = (
+            "a shorter or coarser image"
+            if read_image(args.show_image) is not None
+            else "a shorter show, a larger --tolerance, or fewer channels in a puppet file"
+        )
         raise UsageError(
             f"the firmware with {args.show_image} takes {used} bytes of flash: the {args.board} "
-            f"has {room}, {used - room} bytes too few (a shorter show, a larger "
-            "--tolerance, or fewer channels in a puppet file)"
+            f"has {room}, {used - room} bytes too few ({advice})"
         )
 
 
@@ -376,11 +410,9 @@ def cmd_upload(args: argparse.Namespace) -> int:
         raise UsageError("give a show to upload, or --clear (not both)")
     if not args.output.startswith("link:"):
         raise UsageError(f"--output {args.output}: an image goes to the firmware: link:PORT")
-    data = b""
+    data, lines = b"", list[str]()
     if args.source:
         data, lines = show_image(args, args.source)
-        for line in lines[:1]:
-            print(line)
         if len(data) > lp.EEPROM_BYTES:
             raise UsageError(
                 f"{args.source}: the image is {len(data)} bytes; the EEPROM holds "
@@ -389,11 +421,22 @@ def cmd_upload(args: argparse.Namespace) -> int:
     port, baud = parse_spec(args.output)
     bus = LinkBus(port, baud)
     bus.open()
+    from penpuppet.puppet.link.driver import Refused
+
     try:
         bus.handshake()
         status = bus.clear_image() if args.clear else bus.upload_image(data)
+    except Refused as e:
+        if e.code != lp.ERR_UNKNOWN:
+            raise
+        raise UsageError(
+            f"{port}: this firmware takes no uploaded image (built without an EEPROM store: "
+            "the native build without --eeprom, or one older than 0.3)"
+        ) from None
     finally:
         bus.close()
+    for line in lines[:1]:
+        print(line)
     said = lp.SHOW_STATUS.get(status.show or 0, "?")
     if args.clear:
         print(f"cleared: the firmware has {said} (its flash's, if any)")

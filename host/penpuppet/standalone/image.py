@@ -281,7 +281,8 @@ def _cues(data: bytes, at0: int, m: int, duration: int, channel_pins: set[int]) 
         where = f"cue entry {i} (byte {at})"
         name = raw.rstrip(b"\0")
         if b"\0" in name or not NAME.fullmatch(name.decode("latin-1")):
-            raise ImageError(f"{where}: name {raw!r}: 1 to 8 of A-Z a-z 0-9 - _, NUL-padded")
+            shown = raw.decode("latin-1").rstrip("\0").encode("unicode_escape").decode()
+            raise ImageError(f"{where}: name '{shown}': 1 to 8 of A-Z a-z 0-9 - _, NUL-padded")
         if not start < end <= duration:
             raise ImageError(
                 f"{where}: ticks {start}..{end}: start below end, end at most "
@@ -317,7 +318,8 @@ def describe(image: ShowImage) -> Sequence[str]:
     """Lines for a person: what the image holds."""
     seconds = image.duration * image.tick_ms / 1000
     cues = f"{len(image.cues)} cue" + ("" if len(image.cues) == 1 else "s")
-    lines = [f"{len(image.channels)} channels, {seconds:.2f} s, {cues}"]
+    channels = f"{len(image.channels)} channel" + ("" if len(image.channels) == 1 else "s")
+    lines = [f"{channels}, {seconds:.2f} s, {cues}"]
     for c in image.cues:
         how = [w for w, on in (("loop", c.loop), ("power-up", c.power_up), ("idle", c.idle)) if on]
         if c.trigger:
