@@ -334,7 +334,7 @@ def _last_status_count(err: bytes) -> int:
     counts = [0]
     for line in err.decode().splitlines():
         words = line.split()
-        counts += [int(w) for a, w in itertools.pairwise(words) if a == "recording"]
+        counts += [int(w) for a, w in itertools.pairwise(words) if a == "rec" and w.isdigit()]
     return counts[-1]
 
 
