@@ -436,3 +436,36 @@ def test_a_take_being_recorded_grows_on_its_layers_row(walk, qtbot) -> None:
     assert image.pixelColor(round(grown / 2), y) != image.pixelColor(round(grown) + 20, y)
     pen(panel, "release", a, 0.0)
     w.timeline.record.click()
+
+
+def test_a_mask_is_picked_from_a_list_and_shown_whole(walk, monkeypatch) -> None:
+    from PySide6.QtWidgets import QLineEdit, QMenu
+
+    from penpuppet.gui import mask_picker
+    from penpuppet.gui.mask_picker import EVERY
+
+    tl = walk.timeline
+    field = tl.layers.cellWidget(1, 1)  # travel's mask: root_x, root_y
+    assert isinstance(field, QLineEdit) and field.actions(), "the arrow at its end"
+    assert walk.session.layer("travel").mask == frozenset({"root_x", "root_y"})
+    shown: list[list[tuple[str, bool]]] = []
+
+    def exec_(menu: QMenu, field: QLineEdit):  # the list as it would open, a click on knee_l
+        entries = [(a.text(), a.isChecked()) for a in menu.actions() if a.text()]
+        shown.append(entries)
+        return next(a for a in menu.actions() if a.text() == "knee_l")
+
+    monkeypatch.setattr(mask_picker, "show_menu", exec_)
+    field.actions()[0].trigger()  # the arrow: the list opens under the field
+    entries = dict(shown[0])
+    assert entries[EVERY] is False and entries["root_x"] and entries["root_y"]
+    assert not entries["knee_l"] and set(entries) >= set(walk.session.rig.joint_names)
+    assert walk.session.layer("travel").mask == frozenset({"root_x", "root_y", "knee_l"})
+    tl.refresh()
+    assert "knee_l, root_x, root_y" in field.toolTip()  # the whole mask, however narrow
+    tl.pick_mask("travel", field, "knee_l")  # clicked again: taken away
+    assert walk.session.layer("travel").mask == frozenset({"root_x", "root_y"})
+    tl.pick_mask("travel", field, EVERY)
+    assert walk.session.layer("travel").mask is None
+    walk.undo()
+    assert walk.session.layer("travel").mask == frozenset({"root_x", "root_y"})  # each an edit

@@ -37,6 +37,7 @@ from PySide6.QtWidgets import (
 from penpuppet.gui.arrange import Clip
 from penpuppet.gui.clips import ClipRow
 from penpuppet.gui.curves import ALL, Curves
+from penpuppet.gui.mask_picker import add_picker, chosen, pick, shown
 from penpuppet.gui.session import Session
 from penpuppet.perform.layers import MODES, channels
 
@@ -321,6 +322,13 @@ class Timeline(QWidget):
             self.message.emit(f"layer {name!r} removed (undo brings it back)")
             self.changed.emit()
 
+    def pick_mask(self, name: str, field: QLineEdit, picked: str | None = None) -> None:
+        """The mask from the list (``picked``: the entry clicked; by default, asked)."""
+        rig, mask = self.session.rig or self.session.state.basis, self.session.layer(name).mask
+        names = channels(rig) if rig is not None else []
+        if names and (picked := picked or pick(self, field, names, mask)) is not None:
+            self._edit(name, mask=chosen(mask, picked, names))
+
     def _edit(self, name: str, **changes) -> None:
         try:
             self.session.set_layer(name, **changes)
@@ -348,6 +356,7 @@ class Timeline(QWidget):
             text = ", ".join(sorted(layer.mask)) if layer.mask else ""
             if not mask.hasFocus() and mask.text() != text:
                 mask.setText(text)
+            mask.setToolTip(f"{shown(layer.mask)}: type names, or pick them with the arrow")
             panel = cast(QComboBox, cell(i, PANEL))
             names = [k.name for k in s.state.key_sets] + [NEW_PANEL]
             if [panel.itemText(j) for j in range(panel.count())] != names:
@@ -421,6 +430,7 @@ class Timeline(QWidget):
                     n, mask=[c.strip() for c in w.text().split(",") if c.strip()] or None
                 )
             )
+            add_picker(mask, lambda n=layer.name, w=mask: self.pick_mask(n, w))  # type: ignore[misc]
             self.layers.setCellWidget(i, 1, mask)
             mode = QComboBox()
             mode.addItems(MODES)

@@ -1,0 +1,64 @@
+"""A layer's mask picked from a list: the mask field's arrow opens a menu of the rig's channels
+(every joint, then the root's travel), each checked when the mask holds it, and "every channel"
+for no mask. Typing names still works; the field's tooltip shows the whole mask, which the
+table's column may cut."""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Collection, Sequence
+
+from PySide6.QtGui import QAction
+from PySide6.QtWidgets import QLineEdit, QMenu, QStyle, QWidget
+
+EVERY = "every channel"
+
+
+def add_picker(field: QLineEdit, pick: Callable[[], None]) -> QAction:
+    """The arrow at the field's end that opens the list (``pick``)."""
+    icon = field.style().standardIcon(QStyle.StandardPixmap.SP_ArrowDown)
+    action = QAction(icon, "pick the channels from a list", field)
+    action.setToolTip("pick the channels from a list")
+    action.triggered.connect(lambda _=False: pick())
+    field.addAction(action, QLineEdit.ActionPosition.TrailingPosition)
+    return action
+
+
+def mask_menu(parent: QWidget, names: Sequence[str], mask: Collection[str] | None) -> QMenu:
+    """The list: ``EVERY`` (checked for no mask), then each channel, checked when masked in."""
+    menu = QMenu(parent)
+    every = menu.addAction(EVERY)
+    every.setCheckable(True)
+    every.setChecked(mask is None)
+    menu.addSeparator()
+    for name in names:
+        a = menu.addAction(name)
+        a.setCheckable(True)
+        a.setChecked(mask is not None and name in mask)
+    return menu
+
+
+def chosen(mask: Collection[str] | None, picked: str, names: Sequence[str]) -> list[str] | None:
+    """The mask after ``picked`` was clicked in the list: ``EVERY`` clears it; a channel is
+    added or taken away (the last one taken away: every channel again). In the rig's order."""
+    if picked == EVERY:
+        return None
+    now = set(mask or ())
+    now ^= {picked}
+    return [n for n in names if n in now] or None
+
+
+def pick(
+    parent: QWidget, field: QLineEdit, names: Sequence[str], mask: Collection[str] | None
+) -> str | None:
+    """The entry clicked in the list shown under the field (None: none)."""
+    action = show_menu(mask_menu(parent, names, mask), field)
+    return None if action is None else action.text()
+
+
+def show_menu(menu: QMenu, field: QLineEdit) -> QAction | None:
+    """The menu shown under the field until an entry is clicked (or it is closed)."""
+    return menu.exec(field.mapToGlobal(field.rect().bottomLeft()))
+
+
+def shown(mask: Collection[str] | None) -> str:
+    return ", ".join(sorted(mask)) if mask else EVERY
