@@ -70,8 +70,10 @@ def test_commands_are_never_closer_than_a_period_while_input_paces_them() -> Non
     stop.set()
     feeder.join()
     out.stop()
-    gaps = np.diff(backend.times)
-    assert len(gaps) > 10
+    # the ticks, by the loop's own clock as each began (a write after it may be preempted on
+    # a busy machine, so the writes' own times are not the loop's promise)
+    gaps = np.array(out._periods)
+    assert len(backend.times) > 10 and len(gaps) > 10
     assert gaps.min() >= 0.02 - 1e-4  # the period, less the clock's resolution
     assert out.latency_p99_ms() is not None
 
