@@ -20,10 +20,10 @@ test: $(BUILD)/test_core $(BUILD)/test_show $(BUILD)/parse_stream $(BUILD)/apply
 $(BUILD)/image_status: test/image_status.c $(CORE) src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/image_status.c $(CORE)
 
-$(BUILD)/test_show: test/test_show.c $(CORE) src/core/*.h | $(BUILD)
+$(BUILD)/test_show: test/test_show.c test/check.h $(CORE) src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/test_show.c $(CORE)
 
-$(BUILD)/test_core: test/test_core.c $(CORE) src/core/*.h | $(BUILD)
+$(BUILD)/test_core: test/test_core.c test/check.h $(CORE) src/core/*.h | $(BUILD)
 	$(CC) $(CFLAGS) -o $@ test/test_core.c $(CORE)
 
 $(BUILD)/parse_stream: test/parse_stream.c src/core/link.c src/core/*.h | $(BUILD)

@@ -95,10 +95,11 @@ CLI = (sys.executable, "-m", "penpuppet")
 
 
 @contextmanager
-def sim_link(pulses: Path, engine: str = "simavr") -> Iterator[str]:
-    """``penpuppet sim link`` started as a user would; yields the firmware's pty path."""
+def sim_link(pulses: Path, engine: str = "simavr", *options: str) -> Iterator[str]:
+    """``penpuppet sim link`` started as a user would (with ``options``, such as ``--show``);
+    yields the firmware's pty path."""
     proc = subprocess.Popen(
-        [*CLI, "sim", "link", "--engine", engine, "--pulses", str(pulses)],
+        [*CLI, "sim", "link", "--engine", engine, "--pulses", str(pulses), *options],
         stdout=subprocess.PIPE,
         text=True,
     )

@@ -8,19 +8,8 @@
 #include "../src/core/controller.h" // controller_t and its interface
 #include "../src/core/crc16.h"      // crc16_update
 #include "../src/core/show.h"       // show_player_t and its interface
+#include "check.h"                  // CHECK, checks, failures
 
-static int failures, checks;
-
-#define CHECK(cond, ...)                                                                      \
-    do {                                                                                       \
-        checks++;                                                                              \
-        if (!(cond)) {                                                                         \
-            failures++;                                                                        \
-            printf("FAIL %s:%d: ", __FILE__, __LINE__);                                        \
-            printf(__VA_ARGS__);                                                               \
-            printf("\n");                                                                      \
-        }                                                                                      \
-    } while (0)
 
 static uint8_t image[4096];
 

@@ -16,7 +16,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from conftest import ROOT
+from conftest import ROOT, sim_link
+from penpuppet.bench.output import NullBackend
 from penpuppet.puppet.files import puppet_for
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link import protocol as p
@@ -46,24 +47,6 @@ def wait_until_simulated(pulses: Path, t_us: float, timeout: float = 120.0) -> l
     raise AssertionError(f"the simulated chip did not reach {t_us / 1e6:.1f} s")
 
 
-@contextmanager
-def sim_show(args: list[str], pulses: Path) -> Iterator[str]:
-    """``penpuppet sim link --show ...`` started as a user would; yields the pty path."""
-    proc = subprocess.Popen(
-        [sys.executable, "-m", "penpuppet", "sim", "link", "--pulses", str(pulses), *args],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.PIPE,
-        text=True,
-    )
-    try:
-        line = proc.stdout.readline().strip()
-        assert line.startswith("pty: "), (line, proc.stderr.read() if proc.poll() else "")
-        yield line.split(" ", 1)[1]
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
-
-
 def by_channel(pulses: list[dict]) -> dict[int, np.ndarray]:
     out: dict[int, list[tuple[float, float]]] = {}
     for r in pulses:
@@ -83,34 +66,6 @@ class Ticked(PuppetOutput):
         self.commands.append(self.tick(now))
 
 
-class Quiet:
-    """A back-end that takes every command (the host's playback, measured before the wire)."""
-
-    name = "link"
-    can_read = False
-    present_is_hint = False
-
-    def __init__(self) -> None:
-        self.safe_state: dict[int, str] = {}
-        self.events: list[str] = []
-
-    def open(self) -> None: ...
-    def read_present(self) -> None:
-        return None
-
-    def write(self, units: np.ndarray) -> None: ...
-    def stop(self) -> None: ...
-    def close(self) -> None: ...
-    def telemetry(self) -> dict:
-        return {}
-
-    def faults(self) -> list[str]:
-        return []
-
-    def readings(self) -> list[str]:
-        return []
-
-
 def host_playback(show, puppet, laps: int) -> np.ndarray:  # type: ignore[no-untyped-def]
     """``play --loop`` of the show at 50 Hz through the host's output loop, on a clock that
     steps a frame at a time: the commands it sends, a row a frame."""
@@ -122,7 +77,7 @@ def host_playback(show, puppet, laps: int) -> np.ndarray:  # type: ignore[no-unt
     out = Ticked(
         show.rig,
         puppet,
-        Quiet(),
+        NullBackend(),
         rate_hz=50.0,
         threaded=False,
         clock=lambda: now[0],
@@ -150,7 +105,7 @@ def test_the_walk_on_its_own_matches_the_hosts_playback_over_a_lap_and_its_loop(
     host = host_playback(show, puppet, 4)
     assert len(host) >= 4 * lap
     pulses = tmp_path / "pulses.jsonl"
-    with sim_show(["--show", "walk", "--loop"], pulses):
+    with sim_link(pulses, "simavr", "--show", "walk", "--loop"):
         got = by_channel(wait_until_simulated(pulses, (4 * lap + 10) * FRAME_US))
     for n, c in enumerate(sorted(puppet.channels, key=lambda c: c.address)):
         k = list(puppet.channels).index(c)
@@ -187,7 +142,7 @@ def test_a_trigger_pin_starts_its_cue(tmp_path: Path) -> None:
         one_channel_image((Cue("a", 0, 100, power_up=True), Cue("b", 101, 200, trigger=14)))
     )
     pulses = tmp_path / "pulses.jsonl"
-    with sim_show(["--show", str(image), "--trigger", "14@3000"], pulses):
+    with sim_link(pulses, "simavr", "--show", str(image), "--trigger", "14@3000"):
         got = by_channel(wait_until_simulated(pulses, 5_000_000))[0]
     before = got[got[:, 0] < 3_000_000]
     after = got[got[:, 0] > 3_200_000]
@@ -261,7 +216,7 @@ def test_a_host_takes_over_and_the_show_resumes_softly_when_it_leaves(tmp_path: 
         )
     )
     pulses = tmp_path / "pulses.jsonl"
-    with sim_show(["--show", str(image)], pulses) as path:
+    with sim_link(pulses, "simavr", "--show", str(image)) as path:
         wait_until_simulated(pulses, 1_000_000)
         bus = LinkBus(path)
         bus.open()
@@ -293,7 +248,7 @@ def test_the_native_build_plays_an_image_too(tmp_path: Path) -> None:
     image = tmp_path / "cues.ppsi"
     image.write_bytes(one_channel_image((Cue("a", 0, 200, loop=True, power_up=True),)))
     pulses = tmp_path / "pulses.jsonl"
-    with sim_show(["--engine", "native", "--show", str(image)], pulses):
+    with sim_link(pulses, "native", "--show", str(image)):
         got = by_channel(wait_until_simulated(pulses, 5_000_000, timeout=20))[0]
     widths = set(np.round(got[:, 1]).astype(int))
     assert widths == {1000, 2000}, widths

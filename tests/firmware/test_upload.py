@@ -6,47 +6,20 @@ it; on the native build and on the simulated chip."""
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
 import time
-from collections.abc import Iterator
-from contextlib import contextmanager
+from contextlib import AbstractContextManager
 from pathlib import Path
 
 import pytest
 
-from conftest import run_cli
+from conftest import run_cli, sim_link
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.link.driver import LinkBus
 
 
-@contextmanager
-def firmware_with(eeprom: Path, pulses: Path, engine: str) -> Iterator[str]:
-    proc = subprocess.Popen(
-        [
-            sys.executable,
-            "-m",
-            "penpuppet",
-            "sim",
-            "link",
-            "--engine",
-            engine,
-            "--eeprom",
-            str(eeprom),
-            "--pulses",
-            str(pulses),
-        ],
-        stdout=subprocess.PIPE,
-        stderr=subprocess.DEVNULL,
-        text=True,
-    )
-    try:
-        line = proc.stdout.readline().strip()
-        assert line.startswith("pty: "), line
-        yield line.split(" ", 1)[1]
-    finally:
-        proc.terminate()
-        proc.wait(timeout=10)
+def firmware_with(eeprom: Path, pulses: Path, engine: str) -> AbstractContextManager[str]:
+    """``sim link`` keeping its EEPROM in ``eeprom``, from run to run."""
+    return sim_link(pulses, engine, "--eeprom", str(eeprom))
 
 
 def pulses_after(pulses: Path, t_us: float, timeout: float = 60) -> list[dict]:

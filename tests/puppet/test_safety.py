@@ -137,15 +137,7 @@ def test_the_walk_through_its_puppet_leaves_the_soft_start() -> None:
 
     show = load_show("walk")
     puppet = puppet_for(show.rig, "link", show.puppet)
-    ch = puppet.channels
-    s = Safety(
-        puppet.minimum,
-        puppet.maximum,
-        np.array([c.max_speed for c in ch]),
-        np.array([c.max_accel for c in ch]),
-        puppet.rest,
-        0.02,
-    )
+    s = Safety.for_puppet(puppet, 0.02)
     s.start()
     wanted = [puppet.units_for(show.rig, show.composer.pose_at(k * 0.02)) for k in range(200)]
     first = np.abs(np.clip(wanted[0], s.lo, s.hi) - s.rest)

@@ -49,14 +49,7 @@ def bench_output(quick: bool = False) -> Figures:
     rig = load_rig("snake")  # 16 joints: 16 channels
     puppet = default_puppet(rig, "feetech")
     index = puppet.drive_index(rig)
-    safety = Safety(
-        puppet.minimum,
-        puppet.maximum,
-        np.array([c.max_speed for c in puppet.channels]),
-        np.array([c.max_accel for c in puppet.channels]),
-        puppet.rest,
-        0.01,
-    )
+    safety = Safety.for_puppet(puppet, 0.01)
     safety.start()
     port, ph = _NullPort(), sdk.PacketHandler(0)
     ids = [c.address for c in puppet.channels]
@@ -101,7 +94,7 @@ def bench_output(quick: bool = False) -> Figures:
     return figures
 
 
-class _NullBackend:
+class NullBackend:
     """Takes every command and says nothing: the output loop's own timing, alone."""
 
     name, can_read, present_is_hint = "null", False, False
@@ -138,7 +131,7 @@ def _loop_timing(
         hogs = [subprocess.Popen([sys.executable, "-c", "while True: pass"]) for _ in range(cores)]
         time.sleep(0.2)  # the hogs running before the loop starts
     try:
-        out = PuppetOutput(rig, puppet, _NullBackend(), rate_hz=100.0, report=lambda s: None)
+        out = PuppetOutput(rig, puppet, NullBackend(), rate_hz=100.0, report=lambda s: None)
         with realtime_priority():  # the feeder as live and play run it
             out.start()
             end = time.monotonic() + (0.5 if quick else 3.0)

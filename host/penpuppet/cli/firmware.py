@@ -11,8 +11,12 @@ import contextlib
 import os
 import sys
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from penpuppet.cli.args import UsageError
+
+if TYPE_CHECKING:
+    from penpuppet.standalone.image import ShowImage
 
 
 def setup_sim_link(p: argparse.ArgumentParser) -> None:
@@ -89,7 +93,6 @@ def add_image_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
     p.add_argument(
         "--tolerance",
         type=positive,
-        default=0.5,
         metavar="DEG",
         help=f"{prefix}the largest error a tick may have, in degrees (rig units for the "
         "root's travel; default 0.5)",
@@ -97,8 +100,8 @@ def add_image_options(p: argparse.ArgumentParser, prefix: str = "") -> None:
     add_puppet(p, f"{prefix}for the channels' ranges and speeds (default: the show's link puppet)")
 
 
-def read_image(path: str) -> bytes | None:
-    """The bytes of the show image file ``path``, checked; None if ``path`` is not one."""
+def read_image(path: str) -> tuple[bytes, ShowImage] | None:
+    """The show image file ``path``: its bytes, and what they hold; None if it is not one."""
     from penpuppet.fileio import read_bytes
     from penpuppet.standalone.image import MAGIC, MAX_LENGTH, ImageError, decode
 
@@ -109,30 +112,35 @@ def read_image(path: str) -> bytes | None:
             return None  # a show (a .ppsi file is read as an image, whatever it holds)
     data = read_bytes(path, limit=MAX_LENGTH)
     try:
-        decode(data)
+        return data, decode(data)
     except ImageError as e:
         raise UsageError(f"{path}: {e}") from None
-    return data
 
 
 def show_image(args: argparse.Namespace, source: str) -> tuple[bytes, list[str]]:
     """The image of ``source``: an image file as it is, or a show made into one (with the
     lines that say how)."""
-    data = read_image(source)
-    if data is not None:
-        made = [o for o, v in (("--loop", args.loop), ("--puppet", args.puppet)) if v]
-        if getattr(args, "tolerance", 0.5) != 0.5:
-            made.append("--tolerance")
+    read = read_image(source)
+    if read is not None:
+        made = [
+            o
+            for o, v in (
+                ("--loop", args.loop),
+                ("--tolerance", args.tolerance),
+                ("--puppet", args.puppet),
+            )
+            if v
+        ]
         if made:
             raise UsageError(
                 f"{source} is a show image already: {', '.join(made)} "
                 + ("makes" if len(made) == 1 else "make")
                 + " a show into one"
             )
-        return data, []
+        return read[0], []
     from penpuppet.cli.args import puppet_arg, show_arg
     from penpuppet.puppet.files import puppet_for
-    from penpuppet.standalone.build import build_image
+    from penpuppet.standalone.build import DEFAULT_TOLERANCE, build_image
     from penpuppet.standalone.image import ImageError
 
     show = show_arg(source)
@@ -142,7 +150,7 @@ def show_image(args: argparse.Namespace, source: str) -> tuple[bytes, list[str]]
             f"--puppet {args.puppet} is for {puppet.backend}: an image needs a link puppet"
         )
     try:
-        report = build_image(show, puppet, args.tolerance, loop=args.loop)
+        report = build_image(show, puppet, args.tolerance or DEFAULT_TOLERANCE, loop=args.loop)
     except ImageError as e:
         raise UsageError(f"{source}: {e}") from None
     return report.data, report.lines()
@@ -290,7 +298,7 @@ def cmd_flash(args: argparse.Namespace) -> int:
     from penpuppet.standalone.image import validate
 
     firmware_folder()
-    build, show = firmware.FOLDER / "build", None
+    build, show, lines = firmware.FOLDER / "build", None, list[str]()
     if args.show_image:  # a build of its own, beside the plain one (the hex stays for avrdude)
         data, lines = show_image(args, args.show_image)
         for line in lines[:1]:
@@ -304,7 +312,7 @@ def cmd_flash(args: argparse.Namespace) -> int:
         plain = firmware.build_avr()
         if plain.returncode == 0:
             alone = firmware.flash_size(firmware.FOLDER / "build" / "penpuppet.elf")
-            too_big(args, alone + len(data), room)
+            too_big(args, alone + len(data), room, made=bool(lines))
     built = firmware.build_avr(build if show else None, show)
     if built.returncode != 0:
         raise UsageError(
@@ -313,7 +321,7 @@ def cmd_flash(args: argparse.Namespace) -> int:
         )
     elf, hex_file = build / "penpuppet.elf", build / "penpuppet.hex"
     used = firmware.flash_size(elf)
-    too_big(args, used, room)
+    too_big(args, used, room, made=bool(show is not None and lines))
     print(f"penpuppet: {used} of {room} bytes of flash ({room - used} free)", file=sys.stderr)
     if args.dry_run:
         print(" ".join(firmware.avrdude_argv(args.port, args.board, hex_file)))
@@ -329,12 +337,14 @@ def cmd_flash(args: argparse.Namespace) -> int:
     return 0
 
 
-def too_big(args: argparse.Namespace, used: int, room: int) -> None:
+def too_big(args: argparse.Namespace, used: int, room: int, made: bool) -> None:
+    """Refuses ``used`` bytes of flash where there are ``room`` (``made``: the image was made
+    here from a show, which --tolerance and a puppet file could make smaller)."""
     if used > room:
         advice = (
-            "a shorter or coarser image"
-            if read_image(args.show_image) is not None
-            else "a shorter show, a larger --tolerance, or fewer channels in a puppet file"
+            "a shorter show, a larger --tolerance, or fewer channels in a puppet file"
+            if made
+            else "a shorter or coarser image"
         )
         raise UsageError(
             f"the firmware with {args.show_image} takes {used} bytes of flash: the {args.board} "
@@ -364,13 +374,13 @@ def setup_image(p: argparse.ArgumentParser) -> None:
 
 def cmd_image(args: argparse.Namespace) -> int:
     from penpuppet.fileio import write_atomic
-    from penpuppet.standalone.image import decode, describe, validate
+    from penpuppet.standalone.image import describe, validate
 
-    data = read_image(args.source)
-    if data is not None:
+    read = read_image(args.source)
+    if read is not None:
         if args.output:
             raise UsageError(f"{args.source} is an image already: -o writes images of shows")
-        print(f"{args.source}: {len(data)} bytes, " + "\n".join(describe(decode(data))))
+        print(f"{args.source}: {len(read[0])} bytes, " + "\n".join(describe(read[1])))
         return 0
     if args.output:
         from penpuppet.fileio import check_writable

@@ -122,15 +122,7 @@ class PuppetOutput:
         self.input_timeout = input_timeout
         self._clock = clock
         self._index = puppet.drive_index(rig)
-        ch = puppet.channels
-        self.safety = Safety(
-            np.array([c.minimum for c in ch]),
-            np.array([c.maximum for c in ch]),
-            np.array([c.max_speed for c in ch]),
-            np.array([c.max_accel for c in ch]),
-            np.array([c.rest for c in ch]),
-            self.period,
-        )
+        self.safety = Safety.for_puppet(puppet, self.period)
         self._latest: Pose | None = None
         self._latest_at = 0.0
         self._interval = self.period  # the input's time between poses, as it comes

@@ -20,7 +20,12 @@ one command jump further.
 
 from __future__ import annotations
 
+from typing import TYPE_CHECKING
+
 import numpy as np
+
+if TYPE_CHECKING:
+    from penpuppet.puppet.model import Puppet
 
 SOFT_START = 0.25  # the fraction of the speed limit a start runs at, until a channel arrives
 ARRIVED = 0.002  # of a channel's range: near enough its target for the soft start to end
@@ -53,6 +58,21 @@ class Safety:
         self.velocity = np.zeros_like(self.rest)
         self._scale = np.full_like(self.rest, soft_start)  # each channel's share of its speed
         self._soft_steps: np.ndarray | None = None  # steps each may still run soft
+        self._soft = soft_start < 1.0  # some channel still soft (kept, not found each step)
+
+    @classmethod
+    def for_puppet(cls, puppet: Puppet, dt: float, soft_start: float = SOFT_START) -> Safety:
+        """The limits of ``puppet``'s calibrated channels, at a period of ``dt``."""
+        ch = puppet.channels
+        return cls(
+            puppet.minimum,
+            puppet.maximum,
+            np.array([c.max_speed for c in ch]),
+            np.array([c.max_accel for c in ch]),
+            puppet.rest,
+            dt,
+            soft_start,
+        )
 
     def start(self, present: np.ndarray | None = None) -> np.ndarray:
         """Begin from the device's present position (clamped), or from rest where unknown."""
@@ -65,11 +85,12 @@ class Safety:
         self.velocity = np.zeros_like(self.position)
         self._scale = np.full_like(self.position, self.soft_start)
         self._soft_steps = None
+        self._soft = self.soft_start < 1.0
         return self.position.copy()
 
     @property
     def soft(self) -> bool:
-        return bool(np.any(self._scale < 1.0))
+        return self._soft
 
     def step(self, target: np.ndarray) -> np.ndarray:
         """The next command toward ``target``, within every limit."""
@@ -79,7 +100,7 @@ class Safety:
         t[bad] = self.position[bad]
         t = np.clip(t, self.lo, self.hi)
         err = t - self.position
-        if self._soft_steps is None and self.soft:  # the first target: how long soft may last
+        if self._soft_steps is None and self._soft:  # the first target: how long soft may last
             soft_speed = self.vmax * self.soft_start
             self._soft_steps = np.ceil((np.abs(err) / soft_speed + SOFT_GRACE) / dt)
         vmax = self.vmax * self._scale
@@ -92,10 +113,11 @@ class Safety:
         new = np.clip(self.position + v * dt, self.lo, self.hi)
         self.velocity = (new - self.position) / dt
         self.position = new
-        if self.soft and self._soft_steps is not None:
+        if self._soft and self._soft_steps is not None:
             self._soft_steps -= 1
             done = (np.abs(t - new) <= ARRIVED * (self.hi - self.lo)) | (self._soft_steps <= 0)
             self._scale[done] = 1.0  # arrived, or soft long enough: full speed from now on
+            self._soft = bool(np.any(self._scale < 1.0))
         return new.copy()
 
 

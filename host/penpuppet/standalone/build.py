@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from penpuppet.perform.reduce import reduce_linear
+from penpuppet.puppet.link.driver import channel_config
 from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.safety import Safety
 from penpuppet.show.model import Show
@@ -84,16 +85,7 @@ def channel_pulses(show: Show, puppet: Puppet, loop: bool = False) -> np.ndarray
         for k in range(ticks + 1)
     ]
     wanted = lap if not loop else [lap[g % ticks] for g in range(2 * ticks + 1)]
-    ch = puppet.channels
-    safety = Safety(
-        np.array([c.minimum for c in ch]),
-        np.array([c.maximum for c in ch]),
-        np.array([c.max_speed for c in ch]),
-        np.array([c.max_accel for c in ch]),
-        np.array([c.rest for c in ch]),
-        TICK_MS / 1000,
-        soft_start=1.0,
-    )
+    safety = Safety.for_puppet(puppet, TICK_MS / 1000, soft_start=1.0)
     rows = [safety.start(wanted[0])]
     rows += [safety.step(w) for w in wanted[1:]]
     return np.array(rows[-(ticks + 1) :])
@@ -135,16 +127,7 @@ def build_image(
         room = max(0.0, tolerance * step - 1.0)
         kept = reduce_linear(t, half, room, max_span=MAX_DT)
         values = np.clip(np.rint(half[kept]), 2 * c.minimum, 2 * c.maximum).astype(int)
-        configs.append(
-            ChannelConfig(
-                c.address,
-                c.address + 2,
-                round(c.minimum),
-                round(c.maximum),
-                round(c.max_speed),
-                round(c.rest),
-            )
-        )
+        configs.append(ChannelConfig(*channel_config(c)))
         keys.append(Keys(tuple(int(i) for i in kept), tuple(int(v) for v in values)))
     image = ShowImage(
         tuple(configs), tuple(keys), (Cue("show", 0, ticks, loop=loop, power_up=True),), ticks

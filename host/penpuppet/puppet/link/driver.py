@@ -44,6 +44,19 @@ BUSY_WAIT_S = 0.02  # between tries of an IMAGE_WRITE the EEPROM is not ready fo
 BUSY_TRIES = 100  # an EEPROM byte takes 3.4 ms: 56 of them 0.2 s, tried for 2 s
 
 
+def channel_config(c: Channel) -> tuple[int, int, int, int, int, int]:
+    """A calibrated channel as CONFIG_CHANNEL takes it: channel, pin (channel n on pin n + 2),
+    min, max, speed and rest in whole microseconds (a show image's channel table the same)."""
+    return (
+        c.address,
+        c.address + 2,
+        round(c.minimum),
+        round(c.maximum),
+        round(c.max_speed),
+        round(c.rest),
+    )
+
+
 class Refused(OutputError):
     """The firmware answered ERROR ``code`` (PROTOCOL.md) to a command."""
 
@@ -260,16 +273,7 @@ class LinkBackend:
                 f"channels; the puppet uses channel {top}"
             )
         for c in self.channels:
-            self.bus.command(
-                p.config_channel(
-                    c.address,
-                    c.address + 2,
-                    round(c.minimum),
-                    round(c.maximum),
-                    round(c.max_speed),
-                    round(c.rest),
-                )
-            )
+            self.bus.command(p.config_channel(*channel_config(c)))
         self.bus.command(p.failsafe(FAILSAFE_MS, "relax"))
 
     def open(self) -> None:
