@@ -463,6 +463,7 @@ def test_a_mask_is_picked_from_a_list_and_shown_whole(walk, monkeypatch) -> None
     assert walk.session.layer("travel").mask == frozenset({"root_x", "root_y", "knee_l"})
     tl.refresh()
     assert "knee_l, root_x, root_y" in field.toolTip()  # the whole mask, however narrow
+    assert field.cursorPosition() == 0  # and the field shows its start
     tl.pick_mask("travel", field, "knee_l")  # clicked again: taken away
     assert walk.session.layer("travel").mask == frozenset({"root_x", "root_y"})
     tl.pick_mask("travel", field, EVERY)

@@ -60,5 +60,11 @@ def show_menu(menu: QMenu, field: QLineEdit) -> QAction | None:
     return menu.exec(field.mapToGlobal(field.rect().bottomLeft()))
 
 
-def shown(mask: Collection[str] | None) -> str:
-    return ", ".join(sorted(mask)) if mask else EVERY
+def show_mask(field: QLineEdit, mask: Collection[str] | None) -> None:
+    """The mask in its field (not while it is being typed in), from its start where the column
+    cuts it, and whole in its tooltip."""
+    text = ", ".join(sorted(mask)) if mask else ""
+    if not field.hasFocus() and field.text() != text:
+        field.setText(text)
+        field.setCursorPosition(0)
+    field.setToolTip(f"{text or EVERY}: type names, or pick them with the arrow")

@@ -37,7 +37,7 @@ from PySide6.QtWidgets import (
 from penpuppet.gui.arrange import Clip
 from penpuppet.gui.clips import ClipRow
 from penpuppet.gui.curves import ALL, Curves
-from penpuppet.gui.mask_picker import add_picker, chosen, pick, shown
+from penpuppet.gui.mask_picker import add_picker, chosen, pick, show_mask
 from penpuppet.gui.session import Session
 from penpuppet.perform.layers import MODES, channels
 
@@ -353,10 +353,7 @@ class Timeline(QWidget):
                 cast(QCheckBox, cell(i, 4)),
                 cast(QCheckBox, cell(i, 5)),
             )  # as _rebuild made
-            text = ", ".join(sorted(layer.mask)) if layer.mask else ""
-            if not mask.hasFocus() and mask.text() != text:
-                mask.setText(text)
-            mask.setToolTip(f"{shown(layer.mask)}: type names, or pick them with the arrow")
+            show_mask(mask, layer.mask)
             panel = cast(QComboBox, cell(i, PANEL))
             names = [k.name for k in s.state.key_sets] + [NEW_PANEL]
             if [panel.itemText(j) for j in range(panel.count())] != names:
