@@ -1,7 +1,7 @@
 """Builds the C cores: the kinematics (penpuppet/rig/: the pure solver ccd*.c and its CPython
 binding _ccd.c), the RBF interpolator (penpuppet/perform/: rbf.c and its binding _rbf.c) and the
-renderer's shapes (penpuppet/render/: raster.c and its binding _raster.c); everything else is in
-pyproject."""
+renderer's shapes (penpuppet/render/: raster.c and its binding _raster.c) and the safety limiter's
+step (penpuppet/puppet/: limit.c and its binding _limit.c); everything else is in pyproject."""
 
 from setuptools import Extension, setup
 
@@ -30,6 +30,16 @@ setup(
             sources=["penpuppet/render/_raster.c", "penpuppet/render/raster.c"],
             depends=["penpuppet/render/raster.h"],
             extra_compile_args=["-O2", "-Wall", "-Wextra", "-Werror", "-std=c11"],
+        ),
+        Extension(
+            "penpuppet.puppet._limit",
+            sources=["penpuppet/puppet/_limit.c", "penpuppet/puppet/limit.c"],
+            depends=["penpuppet/puppet/limit.h"],
+            # no -ffast-math nor contraction: the numbers are safety.py's, bit for bit
+            extra_compile_args=[
+                *("-O2", "-ffp-contract=off"),
+                *("-Wall", "-Wextra", "-Werror", "-std=c11"),
+            ],
         ),
     ]
 )

@@ -24,6 +24,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
+from penpuppet.puppet import _limit
+
 if TYPE_CHECKING:
     from penpuppet.puppet.model import Puppet
 
@@ -43,10 +45,10 @@ class Safety:
         dt: float,
         soft_start: float = SOFT_START,
     ) -> None:
-        self.lo = np.asarray(minimum, dtype=np.float64)
-        self.hi = np.asarray(maximum, dtype=np.float64)
-        self.vmax = np.asarray(max_speed, dtype=np.float64)
-        self.amax = np.asarray(max_accel, dtype=np.float64)
+        self.lo = np.ascontiguousarray(minimum, dtype=np.float64)
+        self.hi = np.ascontiguousarray(maximum, dtype=np.float64)
+        self.vmax = np.ascontiguousarray(max_speed, dtype=np.float64)
+        self.amax = np.ascontiguousarray(max_accel, dtype=np.float64)
         self.rest = np.clip(np.asarray(rest, dtype=np.float64), self.lo, self.hi)
         if not (
             dt > 0 and np.all(self.lo < self.hi) and np.all(self.vmax > 0) and np.all(self.amax > 0)
@@ -93,42 +95,26 @@ class Safety:
         return self._soft
 
     def step(self, target: np.ndarray) -> np.ndarray:
-        """The next command toward ``target``, within every limit."""
-        dt = self.dt
-        t = np.asarray(target, dtype=np.float64).copy()
-        bad = ~np.isfinite(t)
-        t[bad] = self.position[bad]
-        t = np.clip(t, self.lo, self.hi)
-        err = t - self.position
-        if self._soft_steps is None and self._soft:  # the first target: how long soft may last
-            soft_speed = self.vmax * self.soft_start
-            self._soft_steps = np.ceil((np.abs(err) / soft_speed + SOFT_GRACE) / dt)
-        vmax = self.vmax * self._scale
-        a = self.amax
-        brake = _braking_speed(np.abs(err), a * dt, dt)
-        want = np.clip(err / dt, -vmax, vmax)
-        want = np.clip(want, -brake, brake)
-        v = np.clip(want, self.velocity - a * dt, self.velocity + a * dt)
-        v = np.clip(v, -vmax, vmax)
-        new = np.clip(self.position + v * dt, self.lo, self.hi)
-        self.velocity = (new - self.position) / dt
-        self.position = new
-        if self._soft and self._soft_steps is not None:
+        """The next command toward ``target``, within every limit (the numbers in ``limit.c``)."""
+        t = np.ascontiguousarray(target, dtype=np.float64)
+        if t.shape != self.lo.shape:
+            raise ValueError(f"safety: expected {self.lo.size} targets, got {t.size}")
+        soft = self._soft
+        if soft:  # the target as the step sees it: finite (or held) and in range
+            aim = np.clip(np.where(np.isfinite(t), t, self.position), self.lo, self.hi)
+            if self._soft_steps is None:  # the first target: how long soft may last
+                distance = np.abs(aim - self.position)
+                self._soft_steps = np.ceil(
+                    (distance / (self.vmax * self.soft_start) + SOFT_GRACE) / self.dt
+                )
+        out = np.empty_like(self.lo)
+        vmax = self.vmax * self._scale if soft else self.vmax
+        _limit.step(
+            self.dt, self.lo, self.hi, vmax, self.amax, self.position, self.velocity, t, out
+        )
+        if soft and self._soft_steps is not None:
             self._soft_steps -= 1
-            done = (np.abs(t - new) <= ARRIVED * (self.hi - self.lo)) | (self._soft_steps <= 0)
+            done = (np.abs(aim - out) <= ARRIVED * (self.hi - self.lo)) | (self._soft_steps <= 0)
             self._scale[done] = 1.0  # arrived, or soft long enough: full speed from now on
             self._soft = bool(np.any(self._scale < 1.0))
-        return new.copy()
-
-
-def _braking_speed(distance: np.ndarray, dv: np.ndarray, dt: float) -> np.ndarray:
-    """The fastest speed from which slowing by ``dv`` a step still stops within ``distance``.
-
-    From speed v = (n + f) dv (n whole, 0 <= f < 1) the steps until standing cover
-    dt * dv * (n + 1) * (n / 2 + f), so the speed allowed after each step is again within the
-    bound one step of braking can reach: the limit and the acceleration cap never conflict.
-    """
-    steps = distance / (dv * dt)  # the distance in units of dv * dt
-    n = np.floor((np.sqrt(1.0 + 8.0 * steps) - 1.0) / 2.0)
-    f = np.clip((steps - n * (n + 1) / 2.0) / (n + 1.0), 0.0, 1.0 - 1e-12)
-    return (n + f) * dv
+        return out
