@@ -46,3 +46,9 @@ def test_the_command_prints_the_groups_figures_as_json() -> None:
     assert list(figures) == ["cli_start_ms"]
     assert isinstance(figures["cli_start_ms"], float) and math.isfinite(figures["cli_start_ms"])
     assert "--only" in run_cli("bench", "--help").stdout
+
+
+def test_pen_to_wire_is_measured_through_each_device_in_its_own_process() -> None:
+    figures = run_bench(["e2e_latency_p99_us_feetech"], quick=True)  # the emulator's process
+    value = figures["e2e_latency_p99_us_feetech"]
+    assert isinstance(value, float) and math.isfinite(value) and value > 0

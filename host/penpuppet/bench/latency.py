@@ -1,12 +1,15 @@
 """Pen to wire: a simulated tablet's 200 Hz report read -> decode, filter, panel, key set, layers
 -> the output loop -> safety -> the command's bytes written to the Feetech emulator's pty and to
-the native firmware's pty (the port's first write after the command was handed to the back-end).
+the native firmware's pty (the port's first write after the command was handed to the back-end),
+each device in a process of its own.
 What a puppeteer feels; the figure is the 99th percentile over the poses sent."""
 
 from __future__ import annotations
 
 import contextlib
 import math
+import subprocess
+import sys
 import time
 from collections.abc import Iterator
 
@@ -22,7 +25,6 @@ from penpuppet.pen.mapping import PanelMapping
 from penpuppet.pen.source import to_panel
 from penpuppet.perform.layers import Composer, LiveInput
 from penpuppet.puppet import default_puppet, open_output
-from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.output import PuppetOutput, realtime_priority
 from penpuppet.show.files import load_show
@@ -31,9 +33,20 @@ from penpuppet.show.model import Show
 
 @contextlib.contextmanager
 def _device(kind: str, ids: list[int]) -> Iterator[str]:
+    """The device in a process of its own, as a real one is apart from the host (in this
+    process its thread would take turns with the feeder for the interpreter's lock)."""
     if kind == "feetech":
-        with FeetechEmulator(ids) as emu:
-            yield f"feetech:{emu.path}"
+        argv = [sys.executable, "-m", "penpuppet", "sim", "feetech"]
+        argv += ["--ids", ",".join(str(i) for i in ids)]
+        with subprocess.Popen(argv, stdout=subprocess.PIPE, text=True) as proc:
+            try:
+                assert proc.stdout is not None  # stdout=PIPE
+                line = proc.stdout.readline().strip()
+                if not line.startswith("pty: "):
+                    raise RuntimeError(f"the Feetech emulator did not start: {line!r}")
+                yield f"feetech:{line.split(' ', 1)[1]}"
+            finally:
+                proc.terminate()
     else:
         with firmware.running("native") as (path, _):
             yield f"link:{path}"
