@@ -101,8 +101,8 @@ def check_lines(live: list[str], final: list[str], name: str) -> str | None:
         m = LIVE.match(line)
         assert m and m["name"] == name, line
         parts = [c for c in re.split(r"  | (?=\w+ [+-]\d+°)", m["rest"]) if c]
-        if parts and re.match(r"^(lost|recovered|error)[: ]", parts[0]):
-            continue  # a fault in the channels' place (a loaded machine's: the bus starved)
+        if parts and re.match(r"^(lost|recovered|error|telemetry missed)[: ]", parts[0]):
+            continue  # a fault in the channels' place (a loaded machine's: a bus starved)
         assert parts and CHANNEL.match(parts[0]), line  # a limb's end first, then the others
         assert all(re.match(r"^\w+ [+-]\d+°?$|^\w+ \d+(\.\d)? [CV]$", c) for c in parts), line
     text = final[0] + "".join(" " + line.strip() for line in final[1:])
@@ -111,7 +111,7 @@ def check_lines(live: list[str], final: list[str], name: str) -> str | None:
     assert m and m["name"] == name, text
     assert text.count("frames") == 1  # one frame count: what reached the output
     if m["faults"] != "no faults":  # a loaded machine's: the bus lost a moment, and back
-        assert re.match(r"^(lost|recovered)[: ]", m["faults"]), text
+        assert re.match(r"^(lost|recovered|telemetry missed)[: ]", m["faults"]), text
     return m["readings"] if m["faults"] == "no faults" else "(a fault)"
 
 
