@@ -73,6 +73,16 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     "image": Command("firmware", "make a show into a show image the controller plays alone"),
     "upload": Command("firmware", "upload a short show image into the firmware's EEPROM"),
     "scan": Command("puppet", "list the servos on a bus: feetech:PORT[@BAUD]"),
+    "timecode": Command(
+        None,
+        "MIDI timecode: list ports, send it, watch it",
+        description="MIDI timecode without a show: list the MIDI ports, send timecode from "
+        "a time (a source to rehearse against), or watch a port as a chase sees it.",
+        example="example: penpuppet timecode send tcp:127.0.0.1:9800 --start 01:00:00:00",
+    ),
+    "timecode ports": Command("timecode", "list the MIDI inputs and outputs"),
+    "timecode send": Command("timecode", "send MIDI timecode in real time"),
+    "timecode watch": Command("timecode", "chase a port's MIDI timecode and print what it reads"),
     "doctor": Command("doctor", "check the set-up (devices, groups, tools) and say what to fix"),
     "bench": Command("bench", "measure speed; prints one JSON object of figures"),
     "completion": Command("completion", "print the shell completion script: bash or zsh"),
