@@ -8,10 +8,9 @@ import threading
 import time
 
 import numpy as np
-import pytest
 
 from penpuppet.puppet import default_puppet
-from penpuppet.puppet.output import FRESH, OutputStopped, PuppetOutput
+from penpuppet.puppet.output import FRESH, PuppetOutput
 from penpuppet.rig import load_rig
 
 RIG = load_rig("child")
@@ -28,8 +27,6 @@ class Stamped:
         self.times: list[float] = []
         self.events: list[str] = []
         self.safe_state: dict[int, str] = {}
-        self.threads: list[str] = []  # which thread wrote each command
-        self.fail_after: int | None = None
 
     def open(self) -> None: ...
     def read_present(self) -> np.ndarray | None:
@@ -37,9 +34,6 @@ class Stamped:
 
     def write(self, units: np.ndarray) -> None:
         self.times.append(time.monotonic())
-        self.threads.append(threading.current_thread().name)
-        if self.fail_after is not None and len(self.times) > self.fail_after:
-            raise RuntimeError("the device broke")
 
     def stop(self) -> None: ...
     def close(self) -> None: ...
@@ -88,22 +82,22 @@ def test_a_due_tick_waits_for_a_pose_on_its_way_and_goes_when_it_comes() -> None
     now = [100.0]
     out = output(Stamped(), threaded=False)
     out._clock = lambda: now[0]
-    assert out._await_input(100.0) == (100.0, None)  # nothing sent yet: on the period
+    assert out._await_input(100.0) == 100.0  # nothing sent yet: on the period
     for i in range(20):  # a 200 Hz tablet: the next report is never far
         out.send(RIG.rest, 100.0 - (20 - i) * 0.005)
     out.send(RIG.rest)
     assert abs(out._interval - 0.005) < 1e-3
-    assert out._await_input(100.0) == (100.0, None)  # as fresh as can be: at once
+    assert out._await_input(100.0) == 100.0  # as fresh as can be: at once
     now[0] = 100.0 + 2 * FRESH  # the last pose is a little old: wait for the next
     arrive = threading.Timer(0.001, lambda: out.send(RIG.rest, now[0]))
     arrive.start()
-    assert out._await_input(100.0) == (now[0], None)  # it came: the tick goes with it
+    assert out._await_input(100.0) == now[0]  # it came: the tick goes with it
     arrive.join()
     now[0] = 100.0 + 10 * FRESH  # none comes within half a period: on the period
-    assert out._await_input(100.0) == (100.0, None)
+    assert out._await_input(100.0) == 100.0
     now[0] = 101.0  # the input stopped long ago: no waiting (a wait would clear the flag)
     out._fresh.set()
-    assert out._await_input(101.0) == (101.0, None) and out._fresh.is_set()
+    assert out._await_input(101.0) == 101.0 and out._fresh.is_set()
 
 
 def test_input_at_the_puppets_rate_is_not_waited_for_when_it_came_just_before() -> None:
@@ -116,11 +110,11 @@ def test_input_at_the_puppets_rate_is_not_waited_for_when_it_came_just_before() 
         out.send(RIG.rest, 100.0 - (10 - i) * 0.02)
     out.send(RIG.rest, 99.999)
     assert abs(out._interval - 0.02) < 1e-3
-    assert out._await_input(100.0) == (100.0, None) and out._fresh.is_set()  # at once, still unsent
+    assert out._await_input(100.0) == 100.0 and out._fresh.is_set()  # at once, still unsent
     now[0] = 100.0 + 0.012  # 13 ms old at its due time: the next comes in 7 ms, worth a wait
     arrive = threading.Timer(0.001, lambda: out.send(RIG.rest, now[0]))
     arrive.start()
-    assert out._await_input(100.012) == (now[0], None)
+    assert out._await_input(100.012) == now[0]
     arrive.join()
 
 
@@ -165,70 +159,3 @@ def test_real_time_priority_is_given_back_after_the_block() -> None:
     show = load_show("walk")
     play(show, SimOutput(show.rig), t_to=0.05)  # real time: the feeder raised, then given back
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
-
-
-def pen_at(out: PuppetOutput, hz: float, seconds: float) -> str:
-    """Poses from a tablet's thread at ``hz`` for ``seconds``; the thread's name."""
-    stop = threading.Event()
-
-    def pen() -> None:
-        while not stop.is_set():
-            try:
-                out.send(RIG.rest)
-            except OutputStopped:
-                return
-            time.sleep(1 / hz)
-
-    feeder = threading.Thread(target=pen, name="tablet")
-    feeder.start()
-    time.sleep(seconds)
-    stop.set()
-    feeder.join()
-    return feeder.name
-
-
-def test_a_direct_sender_runs_the_tick_that_waits_for_it() -> None:
-    now = [100.0]
-    backend = Stamped()
-    out = output(backend, threaded=False)
-    out._clock = lambda: now[0]
-    out.start()
-    out.direct = True
-    for i in range(20):  # a 200 Hz tablet
-        out.send(RIG.rest, 100.0 - (20 - i) * 0.005)
-    assert backend.threads == []  # no tick waited: each pose only offered
-    now[0] = 100.0 + 2 * FRESH  # due, the last pose a little old: the loop waits for the next
-    result: list[tuple[float, float | None]] = []
-    waiting = threading.Thread(target=lambda: result.append(out._await_input(100.0)), name="loop")
-    waiting.start()
-    while not out._awaiting:
-        time.sleep(0.0005)
-    out.send(RIG.rest, now[0])  # it comes: this thread writes it, the loop goes on from then
-    waiting.join()
-    assert backend.threads == [threading.current_thread().name]
-    assert result == [(now[0], now[0])]
-    assert out.sends[-1] == (now[0], now[0])  # handed to the back-end as it came
-    out.stop()
-
-
-def test_direct_sending_keeps_the_period_and_shares_the_ticks() -> None:
-    backend = Stamped()
-    out = output(backend).start()
-    out.direct = True
-    tablet = pen_at(out, 230, 0.6)
-    out.stop()
-    gaps = np.array(out._periods)
-    assert len(gaps) > 10 and gaps.min() >= 0.02 - 1e-4  # never closer than a period
-    assert tablet in backend.threads  # the tablet's thread wrote some
-
-
-def test_a_direct_tick_that_fails_stops_the_output_safely() -> None:
-    backend = Stamped()
-    backend.fail_after = 5
-    out = output(backend).start()
-    out.direct = True
-    pen_at(out, 230, 0.4)
-    assert out.stopped and out.error == "RuntimeError: the device broke"
-    assert out._thread is not None and not out._thread.is_alive()  # no thread left waiting
-    with pytest.raises(OutputStopped, match="the device broke"):
-        out.send(RIG.rest)

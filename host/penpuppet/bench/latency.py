@@ -88,7 +88,6 @@ def _pen_to_wire(kind: str, show: Show, composer: Composer, stroke: list[bytes])
         with _device(kind, [c.address for c in puppet.channels]) as spec:
             out = open_output(spec, show.rig, None, puppet)
             assert isinstance(out, PuppetOutput)  # feetech and link: the output loop
-            out.direct = True  # as live feeds it
             hid = SimHid([SimTablet(b"/dev/hidraw-e2e", 0x1234, 0x5678, standard_pen(), stroke)])
             tablet = Tablet(backend=hid).open()
             arrived: list[float] = []

@@ -32,7 +32,6 @@ class Output(Protocol):
     """Takes the newest pose; every path out of it (``stop``) leaves the puppet safe."""
 
     lost: str | None  # set at stop: the output was lost and had not come back
-    direct: bool  # the caller can afford a write in send(): a tick waiting for it runs there
 
     def send(self, pose: Pose, now: float | None = None) -> None: ...
     def figures(self) -> Figures:

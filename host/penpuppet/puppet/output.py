@@ -10,12 +10,9 @@ to its arrivals after one longer period, and input that will not come in time ne
 tick back (a 50 Hz show playing to a 50 Hz puppet runs at 50 Hz, each pose sent as it comes or
 at most a period old). Ticks are never closer than one period (the safety layer's limits are
 per period), so the rate stays between 2/3 and 1 times the puppet's; with no input arriving
-the loop ticks on its period. A caller that can afford a write in its own thread (the pen's
-feeder in ``live``) sets ``direct``: a tick waiting for its pose then runs in ``send`` itself,
-sparing the loop's wake-up (tens to hundreds of microseconds on a busy machine) between the
-pose and the wire; the loop's thread takes the ticks again as soon as no tick waits. Every
-back-end is paced this way (none needs its commands at exact intervals: PCA9685 boards make
-their own pulses, Feetech servos and the link's firmware slew to each goal themselves).
+the loop ticks on its period. Every back-end is paced this way (none needs its
+commands at exact intervals: PCA9685 boards make their own pulses, Feetech servos and the link's
+firmware slew to each goal themselves).
 
 Every path out of it leaves the puppet safe: ``stop()``, an error from the back-end, and
 interpreter exit all end in the back-end's safe state (PWM outputs full-off, bus servos torque
@@ -149,13 +146,7 @@ class PuppetOutput:
         self._fresh = threading.Event()  # a pose came since the last tick
         self._last_tick: float | None = None
         self.realtime = False  # the loop's thread runs with real-time priority
-        self.direct = False  # a tick waiting for input may run in send()'s thread
-        self._lock = threading.Lock()  # the back-end: one call at a time
-        self._tick_lock = threading.Lock()  # one tick at a time, whichever thread runs it
-        self._handoff = threading.Lock()  # guards the three below
-        self._awaiting = False  # the loop waits for a pose to tick with
-        self._claimed = False  # send() took that tick
-        self._ticked_at = 0.0  # when send() ran it
+        self._lock = threading.Lock()
         self._halt = threading.Event()
         self._thread: threading.Thread | None = None
         self._threaded = threaded
@@ -228,16 +219,6 @@ class PuppetOutput:
             self._interval += INTERVAL_GAIN * (gap - self._interval)
         self._latest = pose
         self._latest_at = at
-        if self.direct:
-            with self._handoff:
-                claimed = self._awaiting
-                if claimed:  # the due tick is this thread's: held before the loop can look
-                    self._awaiting, self._claimed = False, True
-                    self._tick_lock.acquire()
-            if claimed:
-                now = self._clock()
-                self._ticked_at = now
-                self._guarded_tick(now, held=True)
         self._fresh.set()
 
     # -- the loop --------------------------------------------------------------------------------
@@ -295,34 +276,20 @@ class PuppetOutput:
         while not self._halt.is_set():
             started = self._clock()
             self._late.append(max(0.0, started - due))
-            if not self._guarded_tick(started):
+            try:
+                self.tick(started)
+            except Exception as e:
+                self.errors += 1
+                self.error = f"{type(e).__name__}: {e}"
+                self.stop()
                 return
-            while not self._halt.is_set():  # until a tick of this thread's own is due
-                due = max(started + self.period, due + self.period)
-                delay = due - self._clock()
-                if delay > 0:
-                    self._wait_until(due, delay)
-                else:
-                    due = self._clock()  # behind: on from now, never two ticks close together
-                due, by_sender = self._await_input(due)
-                if by_sender is None:
-                    break
-                started = due = by_sender  # send() ran the tick: the next is due a period on
-
-    def _guarded_tick(self, now: float, held: bool = False) -> bool:
-        """A tick, one at a time; an error stops the output (in its safe state)."""
-        if not held:
-            self._tick_lock.acquire()
-        try:
-            self.tick(now)
-            return True
-        except Exception as e:
-            self.errors += 1
-            self.error = f"{type(e).__name__}: {e}"
-        finally:
-            self._tick_lock.release()
-        self.stop()  # the tick's lock released first: stop waits for the loop's thread
-        return False
+            due = max(started + self.period, due + self.period)
+            delay = due - self._clock()
+            if delay > 0:
+                self._wait_until(due, delay)
+            else:
+                due = self._clock()  # behind: on from now, never two ticks close together
+            due = self._await_input(due)
 
     def _wait_until(self, due: float, delay: float) -> None:
         """Sleep to just before ``due``, then stay awake to it (letting other threads run)."""
@@ -331,34 +298,24 @@ class PuppetOutput:
         while self._clock() < due and not self._halt.is_set():
             time.sleep(0)
 
-    def _await_input(self, due: float) -> tuple[float, float | None]:
-        """When poses are coming but none is new, wait a little for the next: the time to tick,
-        and when ``send`` ran that tick itself (``direct``), or None. A wait that the next pose,
-        by the input's interval, would not end is not begun."""
+    def _await_input(self, due: float) -> float:
+        """When poses are coming but none is new, wait a little for the next: the time to tick.
+        A wait that the next pose, by the input's interval, would not end is not begun."""
         now = self._clock()
         if self._latest is None or now - self._latest_at > 2 * self.period:
-            return due, None  # no input coming: tick on the period
+            return due  # no input coming: tick on the period
         if self._fresh.is_set() and now - self._latest_at <= FRESH:
-            return due, None
+            return due
         window = self.period * WAIT_FRACTION
         if self._latest_at + self._interval - now > window:
-            return due, None  # the next pose comes too late to wait for: tick with what there is
+            return due  # the next pose comes too late to wait for: tick with what there is
         fresh = self._fresh.is_set()
         self._fresh.clear()
-        with self._handoff:
-            self._awaiting, self._claimed = True, False
-        came = self._fresh.wait(window)
-        with self._handoff:
-            self._awaiting = False
-            claimed = self._claimed
-        if claimed:  # send() ticked: wait for its tick to end, then on from its time
-            with self._tick_lock:
-                return self._ticked_at, self._ticked_at
-        if came:
-            return self._clock(), None
+        if self._fresh.wait(window):
+            return self._clock()
         if fresh:
             self._fresh.set()  # the unsent pose is still unsent
-        return due, None
+        return due
 
     # -- a lost output -------------------------------------------------------------------------
 

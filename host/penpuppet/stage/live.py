@@ -66,7 +66,6 @@ def live(
     error: str | None = None
     arrivals: deque[float] = deque(maxlen=200)
     latencies: deque[float] = deque(maxlen=200)
-    output.direct = True  # this thread can afford a write: a tick waiting for a pose runs here
     priority = contextlib.ExitStack()
     if realtime and sleep is time.sleep:  # the feeding thread too (see realtime_priority)
         priority.enter_context(realtime_priority())

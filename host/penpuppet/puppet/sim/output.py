@@ -27,7 +27,6 @@ class SimOutput:
     last: Pose | None = None
     stopped: bool = False
     lost: str | None = None  # (never: nothing can be lost)
-    direct: bool = False  # (no loop: every pose is taken as it comes)
     _times: list[float] = field(default_factory=list)
 
     def send(self, pose: Pose, now: float | None = None) -> None:
