@@ -133,3 +133,41 @@ def test_an_input_waits_for_a_sender_that_comes_later() -> None:
             out.close()
     finally:
         inp.close()
+
+
+def test_a_client_joining_a_sender_midway_is_told_where_the_timecode_is() -> None:
+    spec = f"tcp:127.0.0.1:{free_port()}"
+    sender = subprocess.Popen(
+        [*CLI, "timecode", "send", spec, "--start", "01:00:59:00", "--for", "20"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
+    try:
+        host, port = spec[4:].rsplit(":", 1)
+        for _ in range(200):
+            try:
+                conn = socket.create_connection((host, int(port)), timeout=5)
+                break
+            except OSError:
+                time.sleep(0.05)
+        with conn:
+            data = b""
+            while len(data) < 10:
+                data += conn.recv(10 - len(data))
+        assert data[:5] == bytes([0xF0, 0x7F, 0x7F, 0x01, 0x01]) and data[9] == 0xF7
+        assert data[5] & 0x1F == 1 and data[6] in (0, 1)  # 01:00:59 or just past it
+    finally:
+        sender.terminate()
+        sender.wait(timeout=10)
+
+
+def test_watch_stops_at_for_even_with_a_longer_every() -> None:
+    port = f"tcp:127.0.0.1:{free_port()}"
+    result = subprocess.run(
+        [*CLI, "timecode", "watch", port, "--for", "0.5", "--every", "120"],
+        check=False,
+        capture_output=True,
+        text=True,
+        timeout=60,  # at --every it would take two minutes
+    )
+    assert result.returncode == 1 and len(result.stdout.splitlines()) == 1

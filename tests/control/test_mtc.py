@@ -17,6 +17,7 @@ from penpuppet.control.mtc import (
     Chase,
     Position,
     Sender,
+    frames_a_day,
     full_frame,
     parse_position,
     position_of,
@@ -48,7 +49,10 @@ def test_a_position_survives_its_quarter_frames_and_its_full_frame(rate, frame) 
     located = Chase()
     located.feed(mido.Message("sysex", data=full_frame(p)), 5.0)
     assert located.position == p and located.state == "located"
-    assert located.time(9.0) == pytest.approx(p.time)  # held: a located sender is parked
+    # held (a located sender is parked), its show time within half a day of the start (a
+    # drop-frame day is 86.4 ms short of 86400 s)
+    day = frames_a_day(rate) / FPS[rate]
+    assert located.time(9.0) == pytest.approx((p.time + day / 2) % day - day / 2)
 
 
 def test_drop_frame_labels_skip_frames_0_and_1_but_every_tenth_minute() -> None:
@@ -61,6 +65,27 @@ def test_drop_frame_labels_skip_frames_0_and_1_but_every_tenth_minute() -> None:
         parse_position("00:00:00:25", 1)
     with pytest.raises(ValueError, match="HH:MM:SS:FF"):
         parse_position("1:2:3", 1)
+    with pytest.raises(ValueError, match="drop-frame"):
+        parse_position("01:00:00;00", 1)
+
+
+@pytest.mark.parametrize("rate", sorted(FPS))
+def test_a_show_crossing_midnight_runs_on(rate) -> None:
+    start = parse_position("23:59:00;02" if rate == 2 else "23:59:00:00", rate).time
+    sender = Sender(rate, start=start)
+    chase = Chase(start=start)
+    seen = []
+    for due, data in [*sender.messages(57.0), *sender.messages(63.0)]:
+        chase.feed(wire(data), due)
+        if chase.state == "locked":
+            seen.append((due, chase.time(due)))
+    assert chase.jumps == 0 and seen and seen[-1][1] == pytest.approx(63.0, abs=0.01)
+    assert all(abs(t - due) < 0.005 for due, t in seen)
+    midnight = Chase()  # a show from 00:00:00:00: 23:59:59 is a second before it
+    before = Sender(rate, start=0.0)
+    for due, data in [*before.messages(-2.0), *before.messages(1.0)]:
+        midnight.feed(wire(data), due)
+    assert midnight.jumps == 0 and midnight.time(1.0) == pytest.approx(1.0, abs=0.01)
 
 
 @pytest.mark.parametrize("rate", sorted(FPS))
@@ -116,13 +141,28 @@ def test_silence_freewheels_then_stops_and_quarter_frames_lock_again() -> None:
     last = chase._heard
     assert chase.time(last + 0.2) == pytest.approx(last + 0.2, abs=0.002)
     assert chase.state == "freewheel"
-    held = chase.time(last + 2.0)
-    assert chase.state == "stopped" and held == pytest.approx(last + 0.06 + 0.5, abs=0.002)
+    held = chase.time(last + 2.0)  # where the timecode was last heard, not freewheeled to
+    assert chase.state == "stopped" and held == pytest.approx(last, abs=0.002)
     assert chase.time(last + 5.0) == held  # held while stopped
     for at, m in later_stream(Sender(1), 10.0, 20.0):
         chase.feed(m, at)
     assert chase.state == "locked" and chase.locks == 2
     assert chase.time(21.0) == pytest.approx(11.0, abs=0.01)
+
+
+def test_a_stopped_sender_resuming_where_it_stopped_is_not_stepped_back() -> None:
+    chase = Chase(freewheel=0.5)
+    sender = Sender(1)
+    for due, data in [*sender.messages(0.0), *sender.messages(2.0)]:
+        chase.feed(wire(data), due)
+    stopped = chase.time(5.0)
+    assert chase.state == "stopped" and stopped == pytest.approx(2.0, abs=0.01)
+    again = Sender(1)  # the same position, ten seconds later by the wall
+    for due, data in [*again.messages(2.0), *again.messages(3.0)]:
+        chase.feed(wire(data), due + 10.0)
+        t = chase.time(due + 10.0)
+        assert t is not None and t >= stopped - 0.01  # never back past where it stopped
+    assert chase.state == "locked" and chase.time(13.0) == pytest.approx(3.0, abs=0.01)
 
 
 def test_running_backwards_stops_and_other_messages_are_ignored() -> None:

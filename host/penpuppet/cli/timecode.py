@@ -65,13 +65,17 @@ def cmd_timecode_send(args: argparse.Namespace) -> int:
     from penpuppet.stage.status import StatusLine
 
     start = _start(args.start, args.rate)
-    out = Output(args.port)
     sender = Sender(RATE_CODES[args.rate], start=start)
+    t0 = time.monotonic()
+
+    def where() -> list[mido.Message]:  # a client connecting is told where the timecode is
+        return [mido.Message("sysex", data=sender.position_now(time.monotonic() - t0))]
+
+    out = Output(args.port, greeting=where)
     status = StatusLine()
+    sent = 0
     try:
-        t0 = time.monotonic()
         out.send(mido.Message("sysex", data=sender.locate(0.0)))
-        sent = 0
         while args.duration is None or time.monotonic() - t0 < args.duration:
             for _, data in sender.messages(time.monotonic() - t0):
                 out.send(mido.Message.from_bytes([0xF1, data]))
@@ -90,8 +94,10 @@ def cmd_timecode_send(args: argparse.Namespace) -> int:
 def setup_timecode_watch(p: argparse.ArgumentParser) -> None:
     p.description = (
         "Chase the MIDI timecode on a port and print, each --every seconds, a JSON line: the "
-        "chase's state, the last timecode read and the show time it gives. Exit 1 when "
-        "nothing locked before --for ended."
+        "chase's state (waiting, locked, freewheel, stopped, located), the last timecode read, "
+        "the show time it gives (seconds from --start), the jumps it followed and the messages "
+        "it ignored (host/docs/timecode.md says each). Exit 1 when quarter frames never locked "
+        "before --for ended (full frames alone only locate)."
     )
     p.epilog = "example: penpuppet timecode watch tcp:127.0.0.1:9800 --for 5"
     p.add_argument("port", help=SPEC_HELP)
@@ -115,11 +121,18 @@ def cmd_timecode_watch(args: argparse.Namespace) -> int:
         with lock:
             chase.feed(message, at)
 
-    port = Input(args.port, take, say=lambda line: print(f"penpuppet: {line}", file=sys.stderr))
+    def say(line: str) -> None:
+        print(f"penpuppet: {line}", file=sys.stderr)
+
+    port = Input(args.port, take, say=say, kinds=("quarter_frame", "sysex"))
     t0 = time.monotonic()
+    end = None if args.duration is None else t0 + args.duration
     try:
-        while args.duration is None or time.monotonic() - t0 < args.duration:
-            time.sleep(max(0.01, args.every))
+        while end is None or time.monotonic() < end:
+            wait = max(0.01, args.every)
+            if end is not None:
+                wait = min(wait, end - time.monotonic())
+            time.sleep(max(0.0, wait))
             now = time.monotonic()
             with lock:
                 shown = chase.time(now)
@@ -128,7 +141,7 @@ def cmd_timecode_watch(args: argparse.Namespace) -> int:
                     "timecode": None if chase.position is None else str(chase.position),
                     "show_time": None if shown is None else round(shown, 3),
                     "jumps": chase.jumps,
-                    "ignored": chase.ignored,
+                    "ignored": chase.ignored + port.skipped,
                 }
             print(json.dumps(line), flush=True)
     except KeyboardInterrupt:

@@ -16,7 +16,9 @@ parked or cued). Rates: 24, 25, 29.97 drop-frame and 30 frames a second; the fra
   jitter does not shake the puppet) and resets at once when it is more than ``max_drift`` away
   (the sender jumped);
 - **freewheel** when quarter frames stop (a cable, a stopped sender): the time runs on for
-  ``freewheel`` seconds, then **stopped**, the time held where it was, until the next lock;
+  ``freewheel`` seconds, then **stopped**, the time held where the timecode was last heard
+  (not where freewheeling took it), until the next lock;
+- a show crossing midnight runs on: show times are read within half a day of ``start``;
 - **located** on a full frame: the time is that position, held;
 - quarter frames running backwards (a sender rewinding) unlock it: the show does not play in
   reverse.
@@ -27,6 +29,7 @@ follow penpuppet.
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Iterator
 from dataclasses import dataclass
 from typing import Any, Literal
@@ -72,12 +75,15 @@ def position_of(frame_number: int, rate: int) -> Position:
     return Position(int(tc.hrs), int(tc.mins), int(tc.secs), int(tc.frs), rate)
 
 
+@functools.cache
 def frames_a_day(rate: int) -> int:
     return int(Timecode(RATES[rate], "23:59:59:00").frame_number) + round(FPS[rate])
 
 
 def parse_position(text: str, rate: int) -> Position:
     """``HH:MM:SS:FF`` (``;`` before the frames is accepted too); ValueError says why not."""
+    if ";" in text and rate != 2:
+        raise ValueError(f"timecode {text!r}: ';' marks drop-frame timecode, which is 29.97")
     parts = text.replace(";", ":").split(":")
     if len(parts) != 4 or not all(p.isdigit() for p in parts):
         raise ValueError(f"timecode {text!r}: expected HH:MM:SS:FF")
@@ -187,7 +193,7 @@ class Chase:
             self.ignored += 1
             return
         self.position, self.rate, self.state = p, p.rate, "located"
-        self._held = p.time - self.start
+        self._held = self._show_time(p.time, p.rate)
         self._complete, self._last_piece = False, None
         self._nibbles = [None] * 8
 
@@ -222,7 +228,7 @@ class Chase:
         """A whole position read at its piece 7 (sent 7/4 frames after its frame began)."""
         fps = FPS[p.rate]
         self.position, self.rate = p, p.rate
-        base = p.time - self.start
+        base = self._show_time(p.time, p.rate)
         here = base + 7 / (4 * fps)
         if self.state == "locked":
             self._nudge(here, at)
@@ -234,6 +240,14 @@ class Chase:
             self._offset = here - at
             self._heard = at
         self._base = base + 2 / fps  # the next position's piece 0: two frames on
+
+    def _show_time(self, timecode: float, rate: int) -> float:
+        """A timecode's show time, within half a day of the start: timecode wraps at
+        midnight, and a show that crosses it runs on (23:59:59:00 is a second before a show
+        that starts at 00:00:00:00, not a day into it). A drop-frame day is 86.4 ms short
+        of 86400 s."""
+        day = frames_a_day(rate) / FPS[rate]
+        return (timecode - self.start + day / 2) % day - day / 2
 
     def _nudge(self, here: float, at: float) -> None:
         self._heard = at
@@ -258,8 +272,8 @@ class Chase:
             fps = FPS[self.rate] if self.rate is not None else 25.0
             silent = now - self._heard
             if silent > 1.5 / fps:  # more than a frame and a half without a quarter frame
-                if silent > 1.5 / fps + self.freewheel:
-                    self._held = self._heard + 1.5 / fps + self.freewheel + self._offset
+                if silent > 1.5 / fps + self.freewheel:  # the sender stopped: where it did
+                    self._held = self._heard + self._offset
                     self.state = "stopped"
                     self._complete = False
                     return self._held
@@ -287,6 +301,11 @@ class Sender:
         frame = int((t + self.start) * FPS[self.rate] + 1e-9)
         self._next = None
         return full_frame(position_of(frame, self.rate))
+
+    def position_now(self, t: float) -> list[int]:
+        """The full frame's data for show time t, the quarter frames going on as they were
+        (for a receiver that joins midway)."""
+        return full_frame(position_of(int((t + self.start) * FPS[self.rate] + 1e-9), self.rate))
 
     def messages(self, t: float) -> Iterator[tuple[float, int]]:
         """(show time it is due, data byte) of each quarter frame due by show time t."""
