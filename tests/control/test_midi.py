@@ -70,14 +70,14 @@ def test_ports_that_cannot_be_opened_say_why() -> None:
 def test_timecode_send_and_watch_between_two_processes() -> None:
     spec = f"tcp:127.0.0.1:{free_port()}"
     sender = subprocess.Popen(
-        [*CLI, "timecode", "send", spec, "--start", "01:00:00:00", "--rate", "25", "--for", "6"],
+        [*CLI, "timecode", "send", spec, "--offset", "01:00:00:00", "--rate", "25", "--for", "6"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.PIPE,
         text=True,
     )
     try:
         watch = run_cli(
-            "timecode", "watch", spec, "--start", "01:00:00:00", "--for", "3", "--every", "0.25"
+            "timecode", "watch", spec, "--offset", "01:00:00:00", "--for", "3", "--every", "0.25"
         )
     finally:
         sender.terminate()
@@ -97,8 +97,8 @@ def test_watching_silence_fails_loudly_and_bad_arguments_are_refused() -> None:
     quiet = run_cli("timecode", "watch", f"tcp:127.0.0.1:{free_port()}", "--for", "0.5")
     assert quiet.returncode == 1 and "no timecode locked" in quiet.stderr
     assert "waiting for the sender" in quiet.stderr and "Traceback" not in quiet.stderr
-    bad = run_cli("timecode", "send", "tcp:127.0.0.1:9", "--start", "00:00:61:00")
-    assert bad.returncode == 1 and "--start timecode '00:00:61:00'" in bad.stderr
+    bad = run_cli("timecode", "send", "tcp:127.0.0.1:9", "--offset", "00:00:61:00")
+    assert bad.returncode == 1 and "--offset timecode '00:00:61:00'" in bad.stderr
     rate = run_cli("timecode", "send", "tcp:127.0.0.1:9", "--rate", "23")
     assert rate.returncode == 2 and "invalid choice" in rate.stderr
     ports = run_cli("timecode", "ports")
@@ -138,7 +138,7 @@ def test_an_input_waits_for_a_sender_that_comes_later() -> None:
 def test_a_client_joining_a_sender_midway_is_told_where_the_timecode_is() -> None:
     spec = f"tcp:127.0.0.1:{free_port()}"
     sender = subprocess.Popen(
-        [*CLI, "timecode", "send", spec, "--start", "01:00:59:00", "--for", "20"],
+        [*CLI, "timecode", "send", spec, "--offset", "01:00:59:00", "--for", "20"],
         stdout=subprocess.DEVNULL,
         stderr=subprocess.DEVNULL,
     )

@@ -78,7 +78,7 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
         "MIDI timecode: list ports, send it, watch it",
         description="MIDI timecode without a show: list the MIDI ports, send timecode from "
         "a time (a source to rehearse against), or watch a port as a chase sees it.",
-        example="example: penpuppet timecode send tcp:127.0.0.1:9800 --start 01:00:00:00",
+        example="example: penpuppet timecode send tcp:127.0.0.1:9800 --offset 01:00:00:00",
     ),
     "timecode ports": Command("timecode", "list the MIDI inputs and outputs"),
     "timecode send": Command("timecode", "send MIDI timecode in real time"),

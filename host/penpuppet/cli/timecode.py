@@ -18,17 +18,38 @@ RATES = ("24", "25", "29.97", "30")
 SPEC_HELP = "a MIDI port's name, virtual:NAME, or tcp:HOST:PORT (see `penpuppet timecode ports`)"
 
 
-def _start(text: str, rate: str) -> float:
+def add_offset(p: argparse.ArgumentParser) -> None:
+    """--offset and --rate, as send and watch both take them."""
+    p.add_argument(
+        "--rate",
+        choices=RATES,
+        default="25",
+        help="frames a second (default 25; 29.97 is drop-frame): what send sends, and how "
+        "--offset is read",
+    )
+    p.add_argument(
+        "--offset",
+        default="00:00:00:00",
+        metavar="HH:MM:SS:FF",
+        help="the timecode at the show's zero (send starts there; default 00:00:00:00)",
+    )
+
+
+def _offset(text: str, rate: str) -> float:
     from penpuppet.control.mtc import RATE_CODES, parse_position
 
     try:
         return parse_position(text, RATE_CODES[rate]).time
     except ValueError as e:
-        raise UsageError(f"--start {e}") from None
+        raise UsageError(f"--offset {e}") from None
 
 
 def setup_timecode_ports(p: argparse.ArgumentParser) -> None:
-    p.description = "List the MIDI system's inputs and outputs (ALSA's sequencer)."
+    p.description = (
+        "List the MIDI system's inputs and outputs (ALSA's sequencer), one a line with its "
+        "kind; exit 1 where there is no MIDI system (tcp:HOST:PORT ports need none)."
+    )
+    p.epilog = "example: penpuppet timecode ports"
     p.set_defaults(func=cmd_timecode_ports)
 
 
@@ -49,10 +70,9 @@ def setup_timecode_send(p: argparse.ArgumentParser) -> None:
         "Send MIDI timecode in real time: a full frame where it starts, then quarter frames, "
         "until --for has passed or Ctrl-C. A tcp: port listens and sends to every client."
     )
-    p.epilog = "example: penpuppet timecode send tcp:127.0.0.1:9800 --start 01:00:00:00"
+    p.epilog = "example: penpuppet timecode send tcp:127.0.0.1:9800 --offset 01:00:00:00"
     p.add_argument("port", help=SPEC_HELP)
-    p.add_argument("--rate", choices=RATES, default="25", help="frames a second (default 25)")
-    p.add_argument("--start", default="00:00:00:00", help="the timecode sent first (HH:MM:SS:FF)")
+    add_offset(p)
     p.add_argument("--for", dest="duration", type=seconds, help="stop after this many seconds")
     p.set_defaults(func=cmd_timecode_send)
 
@@ -64,7 +84,7 @@ def cmd_timecode_send(args: argparse.Namespace) -> int:
     from penpuppet.control.mtc import RATE_CODES, Sender
     from penpuppet.stage.status import StatusLine
 
-    start = _start(args.start, args.rate)
+    start = _offset(args.offset, args.rate)
     sender = Sender(RATE_CODES[args.rate], start=start)
     t0 = time.monotonic()
 
@@ -95,14 +115,13 @@ def setup_timecode_watch(p: argparse.ArgumentParser) -> None:
     p.description = (
         "Chase the MIDI timecode on a port and print, each --every seconds, a JSON line: the "
         "chase's state (waiting, locked, freewheel, stopped, located), the last timecode read, "
-        "the show time it gives (seconds from --start), the jumps it followed and the messages "
+        "the show time it gives (seconds from --offset), the jumps it followed and the messages "
         "it ignored (host/docs/timecode.md says each). Exit 1 when quarter frames never locked "
         "before --for ended (full frames alone only locate)."
     )
     p.epilog = "example: penpuppet timecode watch tcp:127.0.0.1:9800 --for 5"
     p.add_argument("port", help=SPEC_HELP)
-    p.add_argument("--start", default="00:00:00:00", help="the timecode at the show's zero")
-    p.add_argument("--rate", choices=RATES, default="25", help="the rate --start is read at")
+    add_offset(p)
     p.add_argument("--every", type=seconds, default=0.5, help="seconds between lines")
     p.add_argument("--for", dest="duration", type=seconds, help="stop after this many seconds")
     p.set_defaults(func=cmd_timecode_watch)
@@ -114,7 +133,7 @@ def cmd_timecode_watch(args: argparse.Namespace) -> int:
     from penpuppet.control.midi import Input
     from penpuppet.control.mtc import Chase
 
-    chase = Chase(start=_start(args.start, args.rate))
+    chase = Chase(start=_offset(args.offset, args.rate))
     lock = threading.Lock()
 
     def take(message: object, at: float) -> None:
