@@ -433,3 +433,92 @@ def test_ctrl_q_quits_asking_first(qtbot, answers, walk) -> None:
     answers.queue = ["Discard"]
     quits[0].trigger()
     assert not w.isVisible()
+
+
+def message(w: MainWindow) -> str:
+    return w.statusBar().currentMessage()
+
+
+def test_every_entry_left_is_offered_and_what_was_done_is_said(qtbot, answers, walk) -> None:
+    # found by outside testers: with several crashed documents only the first was offered,
+    # and Restore said nothing of what it had restored
+    for layer in ("first", "second", "third"):
+        w = opened(qtbot, walk)
+        w.session.add_layer(layer)
+        w.on_changed()
+        w.quit_without_asking = True
+        w.close()
+    assert len(pending_entries()) == 3
+    later = opened(qtbot)
+    answers.queue = ["Restore", "Keep for later", "Discard"]
+    assert later.offer_recovery()
+    titles_seen = [text for text, _ in answers.asked]
+    assert len(titles_seen) == 3  # each one offered, the last two after the restore
+    assert answers.asked[1][1] == ("Keep for later", "Discard")
+    newest = pending_entries()  # the one kept; the restored one is the window's own now
+    assert len(newest) == 1
+    said = message(later)
+    assert said.startswith("restored 'walk' as it was at ") and "not saved yet" in said
+    assert "1 kept for later" in said and "1 discarded" in said
+    restored = {x.name for x in later.session.state.layers} & {"first", "second", "third"}
+    assert len(restored) == 1  # the newest entry's document
+
+    answers.queue = ["Later"]
+    assert not later.offer_recovery(everything=True)
+    assert message(later) == "1 kept for later (File > Recover… offers it)"
+    answers.queue = ["Discard"]
+    assert not later.offer_recovery(everything=True)
+    assert message(later) == "1 discarded"
+    assert not later.offer_recovery(everything=True)
+    assert message(later).startswith("nothing to recover: the copies in ")  # its own
+    assert "belong to a window open now" in message(later)
+    answers.queue = ["Discard"]
+    later.close()
+    third = opened(qtbot)
+    assert not third.offer_recovery(everything=True)
+    assert message(third).startswith("nothing to recover: no unsaved work was left behind")
+    third.close()
+
+
+def test_a_restored_take_is_named_in_what_is_said(qtbot, answers, walk) -> None:
+    from penpuppet.show.recording import Journal
+
+    w = opened(qtbot, walk)
+    edit(w)
+    w.quit_without_asking = True
+    w.close()
+    (found,) = pending_entries()
+    header = {"layer": {"name": "limbs"}, "take": {"kind": "pen", "key_set": "stride"}}
+    journal = Journal(journal_path(found.copy), {**header, "take": {**header["take"], "start": 0}})
+    for i in range(7):
+        journal.add(0.1 * i, 0.5, 0.5, 1.0, 1, 0.0, 0.0)
+    journal.close()
+    later = opened(qtbot)
+    answers.queue = ["Restore"]
+    assert later.offer_recovery()
+    assert "with the take that was cut off: 7 samples" in message(later)
+    answers.queue = ["Discard"]
+    later.close()
+
+
+def test_the_journal_of_an_opened_show_is_said_once_the_show_is_open(qtbot, answers, walk) -> None:
+    show = load_show_file(walk)
+    rec = Recorder(show, walk, show.layer("limbs"), start=0.0, key_set="stride")
+    for i in range(4):
+        rec.add(0.02 * i, 0.2, 0.5, 1.0, 1)
+    rec.journal.close()
+    w = opened(qtbot)
+    answers.queue = ["Recover"]
+    assert w.open_path(str(walk))
+    assert "recovered 4 samples" in message(w)  # not hidden by what opening says
+    w.close()
+
+
+def test_a_bundled_show_is_named_in_the_title(qtbot, answers) -> None:
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.show()
+    assert w.windowTitle() == "walk[*] — penpuppet"  # (was "untitled")
+    w.new_character()
+    assert w.windowTitle() == "untitled[*] — penpuppet"
+    w.close()

@@ -116,6 +116,8 @@ def run(
                 window.new_character()
             elif recovered is not opened.show:
                 window.load(recovered, path)
+            if window.journal_note:
+                window.say(window.journal_note)  # after what loading says
         window.offer_recovery()  # what a crash left in the recovery folder
     if output:
         window.puppet.connect_output(wait_in_draw=True)  # the puppet mirrors the show

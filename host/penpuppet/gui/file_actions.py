@@ -83,6 +83,8 @@ class FileActions(WindowParts):
                     return False
             assert show is not None
             self.load(show, Path(path))
+            if pending is not None and self.journal_note:
+                self.say(self.journal_note)  # what recovery did, not just what was opened
             return True
         except (FormatError, FileProblem, ValueError, OSError) as e:
             try:
@@ -97,7 +99,9 @@ class FileActions(WindowParts):
     def _offer_journal(self, path: Path, show: Show, pending) -> Show | None:
         """A show with a journal beside it (a recording cut off): Recover folds the take into
         the show file (``recovery.recover``: validated, read back, then the journal goes), Open
-        without it leaves the journal as it is; Cancel opens nothing (None)."""
+        without it leaves the journal as it is; Cancel opens nothing (None). What was done is
+        said, and kept in ``journal_note`` (to be said again once the show is open)."""
+        self.journal_note = None
         if pending.holder is not None:
             self.say(pending.describe())
             return show
@@ -131,8 +135,11 @@ class FileActions(WindowParts):
             self.ask("Recovery failed", f"{e}", ("OK",))
             return None
         if done is None:
+            self.journal_note = f"{path.name}: its journal has gone: nothing to recover"
+            self.say(self.journal_note)
             return show
-        self.say(done.describe(path))
+        self.journal_note = done.describe(path)
+        self.say(self.journal_note)
         return done.show if done.show is not None else show
 
     def save(self) -> bool:

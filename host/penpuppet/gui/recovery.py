@@ -161,8 +161,13 @@ class Found:
         said = None
         if with_take and os.path.lexists(journal_path(self.copy)):
             done = recover(self.copy)
-            if done is not None:
-                said = done.describe(self.copy)
+            if done is not None and done.already:
+                said = "its take was in it already"
+            elif done is not None and done.samples:
+                said = f"with the take that was cut off: {done.samples} samples"
+                said += f"; {done.dropped}" if done.dropped else ""
+            elif done is not None:
+                said = "its journal held no sample"
         show = load_show_file(self.copy)
         if self.folder_of_images is not None:
             show = replace(show, folder=self.folder_of_images)
@@ -178,6 +183,20 @@ class Found:
         ):
             with contextlib.suppress(FileNotFoundError):
                 p.unlink()
+
+
+def nothing_to_recover(folder: Path | None = None) -> str:
+    """Why there is nothing to recover, in one line: no entry at all, or those there belong to
+    windows still open (or takes being recorded now). Only reads."""
+    folder = folder if folder is not None else recovery_dir()
+    waiting = len(pending_entries(folder))
+    if waiting:
+        return f"{waiting} to recover in {folder}"
+    busy = len(list(folder.glob("*.meta.json"))) if folder.is_dir() else 0
+    if busy:
+        windows = "a window" if busy == 1 else f"{busy} windows"
+        return f"nothing to recover: the copies in {folder} belong to {windows} open now"
+    return f"nothing to recover: no unsaved work was left behind (in {folder})"
 
 
 def pending_entries(folder: Path | None = None) -> list[Found]:

@@ -10,11 +10,13 @@ modified marker.
 
 from __future__ import annotations
 
+import time
+
 from PySide6.QtWidgets import QMessageBox
 
 from penpuppet.fileio import FileProblem
 from penpuppet.gui.recording import TakeSink
-from penpuppet.gui.recovery import Entry, JournalSink, pending_entries
+from penpuppet.gui.recovery import Entry, Found, JournalSink, nothing_to_recover, pending_entries
 from penpuppet.gui.window_parts import WindowParts
 from penpuppet.show.journal import layer_header
 from penpuppet.show.model import Show
@@ -122,56 +124,97 @@ class Unsaved(WindowParts):
         return sink
 
     def offer_recovery(self, everything: bool = False) -> bool:
-        """Offers what a crash left in the recovery folder: Restore (opens it, modified, its
-        original file the save target), Discard (removes it) or Later (keeps it). Returns
-        whether a document was restored; after one, the rest wait (unless ``everything``,
-        from the menu, which shows them all; a restore still ends it)."""
+        """Offers, one after another, what crashes left in the recovery folder: Restore (opens
+        it, modified, its original file the save target), Discard (removes it) or Later (keeps
+        it). Once one is restored the window holds it, so each one after it is offered to be
+        kept for later (File > Recover...) or discarded. Says what was done, or (asked from
+        the menu, ``everything``) why there is nothing. Whether a document was restored."""
         found = pending_entries()  # this window's own entry is locked: not among them
-        if not found and everything:
-            self.say("nothing to recover")
-        for entry in found:
+        if not found:
+            if everything:
+                self.say(nothing_to_recover())
+            return False
+        restored: str | None = None
+        done: list[str] = []
+        kept = discarded = 0
+        for i, entry in enumerate(found, 1):
+            title = "Recover unsaved work" + (f" ({i} of {len(found)})" if len(found) > 1 else "")
+            if restored is not None:
+                answer = self.ask(
+                    title,
+                    f"penpuppet also stopped before this was saved:\n{entry.describe()}\n\n"
+                    f"The window holds {restored} now. Keep this for later (File > Recover… "
+                    "offers it again), or discard it?",
+                    ("Keep for later", "Discard"),
+                )
+                if answer == "Discard":
+                    entry.discard()
+                    discarded += 1
+                else:
+                    kept += 1
+                continue
             answer = self.ask(
-                "Recover unsaved work",
+                title,
                 f"penpuppet stopped before this was saved:\n{entry.describe()}",
                 ("Restore", "Discard", "Later"),
             )
             if answer == "Discard":
                 entry.discard()
+                discarded += 1
                 continue
-            if answer != "Restore":
+            if answer != "Restore" or not self.may_replace():
+                kept += 1
                 continue
-            if not self.may_replace():
-                return False
-            whole = True
-            try:
-                show, said = entry.restore()
-            except (FileProblem, OSError, ValueError) as e:
-                try:  # the take cannot be folded in: the document may still be
-                    show, said = entry.restore(with_take=False)
-                except (FileProblem, OSError, ValueError):
-                    self.ask("Recovery failed", f"{e}\n\nThe recovery copy is kept.", ("OK",))
-                    continue
-                answer = self.ask(
-                    "Recovery failed",
-                    f"{e}\n\nRestore the document without the take? (The take's journal "
-                    "is kept in the recovery folder.)",
-                    ("Restore without the take", "Later"),
-                )
-                if answer != "Restore without the take":
-                    continue
-                whole = False
-            self.load(show, entry.original, modified=True)
-            if self.autosave() and whole:  # this window's own copy has it: the old entry goes
-                entry.discard()
-            if said:
-                self.say(said)
-            self._update_title()
-            return True
-        return False
+            result = self._restore(entry)
+            if result is None:
+                kept += 1  # (its copy stays: said in the question that followed)
+                continue
+            restored = repr(entry.name)
+            done.append(result)
+        if kept:
+            them = "them" if kept > 1 else "it"
+            done.append(f"{kept} kept for later (File > Recover… offers {them})")
+        if discarded:
+            done.append(f"{discarded} discarded")
+        self.say("; ".join(done) if done else "nothing restored")
+        return restored is not None
+
+    def _restore(self, entry: Found) -> str | None:
+        """Opens a recovery entry (its take folded in when it has one), asking what to do when
+        the take cannot be; what was restored, in words, or None when nothing was."""
+        whole = True
+        try:
+            show, said = entry.restore()
+        except (FileProblem, OSError, ValueError) as e:
+            try:  # the take cannot be folded in: the document may still be
+                show, said = entry.restore(with_take=False)
+            except (FileProblem, OSError, ValueError):
+                self.ask("Recovery failed", f"{e}\n\nThe recovery copy is kept.", ("OK",))
+                return None
+            answer = self.ask(
+                "Recovery failed",
+                f"{e}\n\nRestore the document without the take? (The take's journal "
+                "is kept in the recovery folder.)",
+                ("Restore without the take", "Later"),
+            )
+            if answer != "Restore without the take":
+                return None
+            whole = False
+        self.load(show, entry.original, modified=True)
+        if self.autosave() and whole:  # this window's own copy has it: the old entry goes
+            entry.discard()
+        self._update_title()
+        when = time.strftime("%H:%M", time.localtime(entry.saved))
+        text = f"restored {entry.name!r} as it was at {when}, not saved yet"
+        if said:
+            text += f" ({said})"
+        elif not whole:
+            text += " without its take (its journal is kept)"
+        return text
 
     def _update_title(self) -> None:
         s = self.session
-        name = s.path.name if s.path is not None else "untitled"
+        name = s.path.name if s.path is not None else (s.state.name or "untitled")
         title = f"{name}[*] — penpuppet"
         if self.windowTitle() != title:
             self.setWindowTitle(title)

@@ -118,6 +118,7 @@ class MainWindow(Menus, FileActions, Unsaved):
         session.recorder = self._start_journal
         self.recovery: Entry | None = None  # this document's recovery entry, made when needed
         self._stale_journal = False  # a take's journal kept because its copy failed to save
+        self.journal_note: str | None = None  # what recovering an opened show's journal did
         self.quit_without_asking = False  # set by a signal: close now, keep the recovery copy
         self._closed = False
         self.autosave_timer = QTimer(self)

@@ -41,6 +41,7 @@ class WindowParts(QMainWindow):
     recovery: Entry | None  # this document's recovery entry, made when needed
     autosave_timer: QTimer
     _stale_journal: bool  # a take's journal kept because its copy failed to save
+    journal_note: str | None  # what recovering a show's journal did, when it was opened
 
     if TYPE_CHECKING:
         # window
