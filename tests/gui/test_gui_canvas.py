@@ -158,6 +158,42 @@ def test_the_wheel_zooms_about_the_pointer_and_panning_moves_the_picture(qtbot) 
     w.close()
 
 
+def test_zoom_keys_and_the_view_menu_zoom_about_the_middle(qtbot) -> None:
+    from penpuppet.gui.help import KEYS, keys_html
+
+    w = open_window(qtbot, load_show("walk"))
+    canvas = w.canvas
+    fitted = canvas.view.transform
+    middle = QPointF(canvas.width() / 2, canvas.height() / 2)
+    under = canvas.to_rig(middle)
+    view_menu = [a.text() for a in w.view_menu.actions()]
+    assert {"Zoom in", "Zoom out", "Fit"} <= set(view_menu)
+    zoom_in, zoom_out = w.zoom_actions
+    assert "(+)" in zoom_in.toolTip() and "(-)" in zoom_out.toolTip()
+    assert w.view_menu.toolTipsVisible()
+    qtbot.keyClick(canvas, Qt.Key.Key_Plus)
+    assert canvas.view.scale == pytest.approx(fitted[2] * 1.25)
+    qtbot.keyClick(canvas, Qt.Key.Key_Equal)  # "+" without Shift
+    qtbot.keyClick(canvas, Qt.Key.Key_Plus, Qt.KeyboardModifier.ControlModifier)
+    assert canvas.view.scale == pytest.approx(fitted[2] * 1.25**3)
+    assert canvas.to_rig(middle) == pytest.approx(under, abs=1e-6)  # about the middle
+    qtbot.keyClick(canvas, Qt.Key.Key_Minus)
+    zoom_out.trigger()  # the menu's entry
+    assert canvas.view.scale == pytest.approx(fitted[2] * 1.25)
+    w.set_mode("draw")  # modes leave the zoom as it is
+    assert canvas.view.scale == pytest.approx(fitted[2] * 1.25)
+    qtbot.keyClick(canvas, getattr(Qt.Key, f"Key_{KEYS['fit'][0]}"))
+    assert canvas.view.transform == pytest.approx(fitted)
+    # a text field keeps its "-": typing a negative number is not a zoom
+    field = w.timeline.layers.cellWidget(0, 1)
+    field.setFocus()
+    qtbot.waitUntil(field.hasFocus, timeout=2000)
+    qtbot.keyClick(field, Qt.Key.Key_Minus)
+    assert canvas.view.transform == pytest.approx(fitted) and "-" in field.text()
+    assert "Zoom in" in keys_html() and "+" in keys_html()
+    w.close()
+
+
 # -- drawing -------------------------------------------------------------------------------------
 
 

@@ -20,6 +20,8 @@ KEYS: dict[str, tuple[str, str]] = {
     "pose": ("P", "Pose: drag joints (IK at the ends, FK in the middle), click an end to pin it"),
     "perform": ("E", "Perform: the pen on the panel moves the character"),
     "fit": ("F", "Fit: frame the whole character"),
+    "zoom_in": ("+", "Zoom in about the canvas's middle (the wheel zooms about the pointer)"),
+    "zoom_out": ("-", "Zoom out about the canvas's middle"),
     "play": ("Space", "Play or pause, from the slider"),
     "record": ("R", "Record from the slider; R again keeps the take"),
     "stop": ("Esc", "STOP the puppet at once (while one is connected)"),
@@ -33,6 +35,8 @@ STANDARD = (
     (QKeySequence.StandardKey.SaveAs, "save as"),
     (QKeySequence.StandardKey.Undo, "undo"),
     (QKeySequence.StandardKey.Redo, "redo"),
+    (QKeySequence.StandardKey.ZoomIn, "zoom in"),
+    (QKeySequence.StandardKey.ZoomOut, "zoom out"),
     (QKeySequence.StandardKey.Quit, "quit (asks about unsaved work)"),
 )
 

@@ -17,6 +17,7 @@ from penpuppet.show.files import library_names as shows
 from penpuppet.show.files import load_show
 
 MODES = (("draw", "Draw"), ("pose", "Pose"), ("perform", "Perform"))
+ZOOM_STEP = 1.25  # a key's zoom: a notch of the wheel
 
 
 class Menus(WindowParts):
@@ -77,6 +78,17 @@ class Menus(WindowParts):
             "Fit", self.canvas.fit, KEYS["fit"][0], "frame the character and its travel"
         )
         self.fit_action.setShortcuts([self.fit_action.shortcut(), QKeySequence(Qt.Key.Key_Home)])
+        self.zoom_actions = []  # in the View menu (the toolbar has no room at 1024 px)
+        for name, text, standard, factor in (
+            ("zoom_in", "Zoom in", std.ZoomIn, ZOOM_STEP),
+            ("zoom_out", "Zoom out", std.ZoomOut, 1 / ZOOM_STEP),
+        ):
+            key, what = KEYS[name]
+            a = action(text, lambda _=False, f=factor: self.zoom(f), key, what, on_bar=False)
+            a.setShortcuts([QKeySequence(key), *QKeySequence.keyBindings(standard)])
+            if name == "zoom_in":  # "=" is "+" without Shift on most keyboards
+                a.setShortcuts([*a.shortcuts(), QKeySequence(Qt.Key.Key_Equal)])
+            self.zoom_actions.append(a)
         bar.addSeparator()
         self.interpolator = QComboBox()
         self.interpolator.addItems(INTERPOLATORS)
@@ -126,9 +138,12 @@ class Menus(WindowParts):
         edit.addAction(self.panel_action)
         edit.addAction(self.hid_action)
         view = self.menuBar().addMenu("&View")
+        view.setToolTipsVisible(True)  # what each entry does, as on the toolbar
         for a in self.mode_actions.values():
             view.addAction(a)
         view.addSeparator()
+        for a in self.zoom_actions:
+            view.addAction(a)
         view.addAction(self.fit_action)
         view.addAction(self.root_action)
         self.skeleton_action = view.addAction("Bones and joints over the skins")
@@ -143,6 +158,13 @@ class Menus(WindowParts):
         help_menu.addAction("The walk in five steps", lambda: self.show_help("steps"))
         help_menu.addAction("Keys", lambda: self.show_help("keys"))
         self.help_menu = help_menu
+
+    def zoom(self, factor: float) -> None:
+        """Zooms the canvas by ``factor`` about its middle (the wheel zooms about the
+        pointer); the view stays there until Fit."""
+        c = self.canvas
+        c.view.zoom_at(c.width() / 2, c.height() / 2, factor)
+        c.update()
 
     def show_help(self, page: str) -> None:
         """Help beside the window (not modal: the steps can be followed while it is open)."""

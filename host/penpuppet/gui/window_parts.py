@@ -34,6 +34,7 @@ class WindowParts(QMainWindow):
     redo_action: QAction
     root_action: QAction
     fit_action: QAction
+    zoom_actions: list[QAction]  # in, out
     panel_action: QAction
     hid_action: QAction
     interpolator: QComboBox
