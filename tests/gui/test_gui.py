@@ -152,34 +152,35 @@ def test_the_paper_walk_built_from_scratch_with_pointer_and_pen(window, qtbot, t
     assert s.rig is not None
     # pick the root: the chest, then back to the hip
     window.root_tool()
-    click(canvas, screen_of(window, "j1"))
-    assert s.rig.root == "j1"
+    click(canvas, screen_of(window, "up_1"))
+    assert s.rig.root == "up_1"
     window.root_tool()
-    click(canvas, screen_of(window, "j0"))
-    assert s.rig.root == "j0"
+    click(canvas, screen_of(window, "root"))
+    assert s.rig.root == "root"
     # pose: pin one foot, drag the other by IK
     window.set_mode("pose")
-    click(canvas, screen_of(window, "j3"))
-    assert s.state.pinned == {"j3"}
-    left_foot, right_foot = s.positions()["j3"], s.positions()["j4"]
-    start = screen_of(window, "j4")
+    click(canvas, screen_of(window, "down_left_1"))
+    assert s.state.pinned == {"down_left_1"}
+    left_foot, right_foot = s.positions()["down_left_1"], s.positions()["down_right_1"]
+    start = screen_of(window, "down_right_1")
     drag(canvas, [start, start + QPointF(30, -20), start + QPointF(60, -40)])
-    assert s.positions()["j3"] == pytest.approx(left_foot, abs=1e-3)  # pinned
+    assert s.positions()["down_left_1"] == pytest.approx(left_foot, abs=1e-3)  # pinned
     goal = canvas.to_rig(start + QPointF(60, -40))
-    assert math.dist(s.positions()["j4"], goal) < math.dist(right_foot, goal) / 2  # it went
+    moved = s.positions()["down_right_1"]
+    assert math.dist(moved, goal) < math.dist(right_foot, goal) / 2  # it went
     # bind that pose to the left block, a mirrored one to the right block
     ks = s.key_set
     click(panel, panel.block_centre((0, ks.rows // 2)))
     window.rest_pose()
-    click(canvas, screen_of(window, "j3"))  # release the left foot
-    click(canvas, screen_of(window, "j4"))  # pin the right one
-    start = screen_of(window, "j3")
+    click(canvas, screen_of(window, "down_left_1"))  # release the left foot
+    click(canvas, screen_of(window, "down_right_1"))  # pin the right one
+    start = screen_of(window, "down_left_1")
     drag(canvas, [start, start + QPointF(-30, -20), start + QPointF(-60, -40)])
     click(panel, panel.block_centre((ks.cols - 1, ks.rows // 2)))
     assert len(s.key_set.keys) == 2
     # perform a stroke with the pen over the panel while recording: the legs swing
     window.timeline.layers.selectRow(0)
-    s.set_layer(s.layer_name, mask={"j3", "j4"})
+    s.set_layer(s.layer_name, mask={"down_left_1", "down_right_1"})
     window.timeline.record.click()
     assert s.recording is not None and s.mode == "perform"
     a, b = panel.block_centre((0, ks.rows // 2)), panel.block_centre((ks.cols - 1, ks.rows // 2))
@@ -189,7 +190,7 @@ def test_the_paper_walk_built_from_scratch_with_pointer_and_pen(window, qtbot, t
         f = 0.5 - 0.5 * math.cos(i / 6)
         pen(panel, "move", a + (b - a) * f, 0.7)
         qtbot.wait(8)
-        feet.append(s.positions(s.shown_pose())["j4"])
+        feet.append(s.positions(s.shown_pose())["down_right_1"])
     pen(panel, "release", b, 0.0)
     window.timeline.record.click()
     limbs = s.layer(s.layer_name)
@@ -208,7 +209,7 @@ def test_the_paper_walk_built_from_scratch_with_pointer_and_pen(window, qtbot, t
     mask_editor.editingFinished.emit()
     assert s.layer(s.layer_name).mask == {"root_x", "root_y"}
     window.timeline.record.click()
-    root = screen_of(window, "j0")
+    root = screen_of(window, "root")
     path = [root + QPointF(6 * i, 0) for i in range(40)]
     mouse(canvas, "press", path[0])
     for p in path[1:]:
@@ -217,7 +218,7 @@ def test_the_paper_walk_built_from_scratch_with_pointer_and_pen(window, qtbot, t
     mouse(canvas, "release", path[-1])
     window.timeline.record.click()
     travel = s.layer(s.layer_name)
-    assert len(travel.takes) == 1 and travel.takes[0].joint == "j0"
+    assert len(travel.takes) == 1 and travel.takes[0].joint == "root"
     # play from the start: the character travels and its legs swing
     window.timeline.slider.sliderMoved.emit(0)
     window.timeline.play.click()
@@ -421,7 +422,7 @@ def test_the_paper_walk_with_a_mouse_alone_needs_no_typing(window, qtbot) -> Non
     ks = s.key_set
     for block, dx in (((0, 2), -50), ((ks.cols - 1, 2), 50)):
         window.rest_pose()
-        for foot, sign in (("j3", 1), ("j4", -1)):
+        for foot, sign in (("down_left_1", 1), ("down_right_1", -1)):
             p = screen_of(window, foot)
             drag(canvas, [p, p + QPointF(sign * dx / 2, -10), p + QPointF(sign * dx, -25)])
         click(panel, panel.block_centre(block))
@@ -436,7 +437,7 @@ def test_the_paper_walk_with_a_mouse_alone_needs_no_typing(window, qtbot) -> Non
     tl.record.click()
     tl.slider.sliderMoved.emit(0)
     tl.record.click()
-    root = screen_of(window, "j0")
+    root = screen_of(window, "root")
     mouse(canvas, "press", root)
     for i in range(1, 30):
         mouse(canvas, "move", root + QPointF(5 * i, 0))
@@ -446,7 +447,8 @@ def test_the_paper_walk_with_a_mouse_alone_needs_no_typing(window, qtbot) -> Non
     names = [layer.name for layer in s.state.layers]
     assert names == ["limbs", "travel"]
     assert s.layer("travel").mask == {"root_x", "root_y"}
-    assert s.layer("limbs").mask <= {"j3", "j4"}  # the channels the two keys differ in
+    # the channels the two keys differ in
+    assert s.layer("limbs").mask <= {"down_left_1", "down_right_1"}
     show = s.show
     end = show.duration
     start_pose, end_pose = show.composer.pose_at(0.0), show.composer.pose_at(end)
@@ -466,10 +468,10 @@ def test_dragging_a_joint_onto_another_links_them_and_moves_nothing(window) -> N
     depth = len(s.undo_stack)
     before = s.positions()
     drag(canvas, [a, a + QPointF(40, 0), a + QPointF(90, 0), b + QPointF(2, 1)])
-    assert s.state.drawing.links == (("j0", "j1"),) and s.positions() == before
+    assert s.state.drawing.links == (("root", "right_1"),) and s.positions() == before
     assert len(s.undo_stack) == depth + 1  # one edit
     drag(canvas, [b, b + QPointF(0, 40), b + QPointF(0, 80)])  # into empty canvas: a move
-    assert s.positions()["j1"][1] < before["j1"][1] and len(s.undo_stack) == depth + 2
+    assert s.positions()["right_1"][1] < before["right_1"][1] and len(s.undo_stack) == depth + 2
     mouse(canvas, "press", a, Qt.MouseButton.MiddleButton)  # other buttons do nothing
     assert not s.dragging and s.undo()
 
@@ -642,13 +644,13 @@ def test_a_right_click_on_a_link_removes_it_and_undo_puts_it_back(window) -> Non
     c = canvas.rect().center()
     click(canvas, QPointF(c.x(), c.y()))
     click(canvas, QPointF(c.x() + 100, c.y()))
-    assert s.state.drawing.links == (("j0", "j1"),)
+    assert s.state.drawing.links == (("root", "right_1"),)
     click(canvas, QPointF(c.x() + 50, c.y() + 3), RIGHT)  # on the line, between the joints
     assert s.state.drawing.links == () and len(s.state.drawing.joints) == 2
     window.undo()
-    assert s.state.drawing.links == (("j0", "j1"),)
+    assert s.state.drawing.links == (("root", "right_1"),)
     click(canvas, QPointF(c.x() + 50, c.y() + 60), RIGHT)  # away from it: nothing
-    assert s.state.drawing.links == (("j0", "j1"),)
+    assert s.state.drawing.links == (("root", "right_1"),)
 
 
 def test_the_canvas_loads_skins_as_the_exports_do_no_external_files(tmp_path, qtbot) -> None:

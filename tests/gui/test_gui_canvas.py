@@ -224,7 +224,7 @@ def test_the_paper_walk_skeleton_built_with_the_mouse_alone(qtbot) -> None:
     click("neck")
     # before the click, a rubber band shows the link it makes
     qtbot.mouseMove(canvas, spot("pelvis"))
-    assert canvas.band() == ("j0", QPointF(spot("pelvis")))  # from the neck
+    assert canvas.band() == ("root", QPointF(spot("pelvis")))  # from the neck
     for name in ("pelvis", "knee_l", "foot_l"):
         click(name)
     # Esc: the next joints stand alone; then dragged joint to joint, they are linked
@@ -277,7 +277,7 @@ def test_an_empty_canvas_explains_the_drawing_tool_in_neutral_words(qtbot) -> No
     assert len(hint) > 200  # the words in the middle
     assert not [c for c in drawn if near(c, PROBLEM, 40)]  # not red: nothing is wrong
     qtbot.mouseClick(w.canvas, LEFT, pos=w.canvas.rect().center())
-    assert "linked to j0" in draw_hint(w.canvas)  # what the next click does, at the foot
+    assert "linked to root" in draw_hint(w.canvas)  # what the next click does, at the foot
     w.close()
 
 

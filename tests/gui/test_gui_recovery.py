@@ -298,7 +298,7 @@ def test_an_unfinished_drawing_keeps_the_last_valid_copy(qtbot, answers) -> None
     w = opened(qtbot)
     s = w.session
     s.add_joint(0, 0)
-    s.add_joint(10, 0, link_from="j0")
+    s.add_joint(10, 0, link_from="root")
     assert w.autosave()
     s.add_joint(50, 50)  # a loose joint: not a rig, not a show
     assert s.show is None and not w.autosave()

@@ -34,23 +34,24 @@ def test_drawing_a_character_joint_by_joint_gives_a_rig_with_its_root() -> None:
     assert s.rig is None and "place a joint" in s.marks()[0].message
     five_joint_character(s)
     rig = s.rig
-    assert rig is not None and rig.root == "j0" and set(rig.effector_names) == {"j2", "j3", "j4"}
-    s.set_root("j1")
-    assert s.rig.root == "j1" and s.rig.is_effector("j0") is False
+    assert rig is not None and rig.root == "root"
+    assert set(rig.effector_names) == {"up_2", "down_left_1", "down_right_1"}
+    s.set_root("up_1")
+    assert s.rig.root == "up_1" and s.rig.is_effector("root") is False
 
 
 def test_invalid_structures_are_explained_on_their_joints() -> None:
     s = Session(empty_state(), ManualClock(100.0))
     five_joint_character(s)
-    s.add_link("j2", "j3")  # closes a cycle
+    s.add_link("up_2", "down_left_1")  # closes a cycle
     assert s.rig is None
     (mark,) = s.marks()
-    assert "cycle" in mark.message and {"j2", "j3"} <= set(mark.joints)
+    assert "cycle" in mark.message and {"up_2", "down_left_1"} <= set(mark.joints)
     s.undo()
     s.add_joint(30, 30)  # a loose joint
     (mark,) = s.marks()
-    assert "disconnected" in mark.message and mark.joints == ("j5",)
-    s.remove_joint("j5")
+    assert "disconnected" in mark.message and mark.joints == ("up_right_1",)
+    s.remove_joint("up_right_1")
     assert s.rig is not None and not s.marks()
 
 
@@ -58,19 +59,19 @@ def test_dragging_an_effector_solves_ik_with_the_others_pinned_and_undo_restores
     s = Session(empty_state(), ManualClock(100.0))
     five_joint_character(s)
     before = s.positions()
-    assert s.toggle_pin("j3") and s.toggle_pin("j4")
+    assert s.toggle_pin("down_left_1") and s.toggle_pin("down_right_1")
     s.begin_drag()
     for k in range(1, 6):  # one drag, several moves: one edit
-        kind = s.drag_joint("j2", (k * 0.8, 15 - k * 0.1))
+        kind = s.drag_joint("up_2", (k * 0.8, 15 - k * 0.1))
     s.end_drag()
     assert kind == "ik"
     after = s.positions()
-    assert math.dist(after["j2"], (4.0, 14.5)) < 0.05
-    for pinned in ("j3", "j4"):
+    assert math.dist(after["up_2"], (4.0, 14.5)) < 0.05
+    for pinned in ("down_left_1", "down_right_1"):
         assert math.dist(after[pinned], before[pinned]) < 1e-3
-    assert s.drag_joint("j1", (5, 5)) == "fk"  # a middle joint turns its link
-    assert s.drag_joint("j0", (1, 2)) == "translate"
-    assert s.positions()["j0"] == pytest.approx((1, 2))
+    assert s.drag_joint("up_1", (5, 5)) == "fk"  # a middle joint turns its link
+    assert s.drag_joint("root", (1, 2)) == "translate"
+    assert s.positions()["root"] == pytest.approx((1, 2))
     s.undo()
     s.undo()
     assert flat(s.positions()) == pytest.approx(flat(after))  # the drag was one edit
@@ -85,18 +86,18 @@ def test_bind_perform_record_scrub_back_and_layer_a_root_pass(tmp_path) -> None:
     s = Session(empty_state("walker"), clock)
     five_joint_character(s)
     s.set_panel_size(3, 1)
-    s.drag_joint("j3", (-8, -7))
-    s.drag_joint("j4", (8, -7))
+    s.drag_joint("down_left_1", (-8, -7))
+    s.drag_joint("down_right_1", (8, -7))
     assert s.bind((0, 0))
     s.reset_pose()
-    s.drag_joint("j3", (6, -8))
-    s.drag_joint("j4", (-6, -8))
+    s.drag_joint("down_left_1", (6, -8))
+    s.drag_joint("down_right_1", (-6, -8))
     assert s.bind((2, 0))
     assert len(s.key_set.keys) == 2
     with pytest.raises(ValueError, match="interpolator"):
         s.set_interpolator("cubic")
     s.set_interpolator("rbf")
-    s.set_layer("limbs", mask={"j3", "j4"})
+    s.set_layer("limbs", mask={"down_left_1", "down_right_1"})
     s.start_recording("panel")
     for i in range(100):  # a two-second stroke, back and forth
         clock.now += 0.02
@@ -120,7 +121,7 @@ def test_bind_perform_record_scrub_back_and_layer_a_root_pass(tmp_path) -> None:
     s.start_recording()  # armed: the first input (a drag of the root) says what it records
     for i in range(50):
         clock.now += 0.04
-        s.perform(i * 0.5, 0.0, joint="j0")
+        s.perform(i * 0.5, 0.0, joint="root")
         live = s.shown_pose()  # the limbs play under the live root
         assert live.x == pytest.approx(i * 0.5)
     s.stop_recording()
@@ -240,10 +241,10 @@ def test_the_paper_workflow_layers_itself_a_limb_pass_then_a_root_pass() -> None
     s = Session(empty_state(), clock)
     five_joint_character(s)
     s.set_panel_size(2, 1)
-    s.drag_joint("j3", (-8, -7))
+    s.drag_joint("down_left_1", (-8, -7))
     s.bind((0, 0))
     s.reset_pose()
-    s.drag_joint("j3", (6, -8))
+    s.drag_joint("down_left_1", (6, -8))
     s.bind((1, 0))
     s.start_recording()
     for i in range(60):
@@ -251,15 +252,15 @@ def test_the_paper_workflow_layers_itself_a_limb_pass_then_a_root_pass() -> None
         s.perform(0.5 + 0.45 * math.sin(i / 5), 0.5)
     s.stop_recording()
     limbs = s.layer("limbs")
-    assert limbs.mask == {"j3"} and len(limbs.takes) == 1  # only what the keys differ in
+    assert limbs.mask == {"down_left_1"} and len(limbs.takes) == 1  # only what the keys differ in
     s.seek(0.0)
     s.start_recording()
     for i in range(60):
         clock.now += 0.02
-        s.perform(i * 0.3, 0.0, joint="j0")
+        s.perform(i * 0.3, 0.0, joint="root")
     s.stop_recording()
     travel = s.layer("travel")
-    assert travel.mask == {"root_x", "root_y"} and travel.takes[0].joint == "j0"
+    assert travel.mask == {"root_x", "root_y"} and travel.takes[0].joint == "root"
     assert s.layer("limbs").takes == limbs.takes  # the swing is still there, untouched
     mid = s.show.composer.pose_at(0.6)
     assert mid.x == pytest.approx(0.3 * 30, abs=0.5)
@@ -373,16 +374,16 @@ def test_a_new_root_keeps_the_skins_where_they_were() -> None:
     s = Session(empty_state(), ManualClock(100.0))
     five_joint_character(s)
     s.state = __import__("dataclasses").replace(
-        s.state, skins=(Skin(("j0", "j1"), "a.png", (3.0, 1.0), 10.0, 0.1, 0),)
+        s.state, skins=(Skin(("root", "up_1"), "a.png", (3.0, 1.0), 10.0, 0.1, 0),)
     )
-    s.set_root("j2")  # the chest's bone now runs from j1 to j0
+    s.set_root("up_2")  # the chest's bone now runs from up_1 to root
     (skin,) = s.state.skins
-    assert skin.link == ("j1", "j0") and skin.offset == (10 - 3.0, -1.0)
+    assert skin.link == ("up_1", "root") and skin.offset == (10 - 3.0, -1.0)
     assert skin.rotation == 190.0
-    s.remove_joint("j2")  # the root goes: j0 is the root again, and the skin turns back
+    s.remove_joint("up_2")  # that root goes: the first joint leads again, the skin turned back
     (skin,) = s.state.skins
-    assert skin.link == ("j0", "j1") and skin.offset == (3.0, 1.0) and skin.rotation == 10.0
-    s.remove_joint("j1")  # its bone is gone, and the skin with it
+    assert skin.link == ("root", "up_1") and skin.offset == (3.0, 1.0) and skin.rotation == 10.0
+    s.remove_joint("up_1")  # its bone is gone, and the skin with it
     assert s.rig is not None and s.state.skins == ()
 
 
@@ -390,10 +391,10 @@ def test_a_loose_part_is_marked_away_from_the_roots_part() -> None:
     s = Session(empty_state(), ManualClock(100.0))
     s.add_joint(0, 0)  # the root, alone
     a = s.add_joint(10, 10)
-    s.add_joint(20, 10, link_from=a)
-    s.add_joint(30, 10, link_from="j2")
+    b = s.add_joint(20, 10, link_from=a)
+    c = s.add_joint(30, 10, link_from=b)
     (mark,) = s.marks()
-    assert mark.joints == ("j1", "j2", "j3")  # the part without the root, though it is larger
+    assert mark.joints == (a, b, c)  # the part without the root, though it is larger
 
 
 def test_saving_keeps_a_skin_whose_image_is_missing(tmp_path) -> None:
@@ -612,3 +613,37 @@ def test_each_layer_is_performed_with_its_key_set_and_the_panel_follows_it() -> 
         s.choose_key_set("nosuch")
     s.undo()  # the key set goes: the panel shows one that is there
     assert s.key_set_name == "stride" and s.key_set_of("arms") is None
+
+
+def test_new_joints_are_named_for_where_they_are_drawn() -> None:
+    # they were j0, j1...: masks and the curves name joints, so a name should say which
+    s = Session(empty_state(), ManualClock(100.0))
+    hip = s.add_joint(0, 0)
+    chest = s.add_joint(0, 60, link_from=hip)
+    head = s.add_joint(2, 90, link_from=chest)
+    elbow = s.add_joint(-30, 40, link_from=chest)
+    hand = s.add_joint(-34, 15, link_from=elbow)
+    knee = s.add_joint(-15, -50, link_from=hip)
+    foot = s.add_joint(-18, -100, link_from=knee)  # under the hip: still the left leg
+    knee_r = s.add_joint(15, -50, link_from=hip)
+    tail = s.add_joint(60, 2, link_from=hip)
+    loose = s.add_joint(0, 200)
+    assert (hip, chest, head) == ("root", "up_1", "up_2")
+    assert (elbow, hand) == ("up_left_2", "up_left_3")
+    assert (knee, foot, knee_r) == ("down_left_1", "down_left_2", "down_right_1")
+    assert (tail, loose) == ("right_1", "up_1b")  # a taken name gets a letter
+    assert s.rig is None  # (the loose joint)
+    s.undo()
+    assert s.rig is not None and set(s.rig.joint_names) == {
+        hip,
+        chest,
+        head,
+        elbow,
+        hand,
+        knee,
+        foot,
+        knee_r,
+        tail,
+    }
+    s.rename_joint(foot, "foot_l")  # and a name can still be chosen
+    assert s.add_joint(-20, -140, link_from="foot_l") == "down_left_3"

@@ -376,8 +376,8 @@ def test_the_help_steps_build_the_paper_walk_with_the_mouse_and_keys(qtbot) -> N
         click(canvas, at[f"foot_{leg}"])
     rig = s.rig
     assert rig is not None and len(rig.joints) == 7 and len(rig.links) == 6
-    hip, foot_l, foot_r = rig.root, "j4", "j6"
-    assert hip == "j0" and set(rig.effector_names) >= {foot_l, foot_r}
+    hip, foot_l, foot_r = rig.root, "down_left_2", "down_right_2"
+    assert hip == "root" and set(rig.effector_names) >= {foot_l, foot_r}
     # 2. and 3. pose a step each way, each bound to a block
     qtbot.keyClick(canvas, Qt.Key.Key_P)
     ks = s.key_set

@@ -48,7 +48,9 @@ STEPS = (
         "new joint links to the selected one. Place the hip, then the chest and the head above "
         "it; click the hip again to select it and place a knee and a foot below, then once more "
         "from the hip for the other leg. Drag from one joint to another to link two joints. "
-        "The first joint is the root, drawn blue (<b>Set root</b>, then a click, moves it).",
+        "The first joint is the root, drawn blue (<b>Set root</b>, then a click, moves it). "
+        "Each joint is named for where it is (a left leg: down_left_1, down_left_2); hover a "
+        "joint to see its name, double-click it to rename it.",
     ),
     (
         "Pose it",

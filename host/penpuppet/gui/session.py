@@ -21,7 +21,7 @@ import numpy as np
 
 from penpuppet.gui.arrange import Arranger
 from penpuppet.gui.document import State, name_problem, renamed, state_of
-from penpuppet.gui.drawing import Drawing
+from penpuppet.gui.drawing import Drawing, new_joint_name
 from penpuppet.gui.history import Point
 from penpuppet.perform.keys import INTERPOLATORS, KeySet
 from penpuppet.perform.layers import (
@@ -99,12 +99,11 @@ class Session(Arranger):
         )
 
     def add_joint(self, x: float, y: float, link_from: str | None = None) -> str:
+        """Places a joint (linked from ``link_from``, if given), named for where it is
+        (``drawing.new_joint_name``: root, up_1, down_left_2...); returns its name."""
         d = self.state.drawing
         taken = {j.name for j in d.joints}
-        n = len(d.joints)
-        while f"j{n}" in taken:
-            n += 1
-        name = f"j{n}"
+        name = new_joint_name(d, x, y, link_from if link_from in taken else None)
         linked = link_from is not None and link_from in taken
         links = (*d.links, (link_from, name)) if link_from is not None and linked else d.links
         root = d.root if d.root is not None else (name if not d.joints else None)
