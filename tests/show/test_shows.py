@@ -241,3 +241,20 @@ def test_a_take_appended_on_a_new_layer_leaves_the_earlier_show_alone(tmp_path: 
         assert after.composer.pose_at(t).values == pytest.approx(before.composer.pose_at(t).values)
     moved = after.composer.pose_at(before.duration + 0.5).values
     assert moved != pytest.approx(before.composer.pose_at(before.duration).values)
+
+
+def test_a_layers_colour_is_kept_and_a_bad_one_is_located(tmp_path: Path) -> None:
+    data = walk()
+    assert all("colour" not in layer for layer in data["layers"])  # (none: by its place)
+    data["layers"][1]["colour"] = "#E8743A"
+    show = show_from_dict(data)
+    assert [x.colour for x in show.layers] == [None, "#e8743a"]
+    save_show(show, tmp_path / "coloured.json")
+    saved = json.loads((tmp_path / "coloured.json").read_text())
+    assert [x.get("colour") for x in saved["layers"]] == [None, "#e8743a"]
+    assert "colour" not in saved["layers"][0]  # an unset colour is not written
+    data["layers"][0]["colour"] = "orange"
+    with pytest.raises(
+        FormatError, match=r"\$\.layers\[0\]\.colour: expected a colour as '#rrggbb'"
+    ):
+        show_from_dict(data)

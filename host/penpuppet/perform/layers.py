@@ -49,6 +49,7 @@ class Layer:
     mute: bool = False
     solo: bool = False
     hold: str = "none"  # what the layer plays outside its takes: see HOLDS
+    colour: str | None = None  # how the app shows it ("#rrggbb"); None: by its place
 
     @property
     def end(self) -> float:

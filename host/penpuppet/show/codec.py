@@ -38,6 +38,7 @@ from penpuppet.show.samples import (
 )
 
 SHOW_FORMAT = "penpuppet-show"
+COLOUR = re.compile(r"#[0-9a-fA-F]{6}")  # a layer's colour in the app
 VERSION = 2  # 2: layers say what they hold outside their takes (1: they held both ends)
 MAX_PANEL = 64
 MAX_SKIN_PATH = 1024  # bytes in a skin image's path
@@ -89,6 +90,7 @@ def show_to_dict(show: Show) -> dict[str, Any]:
                 "mute": layer.mute,
                 "solo": layer.solo,
                 "hold": layer.hold,
+                **({"colour": layer.colour} if layer.colour is not None else {}),
                 "takes": [take_to_dict(t) for t in layer.takes],
             }
             for layer in show.layers
@@ -222,7 +224,10 @@ def _decode_layer(
     where: str,
     version: int = VERSION,
 ) -> Layer | None:
-    allowed = {"name", "mask", "mode", "weight", "weight_from", "mute", "solo", "takes", "hold"}
+    allowed = {
+        *("name", "mask", "mode", "weight", "weight_from", "mute", "solo", "takes", "hold"),
+        "colour",
+    }
     if not check.obj(data, where, allowed):
         return None
     ok = check.name(data.get("name"), f"{where}.name")
@@ -322,8 +327,12 @@ def _decode_layer(
     if version < 2 and "hold" in data:
         check.add(f"{where}.hold", "a version 1 show has no hold (it came with version 2)")
         return None
+    colour = data.get("colour")
+    if colour is not None and not (isinstance(colour, str) and COLOUR.fullmatch(colour)):
+        check.add(f"{where}.colour", f"expected a colour as '#rrggbb', got {shown_value(colour)}")
+        return None
     layer = Layer(data["name"], tuple(takes), mask, mode, float(weight), weight_from, mute, solo)
-    return replace(layer, hold=hold)
+    return replace(layer, hold=hold, colour=colour.lower() if colour is not None else None)
 
 
 def show_from_dict(data: Any, source: str | None = None, folder: str | None = None) -> Show:
