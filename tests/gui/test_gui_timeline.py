@@ -19,8 +19,9 @@ from test_gui import RIGHT, click, mouse, pen, screen_of
 
 from penpuppet.gui.clips import ClipRow
 from penpuppet.gui.curves import ALL
+from penpuppet.gui.layer_table import NEW_PANEL, PANEL, PANEL_ACTIONS, TAKES
 from penpuppet.gui.panel import PEN, PINK, Panel
-from penpuppet.gui.timeline import PANEL, STEPS, TAKES
+from penpuppet.gui.timeline import STEPS
 from penpuppet.gui.window import MainWindow, make_window
 from penpuppet.show.files import load_show
 
@@ -286,6 +287,114 @@ def test_layers_are_renamed_reordered_and_duplicated_from_the_table(walk) -> Non
     assert names() == ["limbs", "travel"]
 
 
+def menu_entry(menu, *path: str):
+    """The action at ``path`` in a menu (submenus by their titles)."""
+    for text in path[:-1]:
+        menu = next(a.menu() for a in menu.actions() if a.text() == text)
+    return next(a for a in menu.actions() if a.text() == path[-1])
+
+
+def test_a_layer_has_a_colour_on_its_row_and_clips_chosen_from_its_menu(walk, tmp_path) -> None:
+    from penpuppet.gui import palette
+    from penpuppet.show.files import load_show_file
+
+    w, s, tl = walk, walk.session, walk.timeline
+    table = tl.layers
+    blue, orange = palette.LAYER_COLOURS[0][1], palette.LAYER_COLOURS[1][1]
+    assert table.item(0, 0).data(Qt.ItemDataRole.UserRole) == blue  # by its place
+    assert table.item(1, 0).data(Qt.ItemDataRole.UserRole) == orange
+    assert not table.item(0, 0).icon().isNull()  # a swatch beside the name
+    lane = lane_of(w, "travel")
+    rect = lane.clip_rects()[0][1]
+    image = lane.grab().toImage()
+    inside = image.pixelColor(round(rect.center().x()), round(rect.top() + 4))
+    assert inside.name() == palette.tint(orange, 0.78)  # the clip is filled in it
+    # the row's menu (a right-click): rename, colour, duplicate, move, remove
+    menu = table.menu_for("travel")
+    assert [a.text() for a in menu.actions() if a.text()] == [
+        "Rename",
+        "Colour",
+        "Duplicate",
+        "Move up (earlier)",
+        "Move down (later)",
+        "Remove",
+    ]
+    green = dict(palette.LAYER_COLOURS)["green"]
+    menu_entry(menu, "Colour", "green").trigger()
+    assert s.layer("travel").colour == green and "green" in status(w)
+    w.on_changed()
+    assert table.item(1, 0).data(Qt.ItemDataRole.UserRole) == green
+    image = lane.grab().toImage()
+    inside = image.pixelColor(round(rect.center().x()), round(rect.top() + 4))
+    assert inside.name() == palette.tint(green, 0.78)
+    # it is the show's: saved, and undone like any edit
+    assert w.save_to(tmp_path / "coloured.json")
+    assert load_show_file(tmp_path / "coloured.json").layer("travel").colour == green
+    w.undo()
+    assert s.layer("travel").colour is None
+    w.redo()
+    menu_entry(table.menu_for("travel"), "Colour", "By its place").trigger()
+    assert s.layer("travel").colour is None
+    # moved up, a layer without its own colour takes its new place's
+    table.selectRow(1)
+    menu_entry(table.menu_for("travel"), "Move up (earlier)").trigger()
+    w.on_changed()
+    assert [x.name for x in s.state.layers] == ["travel", "limbs"]
+    assert table.item(0, 0).data(Qt.ItemDataRole.UserRole) == blue
+    with pytest.raises(ValueError, match="#rrggbb"):
+        s.set_layer("limbs", colour="red")
+
+
+def test_key_sets_are_renamed_and_removed_from_the_panel_column(walk, monkeypatch) -> None:
+    from penpuppet.gui import layer_table
+    from penpuppet.gui.layer_table import REMOVE_PANEL, RENAME_PANEL
+
+    w, s, tl = walk, walk.session, walk.timeline
+    names: list[str | None] = ["steps"]
+    monkeypatch.setattr(layer_table, "ask_text", lambda *a: names.pop(0))
+
+    def choose(row: int, text: str) -> None:
+        box = tl.layers.cellWidget(row, PANEL)
+        box.setCurrentText(text)
+        box.activated.emit(box.currentIndex())
+
+    tl.layers.selectRow(0)
+    choose(0, RENAME_PANEL)
+    assert [k.name for k in s.state.key_sets] == ["steps"] and s.key_set_name == "steps"
+    assert {t.key_set for t in s.layer("limbs").takes} == {"steps"}  # its takes follow
+    assert "'stride' is 'steps' now" in status(w)
+    assert tl.layers.cellWidget(0, PANEL).currentText() == "steps"
+    assert s.show.composer.pose_at(1.0) == load_show("walk").composer.pose_at(1.0)
+    choose(0, REMOVE_PANEL)  # played by a take: it stays, and why is said
+    assert "stays" in status(w) and "1 take in layer 'limbs'" in status(w)
+    choose(0, NEW_PANEL)
+    assert s.key_set_name == "keys 2"
+    names[:] = ["steps"]
+    choose(0, RENAME_PANEL)  # a name taken: said, nothing changes
+    assert "already" in status(w) and s.key_set_name == "keys 2"
+    choose(0, REMOVE_PANEL)  # no take plays it: it goes
+    assert [k.name for k in s.state.key_sets] == ["steps"] and "removed" in status(w)
+    assert s.key_set_name == "steps"
+    box = tl.layers.cellWidget(0, PANEL)
+    assert [box.itemText(i) for i in range(box.count())] == ["steps", "", *PANEL_ACTIONS]
+    from penpuppet.gui.document import empty_state
+    from penpuppet.gui.session import Session
+
+    with pytest.raises(ValueError, match="'keys' is the only key set: the panel needs one"):
+        Session(empty_state(), lambda: 0.0).remove_key_set("keys")
+    w.undo()  # the removal
+    assert [k.name for k in s.state.key_sets] == ["steps", "keys 2"]
+    w.undo()  # the new key set
+    w.undo()  # the rename: the takes play through stride again
+    assert [k.name for k in s.state.key_sets] == ["stride"] and s.key_set_name == "stride"
+    assert {t.key_set for t in s.layer("limbs").takes} == {"stride"}
+    # the Edit menu does the same to the panel's key set
+    edit = w.menuBar().actions()[1].menu()
+    names[:] = ["gait"]
+    menu_entry(edit, "Rename key set…").trigger()
+    assert s.key_set_name == "gait"
+
+
 def test_the_curves_have_a_legend_and_a_channel_picker(walk) -> None:
     tl = walk.timeline
     tl.layers.selectRow(0)
@@ -380,7 +489,7 @@ def test_several_key_sets_each_layer_performed_with_its_own(walk, qtbot) -> None
     layer = s.layer_name
     box = tl.layers.cellWidget(row, PANEL)
     assert box.currentText() == "stride"  # a new layer takes the panel as it is
-    box.setCurrentText("new panel...")
+    box.setCurrentText(NEW_PANEL)
     box.activated.emit(box.currentIndex())
     assert [k.name for k in s.state.key_sets] == ["stride", "keys 2"]
     assert s.key_set_name == "keys 2" and not s.key_set.keys
@@ -414,7 +523,7 @@ def test_several_key_sets_each_layer_performed_with_its_own(walk, qtbot) -> None
         w.undo()
     assert [k.name for k in s.state.key_sets] == ["stride"] and s.key_set_name == "stride"
     box = tl.layers.cellWidget(row, PANEL)
-    assert [box.itemText(i) for i in range(box.count())] == ["stride", "new panel..."]
+    assert [box.itemText(i) for i in range(box.count())] == ["stride", "", *PANEL_ACTIONS]
 
 
 def test_a_take_being_recorded_grows_on_its_layers_row(walk, qtbot) -> None:
@@ -464,9 +573,9 @@ def test_a_mask_is_picked_from_a_list_and_shown_whole(walk, monkeypatch) -> None
     tl.refresh()
     assert "knee_l, root_x, root_y" in field.toolTip()  # the whole mask, however narrow
     assert field.cursorPosition() == 0  # and the field shows its start
-    tl.pick_mask("travel", field, "knee_l")  # clicked again: taken away
+    tl.layers.pick_mask("travel", field, "knee_l")  # clicked again: taken away
     assert walk.session.layer("travel").mask == frozenset({"root_x", "root_y"})
-    tl.pick_mask("travel", field, EVERY)
+    tl.layers.pick_mask("travel", field, EVERY)
     assert walk.session.layer("travel").mask is None
     walk.undo()
     assert walk.session.layer("travel").mask == frozenset({"root_x", "root_y"})  # each an edit

@@ -14,13 +14,11 @@ from PySide6.QtCore import QPointF, QRectF, Qt, Signal
 from PySide6.QtGui import QColor, QKeyEvent, QMouseEvent, QPainter, QPen
 from PySide6.QtWidgets import QWidget
 
+from penpuppet.gui import palette
 from penpuppet.gui.arrange import Clip, describe
 from penpuppet.gui.session import Session
 
 EDGE = 6  # pixels at a clip's ends that trim rather than move
-CLIP = QColor(205, 219, 247)
-CLIP_EDGE = QColor(90, 140, 235)
-SELECTED = QColor(40, 60, 110)
 LOOP = QColor(255, 150, 190, 70)
 TICK = QColor(226, 229, 235)
 RECORDING = QColor(220, 40, 60)
@@ -84,6 +82,15 @@ class ClipRow(QWidget):
                 return clip, "move"
         return None
 
+    def colours(self) -> tuple[QColor, QColor]:
+        """The layer's colour (its own, or its place's) for the clips' edges, and their fill:
+        the same colour, light."""
+        layers = self.session.state.layers
+        place = next((i for i, x in enumerate(layers) if x.name == self.layer), 0)
+        own = layers[place].colour if place < len(layers) else None
+        colour = palette.layer_colour(own, place)
+        return QColor(colour), QColor(palette.tint(colour, 0.78))
+
     def paintEvent(self, event) -> None:
         s = self.session
         painter = QPainter(self)
@@ -99,13 +106,15 @@ class ClipRow(QWidget):
         if s.loop is not None:
             a, b = s.loop
             painter.fillRect(QRectF(self.to_x(a), 0, self.to_x(b) - self.to_x(a), h), LOOP)
-        takes = s.layer(self.layer).takes if self.layer in [x.name for x in s.state.layers] else ()
+        names = [x.name for x in s.state.layers]
+        takes = s.layer(self.layer).takes if self.layer in names else ()
+        edge, fill = self.colours()
         for (clip, rect), take in zip(self.clip_rects(), takes, strict=True):
             chosen = clip == self.rows.selected
-            painter.setPen(QPen(SELECTED if chosen else CLIP_EDGE, 2 if chosen else 1))
-            painter.setBrush(CLIP)
+            painter.setPen(QPen(edge.darker(160) if chosen else edge, 2 if chosen else 1))
+            painter.setBrush(fill)
             painter.drawRoundedRect(rect, 4, 4)
-            painter.setPen(SELECTED)
+            painter.setPen(edge.darker(200))
             painter.drawText(
                 rect.adjusted(6, 0, -4, 0),
                 Qt.AlignmentFlag.AlignVCenter | Qt.AlignmentFlag.AlignLeft,

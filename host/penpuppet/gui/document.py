@@ -13,6 +13,7 @@ from penpuppet.gui.drawing import Drawing
 from penpuppet.pen.source import PenSettings
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import ROOT_CHANNELS, Layer
+from penpuppet.perform.takes import PenTake
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import Pose
@@ -155,3 +156,30 @@ def renamed(state: State, old: str, new: str) -> State:
         pinned=frozenset(new if p == old else p for p in state.pinned),
         basis=basis,
     )
+
+
+def renamed_key_set(state: State, old: str, new: str) -> State:
+    """The document with key set ``old`` called ``new``, and the pen takes that play through
+    it saying so."""
+    sets = tuple(replace(k, name=new) if k.name == old else k for k in state.key_sets)
+    layers = tuple(
+        replace(
+            x,
+            takes=tuple(
+                replace(t, key_set=new) if isinstance(t, PenTake) and t.key_set == old else t
+                for t in x.takes
+            ),
+        )
+        for x in state.layers
+    )
+    return replace(state, key_sets=sets, layers=layers)
+
+
+def takes_through(state: State, key_set: str) -> list[tuple[str, int]]:
+    """The takes (as clips: layer, place) that play through ``key_set``."""
+    return [
+        (x.name, i)
+        for x in state.layers
+        for i, t in enumerate(x.takes)
+        if isinstance(t, PenTake) and t.key_set == key_set
+    ]

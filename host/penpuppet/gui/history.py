@@ -112,7 +112,8 @@ class History:
     def _set(self, state: State) -> None:
         self.state = state
         if state.key_sets and self.key_set_name not in [k.name for k in state.key_sets]:
-            self.key_set_name = state.key_sets[0].name
+            # (undone, say): the one the layer plays through, else the first
+            self.key_set_name = self.key_set_of(self.layer_name) or state.key_sets[0].name
         if state.layers and self.layer_name not in [x.name for x in state.layers]:
             self.layer_name = state.layers[0].name
         if self.recording is not None:  # its open-ended timeline runs on

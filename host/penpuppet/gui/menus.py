@@ -136,6 +136,14 @@ class Menus(WindowParts):
         edit.addAction(self.redo_action)
         edit.addSeparator()
         edit.addAction(self.panel_action)
+        table = self.timeline.layers  # the panel's key set: the current layer's
+        edit.addAction("Rename key set…", table.rename_key_set).setToolTip(
+            "rename the panel's key set (its takes follow)"
+        )
+        edit.addAction("Remove key set", table.remove_key_set).setToolTip(
+            "remove the panel's key set, when no take plays through it"
+        )
+        edit.setToolTipsVisible(True)
         edit.addAction(self.hid_action)
         view = self.menuBar().addMenu("&View")
         view.setToolTipsVisible(True)  # what each entry does, as on the toolbar

@@ -30,6 +30,30 @@ BLACK = "#1e1e22"  # a candidate block's edge
 FREE = "#eef0f3"  # a free block
 PEN_DOT = "#d81b60"  # the pen's point on the panel
 
+# -- layers: each layer's row and clips in its colour (a show may name one: "#rrggbb") ----------
+LAYER_COLOURS = (
+    ("blue", "#3b6fd8"),
+    ("orange", "#e07b39"),
+    ("green", "#2f9e6a"),
+    ("pink", "#c94f8a"),
+    ("purple", "#8460c8"),
+    ("ochre", "#b8922a"),
+    ("teal", "#27909a"),
+    ("grey", "#737b88"),
+)
+
+
+def layer_colour(colour: str | None, place: int) -> str:
+    """A layer's colour: its own, else the palette's by its place in the list."""
+    return colour or LAYER_COLOURS[place % len(LAYER_COLOURS)][1]
+
+
+def tint(colour: str, amount: float) -> str:
+    """``colour`` mixed with white (``amount`` 0: itself, 1: white): a clip's fill."""
+    rgb = [int(colour[i : i + 2], 16) for i in (1, 3, 5)]
+    return "#" + "".join(f"{round(c + (255 - c) * amount):02x}" for c in rgb)
+
+
 # -- STOP ----------------------------------------------------------------------------------------
 STOP = "#c62828"
 STOP_PRESSED = "#8e1c1c"

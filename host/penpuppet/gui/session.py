@@ -19,8 +19,16 @@ from pathlib import Path
 
 import numpy as np
 
+from penpuppet.fileio import name_problem as name_problem_of
 from penpuppet.gui.arrange import Arranger
-from penpuppet.gui.document import State, name_problem, renamed, state_of
+from penpuppet.gui.document import (
+    State,
+    name_problem,
+    renamed,
+    renamed_key_set,
+    state_of,
+    takes_through,
+)
 from penpuppet.gui.drawing import Drawing, new_joint_name
 from penpuppet.gui.history import Point
 from penpuppet.perform.keys import INTERPOLATORS, KeySet
@@ -36,7 +44,7 @@ from penpuppet.perform.layers import (
 from penpuppet.rig.kinematics import drag
 from penpuppet.rig.model import Joint
 from penpuppet.rig.pose import ANGLES, Pose
-from penpuppet.show.codec import skin_path_problem
+from penpuppet.show.codec import COLOUR, skin_path_problem
 from penpuppet.show.files import bundle_skins, save_show, skin_file
 from penpuppet.show.model import Show, Skin
 from penpuppet.show.remap import remap_key_set, remap_layer, remap_skin
@@ -308,6 +316,47 @@ class Session(Arranger):
         self.choose_key_set(f"keys {n}")
         return f"keys {n}"
 
+    def rename_key_set(self, old: str, new: str) -> None:
+        """Calls key set ``old`` ``new`` (the pen takes that play through it too), as one
+        edit; raises ValueError with the reason for a bad name."""
+        names = [k.name for k in self.state.key_sets]
+        new = new.strip()
+        if old not in names:
+            raise ValueError(f"there is no key set {old!r}")
+        why = name_problem_of(new)
+        if why is not None:
+            raise ValueError(f"a key set's name: {why}")
+        if new != old and new in names:
+            raise ValueError(f"there is a key set {new!r} already")
+        if new == old:
+            return
+        for layer, chosen in list(self.layer_key_sets.items()):
+            if chosen == old:
+                self.layer_key_sets[layer] = new
+        if self.key_set_name == old:
+            self.key_set_name = new
+        self.commit(renamed_key_set(self.state, old, new))
+
+    def remove_key_set(self, name: str) -> None:
+        """Removes a key set no take plays through (undo brings it back); raises ValueError
+        saying why it cannot go: the last one (the panel shows one), or takes play it."""
+        sets = self.state.key_sets
+        if name not in [k.name for k in sets]:
+            raise ValueError(f"there is no key set {name!r}")
+        used = takes_through(self.state, name)
+        if used:
+            layers = ", ".join(dict.fromkeys(repr(layer) for layer, _ in used))
+            raise ValueError(
+                f"{len(used)} take{'s' if len(used) > 1 else ''} in layer {layers} "
+                f"play{'' if len(used) > 1 else 's'} through {name!r}: remove them first"
+            )
+        if len(sets) == 1:
+            raise ValueError(f"{name!r} is the only key set: the panel needs one")
+        for layer, chosen in list(self.layer_key_sets.items()):
+            if chosen == name:
+                del self.layer_key_sets[layer]
+        self.commit(replace(self.state, key_sets=tuple(k for k in sets if k.name != name)))
+
     def takes_changed_by(self, ks: KeySet) -> list[tuple[str, int]]:
         """The takes (as clips: layer, place) that would play differently if the current key
         set became ``ks``: an edit of the keys changes recorded takes, so the app says which,
@@ -353,6 +402,11 @@ class Session(Arranger):
             w = float(changes["weight"])  # type: ignore[arg-type]
             if not (math.isfinite(w) and 0 <= w <= 1):
                 raise ValueError("a layer's weight runs from 0 to 1")
+        if "colour" in changes and changes["colour"] is not None:
+            colour = changes["colour"]
+            if not (isinstance(colour, str) and COLOUR.fullmatch(colour)):
+                raise ValueError(f"a layer's colour is written '#rrggbb', got {colour!r}")
+            changes["colour"] = colour.lower()
         if "mask" in changes and changes["mask"] is not None:
             rig = self.rig or self.state.basis
             mask = frozenset(changes["mask"])  # type: ignore[call-overload]

@@ -6,49 +6,35 @@ the slider, so the right moment can be found). Recording starts at the slider: d
 the new take is composed with what is there (earlier layers play meanwhile); left at the end,
 it appends. Loop plays the marked range over and over (marked by dragging on an empty part of a
 layer's row; the selected clip, or the whole show, when none is marked), at the speed chosen.
-The layer table sets each layer's name (double-click it), mask, mode, weight, mute and solo, and
-shows its takes as clips (see ``clips``); the buttons beside it add, remove, duplicate and
-reorder layers. The selected layer's curves are drawn under it (see ``curves``).
+The layer table (``layer_table``) sets each layer's name, colour, mask, mode, weight, mute,
+solo and key set, and shows its takes as clips (see ``clips``); the buttons beside it add,
+remove, duplicate and reorder layers. The selected layer's curves are drawn under it (see
+``curves``), their channel picked beside the layers.
 """
 
 from __future__ import annotations
 
-from typing import cast
-
 from PySide6.QtCore import Qt, Signal
 from PySide6.QtWidgets import (
-    QAbstractItemView,
     QCheckBox,
     QComboBox,
-    QDoubleSpinBox,
     QGridLayout,
     QHBoxLayout,
-    QHeaderView,
     QLabel,
-    QLineEdit,
     QPushButton,
     QSlider,
-    QTableWidget,
-    QTableWidgetItem,
     QVBoxLayout,
     QWidget,
 )
 
 from penpuppet.gui.arrange import Clip
-from penpuppet.gui.clips import ClipRow
 from penpuppet.gui.curves import ALL, Curves
-from penpuppet.gui.mask_picker import add_picker, chosen, pick, show_mask
+from penpuppet.gui.layer_table import LayerTable
 from penpuppet.gui.session import Session
-from penpuppet.perform.layers import MODES, channels
+from penpuppet.perform.layers import channels
 
 STEPS = 10000  # slider resolution
 SPEEDS = ("0.25x", "0.5x", "1x", "1.5x", "2x")
-ROW = 30  # a layer row's height
-ROWS_SHOWN = 2  # rows the table keeps room for, however small the window (it scrolls)
-COLUMNS = ["layer", "mask", "mode", "weight", "mute", "solo", "panel", "takes"]
-PANEL = 6  # the key set a layer is performed with
-TAKES = 7  # the clips' column
-NEW_PANEL = "new panel..."
 
 
 class Timeline(QWidget):
@@ -70,16 +56,7 @@ class Timeline(QWidget):
         self.slider.setRange(0, STEPS)
         self.time_label = QLabel("0.00 s")
         self.time_label.setMinimumWidth(160)
-        self.layers = QTableWidget(0, len(COLUMNS))
-        self.layers.setHorizontalHeaderLabels(COLUMNS)
-        self.layers.setSelectionBehavior(QAbstractItemView.SelectionBehavior.SelectRows)
-        self.layers.setSelectionMode(QAbstractItemView.SelectionMode.SingleSelection)
-        self.layers.setEditTriggers(QAbstractItemView.EditTrigger.DoubleClicked)
-        self.layers.verticalHeader().setVisible(False)
-        self.layers.verticalHeader().setDefaultSectionSize(ROW)
-        header = self.layers.horizontalHeader()
-        self.layers.setMinimumHeight(header.sizeHint().height() + ROWS_SHOWN * ROW + 4)
-        self.layers.setMaximumHeight(header.sizeHint().height() + 5 * ROW + 4)
+        self.layers = LayerTable(session, self)
         self.add_layer = QPushButton("+ Layer")
         self.remove_layer = QPushButton("- Layer")
         self.duplicate_layer = QPushButton("Duplicate")
@@ -117,7 +94,6 @@ class Timeline(QWidget):
         self._scale = 1.0  # seconds the slider and the clip rows span
         self._held: float | None = None  # the span held while a clip is dragged
         self.selected: Clip | None = None  # the clip selected on the rows
-        self._names: list[str] | None = None  # the layers the table lists
         self._filling = False
         self._said_layer = False  # the layer being recorded into was told
         self._key_sets_seen = session.state.key_sets
@@ -141,13 +117,14 @@ class Timeline(QWidget):
         self.layer_down.setToolTip("move the selected layer later (over the others)")
         self.slider.sliderMoved.connect(self._on_scrub)
         self.slider.sliderPressed.connect(lambda: self._on_scrub(self.slider.value()))
-        self.layers.itemSelectionChanged.connect(self._on_select)
-        self.layers.itemChanged.connect(self._on_rename)
-        self.add_layer.clicked.connect(self._on_add_layer)
-        self.remove_layer.clicked.connect(self._on_remove_layer)
-        self.duplicate_layer.clicked.connect(self._on_duplicate)
-        self.layer_up.clicked.connect(lambda: self._on_move_layer(-1))
-        self.layer_down.clicked.connect(lambda: self._on_move_layer(1))
+        self.layers.changed.connect(self.changed)
+        self.layers.message.connect(self.message)
+        self.layers.layer_chosen.connect(self._on_chosen)
+        self.add_layer.clicked.connect(self.layers.add_layer)
+        self.remove_layer.clicked.connect(self.layers.remove_layer)
+        self.duplicate_layer.clicked.connect(self.layers.duplicate_layer)
+        self.layer_up.clicked.connect(lambda: self.layers.move_layer(-1))
+        self.layer_down.clicked.connect(lambda: self.layers.move_layer(1))
         self.channel.currentTextChanged.connect(self._on_channel)
         self.refresh()
 
@@ -234,146 +211,23 @@ class Timeline(QWidget):
 
     # -- layers --------------------------------------------------------------------------------
 
-    def _on_select(self) -> None:
-        if self._filling:
-            return
-        rows = self.layers.selectionModel().selectedRows()
-        if rows:
-            item = self.layers.item(rows[0].row(), 0)
-            if item is not None:
-                self.session.layer_name = item.text()
-                self._filling = True
-                self._fill_channels()  # the new layer's channels
-                self._filling = False
-                self.changed.emit()
-
-    def _on_rename(self, item: QTableWidgetItem) -> None:
-        if self._filling or item.column() != 0 or self._names is None:
-            return
-        old, new = self._names[item.row()], item.text().strip()
-        if new == old:
-            return
-        try:
-            self.session.rename_layer(old, new)  # (the table is rebuilt: the item goes)
-        except ValueError as e:
-            self.message.emit(str(e))
-            self._filling = True
-            item.setText(old)
-            self._filling = False
-            return
-        self.message.emit(f"layer {old!r} is {new!r} now")
-        self.changed.emit()
-
-    def _on_duplicate(self) -> None:
-        s = self.session
-        if s.recording is None and s.layer_name in [x.name for x in s.state.layers]:
-            name = s.duplicate_layer(s.layer_name)
-            self.message.emit(f"layer {name!r}: a copy, its takes too (mute one to compare)")
-            self.changed.emit()
-
-    def _on_move_layer(self, by: int) -> None:
-        s = self.session
-        names = [x.name for x in s.state.layers]
-        if s.recording is None and s.layer_name in names and s.move_layer(s.layer_name, by):
-            self.changed.emit()
-
-    def _on_panel(self, layer: str, box: QComboBox) -> None:
-        s = self.session
-        if s.recording is not None:
-            self.message.emit("end the recording first")
-            self.refresh()
-            return
-        s.layer_name = layer
-        if box.currentText() == NEW_PANEL:
-            name = s.add_key_set()
-            self.message.emit(
-                f"key set {name!r} for layer {layer!r}: pose, then click blocks to bind"
-            )
-        else:
-            try:
-                s.choose_key_set(box.currentText())
-            except ValueError as e:  # (undone since the list was filled)
-                self.message.emit(str(e))
-            else:
-                self.message.emit(
-                    f"layer {layer!r} is performed with key set {box.currentText()!r}"
-                )
-        self.refresh()
-        self.changed.emit()
+    def _on_chosen(self) -> None:
+        """Another layer is the current one: the curves' picker lists its channels."""
+        self._filling = True
+        self._fill_channels()
+        self._filling = False
 
     def _on_channel(self, text: str) -> None:
         if not self._filling and text:
             self.curves.channel = text
             self.curves.update()
 
-    def _on_add_layer(self) -> None:
-        name = self.session.add_layer()
-        self.message.emit(f"layer {name!r}: set its mask, then record")
-        self.changed.emit()
-
-    def _on_remove_layer(self) -> None:
-        s = self.session
-        if s.recording is not None:
-            self.message.emit("end the recording first")
-            return
-        name = s.layer_name
-        if name in [x.name for x in s.state.layers]:
-            s.remove_layer(name)
-            self.message.emit(f"layer {name!r} removed (undo brings it back)")
-            self.changed.emit()
-
-    def pick_mask(self, name: str, field: QLineEdit, picked: str | None = None) -> None:
-        """The mask from the list (``picked``: the entry clicked; by default, asked)."""
-        rig, mask = self.session.rig or self.session.state.basis, self.session.layer(name).mask
-        names = channels(rig) if rig is not None else []
-        if names and (picked := picked or pick(self, field, names, mask)) is not None:
-            self._edit(name, mask=chosen(mask, picked, names))
-
-    def _edit(self, name: str, **changes) -> None:
-        try:
-            self.session.set_layer(name, **changes)
-        except ValueError as e:
-            self.message.emit(str(e))
-        self.changed.emit()
-
     def refresh(self) -> None:
-        """Shows the session's layers: the editors are updated where they are when the same
-        layers are listed (an editor in use keeps its focus), rebuilt when layers came or
-        went."""
+        """Shows the session's layers (see ``LayerTable.refresh``), the selected layer's
+        channels and the playhead."""
         s = self.session
-        layers = s.state.layers
         self._filling = True
-        if [layer.name for layer in layers] != self._names:
-            self._rebuild(layers)
-        for i, layer in enumerate(layers):
-            cell = self.layers.cellWidget
-            mask, mode = cast(QLineEdit, cell(i, 1)), cast(QComboBox, cell(i, 2))
-            weight = cast(QDoubleSpinBox, cell(i, 3))
-            mute, solo = (
-                cast(QCheckBox, cell(i, 4)),
-                cast(QCheckBox, cell(i, 5)),
-            )  # as _rebuild made
-            show_mask(mask, layer.mask)
-            panel = cast(QComboBox, cell(i, PANEL))
-            names = [k.name for k in s.state.key_sets] + [NEW_PANEL]
-            if [panel.itemText(j) for j in range(panel.count())] != names:
-                panel.blockSignals(True)
-                panel.clear()
-                panel.addItems(names)
-                panel.blockSignals(False)
-            used = s.key_set_name if layer.name == s.layer_name else s.key_set_of(layer.name)
-            editors = (mode, weight, mute, solo, panel)
-            for editor in editors:
-                editor.blockSignals(True)  # showing the value is not an edit
-            mode.setCurrentText(layer.mode)
-            weight.setValue(layer.weight)
-            mute.setChecked(layer.mute)
-            solo.setChecked(layer.solo)
-            panel.setCurrentText(used or s.key_set_name)
-            for editor in editors:
-                editor.blockSignals(False)
-            if layer.name == s.layer_name:
-                self.layers.selectRow(i)
+        self.layers.refresh()
         self._fill_channels()
         if self.selected is not None:
             try:
@@ -398,64 +252,6 @@ class Timeline(QWidget):
         if self.curves.channel not in names:
             self.curves.channel = ALL
         self.channel.setCurrentText(self.curves.channel)
-
-    def _rebuild(self, layers) -> None:
-        for row in range(self.layers.rowCount()):  # the old editors go now, not at idle
-            for col in range(1, self.layers.columnCount()):
-                old = self.layers.cellWidget(row, col)
-                if old is not None:
-                    old.hide()
-                    old.deleteLater()
-        self.layers.setRowCount(len(layers))
-        self._names = [layer.name for layer in layers]
-        for i, layer in enumerate(layers):
-            item = QTableWidgetItem(layer.name)
-            item.setToolTip("double-click to rename")
-            self.layers.setItem(i, 0, item)
-            panel = QComboBox()
-            panel.setToolTip("the key set this layer is performed with (the panel shows it)")
-            panel.activated.connect(lambda _, n=layer.name, w=panel: self._on_panel(n, w))
-            self.layers.setCellWidget(i, PANEL, panel)
-            lane = ClipRow(self.session, layer.name, self)
-            lane.changed.connect(self._on_lane)
-            lane.message.connect(self.message)
-            self.layers.setCellWidget(i, TAKES, lane)
-            mask = QLineEdit()
-            mask.setPlaceholderText("every channel")
-            mask.editingFinished.connect(
-                lambda n=layer.name, w=mask: self._edit(
-                    n, mask=[c.strip() for c in w.text().split(",") if c.strip()] or None
-                )
-            )
-            add_picker(mask, lambda n=layer.name, w=mask: self.pick_mask(n, w))  # type: ignore[misc]
-            self.layers.setCellWidget(i, 1, mask)
-            mode = QComboBox()
-            mode.addItems(MODES)
-            mode.currentTextChanged.connect(lambda m, n=layer.name: self._edit(n, mode=m))
-            self.layers.setCellWidget(i, 2, mode)
-            weight = QDoubleSpinBox()
-            weight.setRange(0.0, 1.0)
-            weight.setSingleStep(0.1)
-            weight.setKeyboardTracking(False)  # a value when typed out, not per keystroke
-            weight.valueChanged.connect(lambda v, n=layer.name: self._edit(n, weight=v))
-            self.layers.setCellWidget(i, 3, weight)
-            for col, attr in ((4, "mute"), (5, "solo")):
-                box = QCheckBox()
-                box.toggled.connect(lambda on, n=layer.name, a=attr: self._edit(n, **{a: on}))
-                self.layers.setCellWidget(i, col, box)
-        self.layers.resizeColumnsToContents()
-        header = self.layers.horizontalHeader()
-        header.setSectionResizeMode(TAKES, QHeaderView.ResizeMode.Stretch)
-
-    def _on_lane(self) -> None:
-        """A clip row was used: its layer is the current one."""
-        s = self.session
-        if s.layer_name in (self._names or []):
-            self._filling = True
-            self.layers.selectRow((self._names or []).index(s.layer_name))
-            self._fill_channels()
-            self._filling = False
-        self.changed.emit()
 
     def tick(self) -> None:
         """Follows the playhead (called by the window's frame timer), and the key sets."""
@@ -486,10 +282,7 @@ class Timeline(QWidget):
             self.loop.blockSignals(True)
             self.loop.setChecked(s.loop is not None)
             self.loop.blockSignals(False)
-        for row in range(self.layers.rowCount()):
-            lane = self.layers.cellWidget(row, TAKES)
-            if lane is not None:
-                lane.update()
+        self.layers.update_lanes()
         if self.record.isChecked() != (s.recording is not None):
             self.record.blockSignals(True)
             self.record.setChecked(s.recording is not None)

@@ -19,6 +19,7 @@ from penpuppet.gui.help import HelpWindow
 from penpuppet.gui.puppet_panel import PuppetPanel
 from penpuppet.gui.recovery import Entry
 from penpuppet.gui.session import Session
+from penpuppet.gui.timeline import Timeline
 from penpuppet.show.model import Show
 
 
@@ -26,6 +27,7 @@ class WindowParts(QMainWindow):
     session: Session
     canvas: Canvas
     puppet: PuppetPanel
+    timeline: Timeline
     library: QComboBox
     toolbar: QToolBar
     file_actions: list[QAction]
