@@ -18,7 +18,7 @@ from PySide6.QtWidgets import QInputDialog
 from test_gui import RIGHT, click, mouse, pen, screen_of
 
 from penpuppet.gui.clips import ClipRow
-from penpuppet.gui.curves import ALL
+from penpuppet.gui.curves import ALL, Curves
 from penpuppet.gui.layer_table import NEW_PANEL, PANEL, PANEL_ACTIONS, TAKES
 from penpuppet.gui.panel import PEN, PINK, Panel
 from penpuppet.gui.timeline import STEPS
@@ -411,6 +411,53 @@ def test_the_curves_have_a_legend_and_a_channel_picker(walk) -> None:
     assert colour.name() in legend  # the legend's swatch, in the line's colour
     tl.layers.selectRow(1)  # another layer: its own channels
     assert tl.channel.findText("root_x") > 0 and tl.curves.channel == ALL
+
+
+def test_the_curves_legend_keeps_to_one_line_at_the_smallest_window(qtbot) -> None:
+    # seen at 1024x640: the legend's names crowded over the curves, clipped by one another
+    from PySide6.QtWidgets import QApplication
+
+    from penpuppet.gui.window import MINIMUM
+
+    w = make_window(load_show("walk"))
+    qtbot.addWidget(w)
+    w.resize(*MINIMUM)
+    w.show()
+    qtbot.waitExposed(w)
+    s, curves = w.session, w.timeline.curves
+    s.set_layer("limbs", mask=None)  # every channel: more names than the strip has room for
+    w.on_changed()
+    w.timeline.layers.selectRow(0)
+    image = curves.grab().toImage()
+    data = curves.curves()
+    lines = curves.shown(data)
+    assert len(lines) == 14 and curves.legend == [name for name, _, _ in lines]  # all fit
+    # a narrower strip: the names that fit, the rest counted at the line's end
+    narrow = Curves(s)
+    qtbot.addWidget(narrow)
+    narrow.resize(400, 60)
+    narrow.grab()
+    assert 0 < len(narrow.legend) < 14
+    assert narrow.legend == [name for name, _, _ in lines[: len(narrow.legend)]]
+    # the curves start under the legend: nothing drawn on the legend's line but the legend
+    top = curves.top()
+    assert top < curves.height() / 2
+    for _, v, _ in lines:
+        lo, hi = float(np.min(v)), float(np.max(v))
+        if hi > lo:  # (a flat line lies at the foot)
+            assert curves.to_y(hi, lo, hi - lo) == pytest.approx(top)
+    below = {image.pixelColor(x, round(top) + 2).name() for x in range(image.width())}
+    assert len(below) > 3  # curves there
+    # the pointer over a curve names it, with its value and time
+    _, v, _ = lines[5]
+    i = len(data["t"]) // 3
+    x = curves.width() * i / (len(data["t"]) - 1)
+    lo, hi = float(np.min(v)), float(np.max(v))
+    found = curves.curve_at(x, curves.to_y(float(v[i]), lo, max(hi - lo, 1e-6)))
+    assert found is not None and found[2] == pytest.approx(float(v[i]), abs=15)
+    assert curves.curve_at(x, -50) is None
+    QApplication.processEvents()
+    w.close()
 
 
 def test_an_edit_of_the_keys_names_the_takes_it_changes_before_and_after(walk, monkeypatch) -> None:

@@ -1,13 +1,15 @@
 """The curves strip under the layers: the selected layer's joint-angle curves over the show
 (degrees; the root's place in rig units), each channel in its colour with a legend naming it,
-one channel or all of them (the picker beside the layers), and the playhead."""
+one channel or all of them (the picker beside the layers), and the playhead. The legend keeps
+to one line over the curves, the names that do not fit counted at its end ("+3"); the pointer
+over a curve names it, with its value there."""
 
 from __future__ import annotations
 
 import numpy as np
 from PySide6.QtCore import QPointF, QRectF, Qt
-from PySide6.QtGui import QColor, QFontMetricsF, QPainter, QPen, QPixmap, QPolygonF
-from PySide6.QtWidgets import QWidget
+from PySide6.QtGui import QColor, QFontMetricsF, QMouseEvent, QPainter, QPen, QPixmap, QPolygonF
+from PySide6.QtWidgets import QToolTip, QWidget
 
 from penpuppet.gui.session import Session
 
@@ -23,8 +25,10 @@ class Curves(QWidget):
         self.session = session
         self.channel = ALL  # the one channel shown, or ALL
         self.setMinimumHeight(56)
+        self.setMouseTracking(True)  # the curve under the pointer is named
         self._cache: tuple[tuple, dict] | None = None
         self._picture: tuple[tuple, QPixmap] | None = None
+        self.legend: list[str] = []  # the names the legend shows (the rest are counted)
 
     def curves(self) -> dict[str, np.ndarray]:
         s = self.session
@@ -77,7 +81,7 @@ class Curves(QWidget):
         painter = QPainter(picture)
         painter.setRenderHint(QPainter.RenderHint.Antialiasing)
         painter.fillRect(self.rect(), QColor(248, 249, 251))
-        w, h = self.width(), self.height()
+        w = self.width()
         lines = self.shown(data) if data else []
         if lines:
             t = data["t"]
@@ -87,7 +91,7 @@ class Curves(QWidget):
                 rng = max(hi - lo, 1e-6)
                 pts = QPolygonF(
                     [
-                        QPointF(w * float(x) / span, h - 4 - (h - 8) * (float(y) - lo) / rng)
+                        QPointF(w * float(x) / span, self.to_y(float(y), lo, rng))
                         for x, y in zip(t, v, strict=True)
                     ]
                 )
@@ -101,24 +105,78 @@ class Curves(QWidget):
         return picture
 
     def _legend(self, painter: QPainter, lines: list[tuple[str, np.ndarray, QColor]]) -> None:
-        """Each line's name in its colour, left to right along the top (its range too when
-        it is shown alone: each line is scaled to the strip's height)."""
+        """Each line's name in its colour, left to right along the top on one line (its range
+        too when it is shown alone: each line is scaled to the strip's height); what does not
+        fit is counted at the end ("+3": pick one beside the layers, or point at a curve)."""
+        painter.setFont(self.font())  # (a picture's painter has the application's font)
         metrics = QFontMetricsF(self.font())
-        x, y = 6.0, 4.0
-        for name, v, colour in lines:
+        x, y, h = 6.0, 3.0, metrics.height() + 4
+        self.legend = []
+        for i, (name, v, colour) in enumerate(lines):
             unit = "" if name in ("root_x", "root_y") else "°"
             text = (
                 name if len(lines) > 1 else f"{name} {np.min(v):.0f}{unit} to {np.max(v):.0f}{unit}"
             )
-            width = metrics.horizontalAdvance(text) + 16
-            if x + width > self.width() - 4:
-                x, y = 6.0, y + metrics.height() + 2
-            box = QRectF(x, y, width, metrics.height() + 2)
-            painter.setPen(Qt.PenStyle.NoPen)
-            painter.setBrush(QColor(255, 255, 255, 210))
-            painter.drawRoundedRect(box, 3, 3)
+            width = metrics.horizontalAdvance(text) + 18
+            rest = len(lines) - i - 1
+
+            def more(n: int) -> float:  # the chip that counts n names left out
+                return metrics.horizontalAdvance(f"+{n}") + 12 if n else 0.0
+
+            if x + width + more(rest) > self.width() - 4:
+                chip = QRectF(x, y, more(rest + 1), h)
+                self._chip(painter, chip, f"+{rest + 1}", QColor(90, 95, 105))
+                return
+            box = QRectF(x, y, width, h)
+            self._chip(painter, box, text, colour.darker(130))
             painter.setBrush(colour)
-            painter.drawRect(QRectF(x + 3, y + box.height() / 2 - 1.5, 8, 3))
-            painter.setPen(colour.darker(130))
-            painter.drawText(box.adjusted(14, 0, 0, 0), Qt.AlignmentFlag.AlignVCenter, text)
+            painter.drawRect(QRectF(x + 4, y + h / 2 - 1.5, 8, 3))
+            self.legend.append(name)
             x += width + 4
+
+    def _chip(self, painter: QPainter, box: QRectF, text: str, colour: QColor) -> None:
+        painter.setPen(Qt.PenStyle.NoPen)
+        painter.setBrush(QColor(255, 255, 255, 225))
+        painter.drawRoundedRect(box, 3, 3)
+        painter.setPen(colour)
+        left = 15 if box.width() > 30 and not text.startswith("+") else 0
+        flags = Qt.AlignmentFlag.AlignVCenter | (
+            Qt.AlignmentFlag.AlignLeft if left else Qt.AlignmentFlag.AlignHCenter
+        )
+        painter.drawText(box.adjusted(left, 0, 0, 0), flags, text)
+
+    def top(self) -> float:
+        """Where the curves start: under the legend's line (so that it covers none)."""
+        return 3.0 + QFontMetricsF(self.font()).height() + 4 + 3
+
+    def to_y(self, value: float, lo: float, rng: float) -> float:
+        """A value's height on the strip, its line scaled from ``lo`` over ``rng``."""
+        top, bottom = self.top(), self.height() - 4
+        return bottom - (bottom - top) * (value - lo) / rng
+
+    def curve_at(self, x: float, y: float) -> tuple[str, float, float] | None:
+        """The curve drawn nearest the point (within 8 pixels): its name, its time and value
+        there; None off the curves."""
+        data = self.curves()
+        lines = self.shown(data) if data else []
+        if not lines:
+            return None
+        t = data["t"]
+        i = int(np.clip(round(x / max(self.width(), 1) * (len(t) - 1)), 0, len(t) - 1))
+        best: tuple[float, str, float] | None = None
+        for name, v, _ in lines:
+            lo, hi = float(np.min(v)), float(np.max(v))
+            at = self.to_y(float(v[i]), lo, max(hi - lo, 1e-6))
+            if abs(at - y) <= 8 and (best is None or abs(at - y) < best[0]):
+                best = (abs(at - y), name, float(v[i]))
+        return None if best is None else (best[1], float(t[i]), best[2])
+
+    def mouseMoveEvent(self, e: QMouseEvent) -> None:
+        p = e.position()
+        found = self.curve_at(p.x(), p.y())
+        if found is None:
+            QToolTip.hideText()
+            return
+        name, t, value = found
+        unit = "" if name in ("root_x", "root_y") else "°"
+        QToolTip.showText(e.globalPosition().toPoint(), f"{name}: {value:.1f}{unit} at {t:.2f} s")

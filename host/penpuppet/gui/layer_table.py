@@ -319,6 +319,9 @@ class LayerTable(QTableWidget):
         for i, layer in enumerate(layers):
             item = QTableWidgetItem(layer.name)
             item.setToolTip("double-click to rename; right-click: colour, duplicate, move, remove")
+            colour = palette.layer_colour(layer.colour, i)
+            item.setData(Qt.ItemDataRole.UserRole, colour)
+            item.setIcon(swatch(colour))  # (before the columns take their widths)
             self.setItem(i, 0, item)
             panel = QComboBox()
             panel.setToolTip(
