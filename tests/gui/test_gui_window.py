@@ -218,6 +218,11 @@ def test_status_lines_break_between_values_only() -> None:
     lines = status_lines(sim, 20)  # the simulated puppet's angles: each name with its value
     assert not any(line.rstrip().endswith("=") for line in lines)
     assert any(line.startswith("hand_l=\u00a0+18.0") for line in lines)
+    # seen on Xvfb at 1024x640: "... p99 22.28" on one line and "ms, 7 channels" on the next
+    sim = "sim 338 frames 27 Hz p99 22.28 ms, 7 channels, up_2 +0.0°, down_left_2 +28.6°"
+    lines = [line.replace("\u00a0", " ") for line in status_lines(sim, 32)]
+    assert any("p99 22.28 ms" in line for line in lines) and all(len(x) <= 32 for x in lines)
+    assert any("338 frames" in line for line in lines) and any("27 Hz" in x for x in lines)
 
 
 def test_the_puppet_status_fits_its_label_at_the_smallest_window(qtbot) -> None:
@@ -431,4 +436,25 @@ def test_the_help_steps_build_the_paper_walk_with_the_mouse_and_keys(qtbot) -> N
     qtbot.keyClick(canvas, Qt.Key.Key_Space)
     assert xs[-1] > xs[0] + 5  # travels
     assert max(feet) - min(feet) > 2  # the legs swing as it goes
+    w.close()
+
+
+def test_file_dialogs_start_beside_the_show_or_at_home(qtbot, monkeypatch, tmp_path) -> None:
+    # seen on Xvfb: Save as offered untitled.json in the folder the app was started from
+    from pathlib import Path
+
+    from PySide6.QtWidgets import QFileDialog
+
+    asked: list[str] = []
+    monkeypatch.setattr(
+        QFileDialog,
+        "getSaveFileName",
+        lambda parent, title, start, kinds: asked.append(start) or ("", ""),
+    )
+    w = opened(qtbot, load_show("walk"))
+    assert not w.save_as()
+    assert asked[-1] == str(Path.home() / "walk.json")
+    w.session.path = tmp_path / "mine.json"
+    w.export_dialog()
+    assert asked[-1] == str(tmp_path / "walk.gif")
     w.close()

@@ -63,7 +63,7 @@ class FileActions(WindowParts):
         if not self.may_replace():
             return
         path, _ = QFileDialog.getOpenFileName(
-            self, "Open a show or a character", "", "penpuppet (*.json)"
+            self, "Open a show or a character", self.suggested(""), "penpuppet (*.json)"
         )
         if path:
             self.open_path(path, asked=True)
@@ -148,9 +148,19 @@ class FileActions(WindowParts):
             return self.save_as()
         return self.save_to(s.path)
 
+    def suggested(self, name: str) -> str:
+        """Where a file dialog starts: beside the show's file, else in the home folder (not
+        wherever the app was started from)."""
+        s = self.session
+        folder = s.path.parent if s.path is not None else Path.home()
+        return str(folder / name)
+
     def save_as(self) -> bool:
         path, _ = QFileDialog.getSaveFileName(
-            self, "Save the show", f"{self.session.state.name}.json", "penpuppet show (*.json)"
+            self,
+            "Save the show",
+            self.suggested(f"{self.session.state.name}.json"),
+            "penpuppet show (*.json)",
         )
         return bool(path) and self.save_to(Path(path))
 
@@ -169,7 +179,7 @@ class FileActions(WindowParts):
         path, _ = QFileDialog.getSaveFileName(
             self,
             "Export the show",
-            f"{self.session.state.name}.gif",
+            self.suggested(f"{self.session.state.name}.gif"),
             "Animated GIF (*.gif);;MP4 video (*.mp4);;Joint angles (*.csv)",
         )
         if path:
@@ -225,7 +235,7 @@ class FileActions(WindowParts):
             self.say("the character is not finished")
             return False
         path, _ = QFileDialog.getSaveFileName(
-            self, "Save the character", f"{rig.name}.json", "penpuppet rig (*.json)"
+            self, "Save the character", self.suggested(f"{rig.name}.json"), "penpuppet rig (*.json)"
         )
         if not path:
             return False

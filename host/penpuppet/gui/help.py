@@ -75,8 +75,9 @@ STEPS = (
         "Move the root: the second layer",
         "Drag the slider back to the start, press <b>Record</b> (R) and drag the blue root "
         "across the canvas while the legs play: the take goes on a layer of its own (the "
-        "travel). R again keeps it. Space plays the whole walk: the legs swing as the "
-        "character travels. <b>Save</b> (Ctrl+S); <b>Connect</b> sends it to the puppet.",
+        "travel). R again keeps it. Drag the slider back to the start and press Space: the "
+        "whole walk plays, the legs swinging as the character travels. <b>Save</b> (Ctrl+S); "
+        "<b>Connect</b> (under the panel) sends it to the puppet.",
     ),
 )
 

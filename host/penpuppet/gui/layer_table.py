@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from typing import cast
 
-from PySide6.QtCore import Qt, Signal
+from PySide6.QtCore import QSize, Qt, Signal
 from PySide6.QtGui import QColor, QContextMenuEvent, QIcon, QPixmap
 from PySide6.QtWidgets import (
     QAbstractItemView,
@@ -20,6 +20,7 @@ from PySide6.QtWidgets import (
     QInputDialog,
     QLineEdit,
     QMenu,
+    QSizePolicy,
     QTableWidget,
     QTableWidgetItem,
     QWidget,
@@ -72,10 +73,19 @@ class LayerTable(QTableWidget):
         header = self.horizontalHeader()
         self.setMinimumHeight(header.sizeHint().height() + ROWS_SHOWN * ROW + 4)
         self.setMaximumHeight(header.sizeHint().height() + 5 * ROW + 4)
+        self.setSizePolicy(QSizePolicy.Policy.Expanding, QSizePolicy.Policy.Maximum)
         self.names: list[str] | None = None  # the layers the table lists
         self.filling = False
         self.itemSelectionChanged.connect(self._on_select)
         self.itemChanged.connect(self._on_rename)
+
+    def sizeHint(self) -> QSize:
+        """Room for its rows (two at least, five at most: it scrolls), so that a tall window
+        gives the curves under it the rest."""
+        rows = max(ROWS_SHOWN, min(self.rowCount(), 5))
+        return QSize(
+            super().sizeHint().width(), self.horizontalHeader().sizeHint().height() + rows * ROW + 4
+        )
 
     # -- the layers ----------------------------------------------------------------------------
 
@@ -359,6 +369,7 @@ class LayerTable(QTableWidget):
                 self.setCellWidget(i, col, box)
         self.resizeColumnsToContents()
         self.horizontalHeader().setSectionResizeMode(TAKES, QHeaderView.ResizeMode.Stretch)
+        self.updateGeometry()  # (its size follows its rows)
 
     def update_lanes(self) -> None:
         for row in range(self.rowCount()):

@@ -69,6 +69,7 @@ QStatusBar {{ color: {HINT}; }}
 QToolTip {{ color: {TEXT}; background: {PAPER}; border: 1px solid {LINE}; padding: 3px; }}
 QToolBar {{ border: none; border-bottom: 1px solid {LINE}; spacing: 2px; }}
 QLabel#hint {{ color: {HINT}; }}
+QTableWidget {{ selection-background-color: {BLUE_TINT}; selection-color: {TEXT}; }}
 QLabel#error {{ color: {ERROR}; }}
 QPushButton#stop {{
     background: {STOP}; color: white; border: none; border-radius: 6px; padding: 4px 12px;

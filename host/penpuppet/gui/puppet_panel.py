@@ -262,6 +262,8 @@ def status_lines(text: str, width: int) -> list[str]:
             lines[-1] += " " + part
         elif len(part) <= width:
             lines.append(part)
-        else:
+        else:  # a number kept with its unit, a p99 with its number ("p99 22.28 ms")
+            part = re.sub(r"(\d) +(ms|Hz|s|frames|channels|errors|poses/s)\b", "\\1\u00a0\\2", part)
+            part = re.sub(r"\b(p\d\d) +(\d)", "\\1\u00a0\\2", part)
             lines += textwrap.wrap(part, width, break_on_hyphens=False) or [""]
     return lines

@@ -90,7 +90,7 @@ class Timeline(QWidget):
         box.setContentsMargins(6, 2, 6, 6)
         box.addLayout(row)
         box.addLayout(layers_row)
-        box.addWidget(self.curves)
+        box.addWidget(self.curves, 1)  # a tall window's room goes to the curves
         self._scale = 1.0  # seconds the slider and the clip rows span
         self._held: float | None = None  # the span held while a clip is dragged
         self.selected: Clip | None = None  # the clip selected on the rows
