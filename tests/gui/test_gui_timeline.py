@@ -303,7 +303,9 @@ def test_a_layer_has_a_colour_on_its_row_and_clips_chosen_from_its_menu(walk, tm
     blue, orange = palette.LAYER_COLOURS[0][1], palette.LAYER_COLOURS[1][1]
     assert table.item(0, 0).data(Qt.ItemDataRole.UserRole) == blue  # by its place
     assert table.item(1, 0).data(Qt.ItemDataRole.UserRole) == orange
-    assert not table.item(0, 0).icon().isNull()  # a swatch beside the name
+    icon = table.item(0, 0).icon()  # a swatch beside the name, untinted in a selected row
+    selected = icon.pixmap(12, 12, icon.Mode.Selected).toImage()
+    assert selected.pixelColor(6, 6).name() == blue
     lane = lane_of(w, "travel")
     rect = lane.clip_rects()[0][1]
     image = lane.grab().toImage()

@@ -317,6 +317,19 @@ def test_help_shows_the_five_steps_and_the_keys_beside_the_window(qtbot) -> None
     w.help_menu.actions()[1].trigger()
     keys = w.help.pages["keys"].toPlainText()
     assert all(key in keys and what in keys for key, what in KEYS.values())
+    # beside the window, not over the canvas (seen on an X server), where the screen has room
+    w.help.close()
+    room = w.screen().availableGeometry()
+    w.setMinimumSize(200, 200)  # (the offscreen screen is small: a small window leaves room)
+    w.resize(300, 300)
+    w.move(room.left(), room.top())
+    w.help_menu.actions()[0].trigger()
+    assert not w.help.frameGeometry().intersects(w.frameGeometry())
+    assert w.help.frameGeometry().left() > w.frameGeometry().right()
+    w.help.close()
+    w.move(room.right() - w.frameGeometry().width(), room.top())
+    w.help_menu.actions()[0].trigger()
+    assert w.help.frameGeometry().right() < w.frameGeometry().left()  # on its left now
     w.close()
 
 

@@ -140,5 +140,26 @@ class HelpWindow(QDialog):
 
     def show_page(self, name: str) -> None:
         self.tabs.setCurrentWidget(self.pages[name])
+        if not self.isVisible():
+            self.place_beside()
         self.show()
         self.raise_()
+
+    def place_beside(self) -> None:
+        """Beside the main window where the screen has room (right, else left), so that the
+        steps can be followed with the canvas and the panel in view; else at the screen's
+        right edge. (Seen on an X server: it opened over the middle of the canvas.)"""
+        main = self.parentWidget()
+        screen = main.screen() if main is not None else None
+        if main is None or screen is None:
+            return
+        room, frame = screen.availableGeometry(), main.frameGeometry()
+        width = min(self.width(), room.width())
+        if frame.right() + 8 + width <= room.right():
+            x = frame.right() + 8
+        elif frame.left() - 8 - width >= room.left():
+            x = frame.left() - 8 - width
+        else:
+            x = room.right() - width
+        y = max(room.top(), min(frame.top(), room.bottom() - self.height()))
+        self.move(x, y)

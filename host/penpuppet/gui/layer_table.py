@@ -50,9 +50,12 @@ def ask_text(parent: QWidget, title: str, label: str, text: str) -> str | None:
 
 
 def swatch(colour: str) -> QIcon:
+    """A square of the colour, the same in a selected row (not tinted by the selection)."""
     picture = QPixmap(12, 12)
     picture.fill(QColor(colour))
-    return QIcon(picture)
+    icon = QIcon(picture)
+    icon.addPixmap(picture, QIcon.Mode.Selected)
+    return icon
 
 
 class LayerTable(QTableWidget):
