@@ -458,7 +458,7 @@ def test_every_entry_left_is_offered_and_what_was_done_is_said(qtbot, answers, w
     newest = pending_entries()  # the one kept; the restored one is the window's own now
     assert len(newest) == 1
     said = message(later)
-    assert said.startswith("restored 'walk' as it was at ") and "not saved yet" in said
+    assert said.startswith("restored walk.json as it was at ") and "not saved yet" in said
     assert "1 kept for later" in said and "1 discarded" in said
     restored = {x.name for x in later.session.state.layers} & {"first", "second", "third"}
     assert len(restored) == 1  # the newest entry's document

@@ -647,3 +647,21 @@ def test_new_joints_are_named_for_where_they_are_drawn() -> None:
     }
     s.rename_joint(foot, "foot_l")  # and a name can still be chosen
     assert s.add_joint(-20, -140, link_from="foot_l") == "down_left_3"
+
+
+def test_an_untitled_show_saved_under_a_name_takes_it(tmp_path) -> None:
+    # seen on Xvfb: a new character saved as mywalk.json was still 'untitled' in the file,
+    # and so in the recovery question after a crash
+    from penpuppet.show.files import load_show_file
+
+    s = Session(empty_state(), ManualClock(100.0))
+    five_joint_character(s)
+    s.save(tmp_path / "mywalk.json")
+    saved = load_show_file(tmp_path / "mywalk.json")
+    assert (saved.name, saved.rig.name) == ("mywalk", "mywalk")
+    assert not s.modified and s.state.name == "mywalk"
+    s.save(tmp_path / "other.json")  # named now: a copy keeps the name
+    assert load_show_file(tmp_path / "other.json").name == "mywalk"
+    walk = Session.of_show(load_show("walk"), ManualClock(100.0))
+    walk.save(tmp_path / "mine.json")
+    assert load_show_file(tmp_path / "mine.json").name == "walk"  # a named show keeps its name

@@ -21,6 +21,7 @@ from penpuppet.show.model import Show, Skin
 from penpuppet.show.remap import rename_in_layer, rename_in_puppet, rename_in_rig, rename_in_skin
 
 PANEL = (5, 5)  # a new key set's blocks: columns, rows
+UNTITLED = "untitled"  # a new document's name, until it is saved under one
 
 # what a saved show holds of a State: a pose being edited, or the pins, are not in the file
 DOCUMENT_FIELDS = (
@@ -53,7 +54,7 @@ class State:
     layers: tuple[Layer, ...]
     pose: Pose | None
     pinned: frozenset[str] = frozenset()
-    name: str = "untitled"
+    name: str = UNTITLED
     puppet: Mapping[str, Puppet] = field(default_factory=dict, compare=False)
     pen: PenSettings | None = field(default=None, compare=False)
     skins: tuple[Skin, ...] = ()
@@ -98,7 +99,7 @@ def state_of(show: Show) -> State:
     )
 
 
-def empty_state(name: str = "untitled") -> State:
+def empty_state(name: str = UNTITLED) -> State:
     return State(Drawing(name), (KeySet("keys", *PANEL),), (Layer("limbs"),), None, name=name)
 
 

@@ -22,6 +22,7 @@ import numpy as np
 from penpuppet.fileio import name_problem as name_problem_of
 from penpuppet.gui.arrange import Arranger
 from penpuppet.gui.document import (
+    UNTITLED,
     State,
     name_problem,
     renamed,
@@ -253,6 +254,14 @@ class Session(Arranger):
         if show is None:
             problems = "; ".join(m.message for m in self.marks())
             raise ValueError(f"the character is not finished: {problems}")
+        if self.state.name == UNTITLED:  # saved under a name: the show and character take it
+            d = self.state.drawing
+            name = Path(path).stem
+            drawing = replace(d, name=name) if d.name == UNTITLED else d
+            self.state = replace(self.state, name=name, drawing=drawing)
+            self.state = replace(self.state, basis=self.state.drawing.rig or self.state.basis)
+            show = self.show
+            assert show is not None  # (the same character, renamed)
         bundled = bundle_skins(show, path)
         save_show(bundled, path)
         if (bundled.skins, bundled.folder) != (self.state.skins, self.state.folder):

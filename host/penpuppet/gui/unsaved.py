@@ -169,7 +169,7 @@ class Unsaved(WindowParts):
             if result is None:
                 kept += 1  # (its copy stays: said in the question that followed)
                 continue
-            restored = repr(entry.name)
+            restored = entry.original.name if entry.original is not None else repr(entry.name)
             done.append(result)
         if kept:
             them = "them" if kept > 1 else "it"
@@ -205,7 +205,8 @@ class Unsaved(WindowParts):
             entry.discard()
         self._update_title()
         when = time.strftime("%H:%M", time.localtime(entry.saved))
-        text = f"restored {entry.name!r} as it was at {when}, not saved yet"
+        what = entry.original.name if entry.original is not None else repr(entry.name)
+        text = f"restored {what} as it was at {when}, not saved yet"
         if said:
             text += f" ({said})"
         elif not whole:
