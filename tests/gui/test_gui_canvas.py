@@ -18,7 +18,15 @@ from PySide6.QtCore import QEvent, QPoint, QPointF, Qt
 from PySide6.QtGui import QColor, QInputDevice, QPointingDevice, QTabletEvent, QWheelEvent
 from PySide6.QtWidgets import QApplication
 
-from penpuppet.gui.canvas_paint import HINT, INK, PROBLEM, SELECTED, caption, draw_hint
+from penpuppet.gui.canvas_paint import (
+    HINT,
+    INK,
+    PROBLEM,
+    SELECTED,
+    caption,
+    caption_at,
+    draw_hint,
+)
 from penpuppet.gui.window import MainWindow, make_window
 from penpuppet.show.files import load_show
 
@@ -398,6 +406,11 @@ def test_the_canvas_says_which_pose_it_shows(qtbot) -> None:
     w.set_mode("pose")
     s.seek(1.5)
     assert s.shown_pose() == s.pose and "being edited" in caption(canvas)
+    assert caption_at(canvas) is None  # the pose cue says it (it showed through the cue)
+    canvas.preview = s.key_set.keys[0].pose  # the pointer over a bound block
+    text, y = caption_at(canvas)
+    assert "block's pose" in text and y > w.pose_cue.geometry().bottom()  # under the cue
+    canvas.preview = None
     w.timeline.play.click()
     assert "the show at" in caption(canvas)
     w.timeline._on_pause()

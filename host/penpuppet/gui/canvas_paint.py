@@ -229,12 +229,26 @@ def caption(canvas: Canvas) -> str:
     return f"the show at {s.time():.2f} s"
 
 
-def _caption(canvas: Canvas, painter: QPainter) -> None:
+def caption_at(canvas: Canvas) -> tuple[str, float] | None:
+    """The caption and the height it is written at: at the top, or under the pose cue when
+    that is over the corner (``cues``: posing or drawing); none when the cue says it all (it
+    showed through the cue, doubling it)."""
+    s = canvas.session
     text = caption(canvas)
-    if text:
+    if not text:
+        return None
+    cued = s.mode != "perform" and not s.transport.playing and s.recording is None
+    if cued and canvas.preview is None:
+        return None
+    return text, (50.0 if cued else 18.0)
+
+
+def _caption(canvas: Canvas, painter: QPainter) -> None:
+    found = caption_at(canvas)
+    if found is not None:
         painter.setFont(QFont(canvas.font().family(), 9))
         painter.setPen(HINT)
-        painter.drawText(QPointF(10, 18), text)
+        painter.drawText(QPointF(10, found[1]), found[0])
 
 
 def draw_hint(canvas: Canvas) -> str:

@@ -19,7 +19,7 @@ KEYS: dict[str, tuple[str, str]] = {
     "draw": ("D", "Draw: click to place joints, drag joint to joint to link"),
     "pose": ("P", "Pose: drag joints (IK at the ends, FK in the middle), click an end to pin it"),
     "perform": ("E", "Perform: the pen on the panel moves the character"),
-    "fit": ("F", "Fit: frame the whole character"),
+    "fit": ("F", "Fit (or Home): frame the whole character and where the show takes it"),
     "zoom_in": ("+", "Zoom in about the canvas's middle (the wheel zooms about the pointer)"),
     "zoom_out": ("-", "Zoom out about the canvas's middle"),
     "play": ("Space", "Play or pause, from the slider"),
