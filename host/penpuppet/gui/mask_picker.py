@@ -7,16 +7,32 @@ from __future__ import annotations
 
 from collections.abc import Callable, Collection, Sequence
 
-from PySide6.QtGui import QAction
-from PySide6.QtWidgets import QLineEdit, QMenu, QStyle, QWidget
+from PySide6.QtCore import QPointF, Qt
+from PySide6.QtGui import QAction, QColor, QIcon, QPainter, QPixmap, QPolygonF
+from PySide6.QtWidgets import QLineEdit, QMenu, QWidget
+
+from penpuppet.gui import palette
 
 EVERY = "every channel"
 
 
+def arrow() -> QIcon:
+    """A small grey arrow, as a list's (the style's own was a heavy black triangle that drew
+    the eye from the names)."""
+    picture = QPixmap(16, 16)
+    picture.fill(Qt.GlobalColor.transparent)
+    painter = QPainter(picture)
+    painter.setRenderHint(QPainter.RenderHint.Antialiasing)
+    painter.setPen(Qt.PenStyle.NoPen)
+    painter.setBrush(QColor(palette.HINT))
+    painter.drawPolygon(QPolygonF([QPointF(4, 6), QPointF(12, 6), QPointF(8, 11)]))
+    painter.end()
+    return QIcon(picture)
+
+
 def add_picker(field: QLineEdit, pick: Callable[[], None]) -> QAction:
     """The arrow at the field's end that opens the list (``pick``)."""
-    icon = field.style().standardIcon(QStyle.StandardPixmap.SP_ArrowDown)
-    action = QAction(icon, "pick the channels from a list", field)
+    action = QAction(arrow(), "pick the channels from a list", field)
     action.setToolTip("pick the channels from a list")
     action.triggered.connect(lambda _=False: pick())
     field.addAction(action, QLineEdit.ActionPosition.TrailingPosition)
