@@ -66,8 +66,9 @@ EMPTY_HINT = (
     "Click to place the first joint.",
     "Each click places a joint linked to the selected one (the dashed line shows it);",
     "Esc stops the chain, so the next click places a joint on its own.",
-    "Drag from joint to joint to link them; double-click a joint to name it.",
-    "Wheel: zoom  ·  middle-drag or Space-drag: pan  ·  Home: fit",
+    "Drag from joint to joint to link them.",
+    "Each joint is named for where it is: hover to see it, double-click to rename it.",
+    "Wheel, + or -: zoom  ·  middle-drag or Space-drag: pan  ·  F or Home: fit",
 )
 
 
@@ -255,14 +256,14 @@ def draw_hint(canvas: Canvas) -> str:
     """Draw mode: what a click does now."""
     if canvas.root_tool:
         return "click the joint that is to be the root"
-    if canvas.selected is not None:
+    if canvas.selected is not None:  # (short: it fits the canvas at 1024 px)
         return (
-            f"click: a joint linked to {canvas.selected}  ·  Esc: a joint on its own  ·  "
-            "drag joint to joint: link  ·  double-click: name  ·  right-click: remove"
+            f"click: a joint linked to {canvas.selected}  ·  Esc: one on its own  ·  "
+            "drag to a joint: link  ·  double-click: rename  ·  right-click: remove"
         )
     return (
         "click: a joint on its own  ·  click a joint to go on from it  ·  "
-        "drag joint to joint: link  ·  double-click: name  ·  right-click: remove"
+        "drag to a joint: link  ·  double-click: rename  ·  right-click: remove"
     )
 
 
