@@ -580,3 +580,22 @@ def test_the_view_menu_hides_the_bones_over_the_skins_and_the_export_follows(
     red = ((frame[:, :, 0] > 180) & (frame[:, :, 1] < 90)).sum()
     assert red > 10 and dark == 0
     w.close()
+
+
+def test_the_draw_hint_fits_the_canvas_at_the_smallest_window(qtbot) -> None:
+    # seen at 1024x640 on an X server: the hint at the canvas's foot was cut ("rig...")
+    from PySide6.QtGui import QFont, QFontMetricsF
+
+    from penpuppet.gui.window import MINIMUM
+
+    w = make_window(None)
+    qtbot.addWidget(w)
+    w.resize(*MINIMUM)
+    w.show()
+    qtbot.waitExposed(w)
+    canvas = w.canvas
+    metrics = QFontMetricsF(QFont(canvas.font().family(), 10))  # as it is painted
+    for selected in (None, "down_right_2"):
+        canvas.selected = selected
+        assert metrics.horizontalAdvance(draw_hint(canvas)) <= canvas.width() - 20
+    w.close()

@@ -259,11 +259,11 @@ def draw_hint(canvas: Canvas) -> str:
     if canvas.selected is not None:  # (short: it fits the canvas at 1024 px)
         return (
             f"click: a joint linked to {canvas.selected}  ·  Esc: one on its own  ·  "
-            "drag to a joint: link  ·  double-click: rename  ·  right-click: remove"
+            "drag to a joint: link  ·  right-click: remove"
         )
     return (
-        "click: a joint on its own  ·  click a joint to go on from it  ·  "
-        "drag to a joint: link  ·  double-click: rename  ·  right-click: remove"
+        "click: a joint on its own  ·  click a joint: go on from it  ·  "
+        "drag to a joint: link  ·  right-click: remove"
     )
 
 
