@@ -510,6 +510,10 @@ def test_the_puppet_stops_when_the_character_changes_under_it(qtbot) -> None:
     w._last_send = 0.0
     w.frame()
     assert w.puppet.output.frames == 1
+    w.session.rename_joint("knee_l", "left_knee")  # a rename: the same servo, it goes on
+    w._last_send = 0.0
+    w.frame()
+    assert w.puppet.connected and w.puppet.output.frames == 2
     w.session.remove_joint("head")
     w._last_send = 0.0
     w.frame()

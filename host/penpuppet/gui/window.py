@@ -397,8 +397,14 @@ def scrolled(page: QWidget, whole: bool = False) -> QScrollArea:
 
 
 def same_tree(a, b) -> bool:
-    """Whether two rigs drive a puppet alike: the same joints, drawn alike, and links."""
-    return a is b or (a.joints, a.links, a.root) == (b.joints, b.links, b.root)
+    """Whether two rigs drive a puppet alike: the same joints in the same places, each with
+    the same parent, the same root. Names aside: a renamed joint is the same servo (poses go
+    by a joint's place in the rig), so a rename does not stop the puppet."""
+    if a is b:
+        return True
+    if [(j.x, j.y) for j in a.joints] != [(j.x, j.y) for j in b.joints]:
+        return False
+    return list(a.parent) == list(b.parent) and a.index[a.root] == b.index[b.root]
 
 
 def make_window(show: Show | None, output: str = "sim", path: Path | None = None) -> MainWindow:
