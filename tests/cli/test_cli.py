@@ -190,7 +190,7 @@ def test_check_prints_every_problem(tmp_path: Path) -> None:
 
 def test_rigs_lists_the_library() -> None:
     out = run_cli("rigs").stdout.split("\n")
-    assert [line.split()[0] for line in out if line] == ["child", "dog", "shadow", "snake"]
+    assert [line.split()[0] for line in out if line] == ["child", "dog", "shadow", "skull", "snake"]
 
 
 def test_demo_writes_its_pictures_and_says_where(tmp_path: Path) -> None:

@@ -16,7 +16,7 @@ from penpuppet.rig.files import library_names, load_pose, pose_from_dict, pose_t
 LIBRARY = ROOT / "host" / "penpuppet" / "rig" / "library"
 
 
-@pytest.mark.parametrize("name", ["child", "dog", "snake", "shadow"])
+@pytest.mark.parametrize("name", ["child", "dog", "snake", "shadow", "skull"])
 def test_bundled_rigs_round_trip_byte_for_byte(name: str, tmp_path: Path) -> None:
     rig = load_rig(name)
     out = tmp_path / f"{name}.json"
@@ -177,4 +177,4 @@ def test_bad_poses() -> None:
 
 
 def test_library_lists_the_bundled_rigs() -> None:
-    assert library_names() == ["child", "dog", "shadow", "snake"]
+    assert library_names() == ["child", "dog", "shadow", "skull", "snake"]

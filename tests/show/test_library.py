@@ -32,7 +32,7 @@ def test_dog_snake_and_shadow() -> None:
 
 
 def test_every_bundled_rig_can_be_posed() -> None:
-    for name in ("child", "dog", "snake", "shadow"):
+    for name in ("child", "dog", "snake", "shadow", "skull"):
         rig = load_rig(name)
         rest = joint_positions(rig, rig.rest)
         for end in rig.effector_names:
@@ -79,3 +79,72 @@ def test_the_shadow_play_keeps_every_joint_within_its_limits() -> None:
         for j, lim in enumerate(rig.limits):
             if lim is not None:
                 assert lim[0] - 1e-9 <= angles[j] <= lim[1] + 1e-9, (rig.joint_names[j], k)
+
+
+def test_the_skull_has_a_jaw_eyes_and_a_neck_within_a_typical_skulls_limits() -> None:
+    rig = load_rig("skull")
+    limits = {
+        n: rig.limits[rig.index[n]] for n in ("jaw", "eye_pan", "eye_tilt", "neck_pan", "neck_tilt")
+    }
+    spans = {n: math.degrees(hi - lo) for n, (lo, hi) in limits.items()}
+    assert 25 <= spans["jaw"] <= 40 and 80 <= spans["neck_pan"] <= 120
+    assert 30 <= spans["neck_tilt"] <= 50 and 50 <= spans["eye_pan"] <= 70
+    # the jaw is drawn shut: its drawn angle is at the end of its range
+    assert math.degrees(limits["jaw"][1] - rig.rest_angles[rig.index["jaw"]]) < 1.0
+
+
+def test_hello_is_the_voice_made_into_a_mouth_and_the_look_performed() -> None:
+    from penpuppet.show.examples import HELLO_TEXT, HELLO_VOICE
+    from penpuppet.show.files import load_show
+    from penpuppet.sound.jaw import jaw_settings, jaw_take
+    from penpuppet.sound.lipsync import lip_sync, mouth_take
+    from penpuppet.sound.voice import read_voice
+
+    show = load_show("skull")
+    rig = show.rig
+    layers = {layer.name: layer for layer in show.layers}
+    assert list(layers) == ["neck", "eyes", "loudness", "mouth"]
+    assert layers["loudness"].mute and not layers["mouth"].mute
+    voice = read_voice(HELLO_VOICE)
+    settings = jaw_settings(rig)
+    made = mouth_take(lip_sync(voice, HELLO_TEXT), voice.size / 16000, rig, settings)
+    assert layers["mouth"].takes[0].samples.equals(made.samples)  # as the pipeline makes it
+    assert layers["loudness"].takes[0].samples.equals(jaw_take(voice, settings).samples)
+    # every servo moves, and every joint stays within its limits all through
+    seen = {n: [] for n in ("jaw", "eye_pan", "eye_tilt", "neck_pan", "neck_tilt")}
+    for k in range(int(show.duration * 50) + 1):
+        angles = show.composer.pose_at(k / 50).angles
+        for j, lim in enumerate(rig.limits):
+            if lim is not None:
+                assert lim[0] - 1e-9 <= angles[j] <= lim[1] + 1e-9, (rig.joint_names[j], k)
+        for n in seen:
+            seen[n].append(angles[rig.index[n]])
+    assert all(math.degrees(max(v) - min(v)) > 8 for v in seen.values()), seen.keys()
+    # the eyes lead the head: the eyes reach the left look before the neck does
+    left = [math.degrees(a - rig.rest_angles[rig.index["eye_pan"]]) for a in seen["eye_pan"]]
+    turn = [math.degrees(a) for a in seen["neck_pan"]]
+    assert next(k for k, a in enumerate(left) if a > 10) < next(
+        k for k, a in enumerate(turn) if a > 12
+    )
+
+
+def test_the_skulls_puppets_are_its_five_servos_inside_its_limits() -> None:
+    from penpuppet.show.files import load_show
+
+    show = load_show("hello")
+    rig = show.rig
+    for backend, puppet in show.puppet.items():
+        assert [c.drive for c in puppet.channels] == [
+            "neck_tilt",
+            "neck_pan",
+            "jaw",
+            "eye_pan",
+            "eye_tilt",
+        ]
+        first = 1 if backend == "feetech" else 0
+        assert [c.address for c in puppet.channels] == list(range(first, first + 5))
+        for c in puppet.channels:
+            lo, hi = rig.limits[rig.index[c.drive]]
+            ends = sorted((c.to_drive(c.minimum), c.to_drive(c.maximum)))
+            assert math.degrees(lo) - 1e-3 <= ends[0] < ends[1] <= math.degrees(hi) + 1e-3
+            assert c.minimum <= c.rest <= c.maximum

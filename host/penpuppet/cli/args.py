@@ -118,8 +118,8 @@ def size(text: str) -> tuple[int, int]:
 # -- shared options ------------------------------------------------------------------------------
 
 SHOW_HELP = (
-    "a show file, a bundled show (walk, long-jump, trot, slither, shadow-play) or a character, "
-    "for its show (child, dog, snake, shadow)"
+    "a show file, a bundled show (walk, long-jump, trot, slither, shadow-play, hello) or a "
+    "character, for its show (child, dog, snake, shadow, skull)"
 )
 OUTPUT_SPECS = {name: entry.usage for name, entry in OUTPUTS.items()}  # the help's list
 

@@ -4,14 +4,17 @@
 ``long-jump`` is the paper's evaluation task, a child's standing long jump: four keys (rbf), a
 pen take through them, and the body's flight as a second layer. Each other bundled character has
 a show of its own: ``trot`` (the dog), ``slither`` (the snake), ``shadow-play`` (the shadow
-puppet, within its joint limits). The files in ``library/`` are
-written by ``write_library()``; a test checks they are what this module builds.
+puppet, within its joint limits), ``hello`` (the talking skull: its mouth made from its voice,
+``library/hello.wav``, by lip sync, its eyes and neck performed through a key set). The files
+in ``library/`` are written by ``write_library()``; a test checks they are what this module
+builds.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Callable, Sequence
+from dataclasses import replace
 from pathlib import Path
 
 from penpuppet.perform.keys import KeySet
@@ -280,12 +283,88 @@ def default_puppets(rig: Rig) -> dict[str, Puppet]:
     return {b: default_puppet(rig, b) for b in ("feetech", "pca9685")}
 
 
+HELLO_TEXT = "Hello there. Welcome to my haunted house."
+HELLO_VOICE = Path(__file__).with_name("library") / "hello.wav"  # espeak-ng's, 16 kHz mono
+SKULL_SERVOS = ("neck_tilt", "neck_pan", "jaw", "eye_pan", "eye_tilt")  # the rest is its shape
+
+
+def build_hello() -> Show:
+    """The skull says its line: the mouth from the voice by lip sync (aligned to the line's
+    text), the loudness jaw beside it on a muted layer to compare, and the eyes and neck
+    performed with the pen through five looks (centre, left, right, up, down), the eyes a
+    little ahead of the head, as a puppeteer leads a look with the eyes."""
+    from penpuppet.sound.jaw import jaw_settings, jaw_take
+    from penpuppet.sound.lipsync import lip_sync, mouth_take
+    from penpuppet.sound.voice import RATE as VOICE_RATE
+    from penpuppet.sound.voice import read_voice
+
+    rig = load_rig("skull")
+    voice = read_voice(HELLO_VOICE)
+    settings = jaw_settings(rig)
+    cues = lip_sync(voice, HELLO_TEXT)
+    mouth = Layer(
+        "mouth", (mouth_take(cues, voice.size / VOICE_RATE, rig, settings),), frozenset({"jaw"})
+    )
+    loudness = Layer("loudness", (jaw_take(voice, settings),), frozenset({"jaw"}), mute=True)
+    looks = {
+        "centre": ((1, 1), {}),
+        "left": ((0, 1), {"neck_pan": 25.0, "eye_pan": 20.0}),
+        "right": ((2, 1), {"neck_pan": -25.0, "eye_pan": -20.0}),
+        "up": ((1, 0), {"neck_tilt": -10.0, "eye_tilt": 15.0}),
+        "down": ((1, 2), {"neck_tilt": 12.0, "eye_tilt": -15.0}),
+    }
+    keys = KeySet("look", 3, 3, interpolator="rbf")
+    for block, turns in looks.values():
+        keys = keys.bind(block, _angles(rig, turns))
+    timing = [("centre", 0.0), ("centre", 0.25), ("left", 0.6), ("left", 1.0), ("right", 1.4),
+              ("right", 1.6), ("centre", 1.9), ("up", 2.4), ("up", 2.6), ("down", 3.1),
+              ("down", 3.3), ("centre", 3.8)]  # fmt: skip
+    at = {name: keys.centre(block) for name, (block, _) in looks.items()}
+    lead = 0.15  # seconds the eyes move before the head
+    eyes = path_samples(
+        [(max(0.0, t - lead) if 0 < t < 3.8 else t, *at[n], 0.8) for n, t in timing]
+    )
+    neck = path_samples([(t, *at[n], 0.8) for n, t in timing])
+    layers = (
+        Layer("neck", (PenTake("look", 0.0, neck),), frozenset({"neck_tilt", "neck_pan"})),
+        Layer("eyes", (PenTake("look", 0.0, eyes),), frozenset({"eye_pan", "eye_tilt"})),
+        loudness,
+        mouth,
+    )
+    return Show("hello", rig, (keys,), layers, skull_puppets(rig))
+
+
+def skull_puppets(rig: Rig) -> dict[str, Puppet]:
+    """The skull's five servos for each back-end (Feetech IDs from 1, PWM channels from 0),
+    each channel's range its joint's limits."""
+    out = {}
+    for backend in ("feetech", "pca9685"):
+        base = default_puppet(rig, backend)
+        first = min(c.address for c in base.channels)
+        channels = []
+        for n, drive in enumerate(SKULL_SERVOS):
+            c = next(c for c in base.channels if c.drive == drive)
+            lo, hi = rig.limits[rig.index[drive]] or (-math.pi, math.pi)
+            a, b = sorted((c.to_units(math.degrees(lo)), c.to_units(math.degrees(hi))))
+            channels.append(
+                replace(
+                    c,
+                    address=first + n,
+                    minimum=max(c.minimum, math.ceil(a * 1000) / 1000),
+                    maximum=min(c.maximum, math.floor(b * 1000) / 1000),
+                )
+            )
+        out[backend] = replace(base, channels=tuple(channels))
+    return out
+
+
 BUILDERS = {
     "walk": build_walk,
     "long-jump": build_long_jump,
     "trot": build_trot,
     "slither": build_slither,
     "shadow-play": build_shadow_play,
+    "hello": build_hello,
 }
 
 

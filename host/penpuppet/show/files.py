@@ -22,7 +22,13 @@ from penpuppet.show.codec import SHOW_FORMAT, dumps_show, show_from_dict
 from penpuppet.show.model import Show
 
 # each bundled character's show: `penpuppet play dog` plays the dog's
-CHARACTER_SHOWS = {"child": "walk", "dog": "trot", "snake": "slither", "shadow": "shadow-play"}
+CHARACTER_SHOWS = {
+    "child": "walk",
+    "dog": "trot",
+    "snake": "slither",
+    "shadow": "shadow-play",
+    "skull": "hello",
+}
 SHOWS = Library("penpuppet.show", "show", CHARACTER_SHOWS, "or a character")
 
 
