@@ -59,6 +59,7 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     "rigs": Command("show", "list the bundled characters"),
     "calibrate": Command("puppet", "calibrate a puppet channel by channel, guided"),
     "capture": Command("puppet", "record the puppet moved by hand as a take"),
+    "lipsync": Command("sound", "make a voice into a take: mouth shapes, or the jaw from loudness"),
     "sim": Command(
         None,
         "emulate a device on a pseudo-terminal (prints pty: PATH)",

@@ -26,6 +26,10 @@ from penpuppet.rig import Pose, joint_positions, load_rig, solve_ik
 from penpuppet.rig.model import Rig
 from penpuppet.show.files import save_show
 from penpuppet.show.model import Show
+from penpuppet.sound.jaw import jaw_settings, jaw_take
+from penpuppet.sound.lipsync import lip_sync, mouth_take
+from penpuppet.sound.voice import RATE as VOICE_RATE
+from penpuppet.sound.voice import read_voice
 
 RATE = 100.0  # samples per second of the synthetic performances
 LIMBS = ("elbow_l", "hand_l", "elbow_r", "hand_r", "knee_l", "foot_l", "knee_r", "foot_r")
@@ -284,7 +288,9 @@ def default_puppets(rig: Rig) -> dict[str, Puppet]:
 
 
 HELLO_TEXT = "Hello there. Welcome to my haunted house."
-HELLO_VOICE = Path(__file__).with_name("library") / "hello.wav"  # espeak-ng's, 16 kHz mono
+# made once: espeak-ng -v en-us -s 150 -w voice.wav HELLO_TEXT, resampled to 16 kHz mono and
+# given 0.25 s of silence before and 0.15 s after
+HELLO_VOICE = Path(__file__).with_name("library") / "hello.wav"
 SKULL_SERVOS = ("neck_tilt", "neck_pan", "jaw", "eye_pan", "eye_tilt")  # the rest is its shape
 
 
@@ -293,11 +299,6 @@ def build_hello() -> Show:
     text), the loudness jaw beside it on a muted layer to compare, and the eyes and neck
     performed with the pen through five looks (centre, left, right, up, down), the eyes a
     little ahead of the head, as a puppeteer leads a look with the eyes."""
-    from penpuppet.sound.jaw import jaw_settings, jaw_take
-    from penpuppet.sound.lipsync import lip_sync, mouth_take
-    from penpuppet.sound.voice import RATE as VOICE_RATE
-    from penpuppet.sound.voice import read_voice
-
     rig = load_rig("skull")
     voice = read_voice(HELLO_VOICE)
     settings = jaw_settings(rig)

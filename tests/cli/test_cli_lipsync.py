@@ -1,0 +1,135 @@
+"""``penpuppet lipsync`` end to end, as a user runs it: a take file that goes into a show as it
+is, JSON lines on standard output, and one clear line for bad audio, nothing written (issue 17)."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from conftest import ROOT, run_cli
+from penpuppet.perform.layers import Layer
+from penpuppet.rig import load_rig
+from penpuppet.show.files import load_show, save_show
+from penpuppet.show.model import Show
+from penpuppet.show.takefile import load_take_file
+
+sys.path.insert(0, str(ROOT / "tests" / "sound"))
+import itertools
+
+from voices import HELLO, HELLO_TEXT, hello, write_wav
+
+
+def test_mouth_shapes_as_a_take_file_that_goes_into_a_show(tmp_path: Path) -> None:
+    out = tmp_path / "mouth.json"
+    result = run_cli("lipsync", str(HELLO), "--text", HELLO_TEXT, "-o", str(out))
+    assert result.returncode == 0, result.stderr
+    assert "mouth shapes" in result.stderr and str(out) in result.stderr
+    tf = load_take_file(out)
+    assert (tf.rig, tf.method, tf.text, tf.audio) == ("skull", "shapes", HELLO_TEXT, str(HELLO))
+    assert tf.shapes[0] == (0.0, "X") and tf.shapes[-1][1] == "X"
+    assert {s for _, s in tf.shapes} & set("CDE")
+    assert tf.take.channels == ("jaw",)
+    skull = load_rig("skull")
+    jaw = skull.index["jaw"]
+    lo, hi = skull.limits[jaw]
+    values = tf.take.samples.values[:, 0]
+    assert lo - 1e-6 <= values.min() and values.max() <= hi + 1e-6  # inside the jaw's limits
+    # the take goes into a show as it is, and plays there
+    show = Show("talk", skull, layers=(Layer("mouth", (tf.take,), frozenset({"jaw"})),))
+    save_show(show, tmp_path / "talk.json")
+    again = load_show(tmp_path / "talk.json")
+    assert again.layers[0].takes[0].samples.equals(tf.take.samples)
+    k = int(np.argmin(values))
+    at = float(tf.take.samples.t[k])
+    assert again.composer.values_at(at)[2 + jaw] == pytest.approx(float(values[k]), abs=1e-6)
+
+
+def test_json_lines_on_standard_output() -> None:
+    shapes = run_cli("lipsync", str(HELLO), "-o", "-")
+    assert shapes.returncode == 0, shapes.stderr
+    lines = [json.loads(line) for line in shapes.stdout.splitlines()]
+    assert lines[0] == {"t": 0.0, "shape": "X"} and all(set(d) == {"t", "shape"} for d in lines)
+    assert all(a["t"] < b["t"] for a, b in itertools.pairwise(lines))
+    jaw = run_cli("lipsync", str(HELLO), "--jaw", "-o", "-")
+    assert jaw.returncode == 0, jaw.stderr
+    rows = [json.loads(line) for line in jaw.stdout.splitlines()]
+    assert all(set(d) == {"t", "value"} for d in rows)
+    assert len(rows) == -(-hello().size // 160)
+    values = [d["value"] for d in rows]
+    assert values[0] == pytest.approx(-36.8699, abs=1e-3)  # shut: the jaw as drawn
+    assert min(values) < -55  # open well toward its -68 degree limit while speaking
+
+
+def test_any_rate_and_channels_are_read(tmp_path: Path) -> None:
+    # the voice at 44.1 kHz in stereo: resampled and mixed, the same shapes come out
+    import soundfile
+
+    data, rate = soundfile.read(HELLO, dtype="float32")
+    up = np.interp(
+        np.arange(int(data.size * 44100 / rate)) * rate / 44100, np.arange(data.size), data
+    )
+    stereo = tmp_path / "stereo.wav"
+    soundfile.write(stereo, np.stack([up, up], axis=1), 44100, subtype="FLOAT")
+    ours = run_cli("lipsync", str(stereo), "--text", HELLO_TEXT, "-o", "-")
+    base = run_cli("lipsync", str(HELLO), "--text", HELLO_TEXT, "-o", "-")
+    assert ours.returncode == 0, ours.stderr
+    a = [json.loads(x)["shape"] for x in ours.stdout.splitlines()]
+    b = [json.loads(x)["shape"] for x in base.stdout.splitlines()]
+    assert a[:6] == b[:6]
+
+
+def test_the_jaw_range_and_rig_are_chosen(tmp_path: Path) -> None:
+    jaw = run_cli("lipsync", str(HELLO), "--jaw", "--closed", "-40", "--open", "-50", "-o", "-")
+    values = [json.loads(x)["value"] for x in jaw.stdout.splitlines()]
+    assert values[0] == pytest.approx(-40.0) and min(values) >= -50.0 - 1e-6 and min(values) < -48
+
+
+@pytest.mark.parametrize(
+    "make, message",
+    [
+        (lambda d: d / "missing.wav", "no such file"),
+        (lambda d: d, "is a folder"),
+        (lambda d: _text(d / "notes.wav", "these are words, not sound\n"), "not an audio file"),
+        (lambda d: write_wav(d / "empty.wav", np.zeros(0, np.int16)), "holds no sound"),
+        (lambda d: _cut(d / "cut.wav"), "not an audio file"),
+    ],
+)
+def test_bad_audio_is_one_line_and_nothing_is_written(tmp_path: Path, make, message: str) -> None:
+    bad = make(tmp_path)
+    out = tmp_path / "take.json"
+    result = run_cli("lipsync", str(bad), "-o", str(out))
+    assert result.returncode == 1
+    assert result.stderr.count("\n") == 1 and message in result.stderr, result.stderr
+    assert "Traceback" not in result.stderr and not out.exists()
+    assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_a_refusal_leaves_an_earlier_take_file_as_it_was(tmp_path: Path) -> None:
+    out = tmp_path / "take.json"
+    assert run_cli("lipsync", str(HELLO), "--jaw", "-o", str(out)).returncode == 0
+    before = out.read_bytes()
+    words = run_cli("lipsync", str(HELLO), "--text", "hello zzyzxq", "-o", str(out))
+    assert words.returncode == 1 and "not in the English dictionary: zzyzxq" in words.stderr
+    rig = run_cli("lipsync", str(HELLO), "--rig", "child", "-o", str(out))
+    assert rig.returncode == 1 and "has no joint 'jaw'" in rig.stderr
+    both = run_cli("lipsync", str(HELLO), "--jaw", "--text", "hello", "-o", str(out))
+    assert both.returncode == 2 and "--text" in both.stderr
+    assert out.read_bytes() == before
+    show = tmp_path / "show.json"
+    save_show(Show("s", load_rig("skull")), show)
+    over = run_cli("lipsync", str(HELLO), "-o", str(show))
+    assert over.returncode == 1 and "penpuppet show: not replaced" in over.stderr
+
+
+def _text(path: Path, text: str) -> Path:
+    path.write_text(text)
+    return path
+
+
+def _cut(path: Path) -> Path:
+    path.write_bytes(HELLO.read_bytes()[:30])  # the header torn off part-way
+    return path
