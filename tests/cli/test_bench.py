@@ -52,3 +52,16 @@ def test_pen_to_wire_is_measured_through_each_device_in_its_own_process() -> Non
     figures = run_bench(["e2e_latency_p99_us_feetech"], quick=True)  # the emulator's process
     value = figures["e2e_latency_p99_us_feetech"]
     assert isinstance(value, float) and math.isfinite(value) and value > 0
+
+
+def test_the_sound_figures_come_as_finite_numbers() -> None:
+    figures = run_bench(["lipsync", "jaw"], quick=True)
+    assert set(figures) == {
+        "lipsync_model_load_ms",
+        "lipsync_rtf",
+        "lipsync_recognised_rtf",
+        "jaw_rtf",
+        "jaw_live_latency_ms",
+    }
+    for key, value in figures.items():
+        assert isinstance(value, float) and math.isfinite(value) and value > 0, key

@@ -3,8 +3,8 @@
 Each figure group is a function returning a dict of figures; ``--only PREFIX`` runs the groups
 that make figures with that prefix. Figures are reported, never asserted: machines are noisy.
 One module per kind of figure (``ik``, ``keys``, ``pipeline``, ``show``, ``output``, ``firmware``,
-``app``, ``export``, ``latency``, ``timecode``), the timing helpers in ``timing``; this table
-joins them.
+``app``, ``export``, ``latency``, ``timecode``, ``sound``), the timing helpers in ``timing``;
+this table joins them.
 """
 
 from __future__ import annotations
@@ -20,6 +20,7 @@ from penpuppet.bench.latency import bench_e2e
 from penpuppet.bench.output import bench_host_safety, bench_output
 from penpuppet.bench.pipeline import bench_pen, bench_pipeline
 from penpuppet.bench.show import bench_journal, bench_show
+from penpuppet.bench.sound import bench_sound
 from penpuppet.bench.timecode import bench_timecode
 from penpuppet.bench.timing import Figures
 
@@ -43,6 +44,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "e2e": (("e2e",), bench_e2e),
     "host_safety": (("unsafe_commands", "fault_detect"), bench_host_safety),
     "timecode": (("mtc", "chase"), bench_timecode),
+    "sound": (("lipsync", "jaw"), bench_sound),
 }
 
 
