@@ -133,3 +133,47 @@ def _text(path: Path, text: str) -> Path:
 def _cut(path: Path) -> Path:
     path.write_bytes(HELLO.read_bytes()[:30])  # the header torn off part-way
     return path
+
+
+def test_recorded_into_a_show_it_is_a_layer_like_any_other(tmp_path: Path) -> None:
+    show = tmp_path / "talk.json"
+    save_show(load_show("hello"), show)
+    take_file = tmp_path / "mouth.json"
+    said = run_cli(
+        "lipsync", str(HELLO), "--text", HELLO_TEXT, "--show", str(show), "--record", str(show),
+        "-o", str(take_file),
+    )  # fmt: skip
+    assert said.returncode == 0, said.stderr
+    assert "into layer 'mouth'" in said.stderr
+    jaw = run_cli("lipsync", str(HELLO), "--jaw", "--show", str(show), "--record", str(show),
+                  "--start", "1.5")  # fmt: skip
+    assert jaw.returncode == 0, jaw.stderr
+    talk = load_show(show)
+    layers = {layer.name: layer for layer in talk.layers}
+    assert len(layers["mouth"].takes) == 2  # the new take overlays the bundled one
+    assert layers["mouth"].takes[-1].samples.equals(load_take_file(take_file).take.samples)
+    assert layers["jaw"].takes[0].start == 1.5 and layers["jaw"].mask == frozenset({"jaw"})
+    assert not (tmp_path / "talk.json.journal").exists()
+    assert run_cli("check", str(show)).returncode == 0
+    # the loudness jaw on top overrides the mouth; muted, it leaves the jaw to the mouth again
+    from dataclasses import replace
+
+    from penpuppet.perform.layers import Composer
+
+    jaw_at = 2 + talk.rig.index["jaw"]
+    muted = [replace(x, mute=True) if x.name == "jaw" else x for x in talk.layers]
+    without = [x for x in talk.layers if x.name != "jaw"]
+    times = np.arange(1.6, 3.5, 0.05)  # before the mouth blends out at its end
+    on = [talk.composer.values_at(t)[jaw_at] for t in times]
+    off = [Composer(talk.rig, talk.key_sets, muted).values_at(t)[jaw_at] for t in times]
+    gone = [Composer(talk.rig, talk.key_sets, without).values_at(t)[jaw_at] for t in times]
+    assert off == gone and on != off
+
+
+def test_recording_needs_a_show_and_somewhere_to_go() -> None:
+    alone = run_cli("lipsync", str(HELLO), "--record", "x.json")
+    assert alone.returncode == 2 and "--record: give --show" in alone.stderr
+    nowhere = run_cli("lipsync", str(HELLO))
+    assert nowhere.returncode == 2 and "say where the take goes" in nowhere.stderr
+    both = run_cli("lipsync", str(HELLO), "--show", "hello", "--rig", "skull", "-o", "-")
+    assert both.returncode == 2 and "--rig" in both.stderr
