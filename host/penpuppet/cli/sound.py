@@ -68,10 +68,11 @@ def setup_lipsync(p: argparse.ArgumentParser) -> None:
     add_record(p)
     add_layer(p, "record into", "mouth, or jaw with --jaw")
     p.add_argument(
-        "--start",
+        "--offset",
         type=take_start,
         metavar="S",
-        help="where the take starts on the show's timeline: where the voice starts (default 0)",
+        default=0.0,
+        help="where the voice starts on the show's timeline, and so the take (default 0)",
     )
     p.add_argument("--channel", default="jaw", help="the rig's joint that is the jaw (default jaw)")
     p.add_argument(
@@ -130,7 +131,7 @@ def _make(args: argparse.Namespace, voice: Any, rig: Rig | None) -> tuple[Channe
     settings = jaw_settings(
         rig, args.channel, args.closed, args.open, attack=args.attack, release=args.release
     )
-    start = args.start or 0.0
+    start = args.offset
     if args.jaw:
         return jaw_take(voice, settings, args.channel, start), []
     cues = lip_sync(voice, args.text)

@@ -47,15 +47,15 @@ MIN_CHANGE = 0.28  # bels a band: held notes, hum and rumble stay below 0.2, spe
 CHANGE_LAG = 3  # frames between the spectra compared
 CHANGE_FRAMES = 15  # frames whose changes the median is taken over
 MIN_CHANGES = 7  # sounding frames needed among them before anything counts as a voice
-GATE_DELAY = (
-    CHANGE_LAG + MIN_CHANGES
-)  # frames the gate decides late live (and opens early in a file)
+# frames the gate decides late live (and opens early in a file): the first voiced frame comes
+# once MIN_CHANGES changes CHANGE_LAG frames apart are known
+GATE_DELAY = CHANGE_LAG + MIN_CHANGES
 DEFAULT_OPENING = math.radians(30.0)  # a jaw without limits opens this far (typical skull)
 
 _FREQS = np.fft.rfftfreq(WINDOW, 1.0 / RATE)
 _FLAT_BAND = (_FREQS >= 250.0) & (_FREQS <= 4000.0)
-_EDGES = np.searchsorted(_FREQS, np.geomspace(300.0, 4000.0, 9))  # 8 bands, wide enough for
-# the noise in each to stay small
+# 8 bands, each wide enough (4 or more bins) for the noise in it to stay small
+_EDGES = np.searchsorted(_FREQS, np.geomspace(300.0, 4000.0, 9))
 _HANN = np.hanning(WINDOW).astype(np.float64)
 
 
