@@ -146,7 +146,7 @@ def test_recorded_into_a_show_it_is_a_layer_like_any_other(tmp_path: Path) -> No
     assert said.returncode == 0, said.stderr
     assert "into layer 'mouth'" in said.stderr
     jaw = run_cli("lipsync", str(HELLO), "--jaw", "--show", str(show), "--record", str(show),
-                  "--offset", "1.5")  # fmt: skip
+                  "--at", "1.5")  # fmt: skip
     assert jaw.returncode == 0, jaw.stderr
     talk = load_show(show)
     layers = {layer.name: layer for layer in talk.layers}

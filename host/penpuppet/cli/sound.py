@@ -68,7 +68,7 @@ def setup_lipsync(p: argparse.ArgumentParser) -> None:
     add_record(p)
     add_layer(p, "record into", "mouth, or jaw with --jaw")
     p.add_argument(
-        "--offset",
+        "--at",
         type=take_start,
         metavar="S",
         default=0.0,
@@ -131,7 +131,7 @@ def _make(args: argparse.Namespace, voice: Any, rig: Rig | None) -> tuple[Channe
     settings = jaw_settings(
         rig, args.channel, args.closed, args.open, attack=args.attack, release=args.release
     )
-    start = args.offset
+    start = args.at
     if args.jaw:
         return jaw_take(voice, settings, args.channel, start), []
     cues = lip_sync(voice, args.text)
