@@ -3,8 +3,8 @@
 Each case takes a seed file of one kind (a bundled show or rig, a file the program wrote itself,
 a real tablet's recording from ``../shared/tablets``), mutates it (byte flips, truncation,
 splices, and mutations that know JSON, base64 sample columns, hid-recorder lines, PNG chunks and
-SVG markup), puts it in a fresh folder and runs one command on it in this process, through
-``penpuppet.cli.main``. It asserts what the program promises of bad input:
+SVG markup; audio files by their bytes), puts it in a fresh folder and runs one command on it in
+this process, through ``penpuppet.cli.main``. It asserts what the program promises of bad input:
 
 - ``main`` returns an exit code (an exception escaping it is a traceback), 0 or 1, within a
   generous time (a hang detector, not a measure);
@@ -53,7 +53,8 @@ SHARED = ROOT.parent / "shared" / "tablets" / "descriptors.md"
 MEMORY_BYTES = 8 << 30  # address space while fuzzing: a case that wants more fails, alone
 HANG_SECONDS = 20.0  # a case that takes this long is stuck: generous, only a hang detector
 RUNTIME_WARNING = "fuzzing: RuntimeWarning"
-KINDS = ("show", "rig", "pose", "puppet", "trace", "hidrec", "journal", "png", "svg")
+KINDS = ("show", "rig", "pose", "puppet", "trace", "hidrec", "journal", "png", "svg", "audio")
+VOICES = ("voice.wav", "voice.flac", "voice.ogg", "voice.mp3")  # the voiced show's tracks
 
 
 class Hang(BaseException):
@@ -126,6 +127,34 @@ def _walk_with_skins(folder: Path) -> bytes:
         Skin(("neck", "head"), "skin.svg", (8.0, 0.0), 0.0, 0.4, 1),
     )
     return dumps_show(dataclasses.replace(show, skins=skins, folder=str(folder))).encode()
+
+
+def _walk_with_voices(folder: Path) -> bytes:
+    """A show the program writes itself: the walk with a track of each kind of audio file."""
+    from penpuppet.show.codec import dumps_show
+    from penpuppet.show.files import load_show
+    from penpuppet.show.model import AudioTrack
+
+    tracks = tuple(
+        AudioTrack(name, 0.5 * i - 0.25, -3.0 * i, i == 2) for i, name in enumerate(VOICES)
+    )
+    show = dataclasses.replace(load_show("walk"), audio=tracks, folder=str(folder))
+    return dumps_show(show).encode()
+
+
+def _voice(name: str) -> bytes:
+    """A short sound in the file kind ``name`` ends with, as soundfile writes it."""
+    import numpy as np
+    import soundfile
+
+    rate = 8000
+    t = np.arange(int(0.3 * rate)) / rate
+    wave = np.stack([0.3 * np.sin(2 * np.pi * 300 * t), 0.2 * np.sin(2 * np.pi * 450 * t)], 1)
+    kind = name.rsplit(".", 1)[1]
+    subtype = {"wav": "PCM_16", "flac": "PCM_16", "ogg": "VORBIS", "mp3": "MPEG_LAYER_III"}[kind]
+    out = io.BytesIO()
+    soundfile.write(out, wave, rate, subtype=subtype, format=kind.upper())
+    return out.getvalue()
 
 
 def _trace_lines(n: int = 40) -> bytes:
@@ -254,6 +283,7 @@ def seeds(folder: Path) -> dict[str, list[Seed]]:
     for p in sorted((HOST / "show" / "library").glob("*.json")):
         out["show"].append(Seed("show", p.name, p.read_bytes()))
     out["show"].append(Seed("show", "walk-skinned.json", _walk_with_skins(folder)))
+    out["show"].append(Seed("show", "walk-voiced.json", _walk_with_voices(folder)))
     recorded = _recorded_show(folder)
     if recorded is not None:
         out["show"].append(Seed("show", "recorded.json", recorded))
@@ -277,6 +307,7 @@ def seeds(folder: Path) -> dict[str, list[Seed]]:
     out["journal"].append(Seed("journal", "cut.json.journal", _journal(folder)))
     out["png"] += [Seed("png", "skin.png", _png(40, 12)), Seed("png", "grey.png", _png(9, 31, "L"))]
     out["svg"] += [Seed("svg", n, t.encode()) for n, t in SVG_SEEDS.items()]
+    out["audio"] += [Seed("audio", name, _voice(name)) for name in VOICES]
     return out
 
 
@@ -805,21 +836,24 @@ def plan_case(rng: random.Random, kind: str, folder: Path) -> Plan:
     """The files of a case (the mutant is written already) and the command to run."""
     f = str(folder)
     show = f"{f}/s.json"
-    if kind in ("show", "journal", "png", "svg"):
+    if kind in ("show", "journal", "png", "svg", "audio"):
         choices = ["check", "play", "play-pwm", "export-csv", "export-gif", "export-png"]
         choices += ["live", "live-rec"]
+        if kind == "audio":  # the commands that read a show's audio files
+            choices = ["check", "check", "play", "play-pwm", "export-mp4"]
         if kind == "journal":
             choices += ["recover", "recover", "recover-to"]
         what = rng.choice(choices)
         if what == "check":
             return Plan(["check", show])
+        quick = ["--to", "0.05", "--speed", "1000", "--audio-device", "null"]
         if what == "play":
-            return Plan(["play", show, "--to", "0.05", "--speed", "1000"])
+            return Plan(["play", show, *quick])
         if what == "play-pwm":  # the show's own puppet, through the safety layer
-            return Plan(["play", show, "--to", "0.05", "--speed", "1000", "--output", PWM_SIM])
+            return Plan(["play", show, *quick, "--output", PWM_SIM])
         if what.startswith("export"):
             fmt = what.split("-")[1]
-            out = {"csv": "out.csv", "gif": "out.gif", "png": "frames"}[fmt]
+            out = {"csv": "out.csv", "gif": "out.gif", "png": "frames", "mp4": "out.mp4"}[fmt]
             argv = ["export", show, "--format", fmt, "-o", f"{f}/{out}", "--fps"]
             argv += [_fps_for(folder / "s.json"), "--size", "32x24"]
             if rng.random() < 0.5:  # an earlier export is there: kept whole if this one fails
@@ -920,19 +954,27 @@ def _lay_out(case: Case, folder: Path, all_seeds: dict[str, list[Seed]]) -> None
     (folder / "pen.jsonl").write_bytes(by_name["stroke.jsonl"].data)
     (folder / "skin.png").write_bytes(by_name["skin.png"].data)
     (folder / "skin.svg").write_bytes(by_name["rect.svg"].data)
-    name = {
-        "show": "s.json",
-        "rig": "r.json",
-        "pose": "p.json",
-        "puppet": "p.puppet.json",
-        "trace": "pen.jsonl",
-        "hidrec": "pen.hid",
-        "journal": "s.json.journal",
-        "png": "skin.png",
-        "svg": "skin.svg",
-    }[case.kind]
+    for voice in VOICES:
+        (folder / voice).write_bytes(by_name[voice].data)
+    name = (
+        case.origin
+        if case.kind == "audio"
+        else {
+            "show": "s.json",
+            "rig": "r.json",
+            "pose": "p.json",
+            "puppet": "p.puppet.json",
+            "trace": "pen.jsonl",
+            "hidrec": "pen.hid",
+            "journal": "s.json.journal",
+            "png": "skin.png",
+            "svg": "skin.svg",
+        }[case.kind]
+    )
     if case.kind in ("journal", "png", "svg"):
         (folder / "s.json").write_bytes(skinned)
+    if case.kind == "audio":
+        (folder / "s.json").write_bytes(by_name["walk-voiced.json"].data)
     (folder / name).write_bytes(case.data)
 
 

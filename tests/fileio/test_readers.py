@@ -202,7 +202,7 @@ def test_a_puppet_file_of_a_newer_version_is_refused(tmp_path: Path) -> None:
 
 
 def test_a_number_of_thousands_of_digits_is_located(tmp_path: Path) -> None:
-    text = WALK.read_text().replace('"version": 2', '"version": ' + "9" * 5000, 1)
+    text = WALK.read_text().replace('"version": 3', '"version": ' + "9" * 5000, 1)
     path = write(tmp_path / "s.json", text)
     refused("check", path, names=path, where="line 3")
 

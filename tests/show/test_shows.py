@@ -209,7 +209,7 @@ def test_check_reports_every_problem_of_a_show(tmp_path: Path) -> None:
 
 def test_version_1_shows_play_as_they_did_and_version_2_says_what_a_layer_holds() -> None:
     data = walk()
-    assert data["version"] == 2 and all(layer["hold"] == "none" for layer in data["layers"])
+    assert data["version"] == 3 and all(layer["hold"] == "none" for layer in data["layers"])
     old = json.loads(json.dumps(data))
     old["version"] = 1
     for layer in old["layers"]:

@@ -24,6 +24,7 @@ if TYPE_CHECKING:
     from penpuppet.rig import Rig
     from penpuppet.show.journal import Lock
     from penpuppet.show.model import Show
+    from penpuppet.stage.play import Audio
 
 
 class UsageError(Exception):
@@ -281,20 +282,28 @@ def record_arg(args: argparse.Namespace, show_spec: str) -> Lock | None:
         raise UsageError(f"--record {e}") from None
 
 
-def output_arg(args: argparse.Namespace, show: Show) -> Output:
+def output_arg(args: argparse.Namespace, show: Show, audio: Audio | None = None) -> Output:
     """The output of ``--output``, with the puppet of ``--puppet`` or the show's; a puppet that
-    does not fit it is said with the file (or show) it came from."""
+    does not fit it is said with the file (or show) it came from. ``audio``, opened already,
+    is closed if the output cannot be."""
     from penpuppet.puppet import open_output
     from penpuppet.puppet.errors import DeviceError, OutputError
 
-    puppet = puppet_arg(args, show.rig)
     try:
-        return open_output(args.output, show.rig, show.puppet, puppet)
-    except DeviceError:
-        raise  # the device's own problem, naming it: the puppet has no part in it
-    except OutputError as e:
-        source = f"the puppet {args.puppet}" if puppet is not None else f"show {args.show}'s puppet"
-        raise OutputError(f"--output {args.output} with {source}: {e}") from None
+        puppet = puppet_arg(args, show.rig)
+        try:
+            return open_output(args.output, show.rig, show.puppet, puppet)
+        except DeviceError:
+            raise  # the device's own problem, naming it: the puppet has no part in it
+        except OutputError as e:
+            source = (
+                f"the puppet {args.puppet}" if puppet is not None else f"show {args.show}'s puppet"
+            )
+            raise OutputError(f"--output {args.output} with {source}: {e}") from None
+    except BaseException:
+        if audio is not None:
+            audio.device.close()
+        raise
 
 
 def puppet_arg(args: argparse.Namespace, rig: Rig) -> Puppet | None:
@@ -304,3 +313,54 @@ def puppet_arg(args: argparse.Namespace, rig: Rig) -> Puppet | None:
     from penpuppet.puppet.files import load_puppet
 
     return load_puppet(args.puppet, rig)[0]
+
+
+def add_audio_device(p: argparse.ArgumentParser) -> None:
+    """``--audio-device``: where a show's audio goes, for the commands that play it."""
+    p.add_argument(
+        "--audio-device",
+        default="default",
+        metavar="NAME",
+        help="where the show's audio plays, and the show's time follows it: default (the "
+        "system's), null (no sound: the null device keeps the audio clock), a playback device "
+        "by (part of) its name, or list to print them (--speed changes the pitch with it, as "
+        "a tape does; a show without audio keeps its own clock)",
+    )
+
+
+def audio_arg(args: argparse.Namespace, show: Show) -> Audio | None:
+    """The show's audio on ``--audio-device``, or None for a show without (or only muted)
+    audio. Its files are read, and the device opened, before any output is: a bad file is one
+    line naming its track, and the puppet never moves."""
+    from penpuppet.show.audio import program
+    from penpuppet.sound.device import DEFAULT, AudioDevice, AudioDeviceError
+    from penpuppet.sound.read import AudioError
+    from penpuppet.stage.play import Audio
+
+    try:
+        mix = program(show)
+    except AudioError as e:
+        raise UsageError(f"{args.show}: {e}") from None  # the show, then its track
+    if mix is None:
+        return None
+    try:
+        device = AudioDevice(args.audio_device, mix.rate)
+    except AudioDeviceError as e:
+        raise UsageError(str(e)) from None
+    if device.is_null and args.audio_device == DEFAULT:
+        say("audio: the system has no playback device: playing to the null device (silent)")
+    return Audio(mix, device)
+
+
+def list_audio_devices() -> int:
+    """``--audio-device list``: the playback devices, one a line (and null, always there)."""
+    from penpuppet.sound.device import AudioDeviceError, playback_devices
+
+    try:
+        names = playback_devices()
+    except AudioDeviceError as e:
+        raise UsageError(str(e)) from None
+    for name in names:
+        print(name)
+    print("null  (no sound: the show's time still follows the audio)")
+    return 0

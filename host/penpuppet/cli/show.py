@@ -14,6 +14,7 @@ from typing import TYPE_CHECKING
 
 from penpuppet.cli.args import (
     UsageError,
+    add_audio_device,
     add_layer,
     add_output,
     add_puppet,
@@ -23,7 +24,9 @@ from penpuppet.cli.args import (
     add_start,
     add_written,
     append_at,
+    audio_arg,
     layer_arg,
+    list_audio_devices,
     output_arg,
     positive,
     record_arg,
@@ -114,13 +117,15 @@ def cmd_check(args: argparse.Namespace) -> int:
         print(
             f"{args.file}: show {item.name!r}, rig {item.rig.name!r}, "
             f"{len(item.key_sets)} key sets, {len(item.layers)} layers, {takes} takes, "
-            f"{item.duration:.2f} s"
+            f"{item.duration:.2f} s" + (f", {len(item.audio)} audio tracks" if item.audio else "")
         )
         if pending is not None:
             print(f"journal: {pending.describe()}")
         from penpuppet.render import skin_report  # the exports' own image loader
+        from penpuppet.show.audio import audio_report
 
         errors, warnings = skin_report(item)
+        errors += audio_report(item)
         for line in warnings:
             print(f"penpuppet: warning: {args.file}: {line}", file=sys.stderr)
         for line in errors:
@@ -194,7 +199,8 @@ def setup_play(p: argparse.ArgumentParser) -> None:
         "Plays a show in real time to the puppet's output, through the puppet's calibration "
         "and the safety layer, with a status line of what the output receives. The end, "
         "Ctrl-C or SIGTERM stops it in the safe state (exit 130 for Ctrl-C); exit 1 if the "
-        "output was lost and never came back."
+        "output was lost and never came back. A show with audio plays it, and the poses "
+        "follow the audio device's playback position."
     )
     p.epilog = "example: penpuppet play trot --output pca9685:1 --loop"
     add_show(p)
@@ -215,10 +221,12 @@ def setup_play(p: argparse.ArgumentParser) -> None:
         type=positive,
         default=1.0,
         metavar="X",
-        help="how fast: 1 is real time, 0.5 half speed (default: 1)",
+        help="how fast: 1 is real time, 0.5 half speed (default: 1); a show's audio plays at "
+        "this speed too, its pitch changed with it (not kept)",
     )
     add_output(p)
     add_puppet(p)
+    add_audio_device(p)
     p.set_defaults(func=cmd_play)
 
 
@@ -226,8 +234,11 @@ def cmd_play(args: argparse.Namespace) -> int:
     from penpuppet.stage.play import play
     from penpuppet.stage.status import StatusLine
 
+    if args.audio_device == "list":
+        return list_audio_devices()
     show = show_arg(args.show)
-    output = output_arg(args, show)
+    audio = audio_arg(args, show)  # its files and device first: the puppet waits for them
+    output = output_arg(args, show, audio)
     result = play(
         show,
         output,
@@ -236,6 +247,7 @@ def cmd_play(args: argparse.Namespace) -> int:
         loop=args.loop,
         speed=args.speed,
         status=StatusLine(),
+        audio=audio,
     )
     return _exit_code(result)
 
@@ -256,8 +268,9 @@ def _exit_code(result: PlayResult | LiveResult) -> int:
 def setup_export(p: argparse.ArgumentParser) -> None:
     p.description = (
         "Writes a show's joint angles a frame as CSV (identical on every run), or its "
-        "animation as a GIF, an MP4 (through ffmpeg) or a folder of PNG frames. The show is "
-        "only read; what is written is written whole or not at all."
+        "animation as a GIF, an MP4 (through ffmpeg, with the show's audio mixed in) or a "
+        "folder of PNG frames. The show is only read; what is written is written whole or not "
+        "at all."
     )
     p.epilog = "example: penpuppet export long-jump --format gif -o jump.gif --fps 30"
     add_show(p)
@@ -333,8 +346,12 @@ def cmd_export(args: argparse.Namespace) -> int:
     elif args.format == "gif":
         count = export.export_gif(show, target, fps, args.size, bar, args.skeleton)
     elif args.format == "mp4":
+        from penpuppet.sound.read import AudioError
+
         try:
             count = export.export_mp4(show, target, fps, args.size, bar, args.skeleton)
+        except AudioError as e:
+            raise UsageError(f"{args.show}: {e}") from None  # the show, then its track
         except RuntimeError as e:
             raise UsageError(str(e)) from None
     else:
@@ -376,12 +393,15 @@ def setup_live(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--fast",
         action="store_true",
-        help="do not wait for the samples' times (for tests and batch work)",
+        help="do not wait for the samples' times (for tests and batch work; no audio plays)",
     )
+    add_audio_device(p)
     p.set_defaults(func=cmd_live)
 
 
 def cmd_live(args: argparse.Namespace) -> int:
+    if args.audio_device == "list":
+        return list_audio_devices()
     lock = record_arg(args, args.show)
     try:
         return _live(args, lock)
@@ -406,7 +426,8 @@ def _live(args: argparse.Namespace, lock: Lock | None) -> int:
     show = show.with_layer(layer)  # a layer made, or given its mask, for the take
     ks = show.key_set(key_set)
     samples, realtime = _pen_source(args, show.pen, ks.cols / ks.rows)
-    output = output_arg(args, show)
+    audio = audio_arg(args, show) if realtime else None  # the sound plays as it is performed
+    output = output_arg(args, show, audio)
     result = live(
         show,
         samples,
@@ -419,6 +440,7 @@ def _live(args: argparse.Namespace, lock: Lock | None) -> int:
         stamped=args.pen.split(":", 1)[0] == "hid",
         status=StatusLine(),
         lock=lock,
+        audio=audio,
     )
     if result.error is not None:
         print(f"penpuppet: {result.error}; they are saved in {args.record}", file=sys.stderr)

@@ -1,11 +1,15 @@
-"""H.264 MP4 through ffmpeg (the video extra's, or the system's), fed frames on a pipe."""
+"""H.264 MP4 through ffmpeg (the video extra's, or the system's), fed frames on a pipe; a show's
+audio, mixed as it plays (offsets, gains, mutes), goes in as AAC from a temporary WAV file."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import re
 import shutil
 import subprocess
+import tempfile
+from collections.abc import Iterator
 
 from penpuppet.export.framing import (
     Progress,
@@ -17,7 +21,9 @@ from penpuppet.fileio import (
     FileProblem,
     atomic_output,
 )
+from penpuppet.show.audio import program
 from penpuppet.show.model import Show
+from penpuppet.sound.mix import Program, write_program
 
 
 def ffmpeg_path() -> str:
@@ -43,10 +49,17 @@ def export_mp4(
     skeleton: bool = True,
 ) -> int:
     width, height = size[0] // 2 * 2, size[1] // 2 * 2  # H.264 wants even sizes
-    check_frames(show, fps, frame_count(show, fps))
+    total = frame_count(show, fps)
+    check_frames(show, fps, total)
+    mix = program(show)  # a track that cannot be played is said before any frame is drawn
     count = 0
     rendered = frames(show, fps, (width, height), progress, yuv=True, skeleton=skeleton)
-    with atomic_output(path, ".mp4", writer="an mp4 export") as tmp:
+    with (
+        _audio_file(mix, total / fps) as sound,
+        atomic_output(path, ".mp4", writer="an mp4 export") as tmp,
+    ):
+        audio = ["-an"] if sound is None else ["-i", sound, "-map", "0:v", "-map", "1:a"]
+        codec = [] if sound is None else ["-c:a", "aac", "-b:a", "192k"]
         cmd = [
             ffmpeg_path(),
             "-y",
@@ -62,13 +75,14 @@ def export_mp4(
             f"{fps:g}",
             "-i",
             "-",
-            "-an",
+            *audio,
             "-c:v",
             "libx264",
             "-pix_fmt",
             "yuv420p",
             "-preset",
             "veryfast",
+            *codec,
             "-f",
             "mp4",
             str(tmp),
@@ -95,6 +109,22 @@ def export_mp4(
                 proc.kill()
                 proc.wait()
     return count
+
+
+@contextlib.contextmanager
+def _audio_file(mix: Program | None, seconds: float) -> Iterator[str | None]:
+    """The show's mix, as long as the video, in a temporary WAV file (None for no audio)."""
+    if mix is None:
+        yield None
+        return
+    fd, name = tempfile.mkstemp(prefix="penpuppet-audio-", suffix=".wav")
+    os.close(fd)
+    try:
+        write_program(mix, name, seconds)
+        yield name
+    finally:
+        with contextlib.suppress(OSError):
+            os.unlink(name)
 
 
 _FFMPEG_SOURCE = re.compile(r"^\[[^\]]* @ 0x[0-9a-f]+\]\s*")  # "[out#0/mp4 @ 0x55d0c1] "

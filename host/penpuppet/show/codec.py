@@ -36,12 +36,13 @@ from penpuppet.show.samples import (
     decode_samples,
     take_to_dict,
 )
+from penpuppet.show.tracks import audio_to_dict, decode_audio
 
 SHOW_FORMAT = "penpuppet-show"
 COLOUR = re.compile(r"#[0-9a-fA-F]{6}")  # a layer's colour in the app
-VERSION = 2  # 2: layers say what they hold outside their takes (1: they held both ends)
+VERSION = 3  # 3: audio tracks; 2: layers say what they hold outside their takes (1: both ends)
 MAX_PANEL = 64
-MAX_SKIN_PATH = 1024  # bytes in a skin image's path
+MAX_SKIN_PATH = 1024  # bytes in a path the show names (a skin's image, an audio file)
 
 
 def is_show_file(data: Any) -> bool:
@@ -102,6 +103,7 @@ def show_to_dict(show: Show) -> dict[str, Any]:
         or None,
         **({"pen": settings_to_dict(show.pen)} if show.pen is not None else {}),
         **({"skins": [_skin_to_dict(s) for s in show.skins]} if show.skins else {}),
+        **audio_to_dict(show),
     }
 
 
@@ -117,14 +119,19 @@ def _skin_to_dict(skin: Skin) -> dict[str, Any]:
 
 
 def skin_path_problem(image: str) -> str | None:
-    """Why an image path cannot be a skin's, or None: a show names its images by relative
-    paths inside its own folder (so that opening one never reads, or saving writes, outside
-    it)."""
+    """Why an image path cannot be a skin's, or None."""
+    return relative_path_problem(image, "a skin's image", (".png", ".svg"))
+
+
+def relative_path_problem(image: str, what: str, kinds: tuple[str, ...]) -> str | None:
+    """Why a path cannot be ``what`` (a skin's image, an audio track's file), or None: a show
+    names its files by relative paths inside its own folder (so that opening one never reads,
+    or saving writes, outside it), each ending in one of ``kinds``."""
     p = PurePosixPath(image.replace("\\", "/"))
     if not image or p.is_absolute() or re.match(r"^[A-Za-z]:", image):
         return "expected a path relative to the show's folder"
     if any(c < " " or c == "\x7f" for c in image):
-        return "a skin's image path cannot hold control characters (or NUL)"
+        return f"the path of {what} cannot hold control characters (or NUL)"
     if len(image.encode("utf-8", "surrogatepass")) > MAX_SKIN_PATH or any(
         len(part.encode("utf-8", "surrogatepass")) > 255 for part in p.parts
     ):
@@ -132,9 +139,9 @@ def skin_path_problem(image: str) -> str | None:
             f"a path longer than the file system takes (at most {MAX_SKIN_PATH} bytes, 255 a name)"
         )
     if ".." in p.parts:
-        return "a skin's image must be inside the show's folder (no '..')"
-    if p.suffix.lower() not in (".png", ".svg"):
-        return "a skin's image is a .png or .svg file"
+        return f"{what} must be inside the show's folder (no '..')"
+    if p.suffix.lower() not in kinds:
+        return f"{what} is a {', '.join(kinds[:-1])} or {kinds[-1]} file"
     return None
 
 
@@ -344,7 +351,8 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     version = given if isinstance(given, int) else VERSION
     check.unknown_keys(
         data,
-        {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen", "skins"},
+        {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen", "skins"}
+        | {"audio"},
         "$",
     )
     check.name(data.get("name"), "$.name")
@@ -375,6 +383,7 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
         puppets = check.rebased("$", lambda: puppets_of(rig, puppet, folder))
     pen = settings_from(check, data.get("pen"))
     skins = _decode_skins(check, rig, data.get("skins", []))
+    audio = decode_audio(check, data.get("audio"), version, relative_path_problem)
     check.raise_any(source)
     assert rig is not None and puppets is not None
     return Show(
@@ -388,6 +397,7 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
         tuple(skins),
         # a back-end's puppet file is named again when the show is saved
         {backend: ref for backend, ref in (puppet or {}).items() if isinstance(ref, str)},
+        audio,
     )
 
 

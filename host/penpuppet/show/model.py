@@ -30,6 +30,18 @@ class Skin:
 
 
 @dataclass(frozen=True)
+class AudioTrack:
+    """A sound file on the show's timeline: its start at ``offset`` seconds (negative: the
+    show starts that far into it), ``gain_db`` louder (negative: quieter), left out when
+    ``mute``. ``file`` is a path relative to the show's folder, as a skin's image is."""
+
+    file: str
+    offset: float = 0.0
+    gain_db: float = 0.0
+    mute: bool = False
+
+
+@dataclass(frozen=True)
 class Show:
     name: str
     rig: Rig
@@ -43,6 +55,7 @@ class Show:
     # the back-ends whose puppet is a puppet file's: its path (relative to ``folder``), which
     # the show file names, and saving names again
     puppet_files: Mapping[str, str] = field(default_factory=dict)
+    audio: tuple[AudioTrack, ...] = ()  # the sound the show plays, and its clock follows
 
     @cached_property
     def composer(self) -> Composer:

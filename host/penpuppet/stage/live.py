@@ -18,6 +18,8 @@ from penpuppet.puppet.output import realtime_priority
 from penpuppet.show.journal import MAX_VALUE, JournalError, Lock
 from penpuppet.show.model import Show
 from penpuppet.show.recording import Recorder
+from penpuppet.sound.clock import AudioClock
+from penpuppet.stage.play import Audio
 from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
 
 
@@ -45,13 +47,16 @@ def live(
     sleep: Sleep = time.sleep,
     stamped: bool = False,
     lock: Lock | None = None,
+    audio: Audio | None = None,
 ) -> LiveResult:
     """Perform ``samples`` into ``layer`` through ``key_set``, the other layers playing along.
 
     The take starts at ``start`` on the timeline; with ``record_to`` it is recorded (journaled as
     it goes) and saved there with the show (``lock``: its journal's lock, taken by the caller
     before it loaded the show). ``stamped`` says the samples carry this clock's times (a live
-    tablet), so the status can show the latency from report to pose.
+    tablet), so the status can show the latency from report to pose. With ``audio`` (real
+    time only) the show's sound plays from ``start``, and each sample waits for the audio to
+    reach its time, so the take lines up with the sound the performer heard.
     """
     recorder = (
         Recorder(show, record_to, layer, start=start, key_set=key_set, clock=clock, lock=lock)
@@ -67,6 +72,12 @@ def live(
     arrivals: deque[float] = deque(maxlen=200)
     latencies: deque[float] = deque(maxlen=200)
     priority = contextlib.ExitStack()
+    heard: AudioClock | None = None
+    if audio is not None:
+        priority.callback(audio.device.close)
+        if realtime:
+            heard = AudioClock(audio.program, start=start)
+            audio.device.start(heard)
     if realtime and sleep is time.sleep:  # the feeding thread too (see realtime_priority)
         priority.enter_context(realtime_priority())
     try:
@@ -74,7 +85,9 @@ def live(
             if t0 is None:
                 t0 = s.t
             rel = s.t - t0
-            if realtime:
+            if heard is not None:
+                _wait_for(heard, start + rel, sleep)
+            elif realtime:
                 delay = wall0 + rel - clock()
                 if delay > 0:
                     sleep(delay)
@@ -129,3 +142,16 @@ def live(
         end = final_lines(f"live: {done} samples{what}", output.figures(), status.end_width)
         status.done(end)
     return LiveResult(done, recorded, interrupted, error, output.lost)
+
+
+def _wait_for(audio: AudioClock, t: float, sleep: Sleep) -> None:
+    """Until the audio reaches show time ``t`` (at once if it is there: a tablet's sample
+    that came late is not held back), or half a second longer than it should take (a device
+    that stopped pulling does not stop the performance)."""
+    behind = t - audio.position()
+    budget = behind / audio.speed + 0.5
+    while behind > 0 and budget > 0:
+        step = min(behind / audio.speed, 0.005)
+        sleep(step)
+        budget -= step
+        behind = t - audio.position()

@@ -1,0 +1,150 @@
+"""``play`` and ``live`` with a show's audio: the sound plays on the device (miniaudio's null
+device here, as in CI) and the poses sent are the show at the audio clock's time, not at a clock
+of their own. A show without audio plays as it always did (the other tests of play)."""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import soundfile
+
+from conftest import ManualClock, run_cli
+from penpuppet.pen.trace import read_trace
+from penpuppet.perform.layers import Layer
+from penpuppet.puppet.sim.output import SimOutput
+from penpuppet.show.audio import program
+from penpuppet.show.codec import dumps_show
+from penpuppet.show.files import load_show
+from penpuppet.show.model import AudioTrack, Show
+from penpuppet.sound.clock import AudioClock
+from penpuppet.sound.device import AudioDevice
+from penpuppet.sound.sim import PERIOD
+from penpuppet.stage.live import live
+from penpuppet.stage.play import Audio, play
+
+RATE = 48_000
+
+
+class Watched(AudioDevice):
+    """The null device, keeping the clock it was started with for the test to read."""
+
+    clock: AudioClock | None = None
+
+    def start(self, clock: AudioClock) -> None:
+        self.clock = clock
+        super().start(clock)
+
+
+def show_with_voice(folder: Path, seconds: float = 1.0) -> Show:
+    t = np.arange(int(seconds * RATE)) / RATE
+    soundfile.write(folder / "voice.wav", (0.3 * np.sin(2 * np.pi * 200 * t)), RATE)
+    walk = load_show("walk")
+    return replace(walk, folder=str(folder), audio=(AudioTrack("voice.wav", 0.25),))
+
+
+def test_play_sends_the_show_at_the_audio_devices_position(tmp_path: Path) -> None:
+    show = show_with_voice(tmp_path)
+    mix = program(show)
+    assert mix is not None and mix.rate == RATE
+    out = SimOutput(show.rig)
+    sent: list[tuple[float, int]] = []
+    poses = []
+    send = out.send
+    out.send = lambda pose, now=None: (poses.append(pose), send(pose, now))  # type: ignore[method-assign]
+    device = Watched("null", RATE)
+    result = play(
+        show,
+        out,
+        t_from=0.5,
+        t_to=1.0,
+        audio=Audio(mix, device),
+        on_frame=lambda t, clock: sent.append((t, clock.consumed if clock else -1)),
+    )
+    assert not result.interrupted and out.stopped and result.end_time >= 1.0
+    assert device.clock is not None and device.clock.consumed >= 0.5 * RATE - 2 * PERIOD
+    for (t, taken), pose in zip(sent, poses, strict=True):
+        # the time each pose was made for is where the frames the device had taken reached
+        # (two periods past them at most, four before them at least: the buffer and a pull)
+        assert 0.5 + (taken - 4 * PERIOD) / RATE <= t <= 0.5 + (taken + 2 * PERIOD) / RATE
+        assert pose == show.composer.pose_at(t)
+    times = [t for t, _ in sent]
+    assert all(b >= a for a, b in itertools.pairwise(times))
+
+
+def test_play_a_show_with_audio_from_the_command_line(tmp_path: Path) -> None:
+    show = show_with_voice(tmp_path, 0.5)
+    path = tmp_path / "talk.json"
+    path.write_text(dumps_show(show))
+    result = run_cli(
+        "play", str(path), "--to", "0.8", "--output", "pca9685:sim", "--audio-device", "null"
+    )
+    assert result.returncode == 0, result.stderr
+    assert "walk: played to 0.8" in result.stderr and "no faults" in result.stderr
+    listed = run_cli("play", str(path), "--audio-device", "list")
+    assert listed.returncode == 0 and "null" in listed.stdout
+    nowhere = run_cli("play", str(path), "--audio-device", "no such card")
+    assert nowhere.returncode == 1 and "--audio-device no such card: no such" in nowhere.stderr
+    assert "Traceback" not in nowhere.stderr
+
+
+def test_live_waits_for_the_audio_so_the_take_lines_up_with_it(tmp_path: Path) -> None:
+    show = show_with_voice(tmp_path)
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text("".join(f'{{"t": {5 + k / 50}, "x": 0.7, "y": 0.4}}\n' for k in range(25)))
+    mix = program(show)
+    assert mix is not None
+    device = Watched("null", RATE)
+    out = SimOutput(show.rig)
+    heard = []
+    send = out.send
+
+    def spy(pose, now=None):  # type: ignore[no-untyped-def]
+        assert device.clock is not None
+        heard.append(device.clock.position())
+        send(pose, now)
+
+    out.send = spy  # type: ignore[method-assign]
+    result = live(
+        show,
+        read_trace(trace),
+        out,
+        layer=Layer("mouth", (), frozenset({"hand_l"})),
+        key_set="stride",
+        start=0.2,
+        audio=Audio(mix, device),
+    )
+    assert result.samples == 25 and not result.interrupted
+    for k, at in enumerate(heard):  # each sample performed once the audio reached its time
+        assert at >= 0.2 + k / 50
+
+
+class Stalled(AudioDevice):
+    """The null device, opened but never started: its clock is never pulled."""
+
+    def start(self, clock: AudioClock) -> None:
+        pass
+
+
+def test_live_goes_on_when_the_audio_device_stops_pulling(tmp_path: Path) -> None:
+    show = show_with_voice(tmp_path)
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text("".join(f'{{"t": {k / 10}, "x": 0.7, "y": 0.4}}\n' for k in range(4)))
+    mix = program(show)
+    assert mix is not None
+    clock = ManualClock()
+    result = live(
+        show,
+        read_trace(trace),
+        SimOutput(show.rig),
+        layer=Layer("mouth", (), frozenset({"hand_l"})),
+        key_set="stride",
+        start=0.0,
+        audio=Audio(mix, Stalled("null", RATE)),
+        clock=clock,
+        sleep=clock.sleep,
+    )
+    assert result.samples == 4 and not result.interrupted
+    assert clock.now <= 4 * 0.5 + 0.3 + 1e-9  # each sample waited half a second at most
