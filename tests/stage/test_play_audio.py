@@ -65,11 +65,15 @@ def test_play_sends_the_show_at_the_audio_devices_position(tmp_path: Path) -> No
     )
     assert not result.interrupted and out.stopped and result.end_time >= 1.0
     assert device.clock is not None and device.clock.consumed >= 0.5 * RATE - 2 * PERIOD
+    before = 0  # the frames taken when the last pose was sent: no more than when t was read
     for (t, taken), pose in zip(sent, poses, strict=True):
         # the time each pose was made for is where the frames the device had taken reached
-        # (two periods past them at most, four before them at least: the buffer and a pull)
-        assert 0.5 + (taken - 4 * PERIOD) / RATE <= t <= 0.5 + (taken + 2 * PERIOD) / RATE
+        # (two periods past them at most, four before them at least: the buffer and a pull);
+        # ``taken`` is read just after the pose was sent, the device's callback may have run
+        # between, so it bounds t from above and the frame before's from below
+        assert 0.5 + (before - 4 * PERIOD) / RATE <= t <= 0.5 + (taken + 2 * PERIOD) / RATE
         assert pose == show.composer.pose_at(t)
+        before = taken
     times = [t for t, _ in sent]
     assert all(b >= a for a, b in itertools.pairwise(times))
 

@@ -110,7 +110,9 @@ def _run(
                     at = f"{t:{len(f'{end:.2f}')}.2f}/{end:.2f} s"  # as wide all along
                     head = f"{show.name} {at}" + (f" x{speed:g}" if speed != 1.0 else "")
                     status.update(live_line(head, output.figures(), status.width))
-                done = transport.finished(now) if audio is None else _past(audio, end)
+                # with audio, ended by the time this frame was made for (read again, the clock
+                # may have passed the end since: the end's own pose would never be sent)
+                done = transport.finished(now) if audio is None else audio.loop is None and t >= end
                 if done or (max_seconds is not None and now - start >= max_seconds):
                     break
                 next_frame += period
@@ -133,7 +135,3 @@ def _heard(audio: AudioClock, end: float) -> float:
     """The audio clock's time, held at the end as the transport's is (looped, it wraps)."""
     t = audio.position()
     return t if audio.loop is not None else min(t, end)
-
-
-def _past(audio: AudioClock, end: float) -> bool:
-    return audio.loop is None and audio.position() >= end
