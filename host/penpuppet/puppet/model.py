@@ -21,7 +21,7 @@ from __future__ import annotations
 
 import math
 import re
-from collections.abc import Mapping
+from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any
@@ -142,3 +142,16 @@ def limit_problems(rig: Rig, puppet: Puppet, where: str = "$") -> list[Problem]:
             )
         return problems
     return []
+
+
+def speed_limits(rig: Rig, puppets: Iterable[Puppet]) -> np.ndarray:
+    """Each pose channel's speed limit (radians or rig units a second) that ``puppets``'
+    channels put on it: the slowest channel driving it; ``inf`` where none does."""
+    limit = np.full(rig.rest.values.size, np.inf)
+    for puppet in puppets:
+        for ch, i in zip(puppet.channels, puppet.drive_index(rig), strict=True):
+            per_drive = abs(ch.units_per_drive)
+            if ch.drive not in ("root_x", "root_y"):
+                per_drive *= 180.0 / math.pi  # units a radian
+            limit[i] = min(limit[i], ch.max_speed / per_drive)
+    return limit

@@ -29,6 +29,7 @@ from penpuppet.puppet.files import puppet_to_dict, puppets_of
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Rig
 from penpuppet.rig.files import pose_from_dict, pose_to_dict, rig_from_dict, rig_to_dict
+from penpuppet.show.cues import cues_to_dict, decode_cues
 from penpuppet.show.model import Show, Skin
 from penpuppet.show.samples import (
     TIME_LIMIT,
@@ -40,7 +41,7 @@ from penpuppet.show.tracks import audio_to_dict, decode_audio
 
 SHOW_FORMAT = "penpuppet-show"
 COLOUR = re.compile(r"#[0-9a-fA-F]{6}")  # a layer's colour in the app
-VERSION = 3  # 3: audio tracks; 2: layers say what they hold outside their takes (1: both ends)
+VERSION = 3  # 3: audio tracks and cues; 2: layers say what they hold outside their takes (1: both ends)
 MAX_PANEL = 64
 MAX_SKIN_PATH = 1024  # bytes in a path the show names (a skin's image, an audio file)
 
@@ -104,6 +105,7 @@ def show_to_dict(show: Show) -> dict[str, Any]:
         **({"pen": settings_to_dict(show.pen)} if show.pen is not None else {}),
         **({"skins": [_skin_to_dict(s) for s in show.skins]} if show.skins else {}),
         **audio_to_dict(show),
+        **({"cues": cues_to_dict(show.cues)} if show.cues else {}),
     }
 
 
@@ -352,7 +354,7 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     check.unknown_keys(
         data,
         {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen", "skins"}
-        | {"audio"},
+        | {"audio", "cues"},
         "$",
     )
     check.name(data.get("name"), "$.name")
@@ -370,11 +372,14 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
             key_sets.append(key_set)
     layers: list[Layer] = []
     layer_names: dict[str, int] = {}
-    for i, layer in enumerate(check.list_of(data.get("layers", []), "$.layers")):
+    raw_layers = check.list_of(data.get("layers", []), "$.layers")
+    for i, layer in enumerate(raw_layers):
         check.unique_name(layer, layer_names, "$.layers", i, "layer")
         decoded = _decode_layer(check, rig, set(names), layer, f"$.layers[{i}]", version)
         if decoded is not None:
             layers.append(decoded)
+    whole = len(layers) == len(raw_layers) and len(layer_names) == len(layers)
+    cues = decode_cues(check, rig, layers if whole else None, data.get("cues"), version)
     puppet = data.get("puppet")
     puppets: Mapping[str, Puppet] | None = {}
     if puppet is not None and not isinstance(puppet, dict):
@@ -398,6 +403,7 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
         # a back-end's puppet file is named again when the show is saved
         {backend: ref for backend, ref in (puppet or {}).items() if isinstance(ref, str)},
         audio,
+        cues,
     )
 
 

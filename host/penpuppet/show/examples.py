@@ -17,6 +17,7 @@ from collections.abc import Callable, Sequence
 from dataclasses import replace
 from pathlib import Path
 
+from penpuppet.perform.cues import Blend, Cue
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import Layer
 from penpuppet.perform.takes import DirectTake, PenTake, Samples
@@ -32,6 +33,7 @@ from penpuppet.sound.voice import RATE as VOICE_RATE
 from penpuppet.sound.voice import read_voice
 
 RATE = 100.0  # samples per second of the synthetic performances
+WAVING = ("elbow_f", "hand_f")  # the shadow puppet's front arm
 LIMBS = ("elbow_l", "hand_l", "elbow_r", "hand_r", "knee_l", "foot_l", "knee_r", "foot_r")
 
 
@@ -279,7 +281,15 @@ def build_shadow_play() -> Show:
         (DirectTake("body", 0.0, Samples.from_rows(steps)),),
         frozenset({"root_x", "root_y"}),
     )
-    return Show("shadow-play", rig, (keys,), (act, walk_in), default_puppets(rig))
+    # its parts as cues for ``serve``: standing as the idle, the wave on the front arm over
+    # whatever plays, the bow after the cue playing
+    cues = (
+        Cue("stand", ("act",), span=(0.0, 1.6), idle=True),
+        Cue("wave", ("act",), span=(1.6, 3.9), policy="layer", mask=frozenset(WAVING)),
+        Cue("bow", ("act",), span=(4.2, 6.4), policy="queue", blend_in=Blend(0.8)),
+    )
+    show = Show("shadow-play", rig, (keys,), (act, walk_in), default_puppets(rig))
+    return replace(show, cues=cues)
 
 
 def default_puppets(rig: Rig) -> dict[str, Puppet]:

@@ -6,7 +6,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
+import numpy as np
+
 from penpuppet.pen.source import PenSettings
+from penpuppet.perform.cues import Cue, CueDeck
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import Composer, Layer
 from penpuppet.perform.takes import Take
@@ -56,10 +59,15 @@ class Show:
     # the show file names, and saving names again
     puppet_files: Mapping[str, str] = field(default_factory=dict)
     audio: tuple[AudioTrack, ...] = ()  # the sound the show plays, and its clock follows
+    cues: tuple[Cue, ...] = ()  # clips fired live, each blending in (``perform/cues.py``)
 
     @cached_property
     def composer(self) -> Composer:
         return Composer(self.rig, self.key_sets, self.layers)
+
+    def cue_deck(self, speed: np.ndarray | None = None) -> CueDeck:
+        """The show's cues compiled for playing, each channel held to ``speed`` (see CueDeck)."""
+        return CueDeck(self.rig, self.key_sets, self.layers, self.cues, speed)
 
     @property
     def duration(self) -> float:
