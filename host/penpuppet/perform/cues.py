@@ -187,13 +187,22 @@ class CueDeck:
 
     # -- events ----------------------------------------------------------------------------------
 
-    def start(self, t: float) -> CueState:
-        """The state at the start: the idle cue playing (or the rest pose)."""
-        return CueState(base=Playing(self.idle, t) if self.idle else None)
+    def start(self, t: float, after: CueState | None = None) -> CueState:
+        """The state at the start: the idle cue playing (or the rest pose); ``after`` another
+        deck's state (a show loaded in place of another): from the pose it output, blending,
+        its live channels kept."""
+        state = CueState(base=self._playing(self.idle, t) if self.idle else None)
+        if after is None or after.last is None:
+            return state
+        state = replace(state, live=after.live, last=after.last, last_at=after.last_at)
+        blend = self.cues[self.idle].blend_in if self.idle else Blend()
+        return self._fade(state, self.every, t, blend)
 
     def go(self, state: CueState, name: str, t: float) -> CueState:
         """Fire cue ``name`` at ``t`` by its policy. Raises KeyError for a cue not there and
         ValueError for a queue already full."""
+        if name not in self.cues:
+            raise KeyError(f"no cue {name!r} (there are {', '.join(self.cues) or 'none'})")
         cue = self.cues[name]
         if cue.policy == "layer":
             layers = tuple(p for p in state.layers if p.cue != name)

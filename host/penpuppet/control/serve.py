@@ -1,0 +1,268 @@
+"""``serve``: the headless show controller. The idle cue plays on the outputs, and cues, the
+transport and live channels come over OSC (``control/osc.py``, ``host/docs/osc.md``).
+
+The loop is ``play``'s: a pose each period from the cue engine (``perform/cues.py``) to every
+output, each through its own output loop and safety layer, and one status line (``stage/status``).
+A command that arrives between frames is applied at once and its pose sent then (at most every
+quarter period), so a cue reaches the outputs within a fraction of a frame; at most ``PER_FRAME``
+commands are taken a frame, the rest wait in the server's bounded queue. Loading a show happens
+beside the loop (reading a file must not hold a frame back), and the new show's cues take over
+blending from the pose last sent. The end (``max_seconds``), Ctrl-C or SIGTERM stops every output
+in its safe state.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import threading
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+from pathlib import Path, PurePosixPath
+from typing import Any
+
+import numpy as np
+
+from penpuppet.control.osc import Command, OscServer
+from penpuppet.perform.cues import CueDeck, CueState
+from penpuppet.perform.layers import channels
+from penpuppet.perform.transport import Transport
+from penpuppet.puppet.backend import Output
+from penpuppet.puppet.model import speed_limits
+from penpuppet.puppet.output import PuppetOutput, realtime_priority
+from penpuppet.rig.pose import Pose
+from penpuppet.show.model import Show
+from penpuppet.show.recovery import open_show
+from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
+
+PER_FRAME = 32  # commands taken a frame
+EARLY = 0.25  # of a period: the least time between a frame and one sent early for a command
+
+
+@dataclass(frozen=True)
+class ServeResult:
+    frames: int
+    interrupted: bool
+    lost: str | None = None  # an output was lost and had not come back at the end
+
+
+def output_speed_limits(show: Show, outputs: Sequence[Output]) -> np.ndarray:
+    """Each pose channel's speed limit that the outputs' puppets put on it (none for ``sim``)."""
+    puppets = [o.puppet for o in outputs if isinstance(o, PuppetOutput)]
+    return speed_limits(show.rig, puppets)
+
+
+def show_spec_problem(spec: str) -> str | None:
+    """Why ``/load`` may not read ``spec``: it names a bundled show, or a ``.json`` file by a
+    path relative to the folder of the show served first, inside it (a sender on the network
+    reads nothing else)."""
+    p = PurePosixPath(spec.replace("\\", "/"))
+    if p.is_absolute() or ".." in p.parts or any(c < " " for c in spec):
+        return "a show is a bundled name or a path inside the served show's folder"
+    if ("/" in spec or "." in spec) and p.suffix != ".json":
+        return "a show file's name ends in .json"
+    return None
+
+
+class Controller:
+    """The shows, the cue engine's state and the transport, and what each command does."""
+
+    def __init__(self, show: Show, outputs: Sequence[Output], clock: Clock) -> None:
+        self.show, self.outputs, self.clock = show, list(outputs), clock
+        self.folder = Path(show.folder) if show.folder else Path.cwd()
+        self.speed = output_speed_limits(show, outputs)
+        self.deck: CueDeck = show.cue_deck(self.speed)
+        self.transport = Transport(math.inf)
+        now = clock()
+        self.transport.seek(0.0, now)
+        self.transport.play(now)
+        self.state: CueState = self.deck.start(0.0)
+        self.frames = 0
+        self._loading: threading.Thread | None = None
+        self._loaded: tuple[Command, Show | None, str | None] | None = None
+        self.server: OscServer | None = None
+
+    @property
+    def t(self) -> float:
+        return self.transport.position(self.clock())
+
+    def frame(self) -> Pose:
+        """The pose now, sent to every output."""
+        self._take_loaded()
+        self.state, values = self.deck.advance(self.state, self.t)
+        pose = Pose(values)
+        now = self.clock()
+        for output in self.outputs:
+            output.send(pose, now)
+        self.frames += 1
+        return pose
+
+    def apply(self, command: Command) -> tuple[str, Any]:
+        """What ``command`` does: ``("ok", data)`` or ``("error", why)``."""
+        t, now = self.t, self.clock()
+        name, args = command.name, command.args
+        try:
+            if name == "go":
+                self.state = self.deck.go(self.state, args[0], t)
+            elif name == "stop":
+                self.state = self.deck.stop(self.state, t, args[0] if args else None)
+            elif name == "play":
+                self.transport.play(now)
+            elif name == "pause":
+                self.transport.pause(now)
+            elif name == "seek":
+                self.state = self.deck.seek(self.state, float(args[0]), t)
+            elif name == "channel":
+                self.state = self.deck.set_live(self.state, args[0], self._value(*args))
+            elif name == "release":
+                self.state = self.deck.release(self.state, t, args[0] if args else None)
+            elif name == "load":
+                return self._load(command)
+            elif name == "cues":
+                return "ok", [
+                    {"name": c.name, "policy": c.policy, "idle": c.idle, "loop": c.loops}
+                    for c in self.deck.cues.values()
+                ]
+            elif name == "status":
+                return "ok", self.status()
+            return "ok", None
+        except KeyError as e:
+            return "error", str(e.args[0] if e.args else e)
+        except ValueError as e:
+            return "error", str(e)
+
+    def _value(self, channel: str, value: float) -> float:
+        """A joint's value is given in degrees, the root's place in rig units."""
+        if channel not in channels(self.show.rig):
+            raise KeyError(f"no channel {channel!r} in rig {self.show.rig.name!r}")
+        return float(value) if channel in ("root_x", "root_y") else math.radians(value)
+
+    def status(self) -> dict[str, Any]:
+        t = self.t
+        figures = [o.figures() for o in self.outputs]
+        return {
+            "show": self.show.name,
+            "clock": round(t, 4),
+            "playing": self.transport.playing,
+            **self.deck.describe(self.state, t),
+            "frames": self.frames,
+            "outputs": [
+                {"name": f.name, "state": f.state, "frames": f.frames, "faults": list(f.faults)}
+                for f in figures
+            ],
+            "osc": self.server.counts.as_dict() if self.server else None,
+        }
+
+    # -- loading beside the loop ------------------------------------------------------------------
+
+    def _load(self, command: Command) -> tuple[str, Any]:
+        spec = command.args[0]
+        if (why := show_spec_problem(spec)) is not None:
+            return "error", why
+        if self._loading is not None:
+            return "error", "a show is loading already"
+        path = str(self.folder / spec) if spec.endswith(".json") else spec
+
+        def load() -> None:
+            try:
+                show = open_show(path).show
+            except Exception as e:  # a file that is not a show: said to the sender
+                self._loaded = (command, None, str(e).splitlines()[0])
+            else:
+                self._loaded = (command, show, None)
+
+        self._loading = threading.Thread(target=load, name="penpuppet-load", daemon=True)
+        self._loading.start()
+        return "loading", spec
+
+    def _take_loaded(self) -> None:
+        if self._loaded is None:
+            return
+        (command, show, error), self._loaded, self._loading = self._loaded, None, None
+        if show is not None:
+            error = self._take_over(show)
+        if self.server is not None:
+            self.server.reply(command, "error" if error else "ok", error or self.show.name)
+
+    def _take_over(self, show: Show) -> str | None:
+        """``show`` in place of the one served, or why not."""
+        if show.rig.joint_names != self.show.rig.joint_names:
+            return f"rig {show.rig.name!r} has other joints than {self.show.rig.name!r} served"
+        try:
+            deck = show.cue_deck(self.speed)
+        except ValueError as e:
+            return str(e)
+        self.show, self.deck = show, deck
+        self.state = deck.start(self.t, self.state)
+        return None
+
+
+def serve(
+    show: Show,
+    outputs: Sequence[Output],
+    server: OscServer,
+    *,
+    rate: float = 50.0,
+    status: StatusLine | None = None,
+    clock: Clock = time.monotonic,
+    sleep: Sleep = time.sleep,
+    max_seconds: float | None = None,
+    ready: Callable[[Controller], None] | None = None,
+    halt: threading.Event | None = None,
+) -> ServeResult:
+    """Run until ``max_seconds``, ``halt`` or Ctrl-C (SIGTERM), then every output in its safe
+    state. ``ready`` is given the controller before the first frame (a test's or bench's look
+    inside)."""
+    control = Controller(show, outputs, clock)
+    control.server = server
+    if ready is not None:
+        ready(control)
+    period = 1.0 / rate
+    start = clock()
+    next_frame, last_frame = start, -math.inf
+    interrupted = False
+    priority = realtime_priority() if sleep is time.sleep else contextlib.nullcontext(False)
+    with priority:
+        try:
+            while (max_seconds is None or clock() - start < max_seconds) and not (
+                halt is not None and halt.is_set()
+            ):
+                for command in server.take(PER_FRAME):
+                    status_, data = control.apply(command)
+                    server.reply(command, status_, data)
+                now = clock()
+                if now >= next_frame or now - last_frame >= EARLY * period:
+                    control.frame()
+                    last_frame = now
+                if now >= next_frame:
+                    next_frame += period
+                    if next_frame < now:
+                        next_frame = now + period  # late: do not catch up in a burst
+                if status and status.due():
+                    status.update(live_line(_head(control), outputs[0].figures(), status.width))
+                delay = next_frame - clock()
+                if delay > 0:
+                    server.arrived.wait(delay)  # a command wakes the loop early
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            for output in outputs:
+                output.stop()
+            server.close()
+    lost = "; ".join(o.lost for o in outputs if o.lost) or None
+    if status:
+        head = f"serve {control.show.name}: {control.frames} frames"
+        lines = [line for o in outputs for line in final_lines(head, o.figures(), status.end_width)]
+        status.done(lines)
+    return ServeResult(control.frames, interrupted, lost)
+
+
+def _head(control: Controller) -> str:
+    """``serve shadow-play wave+stand 1.20 s``: the show, what plays and where."""
+    state, deck = control.state, control.deck
+    base = state.base
+    playing = "+".join([*(p.cue for p in state.layers), base.cue if base else "rest"])
+    where = deck.clips[base.cue].local(base, control.t) if base else 0.0
+    paused = "" if control.transport.playing else " paused"
+    return f"serve {control.show.name} {playing} {where:.2f} s{paused}"
