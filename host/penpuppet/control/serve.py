@@ -221,7 +221,7 @@ def serve(
     period = 1.0 / rate
     start = clock()
     next_frame, last_frame = start, -math.inf
-    interrupted = False
+    interrupted = pending = False  # pending: a command applied, its pose not yet sent
     priority = realtime_priority() if sleep is time.sleep else contextlib.nullcontext(False)
     with priority:
         try:
@@ -231,17 +231,20 @@ def serve(
                 for command in server.take(PER_FRAME):
                     status_, data = control.apply(command)
                     server.reply(command, status_, data)
+                    pending = True
                 now = clock()
-                if now >= next_frame or now - last_frame >= EARLY * period:
+                due = now >= next_frame
+                if due or (pending and now - last_frame >= EARLY * period):
                     control.frame()
-                    last_frame = now
-                if now >= next_frame:
+                    last_frame, pending = now, False
+                if due:
                     next_frame += period
                     if next_frame < now:
                         next_frame = now + period  # late: do not catch up in a burst
                 if status and status.due():
                     status.update(live_line(_head(control), outputs[0].figures(), status.width))
-                delay = next_frame - clock()
+                wake = min(next_frame, last_frame + EARLY * period) if pending else next_frame
+                delay = wake - clock()
                 if delay > 0:
                     server.arrived.wait(delay)  # a command wakes the loop early
         except KeyboardInterrupt:
