@@ -22,7 +22,12 @@ def test_the_bundled_cues_round_trip_exactly_and_compile() -> None:
     show = load_show("shadow-play")
     assert [c.name for c in show.cues] == ["stand", "wave", "bow"]
     assert show.cues[1] == Cue(
-        "wave", ("act",), span=(1.6, 3.9), policy="layer", mask=frozenset({"elbow_f", "hand_f"})
+        "wave",
+        ("act",),
+        span=(1.6, 3.9),
+        policy="layer",
+        mask=frozenset({"elbow_f", "hand_f"}),
+        note=62,
     )
     again = show_from_dict(json.loads(dumps_show(show)))
     assert again.cues == show.cues and dumps_show(again) == dumps_show(show)
@@ -68,6 +73,8 @@ BAD = [
     ({"name": "x", "loop": "yes"}, r"\$\.cues\[0\]\.loop: expected true or false"),
     ({"name": "x", "colour": 1}, r"\$\.cues\[0\]\.colour: unknown key"),
     ({"layers": ["act"]}, r"\$\.cues\[0\]\.name: "),
+    ({"name": "x", "note": 128}, r"\$\.cues\[0\]\.note: expected a MIDI note from 0 to 127"),
+    ({"name": "x", "note": True}, r"\$\.cues\[0\]\.note: expected a MIDI note"),
 ]
 
 
@@ -83,12 +90,13 @@ def test_two_idle_cues_and_two_of_one_name_are_refused() -> None:
     data = shadow()
     first = copy.deepcopy(data["cues"][0])
     data["cues"].append({**first, "name": "other"})
-    data["cues"].append({**data["cues"][1], "idle": False})
+    data["cues"].append({**data["cues"][1], "idle": False, "note": 60})
     with pytest.raises(FormatError) as e:
         show_from_dict(data)
     text = str(e.value)
     assert "$.cues[3].idle: a character has one idle cue ($.cues[0] is)" in text
     assert "$.cues[4].name: duplicate cue name 'wave' (first at $.cues[1])" in text
+    assert "$.cues[4].note: note 60 fires $.cues[0]" in text
 
 
 def test_a_cue_over_layers_with_no_takes_needs_a_range() -> None:

@@ -47,6 +47,12 @@ def setup_serve(p: argparse.ArgumentParser) -> None:
         help="the address to take OSC on (default: 127.0.0.1, this machine only; 0.0.0.0 or "
         "a LAN address lets others cue the puppet: anyone who can reach it can)",
     )
+    p.add_argument(
+        "--midi",
+        metavar="PORT",
+        help="a MIDI input whose notes fire the cues that name them (a cue's note): a port's "
+        "name (penpuppet timecode ports lists them), virtual:NAME, or tcp:HOST:PORT",
+    )
     add_seconds(p)
     p.set_defaults(func=cmd_serve)
 
@@ -76,9 +82,21 @@ def cmd_serve(args: argparse.Namespace) -> int:
         if isinstance(e, OSError):
             raise UsageError(str(e)) from None
         raise
+    midi = None
+    if args.midi is not None:
+        from penpuppet.control.midi import MidiError
+        from penpuppet.control.midi_cues import MidiCues
+
+        try:
+            midi = MidiCues(args.midi, server.submit)
+        except MidiError as e:
+            server.close()
+            for o in opened:
+                o.stop()
+            raise UsageError(str(e)) from None
     host, port = server.address
     say(f"serve {show.name}: OSC on {host}:{port}, cues: {', '.join(c.name for c in show.cues)}")
-    result = serve(show, opened, server, status=StatusLine(), max_seconds=args.seconds)
+    result = serve(show, opened, server, status=StatusLine(), max_seconds=args.seconds, midi=midi)
     if result.lost:
         print(
             f"penpuppet: an output was lost and did not come back: {result.lost}", file=sys.stderr

@@ -218,13 +218,19 @@ class OscServer:
                 self.counts.refused += 1
                 self.reply(command, "error", f"{command.address}: {usage(name)}")
                 continue
-            try:
-                self.queue.put_nowait(command)
-            except queue.Full:
-                self.counts.dropped += 1
-                continue
-            self.counts.accepted += 1
-            self.arrived.set()
+            self.submit(command)
+
+    def submit(self, command: Command) -> bool:
+        """Queue ``command`` for the loop (from any thread: MIDI's too); False, counted, when
+        the queue is full."""
+        try:
+            self.queue.put_nowait(command)
+        except queue.Full:
+            self.counts.dropped += 1
+            return False
+        self.counts.accepted += 1
+        self.arrived.set()
+        return True
 
     def _messages(self, data: bytes, depth: int) -> list[tuple[str, tuple[Any, ...]]]:
         if depth > MAX_DEPTH:

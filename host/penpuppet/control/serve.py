@@ -1,5 +1,6 @@
 """``serve``: the headless show controller. The idle cue plays on the outputs, and cues, the
-transport and live channels come over OSC (``control/osc.py``, ``host/docs/osc.md``).
+transport and live channels come over OSC (``control/osc.py``, ``host/docs/osc.md``); MIDI notes
+fire cues too (``control/midi_cues.py``).
 
 The loop is ``play``'s: a pose each period from the cue engine (``perform/cues.py``) to every
 output, each through its own output loop and safety layer, and one status line (``stage/status``).
@@ -24,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from penpuppet.control.midi_cues import MidiCues
 from penpuppet.control.osc import Command, OscServer
 from penpuppet.perform.cues import CueDeck, CueState
 from penpuppet.perform.layers import channels
@@ -82,6 +84,7 @@ class Controller:
         self._loading: threading.Thread | None = None
         self._loaded: tuple[Command, Show | None, str | None] | None = None
         self.server: OscServer | None = None
+        self.midi: MidiCues | None = None
 
     @property
     def t(self) -> float:
@@ -117,6 +120,11 @@ class Controller:
                 self.state = self.deck.set_live(self.state, args[0], self._value(*args))
             elif name == "release":
                 self.state = self.deck.release(self.state, t, args[0] if args else None)
+            elif name == "note":
+                cue = next((c.name for c in self.deck.cues.values() if c.note == args[0]), None)
+                if cue is None:
+                    return "error", f"no cue has note {args[0]}"
+                self.state = self.deck.go(self.state, cue, t)
             elif name == "load":
                 return self._load(command)
             elif name == "cues":
@@ -152,6 +160,7 @@ class Controller:
                 for f in figures
             ],
             "osc": self.server.counts.as_dict() if self.server else None,
+            **({"midi": vars(self.midi.counts).copy()} if self.midi else {}),
         }
 
     # -- loading beside the loop ------------------------------------------------------------------
@@ -210,12 +219,13 @@ def serve(
     max_seconds: float | None = None,
     ready: Callable[[Controller], None] | None = None,
     halt: threading.Event | None = None,
+    midi: MidiCues | None = None,
 ) -> ServeResult:
     """Run until ``max_seconds``, ``halt`` or Ctrl-C (SIGTERM), then every output in its safe
     state. ``ready`` is given the controller before the first frame (a test's or bench's look
     inside)."""
     control = Controller(show, outputs, clock)
-    control.server = server
+    control.server, control.midi = server, midi
     if ready is not None:
         ready(control)
     period = 1.0 / rate
@@ -253,6 +263,8 @@ def serve(
             for output in outputs:
                 output.stop()
             server.close()
+            if midi is not None:
+                midi.close()
     lost = "; ".join(o.lost for o in outputs if o.lost) or None
     if status:
         head = f"serve {control.show.name}: {control.frames} frames"

@@ -67,6 +67,7 @@ class Cue:
     mask: frozenset[str] | None = None  # a layer cue's channels; None: its layers' masks
     blend_in: Blend = field(default_factory=Blend)
     blend_out: Blend = field(default_factory=Blend)
+    note: int | None = None  # the MIDI note (0 to 127) that fires it
 
     @property
     def loops(self) -> bool:

@@ -17,7 +17,7 @@ from penpuppet.show.samples import TIME_LIMIT
 
 CUES_SINCE = 3  # the show format's version that brought cues
 FIELDS = {"name", "layers", "take", "range", "policy", "loop", "idle", "mask"}
-FIELDS |= {"blend_in", "blend_out"}
+FIELDS |= {"blend_in", "blend_out", "note"}
 
 
 def cues_to_dict(cues: Sequence[Cue]) -> list[dict[str, Any]]:
@@ -33,6 +33,7 @@ def cues_to_dict(cues: Sequence[Cue]) -> list[dict[str, Any]]:
             "mask": None if c.mask is None else sorted(c.mask),
             "blend_in": _blend_to_dict(c.blend_in),
             "blend_out": _blend_to_dict(c.blend_out),
+            "note": c.note,
         }
         for c in cues
     ]
@@ -55,6 +56,7 @@ def decode_cues(
     cues: list[Cue] = []
     names: dict[str, int] = {}
     idle: int | None = None
+    notes: dict[int, int] = {}
     for i, data in enumerate(check.list_of(raw, "$.cues")):
         here = f"$.cues[{i}]"
         check.unique_name(data, names, "$.cues", i, "cue")
@@ -66,6 +68,11 @@ def decode_cues(
                 check.add(f"{here}.idle", f"a character has one idle cue ($.cues[{idle}] is)")
                 continue
             idle = i
+        if cue.note is not None:
+            if cue.note in notes:
+                check.add(f"{here}.note", f"note {cue.note} fires $.cues[{notes[cue.note]}]")
+                continue
+            notes[cue.note] = i
         cues.append(cue)
     return tuple(cues)
 
@@ -146,6 +153,12 @@ def _decode_cue(
                 check.add(f"{where}.mask[{j}]", f"{shown_value(ch)} is not a channel of the rig")
                 ok = False
         mask = frozenset(str(ch) for ch in names) if isinstance(mask, list) else None
+    note = data.get("note")
+    if note is not None and (
+        isinstance(note, bool) or not isinstance(note, int) or not 0 <= note <= 127
+    ):
+        check.add(f"{where}.note", f"expected a MIDI note from 0 to 127, got {shown_value(note)}")
+        ok = False
     blend_in = _decode_blend(check, data.get("blend_in"), f"{where}.blend_in")
     blend_out = _decode_blend(check, data.get("blend_out"), f"{where}.blend_out")
     if not ok or blend_in is None or blend_out is None:
@@ -161,6 +174,7 @@ def _decode_cue(
         mask,
         blend_in,
         blend_out,
+        note,
     )
     if layers is not None and span is None:
         a, b = clip_span(cue, layers)

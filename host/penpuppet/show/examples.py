@@ -282,11 +282,11 @@ def build_shadow_play() -> Show:
         frozenset({"root_x", "root_y"}),
     )
     # its parts as cues for ``serve``: standing as the idle, the wave on the front arm over
-    # whatever plays, the bow after the cue playing
+    # whatever plays, the bow after the cue playing; fired by MIDI notes C4, D4 and E4 too
     cues = (
-        Cue("stand", ("act",), span=(0.0, 1.6), idle=True),
-        Cue("wave", ("act",), span=(1.6, 3.9), policy="layer", mask=frozenset(WAVING)),
-        Cue("bow", ("act",), span=(4.2, 6.4), policy="queue", blend_in=Blend(0.8)),
+        Cue("stand", ("act",), span=(0.0, 1.6), idle=True, note=60),
+        Cue("wave", ("act",), span=(1.6, 3.9), policy="layer", mask=frozenset(WAVING), note=62),
+        Cue("bow", ("act",), span=(4.2, 6.4), policy="queue", blend_in=Blend(0.8), note=64),
     )
     show = Show("shadow-play", rig, (keys,), (act, walk_in), default_puppets(rig))
     return replace(show, cues=cues)
