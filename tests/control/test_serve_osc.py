@@ -317,3 +317,38 @@ def test_serve_refuses_a_bad_listen_address_in_one_line() -> None:
         taken.close()
     two = run_cli("serve", "shadow-play", "--listen", "127.0.0.1:9", "--osc", "10")
     assert two.returncode == 1 and "name two ports" in two.stderr
+
+
+def test_each_frame_s_pose_goes_out_over_osc_to_a_listener() -> None:
+    from pythonosc.dispatcher import Dispatcher
+    from pythonosc.osc_server import ThreadingOSCUDPServer
+
+    from penpuppet.control.osc import PoseOut
+    from penpuppet.perform.layers import channels
+
+    got: dict[str, list[tuple[Any, ...]]] = {"/penpuppet/pose": [], "/penpuppet/channels": []}
+    dispatcher = Dispatcher()
+    for address in got:
+        dispatcher.map(address, lambda a, *args: got[a].append(args))
+    listener = ThreadingOSCUDPServer(("127.0.0.1", 0), dispatcher)
+    threading.Thread(target=listener.serve_forever, daemon=True).start()
+    show = load_show("shadow-play")
+    output, server = SimOutput(show.rig), OscServer(("127.0.0.1", 0))
+    pose_out = PoseOut(listener.server_address, channels(show.rig))
+    try:
+        serve(show, [output], server, max_seconds=0.3, pose_out=pose_out)
+        assert wait_for(lambda: len(got["/penpuppet/pose"]) == pose_out.sent, 5.0)
+    finally:
+        listener.shutdown()
+        listener.server_close()
+    assert got["/penpuppet/channels"][0] == channels(show.rig)
+    last = got["/penpuppet/pose"][-1]
+    assert output.last is not None and len(last) == output.last.values.size
+    want = [*output.last.values[:2], *(math.degrees(v) for v in output.last.values[2:])]
+    assert last == pytest.approx(want, abs=1e-4)  # float32 on the wire
+    assert pose_out.sent == output.frames > 5
+
+
+def test_osc_out_needs_a_host_and_a_port() -> None:
+    result = run_cli("serve", "shadow-play", "--osc-out", "9000")
+    assert result.returncode == 1 and "--osc-out: expected HOST:PORT, got '9000'" in result.stderr

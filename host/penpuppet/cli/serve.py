@@ -4,6 +4,7 @@ from __future__ import annotations
 
 # imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
+import contextlib
 import sys
 from typing import TYPE_CHECKING
 
@@ -53,6 +54,12 @@ def setup_serve(p: argparse.ArgumentParser) -> None:
         help="a MIDI input whose notes fire the cues that name them (a cue's note): a port's "
         "name (penpuppet timecode ports lists them), virtual:NAME, or tcp:HOST:PORT",
     )
+    p.add_argument(
+        "--osc-out",
+        metavar="HOST:PORT",
+        help="also send each frame's pose there over OSC, for other tools (/penpuppet/pose: "
+        "root x, y, then every joint in degrees; /penpuppet/channels: their names)",
+    )
     add_seconds(p)
     p.set_defaults(func=cmd_serve)
 
@@ -64,45 +71,60 @@ def _port(text: str) -> int:
 
 
 def cmd_serve(args: argparse.Namespace) -> int:
-    from penpuppet.control.osc import OscServer, parse_listen
+    from penpuppet.control.midi import MidiError
+    from penpuppet.control.osc import OscServer, PoseOut, parse_listen
     from penpuppet.control.serve import serve
+    from penpuppet.perform.layers import channels
     from penpuppet.stage.status import StatusLine
 
     try:
         listen = parse_listen(args.listen, args.osc)
+        out_to = _host_port(args.osc_out) if args.osc_out is not None else None
     except ValueError as e:
-        raise UsageError(f"--listen: {e}") from None
+        raise UsageError(str(e)) from None
     show = show_arg(args.show)
-    opened = _outputs(args.output or ["sim"], show)
-    try:
-        server = OscServer(listen)
-    except BaseException as e:
-        for o in opened:
-            o.stop()
-        if isinstance(e, OSError):
-            raise UsageError(str(e)) from None
-        raise
-    midi = None
-    if args.midi is not None:
-        from penpuppet.control.midi import MidiError
-        from penpuppet.control.midi_cues import MidiCues
-
+    with contextlib.ExitStack() as opened:  # what is open so far, closed if the next fails
+        outputs = _outputs(args.output or ["sim"], show)
+        for o in outputs:
+            opened.callback(o.stop)
         try:
-            midi = MidiCues(args.midi, server.submit)
-        except MidiError as e:
-            server.close()
-            for o in opened:
-                o.stop()
+            server = OscServer(listen)
+            opened.callback(server.close)
+            pose_out = None if out_to is None else PoseOut(out_to, channels(show.rig))
+            if pose_out is not None:
+                opened.callback(pose_out.close)
+            midi = None
+            if args.midi is not None:
+                from penpuppet.control.midi_cues import MidiCues
+
+                midi = MidiCues(args.midi, server.submit)
+        except (OSError, MidiError) as e:
             raise UsageError(str(e)) from None
+        opened.pop_all()  # serve closes them all from here on
     host, port = server.address
     say(f"serve {show.name}: OSC on {host}:{port}, cues: {', '.join(c.name for c in show.cues)}")
-    result = serve(show, opened, server, status=StatusLine(), max_seconds=args.seconds, midi=midi)
+    result = serve(
+        show,
+        outputs,
+        server,
+        status=StatusLine(),
+        max_seconds=args.seconds,
+        midi=midi,
+        pose_out=pose_out,
+    )
     if result.lost:
         print(
             f"penpuppet: an output was lost and did not come back: {result.lost}", file=sys.stderr
         )
         return 1
     return 0
+
+
+def _host_port(text: str) -> tuple[str, int]:
+    host, _, port = text.rpartition(":")
+    if not (host and port.isdigit() and 0 < int(port) <= 65535):
+        raise ValueError(f"--osc-out: expected HOST:PORT, got {text!r}")
+    return host.strip("[]"), int(port)
 
 
 def _outputs(specs: list[str], show: Show) -> list[Output]:

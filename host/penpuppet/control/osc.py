@@ -276,3 +276,45 @@ def usage(name: str) -> str:
 
 def reply_text(command: Command, status: str, data: Any) -> str:
     return json.dumps({"address": command.address, "status": status, "data": data})
+
+
+class PoseOut:
+    """Each frame's pose sent to another tool: ``/penpuppet/pose`` with one float per channel
+    (``root_x``, ``root_y`` in rig units, then each joint's angle in degrees, in the rig's
+    order), and ``/penpuppet/channels`` with their names at the start and once a second, so that
+    a listener that comes late learns the order. Sent and forgotten: a listener that is not
+    there costs nothing."""
+
+    def __init__(self, to: Address, names: tuple[str, ...]) -> None:
+        from pythonosc.osc_message_builder import OscMessageBuilder  # the control extra
+
+        self._builder = OscMessageBuilder
+        host, port = to
+        try:
+            info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)[0]
+        except socket.gaierror as e:
+            raise OSError(f"--osc-out {host}: not an address here ({e.strerror})") from None
+        self.to = info[4]
+        self.sock = socket.socket(info[0], socket.SOCK_DGRAM)
+        self.names = names
+        self.sent = 0
+        self._named_at: float | None = None
+
+    def send(self, values: Any, now: float) -> None:
+        """``values``: the pose's channels as the cue engine gives them (radians for joints)."""
+        if self._named_at is None or now - self._named_at >= 1.0:
+            self._send("/penpuppet/channels", self.names)
+            self._named_at = now
+        shown = [float(v) for v in values[:2]] + [math.degrees(float(v)) for v in values[2:]]
+        self._send("/penpuppet/pose", shown)
+        self.sent += 1
+
+    def _send(self, address: str, args: Any) -> None:
+        b = self._builder(address)
+        for a in args:
+            b.add_arg(a, "f" if isinstance(a, float) else "s")
+        with contextlib.suppress(OSError):  # nobody listening, or the network down: not ours
+            self.sock.sendto(b.build().dgram, self.to)
+
+    def close(self) -> None:
+        self.sock.close()

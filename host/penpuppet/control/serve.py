@@ -1,6 +1,7 @@
 """``serve``: the headless show controller. The idle cue plays on the outputs, and cues, the
 transport and live channels come over OSC (``control/osc.py``, ``host/docs/osc.md``); MIDI notes
-fire cues too (``control/midi_cues.py``).
+fire cues too (``control/midi_cues.py``), and each frame's pose can go to another tool over OSC
+(``PoseOut``).
 
 The loop is ``play``'s: a pose each period from the cue engine (``perform/cues.py``) to every
 output, each through its own output loop and safety layer, and one status line (``stage/status``).
@@ -26,7 +27,7 @@ from typing import Any
 import numpy as np
 
 from penpuppet.control.midi_cues import MidiCues
-from penpuppet.control.osc import Command, OscServer
+from penpuppet.control.osc import Command, OscServer, PoseOut
 from penpuppet.perform.cues import CueDeck, CueState
 from penpuppet.perform.layers import channels
 from penpuppet.perform.transport import Transport
@@ -85,6 +86,7 @@ class Controller:
         self._loaded: tuple[Command, Show | None, str | None] | None = None
         self.server: OscServer | None = None
         self.midi: MidiCues | None = None
+        self.pose_out: PoseOut | None = None
 
     @property
     def t(self) -> float:
@@ -98,6 +100,8 @@ class Controller:
         now = self.clock()
         for output in self.outputs:
             output.send(pose, now)
+        if self.pose_out is not None:
+            self.pose_out.send(values, now)
         self.frames += 1
         return pose
 
@@ -220,12 +224,13 @@ def serve(
     ready: Callable[[Controller], None] | None = None,
     halt: threading.Event | None = None,
     midi: MidiCues | None = None,
+    pose_out: PoseOut | None = None,
 ) -> ServeResult:
     """Run until ``max_seconds``, ``halt`` or Ctrl-C (SIGTERM), then every output in its safe
     state. ``ready`` is given the controller before the first frame (a test's or bench's look
     inside)."""
     control = Controller(show, outputs, clock)
-    control.server, control.midi = server, midi
+    control.server, control.midi, control.pose_out = server, midi, pose_out
     if ready is not None:
         ready(control)
     period = 1.0 / rate
@@ -265,6 +270,8 @@ def serve(
             server.close()
             if midi is not None:
                 midi.close()
+            if pose_out is not None:
+                pose_out.close()
     lost = "; ".join(o.lost for o in outputs if o.lost) or None
     if status:
         head = f"serve {control.show.name}: {control.frames} frames"
