@@ -45,8 +45,6 @@ def test_a_cue_s_note_fires_it_and_other_messages_are_passed_over() -> None:
 
         assert wait_for(connected, 10.0)
         control: Controller = got[0]
-        assert wait_for(lambda: midi.counts.received > 0, 5.0)
-        ticks = midi.counts.received  # the clock ticks after the client came: passed over
         keyboard.send(mido.Message("note_on", note=62, velocity=90, channel=3))
         assert wait_for(lambda: [p.cue for p in control.state.layers] == ["wave"], 5.0)
         keyboard.send(mido.Message("note_on", note=64, velocity=0))  # a note-off: nothing
@@ -59,10 +57,14 @@ def test_a_cue_s_note_fires_it_and_other_messages_are_passed_over() -> None:
             return control.state.base.cue if control.state.base else None
 
         assert wait_for(lambda: base() == "bow", 5.0)
-        assert wait_for(lambda: midi.counts.received == ticks + 6, 5.0)
-        assert (midi.counts.notes, midi.counts.ignored) == (3, ticks + 3)
-        status = control.status()["midi"]
-        assert status == {"received": ticks + 6, "notes": 3, "ignored": ticks + 3}
+        c = midi.counts  # the clock ticks that came (how many, the connection's timing) too
+        assert wait_for(lambda: c.notes == 3 and c.received == c.notes + c.ignored, 5.0)
+        assert c.ignored >= 3  # the note-off as a zero velocity, the controller, the note-off
+        assert control.status()["midi"] == {
+            "received": c.received,
+            "notes": 3,
+            "ignored": c.ignored,
+        }
     finally:
         halt.set()
         thread.join(10.0)
