@@ -41,7 +41,7 @@ from penpuppet.show.tracks import audio_to_dict, decode_audio
 
 SHOW_FORMAT = "penpuppet-show"
 COLOUR = re.compile(r"#[0-9a-fA-F]{6}")  # a layer's colour in the app
-VERSION = 3  # 3: audio tracks and cues; 2: layers say what they hold outside their takes (1: both ends)
+VERSION = 3  # 3: audio tracks and cues; 2: a layer says what it holds outside its takes
 MAX_PANEL = 64
 MAX_SKIN_PATH = 1024  # bytes in a path the show names (a skin's image, an audio file)
 
