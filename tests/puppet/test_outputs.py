@@ -30,7 +30,7 @@ def test_every_output_is_a_folder_with_one_descriptor() -> None:
         assert package == f"penpuppet.puppet.{name}"
         # a puppet output opens a back-end and has channels; a direct one has neither
         assert (d.open is None) == (d.direct is not None) == (not d.addresses)
-    assert puppet_backends() == ["pca9685", "feetech", "link"]
+    assert puppet_backends() == ["pca9685", "feetech", "link", "sacn", "artnet"]
     with pytest.raises(ValueError, match="unknown output 'dmx'"):
         descriptor("dmx")
 
@@ -45,7 +45,7 @@ def test_an_output_is_imported_only_when_it_is_used() -> None:
         [sys.executable, "-c", code], capture_output=True, text=True, check=True
     ).stdout
     assert "penpuppet.puppet.sim" in loaded
-    for other in ("feetech", "pca9685", "link"):
+    for other in ("feetech", "pca9685", "link", "sacn", "artnet", "dmx"):
         assert f"penpuppet.puppet.{other}" not in loaded, loaded
 
 
@@ -54,8 +54,10 @@ def test_every_back_end_says_its_telemetry_events_and_safe_state() -> None:
     from penpuppet.puppet.feetech.backend import FeetechBackend
     from penpuppet.puppet.feetech.bus import FeetechBus
     from penpuppet.puppet.link.driver import LinkBackend, LinkBus
+    from penpuppet.puppet.artnet.driver import ArtnetBackend
     from penpuppet.puppet.pca9685.driver import PCA9685Backend
     from penpuppet.puppet.pca9685.sim import SimBus
+    from penpuppet.puppet.sacn.driver import SacnBackend
 
     rig = load_rig("child")
     channels = default_puppet(rig, "link").channels
@@ -63,6 +65,8 @@ def test_every_back_end_says_its_telemetry_events_and_safe_state() -> None:
         PCA9685Backend(SimBus(), [0x40], [0, 1]),
         FeetechBackend(FeetechBus("/dev/null"), [1, 2]),
         LinkBackend(LinkBus("/dev/null"), channels),
+        SacnBackend(1, None, 5568, [1, 3], 16, [0, 0], [65535, 65535]),
+        ArtnetBackend("127.0.0.1", 0, 6454, [1, 2], 8, [0, 0], [255, 255]),
     ):
         assert isinstance(backend.present_is_hint, bool)
         assert backend.events == [] and dict(backend.safe_state) == {}

@@ -3,10 +3,11 @@
 Random puppets and calibrations, devices starting anywhere (servos in and out of range, boards
 that last drove anything), random targets (jumps, far outside, NaN), random STOPs (then a new
 connection, perhaps after a hand moved a servo), lost inputs, lost outputs and their reconnections
-(Feetech silent, PCA9685 bus errors mid-frame, the link's firmware frozen) and a host quiet past
-the firmware's failsafe: every command decoded from the
-device's own wire (the Feetech emulator's packet log, the PCA9685's bus writes replayed into
-chips of our own, the link's frames to the firmware) and checked by ``puppet.contract``.
+(Feetech silent, PCA9685 bus errors mid-frame, the link's firmware frozen, the network refusing
+sACN and Art-Net frames) and a host quiet past the firmware's failsafe: every command decoded
+from the device's own wire (the Feetech emulator's packet log, the PCA9685's bus writes replayed
+into chips of our own, the link's frames to the firmware, the DMX frames their loopback twins
+took) and checked by ``puppet.contract``.
 """
 
 from __future__ import annotations
@@ -67,6 +68,28 @@ def test_link_targets_keep_the_contract(link_port: str, seed: int, frames: int) 
     contract_holds(scenario.run("link", seed, frames, link_port))
 
 
+@settings(max_examples=15, deadline=None)
+@runs
+def test_sacn_frames_keep_the_contract(seed: int, frames: int) -> None:
+    contract_holds(scenario.run("sacn", seed, frames))
+
+
+@settings(max_examples=15, deadline=None)
+@runs
+def test_artnet_frames_keep_the_contract(seed: int, frames: int) -> None:
+    contract_holds(scenario.run("artnet", seed, frames))
+
+
+def test_dmx_runs_lose_the_network_and_come_back_within_the_contract() -> None:
+    for kind in ("sacn", "artnet"):
+        results = [scenario.run(kind, seed, 300) for seed in range(4)]
+        for r in results:
+            contract_holds(r)
+        said = [e for r in results for e in r.events]
+        assert any("output lost: cannot send to 127.0.0.1" in e for e in said), kind
+        assert any(f"{kind}: reconnected after" in e for e in said), kind
+
+
 def test_the_checks_find_a_safety_layer_that_only_clamps(monkeypatch, link_port: str) -> None:
     # with the speed and acceleration limits gone, every back-end's wire shows it
     def clamp_only(self: Safety, target: np.ndarray) -> np.ndarray:
@@ -75,7 +98,7 @@ def test_the_checks_find_a_safety_layer_that_only_clamps(monkeypatch, link_port:
         return self.position.copy()
 
     monkeypatch.setattr(Safety, "step", clamp_only)
-    for kind in ("pca9685", "feetech", "link"):
+    for kind in ("pca9685", "feetech", "link", "sacn", "artnet"):
         found = [
             v for seed in range(3) for v in scenario.run(kind, seed, 120, link_port).violations
         ]

@@ -3,8 +3,8 @@
 Each figure group is a function returning a dict of figures; ``--only PREFIX`` runs the groups
 that make figures with that prefix. Figures are reported, never asserted: machines are noisy.
 One module per kind of figure (``ik``, ``keys``, ``pipeline``, ``show``, ``output``, ``firmware``,
-``app``, ``export``, ``latency``, ``timecode``, ``sound``, ``audio``, ``cues``), the timing helpers
-in ``timing``; this table joins them.
+``app``, ``export``, ``latency``, ``timecode``, ``sound``, ``audio``, ``cues``, ``dmx``), the
+timing helpers in ``timing``; this table joins them.
 """
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from collections.abc import Callable, Iterable
 from penpuppet.bench.app import bench_cli, bench_gui
 from penpuppet.bench.audio import bench_audio
 from penpuppet.bench.cues import bench_cues
+from penpuppet.bench.dmx import bench_sacn
 from penpuppet.bench.export import bench_export
 from penpuppet.bench.firmware import bench_firmware, bench_firmware_safety, bench_link
 from penpuppet.bench.ik import bench_ik
@@ -49,6 +50,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "sound": (("lipsync", "jaw"), bench_sound),
     "audio": (("audio",), bench_audio),
     "cues": (("cue_blend", "osc_cue"), bench_cues),
+    "sacn": (("sacn",), bench_sacn),
 }
 
 

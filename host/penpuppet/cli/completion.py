@@ -70,12 +70,16 @@ def shows_and_rigs(prefix: str, **kwargs: Any) -> list[str]:
 
 def outputs(prefix: str, **_: Any) -> list[str]:
     """An output spec: its kind, then for a serial one the ports there are, for a PCA9685 the
-    I2C buses (and sim)."""
+    I2C buses (and sim), for sACN and Art-Net an example universe and host."""
     from penpuppet.puppet.names import OUTPUTS
 
     kind, colon, _rest = prefix.partition(":")
     if not colon:
         return _matching(prefix, [name if name == "sim" else name + ":" for name in OUTPUTS])
+    if kind == "sacn":  # a universe, multicast or to a host
+        return _matching(prefix, ["sacn:1", "sacn:1@127.0.0.1"])
+    if kind == "artnet":
+        return _matching(prefix, ["artnet:127.0.0.1", "artnet:2.255.255.255:0"])
     if kind == "pca9685":
         buses = [p.rsplit("-", 1)[1] for p in glob.glob("/dev/i2c-*")]
         return _matching(prefix, [f"pca9685:{b}" for b in ["sim", *sorted(buses)]])

@@ -3,7 +3,9 @@
 - ``sim``: the simulated puppet (takes every pose, reports what it got);
 - ``pca9685:BUS[:ADDR,...]``: PWM servo boards over I2C (``pca9685:sim`` is a simulated chip);
 - ``feetech:PORT[@BAUD]``: Feetech STS/SCS bus servos (``penpuppet sim feetech`` emulates a bus);
-- ``link:PORT[@BAUD]``: penpuppet's own firmware (``penpuppet sim link`` runs it behind a pty).
+- ``link:PORT[@BAUD]``: penpuppet's own firmware (``penpuppet sim link`` runs it behind a pty);
+- ``sacn:UNIVERSE[@HOST[:PORT]]``: DMX512 over E1.31 (multicast, or unicast to HOST);
+- ``artnet:HOST[:UNIVERSE[:PORT]]``: DMX512 over Art-Net (the DMX code both share: ``dmx/``).
 
 Every output but ``sim`` runs through the puppet's calibration and the safety layer. Each output
 is a folder here whose package exports one ``DESCRIPTOR`` (``puppet/backend.py``); ``OUTPUTS``

@@ -148,9 +148,11 @@ class BackendDescriptor:
     # -- its puppets: the channels' addresses and defaults, the fields of its own
     addresses: range = range(0)
     first_address: int = 0  # a default puppet's first channel
+    address_step: Callable[[Mapping[str, Any]], int] = lambda options: 1  # between its channels
     defaults: Callable[[Mapping[str, Any]], ChannelDefaults] | None = None  # by the options
     default_options: Mapping[str, Any] = field(default_factory=dict)
     rate_hz: float = HOBBY_SERVO.rate  # a puppet's rate when its file gives none
+    steady: bool = False  # its frames are a refresh at a fixed rate (``PuppetOutput``'s steady)
     options: Mapping[str, str] = field(default_factory=dict)  # key -> said on another's puppet
     check_options: Callable[[Mapping[str, Any], str, Bad], dict[str, Any]] = _no_options
     check_channels: Callable[

@@ -170,8 +170,16 @@ def drive_problem(rig: Rig, drive: str) -> str | None:
 
 
 def _options_of_others(backend: str) -> dict[str, str]:
-    """The fields other back-ends' puppets have, each with what is said when this one has it."""
-    return {k: why for d in descriptors() if d.name != backend for k, why in d.options.items()}
+    """The fields other back-ends' puppets have and this one's do not, each with what is said
+    when this one has it (``sacn`` and ``artnet`` puppets share ``bits``)."""
+    own = descriptor(backend).options
+    return {
+        k: why
+        for d in descriptors()
+        if d.name != backend
+        for k, why in d.options.items()
+        if k not in own
+    }
 
 
 def puppets_of(

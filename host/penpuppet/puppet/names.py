@@ -23,4 +23,6 @@ OUTPUTS = {
     ),
     "feetech": Entry("penpuppet.puppet.feetech", "feetech:PORT[@BAUD]", True, True),
     "link": Entry("penpuppet.puppet.link", "link:PORT[@BAUD]"),
+    "sacn": Entry("penpuppet.puppet.sacn", "sacn:UNIVERSE[@HOST[:PORT]]"),
+    "artnet": Entry("penpuppet.puppet.artnet", "artnet:HOST[:UNIVERSE[:PORT]]"),
 }

@@ -12,7 +12,8 @@ at most a period old). Ticks are never closer than one period (the safety layer'
 per period), so the rate stays between 2/3 and 1 times the puppet's; with no input arriving
 the loop ticks on its period. Every back-end is paced this way (none needs its
 commands at exact intervals: PCA9685 boards make their own pulses, Feetech servos and the link's
-firmware slew to each goal themselves).
+firmware slew to each goal themselves) but a ``steady`` one: a DMX stream (sACN, Art-Net) is a
+refresh at a fixed rate, so its ticks keep to the period and take the newest pose there is.
 
 Every path out of it leaves the puppet safe: ``stop()``, an error from the back-end, and
 interpreter exit all end in the back-end's safe state (PWM outputs full-off, bus servos torque
@@ -110,7 +111,9 @@ class PuppetOutput:
         clock: Callable[[], float] = time.monotonic,
         threaded: bool = True,
         report: Callable[[str], None] | None = None,
+        steady: bool = False,
     ) -> None:
+        """``steady``: tick on the period alone, never waiting for a pose on its way."""
         self.report = report or _to_stderr  # one line for each thing the puppeteer must know
         self.reported: list[str] = []
         self.telemetry_every = telemetry_every  # frames between reads, where the device can
@@ -120,6 +123,7 @@ class PuppetOutput:
         self.rate = rate_hz or puppet.rate_hz
         self.period = 1.0 / self.rate
         self.input_timeout = input_timeout
+        self.steady = steady
         self._clock = clock
         self._index = puppet.drive_index(rig)
         self.safety = Safety.for_puppet(puppet, self.period)
@@ -289,7 +293,8 @@ class PuppetOutput:
                 self._wait_until(due, delay)
             else:
                 due = self._clock()  # behind: on from now, never two ticks close together
-            due = self._await_input(due)
+            if not self.steady:  # a DMX refresh: on the period, never waiting for a pose
+                due = self._await_input(due)
 
     def _wait_until(self, due: float, delay: float) -> None:
         """Sleep to just before ``due``, then stay awake to it (letting other threads run)."""

@@ -35,17 +35,19 @@ def puppet_backends() -> list[str]:
 
 def default_puppet(rig: Rig, backend: str, options: Mapping[str, Any] | None = None) -> Puppet:
     """One channel per joint of the rig, neutral at its drawn angle, from the output's first
-    address (PWM channels from 0, Feetech IDs from 1), with the output's defaults."""
+    address (PWM channels from 0, Feetech IDs from 1, DMX slots from 1, two a channel at 16
+    bits), with the output's defaults."""
     kind = descriptor(backend)
     assert kind.defaults is not None, f"{backend} has no puppet"
     chosen = {**kind.default_options, **(options or {})}
     d = kind.defaults(chosen)
+    step = kind.address_step(chosen)  # a 16-bit DMX channel takes two slots
     channels = []
     for i, joint in enumerate(rig.joints):
         zero = math.degrees(rig.rest_angles[i]) if rig.parent[i] >= 0 else 0.0
         channels.append(
             Channel(
-                kind.first_address + i,
+                kind.first_address + step * i,
                 joint.name,
                 d.neutral,
                 d.per_degree,
@@ -80,7 +82,7 @@ def open_output(
     puppet = puppet or (puppets or {}).get(name) or default_puppet(rig, name)
     backend = kind.open(spec, puppet)
     try:
-        return PuppetOutput(rig, puppet, backend).start()
+        return PuppetOutput(rig, puppet, backend, steady=kind.steady).start()
     except BaseException:
         backend.close()
         raise

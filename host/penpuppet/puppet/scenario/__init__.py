@@ -4,13 +4,15 @@ One run: a random puppet (random channels and calibrations), devices that start 
 in and out of range, boards that last drove anything), and a random stream of targets (jumps,
 far outside the range, NaN) interrupted by random STOPs (then a new connection, perhaps after
 someone moved a servo by hand), lost inputs and lost outputs (every Feetech servo silent, the
-PCA9685's I2C bus failing, perhaps mid-frame, the link's firmware frozen), each followed by the
+PCA9685's I2C bus failing, perhaps mid-frame, the link's firmware frozen, the network refusing
+sACN and Art-Net frames), each followed by the
 reconnection, and for the link a quiet host (no frame past the firmware's own failsafe), every
 resumption checked as a start from standing still where the device is. The output loop runs on an
 injected clock; what reached each device is decoded from its own wire: the Feetech emulator's
 packet log, the simulated PCA9685's bus writes replayed into chips of our own, the link's bytes
-parsed frame by frame. The property test draws these runs with hypothesis; ``penpuppet bench``
-counts ``unsafe_commands`` over a large one.
+parsed frame by frame, the DMX frames decoded by the outputs' loopback twins. The property
+test draws these runs with hypothesis; ``penpuppet bench`` counts ``unsafe_commands`` over a
+large one.
 """
 
 from __future__ import annotations
@@ -18,6 +20,7 @@ from __future__ import annotations
 import random
 from contextlib import ExitStack
 
+from penpuppet.puppet.scenario.dmx import random_dmx_puppet, run_dmx
 from penpuppet.puppet.scenario.drive import Result, random_puppet
 from penpuppet.puppet.scenario.feetech import run_feetech
 from penpuppet.puppet.scenario.link import link_firmware, run_link
@@ -25,7 +28,7 @@ from penpuppet.puppet.scenario.pca9685 import run_pca9685
 from penpuppet.puppet.scenario.sim import run_sim
 from penpuppet.rig import load_rig
 
-KINDS = ("sim", "pca9685", "feetech", "link")
+KINDS = ("sim", "pca9685", "feetech", "link", "sacn", "artnet")
 
 
 def run(
@@ -40,7 +43,8 @@ def run(
     or more (1: every one, as a check that a stale resumption is caught needs)."""
     rng = random.Random(seed)
     rig = load_rig("child")
-    puppet = random_puppet(rng, kind, rig)
+    dmx = kind in ("sacn", "artnet")
+    puppet = random_dmx_puppet(rng, kind, rig) if dmx else random_puppet(rng, kind, rig)
     result = Result(kind)
     with ExitStack() as stack:
         if kind == "sim":
@@ -53,6 +57,8 @@ def run(
             if link_port is None:
                 link_port = stack.enter_context(link_firmware())
             run_link(rng, rig, puppet, frames, link_port, result, at_speed)
+        elif dmx:
+            run_dmx(rng, rig, puppet, frames, result, at_speed)
         else:
             raise ValueError(f"unknown kind {kind!r} ({', '.join(KINDS)})")
     return result

@@ -1,0 +1,166 @@
+"""A puppet's channels as the slots of one DMX universe.
+
+A puppet's ``bits`` (8 or 16, by default 16) says how wide every channel is: an 8-bit channel is
+the one slot at its address, a 16-bit one the coarse byte at its address and the fine byte at the
+next (most significant first, as DMX fixtures take them). Addresses run from 1 to 512; no two
+channels share a slot, and every calibrated value fits the width.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Mapping, Sequence
+from typing import Any
+
+import numpy as np
+
+from penpuppet.fileio import shown_value
+from penpuppet.puppet.backend import Bad, ChannelDefaults
+from penpuppet.puppet.model import Channel
+
+SLOTS = 512  # a DMX universe
+ADDRESSES = range(1, SLOTS + 1)
+DEFAULT_BITS = 16
+RATE_HZ = 44.0  # a full DMX512 universe refreshes at most about 44 times a second
+
+
+def _defaults(top: int) -> ChannelDefaults:
+    """A DMX servo decoder maps its whole range onto a hobby servo's 180 degrees: the centre
+    neutral, kept 5 % inside either end, and the speeds of a hobby servo (0.6 of the range a
+    second, 3 a second squared)."""
+    return ChannelDefaults(
+        float(round(top / 2)),
+        top / 180.0,
+        float(round(top * 0.05)),
+        float(round(top * 0.95)),
+        0.6 * top,
+        3.0 * top,
+        RATE_HZ,
+    )
+
+
+DMX8 = _defaults(255)
+DMX16 = _defaults(65535)
+
+
+def defaults(options: Mapping[str, Any]) -> ChannelDefaults:
+    return DMX8 if options.get("bits") == 8 else DMX16
+
+
+def address_step(options: Mapping[str, Any]) -> int:
+    """Slots a channel takes: a default puppet's addresses are this far apart."""
+    return 1 if options.get("bits") == 8 else 2
+
+
+def check_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, Any]:
+    bits = data.get("bits", DEFAULT_BITS)
+    if bits not in (8, 16) or isinstance(bits, bool):
+        bad(f"{where}.bits", f"expected 8 or 16, got {shown_value(bits)}")
+        return {"bits": DEFAULT_BITS}
+    return {"bits": int(bits)}
+
+
+def check_channels(
+    options: Mapping[str, Any],
+    channels: Sequence[Channel],
+    data: Mapping[str, Any],
+    where: str,
+    bad: Bad,
+) -> None:
+    """Every channel's slots inside the universe and its own; its values inside its width."""
+    bits = options.get("bits", DEFAULT_BITS)
+    width = 2 if bits == 16 else 1
+    top = (1 << bits) - 1
+    owner: dict[int, int] = {}
+    raw = data.get("channels")
+    at = {  # each channel's place in the file, for the paths said
+        c["address"]: i
+        for i, c in enumerate(raw if isinstance(raw, list) else [])
+        if isinstance(c, dict) and isinstance(c.get("address"), int)
+    }
+    for c in channels:
+        here = f"{where}.channels[{at.get(c.address, 0)}]"
+        if c.address + width - 1 > SLOTS:
+            bad(f"{here}.address", f"a 16-bit channel's fine byte would be slot {SLOTS + 1}")
+        for slot in range(c.address, c.address + width):
+            if slot in owner:
+                bad(f"{here}.address", f"slot {slot} is also channel {owner[slot]}'s")
+                break
+            owner[slot] = c.address
+        if c.minimum < 0 or c.maximum > top:
+            bad(here, f"minimum..maximum must lie within 0..{top} for {bits}-bit DMX")
+
+
+class UniverseMap:
+    """Device units of a puppet's channels -> the slots of a universe, and the frame's length
+    (the slots up to the last one used)."""
+
+    def __init__(
+        self,
+        addresses: Sequence[int],
+        bits: int,
+        minimum: Sequence[float],
+        maximum: Sequence[float],
+    ) -> None:
+        if bits not in (8, 16):
+            raise ValueError(f"DMX channels are 8 or 16 bits, not {bits}")
+        self.bits = bits
+        self.addresses = np.asarray(addresses, dtype=np.intp)
+        width = 2 if bits == 16 else 1
+        if len(self.addresses) and (
+            self.addresses.min() < 1 or self.addresses.max() + width - 1 > SLOTS
+        ):
+            raise ValueError(f"DMX addresses run from 1 to {SLOTS - width + 1} at {bits} bits")
+        # whole values inside the calibrated range: a rounded maximum of 242.7 is 242, not 243
+        self.lo = np.array([math.ceil(v) for v in minimum], dtype=np.int64)
+        self.hi = np.array([math.floor(v) for v in maximum], dtype=np.int64)
+        self.length = int(self.addresses.max()) + width - 1 if len(self.addresses) else 1
+
+    def values(self, units: np.ndarray) -> np.ndarray:
+        """The whole DMX value of each channel (units rounded, held inside the range)."""
+        return np.clip(np.rint(units).astype(np.int64), self.lo, self.hi)
+
+    def frame(self, units: np.ndarray, length: int | None = None) -> bytearray:
+        """The universe's slots 1..``length`` (default: up to the last one used)."""
+        out = bytearray(length or self.length)
+        v = self.values(units)
+        for a, value in zip(self.addresses.tolist(), v.tolist(), strict=True):
+            if self.bits == 16:
+                out[a - 1] = value >> 8
+                out[a] = value & 0xFF
+            else:
+                out[a - 1] = value
+        return out
+
+
+def read_values(frame: bytes | Sequence[int], addresses: Sequence[int], bits: int) -> list[int]:
+    """The channels' values in a received frame (its slot 1 first): the decoder's view."""
+    if bits == 16:
+        return [frame[a - 1] << 8 | frame[a] for a in addresses]
+    return [frame[a - 1] for a in addresses]
+
+
+# -- the values a receiver holds ------------------------------------------------------------------
+
+_HELD: dict[tuple[str, str, int, int], bytes] = {}  # (output, host, port, universe) -> slots
+
+
+def remember(target: tuple[str, str, int, int], slots: bytes | bytearray) -> None:
+    """The last frame sent to ``target``: what its receiver holds after a stop or a loss."""
+    _HELD[target] = bytes(slots)
+
+
+def held(
+    target: tuple[str, str, int, int], addresses: Sequence[int], bits: int
+) -> np.ndarray | None:
+    """The channels' values ``target`` holds from this process's last frame to it (None: none
+    sent yet), so that a new run there starts from them rather than from rest."""
+    slots = _HELD.get(target)
+    if slots is None:
+        return None
+    return np.array(read_values(slots, addresses, bits), dtype=np.float64)
+
+
+def forget(target: tuple[str, str, int, int]) -> None:
+    """Nothing is held at ``target`` (a receiver restarted there)."""
+    _HELD.pop(target, None)
