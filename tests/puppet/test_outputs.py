@@ -51,10 +51,10 @@ def test_an_output_is_imported_only_when_it_is_used() -> None:
 
 def test_every_back_end_says_its_telemetry_events_and_safe_state() -> None:
     # the output loop asks these of every back-end, without probing for them
+    from penpuppet.puppet.artnet.driver import ArtnetBackend
     from penpuppet.puppet.feetech.backend import FeetechBackend
     from penpuppet.puppet.feetech.bus import FeetechBus
     from penpuppet.puppet.link.driver import LinkBackend, LinkBus
-    from penpuppet.puppet.artnet.driver import ArtnetBackend
     from penpuppet.puppet.pca9685.driver import PCA9685Backend
     from penpuppet.puppet.pca9685.sim import SimBus
     from penpuppet.puppet.sacn.driver import SacnBackend

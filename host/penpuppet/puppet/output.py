@@ -46,6 +46,8 @@ FRESH = 0.0005  # s: a pose this new when a tick is due goes out at once
 WAIT_FRACTION = 0.5  # of a period: how long a due tick waits for a pose still coming
 INTERVAL_GAIN = 0.2  # how fast the estimate of the input's interval follows it
 SPIN = 0.001  # s: the last of a wait spent awake, so a busy machine's wake-up is not late
+STEADY_SPIN = 0.002  # s: the same for a steady loop, whose ticks are its frames' period (a
+#                      wake-up on a busy machine is up to about 1.7 ms late)
 REALTIME_PRIORITY = 10  # SCHED_FIFO, where permitted: above every ordinary process, low among
 #                         the kernel's own real-time threads
 
@@ -298,7 +300,8 @@ class PuppetOutput:
 
     def _wait_until(self, due: float, delay: float) -> None:
         """Sleep to just before ``due``, then stay awake to it (letting other threads run)."""
-        if delay > SPIN and self._halt.wait(delay - SPIN):
+        spin = STEADY_SPIN if self.steady else SPIN
+        if delay > spin and self._halt.wait(delay - spin):
             return
         while self._clock() < due and not self._halt.is_set():
             time.sleep(0)
