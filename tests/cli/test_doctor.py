@@ -21,6 +21,12 @@ MOUSE = bytes.fromhex(
     "05010902a1010901a10005091901290315002501950375018102950175058101"
     "0501093009311581257f750895028106c0c0"
 )
+# the kernel's routing table: the LAN, and the default route by its gateway
+ROUTES = (
+    "Iface\tDestination\tGateway \tFlags\tRefCnt\tUse\tMetric\tMask\t\tMTU\tWindow\tIRTT\n"
+    "eth0\t00000000\t0101A8C0\t0003\t0\t0\t100\t00000000\t0\t0\t0\n"
+    "eth0\t0001A8C0\t00000000\t0001\t0\t0\t100\t00FFFFFF\t0\t0\t0\n"
+)
 UID = os.getuid() + 4321  # the machine's user: not the owner of the files the test makes
 GID = os.getgid()  # the group the test's files get: "plugdev" on the machine, or "dialout"
 
@@ -62,7 +68,13 @@ def ready(root: Path, groups: tuple[str, ...] = ("plugdev",)) -> Machine:
     _file(root, "/usr/include/simavr/sim_avr.h")
     _file(root, "/usr/lib/x86_64-linux-gnu/libsimavr.so")
     _file(root, "/usr/lib/x86_64-linux-gnu/libelf.so")
-    found = {"hidraw": root / "site/hidraw.so", "PySide6": root / "site/PySide6/__init__.py"}
+    _file(root, "/proc/net/route", ROUTES)
+    found = {
+        "hidraw": root / "site/hidraw.so",
+        "PySide6": root / "site/PySide6/__init__.py",
+        "sacn": root / "site/sacn/__init__.py",
+        "stupidArtnet": root / "site/stupidArtnet/__init__.py",
+    }
     return Machine(
         root,
         {"PATH": "/usr/bin:/bin", "DISPLAY": ":0"},
@@ -100,7 +112,8 @@ def test_a_ready_machine_is_all_ok_and_exits_0(tmp_path: Path) -> None:
     )
     assert checks["serial group"].found.startswith("maker is in plugdev")
     assert checks["ffmpeg"].found.startswith("/usr/bin/ffmpeg")
-    assert "10 ok, 0 to look at, 0 failing" in out.getvalue()
+    assert checks["network dmx"].found == "sacn and stupidArtnet; sACN multicast leaves by eth0"
+    assert "11 ok, 0 to look at, 0 failing" in out.getvalue()
     assert _tree(tmp_path) == before  # it only reads
 
 
@@ -122,11 +135,15 @@ def test_a_bare_machine_warns_with_the_command_for_each_part(tmp_path: Path) -> 
     assert warned["gui"] == "/venv/bin/python -m pip install 'PySide6-Essentials>=6.5'"
     assert warned["i2c bus"].startswith("sudo modprobe i2c-dev")
     assert warned["serial group"] == "sudo adduser maker dialout   (then log out and in)"
+    assert warned["network dmx"] == "/venv/bin/python -m pip install 'penpuppet[control]'"
+    assert checks["network dmx"].found == (
+        "sacn and stupidartnet not installed: the sacn and artnet output fails"
+    )
     assert "serial ports" in warned and "no USB serial port" in checks["serial ports"].found
     out = io.StringIO()
     assert doctor(machine, True, out) == 1
     data = json.loads(out.getvalue())
-    assert data["failed"] == 1 and data["warnings"] == 9
+    assert data["failed"] == 1 and data["warnings"] == 10
     assert [c["name"] for c in data["checks"]][:2] == ["udev rules", "pen tablets"]
 
 
@@ -191,6 +208,18 @@ def test_a_raspberry_pi_with_i2c_off_says_how_to_turn_it_on(tmp_path: Path) -> N
     assert _by_name(machine)["i2c bus"].status == "ok"
 
 
+def test_a_lighting_network_with_no_route_for_multicast(tmp_path: Path) -> None:
+    machine = ready(tmp_path)
+    # a static network and no gateway: sACN's groups have nowhere to go
+    _file(tmp_path, "/proc/net/route", ROUTES.splitlines(keepends=True)[0] + ROUTES.split("\n")[2])
+    dmx = _by_name(machine)["network dmx"]
+    assert dmx.status == "warn" and "no route for sACN multicast" in dmx.found
+    assert dmx.fix.startswith("sudo ip route add 239.255.0.0/16 dev IFACE")
+    multicast = "eth1\t000000E0\t00000000\t0001\t0\t0\t0\t000000F0\t0\t0\t0\n"
+    _file(tmp_path, "/proc/net/route", ROUTES + multicast)  # 224.0.0.0/4 by its own interface
+    assert _by_name(machine)["network dmx"].found.endswith("leaves by eth1")
+
+
 def test_no_display_and_no_tablet(tmp_path: Path) -> None:
     machine = ready(tmp_path)
     bare = Machine(machine.root, {"PATH": "/usr/bin"}, "maker", UID, machine.gids, machine.modules)
@@ -207,7 +236,7 @@ def test_the_real_command_here(as_json: bool) -> None:
     assert result.returncode in (0, 1), result.stderr
     assert result.stderr == ""
     names = ["udev rules", "pen tablets", "serial group", "serial ports", "i2c bus", "avrdude",
-             "avr toolchain", "simavr", "ffmpeg", "gui"]  # fmt: skip
+             "avr toolchain", "simavr", "ffmpeg", "network dmx", "gui"]  # fmt: skip
     if as_json:
         data = json.loads(result.stdout)
         assert [c["name"] for c in data["checks"]] == names

@@ -315,6 +315,52 @@ def ffmpeg(m: Machine) -> Check:
     )
 
 
+SACN_GROUP = "239.255.0.1"  # universe 1's: every universe's group is in 239.255.0.0/16
+
+
+def _route_for(m: Machine, address: str) -> str | None:
+    """The interface the machine's routing table (``/proc/net/route``) sends ``address`` by,
+    the most specific route first; None: no route."""
+    want = int.from_bytes(bytes(int(b) for b in address.split(".")), "little")
+    best: tuple[int, str] | None = None
+    for line in (m.read("/proc/net/route") or "").splitlines()[1:]:
+        parts = line.split()
+        if len(parts) < 8:
+            continue
+        try:
+            dest, flags, mask = int(parts[1], 16), int(parts[3], 16), int(parts[7], 16)
+        except ValueError:
+            continue
+        if flags & 0x1 and want & mask == dest and (best is None or mask.bit_count() > best[0]):
+            best = (mask.bit_count(), parts[0])
+    return None if best is None else best[1]
+
+
+def network_dmx(m: Machine) -> Check:
+    """The sacn and artnet outputs: their libraries (the control extra), and a route for sACN's
+    multicast (an output given a HOST needs none)."""
+    missing = [name for name, module in (("sacn", "sacn"), ("stupidartnet", "stupidArtnet"))
+               if m.modules(module) is None]  # fmt: skip
+    if missing:
+        return Check(
+            "network dmx",
+            WARN,
+            f"{' and '.join(missing)} not installed: the "
+            f"{' and '.join('artnet' if n == 'stupidartnet' else n for n in missing)} output fails",
+            _pip(m, "penpuppet[control]"),
+        )
+    via = _route_for(m, SACN_GROUP)
+    if via is None:
+        return Check(
+            "network dmx",
+            WARN,
+            "no route for sACN multicast: sacn:UNIVERSE without @HOST cannot send (unicast and "
+            "Art-Net can)",
+            "sudo ip route add 239.255.0.0/16 dev IFACE   (or give each sacn output a HOST)",
+        )
+    return Check("network dmx", OK, f"sacn and stupidArtnet; sACN multicast leaves by {via}")
+
+
 def gui(m: Machine) -> Check:
     from penpuppet.gui.app import display_problem, has_display  # Qt-free: no Qt import
 
@@ -355,6 +401,7 @@ CHECKS: tuple[Callable[[Machine], Check], ...] = (
     avr_toolchain,
     simavr,
     ffmpeg,
+    network_dmx,
     gui,
 )
 

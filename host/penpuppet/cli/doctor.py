@@ -20,8 +20,9 @@ def setup_doctor(p: argparse.ArgumentParser) -> None:
     p.description = (
         "Checks what the commands need of this machine: the udev rules, access to the pen "
         "tablets (hidraw), serial ports and their group, the I2C bus, avrdude and the AVR "
-        "toolchain (flash), simavr (sim link), ffmpeg (MP4 export), PySide6 and a display "
-        "(gui). Each line is ok, warn or fail, with the command that fixes it. Exit 0 when "
+        "toolchain (flash), simavr (sim link), ffmpeg (MP4 export), the sacn and artnet "
+        "outputs' libraries and a route for sACN multicast, PySide6 and a display (gui). Each "
+        "line is ok, warn or fail, with the command that fixes it. Exit 0 when "
         "nothing fails, 1 otherwise. Only reads: it opens no device (opening a serial port "
         "resets an Arduino), installs nothing."
     )
