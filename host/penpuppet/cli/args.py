@@ -18,6 +18,7 @@ from penpuppet.cli.completion import completes, outputs, shows
 from penpuppet.puppet.names import OUTPUTS  # the table alone: light, for --help
 
 if TYPE_CHECKING:
+    from penpuppet.control.sacn_in import SacnInput
     from penpuppet.perform.placement import Placement
     from penpuppet.puppet.backend import Output
     from penpuppet.puppet.model import Puppet
@@ -150,6 +151,36 @@ def add_output(
             help=f"the puppet's output: {listed} (default: sim)",
         )
     completes(action, outputs)
+
+
+def add_sacn_in(p: argparse.ArgumentParser) -> None:
+    """``--sacn-in`` and ``--sacn-listen``: a lighting desk's slots on joints (``live``)."""
+    p.add_argument(
+        "--sacn-in",
+        action="append",
+        default=[],
+        metavar="UNIVERSE:ADDRESS[/16]=JOINT",
+        help="a lighting desk's DMX slot drives a joint over sACN (repeatable): 0..full spans "
+        "the joint's limits (else its rest angle +-90 degrees); /16: coarse at ADDRESS, fine "
+        "at the next. Live only: the take records the pen",
+    )
+    p.add_argument(
+        "--sacn-listen",
+        default="127.0.0.1",
+        metavar="ADDRESS[:PORT]",
+        help="where --sacn-in listens (default: 127.0.0.1:5568; 0.0.0.0: the LAN, joining the "
+        "universes' multicast groups)",
+    )
+
+
+def sacn_in_arg(args: argparse.Namespace, show: Show) -> SacnInput | None:
+    """``--sacn-in``'s receiver, bound but not started (None without the option)."""
+    if not args.sacn_in:
+        return None
+    from penpuppet.control.sacn_in import SacnInput, parse_listen, parse_mapping
+
+    channels = [parse_mapping(text, show.rig) for text in args.sacn_in]
+    return SacnInput(channels, *parse_listen(args.sacn_listen))
 
 
 def add_written(

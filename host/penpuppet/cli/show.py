@@ -19,6 +19,7 @@ from penpuppet.cli.args import (
     add_output,
     add_puppet,
     add_record,
+    add_sacn_in,
     add_show,
     add_size,
     add_start,
@@ -30,6 +31,7 @@ from penpuppet.cli.args import (
     output_arg,
     positive,
     record_arg,
+    sacn_in_arg,
     say,
     seconds,
     show_arg,
@@ -396,6 +398,7 @@ def setup_live(p: argparse.ArgumentParser) -> None:
         help="do not wait for the samples' times (for tests and batch work; no audio plays)",
     )
     add_audio_device(p)
+    add_sacn_in(p)
     p.set_defaults(func=cmd_live)
 
 
@@ -426,8 +429,18 @@ def _live(args: argparse.Namespace, lock: Lock | None) -> int:
     show = show.with_layer(layer)  # a layer made, or given its mask, for the take
     ks = show.key_set(key_set)
     samples, realtime = _pen_source(args, show.pen, ks.cols / ks.rows)
-    audio = audio_arg(args, show) if realtime else None  # the sound plays as it is performed
-    output = output_arg(args, show, audio)
+    desk = sacn_in_arg(args, show)
+    try:
+        audio = audio_arg(args, show) if realtime else None  # the sound plays as performed
+        output = output_arg(args, show, audio)
+    except BaseException:
+        if desk is not None:
+            desk.close()
+        raise
+    if desk is not None:
+        from penpuppet.control.sacn_in import DeskOutput
+
+        output = DeskOutput(output, desk.start(), show.rig)
     result = live(
         show,
         samples,

@@ -27,7 +27,8 @@ from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.sacn import parse_spec
 from penpuppet.puppet.sacn.driver import SacnBackend, multicast_group
-from penpuppet.puppet.sacn.sim import SacnReceiver, decode, library_receiver
+from penpuppet.puppet.sacn.sim import SacnReceiver, library_receiver
+from penpuppet.puppet.sacn.wire import decode
 from penpuppet.rig import Pose, load_rig
 from penpuppet.rig.pose import ANGLES
 

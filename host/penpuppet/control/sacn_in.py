@@ -1,0 +1,227 @@
+"""sACN input: a lighting desk puppeteers channels while ``live`` performs.
+
+``--sacn-in UNIVERSE:ADDRESS[/16]=JOINT`` maps a DMX slot (8-bit; ``/16``: the coarse byte at
+ADDRESS, the fine byte at the next) of a universe onto a joint: the desk's 0..full spans the
+joint's limits (the rig's, or its rest angle +-90 degrees where it has none), and the value
+replaces the joint's angle in every pose ``live`` sends, before the puppet's calibration and
+safety layer (which still bound and slew it). The desk's channels are live only: a take records
+the pen.
+
+The receiver binds where it is told (``--sacn-listen ADDRESS[:PORT]``, 127.0.0.1:5568 by
+default; 0.0.0.0 listens on the LAN and joins the mapped universes' multicast groups) and
+validates every datagram by E1.31's layout (``puppet/sacn/wire.py``): what is not a data
+packet, a universe not mapped, a late or repeated sequence number is counted and ignored; a
+stream the desk ends (Stream_Terminated) or that falls silent for 2.5 s (E1.31's loss
+timeout) gives its channels back to the performance. Its thread only keeps the newest values
+and yields the interpreter after every datagram, so a flood costs the output loop nothing but
+the datagrams' own system calls.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import socket
+import threading
+import time
+from collections.abc import Sequence
+from dataclasses import dataclass
+
+from penpuppet.puppet.backend import Output
+from penpuppet.puppet.figures import Figures
+from penpuppet.puppet.sacn.wire import decode
+from penpuppet.rig import Pose, Rig
+from penpuppet.rig.pose import ANGLES
+
+PORT = 5568
+LOSS_S = 2.5  # E1.31's network data loss timeout
+LATE = 20  # a sequence number this far behind the last (or the same): dropped (E1.31 6.7.2)
+_MAPPING = re.compile(r"^(\d+):(\d+)(/16)?=(.+)$")
+
+
+@dataclass(frozen=True)
+class DeskChannel:
+    universe: int
+    address: int
+    bits: int
+    joint: str
+    low: float  # degrees at 0
+    high: float  # degrees at full
+
+
+def parse_mapping(text: str, rig: Rig) -> DeskChannel:
+    """``UNIVERSE:ADDRESS[/16]=JOINT`` for ``rig``; ValueError saying what is wrong."""
+    found = _MAPPING.match(text)
+    if found is None:
+        raise ValueError(f"--sacn-in {text!r}: expected UNIVERSE:ADDRESS[/16]=JOINT")
+    universe, address, wide, joint = int(found[1]), int(found[2]), bool(found[3]), found[4]
+    if not 1 <= universe <= 63999:
+        raise ValueError(f"--sacn-in {text!r}: the universe is 1 to 63999")
+    top = 511 if wide else 512
+    if not 1 <= address <= top:
+        raise ValueError(f"--sacn-in {text!r}: the address is 1 to {top}")
+    if joint not in rig.index:
+        raise ValueError(f"--sacn-in {text!r}: {joint!r} is not a joint of rig {rig.name!r}")
+    j = rig.joints[rig.index[joint]]
+    if j.limits_deg is not None:
+        low, high = j.limits_deg
+    else:
+        rest = math.degrees(rig.rest_angles[rig.index[joint]])
+        low, high = rest - 90.0, rest + 90.0
+    return DeskChannel(universe, address, 16 if wide else 8, joint, float(low), float(high))
+
+
+def parse_listen(text: str) -> tuple[str, int]:
+    """``ADDRESS[:PORT]`` -> (address, port)."""
+    host, colon, port = text.partition(":")
+    try:
+        socket.inet_aton(host)
+    except OSError:
+        raise ValueError(f"--sacn-listen {text!r}: expected an IPv4 address[:PORT]") from None
+    if colon and not (port.isdigit() and 1 <= int(port) <= 65535):
+        raise ValueError(f"--sacn-listen {text!r}: the port is 1 to 65535")
+    return host, int(port) if colon else PORT
+
+
+@dataclass
+class _Universe:
+    slots: bytes = b""
+    sequence: int | None = None
+    heard: float = 0.0  # monotonic time of its last packet
+    live: bool = False  # the desk drives its channels now
+
+
+class SacnInput:
+    """Receives on its own thread from ``start`` to ``close``."""
+
+    def __init__(self, channels: Sequence[DeskChannel], host: str = "127.0.0.1",
+                 port: int = PORT) -> None:  # fmt: skip
+        self.channels = list(channels)
+        self.universes = {c.universe: _Universe() for c in self.channels}
+        self.taken = 0  # data packets of a mapped universe, in order
+        self.ignored = 0  # everything else
+        self._lock = threading.Lock()
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
+        try:
+            self.sock.bind((host, port))
+            if host == "0.0.0.0":
+                for u in self.universes:
+                    group = f"239.255.{u >> 8}.{u & 0xFF}"
+                    self.sock.setsockopt(
+                        socket.IPPROTO_IP,
+                        socket.IP_ADD_MEMBERSHIP,
+                        socket.inet_aton(group) + socket.inet_aton("0.0.0.0"),
+                    )
+        except OSError as e:
+            self.sock.close()
+            raise ValueError(f"--sacn-listen {host}:{port}: {e.strerror or e}") from None
+        self.port = int(self.sock.getsockname()[1])
+        self.sock.settimeout(0.1)
+        self._halt = threading.Event()
+        self._thread = threading.Thread(target=self._run, name="sacn-in", daemon=True)
+
+    def start(self) -> SacnInput:
+        self._thread.start()
+        return self
+
+    def _run(self) -> None:
+        while not self._halt.is_set():
+            try:
+                data = self.sock.recv(1024)  # (the longest data packet is 638 bytes)
+            except TimeoutError:
+                continue
+            except OSError:
+                return
+            self.take(data, time.monotonic())
+            time.sleep(0)  # the interpreter to the output loop between datagrams
+
+    def take(self, data: bytes, now: float) -> bool:
+        """One datagram; whether it was taken."""
+        frame = decode(data)
+        u = self.universes.get(frame.universe) if frame is not None else None
+        if frame is None or u is None:
+            self.ignored += 1
+            return False
+        with self._lock:
+            if frame.terminated:  # the desk ends its stream: the channels back to the pen
+                u.live, u.sequence = False, None
+                self.taken += 1
+                return True
+            recent = u.sequence is not None and now - u.heard <= LOSS_S
+            if recent and (u.sequence - frame.sequence) % 256 < LATE:  # type: ignore[operator]
+                self.ignored += 1
+                return False
+            u.slots, u.sequence, u.heard, u.live = frame.slots, frame.sequence, now, True
+            self.taken += 1
+        return True
+
+    def values(self, now: float | None = None) -> dict[str, float]:
+        """Each joint the desk drives now, in degrees."""
+        now = time.monotonic() if now is None else now
+        out: dict[str, float] = {}
+        with self._lock:
+            for c in self.channels:
+                u = self.universes[c.universe]
+                if not u.live or now - u.heard > LOSS_S or len(u.slots) < c.address:
+                    continue
+                if c.bits == 16:
+                    if len(u.slots) <= c.address:
+                        continue
+                    share = (u.slots[c.address - 1] << 8 | u.slots[c.address]) / 65535.0
+                else:
+                    share = u.slots[c.address - 1] / 255.0
+                out[c.joint] = c.low + share * (c.high - c.low)
+        return out
+
+    def close(self) -> None:
+        self._halt.set()
+        if self._thread.is_alive():
+            self._thread.join(timeout=2.0)
+        self.sock.close()
+
+
+class DeskOutput:
+    """An output whose poses take the desk's joints first (``Output``, around another)."""
+
+    def __init__(self, output: Output, desk: SacnInput, rig: Rig) -> None:
+        self.output, self.desk, self.rig = output, desk, rig
+        self.lost: str | None = None  # set at stop, from the output's
+
+    @property
+    def direct(self) -> bool:
+        return bool(getattr(self.output, "direct", False))
+
+    @direct.setter
+    def direct(self, on: bool) -> None:
+        if hasattr(self.output, "direct"):
+            self.output.direct = on
+
+    def send(self, pose: Pose, now: float | None = None) -> None:
+        desk = self.desk.values()
+        if desk:
+            values = pose.values.copy()
+            for joint, degrees in desk.items():
+                values[ANGLES + self.rig.index[joint]] = math.radians(degrees)
+            pose = Pose(values)
+        self.output.send(pose, now)
+
+    def figures(self) -> Figures:
+        f = self.output.figures()
+        live = sum(u.live for u in self.desk.universes.values())
+        said = f"desk {self.desk.taken} in, {self.desk.ignored} ignored, {live} live"
+        return dataclasses.replace(f, readings=(*f.readings, said))
+
+    def latency_p99_ms(self) -> float | None:
+        return self.output.latency_p99_ms()
+
+    def stop(self) -> None:
+        try:
+            self.output.stop()
+            self.lost = self.output.lost
+        finally:
+            self.desk.close()
+
+    def close(self) -> None:
+        self.stop()
