@@ -204,9 +204,10 @@ def test_the_output_loop_runs_at_the_puppets_rate_44_hz_by_default(rig) -> None:
             assert twin.wait(lambda r: r.state(9).frames >= 30)
         finally:
             out.stop()
-        assert twin.wait(lambda r: r.state(9).terminated)
+        sent = out.figures().frames + 3  # and the three ending the stream
+        assert twin.wait(lambda r: r.state(9).frames >= sent and r.state(9).terminated)
         # every frame the loop counted reached the receiver, and nothing else
-        assert twin.state(9).frames == out.figures().frames + 3
+        assert twin.state(9).frames == sent
         assert twin.state(9).gaps == 0
     faster = puppet_from_dict(rig, "sacn", {**puppet_to_dict(puppet), "rate_hz": 30})
     assert faster.rate_hz == 30.0  # settable in the puppet file
@@ -234,7 +235,7 @@ def test_multicast_by_default_to_the_universes_group(rig) -> None:
         backend = backend_for(puppet, 77, twin.port, host=None, interface="127.0.0.1")
         assert backend.sender.host == group
         stepped(rig, puppet, backend, 3, rig.rest).stop()
-        assert twin.wait(lambda r: r.state(77).terminated)
+        assert twin.wait(lambda r: r.state(77).frames >= 6 and r.state(77).terminated)
         assert twin.state(77).frames == 6
 
 

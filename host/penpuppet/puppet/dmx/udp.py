@@ -1,6 +1,8 @@
 """The socket a network DMX output sends on: one destination (a host, or a multicast group),
 connected, so that the system's word on a frame that did not arrive (no route, the host
 unreachable, nothing receiving on its port) comes back to the next send and is said in one line.
+A destination that cannot be found or reached at the start is a ``DeviceError``: the network's
+problem, naming the host, the puppet no part of it.
 """
 
 from __future__ import annotations
@@ -9,7 +11,7 @@ import errno
 import ipaddress
 import socket
 
-from penpuppet.puppet.errors import OutputError, OutputLost
+from penpuppet.puppet.errors import DeviceError, OutputLost
 
 WHY = {
     errno.ECONNREFUSED: "nothing receives on that port",
@@ -39,7 +41,7 @@ def resolve(host: str, port: int, spec: str) -> str:
         found = socket.getaddrinfo(host, port, socket.AF_INET, socket.SOCK_DGRAM)
     except (socket.gaierror, UnicodeError) as e:
         why = e.strerror if isinstance(e, socket.gaierror) else "not a host name"
-        raise OutputError(f"{spec}: cannot find host {host!r} ({why})") from None
+        raise DeviceError(f"{spec}: cannot find host {host!r} ({why})") from None
     return str(found[0][4][0])
 
 
@@ -93,7 +95,7 @@ class UdpSender:
                     raise OSError(pending, "")
         except OSError as e:
             sock.close()
-            raise OutputError(f"{self.spec}: {self.problem(e, multicast)}") from None
+            raise DeviceError(f"{self.spec}: {self.problem(e, multicast)}") from None
         self.sock = sock
 
     def problem(self, e: OSError, multicast: bool = False) -> str:
