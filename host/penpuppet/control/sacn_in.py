@@ -12,9 +12,9 @@ default; 0.0.0.0 listens on the LAN and joins the mapped universes' multicast gr
 validates every datagram by E1.31's layout (``puppet/sacn/wire.py``): what is not a data
 packet, a universe not mapped, a late or repeated sequence number is counted and ignored; a
 stream the desk ends (Stream_Terminated) or that falls silent for 2.5 s (E1.31's loss
-timeout) gives its channels back to the performance. Its thread only keeps the newest values
-and yields the interpreter after every datagram, so a flood costs the output loop nothing but
-the datagrams' own system calls.
+timeout) gives its channels back to the performance. Its thread only keeps the newest values,
+yields the interpreter after every datagram and reads at most 2000 a second (the system drops
+the rest), so a flood costs the output loop little but a bounded share of a core.
 """
 
 from __future__ import annotations
@@ -36,6 +36,10 @@ from penpuppet.rig.pose import ANGLES
 
 PORT = 5568
 LOSS_S = 2.5  # E1.31's network data loss timeout
+READ_RATE = 2000.0  # datagrams a second the input reads at most (a desk sends 44 a universe):
+#                     beyond, it sleeps and the system drops the rest, so a flood costs a bounded
+#                     share of a core
+READ_BURST = 200.0
 LATE = 20  # a sequence number this far behind the last (or the same): dropped (E1.31 6.7.2)
 _MAPPING = re.compile(r"^(\d+):(\d+)(/16)?=(.+)$")
 
@@ -127,6 +131,7 @@ class SacnInput:
         return self
 
     def _run(self) -> None:
+        budget, last = READ_BURST, time.monotonic()
         while not self._halt.is_set():
             try:
                 data = self.sock.recv(1024)  # (the longest data packet is 638 bytes)
@@ -134,8 +139,12 @@ class SacnInput:
                 continue
             except OSError:
                 return
-            self.take(data, time.monotonic())
-            time.sleep(0)  # the interpreter to the output loop between datagrams
+            now = time.monotonic()
+            budget = min(READ_BURST, budget + (now - last) * READ_RATE) - 1.0
+            last = now
+            self.take(data, now)
+            # the interpreter to the output loop between datagrams; past the rate, a rest
+            time.sleep(0.0 if budget >= 0 else -budget / READ_RATE)
 
     def take(self, data: bytes, now: float) -> bool:
         """One datagram; whether it was taken."""
