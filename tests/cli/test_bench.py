@@ -24,6 +24,22 @@ def test_a_prefix_keeps_only_the_figures_it_names() -> None:
     assert run_bench(["nothing-matches"], quick=True) == {}
 
 
+def test_the_sacn_figures_come_from_frames_that_all_arrived() -> None:
+    figures = run_bench(["sacn"], quick=True)
+    assert set(figures) == {
+        "sacn_rate_hz",
+        "sacn_period_p99_ms",
+        "sacn_frames_lost",
+        "sacn_frames_decoded",
+        "sacn_in_flood_period_p99_ms",
+        "sacn_in_flood_packets",
+    }
+    assert figures["sacn_frames_lost"] == 0 and figures["sacn_frames_decoded"] > 10
+    assert figures["sacn_in_flood_packets"] > 0
+    for key in ("sacn_rate_hz", "sacn_period_p99_ms", "sacn_in_flood_period_p99_ms"):
+        assert math.isfinite(figures[key]) and figures[key] >= 0, key
+
+
 def test_every_group_names_the_prefixes_of_its_figures() -> None:
     for name, (prefixes, fn) in GROUPS.items():
         assert prefixes and all(isinstance(p, str) and p for p in prefixes), name
