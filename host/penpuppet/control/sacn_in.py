@@ -198,15 +198,6 @@ class DeskOutput:
         self.output, self.desk, self.rig = output, desk, rig
         self.lost: str | None = None  # set at stop, from the output's
 
-    @property
-    def direct(self) -> bool:
-        return bool(getattr(self.output, "direct", False))
-
-    @direct.setter
-    def direct(self, on: bool) -> None:
-        if hasattr(self.output, "direct"):
-            self.output.direct = on
-
     def send(self, pose: Pose, now: float | None = None) -> None:
         desk = self.desk.values()
         if desk:
