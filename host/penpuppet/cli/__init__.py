@@ -55,7 +55,7 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     ),
     "pen decode": Command("pen", "print the samples of a hid-recorder file as JSON lines"),
     "pen record": Command("pen", "record a tablet to a hid-recorder file"),
-    "live": Command("show", "perform a show from a pen source, optionally recording"),
+    "live": Command("live", "perform a show from a pen source, optionally recording"),
     "serve": Command("serve", "the headless show controller: cues over OSC to the outputs"),
     "rigs": Command("show", "list the bundled characters"),
     "calibrate": Command("puppet", "calibrate a puppet channel by channel, guided"),

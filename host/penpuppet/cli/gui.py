@@ -70,7 +70,7 @@ def headless(args: argparse.Namespace, problem: str) -> int:
 
     from penpuppet.cli.args import output_arg, show_arg
     from penpuppet.cli.demo import run_demo
-    from penpuppet.cli.show import _exit_code
+    from penpuppet.cli.show import exit_code
     from penpuppet.export import export_gif, progress_bar
     from penpuppet.stage.play import play
     from penpuppet.stage.status import StatusLine
@@ -99,4 +99,4 @@ def headless(args: argparse.Namespace, problem: str) -> int:
     except BaseException:
         output.stop()  # the puppet safe before the error is said
         raise
-    return _exit_code(play(show, output, status=StatusLine()))
+    return exit_code(play(show, output, status=StatusLine()))

@@ -1,5 +1,5 @@
-"""The commands on shows: ``demo``, ``check``, ``recover``, ``play``, ``export``, ``live`` and
-``rigs``, each parser's options beside what the command does.
+"""The commands on shows: ``demo``, ``check``, ``recover``, ``play``, ``export`` and ``rigs``,
+each parser's options beside what the command does (``live`` is ``cli/live.py``).
 
 Handlers import what they use when they run: ``--help`` imports this module, and numpy,
 Pillow and the rest come only with a run.
@@ -15,35 +15,21 @@ from typing import TYPE_CHECKING
 from penpuppet.cli.args import (
     UsageError,
     add_audio_device,
-    add_layer,
     add_output,
     add_puppet,
-    add_record,
-    add_sacn_in,
     add_show,
     add_size,
-    add_start,
     add_written,
-    append_at,
     audio_arg,
-    layer_arg,
     list_audio_devices,
     output_arg,
     positive,
-    record_arg,
-    sacn_in_arg,
-    say,
     seconds,
     show_arg,
 )
-from penpuppet.cli.completion import completes, pens, shows_and_rigs
+from penpuppet.cli.completion import completes, shows_and_rigs
 
 if TYPE_CHECKING:
-    from collections.abc import Iterable
-
-    from penpuppet.pen.source import PenSettings
-    from penpuppet.pen.trace import PanelSample
-    from penpuppet.show.journal import Lock
     from penpuppet.stage.live import LiveResult
     from penpuppet.stage.play import PlayResult
 
@@ -251,10 +237,10 @@ def cmd_play(args: argparse.Namespace) -> int:
         status=StatusLine(),
         audio=audio,
     )
-    return _exit_code(result)
+    return exit_code(result)
 
 
-def _exit_code(result: PlayResult | LiveResult) -> int:
+def exit_code(result: PlayResult | LiveResult) -> int:
     """130 for Ctrl-C; 1 (and one line) if the output was lost and never came back."""
     if result.interrupted:
         return 130
@@ -365,119 +351,6 @@ def cmd_export(args: argparse.Namespace) -> int:
         file=sys.stderr if target == "-" else sys.stdout,
     )
     return 0
-
-
-def setup_live(p: argparse.ArgumentParser) -> None:
-    p.description = (
-        "Performs a show from a pen source, headless: each pen sample, mapped onto the "
-        "control panel, poses the character through a key set and drives the output in real "
-        "time. With --record the take is journaled as it comes (nothing is lost to a crash) "
-        "and saved into the show when the pen source ends or Ctrl-C stops it."
-    )
-    p.epilog = "example: penpuppet live --pen hid --show walk --output pca9685:1 --record mine.json"
-    pen = p.add_argument(
-        "--pen",
-        required=True,
-        metavar="SOURCE",
-        help="trace:FILE (JSON lines), hidrec:FILE (a recording), hid or hid:PATH",
-    )
-    completes(pen, pens)
-    add_show(p, "--show", required=True)
-    add_record(p)
-    add_layer(p, "perform into", "the first layer of pen takes only, else a new one, swing")
-    p.add_argument(
-        "--key-set",
-        help="the key set to map the pen through (default: the one the layer's last pen take "
-        "used, else the first)",
-    )
-    add_start(p)
-    add_output(p)
-    p.add_argument(
-        "--fast",
-        action="store_true",
-        help="do not wait for the samples' times (for tests and batch work; no audio plays)",
-    )
-    add_audio_device(p)
-    add_sacn_in(p)
-    p.set_defaults(func=cmd_live)
-
-
-def cmd_live(args: argparse.Namespace) -> int:
-    if args.audio_device == "list":
-        return list_audio_devices()
-    lock = record_arg(args, args.show)
-    try:
-        return _live(args, lock)
-    finally:
-        if lock is not None:
-            lock.drop()  # (the recorder let it go already, unless it never started)
-
-
-def _live(args: argparse.Namespace, lock: Lock | None) -> int:
-    from pathlib import Path
-
-    from penpuppet.stage.live import live
-    from penpuppet.stage.status import StatusLine
-
-    show = show_arg(args.show, quiet=lock is not None)
-    if not show.key_sets:
-        raise UsageError(f"show {show.name!r} has no key set to perform through")
-    placed = layer_arg(args, show, key_set=args.key_set)
-    layer, key_set = placed.layer, placed.key_set
-    assert key_set is not None  # a pen take's placement names its key set
-    start = append_at(show) if args.start is None else args.start
-    show = show.with_layer(layer)  # a layer made, or given its mask, for the take
-    ks = show.key_set(key_set)
-    samples, realtime = _pen_source(args, show.pen, ks.cols / ks.rows)
-    desk = sacn_in_arg(args, show)
-    try:
-        audio = audio_arg(args, show) if realtime else None  # the sound plays as performed
-        output = output_arg(args, show, audio)
-    except BaseException:
-        if desk is not None:
-            desk.close()
-        raise
-    if desk is not None:
-        from penpuppet.control.sacn_in import DeskOutput
-
-        output = DeskOutput(output, desk.start(), show.rig)
-    result = live(
-        show,
-        samples,
-        output,
-        layer=layer,
-        key_set=key_set,
-        start=start,
-        record_to=Path(args.record) if args.record else None,
-        realtime=realtime,
-        stamped=args.pen.split(":", 1)[0] == "hid",
-        status=StatusLine(),
-        lock=lock,
-        audio=audio,
-    )
-    if result.error is not None:
-        print(f"penpuppet: {result.error}; they are saved in {args.record}", file=sys.stderr)
-        return 1
-    if not result.samples and not result.interrupted:
-        print(f"penpuppet: --pen {args.pen}: gave no pen sample: nothing was performed",
-              file=sys.stderr)  # fmt: skip
-        return 1
-    return _exit_code(result)
-
-
-def _pen_source(
-    args: argparse.Namespace, settings: PenSettings | None, panel_aspect: float
-) -> tuple[Iterable[PanelSample], bool]:
-    """``--pen``'s samples (see ``pen.source.pen_source``), its refusals said as the CLI's."""
-    from penpuppet.pen.hid.device import TabletError
-    from penpuppet.pen.source import UnknownSource, pen_source
-
-    try:
-        return pen_source(args.pen, settings, panel_aspect, args.fast, say)
-    except UnknownSource as e:
-        raise UsageError(f"--pen {e}") from None
-    except TabletError as e:
-        raise UsageError(str(e)) from None
 
 
 def setup_rigs(p: argparse.ArgumentParser) -> None:
