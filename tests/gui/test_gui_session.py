@@ -665,3 +665,32 @@ def test_an_untitled_show_saved_under_a_name_takes_it(tmp_path) -> None:
     walk = Session.of_show(load_show("walk"), ManualClock(100.0))
     walk.save(tmp_path / "mine.json")
     assert load_show_file(tmp_path / "mine.json").name == "walk"  # a named show keeps its name
+
+
+def test_saving_keeps_the_shows_audio_and_cues_and_what_it_saves_loads(tmp_path) -> None:
+    # found by the cues helper: the app's document had no audio nor cues, and saving dropped them
+    from dataclasses import replace
+
+    from penpuppet.show.model import AudioTrack
+
+    (tmp_path / "voice.wav").write_bytes(b"")  # (its sound is not read by saving)
+    show = replace(
+        load_show("shadow-play"),
+        folder=str(tmp_path),
+        audio=(AudioTrack("voice.wav", 0.25, -6.0),),
+    )
+    s = Session.of_show(show, ManualClock(100.0))
+    s.save(tmp_path / "kept.json")
+    kept = load_show_file(tmp_path / "kept.json")
+    assert kept.audio == show.audio and kept.cues == show.cues and len(kept.cues) == 3
+    s.rename_layer("act", "acting")  # the cues that play it follow, in one undoable edit
+    s.save(tmp_path / "renamed.json")
+    renamed = load_show_file(tmp_path / "renamed.json")
+    assert [c.layers for c in renamed.cues] == [("acting",)] * 3
+    s.undo()
+    assert [c.layers for c in s.state.cues] == [("act",)] * 3
+    s.remove_layer("act")  # nothing left for the cues to play: out of the file, which loads
+    s.save(tmp_path / "removed.json")
+    assert load_show_file(tmp_path / "removed.json").cues == ()
+    s.undo()  # and back
+    assert s.show is not None and len(s.show.cues) == 3

@@ -91,7 +91,14 @@ class Arranger(Performer):
             raise ValueError("a layer needs a name")
         if new != name and new in [x.name for x in self.state.layers]:
             raise ValueError(f"there is a layer {new!r} already")
-        self._with_layer(replace(self.layer(name), name=new), name)
+        layers = tuple(replace(x, name=new) if x.name == name else x for x in self.state.layers)
+        cues = tuple(  # the cues that play it name it anew
+            replace(c, layers=tuple(new if n == name else n for n in c.layers))
+            if c.layers is not None
+            else c
+            for c in self.state.cues
+        )
+        self._drag_update(replace(self.state, layers=layers, cues=cues))
         if name in self.layer_key_sets:
             self.layer_key_sets[new] = self.layer_key_sets.pop(name)
         if self.layer_name == name:

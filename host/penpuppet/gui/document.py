@@ -9,15 +9,18 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field, replace
 from functools import cached_property
 
+from penpuppet.fileio.check import Checker
 from penpuppet.gui.drawing import Drawing
 from penpuppet.pen.source import PenSettings
+from penpuppet.perform.cues import Cue
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import ROOT_CHANNELS, Layer
 from penpuppet.perform.takes import PenTake
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig.model import Rig
 from penpuppet.rig.pose import Pose
-from penpuppet.show.model import Show, Skin
+from penpuppet.show.cues import CUES_SINCE, cues_to_dict, decode_cues
+from penpuppet.show.model import AudioTrack, Show, Skin
 from penpuppet.show.remap import rename_in_layer, rename_in_puppet, rename_in_rig, rename_in_skin
 
 PANEL = (5, 5)  # a new key set's blocks: columns, rows
@@ -33,6 +36,8 @@ DOCUMENT_FIELDS = (
     "puppet",
     "pen",
     "puppet_files",
+    "audio",
+    "cues",
 )
 
 
@@ -63,6 +68,8 @@ class State:
     # is not a rig (a link removed, then put back)
     basis: Rig | None = field(default=None, compare=False)
     puppet_files: Mapping[str, str] = field(default_factory=dict, compare=False)
+    audio: tuple[AudioTrack, ...] = ()  # kept as the show had them: the app does not edit them
+    cues: tuple[Cue, ...] = ()
 
     @cached_property
     def show(self) -> Show | None:
@@ -79,7 +86,21 @@ class State:
             self.folder,
             self.skins,
             self.puppet_files,
+            self.audio,
+            playable_cues(self.cues, rig, self.layers),
         )
+
+
+def playable_cues(cues: tuple[Cue, ...], rig: Rig, layers: tuple[Layer, ...]) -> tuple[Cue, ...]:
+    """The cues that still play on these layers, as the show file's reader checks them: one
+    whose layers were all removed, or whose take is gone, is left out of the show rather than
+    saved into a file that would not load again (the state keeps it: undo brings it back)."""
+    kept = []
+    for cue, raw in zip(cues, cues_to_dict(cues), strict=True):
+        check = Checker()
+        if decode_cues(check, rig, layers, [raw], CUES_SINCE) and not check.problems:
+            kept.append(cue)
+    return tuple(kept)
 
 
 def state_of(show: Show) -> State:
@@ -96,6 +117,8 @@ def state_of(show: Show) -> State:
         show.folder,
         show.rig,
         show.puppet_files,
+        show.audio,
+        show.cues,
     )
 
 
