@@ -342,8 +342,8 @@ def build_hello() -> Show:
         loudness,
         mouth,
     )
-    line = (AudioTrack("hello.wav"),)  # beside the show in the library: the line it says
-    return Show("hello", rig, (keys,), layers, skull_puppets(rig), audio=line)
+    voice = (AudioTrack("hello.wav"),)  # beside the show in the library: the line it says
+    return Show("hello", rig, (keys,), layers, skull_puppets(rig), audio=voice)
 
 
 def skull_puppets(rig: Rig) -> dict[str, Puppet]:
