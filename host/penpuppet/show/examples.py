@@ -26,7 +26,7 @@ from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Pose, joint_positions, load_rig, solve_ik
 from penpuppet.rig.model import Rig
 from penpuppet.show.files import save_show
-from penpuppet.show.model import AudioTrack, Show
+from penpuppet.show.model import Show
 from penpuppet.sound.jaw import jaw_settings, jaw_take
 from penpuppet.sound.lipsync import lip_sync, mouth_take
 from penpuppet.sound.voice import RATE as VOICE_RATE
@@ -342,8 +342,7 @@ def build_hello() -> Show:
         loudness,
         mouth,
     )
-    voice = (AudioTrack("hello.wav"),)  # beside the show in the library: the line it says
-    return Show("hello", rig, (keys,), layers, skull_puppets(rig), audio=voice)
+    return Show("hello", rig, (keys,), layers, skull_puppets(rig))
 
 
 def skull_puppets(rig: Rig) -> dict[str, Puppet]:

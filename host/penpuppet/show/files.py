@@ -45,7 +45,7 @@ def load_show(spec: str | os.PathLike[str]) -> Show:
     path = SHOWS.path(spec)
     if path is not None:
         return load_show_file(path)
-    return show_from_dict(*SHOWS.bundled(str(spec)), SHOWS.folder())  # (hello's voice is there)
+    return show_from_dict(*SHOWS.bundled(str(spec)))
 
 
 def load_show_file(path: str | os.PathLike[str]) -> Show:
