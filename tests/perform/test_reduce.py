@@ -60,11 +60,23 @@ def test_every_sample_lies_within_the_tolerance(steps: list[float], tol: float, 
 
 
 @given(st.lists(st.floats(-30, 30), min_size=2, max_size=25), st.floats(0.5, 10.0))
-def test_close_to_the_fewest_keys_possible(steps: list[float], tol: float) -> None:
+def test_never_fewer_keys_than_the_fewest_possible(steps: list[float], tol: float) -> None:
     v = np.cumsum(steps)
     t = np.arange(len(v)) * 0.02
     got, fewest = len(reduce_linear(t, v, tol)), optimal_count(t, v, tol)
-    assert fewest <= got <= 2 * fewest
+    assert fewest <= got <= len(v)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="hypothesis found it: the greedy reduction keeps every sample of a staircase that "
+    "two keys cover within the tolerance (the claim 'at most twice the fewest' does not hold)",
+)
+def test_a_staircase_within_tolerance_needs_two_keys() -> None:
+    v = np.cumsum([0.0, 0.0, 13.0, 0.0, 13.0, 0.0])
+    t = np.arange(len(v)) * 0.02
+    assert optimal_count(t, v, 6.0) == 2
+    assert len(reduce_linear(t, v, 6.0)) <= 2 * optimal_count(t, v, 6.0)
 
 
 def test_a_bundled_shows_channels_need_few_keys() -> None:

@@ -3,9 +3,11 @@ period after the last command (the safety layer's limits are per period)."""
 
 from __future__ import annotations
 
+import contextlib
 import os
 import threading
 import time
+from collections.abc import Iterator
 
 import numpy as np
 
@@ -78,6 +80,23 @@ def test_commands_are_never_closer_than_a_period_while_input_paces_them() -> Non
     assert out.latency_p99_ms() is not None
 
 
+@contextlib.contextmanager
+def arriving(out: PuppetOutput) -> Iterator[None]:
+    """The next pose comes while the loop waits for it (sent as its wait begins: no timer
+    that a busy machine could make late)."""
+    wait = out._fresh.wait
+
+    def send_then_wait(timeout: float | None = None) -> bool:
+        out.send(RIG.rest, out._clock())
+        return wait(timeout)
+
+    out._fresh.wait = send_then_wait  # type: ignore[method-assign]
+    try:
+        yield
+    finally:
+        out._fresh.wait = wait  # type: ignore[method-assign]
+
+
 def test_a_due_tick_waits_for_a_pose_on_its_way_and_goes_when_it_comes() -> None:
     now = [100.0]
     out = output(Stamped(), threaded=False)
@@ -89,10 +108,8 @@ def test_a_due_tick_waits_for_a_pose_on_its_way_and_goes_when_it_comes() -> None
     assert abs(out._interval - 0.005) < 1e-3
     assert out._await_input(100.0) == 100.0  # as fresh as can be: at once
     now[0] = 100.0 + 2 * FRESH  # the last pose is a little old: wait for the next
-    arrive = threading.Timer(0.001, lambda: out.send(RIG.rest, now[0]))
-    arrive.start()
-    assert out._await_input(100.0) == now[0]  # it came: the tick goes with it
-    arrive.join()
+    with arriving(out):
+        assert out._await_input(100.0) == now[0]  # it came: the tick goes with it
     now[0] = 100.0 + 10 * FRESH  # none comes within half a period: on the period
     assert out._await_input(100.0) == 100.0
     now[0] = 101.0  # the input stopped long ago: no waiting (a wait would clear the flag)
@@ -112,10 +129,8 @@ def test_input_at_the_puppets_rate_is_not_waited_for_when_it_came_just_before() 
     assert abs(out._interval - 0.02) < 1e-3
     assert out._await_input(100.0) == 100.0 and out._fresh.is_set()  # at once, still unsent
     now[0] = 100.0 + 0.012  # 13 ms old at its due time: the next comes in 7 ms, worth a wait
-    arrive = threading.Timer(0.001, lambda: out.send(RIG.rest, now[0]))
-    arrive.start()
-    assert out._await_input(100.012) == now[0]
-    arrive.join()
+    with arriving(out):
+        assert out._await_input(100.012) == now[0]
 
 
 def test_a_show_at_the_puppets_rate_plays_at_that_rate() -> None:
