@@ -5,6 +5,7 @@ from __future__ import annotations
 import importlib
 import json
 import math
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -213,7 +214,9 @@ def test_demo_writes_its_pictures_and_says_where(tmp_path: Path) -> None:
 def test_demo_plays_the_walk_to_the_simulated_puppet(tmp_path: Path) -> None:
     result = run_cli("demo", "-o", str(tmp_path), "--size", "64x64")
     assert result.returncode == 0, result.stderr
-    assert "walk: played to 4.00 s; sim 201 frames at" in result.stderr
+    # 4 s at 50 Hz from its first frame: 201 frames, one fewer when a busy machine made a
+    # frame late (play does not catch up in a burst)
+    assert re.search(r"walk: played to 4\.00 s; sim 20[01] frames at", result.stderr)
 
 
 def test_bench_prints_one_json_object_of_figures() -> None:
