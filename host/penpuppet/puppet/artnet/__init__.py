@@ -10,7 +10,6 @@ is 6454 unless given. A channel's address is its DMX slot (1..512) and the puppe
 from __future__ import annotations
 
 from penpuppet.puppet.artnet.driver import PORT, ArtnetBackend
-from penpuppet.puppet.backend import BackendDescriptor
 from penpuppet.puppet.dmx import slots
 from penpuppet.puppet.model import Puppet
 
@@ -48,18 +47,4 @@ def open_backend(spec: str, puppet: Puppet) -> ArtnetBackend:
     )
 
 
-DESCRIPTOR = BackendDescriptor(
-    name="artnet",
-    usage=USAGE,
-    open=open_backend,
-    addresses=slots.ADDRESSES,
-    first_address=1,
-    address_step=slots.address_step,
-    defaults=slots.defaults,
-    default_options={"bits": slots.DEFAULT_BITS},
-    rate_hz=slots.RATE_HZ,
-    steady=True,  # a DMX refresh: every period, not locked to the poses' arrivals
-    options={"bits": "only DMX puppets (sacn, artnet) have one"},
-    check_options=slots.check_options,
-    check_channels=slots.check_channels,
-)
+DESCRIPTOR = slots.descriptor("artnet", USAGE, open_backend)

@@ -9,14 +9,14 @@ channels share a slot, and every calibrated value fits the width.
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from typing import Any
 
 import numpy as np
 
 from penpuppet.fileio import shown_value
-from penpuppet.puppet.backend import Bad, ChannelDefaults
-from penpuppet.puppet.model import Channel
+from penpuppet.puppet.backend import Backend, BackendDescriptor, Bad, ChannelDefaults
+from penpuppet.puppet.model import Channel, Puppet
 
 SLOTS = 512  # a DMX universe
 ADDRESSES = range(1, SLOTS + 1)
@@ -164,3 +164,23 @@ def held(
 def forget(target: tuple[str, str, int, int]) -> None:
     """Nothing is held at ``target`` (a receiver restarted there)."""
     _HELD.pop(target, None)
+
+
+def descriptor(name: str, usage: str, open: Callable[[str, Puppet], Backend]) -> BackendDescriptor:
+    """A DMX output as the table of outputs knows it: sACN and Art-Net differ only in how a
+    spec opens them."""
+    return BackendDescriptor(
+        name=name,
+        usage=usage,
+        open=open,
+        addresses=ADDRESSES,
+        first_address=1,
+        address_step=address_step,
+        defaults=defaults,
+        default_options={"bits": DEFAULT_BITS},
+        rate_hz=RATE_HZ,
+        steady=True,  # a DMX refresh: every period, not locked to the poses' arrivals
+        options={"bits": "only DMX puppets (sacn, artnet) have one"},
+        check_options=check_options,
+        check_channels=check_channels,
+    )

@@ -11,7 +11,6 @@ receiver on loopback.
 
 from __future__ import annotations
 
-from penpuppet.puppet.backend import BackendDescriptor
 from penpuppet.puppet.dmx import slots
 from penpuppet.puppet.model import Puppet
 from penpuppet.puppet.sacn.driver import PORT, SacnBackend
@@ -53,18 +52,4 @@ def open_backend(spec: str, puppet: Puppet) -> SacnBackend:
     )
 
 
-DESCRIPTOR = BackendDescriptor(
-    name="sacn",
-    usage=USAGE,
-    open=open_backend,
-    addresses=slots.ADDRESSES,
-    first_address=1,
-    address_step=slots.address_step,
-    defaults=slots.defaults,
-    default_options={"bits": slots.DEFAULT_BITS},
-    rate_hz=slots.RATE_HZ,
-    steady=True,  # a DMX refresh: every period, not locked to the poses' arrivals
-    options={"bits": "only DMX puppets (sacn, artnet) have one"},
-    check_options=slots.check_options,
-    check_channels=slots.check_channels,
-)
+DESCRIPTOR = slots.descriptor("sacn", USAGE, open_backend)
