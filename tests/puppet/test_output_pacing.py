@@ -23,6 +23,7 @@ class Stamped:
 
     name = "stamped"
     can_read = False
+    unit = 0.0
     present_is_hint = False
 
     def __init__(self) -> None:

@@ -80,6 +80,7 @@ class ToyBackend:
 
     name = "toy"
     can_read = False
+    unit = 0.0
     present_is_hint = False
 
     def __init__(self, sent: list[np.ndarray]) -> None:

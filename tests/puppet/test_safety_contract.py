@@ -90,6 +90,30 @@ def test_dmx_runs_lose_the_network_and_come_back_within_the_contract() -> None:
         assert any(f"{kind}: reconnected after" in e for e in said), kind
 
 
+def test_a_channel_braking_at_a_fractional_limit_rounds_and_is_not_clamped_as_well() -> None:
+    """Found by the benchmark's many seeds (1005, 2000 frames, sACN and Art-Net alike): a
+    channel braking into a maximum of 56683.84 was rounded one frame (56630.5 -> 56631) and
+    clamped the next (56683.84 -> 56683), a change of step 2.2 values beyond the contract's.
+    The safety layer now works inside the whole values the device can take."""
+    for kind in ("sacn", "artnet"):
+        contract_holds(scenario.run(kind, 1005, 2000))
+
+
+def test_a_whole_unit_device_gets_the_whole_units_inside_its_calibration() -> None:
+    from penpuppet.puppet.model import Channel, Puppet
+
+    def channel(lo: float, hi: float) -> Channel:
+        return Channel(1, "j", 0.0, 1.0, lo, hi, 100.0, 1000.0, (lo + hi) / 2, 0.0, 1)
+
+    puppet = Puppet("sacn", (channel(10.2, 99.8), channel(10.0, 20.0), channel(5.1, 5.9)), 44.0)
+    whole = Safety.for_puppet(puppet, 0.02, unit=1.0)
+    assert whole.lo.tolist() == [11.0, 10.0, 5.1]  # a range narrower than a unit is kept
+    assert whole.hi.tolist() == [99.0, 20.0, 5.9]
+    half = Safety.for_puppet(puppet, 0.02, unit=0.5)
+    assert half.lo.tolist()[:2] == [10.5, 10.0] and half.hi.tolist()[:2] == [99.5, 20.0]
+    assert Safety.for_puppet(puppet, 0.02).hi.tolist() == [99.8, 20.0, 5.9]
+
+
 def test_the_checks_find_a_safety_layer_that_only_clamps(monkeypatch, link_port: str) -> None:
     # with the speed and acceleration limits gone, every back-end's wire shows it
     def clamp_only(self: Safety, target: np.ndarray) -> np.ndarray:

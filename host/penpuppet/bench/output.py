@@ -97,7 +97,7 @@ def bench_output(quick: bool = False) -> Figures:
 class NullBackend:
     """Takes every command and says nothing: the output loop's own timing, alone."""
 
-    name, can_read, present_is_hint = "null", False, False
+    name, can_read, present_is_hint, unit = "null", False, False, 0.0
 
     def __init__(self) -> None:
         self.events: list[str] = []

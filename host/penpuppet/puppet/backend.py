@@ -49,6 +49,7 @@ class Backend(Protocol):
     name: str
     can_read: bool  # ``read_present`` can say where the channels are
     present_is_hint: bool  # what it reads is only a hint (used where it lies in range)
+    unit: float  # its commands are whole multiples of this (a step, a DMX value); 0: any value
     events: list[str]  # lines for the output loop to report (taken from the front)
 
     @property

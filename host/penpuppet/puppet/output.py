@@ -128,7 +128,7 @@ class PuppetOutput:
         self.steady = steady
         self._clock = clock
         self._index = puppet.drive_index(rig)
-        self.safety = Safety.for_puppet(puppet, self.period)
+        self.safety = Safety.for_puppet(puppet, self.period, unit=backend.unit)
         self._latest: Pose | None = None
         self._latest_at = 0.0
         self._interval = self.period  # the input's time between poses, as it comes

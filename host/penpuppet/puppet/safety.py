@@ -63,12 +63,23 @@ class Safety:
         self._soft = soft_start < 1.0  # some channel still soft (kept, not found each step)
 
     @classmethod
-    def for_puppet(cls, puppet: Puppet, dt: float, soft_start: float = SOFT_START) -> Safety:
-        """The limits of ``puppet``'s calibrated channels, at a period of ``dt``."""
+    def for_puppet(
+        cls, puppet: Puppet, dt: float, soft_start: float = SOFT_START, unit: float = 0.0
+    ) -> Safety:
+        """The limits of ``puppet``'s calibrated channels, at a period of ``dt``. With a device
+        ``unit`` (its commands whole multiples of it) the range is the whole units inside the
+        calibrated one: the command then only rounds to the nearest unit, never is clamped by
+        the device as well (a clamp on top of the rounding would make a step up to a unit more
+        than the contract's acceleration allows, on a channel braking at its limit)."""
         ch = puppet.channels
+        lo, hi = puppet.minimum, puppet.maximum
+        if unit > 0:
+            whole_lo, whole_hi = np.ceil(lo / unit) * unit, np.floor(hi / unit) * unit
+            room = whole_lo < whole_hi  # a range narrower than a unit is left as it is
+            lo, hi = np.where(room, whole_lo, lo), np.where(room, whole_hi, hi)
         return cls(
-            puppet.minimum,
-            puppet.maximum,
+            lo,
+            hi,
             np.array([c.max_speed for c in ch]),
             np.array([c.max_accel for c in ch]),
             puppet.rest,

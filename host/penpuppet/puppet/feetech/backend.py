@@ -45,6 +45,7 @@ class FeetechBackend:
     name = "feetech"
     can_read = True
     present_is_hint = False
+    unit = 1.0  # whole steps
 
     def __init__(
         self,

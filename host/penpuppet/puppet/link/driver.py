@@ -249,6 +249,7 @@ class LinkBackend:
     name = "link"
     can_read = False
     present_is_hint = False
+    unit = 0.5  # half microseconds on the wire
 
     def __init__(self, bus: LinkBus, channels: Sequence[Channel]) -> None:
         self.bus = bus

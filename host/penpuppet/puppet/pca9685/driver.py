@@ -147,6 +147,7 @@ class PCA9685Backend:
     name = "pca9685"
     can_read = True
     present_is_hint = True  # the boards' last pulses, not the servos: used only where in range
+    unit = 0.0  # microseconds; its counts are a frequency's own fraction of them, not a grid
 
     def __init__(
         self,

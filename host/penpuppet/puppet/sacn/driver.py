@@ -54,6 +54,7 @@ class SacnBackend:
     # from it (where it lies in range), else from rest
     can_read = True
     present_is_hint = True
+    unit = 1.0  # whole DMX values
 
     def __init__(
         self,
