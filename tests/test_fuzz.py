@@ -10,7 +10,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import fuzzing  # the engine beside this file
 
-CASES = 2000  # about 30 s here; each case is one mutant and one command
+CASES = 1000  # about 40 s here; each case is one mutant and one command (`./dev fuzz N`: more)
 
 
 def test_mutants_of_every_file_kind_give_an_answer_a_message_and_lose_nothing(

@@ -115,7 +115,9 @@ def status_after(bus: LinkBus, tries: int = 200) -> p.StatusReport:
     raise AssertionError("the firmware never answered again")
 
 
-def test_ten_seconds_of_status_requests_at_wire_rate_reset_nothing(engine, tmp_path) -> None:
+def test_three_seconds_of_status_requests_at_wire_rate_reset_nothing(engine, tmp_path) -> None:
+    """Twelve watchdog periods (250 ms) of requests back to back: 3 s of wire, not more, as
+    simavr takes about 6 s of the suite's time for each second of it."""
     pulses = tmp_path / "pulses.jsonl"
     with firmware.running(engine, str(pulses)) as (path, _):
         bus = LinkBus(path)
@@ -126,7 +128,7 @@ def test_ten_seconds_of_status_requests_at_wire_rate_reset_nothing(engine, tmp_p
         bus.targets([3000] * 12)
         before = bus.command(p.status())
         request = p.frame(1, p.status())
-        count = int(10 * WIRE_BYTES_PER_S / len(request))  # 10 s of the wire, back to back
+        count = int(3 * WIRE_BYTES_PER_S / len(request))  # 3 s of the wire, back to back
         flood(path, request * count)
         after = status_after(bus)
         deadline = time.monotonic() + 5  # (the Linux build is through it at once: a few frames)
@@ -135,13 +137,13 @@ def test_ten_seconds_of_status_requests_at_wire_rate_reset_nothing(engine, tmp_p
         bus.close()
     assert after.watchdog_resets == 0 and after.configured  # no reset: its configuration kept
     assert after.good - before.good >= count  # every request was read
-    if engine == "simavr":  # the wire took 10 s of simulated time to carry them
-        assert after.uptime_ms - before.uptime_ms >= 10_000
+    if engine == "simavr":  # the wire took 3 s of simulated time to carry them
+        assert after.uptime_ms - before.uptime_ms >= 3_000
         # most replies could not fit on the wire (29 bytes out for every 6 in): dropped, counted
         assert after.replies_dropped > count / 2
     rows = [r for r in read_pulses(pulses) if r["channel"] == 0]
     t = np.array([r["t_us"] for r in rows])
-    assert t[-1] - t[0] >= 10e6 if engine == "simavr" else len(t) >= 3
+    assert t[-1] - t[0] >= 3e6 if engine == "simavr" else len(t) >= 3
     # the pulses went on, every 20 ms, all through it (the failsafe holds: they never stop)
     assert np.diff(t).max() <= 20_000 + 0.5 + JITTER_US[engine]  # a tick, the edge's latency
 
