@@ -4,14 +4,16 @@ read by ``serve --midi``'s reader."""
 
 from __future__ import annotations
 
+import math
 import socket
 import threading
 
 import mido
+import pytest
 
 from conftest import run_cli, wait_for
 from penpuppet.control.midi import Output
-from penpuppet.control.midi_cues import MidiCues
+from penpuppet.control.midi_cues import MidiCues, parse_fader
 from penpuppet.control.osc import OscServer
 from penpuppet.control.serve import Controller, serve
 from penpuppet.puppet.sim.output import SimOutput
@@ -64,6 +66,7 @@ def test_a_cue_s_note_fires_it_and_other_messages_are_passed_over() -> None:
             "received": c.received,
             "notes": 3,
             "ignored": c.ignored,
+            "controls": 0,
         }
     finally:
         halt.set()
@@ -78,3 +81,66 @@ def test_a_midi_input_that_cannot_be_opened_is_one_line() -> None:
     assert result.stderr.count("\n") == 1
     bad = run_cli("serve", "shadow-play", "--midi", "tcp:nowhere")
     assert bad.returncode == 1 and "expected tcp:HOST:PORT" in bad.stderr
+
+
+def test_a_controller_is_a_fader_on_its_channel_and_a_stream_of_it_waits_once() -> None:
+    show = load_show("shadow-play")
+    spec = f"tcp:127.0.0.1:{free_port()}"
+    desk = Output(spec)
+    server = OscServer(("127.0.0.1", 0))
+    faders = {7: parse_fader("7=elbow_f:-40:80")[1], 1: parse_fader("1=root_x:0:5")[1]}
+    midi = MidiCues(spec, server.submit, faders)
+    output, got, halt = SimOutput(show.rig), [], threading.Event()
+    thread = threading.Thread(
+        target=serve,
+        args=(show, [output], server),
+        kwargs={"halt": halt, "ready": got.append, "midi": midi},
+    )
+    thread.start()
+    elbow = 2 + show.rig.index["elbow_f"]
+    try:
+
+        def connected() -> bool:
+            desk.send(mido.Message("clock"))
+            return bool(got) and desk.clients == 1
+
+        assert wait_for(connected, 10.0)
+        control: Controller = got[0]
+        for value in range(0, 128):  # a fader pushed all the way up in one sweep, on channel 2
+            desk.send(mido.Message("control_change", control=7, value=value, channel=2))
+        desk.send(mido.Message("control_change", control=1, value=127))
+        desk.send(mido.Message("control_change", control=9, value=50))  # no fader: passed over
+        c = midi.counts
+        assert wait_for(lambda: c.controls == 129, 5.0)
+
+        def live() -> dict[int, float]:
+            return dict(control.state.live)
+
+        assert wait_for(lambda: live().get(elbow) == pytest.approx(math.radians(80)), 5.0)
+        assert wait_for(lambda: live().get(0) == pytest.approx(5.0), 5.0)
+        assert server.counts.dropped == 0  # the sweep waited once at a time, never filled it
+        assert c.ignored >= 1 and c.notes == 0
+        # the puppet's elbow goes there, within its limits (the sim output shows what it took)
+        assert wait_for(lambda: abs(output.last.values[elbow] - math.radians(80)) < 1e-6, 10.0)
+    finally:
+        halt.set()
+        thread.join(10.0)
+        desk.close()
+
+
+def test_fader_specs_are_checked_before_anything_opens() -> None:
+    for bad, said in (
+        ("7=jaw", "expected CC=CHANNEL:LOW:HIGH"),
+        ("120=elbow_f:0:1", "a controller is a number from 0 to 119"),
+        ("7=elbow_f:0:0", "two different finite numbers"),
+        ("7=elbow_f:a:1", "LOW and HIGH are numbers"),
+        ("7=tail:0:1", "no channel 'tail' in rig"),
+    ):
+        result = run_cli("serve", "shadow-play", "--midi", "tcp:127.0.0.1:9", "--midi-cc", bad)
+        assert result.returncode == 1 and "Traceback" not in result.stderr, result.stderr
+        assert said in result.stderr and result.stderr.count("\n") == 1, result.stderr
+    twice = run_cli("serve", "shadow-play", "--midi", "tcp:127.0.0.1:9",
+                    "--midi-cc", "7=elbow_f:0:1", "--midi-cc", "7=root_x:0:1")  # fmt: skip
+    assert twice.returncode == 1 and "controller 7 given twice" in twice.stderr
+    alone = run_cli("serve", "shadow-play", "--midi-cc", "7=elbow_f:0:1")
+    assert alone.returncode == 1 and "--midi-cc needs --midi" in alone.stderr

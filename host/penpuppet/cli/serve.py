@@ -12,6 +12,7 @@ from penpuppet.cli.args import OUTPUT_SPECS, UsageError, add_seconds, add_show, 
 from penpuppet.cli.completion import completes, outputs
 
 if TYPE_CHECKING:
+    from penpuppet.control.midi_cues import Fader
     from penpuppet.puppet.backend import Output
     from penpuppet.show.model import Show
 
@@ -55,6 +56,14 @@ def setup_serve(p: argparse.ArgumentParser) -> None:
         "name (penpuppet timecode ports lists them), virtual:NAME, or tcp:HOST:PORT",
     )
     p.add_argument(
+        "--midi-cc",
+        action="append",
+        metavar="CC=CHANNEL:LOW:HIGH",
+        help="with --midi: controller CC (0 to 119) holds CHANNEL live over the cues, its 0..127 "
+        "spread from LOW to HIGH (a joint in degrees, root_x/root_y in rig units), e.g. "
+        "7=jaw:0:35; once for each controller",
+    )
+    p.add_argument(
         "--osc-out",
         metavar="HOST:PORT",
         help="also send each frame's pose there over OSC, for other tools (/penpuppet/pose: "
@@ -83,6 +92,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise UsageError(str(e)) from None
     show = show_arg(args.show)
+    faders = _faders(args.midi_cc or [], args.midi is not None, channels(show.rig), show.rig.name)
     with contextlib.ExitStack() as opened:  # what is open so far, closed if the next fails
         outputs = _outputs(args.output or ["sim"], show)
         for o in outputs:
@@ -97,7 +107,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             if args.midi is not None:
                 from penpuppet.control.midi_cues import MidiCues
 
-                midi = MidiCues(args.midi, server.submit)
+                midi = MidiCues(args.midi, server.submit, faders)
         except (OSError, MidiError) as e:
             raise UsageError(str(e)) from None
         opened.pop_all()  # serve closes them all from here on
@@ -118,6 +128,29 @@ def cmd_serve(args: argparse.Namespace) -> int:
         )
         return 1
     return 0
+
+
+def _faders(texts: list[str], midi: bool, names: tuple[str, ...], rig: str) -> dict[int, Fader]:
+    """``--midi-cc``'s controllers and their faders, each on a channel of the rig."""
+    from penpuppet.control.midi_cues import parse_fader
+
+    if texts and not midi:
+        raise UsageError("--midi-cc needs --midi (the input its controllers come from)")
+    faders: dict[int, Fader] = {}
+    for text in texts:
+        try:
+            cc, fader = parse_fader(text)
+        except ValueError as e:
+            raise UsageError(f"--midi-cc {e}") from None
+        if fader.channel not in names:
+            raise UsageError(
+                f"--midi-cc {text}: no channel {fader.channel!r} in rig {rig!r} "
+                f"(there are {', '.join(names)})"
+            )
+        if cc in faders:
+            raise UsageError(f"--midi-cc: controller {cc} given twice")
+        faders[cc] = fader
+    return faders
 
 
 def _host_port(text: str) -> tuple[str, int]:

@@ -124,6 +124,10 @@ class Controller:
                 self.state = self.deck.set_live(self.state, args[0], self._value(*args))
             elif name == "release":
                 self.state = self.deck.release(self.state, t, args[0] if args else None)
+            elif name == "fader":
+                assert self.midi is not None  # only MIDI sends it
+                channel, value = self.midi.fader_value(args[0])
+                self.state = self.deck.set_live(self.state, channel, self._value(channel, value))
             elif name == "note":
                 cue = next((c.name for c in self.deck.cues.values() if c.note == args[0]), None)
                 if cue is None:
