@@ -13,6 +13,7 @@ took) and checked by ``puppet.contract``.
 from __future__ import annotations
 
 import math
+import random
 
 import numpy as np
 import pytest
@@ -21,8 +22,11 @@ from hypothesis import strategies as st
 
 from penpuppet.puppet import scenario
 from penpuppet.puppet.contract import ContractChecker
+from penpuppet.puppet.dmx.slots import UniverseMap
 from penpuppet.puppet.link import firmware
+from penpuppet.puppet.model import Channel, Puppet
 from penpuppet.puppet.output import PuppetOutput
+from penpuppet.puppet.sacn.driver import SacnBackend
 from penpuppet.puppet.safety import Safety
 from penpuppet.puppet.scenario.drive import Clock, pose_for
 
@@ -91,17 +95,31 @@ def test_dmx_runs_lose_the_network_and_come_back_within_the_contract() -> None:
 
 
 def test_a_channel_braking_at_a_fractional_limit_rounds_and_is_not_clamped_as_well() -> None:
-    """Found by the benchmark's many seeds (1005, 2000 frames, sACN and Art-Net alike): a
-    channel braking into a maximum of 56683.84 was rounded one frame (56630.5 -> 56631) and
-    clamped the next (56683.84 -> 56683), a change of step 2.2 values beyond the contract's.
-    The safety layer now works inside the whole values the device can take."""
-    for kind in ("sacn", "artnet"):
-        contract_holds(scenario.run(kind, 1005, 2000))
+    """Found by the benchmark's many seeds (sACN and Art-Net alike): a channel braking into a
+    maximum of 56683.84 was rounded one frame (56630.5 -> 56631) and clamped by the slot
+    encoder the next (56683.84 -> 56683), a change of step 2.2 values beyond the contract's.
+    The safety layer now works inside the whole values the device takes (its ``unit``): here
+    what the encoder makes of each step, for random fractional limits, run to either end and
+    braked there (a unit of 0, the old way, fails a few in a hundred)."""
+    rng = random.Random(3)
+    for _ in range(300):
+        lo = rng.uniform(0, 30000)
+        hi = round(rng.uniform(lo + 6000, 65535), 2)
+        speed, accel = rng.uniform(0.05, 1.5) * 65535, rng.uniform(0.3, 12) * 65535
+        ch = Channel(1, "j", lo, 1.0, round(lo, 2), hi, speed, accel, lo)
+        puppet = Puppet("sacn", (ch,), 44.0, {"bits": 16})
+        safety = Safety.for_puppet(puppet, 1 / 44, soft_start=1.0, unit=SacnBackend.unit)
+        encoder = UniverseMap([1], 16, puppet.minimum.tolist(), puppet.maximum.tolist())
+        checker = ContractChecker.for_puppet(puppet, 1 / 44, 1.0)
+        safety.start(np.array([ch.minimum]))
+        checker.begin(encoder.values(safety.position).astype(float))
+        for k in range(400):
+            target = np.array([hi + 1000.0 if (k // 100) % 2 == 0 else lo - 1000.0])
+            checker.command(encoder.values(safety.step(target)).astype(float))
+        assert checker.violations == [], (ch, [str(v) for v in checker.violations[:3]])
 
 
 def test_a_whole_unit_device_gets_the_whole_units_inside_its_calibration() -> None:
-    from penpuppet.puppet.model import Channel, Puppet
-
     def channel(lo: float, hi: float) -> Channel:
         return Channel(1, "j", 0.0, 1.0, lo, hi, 100.0, 1000.0, (lo + hi) / 2, 0.0, 1)
 

@@ -159,6 +159,10 @@ class BackendDescriptor:
     check_channels: Callable[
         [Mapping[str, Any], Sequence[Channel], Mapping[str, Any], str, Bad], None
     ] = _no_check  # the options against the channels, once both are read
+    # a channel's own fields (key -> said on another's channel), and their check: the Channel
+    # fields they set
+    channel_options: Mapping[str, str] = field(default_factory=dict)
+    check_channel_options: Callable[[Mapping[str, Any], str, Bad], dict[str, Any]] = _no_options
     # -- what it can do besides playing
     calibrate: Callable[[str, Puppet, Ask], Puppet] | None = None  # a guided calibration
     readable: Callable[[str, Puppet], Readable] | None = None  # its devices, read back by hand

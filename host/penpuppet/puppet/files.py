@@ -10,6 +10,7 @@ addresses, its own fields) its descriptor says, found through the table of outpu
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections.abc import Mapping
 from pathlib import Path
@@ -56,6 +57,7 @@ def puppet_to_dict(p: Puppet) -> dict[str, Any]:
                 "drive": c.drive,
                 "direction": c.direction,
                 **{k: getattr(c, k) for k in _CHANNEL_NUMBERS},
+                **({} if c.bits is None else {"bits": c.bits}),
             }
             for c in p.channels
         ],
@@ -103,13 +105,18 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
             continue
         allowed = {"address", "drive", "direction", *_CHANNEL_NUMBERS}
         for k in c:
+            if k in kind.channel_options:
+                continue
             if k not in allowed:
-                check.add(f"{at}.{k}", "unknown key")
+                why = _channel_options_of_others(backend).get(k, "unknown key")
+                check.add(f"{at}.{k}", why)
         ok = True
         addr = c.get("address")
         if not (isinstance(addr, int) and not isinstance(addr, bool) and addr in kind.addresses):
             check.add(
-                f"{at}.address", f"expected a whole number from 0 to {top}, got {shown_value(addr)}"
+                f"{at}.address",
+                f"expected a whole number from {kind.addresses[0]} to {top}, "
+                f"got {shown_value(addr)}",
             )
             ok = False
         elif addr in seen:
@@ -131,7 +138,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         if direction not in (1, -1) or isinstance(direction, bool):
             check.add(f"{at}.direction", f"expected 1 or -1, got {shown_value(direction)}")
             ok = False
-        values = {}
+        values: dict[str, Any] = {}  # the numbers, by field
         for k in _CHANNEL_NUMBERS:
             v = c.get(k, 0.0 if k == "zero" else None)
             if not number(v):
@@ -156,7 +163,9 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
                 ok = False
         if ok:
             assert isinstance(addr, int) and isinstance(drive, str)  # as checked above
-            channels.append(Channel(addr, drive, direction=direction, **values))
+            own = kind.check_channel_options(c, at, check.add)
+            channel = Channel(addr, drive, direction=direction, **values)
+            channels.append(dataclasses.replace(channel, **own) if own else channel)
     kind.check_channels(options, channels, data, where, check.add)
     check.raise_any()
     return Puppet(backend, tuple(channels), float(rate), options)
@@ -178,6 +187,18 @@ def _options_of_others(backend: str) -> dict[str, str]:
         for d in descriptors()
         if d.name != backend
         for k, why in d.options.items()
+        if k not in own
+    }
+
+
+def _channel_options_of_others(backend: str) -> dict[str, str]:
+    """As ``_options_of_others``, for the fields of a channel."""
+    own = descriptor(backend).channel_options
+    return {
+        k: why
+        for d in descriptors()
+        if d.name != backend
+        for k, why in d.channel_options.items()
         if k not in own
     }
 

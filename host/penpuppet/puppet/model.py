@@ -46,6 +46,7 @@ class Channel:
     rest: float
     zero: float = 0.0
     direction: int = 1
+    bits: int | None = None  # a DMX channel's own width (8 or 16); None: the puppet's
 
     def to_units(self, drive: float) -> float:
         return self.neutral + self.direction * self.units_per_drive * (drive - self.zero)

@@ -20,7 +20,7 @@ from conftest import ManualClock
 from penpuppet.fileio import FormatError
 from penpuppet.puppet import default_puppet, open_output
 from penpuppet.puppet.dmx.receiver import Faults
-from penpuppet.puppet.dmx.slots import read_values
+from penpuppet.puppet.dmx.slots import read_values, widths
 from penpuppet.puppet.errors import OutputError
 from penpuppet.puppet.files import puppet_from_dict, puppet_to_dict
 from penpuppet.puppet.model import Puppet
@@ -117,7 +117,7 @@ def backend_for(puppet: Puppet, universe: int, port: int, **kw) -> SacnBackend:
         kw.pop("host", "127.0.0.1"),
         port,
         [c.address for c in puppet.channels],
-        puppet.options["bits"],
+        widths(puppet),
         puppet.minimum.tolist(),
         puppet.maximum.tolist(),
         **kw,
@@ -169,6 +169,42 @@ def test_the_library_reads_each_channels_value_coarse_and_fine(rig, library, bit
         assert last.dmxData[a - 1] == int(expected[k]) >> 8
         assert last.dmxData[a] == int(expected[k]) & 0xFF
     assert last.universe == 5 and last.sourceName == "penpuppet" and last.priority == 100
+
+
+def test_an_8_bit_channel_beside_16_bit_ones_takes_one_slot(rig, library) -> None:
+    """A channel's own ``bits`` (an 8-bit decoder in a 16-bit puppet's universe), from a puppet
+    file, read back by the library: one slot for it, two for the others."""
+    data = puppet_to_dict(calibrated(rig, 16, speed=1e7))
+    top = [dict(c) for c in data["channels"][:3]]
+    top[1] |= {"bits": 8, "address": 3, "minimum": 10, "maximum": 245, "neutral": 128,
+               "rest": 128, "units_per_drive": 255 / 180}  # fmt: skip
+    top[2]["address"] = 4  # at once after it
+    puppet = puppet_from_dict(rig, "sacn", {**data, "channels": top})
+    assert widths(puppet) == [16, 8, 16]
+    assert puppet_from_dict(rig, "sacn", puppet_to_dict(puppet)) == puppet  # saved, loaded
+    pose = posed(rig, {c.drive: 25.0 for c in puppet.channels})
+    expected = np.clip(np.rint(puppet.units_for(rig, pose)), puppet.minimum, puppet.maximum)
+    assert 10 <= expected[1] <= 245 and expected[0] > 255  # each in its own width
+    out = stepped(rig, puppet, backend_for(puppet, 5, library.port), 5, pose)
+    assert library.wait(lambda: len(library.socket.arrivals) >= 5)
+    out.stop()
+    assert library.wait(lambda: "timeout" in library.availability)
+    last = next(p for p in reversed(library.packets) if not p.option_StreamTerminated)
+    d = last.dmxData
+    assert [d[0] << 8 | d[1], d[2], d[3] << 8 | d[4]] == expected.astype(int).tolist()
+    bad = [
+        ({"bits": 12}, r"channels\[1\]\.bits: expected 8 or 16, got 12"),
+        ({"bits": 8, "maximum": 300}, r"channels\[1\]: minimum..maximum must lie within 0..255"),
+        ({"bits": 16, "address": 3}, r"channels\[2\]\.address: slot 4 is also channel 3's"),
+    ]
+    for change, said in bad:
+        channels = [top[0], {**top[1], **change}, top[2]]
+        with pytest.raises(FormatError, match=said):
+            puppet_from_dict(rig, "sacn", {**data, "channels": channels})
+    feetech = puppet_to_dict(default_puppet(rig, "feetech"))
+    feetech["channels"][0]["bits"] = 8
+    with pytest.raises(FormatError, match=r"channels\[0\]\.bits: only a DMX puppet's channels"):
+        puppet_from_dict(rig, "feetech", feetech)
 
 
 def test_every_frame_arrives_in_sequence_and_stop_ends_the_stream(rig, library) -> None:
@@ -329,7 +365,7 @@ def test_a_puppet_says_its_bits_and_each_channel_its_slots(rig) -> None:
             "slot 2 is also channel 1's",
         ),
         ({**p, "bits": 8}, "must lie within 0..255 for 8-bit DMX"),
-        ({**p, "channels": [{**p["channels"][0], "address": 0}]}, "from 0 to 512, got 0"),
+        ({**p, "channels": [{**p["channels"][0], "address": 0}]}, "from 1 to 512, got 0"),
         ({**p, "frequency_hz": 50}, r"\$\.frequency_hz: only PCA9685 puppets have one"),
     ]
     for data, said in cases:

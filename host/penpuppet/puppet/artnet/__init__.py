@@ -40,7 +40,7 @@ def open_backend(spec: str, puppet: Puppet) -> ArtnetBackend:
         universe,
         port,
         [c.address for c in puppet.channels],
-        puppet.options.get("bits", slots.DEFAULT_BITS),
+        slots.widths(puppet),
         puppet.minimum.tolist(),
         puppet.maximum.tolist(),
         spec=spec,

@@ -51,7 +51,7 @@ class ArtnetBackend:
         universe: int,
         port: int,
         addresses: Sequence[int],
-        bits: int,
+        bits: int | Sequence[int],
         minimum: Sequence[float],
         maximum: Sequence[float],
         *,

@@ -1,9 +1,10 @@
 """A puppet's channels as the slots of one DMX universe.
 
-A puppet's ``bits`` (8 or 16, by default 16) says how wide every channel is: an 8-bit channel is
+A puppet's ``bits`` (8 or 16, by default 16) says how wide its channels are, and a channel's own
+``bits`` how wide that one is (an 8-bit dimmer beside 16-bit servo decoders): an 8-bit channel is
 the one slot at its address, a 16-bit one the coarse byte at its address and the fine byte at the
 next (most significant first, as DMX fixtures take them). Addresses run from 1 to 512; no two
-channels share a slot, and every calibrated value fits the width.
+channels share a slot, and every calibrated value fits its width.
 """
 
 from __future__ import annotations
@@ -60,6 +61,23 @@ def check_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, An
     return {"bits": int(bits)}
 
 
+def check_channel_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, Any]:
+    """A channel's own ``bits``, where it gives one."""
+    if "bits" not in data:
+        return {}
+    bits = data["bits"]
+    if bits not in (8, 16) or isinstance(bits, bool):
+        bad(f"{where}.bits", f"expected 8 or 16, got {shown_value(bits)}")
+        return {}
+    return {"bits": int(bits)}
+
+
+def widths(puppet: Puppet) -> list[int]:
+    """Each channel's bits: its own, else the puppet's."""
+    default = int(puppet.options.get("bits", DEFAULT_BITS))
+    return [default if c.bits is None else c.bits for c in puppet.channels]
+
+
 def check_channels(
     options: Mapping[str, Any],
     channels: Sequence[Channel],
@@ -68,9 +86,7 @@ def check_channels(
     bad: Bad,
 ) -> None:
     """Every channel's slots inside the universe and its own; its values inside its width."""
-    bits = options.get("bits", DEFAULT_BITS)
-    width = 2 if bits == 16 else 1
-    top = (1 << bits) - 1
+    default = options.get("bits", DEFAULT_BITS)
     owner: dict[int, int] = {}
     raw = data.get("channels")
     at = {  # each channel's place in the file, for the paths said
@@ -80,6 +96,8 @@ def check_channels(
     }
     for c in channels:
         here = f"{where}.channels[{at.get(c.address, 0)}]"
+        bits = default if c.bits is None else c.bits
+        width, top = (2 if bits == 16 else 1), (1 << bits) - 1
         if c.address + width - 1 > SLOTS:
             bad(f"{here}.address", f"a 16-bit channel's fine byte would be slot {SLOTS + 1}")
         for slot in range(c.address, c.address + width):
@@ -93,28 +111,30 @@ def check_channels(
 
 class UniverseMap:
     """Device units of a puppet's channels -> the slots of a universe, and the frame's length
-    (the slots up to the last one used)."""
+    (the slots up to the last one used). ``bits``: every channel's, or each one's."""
 
     def __init__(
         self,
         addresses: Sequence[int],
-        bits: int,
+        bits: int | Sequence[int],
         minimum: Sequence[float],
         maximum: Sequence[float],
     ) -> None:
-        if bits not in (8, 16):
-            raise ValueError(f"DMX channels are 8 or 16 bits, not {bits}")
-        self.bits = bits
+        each = [bits] * len(addresses) if isinstance(bits, int) else list(bits)
+        if len(each) != len(addresses):
+            raise ValueError(f"{len(each)} widths for {len(addresses)} DMX channels")
+        for b in each:
+            if b not in (8, 16):
+                raise ValueError(f"DMX channels are 8 or 16 bits, not {b}")
+        self.bits = each
         self.addresses = np.asarray(addresses, dtype=np.intp)
-        width = 2 if bits == 16 else 1
-        if len(self.addresses) and (
-            self.addresses.min() < 1 or self.addresses.max() + width - 1 > SLOTS
-        ):
-            raise ValueError(f"DMX addresses run from 1 to {SLOTS - width + 1} at {bits} bits")
+        ends = [a + (1 if b == 16 else 0) for a, b in zip(addresses, each, strict=True)]
+        if len(self.addresses) and (self.addresses.min() < 1 or max(ends) > SLOTS):
+            raise ValueError(f"DMX addresses run from 1 to {SLOTS} (a 16-bit one to {SLOTS - 1})")
         # whole values inside the calibrated range: a rounded maximum of 242.7 is 242, not 243
         self.lo = np.array([math.ceil(v) for v in minimum], dtype=np.int64)
         self.hi = np.array([math.floor(v) for v in maximum], dtype=np.int64)
-        self.length = int(self.addresses.max()) + width - 1 if len(self.addresses) else 1
+        self.length = max(ends) if ends else 1
 
     def values(self, units: np.ndarray) -> np.ndarray:
         """The whole DMX value of each channel (units rounded, held inside the range)."""
@@ -124,8 +144,8 @@ class UniverseMap:
         """The universe's slots 1..``length`` (default: up to the last one used)."""
         out = bytearray(length or self.length)
         v = self.values(units)
-        for a, value in zip(self.addresses.tolist(), v.tolist(), strict=True):
-            if self.bits == 16:
+        for a, bits, value in zip(self.addresses.tolist(), self.bits, v.tolist(), strict=True):
+            if bits == 16:
                 out[a - 1] = value >> 8
                 out[a] = value & 0xFF
             else:
@@ -133,11 +153,16 @@ class UniverseMap:
         return out
 
 
-def read_values(frame: bytes | Sequence[int], addresses: Sequence[int], bits: int) -> list[int]:
-    """The channels' values in a received frame (its slot 1 first): the decoder's view."""
-    if bits == 16:
-        return [frame[a - 1] << 8 | frame[a] for a in addresses]
-    return [frame[a - 1] for a in addresses]
+def read_values(
+    frame: bytes | Sequence[int], addresses: Sequence[int], bits: int | Sequence[int]
+) -> list[int]:
+    """The channels' values in a received frame (its slot 1 first): the decoder's view.
+    ``bits``: every channel's, or each one's."""
+    each = [bits] * len(addresses) if isinstance(bits, int) else bits
+    return [
+        frame[a - 1] << 8 | frame[a] if b == 16 else frame[a - 1]
+        for a, b in zip(addresses, each, strict=True)
+    ]
 
 
 # -- the values a receiver holds ------------------------------------------------------------------
@@ -151,7 +176,7 @@ def remember(target: tuple[str, str, int, int], slots: bytes | bytearray) -> Non
 
 
 def held(
-    target: tuple[str, str, int, int], addresses: Sequence[int], bits: int
+    target: tuple[str, str, int, int], addresses: Sequence[int], bits: int | Sequence[int]
 ) -> np.ndarray | None:
     """The channels' values ``target`` holds from this process's last frame to it (None: none
     sent yet), so that a new run there starts from them rather than from rest."""
@@ -183,4 +208,6 @@ def descriptor(name: str, usage: str, open: Callable[[str, Puppet], Backend]) ->
         options={"bits": "only DMX puppets (sacn, artnet) have one"},
         check_options=check_options,
         check_channels=check_channels,
+        channel_options={"bits": "only a DMX puppet's channels (sacn, artnet) have one"},
+        check_channel_options=check_channel_options,
     )

@@ -45,7 +45,7 @@ def open_backend(spec: str, puppet: Puppet) -> SacnBackend:
         host,
         port,
         [c.address for c in puppet.channels],
-        puppet.options.get("bits", slots.DEFAULT_BITS),
+        slots.widths(puppet),
         puppet.minimum.tolist(),
         puppet.maximum.tolist(),
         spec=spec,

@@ -62,7 +62,7 @@ class SacnBackend:
         host: str | None,
         port: int,
         addresses: Sequence[int],
-        bits: int,
+        bits: int | Sequence[int],
         minimum: Sequence[float],
         maximum: Sequence[float],
         *,

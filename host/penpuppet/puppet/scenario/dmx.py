@@ -16,7 +16,7 @@ from penpuppet.puppet.artnet.driver import ArtnetBackend
 from penpuppet.puppet.artnet.sim import ArtnetReceiver
 from penpuppet.puppet.contract import ContractChecker, Violation
 from penpuppet.puppet.dmx.receiver import LoopbackReceiver
-from penpuppet.puppet.dmx.slots import forget, read_values
+from penpuppet.puppet.dmx.slots import forget, read_values, widths
 from penpuppet.puppet.dmx.udp import UdpSender
 from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.model import Channel, Puppet
@@ -48,19 +48,23 @@ class FailingSender(UdpSender):
 
 
 def random_dmx_puppet(rng: random.Random, kind: str, rig: Rig) -> Puppet:
+    """Its channels 8 or 16 bits, all alike or (one run in three) each its own."""
     bits = rng.choice((8, 16))
-    top, width = (1 << bits) - 1, bits // 8
+    mixed = rng.random() < 1 / 3
     n = rng.randint(1, 5)
     joints = rng.sample([j for j in rig.joint_names if j != rig.root], n)
-    starts = sorted(rng.sample(range(1, 512 // width), n))
+    grid = 2 if mixed or bits == 16 else 1  # slots between channel starts
+    starts = sorted(rng.sample(range(1, 512 // grid), n))
     channels = []
     for start, joint in zip(starts, joints, strict=True):
+        own = rng.choice((8, 16)) if mixed else bits
+        top = (1 << own) - 1
         span_min = 0.1 * top
         lo = rng.uniform(0, top - span_min)
         hi = rng.uniform(lo + span_min, top)
         channels.append(
             Channel(
-                start * width - (width - 1),
+                start * grid - (grid - 1),
                 joint,
                 neutral=rng.uniform(lo, hi),
                 units_per_drive=rng.uniform(0.5, 2.0) * top / 180.0,
@@ -71,6 +75,7 @@ def random_dmx_puppet(rng: random.Random, kind: str, rig: Rig) -> Puppet:
                 rest=rng.uniform(lo, hi),
                 zero=math.degrees(rig.rest_angles[rig.index[joint]]),
                 direction=rng.choice((1, -1)),
+                bits=own if mixed and own != bits else None,
             )
         )
     return Puppet(kind, tuple(channels), 44.0, {"bits": bits})
@@ -91,7 +96,7 @@ def run_dmx(
 ) -> None:
     kind = puppet.backend
     addresses = [c.address for c in puppet.channels]
-    bits = int(puppet.options.get("bits", 16))
+    bits = widths(puppet)
     universe = rng.randint(1, 200)
     receiver: LoopbackReceiver = SacnReceiver() if kind == "sacn" else ArtnetReceiver()
     state = _Run()
