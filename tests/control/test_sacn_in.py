@@ -206,3 +206,54 @@ def test_live_with_a_desk_end_to_end(tmp_path) -> None:
     # safety layer holds it at the minimum, where it arrived within the three seconds
     assert got[k] == math.ceil(puppet.channels[k].minimum)
     assert "desk" in run.stderr
+
+
+def test_two_desks_on_a_universe_merge_by_priority_then_highest_value() -> None:
+    """A main desk and a backup on one universe, each followed by its own CID and sequence:
+    the higher priority wins; at the same priority the higher value of each slot does; a desk
+    that ends its stream leaves the other; preview data and a flood of made-up sources are
+    ignored."""
+    inp = SacnInput([parse_mapping("1:1=head", RIG), parse_mapping("1:2=knee_l", RIG)],
+                    "127.0.0.1", 0)  # fmt: skip
+    main, backup = desk(1, 9), desk(1, 9)
+    main.packet.cid, backup.packet.cid = tuple(range(16)), tuple(range(16, 32))
+    head, knee = inp.channels
+
+    def degrees(c, value: int) -> float:
+        return c.low + value / 255 * (c.high - c.low)
+
+    t = 0.0
+
+    def feed(d, slots: bytes, priority: int = 100, preview: bool = False) -> bool:
+        nonlocal t
+        t += 0.02
+        d.packet.priority = priority
+        d.packet.option_PreviewData = preview
+        return inp.take(d._next(slots), t)
+
+    assert feed(main, bytes([100, 10]))
+    assert feed(backup, bytes([50, 80]))  # its own sequence, from 0: not "late"
+    assert inp.values(t) == {"head": pytest.approx(degrees(head, 100)),
+                             "knee_l": pytest.approx(degrees(knee, 80))}  # fmt: skip
+    assert feed(backup, bytes([20, 0]), priority=150)  # the backup takes over
+    assert inp.values(t) == {"head": pytest.approx(degrees(head, 20)),
+                             "knee_l": pytest.approx(degrees(knee, 0))}  # fmt: skip
+    assert not feed(main, bytes([255, 255]), preview=True)  # a visualiser's: not live
+    assert inp.heard(t) == (1, 2)
+    ended = backup._next(bytes([20, 0]), terminated=True)
+    assert inp.take(ended, t)  # it ends its stream: the main's again
+    assert inp.values(t)["head"] == pytest.approx(degrees(head, 100))
+    assert feed(main, bytes([101, 10]))
+    flood = [desk(1, 9) for _ in range(9)]
+    for k, d in enumerate(flood):
+        d.packet.cid = tuple([200, k] + [0] * 14)
+    taken = [feed(d, bytes([255, 255])) for d in flood]
+    assert taken == [True] * 7 + [False] * 2  # eight sources followed (the main's one)
+    assert inp.values(t)["head"] == pytest.approx(degrees(head, 255))  # merged: the highest
+    assert not feed(backup, bytes([7, 7]))  # a ninth source while eight are heard: ignored
+    t += 2.6
+    assert inp.values(t) == {}  # every source silent past the loss timeout
+    assert feed(backup, bytes([7, 7]))  # and a new one is followed again
+    inp.close()
+    for d in (main, backup, *flood):
+        d.close()

@@ -12,9 +12,19 @@ default; 0.0.0.0 listens on the LAN and joins the mapped universes' multicast gr
 validates every datagram by E1.31's layout (``puppet/sacn/wire.py``): what is not a data
 packet, a universe not mapped, a late or repeated sequence number is counted and ignored; a
 stream the desk ends (Stream_Terminated) or that falls silent for 2.5 s (E1.31's loss
-timeout) gives its channels back to the performance. Its thread only keeps the newest values,
-yields the interpreter after every datagram and reads at most 2000 a second (the system drops
-the rest), so a flood costs the output loop little but a bounded share of a core.
+timeout) gives its channels back to the performance.
+
+Several desks may send one universe (a main desk and its backup, a desk and a media server):
+each source (its CID) is followed on its own, by its own sequence numbers, and the highest
+priority among the sources heard wins; sources at the same priority merge highest takes
+precedence, slot by slot (as most receivers do: a backup at the same level changes nothing).
+A source that ends its stream or falls silent leaves the others. Preview data (E1.31's
+Preview_Data, for visualisers) is not live output: ignored. At most ``SOURCES`` sources a
+universe are followed; more are counted and ignored until one goes.
+
+Its thread only keeps the newest values, yields the interpreter after every datagram and reads
+at most 2000 a second (the system drops the rest), so a flood costs the output loop little but a
+bounded share of a core.
 """
 
 from __future__ import annotations
@@ -41,6 +51,7 @@ READ_RATE = 2000.0  # datagrams a second the input reads at most (a desk sends 4
 #                     share of a core
 READ_BURST = 200.0
 LATE = 20  # a sequence number this far behind the last (or the same): dropped (E1.31 6.7.2)
+SOURCES = 8  # sources followed on one universe (a flood of made-up CIDs is bounded)
 _MAPPING = re.compile(r"^(\d+):(\d+)(/16)?=(.+)$")
 
 
@@ -89,11 +100,37 @@ def parse_listen(text: str) -> tuple[str, int]:
 
 
 @dataclass
+class _Source:
+    slots: bytes
+    sequence: int
+    heard: float  # monotonic time of its last packet
+    priority: int
+
+
+@dataclass
 class _Universe:
-    slots: bytes = b""
-    sequence: int | None = None
-    heard: float = 0.0  # monotonic time of its last packet
-    live: bool = False  # the desk drives its channels now
+    sources: dict[bytes, _Source] = dataclasses.field(default_factory=dict)  # by CID
+
+    def forget_silent(self, now: float) -> None:
+        for cid in [c for c, s in self.sources.items() if now - s.heard > LOSS_S]:
+            del self.sources[cid]
+
+    def slots(self, now: float) -> bytes | None:
+        """The universe's slots now: the highest priority's source, or its sources merged
+        highest takes precedence; None while no source is heard."""
+        heard = [s for s in self.sources.values() if now - s.heard <= LOSS_S]
+        if not heard:
+            return None
+        top = max(s.priority for s in heard)
+        winners = [s.slots for s in heard if s.priority == top]
+        if len(winners) == 1:
+            return winners[0]
+        merged = bytearray(max(len(w) for w in winners))
+        for w in winners:
+            for i, v in enumerate(w):
+                if v > merged[i]:
+                    merged[i] = v
+        return bytes(merged)
 
 
 class SacnInput:
@@ -150,19 +187,26 @@ class SacnInput:
         """One datagram; whether it was taken."""
         frame = decode(data)
         u = self.universes.get(frame.universe) if frame is not None else None
-        if frame is None or u is None:
+        if frame is None or u is None or frame.preview:
             self.ignored += 1
             return False
         with self._lock:
-            if frame.terminated:  # the desk ends its stream: the channels back to the pen
-                u.live, u.sequence = False, None
+            known = u.sources.get(frame.cid)
+            if known is not None and now - known.heard > LOSS_S:
+                known = None  # silent past the loss timeout: a new stream, any sequence
+            if frame.terminated:  # the source ends its stream: its channels leave it
+                u.sources.pop(frame.cid, None)
                 self.taken += 1
                 return True
-            recent = u.sequence is not None and now - u.heard <= LOSS_S
-            if recent and (u.sequence - frame.sequence) % 256 < LATE:  # type: ignore[operator]
+            if known is not None and (known.sequence - frame.sequence) % 256 < LATE:
                 self.ignored += 1
                 return False
-            u.slots, u.sequence, u.heard, u.live = frame.slots, frame.sequence, now, True
+            if known is None and frame.cid not in u.sources:
+                u.forget_silent(now)
+                if len(u.sources) >= SOURCES:
+                    self.ignored += 1
+                    return False
+            u.sources[frame.cid] = _Source(frame.slots, frame.sequence, now, frame.priority)
             self.taken += 1
         return True
 
@@ -171,18 +215,27 @@ class SacnInput:
         now = time.monotonic() if now is None else now
         out: dict[str, float] = {}
         with self._lock:
-            for c in self.channels:
-                u = self.universes[c.universe]
-                if not u.live or now - u.heard > LOSS_S or len(u.slots) < c.address:
-                    continue
-                if c.bits == 16:
-                    if len(u.slots) <= c.address:
-                        continue
-                    share = (u.slots[c.address - 1] << 8 | u.slots[c.address]) / 65535.0
-                else:
-                    share = u.slots[c.address - 1] / 255.0
-                out[c.joint] = c.low + share * (c.high - c.low)
+            slots = {n: u.slots(now) for n, u in self.universes.items()}
+        for c in self.channels:
+            here = slots[c.universe]
+            if here is None or len(here) < c.address + (1 if c.bits == 16 else 0):
+                continue
+            if c.bits == 16:
+                share = (here[c.address - 1] << 8 | here[c.address]) / 65535.0
+            else:
+                share = here[c.address - 1] / 255.0
+            out[c.joint] = c.low + share * (c.high - c.low)
         return out
+
+    def heard(self, now: float | None = None) -> tuple[int, int]:
+        """The universes heard now, and their sources."""
+        now = time.monotonic() if now is None else now
+        with self._lock:
+            counts = [
+                sum(now - s.heard <= LOSS_S for s in u.sources.values())
+                for u in self.universes.values()
+            ]
+        return sum(c > 0 for c in counts), sum(counts)
 
     def close(self) -> None:
         self._halt.set()
@@ -209,8 +262,10 @@ class DeskOutput:
 
     def figures(self) -> Figures:
         f = self.output.figures()
-        live = sum(u.live for u in self.desk.universes.values())
+        live, sources = self.desk.heard()
         said = f"desk {self.desk.taken} in, {self.desk.ignored} ignored, {live} live"
+        if sources > live:  # several desks on a universe
+            said += f" ({sources} sources)"
         return dataclasses.replace(f, readings=(*f.readings, said))
 
     def latency_p99_ms(self) -> float | None:

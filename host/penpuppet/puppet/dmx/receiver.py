@@ -31,6 +31,8 @@ class Frame:
     terminated: bool = False  # sACN: the source ends its stream
     priority: int = 100
     source: str = ""
+    cid: bytes = b""  # sACN: the source's component identifier (16 bytes), who sent it
+    preview: bool = False  # sACN: Preview_Data, for a visualiser, not for live output
 
 
 @dataclass(frozen=True)

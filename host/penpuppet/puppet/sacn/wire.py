@@ -61,4 +61,6 @@ def decode(data: bytes) -> Frame | None:
         terminated=bool(options & 0x40),
         priority=priority,
         source=name,
+        cid=bytes(data[22:38]),
+        preview=bool(options & 0x80),
     )
