@@ -63,14 +63,17 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     "lipsync": Command("sound", "make a voice into a take: mouth shapes, or the jaw from loudness"),
     "sim": Command(
         None,
-        "emulate a device on a pseudo-terminal (prints pty: PATH)",
+        "emulate a device: on a pseudo-terminal (prints pty: PATH) or the network",
         "DEVICE",
-        description="Rehearse without hardware: each emulates a device behind a "
-        "pseudo-terminal, prints pty: PATH, and runs until Ctrl-C; point --output at the path.",
+        description="Rehearse without hardware: each emulates a device, behind a "
+        "pseudo-terminal (prints pty: PATH) or on the network (prints listening: HOST:PORT), "
+        "and runs until Ctrl-C; point --output at it.",
         example="example: penpuppet sim feetech --ids 1-12",
     ),
     "sim feetech": Command("puppet", "a bus of Feetech servos"),
     "sim link": Command("firmware", "penpuppet's firmware, run behind a pty"),
+    "sim sacn": Command("dmx", "an sACN (E1.31) node: prints the DMX frames it receives"),
+    "sim artnet": Command("dmx", "an Art-Net node: prints the DMX frames it receives"),
     "flash": Command("firmware", "build the firmware and flash an Arduino Uno or Nano"),
     "image": Command("firmware", "make a show into a show image the controller plays alone"),
     "upload": Command("firmware", "upload a short show image into the firmware's EEPROM"),

@@ -76,6 +76,7 @@ class LoopbackReceiver:
         self.datagrams = 0
         self.ignored = 0  # datagrams that were not frames of its protocol
         self.dropped = 0  # lost by the injected faults
+        self.taken: Callable[[Frame, float], None] | None = None  # told each frame taken
         self._cond = threading.Condition()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         if group is not None:
@@ -151,6 +152,8 @@ class LoopbackReceiver:
             if len(u.arrivals) < self.keep_arrivals:
                 u.arrivals.append(at)
             self._cond.notify_all()
+        if self.taken is not None:
+            self.taken(frame, at)
 
     def wait(self, condition: Callable[[LoopbackReceiver], bool], timeout: float = 10.0) -> bool:
         """Block until ``condition(self)`` holds or ``timeout`` passes; whether it holds."""
