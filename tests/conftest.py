@@ -124,20 +124,22 @@ def run_cli(*args: str, cwd: str | None = None) -> subprocess.CompletedProcess[s
     )
 
 
-def stubtest(module: str, cwd: Path) -> subprocess.CompletedProcess[str]:
-    """mypy's stubtest on a compiled module and its ``.pyi`` beside it (each name, parameter and
-    class they disagree on; the bindings' docstrings carry their signatures), its cache in
-    ``cwd``. The stub is found through MYPYPATH: an editable install's import hook is no path
-    mypy follows, and stubtest passes a private module (``_ccd``) whose stub it cannot find."""
-    compiled = Path(str(importlib.import_module(module).__file__))
-    assert compiled.with_name(module.rsplit(".", 1)[1] + ".pyi").exists(), "no stub beside it"
+def stubtest(modules: list[str], cwd: Path) -> subprocess.CompletedProcess[str]:
+    """mypy's stubtest on compiled modules and the ``.pyi`` beside each (each name, parameter
+    and class they disagree on; the bindings' docstrings carry their signatures), in one run
+    (mypy's start costs most of it), its cache in ``cwd``. The stubs are found through
+    MYPYPATH: an editable install's import hook is no path mypy follows, and stubtest passes a
+    private module (``_ccd``) whose stub it cannot find."""
+    for module in modules:
+        compiled = Path(str(importlib.import_module(module).__file__))
+        assert compiled.with_name(module.rsplit(".", 1)[1] + ".pyi").exists(), module
     return subprocess.run(
         # the project's mypy settings: its third-party modules that have no types
         [
             sys.executable,
             "-m",
             "mypy.stubtest",
-            module,
+            *modules,
             "--mypy-config-file",
             str(ROOT / "host" / "pyproject.toml"),
         ],

@@ -10,7 +10,6 @@ import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
-from conftest import stubtest
 from penpuppet.perform.keys import KeySet, compile_key_set
 from penpuppet.rig import Pose, load_rig
 
@@ -258,11 +257,6 @@ def test_rbf_c_fit_refuses_keys_it_cannot_tell_apart_and_the_dense_solve_takes_t
     ks = ks.bind((0, 0), pose(deg=0)).bind((3, 1), pose(deg=30)).bind((1, 3), pose(deg=60))
     ks = ks.bind((1, 3), pose(deg=61), 1e-12)
     assert np.isfinite(compile_key_set(ks)(0.4, 0.5, 0.0)).all()
-
-
-def test_the_rbf_stub_matches_the_binding(tmp_path) -> None:
-    result = stubtest("penpuppet.perform._rbf", tmp_path)  # perform/_rbf.pyi against _rbf.c
-    assert result.returncode == 0, result.stdout + result.stderr
 
 
 def test_rbf_c_binding_checks_its_buffers() -> None:

@@ -9,7 +9,7 @@ import pytest
 from hypothesis import assume, given
 from hypothesis import strategies as st
 
-from conftest import random_rigs, stubtest
+from conftest import random_rigs
 from penpuppet.rig import Pose, forward, joint_positions, load_rig, solve_ik
 from penpuppet.rig.reference import (
     chain_rig,
@@ -264,8 +264,3 @@ def test_an_unreachable_goal_ends_at_the_nearest_point_bounded_least_squares_fin
         ours = solve_ik(rig, rig.rest, {"hand_f": goal}, pinned=pins)
         assert not ours.converged
         assert ours.residual <= reference_residual(rig, {"hand_f": goal}, pins) + 1e-3
-
-
-def test_the_solver_stub_matches_the_binding(tmp_path) -> None:
-    result = stubtest("penpuppet.rig._ccd", tmp_path)  # rig/_ccd.pyi against _ccd.c
-    assert result.returncode == 0, result.stdout + result.stderr

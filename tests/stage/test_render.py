@@ -9,7 +9,6 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from conftest import stubtest
 from penpuppet.render import Painter, _raster, render_pose
 from penpuppet.show.files import load_show
 from penpuppet.show.model import Skin
@@ -117,11 +116,6 @@ def test_the_raster_binding_checks_its_buffers_and_numbers() -> None:
     # a huge shape covers the picture, clipped to it
     assert _raster.disc(planes, 4.0, 4.0, 1e12, 1.0, (0.0,) * 3, (0.0,) * 3) == (0, 0, 8, 8)
     assert (planes == 0.0).all()
-
-
-def test_the_raster_stub_matches_the_binding(tmp_path) -> None:
-    result = stubtest("penpuppet.render._raster", tmp_path)  # render/_raster.pyi against the C
-    assert result.returncode == 0, result.stdout + result.stderr
 
 
 def test_a_kept_picture_draws_each_frame_as_a_fresh_one_does(tmp_path) -> None:
