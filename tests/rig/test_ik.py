@@ -264,3 +264,20 @@ def test_an_unreachable_goal_ends_at_the_nearest_point_bounded_least_squares_fin
         ours = solve_ik(rig, rig.rest, {"hand_f": goal}, pinned=pins)
         assert not ours.converged
         assert ours.residual <= reference_residual(rig, {"hand_f": goal}, pins) + 1e-3
+
+
+def test_the_reference_solvers_jacobian_is_the_finite_differences_one() -> None:
+    """scipy's least squares is given the exact Jacobian (a point below a joint moves at right
+    angles to the line from that joint's parent): here it is held to central differences."""
+    from scipy.optimize._numdiff import approx_derivative
+
+    from penpuppet.rig.reference import reference_problem
+
+    rig = load_rig("shadow")
+    p = reference_problem(rig, {"hand_f": (14.0, -26.0)}, ["hand_b", "foot_f"])
+    x = p.x0 + np.linspace(-0.3, 0.4, len(p.x0))
+    exact = p.jacobian(x)
+    numeric = approx_derivative(p.residuals, x, method="3-point")
+    assert exact.shape == numeric.shape == (6, len(rig.joints) - 1)
+    assert np.abs(exact).max() > 1.0
+    assert np.allclose(exact, numeric, atol=1e-5)

@@ -5,6 +5,8 @@ figures and the tests assert them, so both take them from here."""
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -55,11 +57,22 @@ def shadow_goals(count: int, seed: int) -> list[tuple[dict[str, tuple[float, flo
     return out
 
 
-def reference_residual(rig: Rig, targets: dict[str, tuple[float, float]], pins: list[str]) -> float:
-    """The residual scipy's bounded least squares (trust region reflective) reaches from
-    rest: the reference the IK's success is measured against."""
-    from scipy.optimize import least_squares  # optional (the bench extra), and slow to import
+@dataclass(frozen=True)
+class Problem:
+    """A solve as scipy's least squares takes it: the residuals and their exact Jacobian over
+    the free joints' angles, the start (rest, in the limits) and the limits."""
 
+    residuals: Callable[[np.ndarray], np.ndarray]
+    jacobian: Callable[[np.ndarray], np.ndarray]
+    x0: np.ndarray
+    lo: list[float]
+    hi: list[float]
+
+
+def reference_problem(
+    rig: Rig, targets: dict[str, tuple[float, float]], pins: list[str]
+) -> Problem:
+    """The goals (``targets``, and ``pins`` held where rest has them) as least squares."""
     rest = rig.rest
     here = joint_positions(rig, rest)
     goals = {**targets, **{p: here[p] for p in pins}}
@@ -67,16 +80,61 @@ def reference_residual(rig: Rig, targets: dict[str, tuple[float, float]], pins: 
     limits = [rig.limits[j] for j in free]  # radians
     lo = [lim[0] if lim else -np.inf for lim in limits]
     hi = [lim[1] if lim else np.inf for lim in limits]
-    x0 = np.clip(rest.angles[free], lo, hi)
+    names = list(goals)
+    below = _subtrees(rig)
 
-    def residuals(x: np.ndarray) -> np.ndarray:
+    def positions(x: np.ndarray) -> dict[str, tuple[float, float]]:
         angles = rest.angles.copy()
         angles[free] = x
-        at = joint_positions(rig, Pose.from_parts(rest.x, rest.y, angles))
-        return np.array([v for n, g in goals.items() for v in np.subtract(at[n], g)])
+        return joint_positions(rig, Pose.from_parts(rest.x, rest.y, angles))
 
-    fit = least_squares(residuals, x0, bounds=(lo, hi), xtol=1e-12, ftol=1e-12, gtol=1e-12)
+    def residuals(x: np.ndarray) -> np.ndarray:
+        at = positions(x)
+        return np.array([v for n in names for v in np.subtract(at[n], goals[n])])
+
+    def jacobian(x: np.ndarray) -> np.ndarray:
+        """Exact: a joint's angle turns it and everything below it about its parent, so a
+        point there moves at right angles to the line from the parent."""
+        at = positions(x)
+        jac = np.zeros((2 * len(names), len(free)))
+        for c, j in enumerate(free):
+            px, py = at[rig.joint_names[rig.parent[j]]]
+            for r, n in enumerate(names):
+                if rig.index[n] in below[j]:
+                    nx, ny = at[n]
+                    jac[2 * r, c], jac[2 * r + 1, c] = -(ny - py), nx - px
+        return jac
+
+    return Problem(residuals, jacobian, np.clip(rest.angles[free], lo, hi), lo, hi)
+
+
+def reference_residual(rig: Rig, targets: dict[str, tuple[float, float]], pins: list[str]) -> float:
+    """The residual scipy's bounded least squares (trust region reflective) reaches from
+    rest: the reference the IK's success is measured against."""
+    from scipy.optimize import least_squares  # optional (the bench extra), and slow to import
+
+    p = reference_problem(rig, targets, pins)
+    fit = least_squares(
+        p.residuals,
+        p.x0,
+        jac=p.jacobian,
+        bounds=(p.lo, p.hi),
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+    )
     return float(np.sqrt(np.sum(fit.fun**2)))
+
+
+def _subtrees(rig: Rig) -> list[set[int]]:
+    """Each joint and every joint below it."""
+    below: list[set[int]] = [{j} for j in range(len(rig.joints))]
+    for j in range(len(rig.joints)):
+        k = rig.parent[j]
+        while k >= 0:
+            below[k].add(j)
+            k = rig.parent[k]
+    return below
 
 
 def singular_cases() -> list[tuple[Rig, dict[str, tuple[float, float]]]]:
