@@ -88,6 +88,7 @@ COMMANDS: dict[str, Command] = {  # in the order ``penpuppet --help`` lists them
     "timecode ports": Command("timecode", "list the MIDI inputs and outputs"),
     "timecode send": Command("timecode", "send MIDI timecode in real time"),
     "timecode watch": Command("timecode", "chase a port's MIDI timecode and print what it reads"),
+    "timecode ltc": Command("ltc", "write an LTC (SMPTE linear timecode) track as a WAV file"),
     "doctor": Command("doctor", "check the set-up (devices, groups, tools) and say what to fix"),
     "bench": Command("bench", "measure speed; prints one JSON object of figures"),
     "completion": Command("completion", "print the shell completion script: bash or zsh"),

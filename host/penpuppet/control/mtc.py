@@ -241,6 +241,28 @@ class Chase:
             self._heard = at
         self._base = base + 2 / fps  # the next position's piece 0: two frames on
 
+    def frame(self, p: Position, at: float) -> None:
+        """A whole position whose frame began at ``at`` (LTC: each frame decoded, and when
+        its first bit was heard): it locks, nudges and jumps as MTC's positions do."""
+        self._nibbles, self._last_piece, self._complete = [None] * 8, None, False
+        self.position, self.rate = p, p.rate
+        here = self._show_time(p.time, p.rate)
+        if self.first_at is None:
+            self.first_at = at
+        if self.state == "locked":
+            self._nudge(here, at)
+        else:
+            self.state = "locked"
+            self.locks += 1
+            if self.locked_at is None:
+                self.locked_at = at
+            self._offset = here - at
+            self._heard = at
+
+    def backwards(self, at: float) -> None:
+        """The timecode runs backwards (a deck rewinding): unlocked, held, as MTC's do."""
+        self._unlock(at)
+
     def _show_time(self, timecode: float, rate: int) -> float:
         """A timecode's show time, within half a day of the start: timecode wraps at
         midnight, and a show that crosses it runs on (23:59:59:00 is a second before a show
