@@ -52,7 +52,7 @@ def tab(line: str, cwd: Path) -> list[str]:
     [
         ("penpuppet pl", ["play"]),  # a command
         ("penpuppet do", ["doctor"]),
-        ("penpuppet sim ", ["feetech", "link"]),  # a group's commands
+        ("penpuppet sim ", ["feetech", "link", "sacn", "artnet"]),  # a group's commands
         ("penpuppet pen d", ["decode"]),
         ("penpuppet play --sp", ["--speed"]),  # an option
         ("penpuppet pen decode --d", ["--device"]),  # a subcommand's option

@@ -73,7 +73,7 @@ def _setup(p: argparse.ArgumentParser, kind: str, protocol: str, port: int, use:
         help="the network's faults before decoding: drop=P,reorder=P,seed=N",
     )
     add_seconds(p)
-    p.set_defaults(func=cmd_sim_dmx, kind=kind)
+    p.set_defaults(func=cmd_sim_sacn if kind == "sacn" else cmd_sim_artnet, kind=kind)
 
 
 def _listen(text: str) -> tuple[str, int]:
@@ -130,7 +130,15 @@ def _puppet(args: argparse.Namespace) -> tuple[Puppet, Rig] | None:
     return None
 
 
-def cmd_sim_dmx(args: argparse.Namespace) -> int:
+def cmd_sim_sacn(args: argparse.Namespace) -> int:
+    return _node(args)
+
+
+def cmd_sim_artnet(args: argparse.Namespace) -> int:
+    return _node(args)
+
+
+def _node(args: argparse.Namespace) -> int:
     host, port = _listen(args.listen)
     faults = _faults(args.faults)
     read = _puppet(args)
