@@ -187,15 +187,22 @@ def _run(
         receiver.taken = lambda frame, at: _log(log, frame, at - zero, read)
     signal.signal(signal.SIGTERM, lambda *_: (_ for _ in ()).throw(KeyboardInterrupt()))
     counted: dict[int, int] = {}
+
+    def lines(only_new: bool = False) -> None:
+        for universe, state in sorted(dict(receiver.universes).items()):
+            frames = state.frames - counted.get(universe, 0)
+            if only_new and not frames:
+                continue
+            counted[universe] = state.frames
+            rate = f"{frames} frames since the last line" if only_new else f"{frames} frames/s"
+            print(_line(args.kind, universe, state, rate, read), flush=True)
+
     try:
         while args.seconds is None or time.monotonic() - start < args.seconds:
             time.sleep(min(1.0, max(0.0, (args.seconds or 1e9) - (time.monotonic() - start))))
-            for universe, state in sorted(dict(receiver.universes).items()):
-                frames = state.frames - counted.get(universe, 0)
-                counted[universe] = state.frames
-                print(_line(args.kind, universe, state, frames, read), flush=True)
+            lines()
     except KeyboardInterrupt:
-        pass
+        lines(only_new=True)  # what came since the last line: the values it stopped at
     print(
         f"{args.kind} node: {receiver.datagrams} datagrams, "
         f"{sum(u.frames for u in receiver.universes.values())} frames taken, "
