@@ -224,11 +224,10 @@ def channel_values(frame_slots: bytes, puppet: Puppet) -> list[int] | None:
 
 
 def _line(
-    kind: str, universe: int, state: UniverseState, frames: int, read: tuple[Puppet, Rig] | None
+    kind: str, universe: int, state: UniverseState, rate: str, read: tuple[Puppet, Rig] | None
 ) -> str:
-    head = f"{kind} {universe}: {frames} frames/s, {state.gaps} lost, {state.out_of_order} late" + (
-        ", ended" if state.terminated else ""
-    )
+    ended = ", ended" if state.terminated else ""
+    head = f"{kind} {universe}: {rate}, {state.gaps} lost, {state.out_of_order} late{ended}"
     if read is not None:
         puppet, _ = read
         values = channel_values(state.slots, puppet)
