@@ -163,3 +163,12 @@ def wait_for(check, timeout: float = 2.0) -> bool:
             return True
         time.sleep(0.002)
     return bool(check())
+
+
+def free_port() -> int:
+    """A TCP port on loopback that nothing listens on now (for a ``tcp:`` MIDI port)."""
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return int(s.getsockname()[1])

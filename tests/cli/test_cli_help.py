@@ -81,14 +81,18 @@ def test_an_option_several_commands_take_says_one_thing() -> None:
                 continue  # the firmware's --show (sim link, flash): an image, or a show made one
             elif action.dest == "show":
                 assert action.help == SHOW_HELP, name
-            elif action.dest in ("start", "size", "record", "seconds"):
+            elif action.dest in ("start", "size", "record", "seconds", *TIMECODE):
                 seen.setdefault(action.dest, set()).add(action.help)
     assert {dest: len(helps) for dest, helps in seen.items()} == {
         "size": 1,
         "record": 1,
         "start": 1,
         "seconds": 1,
+        **dict.fromkeys(TIMECODE, 1),
     }
+
+
+TIMECODE = ("chase", "mtc_out", "offset", "rate", "max_drift", "freewheel")  # play, serve, timecode
 
 
 def test_the_outputs_the_help_lists_are_the_descriptors() -> None:

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING
 
 from penpuppet.cli.args import OUTPUT_SPECS, UsageError, add_seconds, add_show, say, show_arg
 from penpuppet.cli.completion import completes, outputs
+from penpuppet.cli.timecode import add_timecode, open_timecode
 
 if TYPE_CHECKING:
     from penpuppet.control.midi_cues import Fader
@@ -22,6 +23,8 @@ def setup_serve(p: argparse.ArgumentParser) -> None:
         "The headless show controller: plays the show's idle cue on every output (through "
         "each puppet's calibration and the safety layer) and takes cues, the transport and "
         "live channels over OSC (the address space: host/docs/osc.md), with one status line. "
+        "With --chase the cue clock follows a MIDI timecode (nothing is sent until it locks), "
+        "so hosts chasing one timecode play their cues alike; --mtc-out sends the cue clock. "
         "It listens on 127.0.0.1 unless --listen says otherwise, and says where on its first "
         "line. Ctrl-C or SIGTERM stops it with every output in its safe state (exit 0); exit "
         "1 if an output was lost and never came back."
@@ -69,6 +72,7 @@ def setup_serve(p: argparse.ArgumentParser) -> None:
         help="also send each frame's pose there over OSC, for other tools (/penpuppet/pose: "
         "root x, y, then every joint in degrees; /penpuppet/channels: their names)",
     )
+    add_timecode(p)
     add_seconds(p)
     p.set_defaults(func=cmd_serve)
 
@@ -108,8 +112,10 @@ def cmd_serve(args: argparse.Namespace) -> int:
                 from penpuppet.control.midi_cues import MidiCues
 
                 midi = MidiCues(args.midi, server.submit, faders)
+                opened.callback(midi.close)
         except (OSError, MidiError) as e:
             raise UsageError(str(e)) from None
+        chase, mtc = open_timecode(args)
         opened.pop_all()  # serve closes them all from here on
     host, port = server.address
     say(f"serve {show.name}: OSC on {host}:{port}, cues: {', '.join(c.name for c in show.cues)}")
@@ -121,6 +127,8 @@ def cmd_serve(args: argparse.Namespace) -> int:
         max_seconds=args.seconds,
         midi=midi,
         pose_out=pose_out,
+        chase=chase,
+        mtc_out=mtc,
     )
     if result.lost:
         print(

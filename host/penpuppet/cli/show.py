@@ -10,6 +10,7 @@ from __future__ import annotations
 # imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
 import sys
+import time
 from typing import TYPE_CHECKING
 
 from penpuppet.cli.args import (
@@ -28,6 +29,7 @@ from penpuppet.cli.args import (
     show_arg,
 )
 from penpuppet.cli.completion import completes, shows_and_rigs
+from penpuppet.cli.timecode import add_timecode, open_timecode
 
 if TYPE_CHECKING:
     from penpuppet.stage.live import LiveResult
@@ -188,7 +190,9 @@ def setup_play(p: argparse.ArgumentParser) -> None:
         "and the safety layer, with a status line of what the output receives. The end, "
         "Ctrl-C or SIGTERM stops it in the safe state (exit 130 for Ctrl-C); exit 1 if the "
         "output was lost and never came back. A show with audio plays it, and the poses "
-        "follow the audio device's playback position."
+        "follow the audio device's playback position. With --chase the show follows a MIDI "
+        "timecode instead (its audio too, moved to it when 40 ms off) until Ctrl-C; "
+        "--mtc-out sends the show's time as timecode."
     )
     p.epilog = "example: penpuppet play trot --output pca9685:1 --loop"
     add_show(p)
@@ -215,6 +219,7 @@ def setup_play(p: argparse.ArgumentParser) -> None:
     add_output(p)
     add_puppet(p)
     add_audio_device(p)
+    add_timecode(p)
     p.set_defaults(func=cmd_play)
 
 
@@ -224,19 +229,31 @@ def cmd_play(args: argparse.Namespace) -> int:
 
     if args.audio_device == "list":
         return list_audio_devices()
+    ranged = [o for o, v in (("--from", args.t_from), ("--to", args.t_to), ("--loop", args.loop),
+              ("--speed", args.speed != 1.0)) if v]  # fmt: skip
+    if args.chase is not None and ranged:
+        raise UsageError(f"--chase: the timecode says where and how fast, not {ranged[0]}")
     show = show_arg(args.show)
-    audio = audio_arg(args, show)  # its files and device first: the puppet waits for them
-    output = output_arg(args, show, audio)
-    result = play(
-        show,
-        output,
-        t_from=args.t_from,
-        t_to=args.t_to,
-        loop=args.loop,
-        speed=args.speed,
-        status=StatusLine(),
-        audio=audio,
-    )
+    chase, mtc = open_timecode(args)
+    try:
+        audio = audio_arg(args, show)  # its files and device first: the puppet waits for them
+        output = output_arg(args, show, audio)
+        result = play(
+            show,
+            output,
+            t_from=args.t_from,
+            t_to=args.t_to,
+            loop=args.loop,
+            speed=args.speed,
+            status=StatusLine(),
+            audio=audio,
+            timecode=chase,
+            on_frame=None if mtc is None else lambda t, _: mtc.frame(t, time.monotonic()),
+        )
+    finally:
+        for port in (chase, mtc):
+            if port is not None:
+                port.close()
     return exit_code(result)
 
 

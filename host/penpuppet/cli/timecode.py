@@ -1,5 +1,6 @@
 """``penpuppet timecode``: MIDI timecode without a show: list the ports, send timecode (a
 source to rehearse a rig of hosts against), watch what a port carries (the chase's own view).
+And the timecode options ``play`` and ``serve`` take (``--chase``, ``--mtc-out``), made here once.
 
 The handlers import what they use when they run, so that ``--help`` stays fast.
 """
@@ -11,28 +12,94 @@ import argparse
 import json
 import sys
 import time
+from typing import TYPE_CHECKING
 
-from penpuppet.cli.args import UsageError, seconds
+from penpuppet.cli.args import UsageError, positive, seconds
+
+if TYPE_CHECKING:
+    from penpuppet.control.timecode import ChaseInput, MtcOut
 
 RATES = ("24", "25", "29.97", "30")
 SPEC_HELP = "a MIDI port's name, virtual:NAME, or tcp:HOST:PORT (see `penpuppet timecode ports`)"
 
 
 def add_offset(p: argparse.ArgumentParser) -> None:
-    """--offset and --rate, as send and watch both take them."""
+    """--offset and --rate, as every command with timecode takes them."""
     p.add_argument(
         "--rate",
         choices=RATES,
         default="25",
-        help="frames a second (default 25; 29.97 is drop-frame): what send sends, and how "
-        "--offset is read",
+        help="the timecode's frames a second (default 25; 29.97 is drop-frame): what is sent, "
+        "and how --offset is read (a chase reads the rate from the timecode it gets)",
     )
     p.add_argument(
         "--offset",
         default="00:00:00:00",
         metavar="HH:MM:SS:FF",
-        help="the timecode at the show's zero (send starts there; default 00:00:00:00)",
+        help="the timecode at the show's zero (default 00:00:00:00)",
     )
+
+
+def add_chase(p: argparse.ArgumentParser) -> None:
+    """--max-drift and --freewheel, as every command that chases timecode takes them."""
+    p.add_argument(
+        "--max-drift",
+        type=positive,
+        default=0.1,
+        metavar="S",
+        help="how far the timecode may be from the chased time before the chase jumps to it "
+        "(default 0.1 s; less is eased in)",
+    )
+    p.add_argument(
+        "--freewheel",
+        type=seconds,
+        default=0.5,
+        metavar="S",
+        help="how long the chased time runs on when the timecode stops, before it holds "
+        "(default 0.5 s)",
+    )
+
+
+def add_timecode(p: argparse.ArgumentParser) -> None:
+    """``play``'s and ``serve``'s timecode: --chase, --mtc-out and their settings."""
+    p.add_argument(
+        "--chase",
+        metavar="PORT",
+        help="follow the MIDI timecode on PORT (a port's name, virtual:NAME or tcp:HOST:PORT): "
+        "nothing moves until it locks; a jump in it is a seek; when it stops the show runs on "
+        "for --freewheel, then holds (host/docs/timecode.md)",
+    )
+    p.add_argument(
+        "--mtc-out",
+        metavar="PORT",
+        help="send MIDI timecode for the show's time on PORT (a port's name, virtual:NAME or "
+        "tcp:HOST:PORT, which listens), at --rate from --offset, so other tools follow",
+    )
+    add_offset(p)
+    add_chase(p)
+
+
+def open_timecode(args: argparse.Namespace) -> tuple[ChaseInput | None, MtcOut | None]:
+    """The ports of ``add_timecode``'s options, open (the chase told where it stands in one
+    line each); a port that cannot be opened is a UsageError, nothing left open."""
+    from penpuppet.cli.args import say
+    from penpuppet.control.midi import MidiError
+    from penpuppet.control.mtc import RATE_CODES
+    from penpuppet.control.timecode import ChaseInput, MtcOut
+
+    start = _offset(args.offset, args.rate)
+    chase = mtc = None
+    try:
+        if args.chase is not None:
+            chase = ChaseInput(args.chase, start, args.max_drift, args.freewheel, say=say)
+        if args.mtc_out is not None:
+            speed = getattr(args, "speed", 1.0)
+            mtc = MtcOut(args.mtc_out, RATE_CODES[args.rate], start, speed).start()
+    except (MidiError, ValueError) as e:
+        if chase is not None:
+            chase.close()
+        raise UsageError(str(e)) from None
+    return chase, mtc
 
 
 def _offset(text: str, rate: str) -> float:
@@ -122,6 +189,7 @@ def setup_timecode_watch(p: argparse.ArgumentParser) -> None:
     p.epilog = "example: penpuppet timecode watch tcp:127.0.0.1:9800 --for 5"
     p.add_argument("port", help=SPEC_HELP)
     add_offset(p)
+    add_chase(p)
     p.add_argument("--every", type=seconds, default=0.5, help="seconds between lines")
     p.add_argument("--for", dest="duration", type=seconds, help="stop after this many seconds")
     p.set_defaults(func=cmd_timecode_watch)
@@ -133,7 +201,10 @@ def cmd_timecode_watch(args: argparse.Namespace) -> int:
     from penpuppet.control.midi import Input
     from penpuppet.control.mtc import Chase
 
-    chase = Chase(start=_offset(args.offset, args.rate))
+    try:
+        chase = Chase(_offset(args.offset, args.rate), args.max_drift, args.freewheel)
+    except ValueError as e:
+        raise UsageError(str(e)) from None
     lock = threading.Lock()
 
     def take(message: object, at: float) -> None:

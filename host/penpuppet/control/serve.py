@@ -1,7 +1,9 @@
 """``serve``: the headless show controller. The idle cue plays on the outputs, and cues, the
 transport and live channels come over OSC (``control/osc.py``, ``host/docs/osc.md``); MIDI notes
 fire cues too (``control/midi_cues.py``), and each frame's pose can go to another tool over OSC
-(``PoseOut``).
+(``PoseOut``). With ``--chase`` the cue clock is a MIDI timecode's (``control/timecode.py``,
+``stage/showclock.py``): nothing is sent before it locks, and cues go at its time, so hosts
+chasing one timecode play a cue alike; ``--mtc-out`` sends the cue clock as timecode.
 
 The loop is ``play``'s: a pose each period from the cue engine (``perform/cues.py``) to every
 output, each through its own output loop and safety layer, and one status line (``stage/status``).
@@ -28,6 +30,7 @@ import numpy as np
 
 from penpuppet.control.midi_cues import MidiCues
 from penpuppet.control.osc import Command, OscServer, PoseOut
+from penpuppet.control.timecode import ChaseInput, MtcOut
 from penpuppet.perform.cues import CueDeck, CueState
 from penpuppet.perform.layers import channels
 from penpuppet.perform.transport import Transport
@@ -37,6 +40,7 @@ from penpuppet.puppet.output import PuppetOutput, realtime_priority
 from penpuppet.rig.pose import Pose
 from penpuppet.show.model import Show
 from penpuppet.show.recovery import open_show
+from penpuppet.stage.showclock import RUNNING, ChasedTime
 from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
 
 PER_FRAME = 32  # commands taken a frame
@@ -71,8 +75,12 @@ def show_spec_problem(spec: str) -> str | None:
 class Controller:
     """The shows, the cue engine's state and the transport, and what each command does."""
 
-    def __init__(self, show: Show, outputs: Sequence[Output], clock: Clock) -> None:
+    def __init__(
+        self, show: Show, outputs: Sequence[Output], clock: Clock, chase: ChaseInput | None = None
+    ) -> None:
         self.show, self.outputs, self.clock = show, list(outputs), clock
+        self.chase = chase
+        self.chased = None if chase is None else ChasedTime(chase, math.inf)
         self.folder = Path(show.folder) if show.folder else Path.cwd()
         self.speed = output_speed_limits(show, outputs)
         self.deck: CueDeck = show.cue_deck(self.speed)
@@ -87,28 +95,46 @@ class Controller:
         self.server: OscServer | None = None
         self.midi: MidiCues | None = None
         self.pose_out: PoseOut | None = None
+        self.mtc_out: MtcOut | None = None
 
     @property
-    def t(self) -> float:
-        return self.transport.position(self.clock())
+    def t(self) -> float | None:
+        """The cue clock's time: None while waiting for timecode."""
+        now = self.clock()
+        return self.transport.position(now) if self.chased is None else self.chased.time(now)
 
-    def frame(self) -> Pose:
-        """The pose now, sent to every output."""
+    def frame(self) -> Pose | None:
+        """The pose now, sent to every output (none before the timecode locks: the outputs
+        stay where they are)."""
         self._take_loaded()
-        self.state, values = self.deck.advance(self.state, self.t)
+        t = self.t
+        if t is None:
+            return None
+        self.state, values = self.deck.advance(self.state, t)
         pose = Pose(values)
         now = self.clock()
         for output in self.outputs:
             output.send(pose, now)
         if self.pose_out is not None:
             self.pose_out.send(values, now)
+        if self.mtc_out is not None:
+            self.mtc_out.frame(t, now)
         self.frames += 1
         return pose
 
+    def news(self) -> list[str]:
+        """Lines to say once: the timecode locked, lost."""
+        return [] if self.chased is None else self.chased.news()
+
     def apply(self, command: Command) -> tuple[str, Any]:
         """What ``command`` does: ``("ok", data)`` or ``("error", why)``."""
-        t, now = self.t, self.clock()
+        shown, now = self.t, self.clock()
         name, args = command.name, command.args
+        if self.chased is not None and name in ("play", "pause"):
+            return "error", "the cue clock follows the timecode (--chase): its sender plays"
+        if shown is None and name in ("go", "stop", "seek", "release", "note"):
+            return "error", "waiting for timecode (--chase): cues go once it locks"
+        t = 0.0 if shown is None else shown
         try:
             if name == "go":
                 self.state = self.deck.go(self.state, args[0], t)
@@ -155,12 +181,15 @@ class Controller:
         return float(value) if channel in ("root_x", "root_y") else math.radians(value)
 
     def status(self) -> dict[str, Any]:
-        t = self.t
+        shown = self.t
+        t = 0.0 if shown is None else shown
         figures = [o.figures() for o in self.outputs]
+        chased = self.chased
         return {
             "show": self.show.name,
-            "clock": round(t, 4),
-            "playing": self.transport.playing,
+            "clock": None if shown is None else round(t, 4),
+            "playing": self.transport.playing if chased is None else chased.state in RUNNING,
+            **({"timecode": self.chase.describe(self.clock())} if self.chase else {}),
             **self.deck.describe(self.state, t),
             "frames": self.frames,
             "outputs": [
@@ -211,7 +240,7 @@ class Controller:
         except ValueError as e:
             return str(e)
         self.show, self.deck = show, deck
-        self.state = deck.start(self.t, self.state)
+        self.state = deck.start(self.t or 0.0, self.state)
         return None
 
 
@@ -229,12 +258,15 @@ def serve(
     halt: threading.Event | None = None,
     midi: MidiCues | None = None,
     pose_out: PoseOut | None = None,
+    chase: ChaseInput | None = None,
+    mtc_out: MtcOut | None = None,
 ) -> ServeResult:
     """Run until ``max_seconds``, ``halt`` or Ctrl-C (SIGTERM), then every output in its safe
     state. ``ready`` is given the controller before the first frame (a test's or bench's look
-    inside)."""
-    control = Controller(show, outputs, clock)
+    inside). ``chase``: the cue clock follows that timecode; ``mtc_out``: sends the cue clock."""
+    control = Controller(show, outputs, clock, chase)
     control.server, control.midi, control.pose_out = server, midi, pose_out
+    control.mtc_out = mtc_out
     if ready is not None:
         ready(control)
     period = 1.0 / rate
@@ -260,6 +292,9 @@ def serve(
                     next_frame += period
                     if next_frame < now:
                         next_frame = now + period  # late: do not catch up in a burst
+                for line in control.news():
+                    if status:
+                        status.say(line)
                 if status and status.due():
                     status.update(live_line(_head(control), outputs[0].figures(), status.width))
                 wake = min(next_frame, last_frame + EARLY * period) if pending else next_frame
@@ -274,8 +309,9 @@ def serve(
             server.close()
             if midi is not None:
                 midi.close()
-            if pose_out is not None:
-                pose_out.close()
+            for port in (pose_out, chase, mtc_out):
+                if port is not None:
+                    port.close()
     lost = "; ".join(o.lost for o in outputs if o.lost) or None
     if status:
         head = f"serve {control.show.name}: {control.frames} frames"
@@ -285,10 +321,15 @@ def serve(
 
 
 def _head(control: Controller) -> str:
-    """``serve shadow-play wave+stand 1.20 s``: the show, what plays and where."""
+    """``serve shadow-play wave+stand 1.20 s``: the show, what plays and where (and the
+    timecode's state, chasing one)."""
+    t, chased = control.t, control.chased
+    if t is None:
+        return f"serve {control.show.name} waiting for timecode"
+    words = "" if chased is None else f" {chased.words()}"
     state, deck = control.state, control.deck
     base = state.base
     playing = "+".join([*(p.cue for p in state.layers), base.cue if base else "rest"])
-    where = deck.clips[base.cue].local(base, control.t) if base else 0.0
+    where = deck.clips[base.cue].local(base, t) if base else 0.0
     paused = "" if control.transport.playing else " paused"
-    return f"serve {control.show.name} {playing} {where:.2f} s{paused}"
+    return f"serve {control.show.name} {playing} {where:.2f} s{paused}{words}"

@@ -1,5 +1,6 @@
 """``play``: a show to an output, at a steady rate, from a time to a time, looped or not; with
-its audio, the audio device's playback position is the show's time (``sound.clock``)."""
+its audio, the audio device's playback position is the show's time (``sound.clock``); chasing a
+timecode, the timecode's (``stage/showclock.py`` has the three)."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ from penpuppet.show.model import Show
 from penpuppet.sound.clock import AudioClock
 from penpuppet.sound.device import AudioDevice
 from penpuppet.sound.mix import Program
+from penpuppet.stage.showclock import AudioTime, ChasedTime, ShowClock, Timecode, TransportTime
 from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
 
 
@@ -49,14 +51,19 @@ def play(
     max_seconds: float | None = None,
     audio: Audio | None = None,
     on_frame: Callable[[float, AudioClock | None], None] | None = None,
+    timecode: Timecode | None = None,
 ) -> PlayResult:
     """Play ``show`` to ``output``. With ``audio`` the device plays the show's sound and its
     playback position is the show's time (the poses follow the audio, not a clock of their
-    own); ``on_frame`` is told each frame's show time (and the audio clock) as it is sent."""
+    own); with ``timecode`` the show chases it (the whole show, the audio following; it ends
+    at Ctrl-C or ``max_seconds``). ``on_frame`` is told each frame's show time (and the audio
+    clock) as it is sent."""
     try:
         end = show.duration if t_to is None else min(t_to, show.duration)
         if t_from >= end and not (t_from == end == 0.0):
             raise ValueError(f"--from {t_from:g} is not before the end ({end:g} s)")
+        if timecode is not None and (t_from, t_to, loop, speed) != (0.0, None, False, 1.0):
+            raise ValueError("chasing timecode, the timecode says where and how fast")
         looped = (t_from, end) if loop and end > t_from else None
         transport = Transport(end, speed, looped)
         start = clock()
@@ -64,10 +71,16 @@ def play(
         audio_clock = None
         if audio is not None:
             audio_clock = AudioClock(audio.program, start=t_from, speed=speed, loop=looped)
+        source: ShowClock = (  # (a chase pauses the audio before the device starts)
+            ChasedTime(timecode, end, audio_clock) if timecode is not None
+            else TransportTime(transport) if audio_clock is None
+            else AudioTime(audio_clock, end)
+        )  # fmt: skip
+        if audio is not None and audio_clock is not None:
             audio.device.start(audio_clock)
             start = clock()
         transport.play(start)
-        return _run(show, output, transport, audio_clock, start, end, speed, rate, status,
+        return _run(show, output, source, audio_clock, start, end, speed, rate, status,
                     clock, sleep, max_seconds, on_frame)  # fmt: skip
     finally:
         if audio is not None:
@@ -77,7 +90,7 @@ def play(
 def _run(
     show: Show,
     output: Output,
-    transport: Transport,
+    source: ShowClock,
     audio: AudioClock | None,
     start: float,
     end: float,
@@ -89,9 +102,8 @@ def _run(
     max_seconds: float | None,
     on_frame: Callable[[float, AudioClock | None], None] | None,
 ) -> PlayResult:
-    t_from = transport.position(start)
     composer = show.composer
-    frames, t, interrupted = 0, t_from, False
+    frames, t, interrupted = 0, source.time(start) or 0.0, False
     period = 1.0 / rate
     next_frame = start
     # real time: the feeding thread at real-time priority too, where permitted (see
@@ -101,18 +113,23 @@ def _run(
         try:
             while True:
                 now = clock()
-                t = transport.position(now) if audio is None else _heard(audio, end)
-                output.send(composer.pose_at(t), now)
-                if on_frame is not None:
-                    on_frame(t, audio)
-                frames += 1
+                shown = source.time(now)  # None: no time yet, the outputs stay as they are
+                if shown is not None:
+                    t = shown
+                    output.send(composer.pose_at(t), now)
+                    if on_frame is not None:
+                        on_frame(t, audio)
+                    frames += 1
+                if status:
+                    for line in source.news():
+                        status.say(line)
                 if status and status.due():
                     at = f"{t:{len(f'{end:.2f}')}.2f}/{end:.2f} s"  # as wide all along
                     head = f"{show.name} {at}" + (f" x{speed:g}" if speed != 1.0 else "")
+                    words = source.words()
+                    head = f"{show.name} {words}" if shown is None else f"{head} {words}".rstrip()
                     status.update(live_line(head, output.figures(), status.width))
-                # with audio, ended by the time this frame was made for (read again, the clock
-                # may have passed the end since: the end's own pose would never be sent)
-                done = transport.finished(now) if audio is None else audio.loop is None and t >= end
+                done = shown is not None and source.finished(now, t)
                 if done or (max_seconds is not None and now - start >= max_seconds):
                     break
                 next_frame += period
@@ -129,9 +146,3 @@ def _run(
         head = f"{show.name}: {'stopped at' if interrupted else 'played to'} {t:.2f} s"
         status.done(final_lines(head, output.figures(), status.end_width))
     return PlayResult(frames, t, interrupted, output.lost)
-
-
-def _heard(audio: AudioClock, end: float) -> float:
-    """The audio clock's time, held at the end as the transport's is (looped, it wraps)."""
-    t = audio.position()
-    return t if audio.loop is not None else min(t, end)

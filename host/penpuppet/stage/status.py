@@ -162,6 +162,14 @@ class StatusLine:
             self._write(text[:width] + "\n")
         self._last = self._clock()
 
+    def say(self, text: str) -> None:
+        """A line that stays (``penpuppet: ...``, as a command's messages start), above the
+        live one, which the next update writes again."""
+        if self.live:
+            self._write("\r" + " " * (self.width - 1) + "\r")
+        self._write(f"penpuppet: {text}\n")
+        self._last = -1e9  # the live line again at once
+
     def done(self, lines: list[str]) -> None:
         if self.live:
             self._write("\r" + " " * (self.width - 1) + "\r")
