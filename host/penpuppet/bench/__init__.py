@@ -3,8 +3,8 @@
 Each figure group is a function returning a dict of figures; ``--only PREFIX`` runs the groups
 that make figures with that prefix. Figures are reported, never asserted: machines are noisy.
 One module per kind of figure (``ik``, ``keys``, ``pipeline``, ``show``, ``output``, ``firmware``,
-``app``, ``export``, ``latency``, ``timecode``, ``sound``, ``audio``, ``cues``, ``dmx``), the
-timing helpers in ``timing``; this table joins them.
+``app``, ``export``, ``latency``, ``timecode``, ``hosts``, ``sound``, ``audio``, ``cues``,
+``dmx``), the timing helpers in ``timing``; this table joins them.
 """
 
 from __future__ import annotations
@@ -17,6 +17,7 @@ from penpuppet.bench.cues import bench_cues
 from penpuppet.bench.dmx import bench_sacn
 from penpuppet.bench.export import bench_export
 from penpuppet.bench.firmware import bench_firmware, bench_firmware_safety, bench_link
+from penpuppet.bench.hosts import bench_hosts
 from penpuppet.bench.ik import bench_ik
 from penpuppet.bench.keys import bench_keys
 from penpuppet.bench.latency import bench_e2e
@@ -47,6 +48,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "e2e": (("e2e",), bench_e2e),
     "host_safety": (("unsafe_commands", "fault_detect"), bench_host_safety),
     "timecode": (("mtc", "chase"), bench_timecode),
+    "hosts": (("hosts",), bench_hosts),
     "sound": (("lipsync", "jaw"), bench_sound),
     "audio": (("audio",), bench_audio),
     "cues": (("cue_blend", "osc_cue"), bench_cues),
