@@ -165,3 +165,23 @@ def test_a_chase_input_takes_timecode_from_a_tcp_port_as_a_cable_brings_it() -> 
     finally:
         chase.close()
         out.close()
+
+
+def test_serve_goes_back_to_idle_when_the_timecode_is_rewound() -> None:
+    show = load_show("shadow-play")
+    # the timecode runs from show 10 s, stops at 12 s, and comes back from 3 s (rewound)
+    fed = Fed(timecode(10.0, 12.0, 1.0) + timecode(3.0, 6.0, 5.0))
+    clock = ManualClock(1.5)
+    out = SimOutput(show.rig)
+    control = Controller(show, [out], clock, chase=fed)  # type: ignore[arg-type]
+    control.frame()
+    assert control.apply(Command("go", ("bow",), ("127.0.0.1", 1), False)) == ("ok", None)
+    while clock.now < 7.0:
+        clock.sleep(0.02)
+        control.frame()
+    status = control.status()
+    assert status["clock"] == pytest.approx(3.0 + (clock.now - 5.0), abs=1e-3)
+    # the idle cue, started where the timecode came back (not held from before the rewind
+    # until the timecode reached 12 s again)
+    assert status["cue"] == "stand" and status["clock"] - status["cue_time"] >= 3.0
+    assert control.state.last_at == pytest.approx(status["clock"], abs=1e-3)

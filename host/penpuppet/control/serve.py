@@ -22,7 +22,7 @@ import math
 import threading
 import time
 from collections.abc import Callable, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from pathlib import Path, PurePosixPath
 from typing import Any
 
@@ -45,6 +45,7 @@ from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_l
 
 PER_FRAME = 32  # commands taken a frame
 EARLY = 0.25  # of a period: the least time between a frame and one sent early for a command
+REWOUND = 0.05  # s back a running timecode went: a rewind (a chase's nudges take it 5 ms at most)
 
 
 @dataclass(frozen=True)
@@ -110,6 +111,8 @@ class Controller:
         t = self.t
         if t is None:
             return None
+        if self._rewound(t):  # the idle cue from here, blending from the pose last sent
+            self.state = replace(self.deck.start(t, self.state), last_at=t)
         self.state, values = self.deck.advance(self.state, t)
         pose = Pose(values)
         now = self.clock()
@@ -121,6 +124,14 @@ class Controller:
             self.mtc_out.frame(t, now)
         self.frames += 1
         return pose
+
+    def _rewound(self, t: float) -> bool:
+        """The timecode runs again from before the last frame (the cue engine's time only goes
+        on: its cues would hold until it came back where it was). While it is held (stopped,
+        or parked at a full frame) the pose stands."""
+        last = self.state.last_at
+        running = self.chased is not None and self.chased.state in RUNNING
+        return running and last is not None and t < last - REWOUND
 
     def news(self) -> list[str]:
         """Lines to say once: the timecode locked, lost."""
