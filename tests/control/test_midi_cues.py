@@ -132,7 +132,8 @@ def test_fader_specs_are_checked_before_anything_opens() -> None:
     for bad, said in (
         ("7=jaw", "expected CC=CHANNEL:LOW:HIGH"),
         ("120=elbow_f:0:1", "a controller is a number from 0 to 119"),
-        ("7=elbow_f:0:0", "two different finite numbers"),
+        ("7=elbow_f:0:0", "two different numbers within 1e+06"),
+        ("7=root_x:-1e300:1e300", "within 1e+06"),
         ("7=elbow_f:a:1", "LOW and HIGH are numbers"),
         ("7=tail:0:1", "no channel 'tail' in rig"),
     ):

@@ -15,6 +15,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 from pythonosc.osc_message_builder import OscMessageBuilder
 from pythonosc.udp_client import SimpleUDPClient
@@ -139,6 +140,20 @@ def test_a_channel_set_live_holds_over_the_cues_until_released(served: Served) -
     assert bad["status"] == "error" and "no channel 'wing'" in bad["data"]
     refused = served.ask("/penpuppet/channel", "hand_f", "up")
     assert refused["status"] == "error" and "a finite value" in refused["data"]
+    # past a file's limit (and a 32-bit float's, which --osc-out would send): refused, served on
+    for channel, value in (("root_x", 1e39), ("hand_f", -2e6)):
+        b = OscMessageBuilder("/penpuppet/channel")
+        b.add_arg(channel, "s")
+        b.add_arg(value, "d")  # a float64, as osc.md takes (1e39 does not fit a float32)
+        served.client.send(b.build())
+        far = next(
+            json.loads(m.params[0])
+            for _ in range(5)
+            for m in served.client.get_messages(2.0)
+            if m.address == "/reply/penpuppet/channel"
+        )
+        assert far["status"] == "error" and "expected a value within 1e+06" in far["data"], far
+    assert served.status()["live"] == ["hand_f"]
     assert served.ask("/penpuppet/release")["status"] == "ok"
     assert served.status()["live"] == []
 
@@ -347,6 +362,23 @@ def test_each_frame_s_pose_goes_out_over_osc_to_a_listener() -> None:
     want = [*output.last.values[:2], *(math.degrees(v) for v in output.last.values[2:])]
     assert last == pytest.approx(want, abs=1e-4)  # float32 on the wire
     assert pose_out.sent == output.frames > 5
+
+
+def test_a_pose_past_a_32_bit_float_goes_out_as_its_end() -> None:
+    from pythonosc.osc_message import OscMessage
+
+    from penpuppet.control.osc import FLOAT32, PoseOut
+
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as listener:
+        listener.bind(("127.0.0.1", 0))
+        listener.settimeout(5.0)
+        out = PoseOut(listener.getsockname(), ("root_x", "root_y", "j"))
+        out.send(np.array([1e39, -1e39, 0.5]), 0.0)
+        names, pose = OscMessage(listener.recv(2048)), OscMessage(listener.recv(2048))
+        out.close()
+    assert names.address == "/penpuppet/channels" and pose.address == "/penpuppet/pose"
+    assert pose.params[:2] == pytest.approx([FLOAT32, -FLOAT32], rel=1e-6)
+    assert pose.params[2] == pytest.approx(math.degrees(0.5), abs=1e-4)
 
 
 def test_osc_out_needs_a_host_and_a_port() -> None:

@@ -10,7 +10,6 @@ so a moving fader never crowds the notes out. What is neither is counted and pas
 
 from __future__ import annotations
 
-import math
 import threading
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass
@@ -18,6 +17,7 @@ from typing import Any
 
 from penpuppet.control.midi import Input
 from penpuppet.control.osc import Command
+from penpuppet.fileio import LIMIT
 
 CONTROLLERS = range(120)  # 120 to 127 are the channel mode messages (all notes off...)
 
@@ -47,8 +47,8 @@ def parse_fader(text: str) -> tuple[int, Fader]:
         low, high = float(parts[1]), float(parts[2])
     except ValueError:
         raise ValueError(f"{text!r}: LOW and HIGH are numbers") from None
-    if not (math.isfinite(low) and math.isfinite(high)) or low == high:
-        raise ValueError(f"{text!r}: LOW and HIGH are two different finite numbers")
+    if not (abs(low) <= LIMIT and abs(high) <= LIMIT) or low == high:
+        raise ValueError(f"{text!r}: LOW and HIGH are two different numbers within {LIMIT:g}")
     return int(cc), Fader(parts[0], low, high)
 
 

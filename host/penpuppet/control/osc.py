@@ -278,6 +278,9 @@ def reply_text(command: Command, status: str, data: Any) -> str:
     return json.dumps({"address": command.address, "status": status, "data": data})
 
 
+FLOAT32 = 3.4028234663852886e38  # the largest 32-bit float
+
+
 class PoseOut:
     """Each frame's pose sent to another tool: ``/penpuppet/pose`` with one float per channel
     (``root_x``, ``root_y`` in rig units, then each joint's angle in degrees, in the rig's
@@ -306,7 +309,8 @@ class PoseOut:
             self._send("/penpuppet/channels", self.names)
             self._named_at = now
         shown = [float(v) for v in values[:2]] + [math.degrees(float(v)) for v in values[2:]]
-        self._send("/penpuppet/pose", shown)
+        # an OSC float is 32 bits: a value past its range goes as its end, never a traceback
+        self._send("/penpuppet/pose", [max(-FLOAT32, min(FLOAT32, v)) for v in shown])
         self.sent += 1
 
     def _send(self, address: str, args: Any) -> None:

@@ -31,6 +31,7 @@ import numpy as np
 from penpuppet.control.midi_cues import MidiCues
 from penpuppet.control.osc import Command, OscServer, PoseOut
 from penpuppet.control.timecode import ChaseInput, MtcOut
+from penpuppet.fileio import LIMIT
 from penpuppet.perform.cues import CueDeck, CueState
 from penpuppet.perform.layers import channels
 from penpuppet.perform.transport import Transport
@@ -189,6 +190,9 @@ class Controller:
         """A joint's value is given in degrees, the root's place in rig units."""
         if channel not in channels(self.show.rig):
             raise KeyError(f"no channel {channel!r} in rig {self.show.rig.name!r}")
+        if not (math.isfinite(value) and abs(value) <= LIMIT):  # as a file's numbers are held
+            unit = "rig units" if channel in ("root_x", "root_y") else "degrees"
+            raise ValueError(f"{channel}: expected a value within {LIMIT:g} {unit}, got {value:g}")
         return float(value) if channel in ("root_x", "root_y") else math.radians(value)
 
     def status(self) -> dict[str, Any]:
