@@ -51,14 +51,26 @@ def test_a_quiet_and_noisy_track_still_reads() -> None:
     noisy = quiet + rng.normal(0.0, 0.003, quiet.size).astype(np.float32)
     got = decoded(noisy, 960)
     assert [f.position for f in got] == ltc.positions(start, 50)[: len(got)] and len(got) >= 48
-    # the level as libltc measures it (on 8-bit samples: coarse this quiet), far below a loud one
-    assert all(-40.0 < f.volume_dbfs < -26.0 for f in got)
-    assert all(f.volume_dbfs > -6.0 for f in decoded(ltc.encode(start, 10, RATE), 960))
+    assert all(f.volume_dbfs == pytest.approx(-30.0, abs=3.0) for f in got)  # noise in it
+
+
+@pytest.mark.parametrize("level", [-3.0, -18.0, -48.0, -60.0])
+def test_a_track_has_its_level_without_an_offset_and_reads_at_any_level(level: float) -> None:
+    """libltc's own samples are 8-bit (at -48 dBFS and below, no step at all): the encoder
+    scales a loud track to the level, and the decoder brings a quiet one up for libltc."""
+    start = parse_position("01:00:00:00", 1)
+    sound = ltc.encode(start, 30, RATE, volume_dbfs=level)
+    assert 20 * np.log10(np.abs(sound).max()) == pytest.approx(level, abs=0.01)
+    assert abs(float(sound.mean())) < 1e-3 * 10 ** (level / 20)  # no DC: about its middle
+    got = decoded(sound, 480)
+    assert [f.position for f in got] == ltc.positions(start, 30)[: len(got)] and len(got) >= 28
+    assert all(f.volume_dbfs == pytest.approx(level, abs=1.5) for f in got)
 
 
 def test_noise_alone_is_no_timecode() -> None:
     rng = np.random.default_rng(5)
-    assert decoded(rng.normal(0.0, 0.3, RATE * 2).astype(np.float32), 960) == []
+    for scale in (0.3, 1e-4):  # loud, and quiet enough for the decoder's gain to be at its most
+        assert decoded(rng.normal(0.0, scale, RATE * 2).astype(np.float32), 960) == []
 
 
 def chase_blocks(
@@ -133,7 +145,7 @@ def test_timecode_ltc_writes_a_track_that_reads_back(tmp_path) -> None:
     assert made.returncode == 0, made.stderr
     assert (
         made.stderr
-        == f"penpuppet: {track}: 60 frames of LTC from 00:09:59;00 at 29.97 fps, 2.00 s\n"
+        == f"penpuppet: {track}: 60 frames of LTC from 00:09:59;00 at 29.97 fps, 2.002 s\n"
     )
     samples, rate = soundfile.read(track, dtype="float32")
     assert rate == 48000 and soundfile.info(track).subtype == "PCM_16"
@@ -159,3 +171,29 @@ def test_timecode_ltc_writes_a_track_that_reads_back(tmp_path) -> None:
     assert track.read_bytes() == before and sorted(p.name for p in tmp_path.iterdir()) == [
         "ltc.wav"
     ]
+
+
+def test_a_full_disk_is_one_line_and_the_old_track_stays(tmp_path) -> None:
+    """The file size limit of the process stands in for a full disk (no root needed): the
+    write fails part way; the old track is whole, no temporary file is left."""
+    import resource
+    import signal
+    import subprocess
+
+    from conftest import CLI, run_cli
+
+    track = tmp_path / "ltc.wav"
+    assert run_cli("timecode", "ltc", "--for", "1", "-o", str(track)).returncode == 0
+    before = track.read_bytes()
+
+    def small_files() -> None:
+        signal.signal(signal.SIGXFSZ, signal.SIG_IGN)  # a write past it fails, not the process
+        resource.setrlimit(resource.RLIMIT_FSIZE, (150_000, 150_000))
+
+    full = subprocess.run([*CLI, "timecode", "ltc", "--for", "3", "-o", str(track)],
+                          check=False, capture_output=True, text=True, timeout=60,
+                          preexec_fn=small_files)  # fmt: skip
+    assert full.returncode == 1 and "Traceback" not in full.stderr, full.stderr
+    assert full.stderr.startswith(f"penpuppet: -o {track}: the track could not be written: ")
+    assert full.stderr.count("\n") == 1
+    assert track.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["ltc.wav"]

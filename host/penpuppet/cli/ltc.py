@@ -6,6 +6,7 @@ from __future__ import annotations
 
 # imports inside functions: each waits for the command that needs it, so --help stays fast
 import argparse
+import os
 
 from penpuppet.cli.args import UsageError, add_written, positive, say
 from penpuppet.cli.timecode import _offset, add_offset
@@ -81,8 +82,27 @@ def cmd_timecode_ltc(args: argparse.Namespace) -> int:
                 samples = out.frames
     except LtcError as e:
         raise UsageError(str(e)) from None
+    except RuntimeError as e:  # libsndfile's own (a full disk is "System error."): the old
+        # file, if any, is still there whole (atomic_output)
+        why = _why(e, args.output, round(args.duration * args.sample_rate))
+        raise UsageError(f"-o {args.output}: the track could not be written: {why}") from None
     say(
         f"{args.output}: {frames} frames of LTC from {start} at {args.rate} fps, "
-        f"{samples / args.sample_rate:.2f} s"
+        f"{samples / args.sample_rate:.3f} s"
     )
     return 0
+
+
+def _why(error: RuntimeError, path: str, frames_of_sound: int) -> str:
+    """libsndfile says "System error." for a full disk, a quota or an I/O error alike: say
+    that the disk is full where it has less room than the track needs."""
+    import shutil
+
+    needed = 2 * frames_of_sound + 44  # 16-bit mono, and the header
+    try:
+        free = shutil.disk_usage(os.path.dirname(os.path.abspath(path))).free
+    except OSError:
+        free = None
+    if free is not None and free < needed:
+        return f"no space left: it needs {needed / 1e6:.1f} MB, {free / 1e6:.1f} MB are free"
+    return str(error).rstrip(".") or "a write failed"

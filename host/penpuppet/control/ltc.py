@@ -17,6 +17,7 @@ from __future__ import annotations
 import ctypes
 import ctypes.util
 import functools
+import math
 from dataclasses import dataclass
 from typing import Any
 
@@ -28,6 +29,11 @@ BITS = 80  # an LTC frame
 QUEUE = 32  # frames the decoder holds until read (read after every write: a few at most)
 NOMINAL = {0: 24.0, 1: 25.0, 3: 30.0}  # rate code -> frames a second, without drop-frame
 TV_STANDARD = {0: 3, 1: 1, 2: 0, 3: 0}  # rate code -> libltc's LTC_TV_STANDARD (BGF bit places)
+ENCODED_DBFS = -1.0  # libltc's level (its 8-bit samples' widest swing), scaled after
+MIDDLE = 127.5  # the middle of libltc's samples: 0..255, its swing about 127.5
+TARGET = 0.5  # the level samples are brought to for the decoder (its 8-bit steps)
+MAX_GAIN = 1000.0  # at most (a track at -60 dBFS); noise is not raised further
+DECAY = 0.1  # a second: how fast the gain forgets a loud moment
 
 
 class LtcError(RuntimeError):
@@ -128,6 +134,8 @@ class LtcDecoder:
             raise LtcError("libltc could not make a decoder (out of memory)")
         self.written = 0  # samples so far: the next one's place in the stream
         self.frames = 0
+        self.gain = 1.0  # what the last samples were scaled by (``_levelled``)
+        self._peak = 0.0
         self._frame = _Frame()
         self._time = _Timecode()
 
@@ -141,7 +149,7 @@ class LtcDecoder:
         # holds QUEUE frames and a long block would overrun it (the oldest lost)
         step = self.sample_rate // 6  # under 6 frames at the slowest rate, 24
         for k in range(0, block.size, step):
-            piece = block[k : k + step]
+            piece = self._levelled(block[k : k + step])
             pointer = piece.ctypes.data_as(ctypes.POINTER(ctypes.c_float))
             self.lib.ltc_decoder_write_float(self._handle, pointer, piece.size, self.written)
             self.written += piece.size
@@ -150,6 +158,16 @@ class LtcDecoder:
                 if frame is not None:
                     out.append(frame)
         return out
+
+    def _levelled(self, piece: np.ndarray) -> np.ndarray:
+        """``piece`` brought to a level libltc reads well: it reads 8-bit samples, so a track
+        recorded at -40 dBFS would swing by a step or two. The gain follows the loudest of the
+        last moments (falling slowly, never above MAX_GAIN: noise is not made timecode)."""
+        if piece.size:
+            peak = float(np.abs(piece).max())
+            self._peak = max(peak, self._peak * DECAY ** (piece.size / self.sample_rate))
+        self.gain = min(MAX_GAIN, TARGET / self._peak) if self._peak > 0 else MAX_GAIN
+        return np.ascontiguousarray(np.clip(piece * self.gain, -1.0, 1.0), dtype=np.float32)
 
     def _read(self) -> LtcFrame | None:
         f = self._frame
@@ -165,7 +183,7 @@ class LtcDecoder:
             Position(t.hours, t.mins, t.secs, t.frame, rate),
             int(f.off_end if f.reverse else f.off_start),
             bool(f.reverse),
-            float(f.volume),
+            float(f.volume) - 20.0 * math.log10(self.gain),  # the level as it came in
         )
 
     def close(self) -> None:
@@ -193,7 +211,12 @@ class LtcEncoder:
         if not handle:
             raise LtcError("libltc could not make an encoder")
         self._handle = handle
-        self.lib.ltc_encoder_set_volume(handle, volume_dbfs)
+        # libltc makes unsigned 8-bit samples: asked for a quiet level it has too few steps
+        # (below -48 dBFS none at all), and 128 is not its middle. It makes them loud, then,
+        # and they are scaled here, about their own middle, to the level asked
+        self.lib.ltc_encoder_set_volume(handle, ENCODED_DBFS)
+        self.gain = 10.0 ** (volume_dbfs / 20.0)
+        self._peak: float | None = None  # the loud samples' distance from their middle
         tc = _Timecode(b"+0000", 0, 1, 1, start.hours, start.minutes, start.seconds, start.frames)
         self.lib.ltc_encoder_set_timecode(handle, ctypes.byref(tc))
         self._buffer = ctypes.c_void_p()
@@ -204,7 +227,10 @@ class LtcEncoder:
             self.lib.ltc_encoder_encode_frame(self._handle)
             n = self.lib.ltc_encoder_get_bufferptr(self._handle, ctypes.byref(self._buffer), 1)
             raw = np.ctypeslib.as_array((ctypes.c_ubyte * n).from_address(self._buffer.value or 0))
-            out.append((raw.astype(np.float32) - 128.0) / 127.0)  # unsigned 8-bit, 128 silence
+            centred = raw.astype(np.float64) - MIDDLE
+            if self._peak is None:
+                self._peak = float(np.abs(centred).max()) or 1.0
+            out.append((centred * (self.gain / self._peak)).astype(np.float32))
             self.lib.ltc_encoder_inc_timecode(self._handle)
         return np.concatenate(out) if out else np.zeros(0, np.float32)
 
