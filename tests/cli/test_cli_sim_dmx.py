@@ -58,9 +58,12 @@ def test_the_node_decodes_what_play_sends(tmp_path, kind: str, output: str) -> N
     assert sum(bool(r.get("terminated")) for r in rows) == (ends if kind == "sacn" else 0)
     puppet = default_puppet(load_rig("child"), kind)
     for row in rows:
-        assert list(row["channels"]) == [c.drive for c in puppet.channels]
-        for c in puppet.channels:
-            assert c.minimum <= row["channels"][c.drive] <= c.maximum
+        got = row["channels"]
+        assert [(g["address"], g["drive"]) for g in got] == [
+            (c.address, c.drive) for c in puppet.channels
+        ]
+        for c, g in zip(puppet.channels, got, strict=True):
+            assert c.minimum <= g["value"] <= c.maximum
     assert len({json.dumps(r["channels"]) for r in rows}) > 10  # the walk moves in them
     lines = out.splitlines()
     assert any(line.startswith(f"{kind} ") and "0 lost, 0 late" in line for line in lines), out

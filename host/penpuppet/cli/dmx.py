@@ -40,8 +40,10 @@ def _setup(p: argparse.ArgumentParser, kind: str, protocol: str, port: int, use:
     p.description = (
         f"An {protocol} node on this machine: it receives DMX frames, decodes them by the "
         "protocol's layout, and prints listening: HOST:PORT, then a line a second for each "
-        "universe (frames a second, frames lost and late, the values: each channel of the "
-        "puppet given, or the slots in use). Ctrl-C or SIGTERM stops it with a summary."
+        "universe (frames a second, frames lost and late, each source by its own sequence, "
+        "the values: each channel of the puppet given, or the slots in use; several sources "
+        "on a universe: the highest priority's values, as a node holds them; sACN's preview "
+        "data is not held). Ctrl-C or SIGTERM stops it with a summary."
     )
     p.description += f" Then drive it: penpuppet {use} (PORT: the one it listens on)."
     p.epilog = f"example: penpuppet sim {kind} --show walk"
@@ -65,7 +67,7 @@ def _setup(p: argparse.ArgumentParser, kind: str, protocol: str, port: int, use:
         metavar="FILE",
         help="write every frame taken to FILE, a new file (one there already is not touched), "
         "a JSON line each: t (seconds from the start), universe, sequence, and the puppet's "
-        "channels by drive or the slots",
+        "channels (address, drive, value) or the slots",
     )
     p.add_argument(
         "--faults",
@@ -254,7 +256,10 @@ def _log(log: IO[str], frame: Frame, t: float, read: tuple[Puppet, Rig] | None) 
         row["terminated"] = True
     values = channel_values(frame.slots, read[0]) if read is not None else None
     if values is not None and read is not None:
-        row["channels"] = {c.drive: v for c, v in zip(read[0].channels, values, strict=True)}
+        row["channels"] = [  # a list: two channels may drive one joint
+            {"address": c.address, "drive": c.drive, "value": v}
+            for c, v in zip(read[0].channels, values, strict=True)
+        ]
     else:
         row["slots"] = list(frame.slots)
     log.write(json.dumps(row) + "\n")

@@ -11,6 +11,7 @@ import math
 import subprocess
 import sys
 import threading
+import time
 from collections.abc import Iterator
 
 import numpy as np
@@ -434,3 +435,32 @@ def test_play_to_a_receiver_that_never_comes_is_exit_1_and_one_line() -> None:
     assert run.returncode == 1
     assert f"cannot send to 127.0.0.1:{port}: nothing receives on that port" in run.stderr
     assert "Traceback" not in run.stderr
+
+
+def test_the_twin_follows_each_source_by_its_cid_and_holds_the_highest_priority(rig) -> None:
+    """Two sources on one universe, each in sequence from 0 (a main desk and a backup): no
+    frame is lost or late; the node holds the higher priority's values, the latest's of equal
+    ones; preview data is counted, not held; the universe ends when both sources have."""
+    puppet = default_puppet(rig, "sacn", {"bits": 8})
+    main, backup = (backend_for(puppet, 3, 9) for _ in range(2))
+    main.packet.cid, backup.packet.cid = tuple(range(16)), tuple(range(16, 32))
+    with SacnReceiver() as twin:
+
+        def send(b, value: int, priority: int = 100, preview: bool = False, end: bool = False):
+            b.packet.priority, b.packet.option_PreviewData = priority, preview
+            twin.feed(b._next(bytes([value]) * 4, terminated=end), time.perf_counter())
+            return twin.state(3)
+
+        for k in range(5):
+            send(main, 10 + k)
+            u = send(backup, 50 + k)
+        assert (u.frames, u.gaps, u.out_of_order) == (10, 0, 0) and u.slots[0] == 54
+        assert send(main, 90, priority=150).slots[0] == 90  # the higher priority holds
+        assert send(backup, 60).slots[0] == 90  # a lower one's frame is taken, not held
+        u = send(main, 200, priority=150, preview=True)
+        assert u.previews == 1 and u.slots[0] == 90
+        assert not send(main, 91, priority=150, end=True).terminated  # the backup is still on
+        assert send(backup, 61).slots[0] == 61
+        assert send(backup, 61, end=True).terminated
+    main.close()
+    backup.close()

@@ -2,9 +2,12 @@
 
 It binds where it is told (127.0.0.1 and a free port by default; a multicast group joined on
 the loopback interface only), decodes each datagram with its protocol's decoder (the twin's
-``decode``), and keeps per universe the last values, the frames taken, the sequence gaps (frames
-lost between two taken), the frames out of order (dropped, as receivers drop them) and whether
-the source ended its stream. What it cannot decode it counts and ignores. ``Faults`` makes the
+``decode``), and keeps per universe the values it holds, the frames taken, the sequence gaps
+(frames lost between two taken), the frames out of order (dropped, as receivers drop them) and
+whether its sources ended their streams. Each source (sACN's CID; Art-Net has one) has its own
+sequence; the values held are the highest priority source's, the latest's of equals, as a node
+takes them; sACN's preview data is counted and not taken. What it cannot decode it counts and
+ignores. ``Faults`` makes the
 network lose and reorder datagrams before they are decoded, with a seeded generator.
 """
 
@@ -19,6 +22,7 @@ from dataclasses import dataclass, field
 
 LOOPBACK = "127.0.0.1"
 OUT_OF_ORDER = 20  # a sequence number this far behind the last (or the same): late, dropped
+LOSS_S = 2.5  # a source silent this long is gone (E1.31's network data loss timeout)
 
 
 @dataclass(frozen=True)
@@ -43,14 +47,28 @@ class Faults:
 
 
 @dataclass
+class SourceState:
+    """One source of a universe (sACN: by its CID; Art-Net has one)."""
+
+    sequence: int
+    priority: int
+    slots: bytes
+    heard: float
+
+
+@dataclass
 class UniverseState:
-    slots: bytes = b""
+    slots: bytes = (
+        b""  # the values it holds: the highest priority source's (the latest's of equals)
+    )
     frames: int = 0  # taken (in order)
-    gaps: int = 0  # frames missing between two taken
+    gaps: int = 0  # frames missing between two taken (each source's sequence its own)
     out_of_order: int = 0
-    terminated: bool = False
-    sequence: int | None = None
+    previews: int = 0  # sACN preview data: for a visualiser, not taken as values
+    terminated: bool = False  # every source ended its stream
+    sequence: int | None = None  # the last taken frame's
     arrivals: list[float] = field(default_factory=list)  # perf_counter of each taken frame
+    sources: dict[bytes, SourceState] = field(default_factory=dict)
 
 
 class LoopbackReceiver:
@@ -135,20 +153,36 @@ class LoopbackReceiver:
                 self._cond.notify_all()
                 return
             u = self.universes.setdefault(frame.universe, UniverseState())
-            if u.sequence is not None and frame.sequence and not u.terminated:
-                behind = (u.sequence - frame.sequence) % 256
+            if frame.preview:
+                u.previews += 1
+                self._cond.notify_all()
+                return
+            source = u.sources.get(frame.cid)
+            if source is not None and at - source.heard > LOSS_S:
+                source = None  # silent past the loss timeout: a new stream, any sequence
+            if source is not None and frame.sequence:
+                behind = (source.sequence - frame.sequence) % 256
                 if behind < OUT_OF_ORDER:  # the same or a little behind: late
                     u.out_of_order += 1
                     self._cond.notify_all()
                     return
-                ahead = (frame.sequence - u.sequence) % 256
-                if self.sequence_wraps_to and frame.sequence < u.sequence:
+                ahead = (frame.sequence - source.sequence) % 256
+                if self.sequence_wraps_to and frame.sequence < source.sequence:
                     ahead -= 1  # Art-Net's 255 -> 1
                 u.gaps += max(0, ahead - 1)
+            if frame.terminated:
+                u.sources.pop(frame.cid, None)
+            else:
+                u.sources[frame.cid] = SourceState(frame.sequence, frame.priority, frame.slots, at)
+            heard = [x for x in u.sources.values() if at - x.heard <= LOSS_S]
+            if heard:  # the highest priority holds, the latest of equals
+                top = max(x.priority for x in heard)
+                u.slots = max((x for x in heard if x.priority == top), key=lambda x: x.heard).slots
+            else:
+                u.slots = frame.slots  # (the last values stay held, as a node holds them)
             u.sequence = frame.sequence
-            u.slots = frame.slots
             u.frames += 1
-            u.terminated = frame.terminated
+            u.terminated = frame.terminated and not heard
             if len(u.arrivals) < self.keep_arrivals:
                 u.arrivals.append(at)
             self._cond.notify_all()
