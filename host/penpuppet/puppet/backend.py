@@ -127,6 +127,7 @@ def _no_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, Any]
 def _no_check(
     options: Mapping[str, Any],
     channels: Sequence[Channel],
+    places: Sequence[int],
     data: Mapping[str, Any],
     where: str,
     bad: Bad,
@@ -157,8 +158,8 @@ class BackendDescriptor:
     options: Mapping[str, str] = field(default_factory=dict)  # key -> said on another's puppet
     check_options: Callable[[Mapping[str, Any], str, Bad], dict[str, Any]] = _no_options
     check_channels: Callable[
-        [Mapping[str, Any], Sequence[Channel], Mapping[str, Any], str, Bad], None
-    ] = _no_check  # the options against the channels, once both are read
+        [Mapping[str, Any], Sequence[Channel], Sequence[int], Mapping[str, Any], str, Bad], None
+    ] = _no_check  # the options against the channels (each at its place in the file's list)
     # a channel's own fields (key -> said on another's channel), and their check: the Channel
     # fields they set
     channel_options: Mapping[str, str] = field(default_factory=dict)

@@ -97,6 +97,7 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
         check.add(f"{where}.channels", "expected a list of channels")
         raw = []
     seen: dict[int, int] = {}
+    places: list[int] = []  # each channel's index in the file's list
     top = kind.addresses[-1]
     for i, c in enumerate(raw):
         at = f"{where}.channels[{i}]"
@@ -161,12 +162,16 @@ def puppet_from_dict(rig: Rig, backend: str, data: Any, where: str = "$") -> Pup
             if values["max_speed"] <= 0 or values["max_accel"] <= 0:
                 check.add(f"{at}", "max_speed and max_accel must be positive")
                 ok = False
+        said = len(check.problems)
+        own = kind.check_channel_options(c, at, check.add)
+        if len(check.problems) > said:
+            ok = False  # (left out: a channel of the wrong width would seem to overlap others)
         if ok:
             assert isinstance(addr, int) and isinstance(drive, str)  # as checked above
-            own = kind.check_channel_options(c, at, check.add)
             channel = Channel(addr, drive, direction=direction, **values)
             channels.append(dataclasses.replace(channel, **own) if own else channel)
-    kind.check_channels(options, channels, data, where, check.add)
+            places.append(i)
+    kind.check_channels(options, channels, places, data, where, check.add)
     check.raise_any()
     return Puppet(backend, tuple(channels), float(rate), options)
 

@@ -196,12 +196,25 @@ def test_an_8_bit_channel_beside_16_bit_ones_takes_one_slot(rig, library) -> Non
     bad = [
         ({"bits": 12}, r"channels\[1\]\.bits: expected 8 or 16, got 12"),
         ({"bits": 8, "maximum": 300}, r"channels\[1\]: minimum..maximum must lie within 0..255"),
-        ({"bits": 16, "address": 3}, r"channels\[2\]\.address: slot 4 is also channel 3's"),
+        ({"bits": 16, "address": 3}, r"channels\[2\]\.address: slot 4 is also \$\.channels\[1\]'s"),
     ]
     for change, said in bad:
         channels = [top[0], {**top[1], **change}, top[2]]
         with pytest.raises(FormatError, match=said):
             puppet_from_dict(rig, "sacn", {**data, "channels": channels})
+    for wrong in (12, True, 8.0, "8", None, [8]):  # one line each, naming the one place
+        channels = [top[0], {**top[1], "bits": wrong}, top[2]]
+        with pytest.raises(FormatError) as e:
+            puppet_from_dict(rig, "sacn", {**data, "channels": channels})
+        assert [p.where for p in e.value.problems] == ["$.channels[1].bits"], e.value.problems
+    with pytest.raises(FormatError, match=r"^\$\.bits: expected 8 or 16, got 8\.0"):
+        puppet_from_dict(rig, "sacn", {**data, "bits": 8.0})
+    wide, narrow = {**top[0], "address": 512}, {**top[1], "address": 512}
+    with pytest.raises(FormatError) as e:  # each problem said at its own channel
+        puppet_from_dict(rig, "sacn", {**data, "channels": [top[2], wide, narrow]})
+    said = {(p.where, p.message) for p in e.value.problems}
+    assert ("$.channels[1].address", "a 16-bit channel's fine byte would be slot 513") in said
+    assert any(w == "$.channels[2].address" and "used twice" in m for w, m in said), said
     feetech = puppet_to_dict(default_puppet(rig, "feetech"))
     feetech["channels"][0]["bits"] = 8
     with pytest.raises(FormatError, match=r"channels\[0\]\.bits: only a DMX puppet's channels"):
@@ -363,7 +376,7 @@ def test_a_puppet_says_its_bits_and_each_channel_its_slots(rig) -> None:
         ({**p, "channels": [{**p["channels"][0], "address": 512}]}, "fine byte would be slot 513"),
         (
             {**p, "channels": [p["channels"][0], {**p["channels"][1], "address": 2}]},
-            "slot 2 is also channel 1's",
+            r"slot 2 is also \$\.channels\[0\]'s",
         ),
         ({**p, "bits": 8}, "must lie within 0..255 for 8-bit DMX"),
         ({**p, "channels": [{**p["channels"][0], "address": 0}]}, "from 1 to 512, got 0"),

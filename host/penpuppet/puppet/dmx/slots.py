@@ -55,10 +55,19 @@ def address_step(options: Mapping[str, Any]) -> int:
 
 def check_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, Any]:
     bits = data.get("bits", DEFAULT_BITS)
-    if bits not in (8, 16) or isinstance(bits, bool):
-        bad(f"{where}.bits", f"expected 8 or 16, got {shown_value(bits)}")
+    if not _width(bits):
+        bad(f"{where}.bits", f"expected 8 or 16, got {_shown(bits)}")
         return {"bits": DEFAULT_BITS}
     return {"bits": int(bits)}
+
+
+def _shown(bits: Any) -> str:
+    return repr(bits) if isinstance(bits, float) else shown_value(bits)  # 8.0, not 8
+
+
+def _width(bits: Any) -> bool:
+    """8 or 16, as a whole number (not 8.0, not True)."""
+    return type(bits) is int and bits in (8, 16)
 
 
 def check_channel_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, Any]:
@@ -66,8 +75,8 @@ def check_channel_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict
     if "bits" not in data:
         return {}
     bits = data["bits"]
-    if bits not in (8, 16) or isinstance(bits, bool):
-        bad(f"{where}.bits", f"expected 8 or 16, got {shown_value(bits)}")
+    if not _width(bits):
+        bad(f"{where}.bits", f"expected 8 or 16, got {_shown(bits)}")
         return {}
     return {"bits": int(bits)}
 
@@ -81,30 +90,25 @@ def widths(puppet: Puppet) -> list[int]:
 def check_channels(
     options: Mapping[str, Any],
     channels: Sequence[Channel],
+    places: Sequence[int],
     data: Mapping[str, Any],
     where: str,
     bad: Bad,
 ) -> None:
     """Every channel's slots inside the universe and its own; its values inside its width."""
     default = options.get("bits", DEFAULT_BITS)
-    owner: dict[int, int] = {}
-    raw = data.get("channels")
-    at = {  # each channel's place in the file, for the paths said
-        c["address"]: i
-        for i, c in enumerate(raw if isinstance(raw, list) else [])
-        if isinstance(c, dict) and isinstance(c.get("address"), int)
-    }
-    for c in channels:
-        here = f"{where}.channels[{at.get(c.address, 0)}]"
+    owner: dict[int, int] = {}  # slot -> the place of the channel it is
+    for c, place in zip(channels, places, strict=True):
+        here = f"{where}.channels[{place}]"
         bits = default if c.bits is None else c.bits
         width, top = (2 if bits == 16 else 1), (1 << bits) - 1
         if c.address + width - 1 > SLOTS:
             bad(f"{here}.address", f"a 16-bit channel's fine byte would be slot {SLOTS + 1}")
         for slot in range(c.address, c.address + width):
             if slot in owner:
-                bad(f"{here}.address", f"slot {slot} is also channel {owner[slot]}'s")
+                bad(f"{here}.address", f"slot {slot} is also {where}.channels[{owner[slot]}]'s")
                 break
-            owner[slot] = c.address
+            owner[slot] = place
         if c.minimum < 0 or c.maximum > top:
             bad(here, f"minimum..maximum must lie within 0..{top} for {bits}-bit DMX")
 

@@ -76,6 +76,7 @@ def check_options(data: Mapping[str, Any], where: str, bad: Bad) -> dict[str, An
 def check_frequency(
     options: Mapping[str, Any],
     channels: Sequence[Channel],
+    places: Sequence[int],
     data: Mapping[str, Any],
     where: str,
     bad: Bad,
