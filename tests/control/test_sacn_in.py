@@ -257,3 +257,35 @@ def test_two_desks_on_a_universe_merge_by_priority_then_highest_value() -> None:
     inp.close()
     for d in (main, backup, *flood):
         d.close()
+
+
+def test_a_16_bit_joint_takes_one_desks_value_whole() -> None:
+    """Two desks at one priority: the higher value of the channel wins, its coarse and fine
+    bytes both from that desk (slot by slot, (100, 0) and (99, 255) would make (100, 255))."""
+    knee = parse_mapping("1:1/16=knee_l", RIG)
+    inp = SacnInput([knee], "127.0.0.1", 0)
+    a, b = desk(1, 9), desk(1, 9)
+    a.packet.cid, b.packet.cid = tuple(range(16)), tuple(range(16, 32))
+    inp.take(a._next(bytes([100, 0])), 0.0)
+    inp.take(b._next(bytes([99, 255])), 0.01)
+    want = knee.low + (100 << 8) / 65535.0 * (knee.high - knee.low)
+    assert inp.values(0.02)["knee_l"] == pytest.approx(want)
+    inp.close()
+    for d in (a, b):
+        d.close()
+
+
+def test_mappings_that_cannot_all_be_are_refused_before_anything_opens(tmp_path) -> None:
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text(json.dumps({"t": 0, "x": 0.5, "y": 0.5}) + "\n")
+    for args, said in [
+        (["--sacn-in", "1:1=head", "--sacn-in", "1:5=head"], "head is given twice"),
+        (["--sacn-in", "1:1/16=head", "--sacn-in", "1:2=neck"], "universe 1's slot 2 is in"),
+        (["--output", "sacn:2@127.0.0.1", "--sacn-in", "2:9=head"], "the puppet would drive"),
+    ]:
+        run = subprocess.run(
+            [sys.executable, "-m", "penpuppet", "live", "--pen", f"trace:{trace}", "--show",
+             "walk", *args], capture_output=True, text=True, timeout=60, check=False,
+        )  # fmt: skip
+        assert run.returncode == 1 and said in run.stderr, run.stderr
+        assert run.stderr.count("\n") == 1 and "Traceback" not in run.stderr

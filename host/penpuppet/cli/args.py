@@ -177,9 +177,13 @@ def sacn_in_arg(args: argparse.Namespace, show: Show) -> SacnInput | None:
     """``--sacn-in``'s receiver, bound but not started (None without the option)."""
     if not args.sacn_in:
         return None
-    from penpuppet.control.sacn_in import SacnInput, parse_listen, parse_mapping
+    from penpuppet.control.sacn_in import SacnInput, mapping_problem, parse_listen, parse_mapping
 
     channels = [parse_mapping(text, show.rig) for text in args.sacn_in]
+    output = getattr(args, "output", None)
+    outputs = [output] if isinstance(output, str) else list(output or [])
+    if (problem := mapping_problem(channels, outputs)) is not None:
+        raise UsageError(problem)
     return SacnInput(channels, *parse_listen(args.sacn_listen))
 
 

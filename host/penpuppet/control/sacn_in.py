@@ -115,22 +115,53 @@ class _Universe:
         for cid in [c for c, s in self.sources.items() if now - s.heard > LOSS_S]:
             del self.sources[cid]
 
-    def slots(self, now: float) -> bytes | None:
-        """The universe's slots now: the highest priority's source, or its sources merged
-        highest takes precedence; None while no source is heard."""
+    def winners(self, now: float) -> list[bytes]:
+        """The slots of the highest priority's sources heard now (none: no source is)."""
         heard = [s for s in self.sources.values() if now - s.heard <= LOSS_S]
         if not heard:
-            return None
+            return []
         top = max(s.priority for s in heard)
-        winners = [s.slots for s in heard if s.priority == top]
-        if len(winners) == 1:
-            return winners[0]
-        merged = bytearray(max(len(w) for w in winners))
-        for w in winners:
-            for i, v in enumerate(w):
-                if v > merged[i]:
-                    merged[i] = v
-        return bytes(merged)
+        return [s.slots for s in heard if s.priority == top]
+
+
+def _value(slots: bytes, c: DeskChannel) -> float | None:
+    """The channel's share of its full value in ``slots`` (None: the frame is too short)."""
+    if len(slots) < c.address + (1 if c.bits == 16 else 0):
+        return None
+    if c.bits == 16:
+        return (slots[c.address - 1] << 8 | slots[c.address]) / 65535.0
+    return slots[c.address - 1] / 255.0
+
+
+def mapping_problem(channels: Sequence[DeskChannel], outputs: Sequence[str]) -> str | None:
+    """Why the mappings cannot all be: a joint or a slot given twice, or a universe the sACN
+    output sends (the puppet would drive itself); None when they can."""
+    joints: dict[str, int] = {}
+    slots: dict[tuple[int, int], int] = {}
+    for k, c in enumerate(channels):
+        if c.joint in joints:
+            return (
+                f"--sacn-in: {c.joint} is given twice (mappings {joints[c.joint] + 1} and {k + 1})"
+            )
+        joints[c.joint] = k
+        for slot in range(c.address, c.address + (2 if c.bits == 16 else 1)):
+            if (c.universe, slot) in slots:
+                return (
+                    f"--sacn-in: universe {c.universe}'s slot {slot} is in mappings "
+                    f"{slots[(c.universe, slot)] + 1} and {k + 1}"
+                )
+            slots[(c.universe, slot)] = k
+    mapped = {c.universe for c in channels}
+    for spec in outputs:
+        spec = spec.split("=", 1)[1] if "=" in spec.split(":", 1)[0] else spec  # NAME=SPEC
+        if spec.startswith("sacn:"):
+            universe = spec[5:].split("@", 1)[0]
+            if universe.isdigit() and int(universe) in mapped:
+                return (
+                    f"--sacn-in: universe {universe} is also --output {spec}'s: the puppet "
+                    "would drive itself"
+                )
+    return None
 
 
 class SacnInput:
@@ -215,16 +246,13 @@ class SacnInput:
         now = time.monotonic() if now is None else now
         out: dict[str, float] = {}
         with self._lock:
-            slots = {n: u.slots(now) for n, u in self.universes.items()}
+            winners = {n: u.winners(now) for n, u in self.universes.items()}
         for c in self.channels:
-            here = slots[c.universe]
-            if here is None or len(here) < c.address + (1 if c.bits == 16 else 0):
-                continue
-            if c.bits == 16:
-                share = (here[c.address - 1] << 8 | here[c.address]) / 65535.0
-            else:
-                share = here[c.address - 1] / 255.0
-            out[c.joint] = c.low + share * (c.high - c.low)
+            # the highest value of the channel, not of each slot: a 16-bit channel's coarse
+            # and fine bytes come from one source
+            values = [v for slots in winners[c.universe] if (v := _value(slots, c)) is not None]
+            if values:
+                out[c.joint] = c.low + max(values) * (c.high - c.low)
         return out
 
     def heard(self, now: float | None = None) -> tuple[int, int]:
