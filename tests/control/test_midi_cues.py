@@ -145,3 +145,13 @@ def test_fader_specs_are_checked_before_anything_opens() -> None:
     assert twice.returncode == 1 and "controller 7 given twice" in twice.stderr
     alone = run_cli("serve", "shadow-play", "--midi-cc", "7=elbow_f:0:1")
     assert alone.returncode == 1 and "--midi-cc needs --midi" in alone.stderr
+
+
+def test_an_empty_port_is_one_line_and_a_sender_not_there_is_said() -> None:
+    empty = run_cli("serve", "shadow-play", "--midi", "")
+    assert empty.returncode == 1 and empty.stderr.count("\n") == 1, empty.stderr
+    assert empty.stderr.startswith("penpuppet: --midi: expected a MIDI port"), empty.stderr
+    spec = f"tcp:127.0.0.1:{free_port()}"  # nothing listens there
+    waited = run_cli("serve", "shadow-play", "--midi", spec, "--osc", "0", "--seconds", "1")
+    assert waited.returncode == 0, waited.stderr
+    assert f"penpuppet: {spec}: waiting for the sender" in waited.stderr

@@ -111,7 +111,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
             if args.midi is not None:
                 from penpuppet.control.midi_cues import MidiCues
 
-                midi = MidiCues(args.midi, server.submit, faders)
+                midi = MidiCues(args.midi, server.submit, faders, say=say)
                 opened.callback(midi.close)
         except (OSError, MidiError) as e:
             raise UsageError(str(e)) from None

@@ -15,7 +15,7 @@ from collections.abc import Callable, Mapping
 from dataclasses import dataclass
 from typing import Any
 
-from penpuppet.control.midi import Input
+from penpuppet.control.midi import Input, MidiError
 from penpuppet.control.osc import Command
 from penpuppet.fileio import LIMIT
 
@@ -57,7 +57,7 @@ class MidiCounts:
     received: int = 0  # messages
     notes: int = 0  # note-ons, queued
     ignored: int = 0  # every other message
-    controls: int = 0  # controller values taken for a fader (queued, or folded into one queued)
+    controls: int = 0  # controller values received for a fader (queued, or folded into one)
 
 
 class MidiCues:
@@ -71,13 +71,18 @@ class MidiCues:
         spec: str,
         submit: Callable[[Command], bool],
         faders: Mapping[int, Fader] | None = None,
+        say: Callable[[str], None] | None = None,
     ) -> None:
+        if not spec.strip():
+            raise MidiError(
+                "--midi: expected a MIDI port (its name, virtual:NAME or tcp:HOST:PORT)"
+            )
         self.submit = submit
         self.faders = dict(faders or {})
         self.counts = MidiCounts()
         self._lock = threading.Lock()
         self._latest: dict[int, int] = {}  # controller -> its latest value, not yet taken
-        self.input = Input(spec, self._take)
+        self.input = Input(spec, self._take, say=say)
 
     def _take(self, message: Any, arrival: float) -> None:
         self.handle(message)
