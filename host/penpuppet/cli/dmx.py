@@ -105,6 +105,8 @@ def _faults(text: str | None) -> Any:
             number = float("nan")
         if not eq or key not in ("drop", "reorder", "seed"):
             raise UsageError(f"--faults: expected drop=P,reorder=P,seed=N, got {part!r}")
+        if key in fields:
+            raise UsageError(f"--faults: {key} is given twice")
         if key == "seed" and (not value.isdigit()):
             raise UsageError(f"--faults: seed is a whole number, got {value!r}")
         if key != "seed" and not 0.0 <= number <= 1.0:
