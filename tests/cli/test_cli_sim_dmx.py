@@ -97,7 +97,8 @@ def test_bad_arguments_are_one_line_and_touch_nothing(tmp_path) -> None:
         (["--faults", "drop=2"], "drop is a share from 0 to 1"),
         (["--faults", "lose=0.1"], "expected drop=P,reorder=P,seed=N"),
         (["--log", str(kept)], "File exists"),
-        (["--puppet", str(puppet)], "is a feetech puppet, not sacn"),
+        (["--puppet", str(puppet)], "is a puppet for feetech, not for sacn"),
+        (["--faults", "drop=0.1,drop=0.2"], "drop is given twice"),
         (["--show", "nothing-like-it"], "nothing-like-it"),
     ]:
         result = run_cli("sim", "sacn", "--listen", "127.0.0.1:0", "--seconds", "1", *args)

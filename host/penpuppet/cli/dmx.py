@@ -123,7 +123,7 @@ def _puppet(args: argparse.Namespace) -> tuple[Puppet, Rig] | None:
         puppet, rig = load_puppet(args.puppet)
         if puppet.backend != args.kind:
             raise UsageError(
-                f"--puppet {args.puppet} is a {puppet.backend} puppet, not {args.kind}"
+                f"--puppet {args.puppet} is a puppet for {puppet.backend}, not for {args.kind}"
             )
         return puppet, rig
     if args.show:
