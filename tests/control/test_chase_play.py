@@ -41,6 +41,7 @@ class Fed:
     def __init__(self, stream: list[tuple[float, Any]], freewheel: float = 0.5) -> None:
         self.chase = Chase(START, freewheel=freewheel)
         self.freewheel = freewheel
+        self.kind = "MTC"
         self.stream = sorted(stream, key=lambda e: e[0])
 
     def read(self, now: float) -> tuple[str, float | None, str | None]:

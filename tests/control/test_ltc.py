@@ -6,6 +6,7 @@ the test's: the capture times are given, nothing waits."""
 from __future__ import annotations
 
 import ctypes
+import time
 
 import numpy as np
 import pytest
@@ -105,7 +106,8 @@ def test_the_chase_locks_on_ltc_follows_a_jump_freewheels_and_holds() -> None:
     assert chase.state == "freewheel"
     held = chase.time(end + 5.0)  # silent past the freewheel: held where it was last heard
     # (the last frame decoded is the 49th of 50: the last needs the next one's sync word)
-    assert chase.state == "stopped" and held == pytest.approx(600.0 + 48 / 25, abs=0.01)
+    # held where it was last heard: when that frame had come whole (its start, its length)
+    assert chase.state == "stopped" and held == pytest.approx(600.0 + 49 / 25, abs=0.015)
 
 
 def test_a_deck_rewinding_stops_the_chase() -> None:
@@ -197,3 +199,67 @@ def test_a_full_disk_is_one_line_and_the_old_track_stays(tmp_path) -> None:
     assert full.stderr.startswith(f"penpuppet: -o {track}: the track could not be written: ")
     assert full.stderr.count("\n") == 1
     assert track.read_bytes() == before and [p.name for p in tmp_path.iterdir()] == ["ltc.wav"]
+
+
+def test_an_ltc_track_played_as_if_captured_is_chased_to_its_end(tmp_path) -> None:
+    """``ltc:FILE``: the track in real time, a block each 10 ms, into the chase. Where it holds
+    at the end is sample arithmetic (the last frame's position, and the samples heard since its
+    start), whatever the machine's load."""
+    import soundfile
+
+    from conftest import wait_for
+    from penpuppet.control.ltc_in import LtcInput
+
+    zero = parse_position("01:00:00:00", 1)
+    track = tmp_path / "t.wav"
+    soundfile.write(track, ltc.encode(zero, 30, RATE, -18.0), RATE, subtype="PCM_16")
+    said: list[str] = []
+    chase = LtcInput(str(track), start=zero.time, freewheel=0.2, say=said.append)
+    try:
+        assert wait_for(lambda: chase.read(time.monotonic())[0] == "locked", 10.0)
+        assert wait_for(lambda: chase.read(time.monotonic())[0] == "stopped", 10.0)
+        _, held, label = chase.read(time.monotonic())
+        assert label == "01:00:01:03"  # the 29th frame: the 30th has no sync word after it
+        assert held == pytest.approx(28 / 25 + 1 / 25, abs=0.015)  # its start, and its length
+        assert said == [f"ltc:{track}: the track ended"]
+        assert chase.describe(time.monotonic())["state"] == "stopped" and chase.kind == "LTC"
+    finally:
+        chase.close()
+
+
+def test_play_chases_an_ltc_track_end_to_end_and_bad_sources_are_one_line(tmp_path) -> None:
+    import signal
+    import subprocess
+
+    from conftest import CLI, run_cli
+
+    track = tmp_path / "ltc.wav"
+    made = run_cli("timecode", "ltc", "--offset", "01:00:00:00", "--for", "2", "-o", str(track))
+    assert made.returncode == 0, made.stderr
+    play = subprocess.Popen(
+        [*CLI, "play", "walk", "--output", "sim", "--chase", f"ltc:{track}",
+         "--offset", "01:00:00:00", "--freewheel", "0.2"],
+        stderr=subprocess.PIPE, text=True,
+    )  # fmt: skip
+    assert play.stderr is not None
+    lines = []
+    for line in play.stderr:  # (bounded: the track is two seconds)
+        lines += [x for x in line.replace("\r", "\n").split("\n") if x.strip()]
+        if "holding at" in line:
+            break
+    play.send_signal(signal.SIGINT)
+    rest = play.communicate(timeout=30)[1]
+    text = "\n".join(lines) + rest
+    assert "penpuppet: timecode locked at 01:00:00:00" in text
+    assert "LTC 01:00:01:" in text and "locked" in text
+    assert f"penpuppet: ltc:{track}: the track ended" in text and "Traceback" not in text
+    (tmp_path / "notes.wav").write_text("not sound\n")
+    for source, said in [
+        (tmp_path / "none.wav", "no such file"),
+        (tmp_path, "not a file"),  # a folder
+        (tmp_path / "notes.wav", "not a sound file"),  # text, by its name a track
+        ("no-such-microphone", "ltc:no-such-microphone: "),
+    ]:
+        bad = run_cli("play", "walk", "--output", "sim", "--chase", f"ltc:{source}")
+        assert bad.returncode == 1 and said in bad.stderr and "Traceback" not in bad.stderr
+        assert bad.stderr.count("\n") == 1, bad.stderr

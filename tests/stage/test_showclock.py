@@ -18,6 +18,7 @@ class Scripted:
     """A timecode that reads what the test last set."""
 
     freewheel = 0.5
+    kind = "MTC"
 
     def __init__(self) -> None:
         self.reading: tuple[str, float | None, str | None] = ("waiting", None, None)

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING
 from penpuppet.cli.args import UsageError, positive, seconds
 
 if TYPE_CHECKING:
-    from penpuppet.control.timecode import ChaseInput, MtcOut
+    from penpuppet.control.timecode import MtcOut, TimecodeInput
 
 RATES = ("24", "25", "29.97", "30")
 SPEC_HELP = "a MIDI port's name, virtual:NAME, or tcp:HOST:PORT (see `penpuppet timecode ports`)"
@@ -65,9 +65,10 @@ def add_timecode(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--chase",
         metavar="PORT",
-        help="follow the MIDI timecode on PORT (a port's name, virtual:NAME or tcp:HOST:PORT): "
-        "nothing moves until it locks; a jump in it is a seek; when it stops the show runs on "
-        "for --freewheel, then holds (host/docs/timecode.md)",
+        help="follow the MIDI timecode on PORT (a port's name, virtual:NAME or tcp:HOST:PORT), "
+        "or LTC from sound (ltc:DEVICE, a capture device or default; ltc:FILE.wav, a track "
+        "played as if captured): nothing moves until it locks; a jump in it is a seek; when "
+        "it stops the show runs on for --freewheel, then holds (host/docs/timecode.md)",
     )
     p.add_argument(
         "--mtc-out",
@@ -79,7 +80,7 @@ def add_timecode(p: argparse.ArgumentParser) -> None:
     add_chase(p)
 
 
-def open_timecode(args: argparse.Namespace) -> tuple[ChaseInput | None, MtcOut | None]:
+def open_timecode(args: argparse.Namespace) -> tuple[TimecodeInput | None, MtcOut | None]:
     """The ports of ``add_timecode``'s options, open (the chase told where it stands in one
     line each); a port that cannot be opened is a UsageError, nothing left open."""
     from penpuppet.cli.args import say
@@ -88,9 +89,18 @@ def open_timecode(args: argparse.Namespace) -> tuple[ChaseInput | None, MtcOut |
     from penpuppet.control.timecode import ChaseInput, MtcOut
 
     start = _offset(args.offset, args.rate)
-    chase = mtc = None
+    chase: TimecodeInput | None = None
+    mtc = None
     try:
-        if args.chase is not None:
+        if args.chase is not None and args.chase.startswith("ltc:"):
+            from penpuppet.control.ltc import LtcError
+            from penpuppet.control.ltc_in import LtcInput
+
+            try:
+                chase = LtcInput(args.chase[4:], start, args.max_drift, args.freewheel, say=say)
+            except LtcError as e:
+                raise UsageError(str(e)) from None
+        elif args.chase is not None:
             chase = ChaseInput(args.chase, start, args.max_drift, args.freewheel, say=say)
         if args.mtc_out is not None:
             speed = getattr(args, "speed", 1.0)

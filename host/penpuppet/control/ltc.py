@@ -280,7 +280,7 @@ class LtcChase:
                 self.reversed += 1
                 self.chase.backwards(at)
             else:
-                self.chase.frame(f.position, at)
+                self.chase.frame(f.position, at, captured)
         return frames
 
     def close(self) -> None:

@@ -241,9 +241,10 @@ class Chase:
             self._heard = at
         self._base = base + 2 / fps  # the next position's piece 0: two frames on
 
-    def frame(self, p: Position, at: float) -> None:
+    def frame(self, p: Position, at: float, heard: float | None = None) -> None:
         """A whole position whose frame began at ``at`` (LTC: each frame decoded, and when
-        its first bit was heard): it locks, nudges and jumps as MTC's positions do."""
+        its first bit was heard), and came whole at ``heard`` (its last bit: what says the
+        timecode still runs): it locks, nudges and jumps as MTC's positions do."""
         self._nibbles, self._last_piece, self._complete = [None] * 8, None, False
         self.position, self.rate = p, p.rate
         here = self._show_time(p.time, p.rate)
@@ -258,6 +259,8 @@ class Chase:
                 self.locked_at = at
             self._offset = here - at
             self._heard = at
+        if heard is not None:
+            self._heard = max(self._heard, heard)
 
     def backwards(self, at: float) -> None:
         """The timecode runs backwards (a deck rewinding): unlocked, held, as MTC's do."""

@@ -30,7 +30,7 @@ import numpy as np
 
 from penpuppet.control.midi_cues import MidiCues
 from penpuppet.control.osc import Command, OscServer, PoseOut
-from penpuppet.control.timecode import ChaseInput, MtcOut
+from penpuppet.control.timecode import MtcOut, TimecodeInput
 from penpuppet.fileio import LIMIT
 from penpuppet.perform.cues import CueDeck, CueState
 from penpuppet.perform.layers import channels
@@ -78,7 +78,11 @@ class Controller:
     """The shows, the cue engine's state and the transport, and what each command does."""
 
     def __init__(
-        self, show: Show, outputs: Sequence[Output], clock: Clock, chase: ChaseInput | None = None
+        self,
+        show: Show,
+        outputs: Sequence[Output],
+        clock: Clock,
+        chase: TimecodeInput | None = None,
     ) -> None:
         self.show, self.outputs, self.clock = show, list(outputs), clock
         self.chase = chase
@@ -273,7 +277,7 @@ def serve(
     halt: threading.Event | None = None,
     midi: MidiCues | None = None,
     pose_out: PoseOut | None = None,
-    chase: ChaseInput | None = None,
+    chase: TimecodeInput | None = None,
     mtc_out: MtcOut | None = None,
 ) -> ServeResult:
     """Run until ``max_seconds``, ``halt`` or Ctrl-C (SIGTERM), then every output in its safe

@@ -9,12 +9,24 @@ from __future__ import annotations
 import threading
 import time
 from collections.abc import Callable
-from typing import Any
+from typing import Any, Protocol
 
 import mido
 
 from penpuppet.control.midi import Input, Output
 from penpuppet.control.mtc import FPS, Chase, Sender
+
+
+class TimecodeInput(Protocol):
+    """A chased timecode as play and serve take it: MIDI timecode's ``ChaseInput``, or LTC's
+    ``ltc_in.LtcInput``."""
+
+    freewheel: float
+    kind: str  # MTC, LTC
+
+    def read(self, now: float) -> tuple[str, float | None, str | None]: ...
+    def describe(self, now: float) -> dict[str, Any]: ...
+    def close(self) -> None: ...
 
 
 class ChaseInput:
@@ -32,6 +44,7 @@ class ChaseInput:
     ) -> None:
         self.chase = Chase(start, max_drift, freewheel)
         self.freewheel = freewheel
+        self.kind = "MTC"
         self._lock = threading.Lock()
         self.port = Input(spec, self._take, say=say, kinds=("quarter_frame", "sysex"))
 

@@ -37,14 +37,14 @@ def playback_devices() -> list[str]:
     """The names of the playback devices the system's audio offers (none where it has none)."""
     ma = _miniaudio()
     try:
-        with _quiet_stderr():
+        with quiet_stderr():
             return [str(d["name"]) for d in ma.Devices().get_playbacks()]
     except ma.MiniaudioError:
         return []
 
 
 @contextlib.contextmanager
-def _quiet_stderr() -> Iterator[None]:
+def quiet_stderr() -> Iterator[None]:
     """Standard error's file descriptor sent to /dev/null for a moment: the C libraries
     under miniaudio (ALSA, JACK) write their searches for a device there, and a command's
     error is one line of ours."""
@@ -73,7 +73,7 @@ class AudioDevice:
         if spec not in (NULL, DEFAULT):
             device_id = _device_id(ma, spec)
         try:
-            with _quiet_stderr():  # ALSA prints its search for a card on its own
+            with quiet_stderr():  # ALSA prints its search for a card on its own
                 self._device = ma.PlaybackDevice(
                     output_format=ma.SampleFormat.FLOAT32,
                     nchannels=CHANNELS,
@@ -128,7 +128,7 @@ class AudioDevice:
 
 def _device_id(ma: Any, spec: str) -> Any:
     try:
-        with _quiet_stderr():
+        with quiet_stderr():
             found = ma.Devices().get_playbacks()
     except ma.MiniaudioError as e:
         raise AudioDeviceError(

@@ -89,6 +89,7 @@ class Timecode(Protocol):
     """A chased timecode (``control.timecode.ChaseInput``)."""
 
     freewheel: float  # seconds it runs on without timecode before it holds
+    kind: str  # what the status line calls it: MTC, LTC
 
     def read(self, now: float) -> tuple[str, float | None, str | None]:
         """(state, show time, the last timecode read as ``HH:MM:SS:FF``) at ``now``: the
@@ -153,7 +154,7 @@ class ChasedTime:
         if self.state == "waiting":
             return "waiting for timecode"
         shown = {"stopped": "stopped, holding", "located": "located, holding"}
-        return f"MTC {self.label or ''} {shown.get(self.state, self.state)}"
+        return f"{self.timecode.kind} {self.label or ''} {shown.get(self.state, self.state)}"
 
     def news(self) -> list[str]:
         news, self._news = self._news, []
