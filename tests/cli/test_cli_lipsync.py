@@ -13,6 +13,7 @@ import pytest
 from conftest import ROOT, run_cli
 from penpuppet.perform.layers import Layer
 from penpuppet.rig import load_rig
+from penpuppet.show.attached import save_show_as
 from penpuppet.show.files import load_show, save_show
 from penpuppet.show.model import Show
 from penpuppet.show.takefile import load_take_file
@@ -137,7 +138,7 @@ def _cut(path: Path) -> Path:
 
 def test_recorded_into_a_show_it_is_a_layer_like_any_other(tmp_path: Path) -> None:
     show = tmp_path / "talk.json"
-    save_show(load_show("hello"), show)
+    save_show_as(load_show("hello"), show)  # its voice goes along
     take_file = tmp_path / "mouth.json"
     said = run_cli(
         "lipsync", str(HELLO), "--text", HELLO_TEXT, "--show", str(show), "--record", str(show),

@@ -406,6 +406,18 @@ def test_saving_keeps_a_skin_whose_image_is_missing(tmp_path) -> None:
     assert s.image_path(saved.skins[0]) is None
 
 
+def test_save_as_takes_the_shows_audio_along(tmp_path) -> None:
+    from penpuppet.show.audio import audio_report
+
+    s = Session.of_show(load_show("hello"), ManualClock(100.0))
+    saved = s.save(tmp_path / "greeting.json")
+    assert [a.file for a in saved.audio] == ["greeting-audio/hello.wav"]
+    assert s.state.audio == saved.audio and s.state.folder == str(tmp_path)
+    assert audio_report(load_show_file(tmp_path / "greeting.json")) == []
+    s.save(tmp_path / "greeting.json")  # saved again: named where it is, not copied twice
+    assert sorted(p.name for p in (tmp_path / "greeting-audio").iterdir()) == ["hello.wav"]
+
+
 def test_modified_follows_the_edits_undo_and_save(tmp_path) -> None:
     s = Session.of_show(load_show("walk"), ManualClock(100.0))
     assert not s.modified

@@ -5,15 +5,24 @@ of their own. A show without audio plays as it always did (the other tests of pl
 from __future__ import annotations
 
 import itertools
+import subprocess
+import sys
 from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
+import pytest
 import soundfile
 
-from conftest import ManualClock, run_cli
+from conftest import ManualClock, run_cli, wait_for
 from penpuppet.pen.trace import read_trace
 from penpuppet.perform.layers import Layer
+from penpuppet.puppet.feetech import protocol as p
+from penpuppet.puppet.feetech.backend import FeetechBackend
+from penpuppet.puppet.feetech.bus import FeetechBus
+from penpuppet.puppet.feetech.sim import FeetechEmulator, Servo
+from penpuppet.puppet.feetech.tables import STS3215, magnitude
+from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.sim.output import SimOutput
 from penpuppet.show.audio import program
 from penpuppet.show.codec import dumps_show
@@ -152,3 +161,88 @@ def test_live_goes_on_when_the_audio_device_stops_pulling(tmp_path: Path) -> Non
     )
     assert result.samples == 4 and not result.interrupted
     assert clock.now <= 4 * 0.5 + 0.3 + 1e-9  # each sample waited half a second at most
+
+
+# -- hello: the skull says its line on emulated servos (issue 17's "done when") -----------------
+
+
+def goals_of(packets: list[p.Packet], ident: int) -> list[float]:
+    """The goal positions servo ``ident`` was sent, in order, as its registers took them."""
+    shadow = Servo(ident, STS3215)
+    goal_at = STS3215.address("goal_position")
+    goals = []
+    for pk in packets:
+        if pk.code != p.SYNC_WRITE or len(pk.params) < 2:
+            continue
+        address, size = pk.params[0], pk.params[1]
+        for k in range(2, len(pk.params) - size, size + 1):
+            if pk.params[k] == ident and address <= goal_at + 1 < address + size:
+                shadow.write(address, pk.params[k + 1 : k + 1 + size])
+                goals.append(float(magnitude(shadow.get("goal_position"))))
+    return goals
+
+
+def test_hello_says_its_line_and_the_jaw_follows_it_on_feetech_servos() -> None:
+    show = load_show("hello")
+    mix = program(show)  # the voice, found beside the bundled show
+    assert mix is not None and mix.end == pytest.approx(show.duration, abs=0.05)
+    puppet = show.puppet["feetech"]
+    ids = [c.address for c in puppet.channels]
+    jaw = next(c for c in puppet.channels if c.drive == "jaw")
+    with FeetechEmulator(ids, record=True) as emu:
+        out = PuppetOutput(
+            show.rig, puppet, FeetechBackend(FeetechBus(emu.path), ids, puppet.channels)
+        ).start()
+        device = Watched("null", mix.rate)
+        sent: list[tuple[float, int]] = []
+        result = play(
+            show,
+            out,
+            audio=Audio(mix, device),
+            on_frame=lambda t, clock: sent.append((t, clock.consumed if clock else -1)),
+        )
+        out.stop()
+        assert wait_for(lambda: len(emu.log) > 0 and emu.log[-1].code == p.WRITE)
+        packets = list(emu.log)
+    assert not result.interrupted and result.end_time >= show.duration - 0.05
+    # the voice played through: the device took the whole line, and each frame's time is where
+    # its playback was (the same bounds as the walk's above)
+    assert device.clock is not None and device.clock.consumed >= mix.rate * (show.duration - 0.1)
+    before = 0
+    for t, taken in sent:
+        assert (before - 4 * PERIOD) / mix.rate <= t <= (taken + 2 * PERIOD) / mix.rate
+        before = taken
+    # the jaw on the wire: shut through the silence before the line, open as wide as the
+    # mouth's take asks while it speaks, every goal inside the jaw's range
+    times = np.array([t for t, _ in sent])
+    wanted = np.array([puppet.units_for(show.rig, show.composer.pose_at(t)) for t in times])
+    want_jaw = np.clip(wanted[:, ids.index(jaw.address)], jaw.minimum, jaw.maximum)
+    goals = np.array(goals_of(packets, jaw.address))
+    assert len(goals) > 100
+    assert jaw.minimum - 0.5 <= goals.min() and goals.max() <= jaw.maximum + 0.5
+    shut = want_jaw[times < 0.2]
+    assert np.ptp(shut) < 1.0  # (the voice starts at 0.25 s)
+    widest = np.abs(want_jaw - shut[0]).max()
+    assert widest > 60  # a real opening, in servo steps
+    assert np.abs(goals - shut[0]).max() >= widest - 5  # reached on the servo
+
+
+def test_play_hello_on_the_emulated_bus_from_the_command_line() -> None:
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "penpuppet", "sim", "feetech", "--ids", "1-5"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.DEVNULL,
+        text=True,
+    )
+    try:
+        assert proc.stdout is not None
+        first = proc.stdout.readline().strip()
+        assert first.startswith("pty: /dev/")
+        port = first.split(" ", 1)[1]
+        played = run_cli("play", "hello", "--output", f"feetech:{port}", "--audio-device", "null")
+    finally:
+        proc.terminate()
+        proc.wait(timeout=5)
+    assert played.returncode == 0, played.stderr
+    assert "hello: played to 3.81 s" in played.stderr and "5 channels" in played.stderr
+    assert "Traceback" not in played.stderr  # (a starved emulator may be "lost" a moment)

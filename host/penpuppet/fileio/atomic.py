@@ -264,6 +264,94 @@ def write_atomic(
         f.write(data)
 
 
+def copy_new(source: Path, folder: Path, name: str) -> tuple[Path, bool]:
+    """Copies ``source`` into ``folder`` as ``name``, or ``STEM-1.EXT``, ``STEM-2.EXT``...: the
+    first of those names that is free, or that already holds the same bytes (then nothing is
+    copied). The copy is written whole into a ``mkstemp`` file beside, synced, and linked in
+    under its name, so it never replaces a file and a failure (a full disk, an I/O error)
+    leaves nothing behind: one FileProblem naming the source or the copy. Returns where the
+    bytes are and whether this call made that file."""
+    stem, suffix = Path(name).stem, Path(name).suffix
+    candidates = (name if n == 0 else f"{stem}-{n}{suffix}" for n in range(10_000))
+    prefix = f".{name[:100]}."
+    sweep_stale_temps(folder, re.compile(re.escape(prefix) + TEMP_RANDOM + r"\.tmp"))
+    dest = _free_or_same(source, folder, candidates)
+    if dest.exists():
+        return dest, False
+    shown = os.fspath(dest)
+    try:
+        src = open(source, "rb")  # noqa: SIM115 (the block below closes it)
+    except OSError as e:
+        raise FileProblem(source, None, f"cannot be read: {e.strerror or e}") from None
+    with src:
+        fd, tmp = _locked_temp(shown, prefix, ".tmp", folder)
+        try:
+            with open(tmp, "wb") as out:
+                shutil.copyfileobj(src, out, 1 << 20)
+                out.flush()
+                os.fsync(out.fileno())
+            while True:
+                try:
+                    _link_new(tmp, dest)
+                    break
+                except FileExistsError:  # another writer took the name meanwhile: the next
+                    dest = _free_or_same(source, folder, candidates)
+                    if dest.exists():
+                        return dest, False
+                    shown = os.fspath(dest)
+        except OSError as e:
+            raise FileProblem(shown, None, f"cannot write: {e.strerror or e}") from None
+        finally:
+            with contextlib.suppress(OSError):
+                os.unlink(tmp)
+            os.close(fd)
+    sync_folder(folder, shown)
+    return dest, True
+
+
+def _link_new(tmp: str, dest: Path) -> None:
+    """Gives ``tmp`` the name ``dest``, which must be free (FileExistsError if not): a hard
+    link, or on a file system without them (FAT, some network ones) a rename checked first."""
+    try:
+        os.link(tmp, dest)
+    except FileExistsError:
+        raise
+    except OSError as e:
+        if e.errno not in _NO_LINKS:
+            raise
+        if os.path.lexists(dest):
+            raise FileExistsError(errno.EEXIST, "exists", os.fspath(dest)) from None
+        os.rename(tmp, dest)
+
+
+_NO_LINKS = frozenset({errno.EPERM, errno.ENOTSUP, errno.EOPNOTSUPP, errno.ENOSYS, errno.EMLINK})
+
+
+def _free_or_same(source: Path, folder: Path, names: Iterator[str]) -> Path:
+    """The first of ``names`` in ``folder`` that is free or holds the bytes of ``source``."""
+    for candidate in names:
+        dest = folder / candidate
+        if not os.path.lexists(dest) or _same_bytes(dest, source):
+            return dest
+    raise FileProblem(folder / source.name, None, "cannot write: no free name for the copy")
+
+
+def _same_bytes(a: Path, b: Path) -> bool:
+    """Whether regular file ``a`` holds what ``b`` holds (read a megabyte at a time)."""
+    try:
+        if not a.is_file() or a.is_symlink() or a.stat().st_size != b.stat().st_size:
+            return False
+        with open(a, "rb") as fa, open(b, "rb") as fb:
+            while True:
+                x, y = fa.read(1 << 20), fb.read(1 << 20)
+                if x != y:
+                    return False
+                if not x:
+                    return True
+    except OSError:
+        return False
+
+
 def sync_folder(folder: Path, shown: str) -> None:
     """Makes a rename in ``folder`` durable. Best effort, as far as a file system cannot
     do it at all; but a real I/O error (EIO, ENOSPC...) means the rename may not survive a

@@ -43,6 +43,12 @@ class Library:
             return path
         return None
 
+    def folder(self) -> str | None:
+        """The library's folder on disk, where files a bundled one names (a show's audio) are
+        found; None where the package is not a folder (a zip)."""
+        folder = resources.files(self.package) / "library"
+        return str(folder) if isinstance(folder, Path) and folder.is_dir() else None
+
     def bundled(self, name: str) -> tuple[Any, str]:
         """A bundled file's JSON (by its name or an alias) and what messages call it; a
         FormatError listing the names there are when there is no such file."""

@@ -45,8 +45,9 @@ from penpuppet.perform.layers import (
 from penpuppet.rig.kinematics import drag
 from penpuppet.rig.model import Joint
 from penpuppet.rig.pose import ANGLES, Pose
+from penpuppet.show.attached import save_show_as
 from penpuppet.show.codec import COLOUR, skin_path_problem
-from penpuppet.show.files import bundle_skins, save_show, skin_file
+from penpuppet.show.files import skin_file
 from penpuppet.show.model import Show, Skin
 from penpuppet.show.remap import remap_key_set, remap_layer, remap_skin
 
@@ -247,9 +248,9 @@ class Session(Arranger):
         return skin_file(self.state.folder, skin.image)
 
     def save(self, path: str | os.PathLike[str]) -> Show:
-        """Saves the show at ``path``, its skin images bundled beside it (copied into
-        ``<name>-images/`` when they are elsewhere); raises ValueError while the character is
-        unfinished."""
+        """Saves the show at ``path``, the files it names carried beside it (skin images copied
+        into ``<name>-images/``, audio into ``<name>-audio/``, when they are elsewhere); raises
+        ValueError while the character is unfinished."""
         show = self.show
         if show is None:
             problems = "; ".join(m.message for m in self.marks())
@@ -262,10 +263,15 @@ class Session(Arranger):
             self.state = replace(self.state, basis=self.state.drawing.rig or self.state.basis)
             show = self.show
             assert show is not None  # (the same character, renamed)
-        bundled = bundle_skins(show, path)
-        save_show(bundled, path)
-        if (bundled.skins, bundled.folder) != (self.state.skins, self.state.folder):
-            self.state = replace(self.state, skins=bundled.skins, folder=bundled.folder)
+        bundled = save_show_as(show, path)
+        if (bundled.skins, bundled.audio, bundled.folder) != (
+            self.state.skins,
+            self.state.audio,
+            self.state.folder,
+        ):
+            self.state = replace(
+                self.state, skins=bundled.skins, audio=bundled.audio, folder=bundled.folder
+            )
         self.path = Path(path)
         self._saved = self.state
         return bundled

@@ -26,7 +26,7 @@ from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Pose, joint_positions, load_rig, solve_ik
 from penpuppet.rig.model import Rig
 from penpuppet.show.files import save_show
-from penpuppet.show.model import Show
+from penpuppet.show.model import AudioTrack, Show
 from penpuppet.sound.jaw import jaw_settings, jaw_take
 from penpuppet.sound.lipsync import lip_sync, mouth_take
 from penpuppet.sound.voice import RATE as VOICE_RATE
@@ -308,7 +308,8 @@ def build_hello() -> Show:
     """The skull says its line: the mouth from the voice by lip sync (aligned to the line's
     text), the loudness jaw beside it on a muted layer to compare, and the eyes and neck
     performed with the pen through five looks (centre, left, right, up, down), the eyes a
-    little ahead of the head, as a puppeteer leads a look with the eyes."""
+    little ahead of the head, as a puppeteer leads a look with the eyes. Its audio track is
+    the voice, so that ``play hello`` says the line in time with the jaw."""
     rig = load_rig("skull")
     voice = read_voice(HELLO_VOICE)
     settings = jaw_settings(rig)
@@ -342,7 +343,8 @@ def build_hello() -> Show:
         loudness,
         mouth,
     )
-    return Show("hello", rig, (keys,), layers, skull_puppets(rig))
+    line = (AudioTrack(HELLO_VOICE.name),)  # beside the show in the library: the line it says
+    return Show("hello", rig, (keys,), layers, skull_puppets(rig), audio=line)
 
 
 def skull_puppets(rig: Rig) -> dict[str, Puppet]:

@@ -1,17 +1,15 @@
 """Show files (``penpuppet-show``): loading one (from a path, or a bundled show by name) and
-saving one, atomically and only as the loader reads it back; the images its skins name. The
-document itself: ``codec``. Its journal, while a take is recorded: ``journal``."""
+saving one, atomically and only as the loader reads it back; where the files it names are
+(saved into another folder, they go with it: ``attached``). The document itself: ``codec``.
+Its journal, while a take is recorded: ``journal``."""
 
 from __future__ import annotations
 
 import json
 import os
-import shutil
-from dataclasses import replace
 from pathlib import Path
 
 from penpuppet.fileio import (
-    FileProblem,
     FormatError,
     Library,
     Problem,
@@ -45,7 +43,7 @@ def load_show(spec: str | os.PathLike[str]) -> Show:
     path = SHOWS.path(spec)
     if path is not None:
         return load_show_file(path)
-    return show_from_dict(*SHOWS.bundled(str(spec)))
+    return show_from_dict(*SHOWS.bundled(str(spec)), SHOWS.folder())  # (hello's voice is there)
 
 
 def load_show_file(path: str | os.PathLike[str]) -> Show:
@@ -78,43 +76,3 @@ def skin_file(folder: str | None, image: str) -> Path | None:
         return resolved if resolved.is_relative_to(base) and resolved.is_file() else None
     except (OSError, ValueError, RuntimeError):  # too long, a NUL, a loop of links
         return None
-
-
-def bundle_skins(show: Show, path: str | os.PathLike[str]) -> Show:
-    """The show as it will be saved at ``path``: every skin image that is not already in that
-    folder is copied into ``<name>-images/`` beside it, and named relative to the folder. Only
-    that folder is written to. A missing image keeps its skin (named where it would be), so
-    that saving never loses work: the show plays without the image until it is there."""
-    target = Path(path).resolve().parent
-    images = target / f"{Path(path).stem}-images"
-    if images.exists() and not images.resolve().is_relative_to(target):
-        raise FileProblem(images, None, "leads outside the show's folder: not written to")
-    skins = []
-    for skin in show.skins:
-        found = skin_file(show.folder, skin.image)  # where the app and the exports find it
-        if found is None:
-            keep = Path(skin.image)
-            rel = f"{images.name}/{keep.name}" if keep.is_absolute() else skin.image
-            if show.folder and not keep.is_absolute() and Path(show.folder).resolve() != target:
-                rel = f"{images.name}/{keep.name}"  # it moves with the show, to be filled in
-            skins.append(replace(skin, image=rel))
-            continue
-        source = found.resolve()
-        if source.is_relative_to(target):
-            rel = source.relative_to(target).as_posix()
-        else:
-            images.mkdir(exist_ok=True)
-            dest = images / source.name
-            n = 1
-            while dest.exists() and not _same_file(dest, source):
-                dest = images / f"{source.stem}-{n}{source.suffix}"
-                n += 1
-            if not dest.exists():
-                shutil.copyfile(source, dest)
-            rel = dest.relative_to(target).as_posix()
-        skins.append(replace(skin, image=rel))
-    return replace(show, skins=tuple(skins), folder=str(target))
-
-
-def _same_file(a: Path, b: Path) -> bool:
-    return a.stat().st_size == b.stat().st_size and a.read_bytes() == b.read_bytes()

@@ -32,6 +32,7 @@ from penpuppet.perform.takes import (
     Samples,
     Take,
 )
+from penpuppet.show.attached import save_show_as
 from penpuppet.show.files import save_show
 from penpuppet.show.journal import (
     JOURNAL_FORMAT,
@@ -247,8 +248,8 @@ class Recorder:
             lock=lock,
         )
         self.warning: str | None = None  # the take is safe, but something else went wrong
-        try:
-            save_show(show, self.path)
+        try:  # into another folder, the files the show names go with it
+            self.show = save_show_as(show, self.path)
         except BaseException:
             self._journal.discard()
             raise

@@ -24,6 +24,7 @@ from penpuppet.fileio import FileProblem, FormatError, Problem, read_document
 from penpuppet.perform.layers import channel_index
 from penpuppet.perform.takes import ChannelSamples, ChannelTake, Samples
 from penpuppet.rig import Rig, load_rig, rig_from_dict
+from penpuppet.show.attached import carried
 from penpuppet.show.codec import is_show_file
 from penpuppet.show.files import SHOWS, library_names, load_show, load_show_file, save_show
 from penpuppet.show.journal import (
@@ -304,15 +305,16 @@ def _save_new(show: Show, target: Path) -> None:
     fd, tmp = tempfile.mkstemp(prefix=f".{target.name[:100]}.recover-", dir=target.parent)
     os.close(fd)
     try:
-        save_show(show, tmp)
-        try:
-            os.link(tmp, target)
-        except FileExistsError:
-            raise JournalError(
-                target, None, "appeared while the show was recovered: not replaced"
-            ) from None
-        except OSError as e:
-            raise JournalError(target, None, f"cannot write: {e.strerror or e}") from None
+        with carried(show, target) as moved:  # into another folder, its files go with it
+            save_show(moved, tmp)
+            try:
+                os.link(tmp, target)
+            except FileExistsError:
+                raise JournalError(
+                    target, None, "appeared while the show was recovered: not replaced"
+                ) from None
+            except OSError as e:
+                raise JournalError(target, None, f"cannot write: {e.strerror or e}") from None
     finally:
         with contextlib.suppress(OSError):
             os.unlink(tmp)
