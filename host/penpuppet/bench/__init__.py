@@ -11,7 +11,7 @@ from __future__ import annotations
 
 from collections.abc import Callable, Iterable
 
-from penpuppet.bench.app import bench_cli, bench_gui
+from penpuppet.bench.app import bench_cli, bench_gui, bench_waveform
 from penpuppet.bench.audio import bench_audio
 from penpuppet.bench.cues import bench_cues
 from penpuppet.bench.dmx import bench_sacn
@@ -44,6 +44,7 @@ GROUPS: dict[str, tuple[tuple[str, ...], Callable[[bool], Figures]]] = {
     "cli": (("cli",), bench_cli),
     "journal": (("kill9", "journal"), bench_journal),
     "gui": (("gui",), bench_gui),
+    "waveform": (("waveform",), bench_waveform),
     "export": (("export",), bench_export),
     "e2e": (("e2e",), bench_e2e),
     "host_safety": (("unsafe_commands", "fault_detect"), bench_host_safety),

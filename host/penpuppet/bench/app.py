@@ -1,5 +1,6 @@
 """Start-up and app figures: ``penpuppet --version`` from process start to exit, and the
-desktop app offscreen (a whole window's redraw, a fresh process's first frame)."""
+desktop app offscreen (a whole window's redraw, a fresh process's first frame, a long track's
+waveform drawn on the timeline)."""
 
 from __future__ import annotations
 
@@ -105,3 +106,40 @@ def bench_gui(quick: bool = False) -> Figures:
         "gui_hover_pose_ms": round(1000 * float(np.median(hovers)), 2),
         "gui_start_ms": round(1000 * min(starts), 1) if starts else None,
     }
+
+
+def bench_waveform(quick: bool = False) -> Figures:
+    """``waveform_draw_ms``: the median time to draw a 10-minute 48 kHz track's waveform (1
+    minute quick) at full width, 1920 pixel columns of the timeline's audio row, from its peak
+    pyramid (built once, as the app keeps it; target at most 16, a frame at 60 Hz)."""
+    os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+    try:  # optional (the gui extra)
+        from PySide6.QtCore import QRectF
+        from PySide6.QtGui import QImage, QPainter
+        from PySide6.QtWidgets import QApplication
+    except ImportError:
+        return {"waveform_draw_ms": None}
+    from penpuppet.gui.waveform import draw_waveform  # needs PySide6, imported just above
+    from penpuppet.sound.peaks import Peaks
+    from penpuppet.sound.read import Sound
+
+    app = QApplication.instance() or QApplication([])
+    assert app is not None
+    rate, seconds = 48_000, 60 if quick else 600
+    rng = np.random.default_rng(5)
+    t = np.arange(rate * seconds, dtype=np.float32) / rate
+    loud = 0.5 + 0.5 * np.sin(2 * np.pi * t / 7.0)  # phrases swelling and fading
+    voice = (loud * rng.uniform(-0.6, 0.6, t.size)).astype(np.float32)[:, None]
+    peaks = Peaks.of(Sound(voice, rate))
+    del voice, t, loud
+    image = QImage(1920, 60, QImage.Format.Format_ARGB32_Premultiplied)
+    rect = QRectF(0, 2, 1920, 56)
+
+    def draw() -> None:
+        image.fill(0xFFFCFCFD)
+        painter = QPainter(image)
+        draw_waveform(painter, rect, peaks, 0.0, float(seconds))
+        painter.end()
+
+    times = time_each(draw, [()] * (10 if quick else 50))
+    return {"waveform_draw_ms": round(median_ms(times), 2)}

@@ -48,7 +48,7 @@ from penpuppet.rig.pose import ANGLES, Pose
 from penpuppet.show.attached import save_show_as
 from penpuppet.show.codec import COLOUR, skin_path_problem
 from penpuppet.show.files import skin_file
-from penpuppet.show.model import Show, Skin
+from penpuppet.show.model import AudioTrack, Show, Skin
 from penpuppet.show.remap import remap_key_set, remap_layer, remap_skin
 
 
@@ -246,6 +246,11 @@ class Session(Arranger):
     def image_path(self, skin: Skin) -> Path | None:
         """Where a skin's image is (see ``show.files.skin_file``); None if it is not there."""
         return skin_file(self.state.folder, skin.image)
+
+    def audio_path(self, track: AudioTrack) -> Path | None:
+        """Where an audio track's file is (a skin's rule, see ``show.files.skin_file``); None
+        if it is not there."""
+        return skin_file(self.state.folder, track.file)
 
     def save(self, path: str | os.PathLike[str]) -> Show:
         """Saves the show at ``path``, the files it names carried beside it (skin images copied

@@ -8,13 +8,14 @@ it appends. Loop plays the marked range over and over (marked by dragging on an 
 layer's row; the selected clip, or the whole show, when none is marked), at the speed chosen.
 The layer table (``layer_table``) sets each layer's name, colour, mask, mode, weight, mute,
 solo and key set, and shows its takes as clips (see ``clips``); the buttons beside it add,
-remove, duplicate and reorder layers. The selected layer's curves are drawn under it (see
-``curves``), their channel picked beside the layers.
+remove, duplicate and reorder layers. Under the layers, a row per audio track shows its
+waveform on the same seconds (see ``waveform``). The selected layer's curves are drawn under
+them (see ``curves``), their channel picked beside the layers.
 """
 
 from __future__ import annotations
 
-from PySide6.QtCore import Qt, Signal
+from PySide6.QtCore import QPoint, Qt, Signal
 from PySide6.QtWidgets import (
     QCheckBox,
     QComboBox,
@@ -29,8 +30,9 @@ from PySide6.QtWidgets import (
 
 from penpuppet.gui.arrange import Clip
 from penpuppet.gui.curves import ALL, Curves
-from penpuppet.gui.layer_table import LayerTable
+from penpuppet.gui.layer_table import TAKES, LayerTable
 from penpuppet.gui.session import Session
+from penpuppet.gui.waveform import AudioRows
 from penpuppet.perform.layers import channels
 
 STEPS = 10000  # slider resolution
@@ -90,6 +92,8 @@ class Timeline(QWidget):
         box.setContentsMargins(6, 2, 6, 6)
         box.addLayout(row)
         box.addLayout(layers_row)
+        self.audio = AudioRows(session, self, self._audio_lane)
+        box.addWidget(self.audio)
         box.addWidget(self.curves, 1)  # a tall window's room goes to the curves
         self._scale = 1.0  # seconds the slider and the clip rows span
         self._held: float | None = None  # the span held while a clip is dragged
@@ -136,6 +140,12 @@ class Timeline(QWidget):
 
     def hold_span(self, on: bool) -> None:
         self._held = self._scale if on else None
+
+    def _audio_lane(self) -> tuple[float, float]:
+        """Where the layers' clips are across the audio rows: their column of the table."""
+        table = self.layers
+        at = table.viewport().mapTo(self, QPoint(table.columnViewportPosition(TAKES), 0))
+        return float(self.audio.mapFrom(self, at).x()), float(table.columnWidth(TAKES))
 
     # -- transport -----------------------------------------------------------------------------
 
@@ -228,6 +238,7 @@ class Timeline(QWidget):
         s = self.session
         self._filling = True
         self.layers.refresh()
+        self.audio.sync()
         self._fill_channels()
         if self.selected is not None:
             try:
@@ -283,6 +294,7 @@ class Timeline(QWidget):
             self.loop.setChecked(s.loop is not None)
             self.loop.blockSignals(False)
         self.layers.update_lanes()
+        self.audio.update()
         if self.record.isChecked() != (s.recording is not None):
             self.record.blockSignals(True)
             self.record.setChecked(s.recording is not None)
