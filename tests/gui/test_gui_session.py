@@ -495,6 +495,7 @@ def test_the_editing_model_imports_no_qt() -> None:
     import sys
 
     model = ["session", "arrange", "performer", "history", "recording", "document", "drawing"]
+    model.append("playback")  # the show's sound, and the transport that follows it
     imports = "; ".join(f"import penpuppet.gui.{m}" for m in model)
     check = "import sys; print([m for m in sys.modules if m.split('.')[0] == 'PySide6'])"
     out = subprocess.run(

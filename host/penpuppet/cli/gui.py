@@ -10,7 +10,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-from penpuppet.cli.args import UsageError, add_output, add_show, size
+from penpuppet.cli.args import UsageError, add_audio_device, add_output, add_show, size
 
 
 def setup_gui(p: argparse.ArgumentParser) -> None:
@@ -23,6 +23,7 @@ def setup_gui(p: argparse.ArgumentParser) -> None:
     p.epilog = "example: penpuppet gui dog --output feetech:/dev/ttyUSB0"
     add_show(p, nargs="?")
     add_output(p)
+    add_audio_device(p)
     p.add_argument("--screenshot", metavar="PNG", help="render the window offscreen and exit")
     p.add_argument(
         "--window",
@@ -53,13 +54,17 @@ def cmd_gui(args: argparse.Namespace) -> int:
             f"--window {args.window[0]}x{args.window[1]}: the window is at least "
             f"{smallest[0]}x{smallest[1]} (nothing fits in less)"
         )
+    if args.audio_device == "list":
+        from penpuppet.cli.args import list_audio_devices
+
+        return list_audio_devices()
     if args.screenshot is None and (problem := display_problem()) is not None:
         return headless(args, problem)
     if args.screenshot is not None:
         folder = os.path.dirname(args.screenshot) or "."
         if not os.path.isdir(folder):
             raise UsageError(f"{args.screenshot}: no folder {folder}")
-    return run(args.show, args.output, args.screenshot, args.window, started)
+    return run(args.show, args.output, args.screenshot, args.window, started, args.audio_device)
 
 
 def headless(args: argparse.Namespace, problem: str) -> int:

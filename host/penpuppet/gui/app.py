@@ -87,9 +87,11 @@ def run(
     screenshot: str | None = None,
     size: tuple[int, int] = (1280, 800),
     started: float | None = None,
+    audio_device: str = "default",
 ) -> int:
-    """Opens the app on a show (a file, a bundled name, or None for a new character). With
-    ``screenshot``, renders the window offscreen to that PNG and exits."""
+    """Opens the app on a show (a file, a bundled name, or None for a new character), its
+    audio on ``audio_device``. With ``screenshot``, renders the window offscreen to that PNG
+    (silent: the null device) and exits."""
     if screenshot is not None:
         os.environ["QT_QPA_PLATFORM"] = "offscreen"
     try:  # PySide6 is optional (penpuppet[gui]): imported only when the app runs
@@ -106,7 +108,7 @@ def run(
         if Path(show_spec).exists():
             path = Path(show_spec)
     app = QApplication.instance() or QApplication([sys.argv[0]])
-    window = make_window(show, output, path)
+    window = make_window(show, output, path, "null" if screenshot else audio_device)
     window.resize(*size)
     window.show()
     if screenshot is None:

@@ -13,6 +13,7 @@ from pathlib import Path
 
 from penpuppet.gui.document import PANEL, State, same_document
 from penpuppet.gui.drawing import Mark, marks_of
+from penpuppet.gui.playback import AudioTransport, ShowSound
 from penpuppet.gui.recording import Recorder, Recording
 from penpuppet.perform.keys import KeySet
 from penpuppet.perform.layers import Layer, LiveInput
@@ -50,6 +51,7 @@ class History:
         self._drag_from: State | None = None
         self.listeners: list[Callable[[], None]] = []
         self.recorder: Recorder | None = None
+        self.sound: ShowSound | None = None  # the show's sound, once the app gives it a device
         self._saved: State | None = state  # the document as last opened or saved
 
     @property
@@ -136,10 +138,27 @@ class History:
             loop = None
         elif loop is not None:
             loop = (loop[0], min(loop[1], duration))
-        self.transport = Transport(duration, self.speed, loop)
+        self.transport = self.make_transport(duration, self.speed, loop)
         self.transport.seek(t, now)
         if playing:
             self.transport.play(now)
+
+    def make_transport(
+        self, duration: float, speed: float = 1.0, loop: tuple[float, float] | None = None
+    ) -> Transport:
+        """A transport for the document: with the app's sound, one that plays the show's
+        audio and follows its device (see ``playback``), else the transport's own clock."""
+        if self.sound is None:
+            return Transport(duration, speed, loop)
+        return self.sound.transport(self.state.show, duration, speed, loop)
+
+    def attach_sound(self, sound: ShowSound | None) -> None:
+        """Plays the show's audio with ``sound`` from now on (None: silent)."""
+        if self.sound is not None and self.sound is not sound:
+            self.sound.close()
+        self.sound = sound
+        if self.recording is None:
+            self._new_transport()
 
     def set_speed(self, speed: float) -> None:
         """How fast the show plays (above 0). Like the loop, not an edit of the show: it is
@@ -268,3 +287,9 @@ class History:
 
     def seek(self, t: float) -> None:
         self.transport.seek(t, self.clock())
+
+    def scrub(self, t: float) -> None:
+        """The playhead dragged to ``t``: there, and paused, a snippet of the sound plays."""
+        self.seek(t)
+        if isinstance(self.transport, AudioTransport):
+            self.transport.snippet()

@@ -22,7 +22,6 @@ from penpuppet.gui.recording import Recording
 from penpuppet.perform.layers import LiveInput, active_take
 from penpuppet.perform.placement import place
 from penpuppet.perform.takes import DirectTake, PenTake, Samples, Take
-from penpuppet.perform.transport import Transport
 
 
 class Performer(History):
@@ -139,7 +138,7 @@ class Performer(History):
         layer = self._place(key_set, joint) if source is not None else self.layer_name
         now = self.clock()
         start = self.transport.position(now)
-        self.transport = Transport(math.inf)
+        self.transport = self.make_transport(math.inf)  # the sound plays with the take
         self.transport.seek(start, now)  # armed: it plays from the first stroke
         self.recording = Recording(layer, start, key_set, joint, state0, depth, redo)
 

@@ -216,7 +216,7 @@ class Timeline(QWidget):
     def _on_scrub(self, value: int) -> None:
         s = self.session
         s.mode = "perform"
-        s.seek(value / STEPS * self._scale)
+        s.scrub(value / STEPS * self._scale)  # paused, a snippet of the sound there
         self.changed.emit()
 
     # -- layers --------------------------------------------------------------------------------

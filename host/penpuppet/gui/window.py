@@ -40,6 +40,7 @@ from penpuppet.gui.help import KEYS
 from penpuppet.gui.hid_pen import HidPen
 from penpuppet.gui.menus import Menus
 from penpuppet.gui.panel import Panel
+from penpuppet.gui.playback import ShowSound
 from penpuppet.gui.puppet_panel import PuppetPanel
 from penpuppet.gui.recovery import Entry
 from penpuppet.gui.session import Session
@@ -308,6 +309,9 @@ class MainWindow(Menus, FileActions, Unsaved):
         moving = s.transport.playing or s.recording is not None or s.live is not None
         if s.transport.playing and s.recording is None and s.transport.finished(s.clock()):
             s.pause()
+        if s.sound is not None and s.sound.problem:  # (said once)
+            self.say(s.sound.problem)
+            s.sound.problem = None
         if moving:
             self.canvas.update()
             self.panel.update()  # the pen's dot follows the take
@@ -364,6 +368,8 @@ class MainWindow(Menus, FileActions, Unsaved):
         if self.hid_pen is not None:
             self.hid_pen.stop()
         self.puppet.stop()
+        if self.session.sound is not None:
+            self.session.sound.close()  # the audio device let go
         if self.recovery is not None:
             self.recovery.release(keep=keep or self._stale_journal)
             self.recovery = None
@@ -407,9 +413,15 @@ def same_tree(a, b) -> bool:
     return list(a.parent) == list(b.parent) and a.index[a.root] == b.index[b.root]
 
 
-def make_window(show: Show | None, output: str = "sim", path: Path | None = None) -> MainWindow:
+def make_window(
+    show: Show | None, output: str = "sim", path: Path | None = None, audio_device: str = "default"
+) -> MainWindow:
+    """The app's window on ``show`` (None: a new character), the puppet on ``output``, the
+    show's audio on ``audio_device`` (as ``--audio-device`` names one; ``null``: silent, the
+    same clock)."""
     session = Session(state_of(show) if show is not None else empty_state(), time.monotonic)
     session.path = path
+    session.attach_sound(ShowSound(audio_device, time.monotonic))
     window = MainWindow(session, output)
     if show is None:
         window.set_mode("draw")

@@ -169,6 +169,13 @@ class AudioClock:
         with self._lock:
             self._speed = float(speed)
 
+    def set_loop(self, loop: tuple[float, float] | None) -> None:
+        """The range played over and over from the next pull on (None: none)."""
+        if loop is not None and not 0 <= loop[0] < loop[1]:
+            raise ValueError(f"a loop runs from an earlier time to a later one, got {loop}")
+        with self._lock:
+            self._loop = loop
+
     def pause(self) -> None:
         with self._lock:
             self._settle()

@@ -1,0 +1,179 @@
+"""The show's sound in the app, on miniaudio's null device (as CI has no sound card): playing
+the show plays its audio and the playhead is the audio device's position (a device that does
+not pull holds the show still); pause, seek and a scrub's snippet act on the sound; a take
+recorded over the sound lines up with it; a show whose sound cannot be played says so once and
+plays on its own clock."""
+
+from __future__ import annotations
+
+import os
+import time
+from dataclasses import replace
+from pathlib import Path
+
+import numpy as np
+import pytest
+import soundfile
+
+os.environ.setdefault("QT_QPA_PLATFORM", "offscreen")
+
+from conftest import run_cli, wait_for
+from penpuppet.gui.playback import AudioTransport, ShowSound
+from penpuppet.gui.session import Session
+from penpuppet.show.files import load_show
+from penpuppet.show.model import AudioTrack, Show
+from penpuppet.sound.clock import AudioClock
+from penpuppet.sound.device import AudioDevice
+
+RATE = 16_000
+
+
+class Heard(AudioDevice):
+    """The null device, keeping the loudest sample of each pull (what a speaker would play)."""
+
+    def start(self, clock: AudioClock) -> None:
+        self.clock = clock
+        self.loudest: list[float] = []
+        pull = clock.callback
+
+        def heard(frames: int) -> np.ndarray:
+            out = pull(frames)
+            self.loudest.append(float(np.abs(out).max()) if out.size else 0.0)
+            return out
+
+        clock.callback = heard  # type: ignore[method-assign]
+        super().start(clock)
+
+
+class Stalled(AudioDevice):
+    """The null device opened and never started: its clock is never pulled."""
+
+    def start(self, clock: AudioClock) -> None:
+        self.clock = clock
+
+
+def voiced_walk(folder: Path, file: str = "voice.wav") -> Show:
+    """The walk with a track: half a second of silence, then a loud tone to 4 s."""
+    t = np.arange(4 * RATE) / RATE
+    wave = np.where(t >= 0.5, 0.5 * np.sin(2 * np.pi * 300 * t), 0.0)
+    soundfile.write(folder / "voice.wav", wave, RATE)
+    return replace(load_show("walk"), folder=str(folder), audio=(AudioTrack(file),))
+
+
+def session_with_sound(show: Show, device=Heard) -> tuple[Session, ShowSound]:
+    s = Session.of_show(show, time.monotonic)
+    sound = ShowSound("null", time.monotonic, device)
+    s.attach_sound(sound)
+    s.mode = "perform"
+    return s, sound
+
+
+def test_playing_plays_the_sound_and_the_playhead_is_the_devices_position(tmp_path) -> None:
+    s, sound = session_with_sound(voiced_walk(tmp_path))
+    clock, device = sound.clock, sound.device
+    assert isinstance(s.transport, AudioTransport) and clock is not None
+    assert isinstance(device, Heard) and not clock.playing
+    s.seek(1.0)
+    s.play()
+    assert clock.playing
+    assert wait_for(lambda: clock.consumed > RATE // 5)  # a fifth of a second played
+    for _ in range(20):
+        before = clock.position()
+        t = s.time()
+        after = clock.position()
+        assert before - 1e-3 <= t <= after + 1e-6  # (a read of the wall clock apart)
+    assert s.time() > 1.0 and max(device.loudest) > 0.3  # the tone was played
+    s.pause()
+    assert not clock.playing
+    stood = s.time()
+    pulls = clock.pulls
+    assert wait_for(lambda: clock.pulls > pulls + 3)
+    assert s.time() == stood  # paused: the device takes silence, the playhead stands
+    played = len(device.loudest)
+    assert wait_for(lambda: len(device.loudest) > played + 3)
+    assert max(device.loudest[played:]) == 0.0
+    # dragged while paused: a snippet of the sound there, then silence again
+    s.scrub(2.0)
+    assert s.time() == 2.0
+    assert wait_for(lambda: max(device.loudest[played:]) > 0.3)
+    # played again from there: the sound goes on from where the playhead is
+    s.play()
+    assert wait_for(lambda: s.time() > 2.05)
+    assert clock.position() >= 2.0
+    s.pause()
+
+
+def test_a_device_that_does_not_pull_holds_the_show_still(tmp_path) -> None:
+    s, sound = session_with_sound(voiced_walk(tmp_path), Stalled)
+    s.play()
+    wall = time.monotonic()
+    assert not wait_for(lambda: s.time() > 0.0, timeout=0.2)  # no second clock runs on
+    assert time.monotonic() - wall >= 0.2 and s.transport.playing
+    assert sound.clock is not None and sound.clock.pulls == 0
+    s.pause()
+
+
+def test_a_take_recorded_over_the_sound_lines_up_with_it(tmp_path) -> None:
+    s, sound = session_with_sound(voiced_walk(tmp_path))
+    clock = sound.clock
+    assert clock is not None
+    s.seek(0.3)
+    s.start_recording("panel")
+    assert isinstance(s.transport, AudioTransport)  # the take's clock is the sound's too
+    checked = 0
+    for k in range(12):
+        before = clock.position() if k else 0.3  # (the first stroke starts the sound)
+        s.perform(0.2 + 0.05 * k, 0.5, 1.0, 1)
+        after = clock.position()
+        rec = s.recording
+        assert rec is not None
+        if len(rec.rows) > checked:  # the sample's time on the show is where the sound was
+            checked = len(rec.rows)
+            assert before - 1e-3 <= rec.rows[-1][0] + rec.start <= after + 1e-6
+        time.sleep(0.02)
+    assert checked >= 10
+    device = sound.device
+    assert isinstance(device, Heard) and max(device.loudest) > 0.3  # the sound played
+    take = s.stop_recording()
+    assert take is not None and take.start == pytest.approx(0.3)
+    assert not clock.playing  # the recording's end pauses the sound
+
+
+def test_sound_that_cannot_be_played_is_said_and_the_show_plays_on(tmp_path) -> None:
+    s, sound = session_with_sound(voiced_walk(tmp_path, "gone.wav"))
+    assert sound.clock is None and not isinstance(s.transport, AudioTransport)
+    assert sound.problem is not None and "gone.wav" in sound.problem
+    s.play()
+    assert wait_for(lambda: s.time() > 0.05)  # its own clock
+    s.pause()
+
+
+def test_the_window_plays_the_shows_sound_and_says_when_it_cannot(qtbot, tmp_path) -> None:
+    pytest.importorskip("PySide6")
+    pytest.importorskip("pytestqt")
+    from penpuppet.gui.window import MainWindow, make_window
+
+    show = voiced_walk(tmp_path)
+    w = make_window(show, audio_device="null")
+    qtbot.addWidget(w)
+    w.show()
+    qtbot.waitExposed(w)
+    sound = w.session.sound
+    assert sound is not None and sound.clock is not None and sound.device is not None
+    assert sound.device.is_null
+    w.timeline.play.click()
+    assert sound.clock.playing
+    qtbot.waitUntil(lambda: w.session.time() > 0.3, timeout=3000)
+    w.timeline.pause.click()
+    assert not sound.clock.playing
+    MainWindow.ask = lambda self, title, text, buttons: "Discard"  # type: ignore[method-assign]
+    w.load(replace(show, audio=(AudioTrack("gone.wav"),)), None)
+    w.frame()
+    assert "the show plays without its sound" in w.statusBar().currentMessage()
+    w.close()
+    assert sound.device is None  # let go with the window
+
+
+def test_gui_lists_the_audio_devices() -> None:
+    listed = run_cli("gui", "--audio-device", "list")
+    assert listed.returncode == 0 and "null" in listed.stdout
