@@ -177,3 +177,95 @@ def test_the_window_plays_the_shows_sound_and_says_when_it_cannot(qtbot, tmp_pat
 def test_gui_lists_the_audio_devices() -> None:
     listed = run_cli("gui", "--audio-device", "list")
     assert listed.returncode == 0 and "null" in listed.stdout
+
+
+# -- tracks added, muted, moved and removed in the app ---------------------------------------------
+
+
+def test_audio_is_added_copied_beside_the_show_and_edited_each_an_undoable_edit(tmp_path) -> None:
+    elsewhere = tmp_path / "elsewhere"
+    elsewhere.mkdir()
+    voiced_walk(elsewhere)  # (writes elsewhere/voice.wav)
+    s, sound = session_with_sound(load_show("walk"))
+    with pytest.raises(ValueError, match="save the show first"):
+        s.add_audio(str(elsewhere / "voice.wav"))
+    show_dir = tmp_path / "show"
+    show_dir.mkdir()
+    s.save(show_dir / "mine.json")
+    (elsewhere / "notes.txt").write_text("not a sound")
+    with pytest.raises(ValueError, match="not an audio file"):
+        s.add_audio(str(elsewhere / "notes.txt"))
+    track = s.add_audio(str(elsewhere / "voice.wav"))
+    assert track == AudioTrack("mine-audio/voice.wav")
+    assert (show_dir / "mine-audio" / "voice.wav").read_bytes() == (
+        elsewhere / "voice.wav"
+    ).read_bytes()
+    assert isinstance(s.transport, AudioTransport) and sound.clock is not None  # it plays
+    s.set_audio(0, offset=1.5, gain_db=-6.0)
+    assert s.state.audio[0] == AudioTrack("mine-audio/voice.wav", 1.5, -6.0)
+    assert sound.clock is not None and sound.clock.program.tracks[0].offset == 1.5
+    with pytest.raises(ValueError, match="gain runs from -60 to 60"):
+        s.set_audio(0, gain_db=80.0)
+    s.set_audio(0, mute=True)  # every track muted: no sound, the transport's own clock
+    assert sound.clock is None and not isinstance(s.transport, AudioTransport)
+    s.undo()
+    assert not s.state.audio[0].mute and sound.clock is not None
+    s.remove_audio(0)
+    assert s.state.audio == () and sound.clock is None
+    s.undo()
+    saved = s.save(show_dir / "mine.json")
+    assert saved.audio == (AudioTrack("mine-audio/voice.wav", 1.5, -6.0),)
+    checked = run_cli("check", str(show_dir / "mine.json"))
+    assert checked.returncode == 0, checked.stderr
+
+
+def test_the_audio_rows_menu_mutes_sets_the_gain_and_removes(qtbot, tmp_path, monkeypatch) -> None:
+    pytest.importorskip("pytestqt")
+    from penpuppet.gui import waveform
+    from penpuppet.gui.window import MainWindow, make_window
+
+    monkeypatch.setattr(MainWindow, "ask", lambda self, title, text, buttons: "Discard")
+    monkeypatch.setenv("XDG_STATE_HOME", str(tmp_path / "state"))
+    w = make_window(voiced_walk(tmp_path), audio_device="null")
+    qtbot.addWidget(w)
+    w.resize(1280, 800)
+    w.show()
+    qtbot.waitExposed(w)
+    rows = w.timeline.audio
+
+    def act(text: str) -> None:
+        (action,) = [a for a in rows.menu_for(0).actions() if a.text() == text]
+        action.trigger()
+
+    act("Mute")
+    assert w.session.state.audio[0].mute and "muted" in w.statusBar().currentMessage()
+    image = rows.grab().toImage()
+    x, width = rows.lane()
+    loud = round(x + 2.0 / w.timeline.span() * width)
+    grey = sum(image.pixel(loud, y) == waveform.MUTED.rgb() for y in range(image.height()))
+    assert grey >= 10  # drawn as muted
+    act("Unmute")
+    monkeypatch.setattr(waveform, "ask_number", lambda *a: -12.0)
+    act("Gain…")
+    assert w.session.state.audio[0].gain_db == -12.0
+    monkeypatch.setattr(waveform, "ask_number", lambda *a: None)  # cancelled: nothing
+    act("Offset…")
+    assert w.session.state.audio[0].offset == 0.0
+    act("Remove")
+    assert w.session.state.audio == ()
+    w.frame()
+    assert not rows.isVisible()
+    # Edit > Add audio… once the show is saved
+    from PySide6.QtWidgets import QFileDialog
+
+    w.session.save(tmp_path / "walked.json")
+    monkeypatch.setattr(
+        QFileDialog, "getOpenFileName", lambda *a, **k: (str(tmp_path / "voice.wav"), "")
+    )
+    (entry,) = [
+        a for m in w.menuBar().actions() for a in m.menu().actions() if a.text() == "Add audio…"
+    ]
+    entry.trigger()
+    assert w.session.state.audio == (AudioTrack("voice.wav"),)  # already beside the show
+    assert rows.isVisible()
+    w.close()

@@ -1,5 +1,6 @@
 """Arranging the show on the timeline: takes as clips on their layers' rows (moved, trimmed,
-removed) and the layers themselves (renamed, reordered, duplicated). No Qt here.
+removed), the layers themselves (renamed, reordered, duplicated), and the audio tracks (added,
+muted, made louder or quieter, moved, removed). No Qt here.
 
 A clip is addressed by its layer's name and the take's place in that layer (``(layer, i)``).
 Every change is an edit of its own; a move or a trim dragged with the mouse is one edit however
@@ -8,11 +9,19 @@ many steps it has (``begin_drag`` / ``end_drag``).
 
 from __future__ import annotations
 
+import math
 from dataclasses import replace
+from pathlib import Path
 
+from penpuppet.fileio import FileProblem
 from penpuppet.gui.performer import Performer
 from penpuppet.perform.layers import Layer
 from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Take, trim
+from penpuppet.show.attached import bring
+from penpuppet.show.model import AudioTrack
+from penpuppet.show.samples import TIME_LIMIT
+from penpuppet.show.tracks import GAIN_DB, MAX_TRACKS
+from penpuppet.sound.read import AudioError, read_sound
 
 Clip = tuple[str, int]  # a layer's name, a take's place in it
 MIN_CLIP = 0.05  # seconds: the shortest a trim leaves a take
@@ -131,3 +140,59 @@ class Arranger(Performer):
             self.layer_key_sets[copy] = self.layer_key_sets[name]
         self.layer_name = copy
         return copy
+
+    # -- audio tracks --------------------------------------------------------------------------
+
+    def add_audio(self, source: str) -> AudioTrack:
+        """Adds a sound file as a track from the show's start. Like a sound editor's import,
+        the file is copied beside the saved show (into ``NAME-audio/``, under a free name;
+        one already in its folder is named where it is), so the show names it by a path of
+        its own: a show not saved yet must be saved first. ValueError says why a file will not do
+        (the file itself, or the copy that could not be made)."""
+        if self.path is None:
+            raise ValueError("save the show first: its audio is copied beside it")
+        if len(self.state.audio) >= MAX_TRACKS:
+            raise ValueError(f"a show has at most {MAX_TRACKS} audio tracks")
+        try:
+            read_sound(source)  # (a file that cannot be played is refused before any copy)
+        except AudioError as e:
+            raise ValueError(str(e)) from None
+        target = Path(self.path).resolve().parent
+        try:
+            name = bring(Path(source), target, f"{Path(self.path).stem}-audio")
+        except FileProblem as e:
+            raise ValueError(str(e)) from None
+        track = AudioTrack(name)
+        self.commit(replace(self.state, audio=(*self.state.audio, track), folder=str(target)))
+        return track
+
+    def set_audio(
+        self,
+        i: int,
+        *,
+        mute: bool | None = None,
+        gain_db: float | None = None,
+        offset: float | None = None,
+    ) -> AudioTrack:
+        """Mutes (or not), sets the gain of (-60 to 60 dB), or moves (``offset``: where on the
+        show its first frame plays) track ``i``: an edit."""
+        tracks = list(self.state.audio)
+        track = tracks[i]
+        if gain_db is not None:
+            if not (math.isfinite(gain_db) and abs(gain_db) <= GAIN_DB):
+                raise ValueError(f"a track's gain runs from -{GAIN_DB:g} to {GAIN_DB:g} dB")
+            track = replace(track, gain_db=float(gain_db))
+        if offset is not None:
+            if not (math.isfinite(offset) and abs(offset) <= TIME_LIMIT):
+                raise ValueError(f"a track's offset is within {TIME_LIMIT:g} s of the start")
+            track = replace(track, offset=float(offset))
+        if mute is not None:
+            track = replace(track, mute=bool(mute))
+        tracks[i] = track
+        self.commit(replace(self.state, audio=tuple(tracks)))
+        return track
+
+    def remove_audio(self, i: int) -> None:
+        tracks = list(self.state.audio)
+        del tracks[i]
+        self.commit(replace(self.state, audio=tuple(tracks)))

@@ -68,7 +68,7 @@ class State:
     # is not a rig (a link removed, then put back)
     basis: Rig | None = field(default=None, compare=False)
     puppet_files: Mapping[str, str] = field(default_factory=dict, compare=False)
-    audio: tuple[AudioTrack, ...] = ()  # kept as the show had them: the app does not edit them
+    audio: tuple[AudioTrack, ...] = ()  # the show's sound (the timeline's audio rows edit it)
     cues: tuple[Cue, ...] = ()
 
     @cached_property

@@ -68,6 +68,29 @@ class FileActions(WindowParts):
         if path:
             self.open_path(path, asked=True)
 
+    def add_audio_dialog(self) -> None:
+        """Edit > Add audio…: a sound file becomes a track of the show, copied beside it."""
+        s = self.session
+        if s.recording is not None:
+            self.say("end the recording first")
+            return
+        if s.path is None:
+            self.say("save the show first: its audio is copied beside it")
+            return
+        path, _ = QFileDialog.getOpenFileName(
+            self, "Add audio", self.suggested(""), "sound (*.wav *.flac *.ogg *.mp3)"
+        )
+        if not path:
+            return
+        try:
+            track = s.add_audio(path)
+        except ValueError as e:
+            self.say(str(e))
+            return
+        self.timeline.refresh()
+        self.say(f"{track.file}: a track from the show's start (right-click it to mute or move)")
+        self.on_changed()
+
     def open_path(self, path: str, asked: bool = False) -> bool:
         """Opens a show (or a character) file in place of the document, asking first about
         unsaved work (unless ``asked``) and about a recording cut off beside it."""

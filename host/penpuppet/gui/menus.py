@@ -144,6 +144,10 @@ class Menus(WindowParts):
             "remove the panel's key set, when no take plays through it"
         )
         edit.setToolTipsVisible(True)
+        edit.addAction("Add audio…", self.add_audio_dialog).setToolTip(
+            "a sound file as a track of the show, copied beside it (right-click its row to "
+            "mute it, set its gain or offset, or remove it)"
+        )
         edit.addAction(self.hid_action)
         view = self.menuBar().addMenu("&View")
         view.setToolTipsVisible(True)  # what each entry does, as on the toolbar

@@ -93,6 +93,8 @@ class Timeline(QWidget):
         box.addLayout(row)
         box.addLayout(layers_row)
         self.audio = AudioRows(session, self, self._audio_lane)
+        self.audio.changed.connect(self.changed)
+        self.audio.message.connect(self.message)
         box.addWidget(self.audio)
         box.addWidget(self.curves, 1)  # a tall window's room goes to the curves
         self._scale = 1.0  # seconds the slider and the clip rows span

@@ -2,7 +2,8 @@
 under the layers' clips, on the same seconds (the rows' span: as it grows or shrinks the
 waveform follows), from the track's cached peak pyramid (``sound.peaks``: one min/max pair a
 pixel column, whatever the zoom). Left of it, the file's name; a muted track is drawn grey and
-says so, a file that cannot be played says why in its row."""
+says so, a file that cannot be played says why in its row. A right-click on a row mutes the
+track, sets its gain or offset, or removes it, each an edit (Edit > Add audio… adds one)."""
 
 from __future__ import annotations
 
@@ -10,14 +11,15 @@ import math
 from collections.abc import Callable
 
 import numpy as np
-from PySide6.QtCore import QLineF, QPointF, QRectF, QSize, Qt
-from PySide6.QtGui import QColor, QPainter, QPen
-from PySide6.QtWidgets import QSizePolicy, QWidget
+from PySide6.QtCore import QLineF, QPointF, QRectF, QSize, Qt, Signal
+from PySide6.QtGui import QColor, QContextMenuEvent, QPainter, QPen
+from PySide6.QtWidgets import QInputDialog, QMenu, QSizePolicy, QWidget
 
 from penpuppet.gui import palette
 from penpuppet.gui.clips import LOOP, TICK, Rows
 from penpuppet.gui.session import Session
 from penpuppet.show.model import AudioTrack
+from penpuppet.show.tracks import GAIN_DB
 from penpuppet.sound.peaks import Peaks, file_peaks
 from penpuppet.sound.read import AudioError
 
@@ -25,6 +27,14 @@ ROW = 30  # a track's row, as tall as a layer's
 SOUND = QColor(palette.BLUE)
 MUTED = QColor(palette.LINE).darker(115)
 PLAYHEAD = QColor(220, 40, 60)  # as on the layers' rows
+
+
+def ask_number(
+    parent: QWidget, title: str, label: str, value: float, lo: float, hi: float
+) -> float | None:
+    """A number from the user (None: cancelled). Tests replace this function."""
+    got, ok = QInputDialog.getDouble(parent, title, label, value, lo, hi, 2)
+    return got if ok else None
 
 
 def draw_waveform(
@@ -64,6 +74,9 @@ def draw_waveform(
 class AudioRows(QWidget):
     """The rows of the show's audio tracks. ``lane`` says where the layers' clips are across
     this widget (x and width), so that a second is at the same place in both."""
+
+    changed = Signal()
+    message = Signal(str)
 
     def __init__(
         self, session: Session, rows: Rows, lane: Callable[[], tuple[float, float]]
@@ -146,3 +159,61 @@ class AudioRows(QWidget):
             painter.setPen(QPen(PLAYHEAD, 1))
             painter.drawLine(QPointF(x, lane.top()), QPointF(x, lane.bottom()))
         painter.end()
+
+    # -- editing -------------------------------------------------------------------------------
+
+    def row_at(self, y: float) -> int | None:
+        i = int(y // ROW)
+        return i if 0 <= i < len(self.tracks()) else None
+
+    def contextMenuEvent(self, e: QContextMenuEvent) -> None:
+        i = self.row_at(e.pos().y())
+        if i is not None:
+            self.menu_for(i).exec(e.globalPos())
+
+    def menu_for(self, i: int) -> QMenu:
+        """What a right-click on track ``i`` offers."""
+        track = self.tracks()[i]
+        menu = QMenu(self)
+        menu.addAction(
+            "Unmute" if track.mute else "Mute", lambda: self.edit(i, mute=not track.mute)
+        )
+        menu.addAction("Gain…", lambda: self._ask(i, "gain_db"))
+        menu.addAction("Offset…", lambda: self._ask(i, "offset"))
+        menu.addAction("Remove", lambda: self.remove(i))
+        return menu
+
+    def _ask(self, i: int, what: str) -> None:
+        track = self.tracks()[i]
+        if what == "gain_db":
+            got = ask_number(
+                self, "Gain", "dB (louder +, quieter -):", track.gain_db, -GAIN_DB, GAIN_DB
+            )
+        else:
+            got = ask_number(
+                self, "Offset", "where on the show it starts (s):", track.offset, -3600.0, 3600.0
+            )
+        if got is not None:
+            self.edit(i, **{what: got})
+
+    def edit(self, i: int, **changes: float | bool) -> None:
+        if self.session.recording is not None:
+            self.message.emit("end the recording first")
+            return
+        try:
+            track = self.session.set_audio(i, **changes)  # type: ignore[arg-type]
+        except ValueError as e:
+            self.message.emit(str(e))
+            return
+        state = "muted" if track.mute else f"{track.gain_db:+.1f} dB from {track.offset:.2f} s"
+        self.message.emit(f"{track.file}: {state}")
+        self.changed.emit()
+
+    def remove(self, i: int) -> None:
+        if self.session.recording is not None:
+            self.message.emit("end the recording first")
+            return
+        name = self.tracks()[i].file
+        self.session.remove_audio(i)
+        self.message.emit(f"{name}: removed from the show (undo brings it back)")
+        self.changed.emit()

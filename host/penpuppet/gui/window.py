@@ -271,6 +271,8 @@ class MainWindow(Menus, FileActions, Unsaved):
         if self.session.state.layers is not self._layers_seen:
             self._layers_seen = self.session.state.layers
             self.timeline.refresh()
+        self.timeline.audio.sync()  # its tracks added or removed (an edit, an undo)
+        self.timeline.audio.update()
 
     def on_changed(self) -> None:
         s = self.session

@@ -78,6 +78,13 @@ def _carry(show: Show, name: str, target: Path, sub: str, made: _Made) -> str:
             show.folder is not None and Path(show.folder).resolve() != target
         )
         return f"{sub}/{keep.name}" if moved else name
+    return bring(found, target, sub, made)
+
+
+def bring(found: Path, target: Path, sub: str, made: _Made | None = None) -> str:
+    """What a show in folder ``target`` calls the file ``found``: its path from there when it
+    is inside, else the name of its copy in ``target/sub`` (made if missing; ``made`` keeps
+    what was made, to be taken back)."""
     source = found.resolve()
     if source.is_relative_to(target):
         return source.relative_to(target).as_posix()
@@ -89,8 +96,9 @@ def _carry(show: Show, name: str, target: Path, sub: str, made: _Made) -> str:
             folder.mkdir()
         except OSError as e:
             raise FileProblem(folder, None, f"cannot write: {e.strerror or e}") from None
-        made.folders.append(folder)
+        if made is not None:
+            made.folders.append(folder)
     dest, new = copy_new(source, folder, source.name)
-    if new:
+    if new and made is not None:
         made.files.append(dest)
     return f"{sub}/{dest.name}"
