@@ -269,3 +269,53 @@ def test_the_audio_rows_menu_mutes_sets_the_gain_and_removes(qtbot, tmp_path, mo
     assert w.session.state.audio == (AudioTrack("voice.wav"),)  # already beside the show
     assert rows.isVisible()
     w.close()
+
+
+def test_pen_pressure_opens_the_jaw_while_hello_says_its_line(tmp_path) -> None:
+    """A layer on the jaw whose weight is the pen's pressure, performed while the voice plays:
+    pressing harder opens the mouth, live and in the take recorded."""
+    from penpuppet.rig.pose import ANGLES, Pose
+
+    s, sound = session_with_sound(load_show("hello"))
+    clock = sound.clock
+    assert clock is not None  # hello's voice, found beside the bundled show
+    rig = s.rig
+    assert rig is not None
+    jaw = ANGLES + rig.index["jaw"]
+    lo, hi = rig.limits[rig.index["jaw"]]
+    shut = float(rig.rest.values[jaw])
+    wide = lo if abs(lo - shut) > abs(hi - shut) else hi  # the far end of its range
+    s.set_layer("mouth", mute=True)  # (the lip-synced mouth left out, to see the pen alone)
+    s.add_key_set()
+    values = rig.rest.values.copy()
+    values[jaw] = wide
+    s.commit(replace(s.state, pose=Pose(values)))
+    s.bind((0, 0))  # one key: the mouth wide open, wherever the pen is
+    layer = s.add_layer(mask={"jaw"})
+    s.set_layer(layer, weight_from="pressure")
+    s.layer_name = layer
+    s.start_recording("panel")
+    pressed = []
+    for k in range(12):
+        pressure = 0.9 if k % 2 else 0.2
+        s.perform(0.5, 0.5, pressure, 1)
+        pose = s.shown_pose()
+        assert pose is not None
+        pressed.append((pressure, float(pose.values[jaw])))
+        time.sleep(0.02)
+    assert clock.playing and clock.consumed > 0  # the voice played meanwhile
+    for pressure, angle in pressed:  # live: as far open as the pen presses
+        assert angle == pytest.approx(shut + pressure * (wide - shut), abs=1e-6)
+    take = s.stop_recording()
+    assert take is not None and not clock.playing
+    rec_layer = s.layer(layer)
+    assert rec_layer.weight_from == "pressure" and rec_layer.takes == (take,)
+    # played back: the jaw opens where the pen pressed hard, and less where it pressed lightly
+    composer = s.show.composer
+    times = (take.start + take.samples.t)[:-1]  # (the take's end: it plays no more)
+    angles = [float(composer.pose_at(float(t)).values[jaw]) for t in times]
+    pressures = take.samples.pressure[:-1]
+    light = [a for a, p in zip(angles, pressures, strict=True) if p < 0.5]
+    hard = [a for a, p in zip(angles, pressures, strict=True) if p > 0.5]
+    assert light and hard
+    assert min(abs(a - shut) for a in hard) > max(abs(a - shut) for a in light)

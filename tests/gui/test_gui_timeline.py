@@ -311,16 +311,23 @@ def test_a_layer_has_a_colour_on_its_row_and_clips_chosen_from_its_menu(walk, tm
     image = lane.grab().toImage()
     inside = image.pixelColor(round(rect.center().x()), round(rect.top() + 4))
     assert inside.name() == palette.tint(orange, 0.78)  # the clip is filled in it
-    # the row's menu (a right-click): rename, colour, duplicate, move, remove
+    # the row's menu (a right-click): rename, colour, weight from, duplicate, move, remove
     menu = table.menu_for("travel")
     assert [a.text() for a in menu.actions() if a.text()] == [
         "Rename",
         "Colour",
+        "Weight from",
         "Duplicate",
         "Move up (earlier)",
         "Move down (later)",
         "Remove",
     ]
+    menu_entry(menu, "Weight from", "pen pressure").trigger()
+    assert s.layer("travel").weight_from == "pressure"
+    menu = table.menu_for("travel")
+    assert menu_entry(menu, "Weight from", "pen pressure").isChecked()
+    menu_entry(menu, "Weight from", "its weight alone").trigger()
+    assert s.layer("travel").weight_from is None
     green = dict(palette.LAYER_COLOURS)["green"]
     menu_entry(menu, "Colour", "green").trigger()
     assert s.layer("travel").colour == green and "green" in status(w)

@@ -1,8 +1,10 @@
 """The layer table on the timeline: a row per layer with its name (double-click to rename; its
 colour beside it), mask, mode, weight, mute, solo, the key set it is performed with, and its
-takes as clips (see ``clips``). A right-click on a row offers rename, colour, duplicate, move
-and remove; the timeline's buttons do the same to the selected layer. The key set column also
-makes, renames and removes key sets. Every change is one edit of the session (undoable).
+takes as clips (see ``clips``). A right-click on a row offers rename, colour, where its weight
+comes from (the pen's pressure or tilt: a layer on the jaw whose weight is the pressure is a
+mouth the pen's pressure opens), duplicate, move and remove; the timeline's buttons do the
+same to the selected layer. The key set column also makes, renames and removes key sets.
+Every change is one edit of the session (undoable).
 """
 
 from __future__ import annotations
@@ -41,6 +43,9 @@ NEW_PANEL = "new key set…"
 RENAME_PANEL = "rename key set…"
 REMOVE_PANEL = "remove key set"
 PANEL_ACTIONS = (NEW_PANEL, RENAME_PANEL, REMOVE_PANEL)
+# where a layer's weight comes from: its weight column, or times the pen's pressure or tilt as
+# it was performed (a layer on the jaw whose weight is the pressure: pressing opens the mouth)
+WEIGHTS = ((None, "its weight alone"), ("pressure", "pen pressure"), ("tilt", "pen tilt"))
 
 
 def ask_text(parent: QWidget, title: str, label: str, text: str) -> str | None:
@@ -153,6 +158,16 @@ class LayerTable(QTableWidget):
         colours.addAction(swatch(auto), "By its place", lambda: self.set_colour(name, None))
         for label, colour in palette.LAYER_COLOURS:
             colours.addAction(swatch(colour), label, lambda c=colour: self.set_colour(name, c))
+        weights = menu.addMenu("Weight from")  # the pen's pressure (or tilt) performs it
+        now = self.session.layer(name).weight_from
+        for source, label in WEIGHTS:
+
+            def weigh(_: bool = False, source: str | None = source) -> None:
+                self.edit_layer(name, weight_from=source)
+
+            a = weights.addAction(label, weigh)
+            a.setCheckable(True)
+            a.setChecked(source == now)
         menu.addAction("Duplicate", self.duplicate_layer)
         menu.addAction("Move up (earlier)", lambda: self.move_layer(-1))
         menu.addAction("Move down (later)", lambda: self.move_layer(1))

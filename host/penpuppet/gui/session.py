@@ -36,6 +36,7 @@ from penpuppet.perform.keys import INTERPOLATORS, KeySet
 from penpuppet.perform.layers import (
     HOLDS,
     MODES,
+    WEIGHT_SOURCES,
     Composer,
     Layer,
     channel_index,
@@ -416,6 +417,10 @@ class Session(Arranger):
     def set_layer(self, name: str, **changes: object) -> None:
         if "hold" in changes and changes["hold"] not in HOLDS:
             raise ValueError(f"unknown hold {changes['hold']!r}: one of {', '.join(HOLDS)}")
+        if "weight_from" in changes and changes["weight_from"] not in WEIGHT_SOURCES:
+            raise ValueError(
+                f"a layer's weight comes from pressure or tilt, not {changes['weight_from']!r}"
+            )
         if "mode" in changes and changes["mode"] not in MODES:
             raise ValueError(f"unknown mode {changes['mode']!r}: one of {', '.join(MODES)}")
         if "weight" in changes:
