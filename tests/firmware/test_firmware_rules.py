@@ -106,13 +106,21 @@ def flood(path: str, requests: bytes) -> int:
 
 
 def status_after(bus: LinkBus, tries: int = 200) -> p.StatusReport:
-    """The status once the firmware has worked through what was queued before it."""
+    """The status once the firmware has worked through what was queued before it: two answers
+    in a row whose count of good frames differs by one (the request between them alone). A
+    single answer may be to a request of the flood's still on its way (the same request)."""
+    last: p.StatusReport | None = None
     for _ in range(tries):
         try:
-            return bus.command(p.status())
+            now = bus.command(p.status())
         except Exception:  # the request waits behind the flood: ask again
             time.sleep(0.1)
-    raise AssertionError("the firmware never answered again")
+            continue
+        if last is not None and now.good - last.good == 1:
+            return now
+        last = now
+        time.sleep(0.05)
+    raise AssertionError("the firmware never worked through the flood")
 
 
 def test_three_seconds_of_status_requests_at_wire_rate_reset_nothing(engine, tmp_path) -> None:
@@ -136,7 +144,7 @@ def test_three_seconds_of_status_requests_at_wire_rate_reset_nothing(engine, tmp
             time.sleep(0.02)
         bus.close()
     assert after.watchdog_resets == 0 and after.configured  # no reset: its configuration kept
-    assert after.good - before.good >= count  # every request was read
+    assert after.good - before.good >= count  # every request was read (and ours)
     if engine == "simavr":  # the wire took 3 s of simulated time to carry them
         assert after.uptime_ms - before.uptime_ms >= 3_000
         # most replies could not fit on the wire (29 bytes out for every 6 in): dropped, counted

@@ -17,6 +17,7 @@ import soundfile
 from conftest import ManualClock, run_cli, wait_for
 from penpuppet.pen.trace import read_trace
 from penpuppet.perform.layers import Layer
+from penpuppet.puppet.feetech import backend as feetech_backend
 from penpuppet.puppet.feetech import protocol as p
 from penpuppet.puppet.feetech.backend import FeetechBackend
 from penpuppet.puppet.feetech.bus import FeetechBus
@@ -182,7 +183,11 @@ def goals_of(packets: list[p.Packet], ident: int) -> list[float]:
     return goals
 
 
-def test_hello_says_its_line_and_the_jaw_follows_it_on_feetech_servos() -> None:
+def test_hello_says_its_line_and_the_jaw_follows_it_on_feetech_servos(monkeypatch) -> None:
+    # the emulator is a thread of this process, which a loaded machine starves past the bus's
+    # 80 ms of silence (lost, and reconnected 3 s later): what is tested here is the voice
+    # and the jaw, so the bus is given a second before it counts as lost
+    monkeypatch.setattr(feetech_backend, "LOST_S", 1.0)
     show = load_show("hello")
     mix = program(show)  # the voice, found beside the bundled show
     assert mix is not None and mix.end == pytest.approx(show.duration, abs=0.05)

@@ -24,6 +24,8 @@ import numpy as np
 
 from penpuppet.control.ltc import LtcChase, LtcError
 from penpuppet.control.mtc import Chase
+from penpuppet.sound.device import quiet_stderr
+from penpuppet.sound.voice import sound_module
 
 SAMPLE_RATE = 48000
 BLOCK_S = 0.01  # a capture period
@@ -112,8 +114,6 @@ class LtcInput:
 
 def _read(path: str) -> tuple[np.ndarray, int]:
     """A sound file's first channel as floats, and its rate; LtcError for one that is not."""
-    from penpuppet.sound.voice import sound_module
-
     soundfile = sound_module("soundfile")
     if not Path(path).exists():
         raise LtcError(f"ltc:{path}: no such file")
@@ -128,9 +128,6 @@ def _read(path: str) -> tuple[np.ndarray, int]:
 
 def _capture(name: str, block: Callable[[np.ndarray, float], None]) -> Any:
     """A started capture device (miniaudio) handing each block to ``block``."""
-    from penpuppet.sound.device import quiet_stderr
-    from penpuppet.sound.voice import sound_module
-
     ma = sound_module("miniaudio")
     device_id = None
     if name != "default":

@@ -13,6 +13,7 @@ network lose and reorder datagrams before they are decoded, with a seeded genera
 
 from __future__ import annotations
 
+import contextlib
 import random
 import socket
 import threading
@@ -23,6 +24,7 @@ from dataclasses import dataclass, field
 LOOPBACK = "127.0.0.1"
 OUT_OF_ORDER = 20  # a sequence number this far behind the last (or the same): late, dropped
 LOSS_S = 2.5  # a source silent this long is gone (E1.31's network data loss timeout)
+RECEIVE_BUFFER = 4 << 20  # bytes: some thousands of full frames
 
 
 @dataclass(frozen=True)
@@ -97,6 +99,10 @@ class LoopbackReceiver:
         self.taken: Callable[[Frame, float], None] | None = None  # told each frame taken
         self._cond = threading.Condition()
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        # room for a burst (a test's frames sent back to back, a busy machine's late reads):
+        # a node on loopback loses nothing the network did not (the system caps it at its max)
+        with contextlib.suppress(OSError):
+            self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
         if group is not None:
             self.sock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
             self.sock.bind((group, port))
