@@ -1,7 +1,9 @@
 """Builds the C cores: the kinematics (penpuppet/rig/: the pure solver ccd*.c and its CPython
-binding _ccd.c), the RBF interpolator (penpuppet/perform/: rbf.c and its binding _rbf.c) and the
-renderer's shapes (penpuppet/render/: raster.c and its binding _raster.c) and the safety limiter's
-step (penpuppet/puppet/: limit.c and its binding _limit.c); everything else is in pyproject."""
+binding _ccd.c), the RBF interpolator (penpuppet/perform/: rbf.c and its binding _rbf.c), the
+live pose's arithmetic (penpuppet/perform/: compose.c and its binding _compose.c), the
+renderer's shapes (penpuppet/render/: raster.c and its binding _raster.c) and the safety
+limiter's step (penpuppet/puppet/: limit.c and its binding _limit.c); everything else is in
+pyproject."""
 
 from setuptools import Extension, setup
 
@@ -22,6 +24,16 @@ setup(
             # -O3 vectorises the loops along rows; FMA where the machine has it
             extra_compile_args=[
                 *("-O3", "-fno-math-errno", "-ffp-contract=fast"),
+                *("-Wall", "-Wextra", "-Werror", "-std=c11"),
+            ],
+        ),
+        Extension(
+            "penpuppet.perform._compose",
+            sources=["penpuppet/perform/_compose.c", "penpuppet/perform/compose.c"],
+            depends=["penpuppet/perform/compose.h"],
+            # no -ffast-math nor contraction: the numbers are keys.py's and layers.py's numpy's
+            extra_compile_args=[
+                *("-O2", "-ffp-contract=off"),
                 *("-Wall", "-Wextra", "-Werror", "-std=c11"),
             ],
         ),

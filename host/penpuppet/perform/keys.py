@@ -32,7 +32,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from penpuppet.perform import _rbf
+from penpuppet.perform import _compose, _rbf
 from penpuppet.rig.pose import ANGLES, Pose
 
 INTERPOLATORS = ("linear-xy", "rbf")
@@ -145,31 +145,28 @@ class LinearXY(Mapper):
                     j = int(np.argmin(d))
                     segments.append((min(i, j), max(i, j), 2))
         self._single = values[0].copy() if not segments else None
+        self._size = values.shape[1]
         if segments:
             a, b, axis = (np.array(v) for v in zip(*segments, strict=True))
-            self._a, self._b, self._axis = points[a], points[b], axis
+            self._a, self._b = points[a], points[b]
+            self._axis = np.ascontiguousarray(axis, dtype=np.int64)
             self._base = values[a]
             delta = values[b] - values[a]
             delta[:, angle_channels] = _wrap(delta[:, angle_channels])  # the short way round
             self._delta = delta
             self._ab = self._b - self._a
             self._len2 = np.maximum((self._ab**2).sum(axis=1), _SAME)
+            # the pen's distance to every segment, the nearest one's interpolation: one C call
+            self._segments = _compose.LinearXY(
+                self._a, self._b, self._ab, self._len2, self._axis, self._base, self._delta
+            )
 
     def __call__(self, x: float, y: float, pressure: float = 0.0) -> np.ndarray:
         if self._single is not None:
             return self._single.copy()
-        p = np.array((x, y))
-        # distance from the pen to every line segment between two keys
-        along = np.clip(((p - self._a) * self._ab).sum(axis=1) / self._len2, 0.0, 1.0)
-        nearest = self._a + along[:, None] * self._ab
-        s = int(np.argmin(((nearest - p) ** 2).sum(axis=1)))
-        axis = self._axis[s]
-        if axis == 2:  # a diagonal pair: along the line between them
-            t = along[s]
-        else:  # (3) along x on a horizontal line, (4) along y on a vertical one
-            lo, hi = self._a[s, axis], self._b[s, axis]
-            t = min(1.0, max(0.0, (p[axis] - lo) / (hi - lo)))
-        return self._base[s] + t * self._delta[s]
+        out = np.empty(self._size)
+        self._segments.at(x, y, out)  # (compose.c: the nearest line, then (3) or (4) on it)
+        return out
 
 
 def _axis_segments(points: np.ndarray) -> list[tuple[int, int, int]]:

@@ -25,6 +25,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from penpuppet.perform import _compose
 from penpuppet.perform.keys import KeySet, Mapper, compile_key_set
 from penpuppet.perform.takes import ChannelTake, DirectTake, PenTake, Take, tilt_amount
 from penpuppet.rig import Rig
@@ -72,10 +73,6 @@ def channels(rig: Rig) -> tuple[str, ...]:
     return (*ROOT_CHANNELS, *rig.joint_names)
 
 
-def _wrap(a: np.ndarray) -> np.ndarray:
-    return np.remainder(a + np.pi, 2 * np.pi) - np.pi
-
-
 @dataclass(frozen=True)
 class LiveInput:
     """A sample being performed now, standing in for ``layer``'s takes at the playhead."""
@@ -106,20 +103,23 @@ class Composer:
                 self._mappers[ks.name] = compile_key_set(ks)
         self._rest = rig.rest.values.copy()
         n = self._rest.size
-        self._compiled = []
+        self._soloing = any(layer.solo for layer in self.layers)
+        # the layers that play, in order: each with its linear and angular channels, and
+        # whether it adds to what is below (else it overrides it)
+        self._playing = []
+        is_angle = np.zeros(n, dtype=bool)
+        is_angle[ANGLES:] = True
         for layer in self.layers:
+            if layer.mute or (self._soloing and not layer.solo):
+                continue
             mask = np.zeros(n, dtype=bool)
             if layer.mask is None:
                 mask[:] = True
             else:
                 for ch in layer.mask:
                     mask[channel_index(rig, ch)] = True
-            is_angle = np.zeros(n, dtype=bool)
-            is_angle[ANGLES:] = True
-            self._compiled.append(
-                (layer, np.nonzero(mask & ~is_angle)[0], np.nonzero(mask & is_angle)[0])
-            )
-        self._soloing = any(layer.solo for layer in self.layers)
+            linear, angular = np.nonzero(mask & ~is_angle)[0], np.nonzero(mask & is_angle)[0]
+            self._playing.append((layer, linear, angular, layer.mode == "additive"))
         self._end = max((layer.end for layer in self.layers), default=0.0)
 
     def mapper(self, key_set: str) -> Mapper:
@@ -134,9 +134,7 @@ class Composer:
 
     def values_at(self, t: float, live: LiveInput | None = None) -> np.ndarray:
         out = self._rest.copy()
-        for layer, linear, angular in self._compiled:
-            if layer.mute or (self._soloing and not layer.solo):
-                continue
+        for layer, linear, angular, additive in self._playing:
             if live is not None and live.layer == layer.name:
                 got = self._live_value(live, out)
             else:
@@ -151,12 +149,9 @@ class Composer:
             else:
                 w = layer.weight
             w *= fade
-            if layer.mode == "additive":
-                out[linear] += w * (value[linear] - self._rest[linear])
-                out[angular] += w * _wrap(value[angular] - self._rest[angular])
-            else:
-                out[linear] += w * (value[linear] - out[linear])
-                out[angular] += w * _wrap(value[angular] - out[angular])
+            # override: out += w (value - out); additive: out += w (value - rest); angles the
+            # short way round (compose.c, numpy's numbers)
+            _compose.blend(out, value, self._rest, linear, angular, w, additive)
         return out
 
     def _layer_value(self, layer: Layer, t: float, below: np.ndarray) -> _Value | None:
