@@ -15,7 +15,7 @@ from typing import Any, Protocol
 
 from penpuppet.fileio.devices import SERIAL, open_problem
 from penpuppet.puppet.errors import DeviceError, OutputError, OutputLost
-from penpuppet.puppet.feetech.protocol import BROADCAST
+from penpuppet.puppet.feetech.protocol import BROADCAST, MAX_LENGTH, SYNC_WRITE
 from penpuppet.puppet.feetech.tables import (
     BY_NUMBER,
     STS3215,
@@ -36,8 +36,11 @@ class SdkPort(Protocol):
     tx_time_per_byte: float  # ms
     # an attribute, not a method: ``reply_ms`` and ``_timeout`` put their own in its place
     setPacketTimeout: Callable[[int], None]
+    is_using: bool  # a transaction is under way (the SDK's own flag)
 
     def openPort(self) -> bool: ...
+    def clearPort(self) -> None: ...
+    def writePort(self, packet: bytes | bytearray | list[int]) -> int: ...
     def setBaudRate(self, baudrate: int) -> bool: ...
     def closePort(self) -> None: ...
     def setPacketTimeoutMillis(self, msec: float) -> None: ...
@@ -304,27 +307,42 @@ class FeetechBus:
 
     def sync_write(self, name: str, values: Mapping[int, int]) -> None:
         address, size = self.model.registers[name]
-        port, ph = self._link()
-        group = self.sdk.GroupSyncWrite(port, ph, address, size)
-        for ident, value in values.items():
-            data = (
-                [self.sdk.SCS_LOBYTE(value), self.sdk.SCS_HIBYTE(value)] if size == 2 else [value]
-            )
-            group.addParam(ident, data)
-        result = group.txPacket()
-        if result != self.sdk.COMM_SUCCESS:
-            raise OutputError(f"{self.port_name}: sync write of {name}: {self._words(result)}")
+        m = self.model
+        self._sync_write(name, address, size, {i: m.encode(v, size) for i, v in values.items()})
 
     def sync_write_block(self, address: int, blocks: Mapping[int, bytes]) -> None:
         """One SYNC_WRITE of a block of registers from ``address`` (the same length each)."""
         size = len(next(iter(blocks.values())))
-        port, ph = self._link()
-        group = self.sdk.GroupSyncWrite(port, ph, address, size)
+        self._sync_write(f"address {address}", address, size, blocks)
+
+    def _sync_write(self, what: str, address: int, size: int, blocks: Mapping[int, bytes]) -> None:
+        """The SDK's GroupSyncWrite, byte for byte, in one pass: the packet's bytes made at once
+        (the SDK builds lists, then sums them; the goals go out every frame, and their time is
+        the puppet's latency), then its port's own clear and write, as its txPacket does."""
+        port, _ = self._link()
+        packet = bytearray((0xFF, 0xFF, BROADCAST, len(blocks) * (1 + size) + 4, SYNC_WRITE))
+        packet += bytes((address, size))
         for ident, data in blocks.items():
-            group.addParam(ident, list(data))
-        result = group.txPacket()
-        if result != self.sdk.COMM_SUCCESS:
-            raise OutputError(f"{self.port_name}: sync write at {address}: {self._words(result)}")
+            if len(data) != size:
+                raise OutputError(f"{self.port_name}: sync write of {what}: blocks of one size")
+            packet.append(ident)
+            packet += data
+        packet.append(~sum(packet[2:]) & 0xFF)
+        if len(packet) > MAX_LENGTH:
+            raise OutputError(f"{self.port_name}: sync write of {what}: a malformed request")
+        if port.is_using:
+            raise OutputError(f"{self.port_name}: sync write of {what}: {self.port_name} is busy")
+        port.is_using = True
+        try:
+            port.clearPort()
+            written = port.writePort(packet)
+        finally:
+            port.is_using = False
+        if written != len(packet):
+            raise OutputError(
+                f"{self.port_name}: sync write of {what}: could not send on {self.port_name} "
+                "(unplugged?)"
+            )
 
     def sync_read(self, name: str, ids: Iterable[int]) -> dict[int, int]:
         address, size = self.model.registers[name]
