@@ -10,9 +10,11 @@ import time
 from collections.abc import Iterator
 
 import numpy as np
+import pytest
 
+from conftest import wait_for
 from penpuppet.puppet import default_puppet
-from penpuppet.puppet.output import FRESH, PuppetOutput
+from penpuppet.puppet.output import FRESH, OutputStopped, PuppetOutput
 from penpuppet.rig import load_rig
 
 RIG = load_rig("child")
@@ -161,7 +163,7 @@ def test_latency_counts_each_pose_once_from_its_input() -> None:
 
 
 def test_real_time_priority_is_given_back_after_the_block() -> None:
-    from penpuppet.puppet.output import realtime_priority
+    from penpuppet.puppet.pacing import realtime_priority
     from penpuppet.puppet.sim.output import SimOutput
     from penpuppet.show.files import load_show
     from penpuppet.stage.play import play
@@ -175,3 +177,79 @@ def test_real_time_priority_is_given_back_after_the_block() -> None:
     show = load_show("walk")
     play(show, SimOutput(show.rig), t_to=0.05)  # real time: the feeder raised, then given back
     assert (os.sched_getscheduler(0), os.sched_getparam(0).sched_priority) == before
+
+
+class Threads(Stamped):
+    """A back-end that notes the thread each write and each follow-up ran in, in order."""
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.calls: list[tuple[str, str]] = []
+
+    def write(self, units: np.ndarray) -> None:
+        super().write(units)
+        self.calls.append(("write", threading.current_thread().name))
+
+    def after_write(self) -> None:
+        self.calls.append(("after", threading.current_thread().name))
+
+
+def test_a_pose_the_loop_waits_for_is_written_by_its_sender_and_followed_up_by_the_loop() -> None:
+    backend = Threads()
+    out = output(backend).start()
+    try:
+        sent_by_me = False
+        for _ in range(50):  # (each try a period at most: the loop waits for poses that come)
+            out.send(RIG.rest)
+            if not wait_for(lambda: out._awaiting, 1.0):
+                continue
+            before = len(backend.calls)
+            out.send(RIG.rest)  # comes while the loop waits for it
+            mine = backend.calls[before:]
+            if mine and mine[0] == ("write", threading.current_thread().name):
+                sent_by_me = True
+                break
+        assert sent_by_me
+        assert wait_for(lambda: len(backend.calls) > before + 1)
+    finally:
+        out.stop()
+    # every write is followed up, in the loop's own thread, before the next write
+    assert [c for c, _ in backend.calls[: len(backend.calls) // 2 * 2]] == [
+        "write",
+        "after",
+    ] * (len(backend.calls) // 2)
+    assert {t for c, t in backend.calls if c == "after"} == {"penpuppet-output"}
+    gaps = np.array(out._periods)
+    assert len(gaps) and gaps.min() >= 0.02 - 1e-4  # a sender's frame is a period after the last
+
+
+class Breaks(Threads):
+    """A back-end whose write fails in any thread but the loop's."""
+
+    stopped = False
+
+    def write(self, units: np.ndarray) -> None:
+        super().write(units)
+        if threading.current_thread().name != "penpuppet-output":
+            raise RuntimeError("the bus caught fire")
+
+    def stop(self) -> None:
+        self.stopped = True
+
+
+def test_a_sender_whose_frame_fails_leaves_the_output_stopped_and_safe() -> None:
+    backend = Breaks()
+    out = output(backend).start()
+    try:
+        for _ in range(50):
+            out.send(RIG.rest)
+            if wait_for(lambda: out._awaiting, 1.0):
+                out.send(RIG.rest)
+            if wait_for(lambda: out.stopped, 0.2):
+                break
+        assert out.stopped and backend.stopped
+        assert out.error == "RuntimeError: the bus caught fire" and out.errors == 1
+        with pytest.raises(OutputStopped, match="caught fire"):
+            out.send(RIG.rest)
+    finally:
+        out.stop()

@@ -20,7 +20,8 @@ from penpuppet.control.sacn_in import DeskOutput, SacnInput, parse_mapping
 from penpuppet.puppet import default_puppet, open_output
 from penpuppet.puppet.backend import Output
 from penpuppet.puppet.figures import period_error_p99_ms
-from penpuppet.puppet.output import PuppetOutput, realtime_priority
+from penpuppet.puppet.output import PuppetOutput
+from penpuppet.puppet.pacing import realtime_priority
 from penpuppet.rig import Pose, load_rig
 from penpuppet.show.files import load_show
 

@@ -23,7 +23,8 @@ from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.link import firmware
 from penpuppet.puppet.link.driver import LinkBackend, LinkBus
 from penpuppet.puppet.model import Puppet
-from penpuppet.puppet.output import PuppetOutput, realtime_priority
+from penpuppet.puppet.output import PuppetOutput
+from penpuppet.puppet.pacing import realtime_priority
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import Pose, Rig, load_rig
 

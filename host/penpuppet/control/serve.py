@@ -37,7 +37,8 @@ from penpuppet.perform.layers import channels
 from penpuppet.perform.transport import Transport
 from penpuppet.puppet.backend import Output
 from penpuppet.puppet.model import speed_limits
-from penpuppet.puppet.output import PuppetOutput, realtime_priority
+from penpuppet.puppet.output import PuppetOutput
+from penpuppet.puppet.pacing import realtime_priority
 from penpuppet.rig.pose import Pose
 from penpuppet.show.model import Show
 from penpuppet.show.recovery import open_show

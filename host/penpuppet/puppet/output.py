@@ -14,6 +14,10 @@ the loop ticks on its period. Every back-end is paced this way (none needs its
 commands at exact intervals: PCA9685 boards make their own pulses, Feetech servos and the link's
 firmware slew to each goal themselves) but a ``steady`` one: a DMX stream (sACN, Art-Net) is a
 refresh at a fixed rate, so its ticks keep to the period and take the newest pose there is.
+A pose that comes while the loop waits for it is written by its sender's thread, at once (no
+thread to wake, no interpreter's lock to wait for); the loop then does what follows the write
+(the back-end's ``after_write``: a Feetech heartbeat that waits for its answer, the link's
+STATUS request), events and telemetry, so none of that is ever in a pose's way.
 
 Every path out of it leaves the puppet safe: ``stop()``, an error from the back-end, and
 interpreter exit all end in the back-end's safe state (PWM outputs full-off, bus servos torque
@@ -25,12 +29,11 @@ from __future__ import annotations
 
 import atexit
 import contextlib
-import os
 import sys
 import threading
 import time
 from collections import deque
-from collections.abc import Callable, Iterator
+from collections.abc import Callable
 
 import numpy as np
 
@@ -38,6 +41,7 @@ from penpuppet.puppet.backend import Backend
 from penpuppet.puppet.errors import OutputError, OutputLost
 from penpuppet.puppet.figures import Figures, Value, shown_order, values_of
 from penpuppet.puppet.model import Puppet
+from penpuppet.puppet.pacing import Signal, realtime
 from penpuppet.puppet.safety import Safety
 from penpuppet.rig import Rig
 from penpuppet.rig.pose import Pose
@@ -48,38 +52,6 @@ INTERVAL_GAIN = 0.2  # how fast the estimate of the input's interval follows it
 SPIN = 0.001  # s: the last of a wait spent awake, so a busy machine's wake-up is not late
 STEADY_SPIN = 0.002  # s: the same for a steady loop, whose ticks are its frames' period (a
 #                      wake-up on a busy machine is up to about 1.7 ms late)
-REALTIME_PRIORITY = 10  # SCHED_FIFO, where permitted: above every ordinary process, low among
-#                         the kernel's own real-time threads
-
-
-def _realtime() -> bool:
-    """Give the calling thread real-time priority, where the system permits (root, or
-    CAP_SYS_NICE, or an rtprio limit): its ticks then wake on time on a busy machine."""
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(REALTIME_PRIORITY))
-    except (AttributeError, OSError):  # not Linux, or not permitted: ordinary scheduling
-        return False
-    return True
-
-
-@contextlib.contextmanager
-def realtime_priority() -> Iterator[bool]:
-    """The calling thread at real-time priority for the block, where permitted (yields whether
-    it is), then as it was. For the thread that feeds an output (``live``, ``play``): the output
-    loop needs the interpreter's lock to tick, and a feeder preempted while holding it would
-    make the loop late by the lock's switch interval (5 ms) on a busy machine."""
-    try:
-        policy, param = os.sched_getscheduler(0), os.sched_getparam(0)
-    except (AttributeError, OSError):
-        yield False
-        return
-    raised = policy != os.SCHED_FIFO and _realtime()
-    try:
-        yield raised or policy == os.SCHED_FIFO
-    finally:
-        if raised:
-            with contextlib.suppress(OSError):
-                os.sched_setscheduler(0, policy, param)
 
 
 def _to_stderr(line: str) -> None:
@@ -149,7 +121,16 @@ class PuppetOutput:
         self._latency: deque[float] = deque(maxlen=1000)  # a fresh pose's input to its write
         self.sends: deque[tuple[float, float]] = deque(maxlen=1000)  # (input, handed to write)
         self._sent_at: float | None = None  # the input time of the pose last written
-        self._fresh = threading.Event()  # a pose came since the last tick
+        self._fresh = Signal()  # a pose came since the last tick
+        # The loop waiting for the next pose lets its sender write the frame itself (no thread
+        # to wake, no interpreter's lock to wait for): the loop then does what follows it
+        self._awaiting = False  # the loop waits for a pose (set and taken under _claim)
+        self._claim = threading.Lock()
+        self._framed = Signal()  # the sender's frame is written (or failed)
+        self._sender_tick: float | None = None  # when the sender's frame began
+        self._sender_failed: str | None = None
+        self._after_write = getattr(backend, "after_write", None)  # its follow-up to a write
+        self._wrote = False  # a frame went out, its follow-up not yet done
         self._last_tick: float | None = None
         self.realtime = False  # the loop's thread runs with real-time priority
         self._lock = threading.Lock()
@@ -225,13 +206,38 @@ class PuppetOutput:
             self._interval += INTERVAL_GAIN * (gap - self._interval)
         self._latest = pose
         self._latest_at = at
+        if self._awaiting and self._thread is not None:
+            with self._claim:
+                mine, self._awaiting = self._awaiting, False
+            if mine:
+                self._send_frame()
+                return
         self._fresh.set()
+
+    def _send_frame(self) -> None:
+        """The frame the loop waited for, written from the sender's thread, at once (its time
+        due: at least a period after the last, or the loop would not be waiting)."""
+        try:
+            self._sender_tick = started = self._clock()
+            self._frame(started)
+        except Exception as e:
+            self._sender_failed = f"{type(e).__name__}: {e}"
+        finally:
+            self._framed.set()
+            self._fresh.set()  # the loop: on, to what follows the frame
 
     # -- the loop --------------------------------------------------------------------------------
 
     def tick(self, now: float | None = None) -> np.ndarray:
         """One frame: what the loop sends at each period (the tests call it directly)."""
         now = self._clock() if now is None else now
+        command = self._frame(now)
+        self._after_frame(now)
+        return command
+
+    def _frame(self, now: float) -> np.ndarray:
+        """The newest pose (or the hold, or rest) through safety to the device: what a pose
+        waits for."""
         self._fresh.clear()
         pose, pose_at = self._latest, self._latest_at
         if pose is None:
@@ -261,6 +267,25 @@ class PuppetOutput:
             self._sent_at = pose_at
         self.last_command = command
         self.frames += 1
+        self._wrote = True
+        if self._last_tick is not None:
+            self._periods.append(now - self._last_tick)
+        self._last_tick = now
+        return command
+
+    def _after_frame(self, now: float) -> None:
+        """What follows a frame written, in the loop's thread: the back-end's follow-up (a
+        heartbeat that waits for its answer), its events, telemetry at its interval."""
+        if not self._wrote:
+            return
+        self._wrote = False
+        try:
+            if self._after_write is not None:
+                with self._lock:
+                    self._after_write()
+        except (OutputLost, OSError) as e:
+            self._lose(now, str(e))
+            return
         self._report_events()
         if self.telemetry_every and self.frames % self.telemetry_every == 0:
             try:
@@ -271,22 +296,24 @@ class PuppetOutput:
             except OutputError:  # a reply lost on the bus: telemetry waits, motion goes on
                 self.telemetry_missed += 1
             self._report_events()
-        if self._last_tick is not None:
-            self._periods.append(now - self._last_tick)
-        self._last_tick = now
-        return command
 
     def _run(self) -> None:
-        self.realtime = _realtime()
+        self.realtime = realtime()
         due = self._clock()
         while not self._halt.is_set():
-            started = self._clock()
-            self._late.append(max(0.0, started - due))
+            sender, self._sender_tick = self._sender_tick, None
+            started = self._clock() if sender is None else sender
+            self._late.append(0.0 if sender is not None else max(0.0, started - due))
             try:
-                self.tick(started)
+                if self._sender_failed is not None:
+                    raise OutputError(self._sender_failed)
+                if sender is None:
+                    self.tick(started)
+                else:  # the sender wrote the frame: what follows it is the loop's
+                    self._after_frame(started)
             except Exception as e:
                 self.errors += 1
-                self.error = f"{type(e).__name__}: {e}"
+                self.error = self._sender_failed or f"{type(e).__name__}: {e}"
                 self.stop()
                 return
             due = max(started + self.period, due + self.period)
@@ -319,7 +346,17 @@ class PuppetOutput:
             return due  # the next pose comes too late to wait for: tick with what there is
         fresh = self._fresh.is_set()
         self._fresh.clear()
-        if self._fresh.wait(window):
+        self._framed.clear()
+        with self._claim:
+            self._awaiting = True
+        came = self._fresh.wait(window)
+        with self._claim:
+            claimed, self._awaiting = not self._awaiting, False
+        if claimed:  # its sender writes the frame: wait for it to be out
+            while not self._framed.wait(0.1) and not self._halt.is_set():
+                pass
+            return due
+        if came:
             return self._clock()
         if fresh:
             self._fresh.set()  # the unsent pose is still unsent

@@ -14,7 +14,7 @@ from pathlib import Path
 from penpuppet.pen.trace import PanelSample
 from penpuppet.perform.layers import Layer, LiveInput
 from penpuppet.puppet.backend import Output
-from penpuppet.puppet.output import realtime_priority
+from penpuppet.puppet.pacing import realtime_priority
 from penpuppet.show.journal import MAX_VALUE, JournalError, Lock
 from penpuppet.show.model import Show
 from penpuppet.show.recording import Recorder

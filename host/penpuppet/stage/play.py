@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from penpuppet.perform.transport import Transport
 from penpuppet.puppet.backend import Output
-from penpuppet.puppet.output import realtime_priority
+from penpuppet.puppet.pacing import realtime_priority
 from penpuppet.show.model import Show
 from penpuppet.sound.clock import AudioClock
 from penpuppet.sound.device import AudioDevice

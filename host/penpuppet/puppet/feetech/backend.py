@@ -200,6 +200,10 @@ class FeetechBackend:
         self._recent.append((self.clock(), goals.copy()))
         while self._recent and self._recent[0][0] < self._recent[-1][0] - FOLLOW_S:
             self._recent.popleft()
+
+    def after_write(self) -> None:
+        """What follows the goals, once they are out: the heartbeat (which waits for its
+        answer) and the servos' error bits."""
         self._heartbeat()
         self._check_errors()
 

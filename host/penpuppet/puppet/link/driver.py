@@ -301,13 +301,27 @@ class LinkBackend:
         for c, us in zip(self.channels, microseconds.tolist(), strict=True):
             targets[c.address] = round(2 * us)
         try:
-            self._heartbeat()  # first: targets for a firmware found lost are never sent
+            self._replies()  # first: targets for a firmware found lost are never sent
             self.bus.targets(targets)
         except OSError as e:  # pyserial's SerialException is one: the adapter was pulled out
             self.bus.close()
             raise OutputLost(f"{self.bus.port}: the port vanished ({e})") from None
 
-    def _heartbeat(self) -> None:
+    def after_write(self) -> None:
+        """After the targets: a STATUS request every HEARTBEAT_S (its reply read as it comes)."""
+        now = time.monotonic()
+        if now - self._asked_at < HEARTBEAT_S:
+            return
+        try:
+            self.bus.serial_port().write(p.frame(self.bus._next_seq(), p.status()))
+        except OSError as e:
+            self.bus.close()
+            raise OutputLost(f"{self.bus.port}: the port vanished ({e})") from None
+        self._asked_at = now
+        if self._waiting_since is None:
+            self._waiting_since = now
+
+    def _replies(self) -> None:
         """Read the replies that came; a request unanswered for LOST_S means a lost firmware."""
         now = time.monotonic()
         serial = self.bus.serial_port()
@@ -327,11 +341,6 @@ class LinkBackend:
                 f"{self.bus.port}: no answer from the firmware for {1000 * silent:.0f} ms "
                 "(frozen, or gone?)"
             )
-        if now - self._asked_at >= HEARTBEAT_S:
-            serial.write(p.frame(self.bus._next_seq(), p.status()))
-            self._asked_at = now
-            if self._waiting_since is None:
-                self._waiting_since = now
 
     def _status(self, status: p.StatusReport) -> None:
         last, self.last_status = self.last_status, status
