@@ -1,13 +1,17 @@
 """Pen to wire: a simulated tablet's 200 Hz report read -> decode, filter, panel, key set, layers
 -> the output loop -> safety -> the command's bytes written to the Feetech emulator's pty and to
-the native firmware's pty (the port's first write after the command was handed to the back-end),
-each device in a process of its own.
-What a puppeteer feels; the figure is the 99th percentile over the poses sent."""
+the native firmware's pty (the first write after the command was handed to the back-end that
+carries goals: a SYNC_WRITE of goal positions, a SET_TARGETS frame; never a heartbeat), each
+device in a process of its own.
+What a puppeteer feels; the figures are the 99th and 50th percentiles over the poses sent, with
+the composition's own share (report's sample to pose) and the machine's load average beside
+them: the machine is shared, and the figures swing with it."""
 
 from __future__ import annotations
 
 import contextlib
 import math
+import os
 import subprocess
 import sys
 import time
@@ -25,8 +29,12 @@ from penpuppet.pen.mapping import PanelMapping
 from penpuppet.pen.source import to_panel
 from penpuppet.perform.layers import Composer, LiveInput
 from penpuppet.puppet import default_puppet, open_output
+from penpuppet.puppet.feetech.protocol import SYNC_WRITE
+from penpuppet.puppet.feetech.tables import STS3215
 from penpuppet.puppet.link import firmware
-from penpuppet.puppet.output import PuppetOutput, realtime_priority
+from penpuppet.puppet.link import protocol as link_protocol
+from penpuppet.puppet.output import PuppetOutput
+from penpuppet.puppet.pacing import realtime_priority
 from penpuppet.show.files import load_show
 from penpuppet.show.model import Show
 
@@ -52,6 +60,9 @@ def _device(kind: str, ids: list[int]) -> Iterator[str]:
             yield f"link:{path}"
 
 
+GOAL_POSITION = STS3215.registers["goal_position"][0]
+
+
 def bench_e2e(quick: bool = False) -> Figures:
     show = load_show("walk")
     composer = show.composer
@@ -62,25 +73,45 @@ def bench_e2e(quick: bool = False) -> Figures:
         pen_report(2, 16000 + int(12000 * math.sin(k / 30)), 10000, 3000, tip=True)
         for k in range(reports)
     ]
+    composing: list[float] = []
     for kind in kinds:
-        p99 = _pen_to_wire(kind, show, composer, stroke)
-        figures[f"e2e_latency_p99_us_{kind}"] = None if p99 is None else round(p99, 1)
-    measured = [v for k, v in figures.items() if v is not None]
-    figures["e2e_latency_p99_us"] = max(measured) if measured else None
+        lat = _pen_to_wire(kind, show, composer, stroke, composing)
+        for q in (99, 50):
+            figures[f"e2e_latency_p{q}_us_{kind}"] = (
+                round(float(np.percentile(lat, q)) * 1e6, 1) if lat else None
+            )
+    for q in (99, 50):
+        measured = [figures[f"e2e_latency_p{q}_us_{kind}"] for kind in kinds]
+        known = [v for v in measured if v is not None]
+        figures[f"e2e_latency_p{q}_us"] = max(known) if known else None
+    figures["e2e_compose_p50_us"] = round(float(np.percentile(composing, 50)) * 1e6, 1)
+    figures["e2e_compose_p99_us"] = round(float(np.percentile(composing, 99)) * 1e6, 1)
+    figures["e2e_load_1min"] = round(os.getloadavg()[0], 2)
     return figures
 
 
-def _pen_to_wire(kind: str, show: Show, composer: Composer, stroke: list[bytes]) -> float | None:
-    """The 99th percentile, in microseconds, of a report's arrival to its pose's bytes on the
-    port, over every pose the output loop sent."""
+def _carries_goals(kind: str, data: bytes) -> bool:
+    """Whether a write is a frame's command: the goals' SYNC_WRITE, the link's SET_TARGETS."""
+    if kind == "feetech":
+        return len(data) > 5 and data[4] == SYNC_WRITE and data[5] == GOAL_POSITION
+    return len(data) > 2 and data[2] == link_protocol.SET_TARGETS
+
+
+def _pen_to_wire(
+    kind: str, show: Show, composer: Composer, stroke: list[bytes], composing: list[float]
+) -> list[float]:
+    """Each sent pose's time, in seconds, from its report's arrival to its command's bytes on
+    the port, over every pose the output loop sent; each composition's time into
+    ``composing``."""
     puppet = default_puppet(show.rig, kind)
     writes: list[float] = []
     plain_write = serial.Serial.write
 
-    # the time each write to a port returned: bytes on the pty
+    # the time each write of goals to a port returned: their bytes on the pty
     def timed_write(port: serial.Serial, data: bytes) -> int | None:
         n = plain_write(port, data)
-        writes.append(time.monotonic())
+        if _carries_goals(kind, bytes(data)):
+            writes.append(time.monotonic())
         return n
 
     serial.Serial.write = timed_write  # every port the back-ends open is a pyserial one
@@ -102,9 +133,11 @@ def _pen_to_wire(kind: str, show: Show, composer: Composer, stroke: list[bytes])
             try:
                 with realtime_priority():  # the feeder as live runs it
                     for s in samples:
+                        began = time.monotonic()
                         pose = composer.pose_at(
                             1.0, LiveInput("limbs", s.x, s.y, s.pressure, key_set="stride")
                         )
+                        composing.append(time.monotonic() - began)
                         out.send(pose, arrived[-1])
             finally:
                 out.stop()
@@ -117,4 +150,4 @@ def _pen_to_wire(kind: str, show: Show, composer: Composer, stroke: list[bytes])
         k = int(np.searchsorted(wire, handed))
         if k < len(wire):
             lat.append(wire[k] - came)
-    return float(np.percentile(lat, 99) * 1e6) if lat else None
+    return lat
