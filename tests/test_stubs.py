@@ -22,9 +22,10 @@ def compiled_modules() -> list[str]:
 
 def test_every_compiled_module_has_its_stub_and_they_agree(tmp_path: Path) -> None:
     modules = compiled_modules()
-    # the bindings there are: the IK core, the RBF, the raster, the safety step
-    assert {"penpuppet.rig._ccd", "penpuppet.perform._rbf", "penpuppet.render._raster",
-            "penpuppet.puppet._limit"} <= set(modules)  # fmt: skip
+    # the bindings there are: the IK core, the RBF, the live pose's arithmetic, the raster,
+    # the safety step
+    assert {"penpuppet.rig._ccd", "penpuppet.perform._rbf", "penpuppet.perform._compose",
+            "penpuppet.render._raster", "penpuppet.puppet._limit"} <= set(modules)  # fmt: skip
     for so in PACKAGE.rglob("_*.so"):  # and no binding without a stub
         assert (so.parent / (so.name.split(".")[0] + ".pyi")).exists(), so
     result = stubtest(modules, tmp_path)

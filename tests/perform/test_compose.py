@@ -17,7 +17,6 @@ from penpuppet.perform.keys import KeySet, LinearXY, compile_key_set
 from penpuppet.perform.layers import Composer, Layer, LiveInput, channels
 from penpuppet.perform.takes import PenTake, Samples
 from penpuppet.rig import Pose, load_rig
-from tests.conftest import stubtest
 
 RIG = load_rig("child")
 N = RIG.rest.values.size
@@ -190,8 +189,3 @@ def test_the_blend_checks_its_buffers() -> None:
         _compose.blend(np.zeros(4, np.float32), value, value, np.arange(0), np.arange(0), 1.0, 0)
     with pytest.raises(ValueError, match="axis"):
         _compose.LinearXY(*(np.zeros((1, 2)),) * 3, np.ones(1), np.array([3]), value, value)
-
-
-def test_the_compose_stub_matches_the_binding(tmp_path) -> None:
-    result = stubtest("penpuppet.perform._compose", tmp_path)  # _compose.pyi against the C
-    assert result.returncode == 0, result.stdout + result.stderr
