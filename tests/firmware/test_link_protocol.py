@@ -211,3 +211,13 @@ def test_reply_parsing_refuses_what_it_cannot_read() -> None:
     with pytest.raises(ValueError, match="at most 28 targets"):
         p.set_targets([3000] * 29)
     assert struct.calcsize("<BIIIHHIB") == 22
+
+
+@given(st.binary(max_size=80))
+def test_the_table_crc_is_avr_libcs_update_byte_by_byte(data: bytes) -> None:
+    crc = 0xFFFF
+    for byte in data:  # _crc_ccitt_update, as avr-libc's documentation writes it
+        byte ^= crc & 0xFF
+        byte = (byte ^ (byte << 4)) & 0xFF
+        crc = (((byte << 8) | (crc >> 8)) ^ (byte >> 4) ^ (byte << 3)) & 0xFFFF
+    assert p.crc16(data) == crc

@@ -254,6 +254,8 @@ class LinkBackend:
     def __init__(self, bus: LinkBus, channels: Sequence[Channel]) -> None:
         self.bus = bus
         self.channels = list(channels)
+        self._addresses = [c.address for c in self.channels]
+        self._width = max(self._addresses, default=-1) + 1  # targets a frame carries
         self.events: list[str] = []
         self.safe_state: dict[int, str] = {}  # (the firmware's own failsafe covers them all)
         self.reconnects = 0
@@ -297,9 +299,9 @@ class LinkBackend:
     def write(self, microseconds: np.ndarray) -> None:
         if self.bus.serial is None:
             raise OutputLost(f"{self.bus.port}: the port is closed")
-        targets = [0] * (max(c.address for c in self.channels) + 1)
-        for c, us in zip(self.channels, microseconds.tolist(), strict=True):
-            targets[c.address] = round(2 * us)
+        targets = [0] * self._width
+        for address, us in zip(self._addresses, microseconds.tolist(), strict=True):
+            targets[address] = round(2 * us)
         try:
             self._replies()  # first: targets for a firmware found lost are never sent
             self.bus.targets(targets)

@@ -52,14 +52,25 @@ NAMES = {
 FAILSAFE_ACTIONS = {"hold": 0, "rest": 1, "relax": 2}
 
 
+def _crc_byte(crc: int, byte: int) -> int:
+    """One byte into the CRC, as avr-libc's ``_crc_ccitt_update`` does it."""
+    b = (byte ^ crc) & 0xFF
+    b = (b ^ (b << 4)) & 0xFF
+    return (((b << 8) | (crc >> 8)) ^ (b >> 4) ^ (b << 3)) & 0xFFFF
+
+
+# the update's effect of each byte value on the low byte, so that a byte is one lookup (the
+# update is linear: crc' = (crc >> 8) ^ TABLE[(crc ^ byte) & 0xFF])
+_CRC_TABLE = tuple(_crc_byte(0, i) for i in range(256))
+
+
 def crc16(data: bytes | bytearray) -> int:
-    """CRC-16/CCITT, bit-reflected, init 0xFFFF, no final xor (avr-libc ``_crc_ccitt_update``)."""
+    """CRC-16/CCITT, bit-reflected, init 0xFFFF, no final xor (avr-libc ``_crc_ccitt_update``),
+    a byte a table lookup (every frame's targets pass through it on their way to the wire)."""
     crc = 0xFFFF
+    table = _CRC_TABLE
     for byte in data:
-        b = (byte ^ crc) & 0xFF
-        b = (b ^ (b << 4)) & 0xFF
-        crc = ((b << 8) | (crc >> 8)) ^ (b >> 4) ^ (b << 3)
-        crc &= 0xFFFF
+        crc = (crc >> 8) ^ table[(crc ^ byte) & 0xFF]
     return crc
 
 
