@@ -167,13 +167,17 @@ class Composer:
                 t - take.start
             )
             return value, 1.0, 0.0, fade
-        x, y, pressure, _ = take.samples.at(t - take.start)
-        tilt = tilt_amount(*take.samples.tilt_at(t - take.start))
+        at = t - take.start
+        x, y, pressure, _ = take.samples.at(at)
+        tilted = layer.weight_from == "tilt"  # (the tilt is read only where it is used)
         if isinstance(take, PenTake):
             mapper = self._mappers.get(take.key_set)
             if mapper is None:
                 return None
+            tilted = tilted or mapper.key_set.axes == "xyt"
+            tilt = tilt_amount(*take.samples.tilt_at(at)) if tilted else 0.0
             return mapper(x, y, _third(mapper, pressure, tilt)), pressure, tilt, fade
+        tilt = tilt_amount(*take.samples.tilt_at(at)) if tilted else 0.0
         return self._direct(take.joint, x, y, below), pressure, tilt, fade
 
     def _live_value(self, live: LiveInput, below: np.ndarray) -> _Value | None:
