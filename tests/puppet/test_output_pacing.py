@@ -201,7 +201,7 @@ def test_a_pose_the_loop_waits_for_is_written_by_its_sender_and_followed_up_by_t
         sent_by_me = False
         for _ in range(50):  # (each try a period at most: the loop waits for poses that come)
             out.send(RIG.rest)
-            if not wait_for(lambda: out._awaiting, 1.0):
+            if not wait_for(lambda: out._awaiting and out._clock() >= out._earliest, 1.0):
                 continue
             before = len(backend.calls)
             out.send(RIG.rest)  # comes while the loop waits for it
@@ -243,7 +243,7 @@ def test_a_sender_whose_frame_fails_leaves_the_output_stopped_and_safe() -> None
     try:
         for _ in range(50):
             out.send(RIG.rest)
-            if wait_for(lambda: out._awaiting, 1.0):
+            if wait_for(lambda: out._awaiting and out._clock() >= out._earliest, 1.0):
                 out.send(RIG.rest)
             if wait_for(lambda: out.stopped, 0.2):
                 break

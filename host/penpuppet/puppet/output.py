@@ -14,10 +14,11 @@ the loop ticks on its period. Every back-end is paced this way (none needs its
 commands at exact intervals: PCA9685 boards make their own pulses, Feetech servos and the link's
 firmware slew to each goal themselves) but a ``steady`` one: a DMX stream (sACN, Art-Net) is a
 refresh at a fixed rate, so its ticks keep to the period and take the newest pose there is.
-A pose that comes while the loop waits for it is written by its sender's thread, at once (no
-thread to wake, no interpreter's lock to wait for); the loop then does what follows the write
-(the back-end's ``after_write``: a Feetech heartbeat that waits for its answer, the link's
-STATUS request), events and telemetry, so none of that is ever in a pose's way.
+A pose that comes while the loop waits for it (from its due time on) is written by its
+sender's thread, at once (no thread to wake, no interpreter's lock to wait for, however late the
+loop wakes: it does not spin while poses come); the loop does what follows the write (the
+back-end's ``after_write``: a Feetech heartbeat that waits for its answer, the link's STATUS
+request), events and telemetry, so none of that is ever in a pose's way.
 
 Every path out of it leaves the puppet safe: ``stop()``, an error from the back-end, and
 interpreter exit all end in the back-end's safe state (PWM outputs full-off, bus servos torque
@@ -125,6 +126,7 @@ class PuppetOutput:
         # The loop waiting for the next pose lets its sender write the frame itself (no thread
         # to wake, no interpreter's lock to wait for): the loop then does what follows it
         self._awaiting = False  # the loop waits for a pose (set and taken under _claim)
+        self._earliest = 0.0  # from when a sender may write the frame (its due time)
         self._claim = threading.Lock()
         self._framed = Signal()  # the sender's frame is written (or failed)
         self._sender_tick: float | None = None  # when the sender's frame began
@@ -206,7 +208,7 @@ class PuppetOutput:
             self._interval += INTERVAL_GAIN * (gap - self._interval)
         self._latest = pose
         self._latest_at = at
-        if self._awaiting and self._thread is not None:
+        if self._awaiting and self._thread is not None and self._clock() >= self._earliest:
             with self._claim:
                 mine, self._awaiting = self._awaiting, False
             if mine:
@@ -318,12 +320,36 @@ class PuppetOutput:
                 return
             due = max(started + self.period, due + self.period)
             delay = due - self._clock()
-            if delay > 0:
+            if delay > 0 and not self.steady and self._flowing():
+                if self._sleep_to(due):
+                    continue  # a pose came from its due time on: its sender wrote it
+            elif delay > 0:
                 self._wait_until(due, delay)
             else:
                 due = self._clock()  # behind: on from now, never two ticks close together
             if not self.steady:  # a DMX refresh: on the period, never waiting for a pose
                 due = self._await_input(due)
+
+    def _flowing(self) -> bool:
+        """Poses are coming (the last within two periods)."""
+        return self._latest is not None and self._clock() - self._latest_at <= 2 * self.period
+
+    def _sleep_to(self, due: float) -> bool:
+        """Sleep to ``due`` while poses come, with no spin at its end (a spin would hold the
+        interpreter's lock from the pen's thread, whose report comes about then): a pose that
+        comes from ``due`` on is written by its sender, however late this thread wakes.
+        Whether one was."""
+        self._earliest = due
+        self._framed.clear()
+        with self._claim:
+            self._awaiting = True
+        self._halt.wait(max(0.0, due - self._clock()))
+        with self._claim:
+            claimed, self._awaiting = not self._awaiting, False
+        if claimed:  # its sender writes the frame: wait for it to be out
+            while not self._framed.wait(0.1) and not self._halt.is_set():
+                pass
+        return claimed
 
     def _wait_until(self, due: float, delay: float) -> None:
         """Sleep to just before ``due``, then stay awake to it (letting other threads run)."""
@@ -347,6 +373,7 @@ class PuppetOutput:
         fresh = self._fresh.is_set()
         self._fresh.clear()
         self._framed.clear()
+        self._earliest = due
         with self._claim:
             self._awaiting = True
         came = self._fresh.wait(window)
