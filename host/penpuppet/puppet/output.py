@@ -208,12 +208,13 @@ class PuppetOutput:
             self._interval += INTERVAL_GAIN * (gap - self._interval)
         self._latest = pose
         self._latest_at = at
-        if self._awaiting and self._thread is not None and self._clock() >= self._earliest:
+        due = self._awaiting and self._clock() >= self._earliest
+        if due and self._thread is not None and self.lost_since is None:  # (lost: the loop
+            # reconnects, which waits)
             with self._claim:
                 mine, self._awaiting = self._awaiting, False
             if mine:
-                self._send_frame()
-                return
+                return self._send_frame()
         self._fresh.set()
 
     def _send_frame(self) -> None:
