@@ -16,6 +16,7 @@ import subprocess
 import sys
 import time
 from collections.abc import Iterator
+from pathlib import Path
 
 import numpy as np
 import serial
@@ -38,6 +39,17 @@ from penpuppet.puppet.pacing import realtime_priority
 from penpuppet.show.files import load_show
 from penpuppet.show.model import Show
 
+DEVICE_PRIORITY = 5  # SCHED_FIFO for a simulated device, below the host's threads (10)
+
+
+def _apart(pid: int) -> None:
+    """A device process at real-time priority where permitted, each of its threads: a real
+    device runs on its own hardware, so a busy host never starves it (a starved emulator
+    answers no heartbeat, and the output is lost and reconnects: no latency of the host's)."""
+    for task in Path(f"/proc/{pid}/task").glob("*"):
+        with contextlib.suppress(AttributeError, OSError, ValueError):
+            os.sched_setscheduler(int(task.name), os.SCHED_FIFO, os.sched_param(DEVICE_PRIORITY))
+
 
 @contextlib.contextmanager
 def _device(kind: str, ids: list[int]) -> Iterator[str]:
@@ -52,11 +64,13 @@ def _device(kind: str, ids: list[int]) -> Iterator[str]:
                 line = proc.stdout.readline().strip()
                 if not line.startswith("pty: "):
                     raise RuntimeError(f"the Feetech emulator did not start: {line!r}")
+                _apart(proc.pid)
                 yield f"feetech:{line.split(' ', 1)[1]}"
             finally:
                 proc.terminate()
     else:
-        with firmware.running("native") as (path, _):
+        with firmware.running("native") as (path, proc):
+            _apart(proc.pid)
             yield f"link:{path}"
 
 
