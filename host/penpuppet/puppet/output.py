@@ -10,15 +10,14 @@ to its arrivals after one longer period, and input that will not come in time ne
 tick back (a 50 Hz show playing to a 50 Hz puppet runs at 50 Hz, each pose sent as it comes or
 at most a period old). Ticks are never closer than one period (the safety layer's limits are
 per period), so the rate stays between 2/3 and 1 times the puppet's; with no input arriving
-the loop ticks on its period. Every back-end is paced this way (none needs its
-commands at exact intervals: PCA9685 boards make their own pulses, Feetech servos and the link's
-firmware slew to each goal themselves) but a ``steady`` one: a DMX stream (sACN, Art-Net) is a
-refresh at a fixed rate, so its ticks keep to the period and take the newest pose there is.
-A pose that comes while the loop waits for it (from its due time on) is written by its
-sender's thread, at once (no thread to wake, no interpreter's lock to wait for, however late the
-loop wakes: it does not spin while poses come); the loop does what follows the write (the
-back-end's ``after_write``: a Feetech heartbeat that waits for its answer, the link's STATUS
-request), events and telemetry, so none of that is ever in a pose's way.
+the loop ticks on its period. Every back-end is paced this way (none needs its commands at
+exact intervals: PCA9685 boards make their own pulses, Feetech servos and the link's firmware
+slew to each goal themselves) but a ``steady`` one: a DMX stream (sACN, Art-Net) is a refresh
+at a fixed rate, so its ticks keep to the period and take the newest pose there is. A pose that
+comes while the loop waits for it (from its due time on) is written by its sender's thread, at
+once (no thread to wake, no interpreter's lock to wait for: the loop does not spin while poses
+come); the loop does what follows the write (``after_write``: a Feetech heartbeat that waits
+for its answer, the link's STATUS request), events and telemetry, never in a pose's way.
 
 Every path out of it leaves the puppet safe: ``stop()``, an error from the back-end, and
 interpreter exit all end in the back-end's safe state (PWM outputs full-off, bus servos torque
@@ -221,6 +220,8 @@ class PuppetOutput:
         """The frame the loop waited for, written from the sender's thread, at once (its time
         due: at least a period after the last, or the loop would not be waiting)."""
         try:
+            if self.stopped:
+                return
             self._sender_tick = started = self._clock()
             self._frame(started)
         except Exception as e:
@@ -259,6 +260,8 @@ class PuppetOutput:
         command = self.safety.step(target)
         try:
             with self._lock:
+                if self._halt.is_set():  # stopped meanwhile (a sender's frame racing stop())
+                    return command
                 handed = self._clock()
                 self.backend.write(command)
         except (OutputLost, OSError) as e:
@@ -336,20 +339,25 @@ class PuppetOutput:
         return self._latest is not None and self._clock() - self._latest_at <= 2 * self.period
 
     def _sleep_to(self, due: float) -> bool:
-        """Sleep to ``due`` while poses come, with no spin at its end (a spin would hold the
-        interpreter's lock from the pen's thread, whose report comes about then): a pose that
-        comes from ``due`` on is written by its sender, however late this thread wakes.
-        Whether one was."""
+        """Sleep to ``due`` while poses come, no spin at its end (it would hold the lock the
+        pen's thread needs just then): a pose from ``due`` on is written by its sender."""
+        self._offer(due)
+        self._halt.wait(max(0.0, due - self._clock()))
+        return self._taken()
+
+    def _offer(self, due: float) -> None:
+        """From ``due`` on, a pose's sender may write the frame itself."""
         self._earliest = due
         self._framed.clear()
         with self._claim:
             self._awaiting = True
-        self._halt.wait(max(0.0, due - self._clock()))
+
+    def _taken(self) -> bool:
+        """The offer withdrawn; whether a sender took it (then its frame is out on return)."""
         with self._claim:
             claimed, self._awaiting = not self._awaiting, False
-        if claimed:  # its sender writes the frame: wait for it to be out
-            while not self._framed.wait(0.1) and not self._halt.is_set():
-                pass
+        while claimed and not self._framed.wait(0.1) and not self._halt.is_set():
+            pass
         return claimed
 
     def _wait_until(self, due: float, delay: float) -> None:
@@ -373,16 +381,9 @@ class PuppetOutput:
             return due  # the next pose comes too late to wait for: tick with what there is
         fresh = self._fresh.is_set()
         self._fresh.clear()
-        self._framed.clear()
-        self._earliest = due
-        with self._claim:
-            self._awaiting = True
+        self._offer(due)
         came = self._fresh.wait(window)
-        with self._claim:
-            claimed, self._awaiting = not self._awaiting, False
-        if claimed:  # its sender writes the frame: wait for it to be out
-            while not self._framed.wait(0.1) and not self._halt.is_set():
-                pass
+        if self._taken():  # its sender wrote the frame
             return due
         if came:
             return self._clock()
