@@ -17,7 +17,7 @@ import soundfile
 from conftest import run_cli
 from penpuppet.fileio import FormatError
 from penpuppet.show.audio import audio_report, program
-from penpuppet.show.codec import VERSION, show_from_dict, show_to_dict
+from penpuppet.show.codec import CHARACTER_VERSION, show_from_dict, show_to_dict
 from penpuppet.show.files import load_show, save_show
 from penpuppet.show.model import AudioTrack
 
@@ -38,7 +38,7 @@ def test_a_show_with_audio_saves_as_version_3_and_loads_again_as_saved(tmp_path:
     show = replace(load_show("walk"), audio=tracks)
     save_show(show, tmp_path / "talk.json")
     data = json.loads((tmp_path / "talk.json").read_text())
-    assert data["version"] == VERSION == 3
+    assert data["version"] == CHARACTER_VERSION == 3
     assert data["audio"] == [
         {"file": "voice.wav", "offset": 0.5, "gain_db": -3.0, "mute": False},
         {"file": "sounds/bell.ogg", "offset": 2.0, "gain_db": 6.0, "mute": True},

@@ -32,6 +32,7 @@ from penpuppet.cli.completion import completes, shows_and_rigs
 from penpuppet.cli.timecode import add_timecode, open_timecode
 
 if TYPE_CHECKING:
+    from penpuppet.show.model import Show
     from penpuppet.stage.live import LiveResult
     from penpuppet.stage.play import PlayResult
 
@@ -98,23 +99,31 @@ def setup_check(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_check(args: argparse.Namespace) -> int:
-    from penpuppet.show.model import Show
+    from penpuppet.show.model import Ensemble
     from penpuppet.show.recovery import load_any
 
     item, pending = load_any(args.file)  # only reads: a journal is reported, not recovered
-    if isinstance(item, Show):
-        takes = sum(len(layer.takes) for layer in item.layers)
-        print(
-            f"{args.file}: show {item.name!r}, rig {item.rig.name!r}, "
-            f"{len(item.key_sets)} key sets, {len(item.layers)} layers, {takes} takes, "
-            f"{item.duration:.2f} s" + (f", {len(item.audio)} audio tracks" if item.audio else "")
-        )
+    if isinstance(item, Ensemble):
+        solo = item.solo()
+        sound = f", {len(item.audio)} audio tracks" if item.audio else ""
+        if solo is not None:
+            print(f"{args.file}: show {solo.name!r}, {_told(solo)}{sound}")
+        else:
+            print(f"{args.file}: show {item.name!r}, {len(item.characters)} characters{sound}")
+            for c in item.characters:
+                place = f"at ({c.place.offset[0]:g}, {c.place.offset[1]:g}) x{c.place.scale:g}"
+                print(f"  {c.name!r} {place}: {_told(c.show)}")
         if pending is not None:
             print(f"journal: {pending.describe()}")
         from penpuppet.render import skin_report  # the exports' own image loader
         from penpuppet.show.audio import audio_report
 
-        errors, warnings = skin_report(item)
+        errors, warnings = [], []
+        for i, c in enumerate(item.characters):
+            at = "$." if solo is not None else f"$.characters[{i}]."
+            bad, odd = skin_report(c.show)
+            errors += [at + line.removeprefix("$.") for line in bad]
+            warnings += [at + line.removeprefix("$.") for line in odd]
         errors += audio_report(item)
         for line in warnings:
             print(f"penpuppet: warning: {args.file}: {line}", file=sys.stderr)
@@ -127,6 +136,15 @@ def cmd_check(args: argparse.Namespace) -> int:
         f"root {rig.root}, effectors {', '.join(rig.effector_names) or 'none'}"
     )
     return 0
+
+
+def _told(show: Show) -> str:
+    """What ``check`` says of one character's part."""
+    takes = sum(len(layer.takes) for layer in show.layers)
+    return (
+        f"rig {show.rig.name!r}, {len(show.key_sets)} key sets, {len(show.layers)} layers, "
+        f"{takes} takes, {show.duration:.2f} s"
+    )
 
 
 def setup_recover(p: argparse.ArgumentParser) -> None:

@@ -12,14 +12,11 @@ from pathlib import PurePosixPath
 from typing import Any
 
 from penpuppet.fileio import (
-    LIMIT,
     Checker,
     dumps,
-    is_number,
     name_problem,
     shown_value,
     type_name,
-    within,
 )
 from penpuppet.pen.source import settings_from, settings_to_dict
 from penpuppet.perform.keys import AXES, INTERPOLATORS, Key, KeySet
@@ -30,18 +27,26 @@ from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Rig
 from penpuppet.rig.files import pose_from_dict, pose_to_dict, rig_from_dict, rig_to_dict
 from penpuppet.show.cues import cues_to_dict, decode_cues
-from penpuppet.show.model import Show, Skin
+from penpuppet.show.model import Show
 from penpuppet.show.samples import (
     TIME_LIMIT,
     decode_channel_take,
     decode_samples,
     take_to_dict,
 )
+from penpuppet.show.skins import decode_skins, skin_to_dict
 from penpuppet.show.tracks import audio_to_dict, decode_audio
 
 SHOW_FORMAT = "penpuppet-show"
 COLOUR = re.compile(r"#[0-9a-fA-F]{6}")  # a layer's colour in the app
-VERSION = 3  # 3: audio tracks and cues; 2: a layer says what it holds outside its takes
+# 4: several characters on a stage (``ensemble``); 3: audio tracks and cues; 2: a layer says
+# what it holds outside its takes
+VERSION = 4
+STAGE_VERSION = 4  # the version that brought characters
+# a show of one character is saved as version 3, which holds all of it: the readers of
+# version 3 (an older penpuppet, a script) keep reading what the app and the examples save
+CHARACTER_VERSION = 3
+JSON = (".json",)
 MAX_PANEL = 64
 MAX_SKIN_PATH = 1024  # bytes in a path the show names (a skin's image, an audio file)
 
@@ -58,7 +63,7 @@ def show_to_dict(show: Show) -> dict[str, Any]:
     rig = show.rig
     return {
         "format": SHOW_FORMAT,
-        "version": VERSION,
+        "version": CHARACTER_VERSION,
         "name": show.name,
         "rig": rig_to_dict(rig),
         "key_sets": [
@@ -103,20 +108,9 @@ def show_to_dict(show: Show) -> dict[str, Any]:
         }
         or None,
         **({"pen": settings_to_dict(show.pen)} if show.pen is not None else {}),
-        **({"skins": [_skin_to_dict(s) for s in show.skins]} if show.skins else {}),
-        **audio_to_dict(show),
+        **({"skins": [skin_to_dict(s) for s in show.skins]} if show.skins else {}),
+        **audio_to_dict(show.audio),
         **({"cues": cues_to_dict(show.cues)} if show.cues else {}),
-    }
-
-
-def _skin_to_dict(skin: Skin) -> dict[str, Any]:
-    return {
-        "link": list(skin.link),
-        "image": skin.image,
-        "offset": list(skin.offset),
-        "rotation": skin.rotation,
-        "scale": skin.scale,
-        "order": skin.order,
     }
 
 
@@ -345,18 +339,31 @@ def _decode_layer(
 
 
 def show_from_dict(data: Any, source: str | None = None, folder: str | None = None) -> Show:
-    """Build a show from parsed JSON; raises FormatError listing every problem found."""
+    """A one-character show (versions 1 to 3) from parsed JSON; raises FormatError listing
+    every problem found. A version 4 document (characters on a stage) is ``ensemble``'s."""
     check = Checker()
     if not check.header(data, SHOW_FORMAT, newest=VERSION):
         raise check.error(source)
     given = data.get("version")
     version = given if isinstance(given, int) else VERSION
-    check.unknown_keys(
-        data,
-        {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen", "skins"}
-        | {"audio", "cues"},
-        "$",
-    )
+    if version >= STAGE_VERSION:
+        check.add("$.version", f"a version {version} show holds characters: read as an ensemble")
+        raise check.error(source)
+    show = check.rebased("$", lambda: character_from_dict(data, version, folder))
+    check.raise_any(source)
+    assert show is not None
+    return show
+
+
+def character_from_dict(
+    data: dict[str, Any], version: int, folder: str | None, *, audio: bool = True
+) -> Show:
+    """One character's part of a show document (the whole of a version 1 to 3 one, a
+    character of a version 4 one: without ``audio``, which is the stage's), its problems at
+    paths from ``$``, raised as one FormatError."""
+    check = Checker()
+    allowed = {"format", "version", "name", "rig", "key_sets", "layers", "puppet", "pen"}
+    check.unknown_keys(data, allowed | {"skins", "cues"} | ({"audio"} if audio else set()), "$")
     check.name(data.get("name"), "$.name")
     rig_data = data.get("rig")
     if isinstance(rig_data, dict):
@@ -385,11 +392,16 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
     if puppet is not None and not isinstance(puppet, dict):
         check.add("$.puppet", f"expected an object or null, got {type_name(puppet)}")
     elif puppet is not None and rig is not None:
+        if version >= STAGE_VERSION:  # a stage's files are all inside its folder
+            for backend, ref in puppet.items():
+                why = isinstance(ref, str) and relative_path_problem(ref, "a puppet file", JSON)
+                if why:
+                    check.add(f"$.puppet.{backend}", why)
         puppets = check.rebased("$", lambda: puppets_of(rig, puppet, folder))
     pen = settings_from(check, data.get("pen"))
-    skins = _decode_skins(check, rig, data.get("skins", []))
-    audio = decode_audio(check, data.get("audio"), version, relative_path_problem)
-    check.raise_any(source)
+    skins = decode_skins(check, rig, data.get("skins", []), skin_path_problem)
+    tracks = decode_audio(check, data.get("audio"), version, relative_path_problem)
+    check.raise_any()
     assert rig is not None and puppets is not None
     return Show(
         data["name"],
@@ -402,64 +414,6 @@ def show_from_dict(data: Any, source: str | None = None, folder: str | None = No
         tuple(skins),
         # a back-end's puppet file is named again when the show is saved
         {backend: ref for backend, ref in (puppet or {}).items() if isinstance(ref, str)},
-        audio,
+        tracks,
         cues,
     )
-
-
-def _decode_skins(check: Checker, rig: Rig | None, raw: Any) -> list[Skin]:
-    skins = []
-    allowed = {"link", "image", "offset", "rotation", "scale", "order"}
-    for i, s in enumerate(check.list_of(raw, "$.skins")):
-        here = f"$.skins[{i}]"
-        if not check.obj(s, here, allowed):
-            continue
-        ok = True
-        link = s.get("link")
-        if not (
-            isinstance(link, list) and len(link) == 2 and all(isinstance(n, str) for n in link)
-        ):
-            check.add(f"{here}.link", "expected [parent joint, child joint]")
-            ok = False
-        elif rig is not None:
-            a, b = link
-            if not rig.is_bone(a, b):
-                check.add(f"{here}.link", f"{a} - {b} is not a bone of the rig (parent, child)")
-                ok = False
-        image = s.get("image")
-        if not isinstance(image, str):
-            check.add(f"{here}.image", f"expected a path, got {type_name(image)}")
-            ok = False
-        elif (why := skin_path_problem(image)) is not None:
-            check.add(f"{here}.image", why)
-            ok = False
-        offset = s.get("offset", [0.0, 0.0])
-        if not (
-            isinstance(offset, list)
-            and len(offset) == 2
-            and all(is_number(v, LIMIT) for v in offset)
-        ):
-            check.add(f"{here}.offset", "expected [x, y]" + within(offset))
-            ok = False
-        ok &= check.number(s.get("rotation", 0.0), f"{here}.rotation", -360, 360)
-        ok &= check.number(s.get("scale", 1.0), f"{here}.scale", 1e-6, 1e6)
-        order = s.get("order", 0)
-        if isinstance(order, bool) or not isinstance(order, int) or abs(order) > LIMIT:
-            check.add(
-                f"{here}.order",
-                f"expected a whole number from {-LIMIT:g} to {LIMIT:g}, got {shown_value(order)}",
-            )
-            ok = False
-        if ok:
-            assert isinstance(link, list) and isinstance(image, str)  # as checked above
-            skins.append(
-                Skin(
-                    (link[0], link[1]),
-                    image,
-                    (float(offset[0]), float(offset[1])),
-                    float(s.get("rotation", 0.0)),
-                    float(s.get("scale", 1.0)),
-                    order,
-                )
-            )
-    return skins

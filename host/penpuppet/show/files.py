@@ -16,8 +16,9 @@ from penpuppet.fileio import (
     read_document,
     write_atomic,
 )
-from penpuppet.show.codec import SHOW_FORMAT, dumps_show, show_from_dict
-from penpuppet.show.model import Show
+from penpuppet.show.codec import SHOW_FORMAT
+from penpuppet.show.ensemble import dumps_ensemble, ensemble_from_dict
+from penpuppet.show.model import Ensemble, Show
 
 # each bundled character's show: `penpuppet play dog` plays the dog's
 CHARACTER_SHOWS = {
@@ -27,6 +28,8 @@ CHARACTER_SHOWS = {
     "shadow": "shadow-play",
     "skull": "hello",
 }
+# the commands that read a show of several characters
+SEVERAL = "check"
 SHOWS = Library("penpuppet.show", "show", CHARACTER_SHOWS, "or a character")
 
 
@@ -36,31 +39,68 @@ def library_names() -> list[str]:
 
 
 def load_show(spec: str | os.PathLike[str]) -> Show:
-    """A show from a path, or a bundled show by its name or its character's, as it is on
-    disk: a journal beside it is not looked at (``recovery.open_show`` says what it holds)."""
+    """A one-character show from a path, or a bundled show by its name or its character's,
+    as it is on disk: a journal beside it is not looked at (``recovery.open_show`` says what
+    it holds). A show of several characters is refused, naming them (``load_ensemble``
+    reads it)."""
+    return solo_of(load_ensemble(spec), _shown(spec))
+
+
+def load_show_file(path: str | os.PathLike[str]) -> Show:
+    """A one-character show file as it is on disk (no journal recovery)."""
+    return solo_of(load_ensemble_file(path), str(path))
+
+
+def load_ensemble(spec: str | os.PathLike[str]) -> Ensemble:
+    """A show of any number of characters, as ``load_show`` finds it."""
     if not os.fspath(spec):
         raise FormatError([Problem("", "an empty name names no show")], "''")
     path = SHOWS.path(spec)
     if path is not None:
-        return load_show_file(path)
-    return show_from_dict(*SHOWS.bundled(str(spec)), SHOWS.folder())  # (hello's voice is there)
+        return load_ensemble_file(path)
+    return ensemble_from_dict(*SHOWS.bundled(str(spec)), SHOWS.folder())  # (hello's voice is there)
 
 
-def load_show_file(path: str | os.PathLike[str]) -> Show:
-    """A show file as it is on disk (no journal recovery)."""
+def load_ensemble_file(path: str | os.PathLike[str]) -> Ensemble:
     folder = str(Path(path).resolve().parent)
-    return show_from_dict(read_document(path), str(path), folder)
+    return ensemble_from_dict(read_document(path), str(path), folder)
+
+
+def solo_of(ensemble: Ensemble, source: str) -> Show:
+    """The one character's show, or FormatError saying why this show is not one: the
+    commands that take one character refuse it, so that none of them loses the others."""
+    solo = ensemble.solo()
+    if solo is not None:
+        return solo
+    if len(ensemble.characters) > 1:
+        why = f"{len(ensemble.characters)} characters ({', '.join(ensemble.names)})"
+    else:
+        why = f"its one character {ensemble.characters[0].name!r} stands on a stage"
+    message = f"{why}: this takes a show of one character (only {SEVERAL} reads more)"
+    raise FormatError([Problem("$.characters", message)], source)
+
+
+def _shown(spec: str | os.PathLike[str]) -> str:
+    path = SHOWS.path(spec)
+    return str(path) if path is not None else str(spec)
 
 
 def save_show(show: Show, path: str | os.PathLike[str]) -> None:
     """Saves atomically; the bytes are read back by the loader first, so a saved show always
     loads (what it refuses raises FormatError and nothing is written)."""
+    save_ensemble(Ensemble.of(show), path)
+
+
+def save_ensemble(ensemble: Ensemble, path: str | os.PathLike[str]) -> None:
+    """Saves a show of any number of characters, as ``save_show`` does (one character is
+    saved as a one-character show)."""
     folder = str(Path(os.path.realpath(path)).parent) if os.fspath(path) else None
 
     def loads_again(data: bytes) -> None:
-        show_from_dict(json.loads(data), f"{os.fspath(path)} (as it would be saved)", folder)
+        shown = f"{os.fspath(path)} (as it would be saved)"
+        ensemble_from_dict(json.loads(data), shown, folder)
 
-    write_atomic(path, dumps_show(show), loads_again, kind=SHOW_FORMAT)
+    write_atomic(path, dumps_ensemble(ensemble), loads_again, kind=SHOW_FORMAT)
 
 
 def skin_file(folder: str | None, image: str) -> Path | None:

@@ -104,3 +104,71 @@ class Show:
         else:
             sets = (*self.key_sets, key_set)
         return replace(self, key_sets=sets)
+
+
+@dataclass(frozen=True)
+class Placement:
+    """Where a character stands on the show's stage: its rig's coordinates scaled by
+    ``scale`` about the rig's origin, then moved by ``offset`` (stage units)."""
+
+    offset: tuple[float, float] = (0.0, 0.0)
+    scale: float = 1.0
+
+    def stage_point(self, x: float, y: float) -> tuple[float, float]:
+        return self.offset[0] + self.scale * x, self.offset[1] + self.scale * y
+
+
+@dataclass(frozen=True)
+class Character:
+    """One character of a show: its part as a one-character ``Show`` (named for the
+    character, without audio: the stage's sound is the ensemble's) and where it stands."""
+
+    show: Show
+    place: Placement = Placement()
+
+    @property
+    def name(self) -> str:
+        return self.show.name
+
+
+@dataclass(frozen=True)
+class Ensemble:
+    """A whole show: its characters, each with its own rig, takes, puppets and cues, on one
+    timeline with one sound (``audio``, ``folder`` as in a Show). A show of one character
+    named as the show and standing at the origin is just that Show (``solo``), as every
+    one-character command reads it."""
+
+    name: str
+    characters: tuple[Character, ...]
+    audio: tuple[AudioTrack, ...] = ()
+    folder: str | None = field(default=None, compare=False, repr=False)
+
+    @staticmethod
+    def of(show: Show) -> Ensemble:
+        """A one-character show as an ensemble of it."""
+        own = replace(show, audio=())
+        return Ensemble(show.name, (Character(own),), show.audio, show.folder)
+
+    def solo(self) -> Show | None:
+        """The one Show this is (its sound with it), or None when it has several characters,
+        or its one is named otherwise or placed (a Show cannot keep that)."""
+        if len(self.characters) != 1:
+            return None
+        (only,) = self.characters
+        if only.name != self.name or only.place != Placement():
+            return None
+        return replace(only.show, audio=self.audio, folder=self.folder)
+
+    @property
+    def names(self) -> tuple[str, ...]:
+        return tuple(c.name for c in self.characters)
+
+    def character(self, name: str) -> Character:
+        for c in self.characters:
+            if c.name == name:
+                return c
+        raise KeyError(f"no character {name!r} in show {self.name!r}")
+
+    @property
+    def duration(self) -> float:
+        return max((c.show.duration for c in self.characters), default=0.0)

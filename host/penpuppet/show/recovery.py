@@ -26,7 +26,14 @@ from penpuppet.perform.takes import ChannelSamples, ChannelTake, Samples
 from penpuppet.rig import Rig, load_rig, rig_from_dict
 from penpuppet.show.attached import carried
 from penpuppet.show.codec import is_show_file
-from penpuppet.show.files import SHOWS, library_names, load_show, load_show_file, save_show
+from penpuppet.show.files import (
+    SHOWS,
+    library_names,
+    load_ensemble,
+    load_show,
+    load_show_file,
+    save_show,
+)
 from penpuppet.show.journal import (
     JournalError,
     Lock,
@@ -37,7 +44,7 @@ from penpuppet.show.journal import (
     read_journal,
     take_from_header,
 )
-from penpuppet.show.model import Show
+from penpuppet.show.model import Ensemble, Show
 
 
 def placement_problem(show: Show, header: dict[str, Any]) -> str | None:
@@ -382,18 +389,26 @@ def open_show(spec: str | os.PathLike[str]) -> Opened:
     return Opened(show, path, None if path is None else inspect(path, show))
 
 
-def load_any(path: str | os.PathLike[str]) -> tuple[Show | Rig, Pending | None]:
-    """A show or a rig file, by its ``format`` (for ``penpuppet check``), and a journal found
-    beside a show. Only reads."""
+def open_ensemble(spec: str | os.PathLike[str]) -> tuple[Ensemble, Pending | None]:
+    """A show of any number of characters as ``open_show`` opens one: a journal beside a
+    show of one character is reported (a show of several has none: nothing records into
+    it)."""
+    ensemble = load_ensemble(spec)
+    path, solo = SHOWS.path(spec), ensemble.solo()
+    return ensemble, None if path is None or solo is None else inspect(path, solo)
+
+
+def load_any(path: str | os.PathLike[str]) -> tuple[Ensemble | Rig, Pending | None]:
+    """A show (of any number of characters) or a rig file, by its ``format`` (for
+    ``penpuppet check``), and a journal found beside a show. Only reads."""
     if not os.fspath(path):
         raise FormatError([Problem("", "an empty name names no show or rig")], "''")
     p = Path(path)
     if p.exists():
         data = read_document(p)
         if is_show_file(data) or journal_path(p).exists():
-            opened = open_show(p)
-            return opened.show, opened.pending
+            return open_ensemble(p)
         return rig_from_dict(data, str(p)), None
     if str(path) in library_names():
-        return load_show(path), None
+        return load_ensemble(path), None
     return load_rig(path), None

@@ -3,11 +3,11 @@ with the rest of the document by ``codec``. Their sound: ``audio``."""
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from typing import Any
 
 from penpuppet.fileio import Checker, type_name
-from penpuppet.show.model import AudioTrack, Show
+from penpuppet.show.model import AudioTrack
 from penpuppet.show.samples import TIME_LIMIT
 from penpuppet.sound.read import KINDS
 
@@ -16,14 +16,14 @@ MAX_TRACKS = 64
 GAIN_DB = 60.0  # a gain from -60 to +60 dB
 
 
-def audio_to_dict(show: Show) -> dict[str, Any]:
-    """The show's ``audio`` field, or nothing for a show without sound."""
-    if not show.audio:
+def audio_to_dict(audio: Sequence[AudioTrack]) -> dict[str, Any]:
+    """A show's ``audio`` field, or nothing for a show without sound."""
+    if not audio:
         return {}
     return {
         "audio": [
             {"file": a.file, "offset": a.offset, "gain_db": a.gain_db, "mute": a.mute}
-            for a in show.audio
+            for a in audio
         ]
     }
 
