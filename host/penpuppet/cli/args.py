@@ -24,7 +24,7 @@ if TYPE_CHECKING:
     from penpuppet.puppet.model import Puppet
     from penpuppet.rig import Rig
     from penpuppet.show.journal import Lock
-    from penpuppet.show.model import Show
+    from penpuppet.show.model import Ensemble, Show
     from penpuppet.stage.play import Audio
 
 
@@ -132,14 +132,26 @@ def add_show(p: argparse.ArgumentParser, name: str = "show", **kwargs: Any) -> N
 
 
 def add_output(
-    p: argparse.ArgumentParser, kinds: tuple[str, ...] = tuple(OUTPUT_SPECS), required: bool = False
+    p: argparse.ArgumentParser,
+    kinds: tuple[str, ...] = tuple(OUTPUT_SPECS),
+    required: bool = False,
+    characters: bool = False,
 ) -> None:
     """``--output SPEC``: the puppet's output, for every command that drives one. ``kinds``:
     the back-ends it takes (not every one reads back or calibrates); without ``required``,
-    the simulated puppet by default."""
+    the simulated puppet by default. ``characters``: a show of several may give each its
+    own, ``--output CHARACTER=SPEC`` again and again (``outputs_arg``)."""
     specs = [OUTPUT_SPECS[k] for k in kinds]
     listed = specs[0] if len(specs) == 1 else ", ".join(specs[:-1]) + " or " + specs[-1]
-    if required:
+    if characters:
+        action = p.add_argument(
+            "--output",
+            action="append",
+            metavar="SPEC",
+            help=f"the puppet's output: {listed} (default: sim); for a show of several "
+            "characters, CHARACTER=SPEC for each, again and again (one not given plays to sim)",
+        )
+    elif required:
         action = p.add_argument(
             "--output", required=True, metavar="SPEC", help=f"the puppet's output: {listed}"
         )
@@ -294,6 +306,17 @@ def show_arg(spec: str, quiet: bool = False) -> Show:
     return opened.show
 
 
+def ensemble_arg(spec: str) -> Ensemble:
+    """A show of any number of characters, for a command that plays several (``show_arg``'s
+    journal notice for a show of one)."""
+    from penpuppet.show.recovery import open_ensemble
+
+    ensemble, pending = open_ensemble(spec)
+    if pending is not None:
+        print(f"penpuppet: {pending.describe()}", file=sys.stderr)
+    return ensemble
+
+
 def append_at(show: Show) -> float:
     """Where a new take goes without ``--start``: at the show's end (see ``append_time``)."""
     from penpuppet.show.recording import append_time
@@ -341,6 +364,62 @@ def output_arg(args: argparse.Namespace, show: Show, audio: Audio | None = None)
         raise
 
 
+def outputs_arg(
+    args: argparse.Namespace, ensemble: Ensemble, audio: Audio | None = None
+) -> dict[str, Output]:
+    """Each character's output, by name, from ``--output`` given as ``add_output(characters=
+    True)`` makes it: a bare SPEC for a show of one character (with ``--puppet`` as
+    ``output_arg``), CHARACTER=SPEC for any; a character not given plays to the simulated
+    puppet, said in one line. ``audio``, and the outputs opened, are closed if one cannot be."""
+    from penpuppet.puppet import open_output
+    from penpuppet.puppet.errors import DeviceError, OutputError
+
+    given: dict[str, str] = {}
+    solo = ensemble.solo()
+    for value in args.output or ["sim"]:
+        name, sep, spec = value.partition("=")
+        if not sep and solo is not None:
+            name, spec = solo.name, value
+        elif not sep:
+            raise UsageError(
+                f"--output {value}: show {args.show} has {len(ensemble.characters)} characters "
+                f"({', '.join(ensemble.names)}): give each its output as --output CHARACTER=SPEC"
+            )
+        elif name not in ensemble.names:
+            raise UsageError(
+                f"--output {value}: show {args.show} has no character {name!r} "
+                f"(its characters: {', '.join(ensemble.names)})"
+            )
+        if name in given:
+            raise UsageError(f"--output {value}: {name} has its output already ({given[name]})")
+        given[name] = spec
+    if solo is not None:
+        args.output = given[solo.name]
+        return {solo.name: output_arg(args, solo, audio)}
+    if getattr(args, "puppet", None):
+        raise UsageError("--puppet is for a show of one character: a show of several has each's")
+    if rest := [n for n in ensemble.names if n not in given]:
+        say(f"{', '.join(rest)} {'plays' if len(rest) == 1 else 'play'} to sim (no --output "
+            f"{rest[0]}=SPEC)")  # fmt: skip
+    opened: dict[str, Output] = {}
+    try:
+        for c in ensemble.characters:
+            spec = given.get(c.name, "sim")
+            try:
+                opened[c.name] = open_output(spec, c.show.rig, c.show.puppet)
+            except DeviceError:
+                raise
+            except OutputError as e:
+                raise OutputError(f"--output {c.name}={spec} with its puppet: {e}") from None
+    except BaseException:
+        for output in opened.values():
+            output.close()
+        if audio is not None:
+            audio.device.close()
+        raise
+    return opened
+
+
 def puppet_arg(args: argparse.Namespace, rig: Rig) -> Puppet | None:
     """The puppet of ``--puppet`` (None without it), which must fit ``rig``."""
     if not getattr(args, "puppet", None):
@@ -363,7 +442,7 @@ def add_audio_device(p: argparse.ArgumentParser) -> None:
     )
 
 
-def audio_arg(args: argparse.Namespace, show: Show) -> Audio | None:
+def audio_arg(args: argparse.Namespace, show: Show | Ensemble) -> Audio | None:
     """The show's audio on ``--audio-device``, or None for a show without (or only muted)
     audio. Its files are read, and the device opened, before any output is: a bad file is one
     line naming its track, and the puppet never moves."""

@@ -22,8 +22,9 @@ from penpuppet.cli.args import (
     add_size,
     add_written,
     audio_arg,
+    ensemble_arg,
     list_audio_devices,
-    output_arg,
+    outputs_arg,
     positive,
     seconds,
     show_arg,
@@ -210,7 +211,9 @@ def setup_play(p: argparse.ArgumentParser) -> None:
         "output was lost and never came back. A show with audio plays it, and the poses "
         "follow the audio device's playback position. With --chase the show follows a MIDI "
         "timecode instead (its audio too, moved to it when 40 ms off) until Ctrl-C; "
-        "--mtc-out sends the show's time as timecode."
+        "--mtc-out sends the show's time as timecode. A show of several characters plays "
+        "each on its own output (--output CHARACTER=SPEC), every frame all of them at the same "
+        "show time."
     )
     p.epilog = "example: penpuppet play trot --output pca9685:1 --loop"
     add_show(p)
@@ -234,7 +237,7 @@ def setup_play(p: argparse.ArgumentParser) -> None:
         help="how fast: 1 is real time, 0.5 half speed (default: 1); a show's audio plays at "
         "this speed too, its pitch changed with it (not kept)",
     )
-    add_output(p)
+    add_output(p, characters=True)
     add_puppet(p)
     add_audio_device(p)
     add_timecode(p)
@@ -242,8 +245,9 @@ def setup_play(p: argparse.ArgumentParser) -> None:
 
 
 def cmd_play(args: argparse.Namespace) -> int:
-    from penpuppet.stage.play import play
+    from penpuppet.stage.play import play_troupe
     from penpuppet.stage.status import StatusLine
+    from penpuppet.stage.troupe import Troupe
 
     if args.audio_device == "list":
         return list_audio_devices()
@@ -251,14 +255,14 @@ def cmd_play(args: argparse.Namespace) -> int:
               ("--speed", args.speed != 1.0)) if v]  # fmt: skip
     if args.chase is not None and ranged:
         raise UsageError(f"--chase: the timecode says where and how fast, not {ranged[0]}")
-    show = show_arg(args.show)
+    show = ensemble_arg(args.show)
     chase, mtc = open_timecode(args)
     try:
         audio = audio_arg(args, show)  # its files and device first: the puppet waits for them
-        output = output_arg(args, show, audio)
-        result = play(
-            show,
-            output,
+        outputs = outputs_arg(args, show, audio)
+        result = play_troupe(
+            Troupe.of(show, outputs),
+            show.duration,
             t_from=args.t_from,
             t_to=args.t_to,
             loop=args.loop,

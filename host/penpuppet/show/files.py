@@ -29,7 +29,7 @@ CHARACTER_SHOWS = {
     "skull": "hello",
 }
 # the commands that read a show of several characters
-SEVERAL = "check"
+SEVERAL = "play and check"
 SHOWS = Library("penpuppet.show", "show", CHARACTER_SHOWS, "or a character")
 
 
@@ -76,7 +76,7 @@ def solo_of(ensemble: Ensemble, source: str) -> Show:
         why = f"{len(ensemble.characters)} characters ({', '.join(ensemble.names)})"
     else:
         why = f"its one character {ensemble.characters[0].name!r} stands on a stage"
-    message = f"{why}: this takes a show of one character (only {SEVERAL} reads more)"
+    message = f"{why}: this takes a show of one character (only {SEVERAL} read more)"
     raise FormatError([Problem("$.characters", message)], source)
 
 

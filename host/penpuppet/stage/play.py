@@ -8,6 +8,7 @@ import contextlib
 import time
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import TypedDict, Unpack
 
 from penpuppet.perform.transport import Transport
 from penpuppet.puppet.backend import Output
@@ -17,7 +18,8 @@ from penpuppet.sound.clock import AudioClock
 from penpuppet.sound.device import AudioDevice
 from penpuppet.sound.mix import Program
 from penpuppet.stage.showclock import AudioTime, ChasedTime, ShowClock, Timecode, TransportTime
-from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
+from penpuppet.stage.status import Clock, Sleep, StatusLine
+from penpuppet.stage.troupe import Troupe
 
 
 @dataclass(frozen=True)
@@ -36,9 +38,31 @@ class PlayResult:
     lost: str | None = None  # the output was lost and had not come back when play ended
 
 
-def play(
-    show: Show,
-    output: Output,
+class PlayOptions(TypedDict, total=False):
+    """``play_troupe``'s options, which ``play`` takes as they are."""
+
+    t_from: float
+    t_to: float | None
+    loop: bool
+    speed: float
+    rate: float
+    status: StatusLine | None
+    clock: Clock
+    sleep: Sleep
+    max_seconds: float | None
+    audio: Audio | None
+    on_frame: Callable[[float, AudioClock | None], None] | None
+    timecode: Timecode | None
+
+
+def play(show: Show, output: Output, **options: Unpack[PlayOptions]) -> PlayResult:
+    """Play a one-character ``show`` to ``output`` (as ``play_troupe``, with its options)."""
+    return play_troupe(Troupe.solo(show, output), show.duration, **options)
+
+
+def play_troupe(
+    troupe: Troupe,
+    duration: float,
     *,
     t_from: float = 0.0,
     t_to: float | None = None,
@@ -53,13 +77,14 @@ def play(
     on_frame: Callable[[float, AudioClock | None], None] | None = None,
     timecode: Timecode | None = None,
 ) -> PlayResult:
-    """Play ``show`` to ``output``. With ``audio`` the device plays the show's sound and its
-    playback position is the show's time (the poses follow the audio, not a clock of their
-    own); with ``timecode`` the show chases it (the whole show, the audio following; it ends
+    """Play every character of ``troupe`` to its output, each frame all of them for the same
+    show time (``duration``: the show's). With ``audio`` the device plays the show's sound
+    and its playback position is the show's time (the poses follow the audio, not a clock of
+    their own); with ``timecode`` the show chases it (the whole show, the audio following; it ends
     at Ctrl-C or ``max_seconds``). ``on_frame`` is told each frame's show time (and the audio
     clock) as it is sent."""
     try:
-        end = show.duration if t_to is None else min(t_to, show.duration)
+        end = duration if t_to is None else min(t_to, duration)
         if t_from >= end and not (t_from == end == 0.0):
             raise ValueError(f"--from {t_from:g} is not before the end ({end:g} s)")
         if timecode is not None and (t_from, t_to, loop, speed) != (0.0, None, False, 1.0):
@@ -80,7 +105,7 @@ def play(
             audio.device.start(audio_clock)
             start = clock()
         transport.play(start)
-        return _run(show, output, source, audio_clock, start, end, speed, rate, status,
+        return _run(troupe, source, audio_clock, start, end, speed, rate, status,
                     clock, sleep, max_seconds, on_frame)  # fmt: skip
     finally:
         if audio is not None:
@@ -88,8 +113,7 @@ def play(
 
 
 def _run(
-    show: Show,
-    output: Output,
+    troupe: Troupe,
     source: ShowClock,
     audio: AudioClock | None,
     start: float,
@@ -102,7 +126,6 @@ def _run(
     max_seconds: float | None,
     on_frame: Callable[[float, AudioClock | None], None] | None,
 ) -> PlayResult:
-    composer = show.composer
     frames, t, interrupted = 0, source.time(start) or 0.0, False
     period = 1.0 / rate
     next_frame = start
@@ -116,7 +139,7 @@ def _run(
                 shown = source.time(now)  # None: no time yet, the outputs stay as they are
                 if shown is not None:
                     t = shown
-                    output.send(composer.pose_at(t), now)
+                    troupe.send(t, now)
                     if on_frame is not None:
                         on_frame(t, audio)
                     frames += 1
@@ -125,10 +148,10 @@ def _run(
                         status.say(line)
                 if status and status.due():
                     at = f"{t:{len(f'{end:.2f}')}.2f}/{end:.2f} s"  # as wide all along
-                    head = f"{show.name} {at}" + (f" x{speed:g}" if speed != 1.0 else "")
+                    head = f"{troupe.name} {at}" + (f" x{speed:g}" if speed != 1.0 else "")
                     words = source.words()
-                    head = f"{show.name} {words}" if shown is None else f"{head} {words}".rstrip()
-                    status.update(live_line(head, output.figures(), status.width))
+                    head = f"{troupe.name} {words}" if shown is None else f"{head} {words}".rstrip()
+                    status.update(troupe.line(head, status.width))
                 done = shown is not None and source.finished(now, t)
                 if done or (max_seconds is not None and now - start >= max_seconds):
                     break
@@ -141,8 +164,8 @@ def _run(
         except KeyboardInterrupt:
             interrupted = True
         finally:
-            output.stop()
-    if status:  # the output's frames only: they are what reached the puppet
-        head = f"{show.name}: {'stopped at' if interrupted else 'played to'} {t:.2f} s"
-        status.done(final_lines(head, output.figures(), status.end_width))
-    return PlayResult(frames, t, interrupted, output.lost)
+            troupe.stop()
+    if status:  # the outputs' frames only: they are what reached the puppets
+        head = f"{troupe.name}: {'stopped at' if interrupted else 'played to'} {t:.2f} s"
+        status.done(troupe.final(head, status.end_width))
+    return PlayResult(frames, t, interrupted, troupe.lost)
