@@ -475,14 +475,14 @@ def test_the_show_is_read_only_while_its_journal_is_locked(tmp_path, capsys, mon
 
     out = tmp_path / "x.json"
     seen = []
-    real = recovery.open_show
+    real = recovery.open_ensemble  # how live opens a show (of one character or several)
 
     def watching(spec):
         pending = inspect(out)
         seen.append(pending is not None and pending.holder is not None)
         return real(spec)
 
-    monkeypatch.setattr(recovery, "open_show", watching)
+    monkeypatch.setattr(recovery, "open_ensemble", watching)
     args = ["live", "--pen", f"trace:{_trace(tmp_path)}", "--fast", "--record", str(out)]
     assert cli(capsys, *args, "--show", "walk")[0] == 0
     assert cli(capsys, *args, "--show", str(out))[0] == 0

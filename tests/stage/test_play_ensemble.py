@@ -13,13 +13,15 @@ import numpy as np
 import pytest
 
 from conftest import run_cli
+from penpuppet.pen.trace import PanelSample
 from penpuppet.puppet.feetech import protocol
 from penpuppet.puppet.feetech.sim import FeetechEmulator
 from penpuppet.puppet.figures import Figures
 from penpuppet.puppet.sacn.sim import SacnReceiver
 from penpuppet.rig import Pose
-from penpuppet.show.files import load_show, save_ensemble
+from penpuppet.show.files import load_ensemble_file, load_show, save_ensemble
 from penpuppet.show.model import Character, Ensemble, Placement
+from penpuppet.stage.live import live
 from penpuppet.stage.play import play_troupe
 from penpuppet.stage.troupe import Troupe
 
@@ -174,3 +176,50 @@ def test_a_show_of_one_character_takes_a_bare_spec_or_its_name(tmp_path: Path) -
         played = run_cli("play", "walk", "--to", "0.1", "--output", given)
         assert played.returncode == 0, played.stderr
         assert "walk: played to 0.10 s; pca9685 " in played.stderr
+
+
+def test_live_performs_one_character_and_the_others_play_along_at_its_times() -> None:
+    show = duet()
+    shadow = show.character("shadow").show
+    samples = [PanelSample(50 + k / 100, 0.2 + k / 100, 0.5) for k in range(40)]
+    performed, skull = Recorded(), Recorded()
+    layer = shadow.layers[0]
+    result = live(
+        shadow,
+        samples,
+        performed,  # type: ignore[arg-type]  # Recorded is an Output
+        layer=layer,
+        key_set=shadow.key_sets[0].name,
+        start=1.0,
+        realtime=False,
+        along=Troupe.of(show, {"skull": skull}),  # type: ignore[dict-item]
+    )
+    assert result.samples == 40 and performed.stopped and skull.stopped
+    assert len(skull.sent) == len(performed.sent) == 40
+    composer = show.character("skull").show.composer
+    for k, (pose, _) in enumerate(skull.sent):
+        at = 1.0 + (samples[k].t - samples[0].t)  # the show time the sample was performed at
+        assert np.array_equal(pose.values, composer.pose_at(at).values)
+
+
+def test_live_on_a_show_of_several_names_the_character_it_performs(tmp_path: Path) -> None:
+    f = tmp_path / "duet.json"
+    save_ensemble(duet(), f)
+    trace = tmp_path / "pen.jsonl"
+    trace.write_text("".join(f'{{"t": {k / 100}, "x": 0.3, "y": 0.5}}\n' for k in range(30)))
+    base = ("live", "--fast", "--pen", f"trace:{trace}", "--show", str(f))
+    with SacnReceiver() as twin:
+        done = run_cli(
+            *base, "--character", "shadow", "--output", f"skull=sacn:3@127.0.0.1:{twin.port}"
+        )
+        assert done.returncode == 0, done.stderr
+        assert twin.wait(lambda r: r.state(3).terminated and r.state(3).frames > 3)
+    assert "shadow plays to sim" in done.stderr and "skull along; sacn " in done.stderr
+    unnamed = run_cli(*base)
+    assert unnamed.returncode == 1 and unnamed.stderr.strip().endswith(
+        f"show {f} has 2 characters (shadow, skull): say which the pen performs with "
+        "--character NAME"
+    )
+    recorded = run_cli(*base, "--character", "skull", "--record", str(f))
+    assert recorded.returncode == 1 and "--record: show" in recorded.stderr
+    assert load_ensemble_file(f).names == ("shadow", "skull")  # untouched

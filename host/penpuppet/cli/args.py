@@ -306,13 +306,13 @@ def show_arg(spec: str, quiet: bool = False) -> Show:
     return opened.show
 
 
-def ensemble_arg(spec: str) -> Ensemble:
-    """A show of any number of characters, for a command that plays several (``show_arg``'s
-    journal notice for a show of one)."""
+def ensemble_arg(spec: str, quiet: bool = False) -> Ensemble:
+    """A show of any number of characters, for a command that plays several; a journal
+    beside a show of one is said as ``show_arg`` says it (``quiet`` as there)."""
     from penpuppet.show.recovery import open_ensemble
 
     ensemble, pending = open_ensemble(spec)
-    if pending is not None:
+    if pending is not None and not (quiet and pending.holder is not None):
         print(f"penpuppet: {pending.describe()}", file=sys.stderr)
     return ensemble
 

@@ -22,13 +22,13 @@ from penpuppet.cli.args import (
     add_start,
     append_at,
     audio_arg,
+    ensemble_arg,
     layer_arg,
     list_audio_devices,
-    output_arg,
+    outputs_arg,
     record_arg,
     sacn_in_arg,
     say,
-    show_arg,
 )
 from penpuppet.cli.completion import completes, pens
 from penpuppet.cli.show import exit_code
@@ -39,6 +39,7 @@ if TYPE_CHECKING:
     from penpuppet.pen.source import PenSettings
     from penpuppet.pen.trace import PanelSample
     from penpuppet.show.journal import Lock
+    from penpuppet.show.model import Ensemble, Show
 
 
 def setup_live(p: argparse.ArgumentParser) -> None:
@@ -46,7 +47,9 @@ def setup_live(p: argparse.ArgumentParser) -> None:
         "Performs a show from a pen source, headless: each pen sample, mapped onto the "
         "control panel, poses the character through a key set and drives the output in real "
         "time. With --record the take is journaled as it comes (nothing is lost to a crash) "
-        "and saved into the show when the pen source ends or Ctrl-C stops it."
+        "and saved into the show when the pen source ends or Ctrl-C stops it. In a show of several "
+        "characters the pen performs the --character named and the others play along, each "
+        "on its own output (--output CHARACTER=SPEC)."
     )
     p.epilog = "example: penpuppet live --pen hid --show walk --output pca9685:1 --record mine.json"
     pen = p.add_argument(
@@ -65,7 +68,13 @@ def setup_live(p: argparse.ArgumentParser) -> None:
         "used, else the first)",
     )
     add_start(p)
-    add_output(p)
+    add_output(p, characters=True)
+    p.add_argument(
+        "--character",
+        metavar="NAME",
+        help="in a show of several characters, the one the pen performs (the others play "
+        "along, each on its own --output)",
+    )
     p.add_argument(
         "--fast",
         action="store_true",
@@ -92,8 +101,10 @@ def _live(args: argparse.Namespace, lock: Lock | None) -> int:
 
     from penpuppet.stage.live import live
     from penpuppet.stage.status import StatusLine
+    from penpuppet.stage.troupe import Troupe
 
-    show = show_arg(args.show, quiet=lock is not None)
+    ensemble = ensemble_arg(args.show, quiet=lock is not None)
+    show = _performed(args, ensemble)
     if not show.key_sets:
         raise UsageError(f"show {show.name!r} has no key set to perform through")
     placed = layer_arg(args, show, key_set=args.key_set)
@@ -105,12 +116,14 @@ def _live(args: argparse.Namespace, lock: Lock | None) -> int:
     samples, realtime = _pen_source(args, show.pen, ks.cols / ks.rows)
     desk = sacn_in_arg(args, show)
     try:
-        audio = audio_arg(args, show) if realtime else None  # the sound plays as performed
-        output = output_arg(args, show, audio)
+        audio = audio_arg(args, ensemble) if realtime else None  # the sound plays as performed
+        outputs = outputs_arg(args, ensemble, audio)
     except BaseException:
         if desk is not None:
             desk.close()
         raise
+    output = outputs.pop(show.name)
+    along = Troupe.of(ensemble, outputs) if outputs else None
     if desk is not None:
         from penpuppet.control.sacn_in import DeskOutput
 
@@ -128,6 +141,7 @@ def _live(args: argparse.Namespace, lock: Lock | None) -> int:
         status=StatusLine(),
         lock=lock,
         audio=audio,
+        along=along,
     )
     if result.error is not None:
         print(f"penpuppet: {result.error}; they are saved in {args.record}", file=sys.stderr)
@@ -137,6 +151,25 @@ def _live(args: argparse.Namespace, lock: Lock | None) -> int:
               file=sys.stderr)  # fmt: skip
         return 1
     return exit_code(result)
+
+
+def _performed(args: argparse.Namespace, ensemble: Ensemble) -> Show:
+    """The character ``--character`` names (the show itself, for a show of one)."""
+    solo = ensemble.solo()
+    if solo is not None and args.character in (None, solo.name):
+        return solo
+    if args.character is None or args.character not in ensemble.names:
+        said = "has no character {args.character!r}" if args.character else "has"
+        raise UsageError(
+            f"show {args.show} {said.format(args=args)} {len(ensemble.characters)} characters "
+            f"({', '.join(ensemble.names)}): say which the pen performs with --character NAME"
+        )
+    if args.record:
+        raise UsageError(
+            f"--record: show {args.show} has several characters, and a take is recorded into "
+            "a show of one (record into the character's own show)"
+        )
+    return ensemble.character(args.character).show
 
 
 def _pen_source(

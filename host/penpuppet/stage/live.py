@@ -21,6 +21,7 @@ from penpuppet.show.recording import Recorder
 from penpuppet.sound.clock import AudioClock
 from penpuppet.stage.play import Audio
 from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
+from penpuppet.stage.troupe import Troupe
 
 
 @dataclass(frozen=True)
@@ -48,6 +49,7 @@ def live(
     stamped: bool = False,
     lock: Lock | None = None,
     audio: Audio | None = None,
+    along: Troupe | None = None,
 ) -> LiveResult:
     """Perform ``samples`` into ``layer`` through ``key_set``, the other layers playing along.
 
@@ -56,7 +58,8 @@ def live(
     before it loaded the show). ``stamped`` says the samples carry this clock's times (a live
     tablet), so the status can show the latency from report to pose. With ``audio`` (real
     time only) the show's sound plays from ``start``, and each sample waits for the audio to
-    reach its time, so the take lines up with the sound the performer heard.
+    reach its time, so the take lines up with the sound the performer heard. ``along``: the
+    show's other characters, each sent its pose for the same show time as every sample's.
     """
     recorder = (
         Recorder(show, record_to, layer, start=start, key_set=key_set, clock=clock, lock=lock)
@@ -105,6 +108,8 @@ def live(
                 ),
             )
             output.send(pose, s.t if stamped else None)  # stamped: when its report came
+            if along is not None:
+                along.send(start + rel, s.t if stamped else None)
             if recorder is not None:
                 try:
                     recorder.add(rel, s.x, s.y, s.pressure, s.buttons, s.tilt_x, s.tilt_y)
@@ -130,7 +135,11 @@ def live(
     except KeyboardInterrupt:
         interrupted = True
     finally:
-        output.stop()
+        try:
+            output.stop()
+        finally:
+            if along is not None:
+                along.stop()
         priority.close()
         recorded = len(recorder) if recorder is not None else 0
         if recorder is not None:
@@ -140,8 +149,13 @@ def live(
     if status:
         what = f", recorded {recorded} samples to {record_to}" if recorder is not None else ""
         end = final_lines(f"live: {done} samples{what}", output.figures(), status.end_width)
+        for part in along.parts if along is not None else ():
+            end += final_lines(f"{part.name} along", part.output.figures(), status.end_width)
         status.done(end)
-    return LiveResult(done, recorded, interrupted, error, output.lost)
+    lost = output.lost
+    for part in along.parts if along is not None else ():
+        lost = lost or (part.output.lost and f"{part.name}: {part.output.lost}")
+    return LiveResult(done, recorded, interrupted, error, lost)
 
 
 def _wait_for(audio: AudioClock, t: float, sleep: Sleep) -> None:

@@ -32,8 +32,12 @@ class Troupe:
 
     @staticmethod
     def of(ensemble: Ensemble, outputs: Mapping[str, Output]) -> Troupe:
-        """Each character on its output in ``outputs`` (one for each)."""
-        parts = (Part(c.name, c.show.composer, outputs[c.name]) for c in ensemble.characters)
+        """Each character given an output in ``outputs`` on it, in the show's order."""
+        parts = (
+            Part(c.name, c.show.composer, outputs[c.name])
+            for c in ensemble.characters
+            if c.name in outputs
+        )
         return Troupe(ensemble.name, tuple(parts))
 
     def send(self, t: float, now: float | None = None) -> None:
