@@ -107,7 +107,7 @@ def test_one_character_commands_refuse_a_show_of_several_naming_them(tmp_path: P
         load_show(tmp_path / "duet.json")
     assert str(e.value.problems[0]) == (
         "$.characters: 2 characters (shadow, skull): this takes a show of one character "
-        "(only play, live and check read more)"
+        "(only play, live, serve and check read more)"
     )
     assert load_ensemble(tmp_path / "duet.json").names == ("shadow", "skull")
 

@@ -8,14 +8,14 @@ import contextlib
 import sys
 from typing import TYPE_CHECKING
 
-from penpuppet.cli.args import OUTPUT_SPECS, UsageError, add_seconds, add_show, say, show_arg
+from penpuppet.cli.args import OUTPUT_SPECS, UsageError, add_seconds, add_show, ensemble_arg, say
 from penpuppet.cli.completion import completes, outputs
 from penpuppet.cli.timecode import add_timecode, open_timecode
 
 if TYPE_CHECKING:
     from penpuppet.control.midi_cues import Fader
     from penpuppet.puppet.backend import Output
-    from penpuppet.show.model import Show
+    from penpuppet.show.model import Ensemble, Show
 
 
 def setup_serve(p: argparse.ArgumentParser) -> None:
@@ -27,7 +27,9 @@ def setup_serve(p: argparse.ArgumentParser) -> None:
         "so hosts chasing one timecode play their cues alike; --mtc-out sends the cue clock. "
         "It listens on 127.0.0.1 unless --listen says otherwise, and says where on its first "
         "line. Ctrl-C or SIGTERM stops it with every output in its safe state (exit 0); exit "
-        "1 if an output was lost and never came back."
+        "1 if an output was lost and never came back. A show of several characters plays each "
+        "one's idle cue on its own outputs, all on one clock, and takes cues for each by name "
+        "(/penpuppet/CHARACTER/go CUE)."
     )
     p.epilog = "example: penpuppet serve shadow-play --output feetech:/dev/ttyUSB0 --osc 53100"
     add_show(p)
@@ -36,7 +38,9 @@ def setup_serve(p: argparse.ArgumentParser) -> None:
         "--output",
         action="append",
         metavar="SPEC",
-        help=f"the puppet's output: {specs}; once for each output (default: sim)",
+        help=f"the puppet's output: {specs}; once for each output (default: sim); for a "
+        "show of several characters, CHARACTER=SPEC for each of a character's outputs (one "
+        "not given plays to sim)",
     )
     completes(action, outputs)
     p.add_argument(
@@ -95,16 +99,17 @@ def cmd_serve(args: argparse.Namespace) -> int:
         out_to = _host_port(args.osc_out) if args.osc_out is not None else None
     except ValueError as e:
         raise UsageError(str(e)) from None
-    show = show_arg(args.show)
-    faders = _faders(args.midi_cc or [], args.midi is not None, channels(show.rig), show.rig.name)
+    show = ensemble_arg(args.show)
+    first = show.characters[0].show  # MIDI faders and --osc-out are the first character's
+    faders = _faders(args.midi_cc or [], args.midi is not None, channels(first.rig), first.rig.name)
     with contextlib.ExitStack() as opened:  # what is open so far, closed if the next fails
-        outputs = _outputs(args.output or ["sim"], show)
-        for o in outputs:
+        cast = _cast(args.output or ["sim"], show, args.show)
+        for o in (o for each in cast.values() for o in each):
             opened.callback(o.stop)
         try:
             server = OscServer(listen)
             opened.callback(server.close)
-            pose_out = None if out_to is None else PoseOut(out_to, channels(show.rig))
+            pose_out = None if out_to is None else PoseOut(out_to, channels(first.rig))
             if pose_out is not None:
                 opened.callback(pose_out.close)
             midi = None
@@ -118,10 +123,15 @@ def cmd_serve(args: argparse.Namespace) -> int:
         chase, mtc = open_timecode(args)
         opened.pop_all()  # serve closes them all from here on
     host, port = server.address
-    say(f"serve {show.name}: OSC on {host}:{port}, cues: {', '.join(c.name for c in show.cues)}")
+    cues = [
+        (f"{c.name}: " if len(show.characters) > 1 else "")
+        + (", ".join(cue.name for cue in c.show.cues) or "none")
+        for c in show.characters
+    ]
+    say(f"serve {show.name}: OSC on {host}:{port}, cues: {'; '.join(cues)}")
     result = serve(
         show,
-        outputs,
+        cast,
         server,
         status=StatusLine(),
         max_seconds=args.seconds,
@@ -166,6 +176,40 @@ def _host_port(text: str) -> tuple[str, int]:
     if not (host and port.isdigit() and 0 < int(port) <= 65535):
         raise ValueError(f"--osc-out: expected HOST:PORT, got {text!r}")
     return host.strip("[]"), int(port)
+
+
+def _cast(specs: list[str], show: Ensemble, given: str) -> dict[str, list[Output]]:
+    """Each character's outputs: ``--output SPEC`` for a show of one, CHARACTER=SPEC for
+    any; a character of several given none plays to sim (said). One that cannot be opened
+    stops those opened before it."""
+    solo = show.solo()
+    wanted: dict[str, list[str]] = {c.name: [] for c in show.characters}
+    for value in specs:
+        name, sep, spec = value.partition("=")
+        if not sep and solo is not None:
+            name, spec = solo.name, value
+        elif not sep or name not in wanted:
+            said = f"has no character {name!r}" if sep else f"has {len(wanted)} characters"
+            raise UsageError(
+                f"--output {value}: show {given} {said} ({', '.join(wanted)}): give each "
+                "character's outputs as --output CHARACTER=SPEC"
+            )
+        wanted[name].append(spec)
+    if rest := [n for n, each in wanted.items() if not each]:
+        if solo is None:
+            say(f"{', '.join(rest)} {'plays' if len(rest) == 1 else 'play'} to sim (no "
+                f"--output {rest[0]}=SPEC)")  # fmt: skip
+        for name in rest:
+            wanted[name] = ["sim"]
+    cast: dict[str, list[Output]] = {}
+    try:
+        for c in show.characters:
+            cast[c.name] = _outputs(wanted[c.name], c.show)
+    except BaseException:
+        for o in (o for each in cast.values() for o in each):
+            o.stop()
+        raise
+    return cast
 
 
 def _outputs(specs: list[str], show: Show) -> list[Output]:

@@ -59,16 +59,22 @@ SPACE: dict[str, tuple[tuple[tuple[Callable[[Any], bool], ...], ...], bool]] = {
 }
 
 
+# the commands a character of the show may be named in: /penpuppet/CHARACTER/go wave
+FOR_CHARACTER = frozenset({"go", "stop", "channel", "release", "cues"})
+
+
 @dataclass(frozen=True)
 class Command:
-    name: str  # the address after /penpuppet/
+    name: str  # the address after /penpuppet/ (and after the character's name)
     args: tuple[Any, ...]
     sender: Address
     query: bool
+    character: str | None = None  # None: the show's first character (its only one, often)
 
     @property
     def address(self) -> str:
-        return f"{PREFIX}/{self.name}"
+        at = "" if self.character is None else f"/{self.character}"
+        return f"{PREFIX}{at}/{self.name}"
 
 
 @dataclass
@@ -210,13 +216,16 @@ class OscServer:
             return
         for address, args in messages:
             name = address[len(PREFIX) + 1 :] if address.startswith(PREFIX + "/") else ""
-            if name not in SPACE:
+            character, _, own = name.rpartition("/")
+            if character and not ("/" not in character and own in FOR_CHARACTER):
+                own = ""  # a deeper address, or a command for the whole show
+            if own not in SPACE:
                 self.counts.ignored += 1
                 continue
-            command = Command(name, args, sender, SPACE[name][1])
-            if not check(name, args):
+            command = Command(own, args, sender, SPACE[own][1], character or None)
+            if not check(own, args):
                 self.counts.refused += 1
-                self.reply(command, "error", f"{command.address}: {usage(name)}")
+                self.reply(command, "error", f"{command.address}: {usage(own)}")
                 continue
             self.submit(command)
 

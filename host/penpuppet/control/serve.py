@@ -21,7 +21,7 @@ import contextlib
 import math
 import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass, replace
 from pathlib import Path, PurePosixPath
 from typing import Any
@@ -40,8 +40,8 @@ from penpuppet.puppet.model import speed_limits
 from penpuppet.puppet.output import PuppetOutput
 from penpuppet.puppet.pacing import realtime_priority
 from penpuppet.rig.pose import Pose
-from penpuppet.show.model import Show
-from penpuppet.show.recovery import open_show
+from penpuppet.show.model import Ensemble, Show
+from penpuppet.show.recovery import open_ensemble
 from penpuppet.stage.showclock import RUNNING, ChasedTime
 from penpuppet.stage.status import Clock, Sleep, StatusLine, final_lines, live_line
 
@@ -75,34 +75,72 @@ def show_spec_problem(spec: str) -> str | None:
     return None
 
 
+@dataclass
+class Actor:
+    """One character served: its show, its outputs, the speed limits their puppets put on
+    its channels, its cues compiled and what of them plays."""
+
+    show: Show
+    outputs: list[Output]
+    speed: np.ndarray
+    deck: CueDeck
+    state: CueState
+
+    @staticmethod
+    def of(show: Show, outputs: Sequence[Output], t: float) -> Actor:
+        speed = output_speed_limits(show, outputs)
+        deck = show.cue_deck(speed)
+        return Actor(show, list(outputs), speed, deck, deck.start(t))
+
+
 class Controller:
-    """The shows, the cue engine's state and the transport, and what each command does."""
+    """The show's characters (each an Actor), the one transport, and what each command does.
+    A command that names no character is the first character's (a show's only one, often);
+    ``play``, ``pause``, ``seek`` and ``load`` are the whole show's."""
 
     def __init__(
         self,
-        show: Show,
-        outputs: Sequence[Output],
+        show: Show | Ensemble,
+        outputs: Sequence[Output] | Mapping[str, Sequence[Output]],
         clock: Clock,
         chase: TimecodeInput | None = None,
     ) -> None:
-        self.show, self.outputs, self.clock = show, list(outputs), clock
+        """``show``: one character on ``outputs``, or a show of several, each character on
+        its outputs by name."""
+        if isinstance(show, Show):
+            assert not isinstance(outputs, Mapping)
+            show, outputs = Ensemble.of(show), {show.name: outputs}
+        assert isinstance(outputs, Mapping)
+        self.ensemble, self.clock = show, clock
         self.chase = chase
         self.chased = None if chase is None else ChasedTime(chase, math.inf)
         self.folder = Path(show.folder) if show.folder else Path.cwd()
-        self.speed = output_speed_limits(show, outputs)
-        self.deck: CueDeck = show.cue_deck(self.speed)
         self.transport = Transport(math.inf)
         now = clock()
         self.transport.seek(0.0, now)
         self.transport.play(now)
-        self.state: CueState = self.deck.start(0.0)
+        self.actors = [Actor.of(c.show, outputs[c.name], 0.0) for c in show.characters]
         self.frames = 0
         self._loading: threading.Thread | None = None
-        self._loaded: tuple[Command, Show | None, str | None] | None = None
+        self._loaded: tuple[Command, Ensemble | None, str | None] | None = None
         self.server: OscServer | None = None
         self.midi: MidiCues | None = None
         self.pose_out: PoseOut | None = None
         self.mtc_out: MtcOut | None = None
+
+    @property
+    def first(self) -> Actor:
+        return self.actors[0]
+
+    @property
+    def state(self) -> CueState:
+        """The first character's cues, as they play (``first.state``)."""
+        return self.first.state
+
+    @property
+    def outputs(self) -> list[Output]:
+        """Every character's outputs."""
+        return [o for a in self.actors for o in a.outputs]
 
     @property
     def t(self) -> float | None:
@@ -111,31 +149,35 @@ class Controller:
         return self.transport.position(now) if self.chased is None else self.chased.time(now)
 
     def frame(self) -> Pose | None:
-        """The pose now, sent to every output (none before the timecode locks: the outputs
-        stay where they are)."""
+        """The pose now of every character, each sent to its outputs, and the first's
+        returned (none before the timecode locks: the outputs stay where they are)."""
         self._take_loaded()
         t = self.t
         if t is None:
             return None
-        if self._rewound(t):  # the idle cue from here, blending from the pose last sent
-            self.state = replace(self.deck.start(t, self.state), last_at=t)
-        self.state, values = self.deck.advance(self.state, t)
-        pose = Pose(values)
         now = self.clock()
-        for output in self.outputs:
-            output.send(pose, now)
-        if self.pose_out is not None:
-            self.pose_out.send(values, now)
+        shown: Pose | None = None
+        for actor in self.actors:
+            if self._rewound(actor, t):  # the idle cue from here, blending from the last pose
+                actor.state = replace(actor.deck.start(t, actor.state), last_at=t)
+            actor.state, values = actor.deck.advance(actor.state, t)
+            pose = Pose(values)
+            for output in actor.outputs:
+                output.send(pose, now)
+            if actor is self.first:
+                shown = pose
+                if self.pose_out is not None:
+                    self.pose_out.send(values, now)
         if self.mtc_out is not None:
             self.mtc_out.frame(t, now)
         self.frames += 1
-        return pose
+        return shown
 
-    def _rewound(self, t: float) -> bool:
+    def _rewound(self, actor: Actor, t: float) -> bool:
         """The timecode runs again from before the last frame (the cue engine's time only goes
         on: its cues would hold until it came back where it was). While it is held (stopped,
         or parked at a full frame) the pose stands."""
-        last = self.state.last_at
+        last = actor.state.last_at
         running = self.chased is not None and self.chased.state in RUNNING
         return running and last is not None and t < last - REWOUND
 
@@ -153,35 +195,36 @@ class Controller:
             return "error", "waiting for timecode (--chase): cues go once it locks"
         t = 0.0 if shown is None else shown
         try:
+            actor = self._actor(command.character)
             if name == "go":
-                self.state = self.deck.go(self.state, args[0], t)
+                actor.state = actor.deck.go(actor.state, args[0], t)
             elif name == "stop":
-                self.state = self.deck.stop(self.state, t, args[0] if args else None)
+                actor.state = actor.deck.stop(actor.state, t, args[0] if args else None)
             elif name == "play":
                 self.transport.play(now)
             elif name == "pause":
                 self.transport.pause(now)
             elif name == "seek":
-                self.state = self.deck.seek(self.state, float(args[0]), t)
+                for a in self.actors:
+                    a.state = a.deck.seek(a.state, float(args[0]), t)
             elif name == "channel":
-                self.state = self.deck.set_live(self.state, args[0], self._value(*args))
+                value = self._value(actor.show, *args)
+                actor.state = actor.deck.set_live(actor.state, args[0], value)
             elif name == "release":
-                self.state = self.deck.release(self.state, t, args[0] if args else None)
-            elif name == "fader":
+                actor.state = actor.deck.release(actor.state, t, args[0] if args else None)
+            elif name == "fader":  # a MIDI controller holds a channel of the first character
                 assert self.midi is not None  # only MIDI sends it
                 channel, value = self.midi.fader_value(args[0])
-                self.state = self.deck.set_live(self.state, channel, self._value(channel, value))
+                held = self._value(self.first.show, channel, value)
+                self.first.state = self.first.deck.set_live(self.first.state, channel, held)
             elif name == "note":
-                cue = next((c.name for c in self.deck.cues.values() if c.note == args[0]), None)
-                if cue is None:
-                    return "error", f"no cue has note {args[0]}"
-                self.state = self.deck.go(self.state, cue, t)
+                return self._note(args[0], t)
             elif name == "load":
                 return self._load(command)
             elif name == "cues":
                 return "ok", [
                     {"name": c.name, "policy": c.policy, "idle": c.idle, "loop": c.loops}
-                    for c in self.deck.cues.values()
+                    for c in actor.deck.cues.values()
                 ]
             elif name == "status":
                 return "ok", self.status()
@@ -191,10 +234,30 @@ class Controller:
         except ValueError as e:
             return "error", str(e)
 
-    def _value(self, channel: str, value: float) -> float:
+    def _actor(self, character: str | None) -> Actor:
+        if character is None:
+            return self.first
+        for actor in self.actors:
+            if actor.show.name == character:
+                return actor
+        names = ", ".join(a.show.name for a in self.actors)
+        raise KeyError(f"no character {character!r} in show {self.ensemble.name!r} ({names})")
+
+    def _note(self, note: int, t: float) -> tuple[str, Any]:
+        """A MIDI note fires each character's cue of that note (one note can start a duet)."""
+        fired = []
+        for actor in self.actors:
+            cue = next((c.name for c in actor.deck.cues.values() if c.note == note), None)
+            if cue is not None:
+                actor.state = actor.deck.go(actor.state, cue, t)
+                fired.append(cue)
+        return ("ok", None) if fired else ("error", f"no cue has note {note}")
+
+    @staticmethod
+    def _value(show: Show, channel: str, value: float) -> float:
         """A joint's value is given in degrees, the root's place in rig units."""
-        if channel not in channels(self.show.rig):
-            raise KeyError(f"no channel {channel!r} in rig {self.show.rig.name!r}")
+        if channel not in channels(show.rig):
+            raise KeyError(f"no channel {channel!r} in rig {show.rig.name!r}")
         if not (math.isfinite(value) and abs(value) <= LIMIT):  # as a file's numbers are held
             unit = "rig units" if channel in ("root_x", "root_y") else "degrees"
             raise ValueError(f"{channel}: expected a value within {LIMIT:g} {unit}, got {value:g}")
@@ -203,22 +266,24 @@ class Controller:
     def status(self) -> dict[str, Any]:
         shown = self.t
         t = 0.0 if shown is None else shown
-        figures = [o.figures() for o in self.outputs]
-        chased = self.chased
-        return {
-            "show": self.show.name,
+        chased, first = self.chased, self.first
+        told = {
+            "show": self.ensemble.name,
             "clock": None if shown is None else round(t, 4),
             "playing": self.transport.playing if chased is None else chased.state in RUNNING,
             **({"timecode": self.chase.describe(self.clock())} if self.chase else {}),
-            **self.deck.describe(self.state, t),
+            **first.deck.describe(first.state, t),
             "frames": self.frames,
-            "outputs": [
-                {"name": f.name, "state": f.state, "frames": f.frames, "faults": list(f.faults)}
-                for f in figures
-            ],
+            "outputs": _told(self.outputs),
             "osc": self.server.counts.as_dict() if self.server else None,
             **({"midi": vars(self.midi.counts).copy()} if self.midi else {}),
         }
+        if len(self.actors) > 1:  # the top level's cues are the first character's, as asked
+            told["characters"] = [
+                {"name": a.show.name, **a.deck.describe(a.state, t), "outputs": _told(a.outputs)}
+                for a in self.actors
+            ]
+        return told
 
     # -- loading beside the loop ------------------------------------------------------------------
 
@@ -232,7 +297,7 @@ class Controller:
 
         def load() -> None:
             try:
-                show = open_show(path).show
+                show, _ = open_ensemble(path)
             except Exception as e:  # a file that is not a show: said to the sender
                 self._loaded = (command, None, str(e).splitlines()[0])
             else:
@@ -249,24 +314,41 @@ class Controller:
         if show is not None:
             error = self._take_over(show)
         if self.server is not None:
-            self.server.reply(command, "error" if error else "ok", error or self.show.name)
+            self.server.reply(command, "error" if error else "ok", error or self.ensemble.name)
 
-    def _take_over(self, show: Show) -> str | None:
-        """``show`` in place of the one served, or why not."""
-        if show.rig.joint_names != self.show.rig.joint_names:
-            return f"rig {show.rig.name!r} has other joints than {self.show.rig.name!r} served"
-        try:
-            deck = show.cue_deck(self.speed)
-        except ValueError as e:
-            return str(e)
-        self.show, self.deck = show, deck
-        self.state = deck.start(self.t or 0.0, self.state)
+    def _take_over(self, show: Ensemble) -> str | None:
+        """``show`` in place of the one served, or why not: as many characters, each with
+        the joints of the one it replaces (in order), whose outputs it takes."""
+        if len(show.characters) != len(self.actors):
+            return f"{len(show.characters)} characters: the show served has {len(self.actors)}"
+        decks = []
+        for c, actor in zip(show.characters, self.actors, strict=True):
+            rig, served = c.show.rig, actor.show.rig
+            if rig.joint_names != served.joint_names:
+                return f"rig {rig.name!r} has other joints than {served.name!r} served"
+            try:
+                decks.append(c.show.cue_deck(actor.speed))
+            except ValueError as e:
+                return str(e)
+        t = self.t or 0.0
+        for c, actor, deck in zip(show.characters, self.actors, decks, strict=True):
+            actor.show, actor.deck = c.show, deck
+            actor.state = deck.start(t, actor.state)
+        self.ensemble = show
         return None
 
 
+def _told(outputs: Sequence[Output]) -> list[dict[str, Any]]:
+    figures = [o.figures() for o in outputs]
+    return [
+        {"name": f.name, "state": f.state, "frames": f.frames, "faults": list(f.faults)}
+        for f in figures
+    ]
+
+
 def serve(
-    show: Show,
-    outputs: Sequence[Output],
+    show: Show | Ensemble,
+    outputs: Sequence[Output] | Mapping[str, Sequence[Output]],
     server: OscServer,
     *,
     rate: float = 50.0,
@@ -282,9 +364,11 @@ def serve(
     mtc_out: MtcOut | None = None,
 ) -> ServeResult:
     """Run until ``max_seconds``, ``halt`` or Ctrl-C (SIGTERM), then every output in its safe
-    state. ``ready`` is given the controller before the first frame (a test's or bench's look
-    inside). ``chase``: the cue clock follows that timecode; ``mtc_out``: sends the cue clock."""
+    state; ``show`` and ``outputs`` as the Controller takes them. ``ready`` is given the
+    controller before the first frame (a test's or bench's look inside). ``chase``: the cue
+    clock follows that timecode; ``mtc_out``: sends the cue clock."""
     control = Controller(show, outputs, clock, chase)
+    every = control.outputs
     control.server, control.midi, control.pose_out = server, midi, pose_out
     control.mtc_out = mtc_out
     if ready is not None:
@@ -316,7 +400,7 @@ def serve(
                     if status:
                         status.say(line)
                 if status and status.due():
-                    status.update(live_line(_head(control), outputs[0].figures(), status.width))
+                    status.update(live_line(_head(control), every[0].figures(), status.width))
                 wake = min(next_frame, last_frame + EARLY * period) if pending else next_frame
                 delay = wake - clock()
                 if delay > 0:
@@ -324,7 +408,7 @@ def serve(
         except KeyboardInterrupt:
             interrupted = True
         finally:
-            for output in outputs:
+            for output in every:
                 output.stop()
             server.close()
             if midi is not None:
@@ -332,10 +416,10 @@ def serve(
             for port in (pose_out, chase, mtc_out):
                 if port is not None:
                     port.close()
-    lost = "; ".join(o.lost for o in outputs if o.lost) or None
+    lost = "; ".join(o.lost for o in every if o.lost) or None
     if status:
-        head = f"serve {control.show.name}: {control.frames} frames"
-        lines = [line for o in outputs for line in final_lines(head, o.figures(), status.end_width)]
+        head = f"serve {control.ensemble.name}: {control.frames} frames"
+        lines = [line for o in every for line in final_lines(head, o.figures(), status.end_width)]
         status.done(lines)
     return ServeResult(control.frames, interrupted, lost)
 
@@ -343,13 +427,17 @@ def serve(
 def _head(control: Controller) -> str:
     """``serve shadow-play wave+stand 1.20 s``: the show, what plays and where (and the
     timecode's state, chasing one)."""
-    t, chased = control.t, control.chased
+    t, chased, name = control.t, control.chased, control.ensemble.name
     if t is None:
-        return f"serve {control.show.name} waiting for timecode"
+        return f"serve {name} waiting for timecode"
     words = "" if chased is None else f" {chased.words()}"
-    state, deck = control.state, control.deck
-    base = state.base
-    playing = "+".join([*(p.cue for p in state.layers), base.cue if base else "rest"])
-    where = deck.clips[base.cue].local(base, t) if base else 0.0
+    parts = []
+    for actor in control.actors:
+        state, deck = actor.state, actor.deck
+        base = state.base
+        playing = "+".join([*(p.cue for p in state.layers), base.cue if base else "rest"])
+        where = deck.clips[base.cue].local(base, t) if base else 0.0
+        who = f"{actor.show.name} " if len(control.actors) > 1 else ""
+        parts.append(f"{who}{playing} {where:.2f} s")
     paused = "" if control.transport.playing else " paused"
-    return f"serve {control.show.name} {playing} {where:.2f} s{paused}{words}"
+    return f"serve {name} {', '.join(parts)}{paused}{words}"

@@ -29,7 +29,7 @@ CHARACTER_SHOWS = {
     "skull": "hello",
 }
 # the commands that read a show of several characters
-SEVERAL = "play, live and check"
+SEVERAL = "play, live, serve and check"
 SHOWS = Library("penpuppet.show", "show", CHARACTER_SHOWS, "or a character")
 
 
