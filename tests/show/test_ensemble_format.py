@@ -13,7 +13,7 @@ from typing import Any
 import pytest
 
 from conftest import run_cli
-from penpuppet.fileio import FormatError
+from penpuppet.fileio import FileProblem, FormatError
 from penpuppet.puppet.files import save_puppet
 from penpuppet.show.codec import show_to_dict
 from penpuppet.show.ensemble import dumps_ensemble, ensemble_from_dict, ensemble_to_dict
@@ -188,3 +188,18 @@ def test_check_tells_each_character_and_finds_its_problems(tmp_path: Path) -> No
     )
     (tmp_path / "jaw.png").write_bytes(b"not a png")
     assert run_cli("check", str(tmp_path / "duet.json")).returncode == 1
+
+
+def test_one_character_is_never_saved_over_a_show_of_several(tmp_path: Path) -> None:
+    path = tmp_path / "duet.json"
+    save_ensemble(duet(), path)
+    before = path.read_bytes()
+    with pytest.raises(FileProblem) as e:
+        save_show(load_show("walk"), path)
+    assert "holds a show of 2 characters (shadow, skull): one character saved over it" in str(
+        e.value
+    )
+    assert path.read_bytes() == before
+    save_ensemble(duet(), path)  # the whole show may be saved there, and a show of one
+    save_show(load_show("walk"), tmp_path / "walk.json")  # over a show of one, as ever
+    save_show(load_show("walk"), tmp_path / "walk.json")

@@ -10,9 +10,11 @@ import os
 from pathlib import Path
 
 from penpuppet.fileio import (
+    FileProblem,
     FormatError,
     Library,
     Problem,
+    penpuppet_kind,
     read_document,
     write_atomic,
 )
@@ -87,8 +89,34 @@ def _shown(spec: str | os.PathLike[str]) -> str:
 
 def save_show(show: Show, path: str | os.PathLike[str]) -> None:
     """Saves atomically; the bytes are read back by the loader first, so a saved show always
-    loads (what it refuses raises FormatError and nothing is written)."""
+    loads (what it refuses raises FormatError and nothing is written). A file that holds a
+    show of several characters is not replaced by one character (``refuse_several``)."""
+    refuse_several(path)
     save_ensemble(Ensemble.of(show), path)
+
+
+def refuse_several(path: str | os.PathLike[str]) -> None:
+    """FileProblem if ``path`` holds a show of several characters (or one placed on a
+    stage), which a show of one saved there would lose: the app, a recording and every
+    other writer of one character refuse it rather than lose the others."""
+    try:
+        data = Path(path).read_bytes() if penpuppet_kind(path) == SHOW_FORMAT else b""
+    except OSError:
+        return  # not there, or not readable: the writer says what it meets
+    if b'"characters"' not in data:
+        return  # (a show of one has no such key; a name that says it is read on)
+    try:
+        there = ensemble_from_dict(json.loads(data))
+    except (ValueError, FormatError):
+        return  # not a show this reads: replacing it is the writer's own rule
+    if there.solo() is None:
+        names = ", ".join(there.names)
+        raise FileProblem(
+            path,
+            None,
+            f"holds a show of {len(there.characters)} characters ({names}): one character saved "
+            "over it would lose the others (save it under another name)",
+        )
 
 
 def save_ensemble(ensemble: Ensemble, path: str | os.PathLike[str]) -> None:
