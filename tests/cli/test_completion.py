@@ -61,7 +61,7 @@ def tab(line: str, cwd: Path) -> list[str]:
         ("penpuppet flash --port x --board nano", ["nano", "nano-old"]),
         ("penpuppet play w", ["walk"]),  # a bundled show
         ("penpuppet export sl", ["slither"]),
-        ("penpuppet gui d", ["dog"]),  # a character, for its show
+        ("penpuppet gui do", ["dog"]),  # a character, for its show
         ("penpuppet ik sn", ["snake"]),  # a rig
         ("penpuppet play walk --output fe", ["feetech:"]),  # an output
         # bash breaks words at ":" (COMP_WORDBREAKS): what follows the colon is offered

@@ -203,3 +203,16 @@ def test_one_character_is_never_saved_over_a_show_of_several(tmp_path: Path) -> 
     save_ensemble(duet(), path)  # the whole show may be saved there, and a show of one
     save_show(load_show("walk"), tmp_path / "walk.json")  # over a show of one, as ever
     save_show(load_show("walk"), tmp_path / "walk.json")
+
+
+def test_the_bundled_duet_is_as_its_builder_makes_it_and_the_app_lists_it_not() -> None:
+    from penpuppet.show.examples import ENSEMBLES
+    from penpuppet.show.files import SHOWS, library_names
+
+    assert SHOWS.path("duet") is None  # a bundled name, not a file here
+    library = Path(__file__).parents[2] / "host" / "penpuppet" / "show" / "library"
+    assert (library / "duet.json").read_text() == dumps_ensemble(ENSEMBLES["duet"]())
+    duet_show = load_ensemble("duet")
+    assert duet_show.names == ("shadow", "skull") and duet_show.duration == 6.4
+    assert "duet" in library_names() and "duet" not in library_names(one_character=True)
+    assert set(library_names(one_character=True)) == set(library_names()) - {"duet"}

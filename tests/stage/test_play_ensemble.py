@@ -223,3 +223,10 @@ def test_live_on_a_show_of_several_names_the_character_it_performs(tmp_path: Pat
     recorded = run_cli(*base, "--character", "skull", "--record", str(f))
     assert recorded.returncode == 1 and "--record: show" in recorded.stderr
     assert load_ensemble_file(f).names == ("shadow", "skull")  # untouched
+
+
+def test_the_bundled_duet_plays_with_no_output_given_every_character_to_sim() -> None:
+    played = run_cli("play", "duet", "--to", "0.2", "--audio-device", "null")
+    assert played.returncode == 0, played.stderr
+    assert "penpuppet: shadow, skull play to sim (no --output shadow=SPEC)" in played.stderr
+    assert "  shadow; sim " in played.stderr and "  skull; sim " in played.stderr

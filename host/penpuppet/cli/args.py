@@ -120,8 +120,8 @@ def size(text: str) -> tuple[int, int]:
 # -- shared options ------------------------------------------------------------------------------
 
 SHOW_HELP = (
-    "a show file, a bundled show (walk, long-jump, trot, slither, shadow-play, hello) or a "
-    "character, for its show (child, dog, snake, shadow, skull)"
+    "a show file, a bundled show (walk, long-jump, trot, slither, shadow-play, hello; duet, "
+    "of two characters) or a character, for its show (child, dog, snake, shadow, skull)"
 )
 OUTPUT_SPECS = {name: entry.usage for name, entry in OUTPUTS.items()}  # the help's list
 
@@ -376,7 +376,7 @@ def outputs_arg(
 
     given: dict[str, str] = {}
     solo = ensemble.solo()
-    for value in args.output or ["sim"]:
+    for value in args.output or (["sim"] if solo is not None else []):  # (none: all to sim)
         name, sep, spec = value.partition("=")
         if not sep and solo is not None:
             name, spec = solo.name, value

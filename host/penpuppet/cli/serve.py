@@ -103,7 +103,7 @@ def cmd_serve(args: argparse.Namespace) -> int:
     first = show.characters[0].show  # MIDI faders and --osc-out are the first character's
     faders = _faders(args.midi_cc or [], args.midi is not None, channels(first.rig), first.rig.name)
     with contextlib.ExitStack() as opened:  # what is open so far, closed if the next fails
-        cast = _cast(args.output or ["sim"], show, args.show)
+        cast = _cast(args.output or [], show, args.show)  # (none: sim)
         for o in (o for each in cast.values() for o in each):
             opened.callback(o.stop)
         try:

@@ -191,7 +191,7 @@ class Menus(WindowParts):
     def _fill_library(self) -> None:
         self.library.clear()
         self.library.addItem("Library…", None)
-        for name in shows():
+        for name in shows(one_character=True):  # the app edits one character
             self.library.addItem(f"show: {name}", ("show", name))
         for name in rigs():
             self.library.addItem(f"character: {name}", ("rig", name))

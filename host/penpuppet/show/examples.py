@@ -25,8 +25,8 @@ from penpuppet.puppet import default_puppet
 from penpuppet.puppet.model import Puppet
 from penpuppet.rig import Pose, joint_positions, load_rig, solve_ik
 from penpuppet.rig.model import Rig
-from penpuppet.show.files import save_show
-from penpuppet.show.model import AudioTrack, Show
+from penpuppet.show.files import save_ensemble, save_show
+from penpuppet.show.model import AudioTrack, Character, Ensemble, Placement, Show
 from penpuppet.sound.jaw import jaw_settings, jaw_take
 from penpuppet.sound.lipsync import lip_sync, mouth_take
 from penpuppet.sound.voice import RATE as VOICE_RATE
@@ -371,6 +371,17 @@ def skull_puppets(rig: Rig) -> dict[str, Puppet]:
     return out
 
 
+def build_duet() -> Ensemble:
+    """Two characters on one stage: the shadow puppet walks in, waves and bows while the skull
+    beside it says its line, each on its own puppet (``penpuppet play duet --output
+    shadow=SPEC --output skull=SPEC``), the shadow's cues cued by name in ``serve``."""
+    shadow = replace(build_shadow_play(), name="shadow")
+    hello = build_hello()
+    skull = replace(hello, name="skull", audio=())
+    beside = Placement((60.0, -80.0))  # to the shadow's right, the skull's base on its feet
+    return Ensemble("duet", (Character(shadow), Character(skull, beside)), hello.audio)
+
+
 BUILDERS = {
     "walk": build_walk,
     "long-jump": build_long_jump,
@@ -381,10 +392,16 @@ BUILDERS = {
 }
 
 
+# the bundled shows of several characters
+ENSEMBLES = {"duet": build_duet}
+
+
 def write_library(folder: Path | None = None) -> None:
     folder = folder or Path(__file__).with_name("library")
     for name, build in BUILDERS.items():
         save_show(build(), folder / f"{name}.json")
+    for name, stage in ENSEMBLES.items():
+        save_ensemble(stage(), folder / f"{name}.json")
 
 
 if __name__ == "__main__":

@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+from importlib import resources
 from pathlib import Path
 
 from penpuppet.fileio import (
@@ -35,9 +36,13 @@ SEVERAL = "play, live, serve and check"
 SHOWS = Library("penpuppet.show", "show", CHARACTER_SHOWS, "or a character")
 
 
-def library_names() -> list[str]:
-    """Names of the bundled shows."""
-    return SHOWS.names()
+def library_names(one_character: bool = False) -> list[str]:
+    """Names of the bundled shows (``one_character``: only the shows of one, the app's)."""
+    names = SHOWS.names()
+    if not one_character:
+        return names
+    folder = resources.files("penpuppet.show") / "library"
+    return [n for n in names if b'"characters"' not in (folder / f"{n}.json").read_bytes()]
 
 
 def load_show(spec: str | os.PathLike[str]) -> Show:
