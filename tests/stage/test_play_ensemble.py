@@ -6,16 +6,19 @@ sACN (a loopback receiver), what each received decoded."""
 from __future__ import annotations
 
 import re
+import subprocess
+from collections.abc import Iterator
+from contextlib import contextmanager
 from dataclasses import dataclass, field, replace
 from pathlib import Path
 
 import numpy as np
 import pytest
 
-from conftest import run_cli
+from conftest import CLI, run_cli
 from penpuppet.pen.trace import PanelSample
-from penpuppet.puppet.feetech import protocol
-from penpuppet.puppet.feetech.sim import FeetechEmulator
+from penpuppet.puppet.feetech.bus import FeetechBus
+from penpuppet.puppet.feetech.tables import MODELS
 from penpuppet.puppet.figures import Figures
 from penpuppet.puppet.sacn.sim import SacnReceiver
 from penpuppet.rig import Pose
@@ -26,6 +29,7 @@ from penpuppet.stage.play import play_troupe
 from penpuppet.stage.troupe import Troupe
 
 pytest.importorskip("scservo_sdk")
+CENTRE = MODELS["sts3215"].centre  # where the emulator's servos start
 
 
 def duet() -> Ensemble:
@@ -101,39 +105,49 @@ def test_every_frame_gives_each_character_its_pose_for_the_same_show_time() -> N
     )  # the skull talks: its poses move over that second
 
 
-def goals(log: list[protocol.Packet]) -> dict[int, list[int]]:
-    """Each servo's goal positions as the bus carried them (sync writes from address 42)."""
-    out: dict[int, list[int]] = {}
-    for packet in log:
-        if packet.code != protocol.SYNC_WRITE or packet.params[0] != 42:
-            continue
-        size = packet.params[1]
-        body = packet.params[2:]
-        for k in range(0, len(body), size + 1):
-            ident, data = body[k], body[k + 1 : k + 1 + size]
-            out.setdefault(ident, []).append(int.from_bytes(data[:2], "little"))
-    return out
+@contextmanager
+def feetech_bus(ids: list[int]) -> Iterator[str]:
+    """``penpuppet sim feetech`` on its own process (a loaded machine does not starve its
+    replies as a thread in this one can be starved): its pty's path."""
+    spec = ",".join(str(i) for i in ids)
+    proc = subprocess.Popen(
+        [*CLI, "sim", "feetech", "--ids", spec], stdout=subprocess.PIPE, text=True
+    )
+    try:
+        assert proc.stdout is not None
+        first = proc.stdout.readline().strip()
+        assert first.startswith("pty: "), first
+        yield first.split(" ", 1)[1]
+    finally:
+        proc.terminate()
+        proc.wait(30)
 
 
 def test_two_characters_drive_feetech_and_sacn_together(tmp_path: Path) -> None:
     show = duet()
     save_ensemble(show, tmp_path / "duet.json")
     ids = [ch.address for ch in show.characters[0].show.puppet["feetech"].channels]
-    with FeetechEmulator(ids, record=True) as bus, SacnReceiver() as twin:
+    with feetech_bus(ids) as pty, SacnReceiver() as twin:
         played = run_cli(
             "play", str(tmp_path / "duet.json"), "--from", "2.0", "--to", "2.6",
-            "--output", f"shadow=feetech:{bus.path}",
+            "--output", f"shadow=feetech:{pty}",
             "--output", f"skull=sacn:4@127.0.0.1:{twin.port}",
         )  # fmt: skip
         assert played.returncode == 0, played.stderr
         assert twin.wait(lambda r: r.state(4).terminated)  # the stream ended at the stop
-        carried = goals(bus.log or [])
+        bus = FeetechBus(pty)
+        bus.open()
+        try:
+            present = bus.read_positions(ids)  # where the show's goals took the servos
+        finally:
+            bus.close()
     said = re.search(r"skull; sacn (\d+) frames", played.stderr)
     assert said is not None, played.stderr
     assert twin.state(4).frames == int(said[1]) + 3 and twin.state(4).gaps == 0
     assert len(set(twin.state(4).slots)) > 1  # the skull's channels, decoded: not all alike
-    assert sorted(carried) == sorted(ids)  # every servo of the shadow had its goals
-    assert any(len(set(g)) > 1 for g in carried.values())  # and they moved
+    assert re.search(r"shadow; feetech \d+ frames", played.stderr), played.stderr
+    assert sorted(present) == sorted(ids)
+    assert any(v != CENTRE for v in present.values())  # moved from where they started
 
 
 def test_the_cli_gives_each_character_its_output_and_the_rest_play_to_sim(tmp_path: Path) -> None:
