@@ -165,9 +165,11 @@ def test_the_desk_replaces_its_joints_in_the_poses_sent() -> None:
 
 
 def test_live_with_a_desk_end_to_end(tmp_path) -> None:
+    # six seconds of pen: the sACN stream begins with the first pose, and its soft start (a
+    # quarter of the head's speed) takes three of them to bring the head down to the desk's 0
     trace = tmp_path / "pen.jsonl"
     trace.write_text(
-        "".join(json.dumps({"t": k / 50, "x": 0.5, "y": 0.5}) + "\n" for k in range(150))
+        "".join(json.dumps({"t": k / 50, "x": 0.5, "y": 0.5}) + "\n" for k in range(300))
     )
     with SacnReceiver() as twin:
         inp = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)

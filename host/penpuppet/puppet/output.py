@@ -50,8 +50,9 @@ FRESH = 0.0005  # s: a pose this new when a tick is due goes out at once
 WAIT_FRACTION = 0.5  # of a period: how long a due tick waits for a pose still coming
 INTERVAL_GAIN = 0.2  # how fast the estimate of the input's interval follows it
 SPIN = 0.001  # s: the last of a wait spent awake, so a busy machine's wake-up is not late
-STEADY_SPIN = 0.002  # s: the same for a steady loop, whose ticks are its frames' period (a
-#                      wake-up on a busy machine is up to about 1.7 ms late)
+STEADY_SPIN = 0.002  # s: the same for a steady loop (a busy machine's wake-up: up to 1.7 ms late)
+RECONNECT_S = 0.5  # between attempts to reopen a lost output
+STALL_PERIODS = 2.5  # a frame this late: the device has stood still since the last one
 
 
 def _to_stderr(line: str) -> None:
@@ -62,10 +63,6 @@ def _to_stderr(line: str) -> None:
     except ValueError:  # stderr closed
         return
     print(f"{start}penpuppet: {line}", file=sys.stderr, flush=True)
-
-
-RECONNECT_S = 0.5  # between attempts to reopen a lost output
-STALL_PERIODS = 2.5  # a frame this late: the device has stood still since the last one
 
 
 class OutputStopped(OutputError, RuntimeError):
@@ -244,8 +241,10 @@ class PuppetOutput:
         waits for."""
         self._fresh.clear()
         pose, pose_at = self._latest, self._latest_at
+        if pose is None and self.steady:  # a DMX stream before its first pose: nothing sent
+            return self.safety.position.copy()  # (a chase not yet locked; the node holds)
         if pose is None:
-            target = self.safety.position.copy()  # nothing yet: hold where we started
+            target = self.safety.position.copy()  # nothing yet: hold where it stands
         elif now - self._latest_at > self.input_timeout:
             target = self.safety.rest.copy()  # the input is lost: go to rest, slowly
         else:

@@ -477,3 +477,23 @@ def test_the_twin_follows_each_source_by_its_cid_and_holds_the_highest_priority(
         assert send(backup, 61, end=True).terminated
     main.close()
     backup.close()
+
+
+def test_a_dmx_stream_begins_with_its_first_pose(rig) -> None:
+    """Before any pose (a show waiting for its timecode's lock) nothing goes out: a node not
+    yet told anything holds what it has, where a frame of the start position (rest, for a
+    node that cannot be read) would move the servos (an outsider's finding)."""
+    puppet = calibrated(rig, 16)
+    with SacnReceiver() as twin:
+        clock = ManualClock()
+        out = PuppetOutput(rig, puppet, backend_for(puppet, 6, twin.port), clock=clock,
+                           threaded=False, steady=True, report=lambda s: None).start()  # fmt: skip
+        for _ in range(20):  # 20 periods of the loop, and no pose yet
+            clock.now += out.period
+            out.tick(clock.now)
+        assert out.frames == 0 and not twin.wait(lambda r: r.datagrams > 0, 0.3)
+        out.send(posed(rig, {"knee_l": -20.0}), clock.now)
+        clock.now += out.period
+        out.tick(clock.now)
+        assert out.frames == 1 and twin.wait(lambda r: r.datagrams == 1)
+        out.stop()
