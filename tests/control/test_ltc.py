@@ -250,7 +250,7 @@ def test_play_chases_an_ltc_track_end_to_end_and_bad_sources_are_one_line(tmp_pa
     play.send_signal(signal.SIGINT)
     rest = play.communicate(timeout=30)[1]
     text = "\n".join(lines) + rest
-    assert "penpuppet: timecode locked at 01:00:00:00" in text
+    assert "penpuppet: timecode locked at 01:00:00:01" in text  # (two frames agreeing)
     assert "LTC 01:00:01:" in text and "locked" in text
     assert f"penpuppet: ltc:{track}: the track ended" in text and "Traceback" not in text
     (tmp_path / "notes.wav").write_text("not sound\n")
@@ -263,3 +263,19 @@ def test_play_chases_an_ltc_track_end_to_end_and_bad_sources_are_one_line(tmp_pa
         bad = run_cli("play", "walk", "--output", "sim", "--chase", f"ltc:{source}")
         assert bad.returncode == 1 and said in bad.stderr and "Traceback" not in bad.stderr
         assert bad.stderr.count("\n") == 1, bad.stderr
+
+
+def test_one_misread_frame_moves_nothing_and_a_real_jump_waits_a_frame() -> None:
+    zero = parse_position("01:00:00:00", 1)
+    per = round(RATE / 25)  # samples a frame at 25 fps
+    track = ltc.encode(zero, 60, RATE)
+    stray = ltc.encode(parse_position("02:00:00:00", 1), 1, RATE)  # one frame from elsewhere
+    track[20 * per : 21 * per] = stray[:per]  # as noise might make one frame read
+    chase = Chase(start=zero.time)
+    follow = ltc.LtcChase(chase, RATE)
+    end = chase_blocks(follow, track, 0.0)
+    assert chase.jumps == 0 and follow.doubted >= 2  # the stray, and the frame after it
+    assert chase.time(end + 0.004) == pytest.approx(end, abs=0.002)
+    moved = ltc.encode(parse_position("01:05:00:00", 1), 30, RATE)  # a real jump: followed
+    end = chase_blocks(follow, moved, end)
+    assert chase.jumps == 1 and chase.time(end + 0.004) == pytest.approx(300.0 + 29 / 25, abs=0.05)

@@ -23,7 +23,7 @@ from typing import Any
 
 import numpy as np
 
-from penpuppet.control.mtc import FPS, Position, position_of
+from penpuppet.control.mtc import FPS, Position, frames_a_day, position_of
 
 BITS = 80  # an LTC frame
 QUEUE = 32  # frames the decoder holds until read (read after every write: a few at most)
@@ -259,15 +259,29 @@ def positions(start: Position, frames: int) -> list[Position]:
     return [position_of(start.frame_number + k, start.rate) for k in range(frames)]
 
 
+def _follows(last: LtcFrame | None, f: LtcFrame) -> bool:
+    """``f`` is the frame after ``last``: the next position, at the same rate."""
+    if last is None or last.reverse or f.position.rate != last.position.rate:
+        return False
+    rate = f.position.rate
+    step = (f.position.frame_number - last.position.frame_number) % frames_a_day(rate)
+    return step == 1
+
+
 class LtcChase:
     """LTC captured, block by block, into a ``Chase`` (``control/mtc.py``): each frame's start
     is placed on the caller's clock by the block's capture time (the time its last sample came
-    in), so the chase locks, drifts, freewheels and stops on LTC as it does on MTC."""
+    in), so the chase locks, drifts, freewheels and stops on LTC as it does on MTC. A frame is
+    followed only when it is the one after the frame before: a frame misread in noise (a bit
+    flipped, the drop-frame flag on a 25 fps track) moves nothing, and a lock or a jump waits
+    for a second frame that agrees."""
 
     def __init__(self, chase: Any, sample_rate: int, fps: float = 25.0) -> None:
         self.chase = chase
         self.decoder = LtcDecoder(sample_rate, fps)
         self.reversed = 0  # frames heard backwards
+        self.doubted = 0  # frames not the one after the frame before (a misread, or a jump)
+        self._last: LtcFrame | None = None
 
     def block(self, samples: np.ndarray, captured: float) -> list[LtcFrame]:
         """The next captured samples; ``captured`` is when the last of them came in."""
@@ -276,11 +290,14 @@ class LtcChase:
         rate = self.decoder.sample_rate
         for f in frames:
             at = captured - (end - f.start) / rate  # when its first bit was heard
+            last, self._last = self._last, f
             if f.reverse:
                 self.reversed += 1
                 self.chase.backwards(at)
-            else:
+            elif _follows(last, f):
                 self.chase.frame(f.position, at, captured)
+            else:  # a frame is believed when the next one follows it: one misread in noise
+                self.doubted += 1  # moves nothing, a real jump waits a frame
         return frames
 
     def close(self) -> None:
