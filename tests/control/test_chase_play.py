@@ -112,6 +112,10 @@ def test_serve_sends_nothing_before_the_lock_and_cues_go_at_the_timecode_s_time(
         "waiting for timecode (--chase): cues go once it locks",
     )
     assert control.apply(Command("pause", (), ("127.0.0.1", 1), False))[0] == "error"
+    for held in (("channel", ("hand_f", 60.0)), ("release", ())):  # (an outsider found channel
+        # taken and release refused: a channel held that nothing could give back till the lock)
+        reply = control.apply(Command(held[0], held[1], ("127.0.0.1", 1), False))
+        assert reply == ("error", "waiting for timecode (--chase): cues go once it locks")
     assert control.status()["clock"] is None and control.status()["timecode"]["state"] == "waiting"
     clock.now = 1.5
     assert control.frame() is not None and out.frames == 1

@@ -187,6 +187,12 @@ def test_nonsense_positions_are_never_read() -> None:
     assert chase.state == "waiting" and chase.position is None and chase.ignored == 1
     chase.feed(mido.Message("sysex", data=[0x7F, 0x7F, 1, 1, 0x7F, 99, 99, 99]), 1.0)
     assert chase.state == "waiting" and chase.ignored == 2
+    # a field past its range is not masked into one (seconds 70 is not 6; an outsider's find)
+    chase.feed(mido.Message("sysex", data=[0x7F, 0x7F, 1, 1, 0x21, 0, 70, 0]), 1.1)
+    assert chase.state == "waiting" and chase.ignored == 3
+    for k, nibble in enumerate([0x8, 0x2, 0, 0, 0, 0, 1, 2]):  # frames 40 at 25 fps: 0x28
+        chase.feed(mido.Message("quarter_frame", frame_type=k, frame_value=nibble), 1.2 + k / 100)
+    assert chase.state == "waiting" and chase.ignored == 4
 
 
 def test_a_lost_quarter_frame_spoils_only_its_own_position() -> None:

@@ -207,7 +207,7 @@ def setup_play(p: argparse.ArgumentParser) -> None:
     p.description = (
         "Plays a show in real time to the puppet's output, through the puppet's calibration "
         "and the safety layer, with a status line of what the output receives. The end, "
-        "Ctrl-C or SIGTERM stops it in the safe state (exit 130 for Ctrl-C); exit 1 if the "
+        "Ctrl-C or SIGTERM stops it in the safe state (exit 130 for either); exit 1 if the "
         "output was lost and never came back. A show with audio plays it, and the poses "
         "follow the audio device's playback position. With --chase the show follows a MIDI "
         "timecode instead (its audio too, moved to it when 40 ms off) until Ctrl-C; "
@@ -280,7 +280,7 @@ def cmd_play(args: argparse.Namespace) -> int:
 
 
 def exit_code(result: PlayResult | LiveResult) -> int:
-    """130 for Ctrl-C; 1 (and one line) if the output was lost and never came back."""
+    """130 for Ctrl-C or SIGTERM; 1 (and one line) if the output was lost and never came back."""
     if result.interrupted:
         return 130
     if result.lost:

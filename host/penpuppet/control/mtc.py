@@ -116,6 +116,8 @@ def full_frame(p: Position) -> list[int]:
 
 
 def _decode(nibbles: list[int]) -> Position | None:
+    if nibbles[1] & 0x0E or nibbles[3] & 0x0C or nibbles[5] & 0x0C or nibbles[7] & 0x08:
+        return None  # bits MTC keeps at 0 (a frame count of 40 is no timecode): ignored
     frames = nibbles[0] | (nibbles[1] & 0x01) << 4
     seconds = nibbles[2] | (nibbles[3] & 0x03) << 4
     minutes = nibbles[4] | (nibbles[5] & 0x03) << 4
@@ -177,6 +179,9 @@ class Chase:
             self.ignored += 1
 
     def _full(self, fields: list[int], at: float) -> None:
+        if fields[0] & 0x80 or fields[1] > 59 or fields[2] > 59 or fields[3] > 29:
+            self.ignored += 1  # a field out of its range (seconds 70): no position
+            return
         rate = fields[0] >> 5 & 0x03
         nibbles = [
             fields[3] & 0x0F,

@@ -191,7 +191,10 @@ class Controller:
         name, args = command.name, command.args
         if self.chased is not None and name in ("play", "pause"):
             return "error", "the cue clock follows the timecode (--chase): its sender plays"
-        if shown is None and name in ("go", "stop", "seek", "release", "note"):
+        if shown is None and name in ("go", "stop", "seek", "channel", "release", "note", "fader"):
+            if name == "fader" and self.midi is not None:  # its value taken, so the next queues
+                with contextlib.suppress(KeyError):
+                    self.midi.fader_value(args[0])
             return "error", "waiting for timecode (--chase): cues go once it locks"
         t = 0.0 if shown is None else shown
         try:
