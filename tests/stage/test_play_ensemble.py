@@ -221,7 +221,9 @@ def test_live_on_a_show_of_several_names_the_character_it_performs(tmp_path: Pat
     save_ensemble(duet(), f)
     trace = tmp_path / "pen.jsonl"
     trace.write_text("".join(f'{{"t": {k / 100}, "x": 0.3, "y": 0.5}}\n' for k in range(30)))
-    base = ("live", "--fast", "--pen", f"trace:{trace}", "--show", str(f))
+    # in real time (0.3 s): a DMX stream begins with its first pose, and --fast could end the
+    # run before the stream's first tick
+    base = ("live", "--pen", f"trace:{trace}", "--show", str(f))
     with SacnReceiver() as twin:
         done = run_cli(
             *base, "--character", "shadow", "--output", f"skull=sacn:3@127.0.0.1:{twin.port}"
