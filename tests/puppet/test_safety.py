@@ -146,3 +146,17 @@ def test_the_walk_through_its_puppet_leaves_the_soft_start() -> None:
         s.step(w)
         if k >= bound:
             assert not s.soft, k
+
+
+def test_holding_before_the_first_pose_keeps_the_soft_start_for_the_first_move() -> None:
+    """An output that ticks before its first pose holds where it stands: that is no move, and
+    the soft start is kept for the first one (a hold used to end it at once: arrived)."""
+    s = Safety(np.zeros(2), np.full(2, 1000.0), np.full(2, 100.0), np.full(2, 1e5),
+               np.full(2, 500.0), 0.01, 0.25)  # fmt: skip
+    for _ in range(300):  # three seconds of holding, past the soft start's grace
+        assert np.array_equal(s.step(s.position.copy()), np.full(2, 500.0))
+    assert s.soft
+    before = s.position.copy()
+    for _ in range(20):
+        s.step(np.array([900.0, 100.0]))
+    assert np.all(np.abs(s.position - before) <= 20 * 0.25 * 100.0 * 0.01 + 1e-9)  # soft speed

@@ -34,7 +34,8 @@ class Reference:
         t[bad] = self.position[bad]
         t = np.clip(t, self.lo, self.hi)
         err = t - self.position
-        if self.soft_steps is None and self.soft:
+        moves = np.any(np.abs(err) > ARRIVED * (self.hi - self.lo))
+        if self.soft_steps is None and self.soft and moves:
             self.soft_steps = np.ceil(
                 (np.abs(err) / (self.vmax * self.soft_start) + SOFT_GRACE) / dt
             )

@@ -238,7 +238,8 @@ def test_live_says_the_output_the_same_way(tmp_path: Path) -> None:
     for line in live:
         m = re.match(
             r"^live \d+\.\d\d s rec \d+  pca9685(?: \((?:soft start|waiting)\))? \d+ frames \d+ Hz "
-            r"p99 \d+\.\d ms  (?:hand|foot)_[lr] [+-]\d+°(?P<rest>.*)$",
+            # (a joint's reading where the line has room: "(soft start)" may take it)
+            r"p99 \d+\.\d ms(?:  (?:hand|foot)_[lr] [+-]\d+°)?(?P<rest>.*)$",
             line,
         )
         assert m, line

@@ -113,8 +113,10 @@ class Safety:
         soft = self._soft
         if soft:  # the target as the step sees it: finite (or held) and in range
             aim = np.clip(np.where(np.isfinite(t), t, self.position), self.lo, self.hi)
-            if self._soft_steps is None:  # the first target: how long soft may last
-                distance = np.abs(aim - self.position)
+            distance = np.abs(aim - self.position)
+            # the first target that is not where it stands (a hold before the first pose does
+            # not use the soft start up): how long soft may last
+            if self._soft_steps is None and np.any(distance > ARRIVED * (self.hi - self.lo)):
                 self._soft_steps = np.ceil(
                     (distance / (self.vmax * self.soft_start) + SOFT_GRACE) / self.dt
                 )
