@@ -23,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from penpuppet.control.ltc import LtcChase, LtcError
-from penpuppet.control.mtc import Chase
+from penpuppet.control.timecode import ChasedSource
 from penpuppet.sound.device import quiet_stderr
 from penpuppet.sound.voice import sound_module
 
@@ -36,10 +36,12 @@ def is_file(source: str) -> bool:
     return "/" in source or source.lower().endswith(FILE_SUFFIXES)
 
 
-class LtcInput:
+class LtcInput(ChasedSource):
     """LTC from ``source`` (see the module) chased: ``start`` the timecode at the show's zero,
     ``max_drift`` and ``freewheel`` in seconds. LtcError, one line, for a source that cannot
     be opened (no libltc, no such device, a file that is not sound)."""
+
+    kind = "LTC"
 
     def __init__(
         self,
@@ -49,13 +51,9 @@ class LtcInput:
         freewheel: float = 0.5,
         say: Callable[[str], None] | None = None,
     ) -> None:
+        super().__init__(start, max_drift, freewheel)
         self.source = source
-        self.freewheel = freewheel
-        self.kind = "LTC"
-        self.chase = Chase(start, max_drift, freewheel)
         self.say = say or (lambda line: None)
-        self.skipped = 0  # (what a MIDI port skips: LTC has no other messages)
-        self._lock = threading.Lock()
         self._halt = threading.Event()
         self._device: Any = None
         self._thread: threading.Thread | None = None
@@ -85,22 +83,6 @@ class LtcInput:
                 return
             self._block(piece, time.monotonic())
         self.say(f"ltc:{self.source}: the track ended")
-
-    def read(self, now: float) -> tuple[str, float | None, str | None]:
-        with self._lock:
-            t = self.chase.time(now)
-            p = self.chase.position
-            return self.chase.state, t, None if p is None else str(p)
-
-    def describe(self, now: float) -> dict[str, Any]:
-        state, t, label = self.read(now)
-        return {
-            "state": state,
-            "timecode": label,
-            "time": None if t is None else round(t, 4),
-            "jumps": self.chase.jumps,
-            "ignored": self.chase.ignored,
-        }
 
     def close(self) -> None:
         self._halt.set()

@@ -29,28 +29,16 @@ class TimecodeInput(Protocol):
     def close(self) -> None: ...
 
 
-class ChaseInput:
-    """A MIDI input's timecode chased (``mtc.Chase``: ``start`` the timecode at the show's
-    zero, in seconds; ``max_drift`` and ``freewheel`` in seconds). The port's thread feeds it,
-    the show's loop reads it: one lock between them."""
+class ChasedSource:
+    """What every chased timecode shares: its ``Chase``, fed on its source's thread and read by
+    the show's loop, one lock between them (``read``, ``describe``). ``kind`` names it."""
 
-    def __init__(
-        self,
-        spec: str,
-        start: float = 0.0,
-        max_drift: float = 0.1,
-        freewheel: float = 0.5,
-        say: Callable[[str], None] | None = None,
-    ) -> None:
+    kind = "MTC"
+
+    def __init__(self, start: float, max_drift: float, freewheel: float) -> None:
         self.chase = Chase(start, max_drift, freewheel)
         self.freewheel = freewheel
-        self.kind = "MTC"
         self._lock = threading.Lock()
-        self.port = Input(spec, self._take, say=say, kinds=("quarter_frame", "sysex"))
-
-    def _take(self, message: Any, at: float) -> None:
-        with self._lock:
-            self.chase.feed(message, at)
 
     def read(self, now: float) -> tuple[str, float | None, str | None]:
         with self._lock:
@@ -67,8 +55,34 @@ class ChaseInput:
             "timecode": label,
             "time": None if t is None else round(t, 4),
             "jumps": self.chase.jumps,
-            "ignored": self.chase.ignored + self.port.skipped,
+            "ignored": self.chase.ignored + self._skipped(),
         }
+
+    def _skipped(self) -> int:
+        return 0  # what the source passed over before the chase saw it
+
+
+class ChaseInput(ChasedSource):
+    """A MIDI input's timecode chased (``mtc.Chase``: ``start`` the timecode at the show's
+    zero, in seconds; ``max_drift`` and ``freewheel`` in seconds)."""
+
+    def __init__(
+        self,
+        spec: str,
+        start: float = 0.0,
+        max_drift: float = 0.1,
+        freewheel: float = 0.5,
+        say: Callable[[str], None] | None = None,
+    ) -> None:
+        super().__init__(start, max_drift, freewheel)
+        self.port = Input(spec, self._take, say=say, kinds=("quarter_frame", "sysex"))
+
+    def _take(self, message: Any, at: float) -> None:
+        with self._lock:
+            self.chase.feed(message, at)
+
+    def _skipped(self) -> int:
+        return self.port.skipped
 
     def close(self) -> None:
         self.port.close()
